@@ -1,0 +1,1 @@
+"""Simulation bench: JSBSim truth flights, kinematic trajectories, sensor error models."""

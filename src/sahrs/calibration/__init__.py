@@ -1,0 +1,1 @@
+"""Magnetic detector calibration (paper §5). Being written: see docs/design.md."""

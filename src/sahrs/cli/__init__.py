@@ -1,0 +1,1 @@
+"""The ``sahrs`` command line: thin wrappers that parse, convert units and call the library."""

@@ -1,0 +1,1 @@
+"""Evaluation against the paper's requirements, reports, comparisons, Monte Carlo."""

@@ -1,0 +1,1 @@
+"""File formats: flight records, calibration files, settings, real flight logs."""
