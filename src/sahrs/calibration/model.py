@@ -1,0 +1,91 @@
+"""The magnetic-detector error model of paper §5 and the calibration it yields.
+
+The calibrated field in body axes is computed from the raw reading as (paper §5)::
+
+    b_m = b_r - [x1 x2 x3]^T - M b_r,   M = [[x4,  x7,  x8],
+                                             [x10, x5,  x9],
+                                             [x11, x12, x6]]
+
+x1-3 are biases (hard iron, nT), x4-6 scale errors and x7-12 misalignment
+(soft iron / axis errors), all dimensionless. The 12-vector ``params`` is ordered
+exactly as the paper's x1..x12.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Calibration", "matrix_from_params", "params_from_matrix", "N_PARAMS", "BIAS", "SCALE", "MISALIGN"]
+
+N_PARAMS = 12
+BIAS = slice(0, 3)  # x1-3, nT
+SCALE = slice(3, 6)  # x4-6 (diagonal of M)
+MISALIGN = slice(6, 12)  # x7-12 (off-diagonal of M)
+
+# (row, col) of M for x4..x12, in the paper's order.
+_M_INDEX = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2), (1, 0), (2, 0), (2, 1))
+
+
+def matrix_from_params(params) -> np.ndarray:
+    """M (3, 3) from the 12 parameters (uses x4..x12)."""
+    p = np.asarray(params, dtype=float)
+    M = np.zeros((3, 3))
+    for k, (i, j) in enumerate(_M_INDEX):
+        M[i, j] = p[3 + k]
+    return M
+
+
+def params_from_matrix(bias_nT, M) -> np.ndarray:
+    """The 12 parameters from a bias (3,) and M (3, 3)."""
+    p = np.empty(N_PARAMS)
+    p[BIAS] = np.asarray(bias_nT, dtype=float)
+    M = np.asarray(M, dtype=float)
+    for k, (i, j) in enumerate(_M_INDEX):
+        p[3 + k] = M[i, j]
+    return p
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """A stored magnetic-detector calibration (paper §5).
+
+    Attributes
+    ----------
+    params : ndarray, shape (12,)
+        x1..x12 of the paper: bias (nT), scale and misalignment (dimensionless).
+    covariance : ndarray, shape (12, 12)
+        Covariance of ``params`` (units nT^2, nT, 1 as the parameters).
+    kind : str
+        ``"inflight"`` (12-state filter), ``"ground"`` (4-DOF swing) or ``"identity"``.
+    provenance : dict
+        Where it came from: flight, duration, residual statistics, date (JSON-able).
+    """
+
+    params: np.ndarray
+    covariance: np.ndarray
+    kind: str = "inflight"
+    provenance: dict = field(default_factory=dict)
+
+    @classmethod
+    def identity(cls, bias_sigma_nT: float = 5000.0, matrix_sigma: float = 0.1) -> "Calibration":
+        """No correction, with a covariance saying how little that is worth."""
+        var = np.r_[np.full(3, bias_sigma_nT**2), np.full(9, matrix_sigma**2)]
+        return cls(np.zeros(N_PARAMS), np.diag(var), kind="identity", provenance={})
+
+    @property
+    def bias_nT(self) -> np.ndarray:
+        return np.asarray(self.params[BIAS], dtype=float)
+
+    @property
+    def M(self) -> np.ndarray:
+        return matrix_from_params(self.params)
+
+    def apply(self, mag_raw_nT) -> np.ndarray:
+        """Calibrated reading ``b_m = b_r - bias - M b_r``; shape (3,) or (N, 3) kept.
+
+        NaN rows (no sample) stay NaN. The input is not modified.
+        """
+        b_r = np.asarray(mag_raw_nT, dtype=float)
+        return b_r - self.bias_nT - b_r @ self.M.T
