@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["predict", "correct", "cholesky_lower", "nis_from_cholesky"]
+__all__ = ["predict", "correct", "correct_work", "cholesky_lower", "nis_from_cholesky"]
 
 
 @njit(cache=True)
@@ -127,83 +127,73 @@ def correct(x, P, y, H, R, gate):
     """
     n = P.shape[0]
     m = y.shape[0]
-    # PHt = P H^T (n x m); S = H PHt + R
-    PHt = np.zeros((n, m))
+    return correct_work(
+        x, P, y, H, R, gate,
+        np.empty((n, m)), np.empty((m, m)), np.zeros((m, m)), np.empty((n, m)), np.empty(m),
+    )
+
+
+@njit(cache=True)
+def correct_work(x, P, y, H, R, gate, PHt, S, L, K, w):
+    """Allocation-free :func:`correct` for per-frame use inside compiled filters.
+
+    Same arguments, result and Joseph-form covariance as :func:`correct`, plus caller-
+    owned work arrays ``PHt`` (n, m), ``S`` (m, m), ``L`` (m, m), ``K`` (n, m) and
+    ``w`` (m,) that are overwritten. The Joseph form is evaluated through the identity
+    ``(I - K H) P (I - K H)^T + K R K^T = P - K (P H^T)^T - (P H^T) K^T + K S K^T``,
+    exact for any gain K, in O(n^2 m) instead of O(n^3) operations.
+    """
+    n = P.shape[0]
+    m = y.shape[0]
     for i in range(n):
         for j in range(m):
             s = 0.0
             for k in range(n):
                 s += P[i, k] * H[j, k]
             PHt[i, j] = s
-    S = np.empty((m, m))
     for i in range(m):
-        for j in range(m):
-            s = R[i, j]
+        for j in range(i + 1):
+            s = 0.5 * (R[i, j] + R[j, i])
             for k in range(n):
-                s += H[i, k] * PHt[k, j]
+                s += 0.5 * (H[i, k] * PHt[k, j] + H[j, k] * PHt[k, i])
             S[i, j] = s
-    for i in range(m):  # symmetrize against rounding
-        for j in range(i):
-            a = 0.5 * (S[i, j] + S[j, i])
-            S[i, j] = a
-            S[j, i] = a
-    L = np.zeros((m, m))
+            S[j, i] = s
     if not cholesky_lower(S, L):
         return np.nan, False
-    nis = nis_from_cholesky(L, y)
+    _forward(L, y, w)
+    nis = 0.0
+    for j in range(m):
+        nis += w[j] * w[j]
     if not (nis <= gate):
         return nis, False
-    # K^T = S^-1 (H P) = S^-1 PHt^T : solve L L^T K^T = PHt^T column by column.
-    K = np.empty((n, m))
-    col = np.empty(m)
-    tmp = np.empty(m)
+    # K = PHt S^-1, row by row: solve L L^T k = PHt[i]
     for i in range(n):
         for j in range(m):
-            col[j] = PHt[i, j]
-        _forward(L, col, tmp)
-        # backward: L^T z = tmp
+            s = PHt[i, j]
+            for k in range(j):
+                s -= L[j, k] * w[k]
+            w[j] = s / L[j, j]
         for j in range(m - 1, -1, -1):
-            s = tmp[j]
+            s = w[j]
             for k in range(j + 1, m):
-                s -= L[k, j] * col[k]
-            col[j] = s / L[j, j]
-        for j in range(m):
-            K[i, j] = col[j]
+                s -= L[k, j] * K[i, k]
+            K[i, j] = s / L[j, j]
     for i in range(n):
         s = 0.0
         for j in range(m):
             s += K[i, j] * y[j]
         x[i] += s
-    # Joseph form: A = I - K H; P <- A P A^T + K R K^T
-    A = np.zeros((n, n))
+    # P <- P - K PHt^T - PHt K^T + K S K^T ; (K S)[i, :] computed on the fly
     for i in range(n):
-        A[i, i] = 1.0
-        for j in range(n):
+        for a in range(m):
             s = 0.0
-            for k in range(m):
-                s += K[i, k] * H[k, j]
-            A[i, j] -= s
-    AP = np.zeros((n, n))
-    for i in range(n):
-        for k in range(n):
-            a = A[i, k]
-            if a != 0.0:
-                for j in range(n):
-                    AP[i, j] += a * P[k, j]
-    KR = np.zeros((n, m))
-    for i in range(n):
-        for j in range(m):
-            s = 0.0
-            for k in range(m):
-                s += K[i, k] * R[k, j]
-            KR[i, j] = s
-    for i in range(n):
+            for b in range(m):
+                s += K[i, b] * S[b, a]
+            w[a] = s
         for j in range(i, n):
-            s = 0.0
-            for k in range(n):
-                s += AP[i, k] * A[j, k]
-            for k in range(m):
-                s += KR[i, k] * K[j, k]
+            s = P[i, j]
+            for a in range(m):
+                s += -K[i, a] * PHt[j, a] - PHt[i, a] * K[j, a] + w[a] * K[j, a]
             P[i, j] = s
             P[j, i] = s
     return nis, True

@@ -17,7 +17,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Calibration", "matrix_from_params", "params_from_matrix", "N_PARAMS", "BIAS", "SCALE", "MISALIGN"]
+__all__ = [
+    "Calibration",
+    "matrix_from_params",
+    "params_from_matrix",
+    "measurement_jacobian",
+    "N_PARAMS",
+    "BIAS",
+    "SCALE",
+    "MISALIGN",
+    "PARAM_NAMES",
+    "PARAM_UNITS",
+]
 
 N_PARAMS = 12
 BIAS = slice(0, 3)  # x1-3, nT
@@ -26,6 +37,24 @@ MISALIGN = slice(6, 12)  # x7-12 (off-diagonal of M)
 
 # (row, col) of M for x4..x12, in the paper's order.
 _M_INDEX = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2), (1, 0), (2, 0), (2, 1))
+
+
+# Names for files, tables and messages, in the paper's order x1..x12.
+PARAM_NAMES = (
+    "x1_bias_x",
+    "x2_bias_y",
+    "x3_bias_z",
+    "x4_scale_x",
+    "x5_scale_y",
+    "x6_scale_z",
+    "x7_M_xy",
+    "x8_M_xz",
+    "x9_M_yz",
+    "x10_M_yx",
+    "x11_M_zx",
+    "x12_M_zy",
+)
+PARAM_UNITS = ("nT",) * 3 + ("1",) * 9
 
 
 def matrix_from_params(params) -> np.ndarray:
@@ -89,3 +118,34 @@ class Calibration:
         """
         b_r = np.asarray(mag_raw_nT, dtype=float)
         return b_r - self.bias_nT - b_r @ self.M.T
+
+
+def measurement_jacobian(mag_raw_nT) -> np.ndarray:
+    """Jacobian ``H = d(bias + M b_r)/dx`` of the error model w.r.t. x1..x12.
+
+    The calibrated reading is ``b_m(x) = b_r - h(x)`` with ``h(x) = x[0:3] + M(x) b_r``,
+    which is *linear* in x. The paper's innovation ``z = b_m - C_nb b_IGRF`` is thus
+    ``z = y - H x`` with the pseudo-measurement ``y = b_r - C_nb b_IGRF`` and
+    ``H = dh/dx = -dz/dx`` (docs/calibration.md derives it)::
+
+        H = [ I3 | diag(b_r) | [[b_y, b_z, 0,   0,   0,   0  ],
+                                [0,   0,   b_z, b_x, 0,   0  ],
+                                [0,   0,   0,   0,   b_x, b_y]] ]
+
+    Parameters
+    ----------
+    mag_raw_nT : array_like, shape (3,) or (N, 3)
+        Raw reading b_r (nT).
+
+    Returns
+    -------
+    ndarray, shape (3, 12) or (N, 3, 12)
+        Units nT/nT for the biases, nT per unit for the matrix entries.
+    """
+    b = np.asarray(mag_raw_nT, dtype=float)
+    H = np.zeros(b.shape[:-1] + (3, N_PARAMS))
+    for i in range(3):
+        H[..., i, i] = 1.0
+    for k, (i, j) in enumerate(_M_INDEX):
+        H[..., i, 3 + k] = b[..., j]
+    return H

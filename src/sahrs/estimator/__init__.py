@@ -1,1 +1,28 @@
-"""The 9-state SAHRS EKF (paper §3). Being written: see docs/design.md."""
+"""The 9-state SAHRS EKF (paper §3): rate propagation, five measurements, gating.
+
+Public API::
+
+    from sahrs.estimator import run_batch, Estimator, Settings, Status, Estimates
+    est = run_batch(record.sensors, calibration, Settings())      # whole record
+    e = Estimator(settings, calibration); fe = e.step(t, gyro_b, ...)  # one frame
+
+State layout (paper §3.1): :data:`ATT` (attitude correction, body axes),
+:data:`GYRO_BIAS` (rad/s), :data:`MAG_BIAS` (nT). See ``docs/estimator.md``.
+"""
+
+from sahrs.estimator.driver import (
+    MEASUREMENTS,
+    Estimates,
+    Estimator,
+    FrameEstimate,
+    Status,
+    reference_field,
+    run_batch,
+)
+from sahrs.estimator.measurements import ATT, GYRO_BIAS, MAG_BIAS, N_STATES
+from sahrs.estimator.settings import Settings
+
+__all__ = [
+    "run_batch", "Estimator", "Estimates", "FrameEstimate", "Status", "MEASUREMENTS", "Settings",
+    "reference_field", "ATT", "GYRO_BIAS", "MAG_BIAS", "N_STATES",
+]  # fmt: skip

@@ -1,0 +1,120 @@
+#!/usr/bin/env python
+"""Benchmark of sahrs.igrf against a peer (ppigrf) in the same run.
+
+Targets (issue 2): a batch of 100,000 points at one date >= 2.5 million points/s on
+the 2-core machine; one point per call from Python <= 3 us. Prints points/s and
+us/call for sahrs and ppigrf, their ratio, the largest difference between the two
+(ppigrf is a numpy IGRF-14 code: a sanity check that both compute the same field),
+and the start-up cost of a new process (compiled kernels loaded from numba's cache).
+
+    python benchmarks/bench_igrf.py [--points 100000] [--repeat 15] [--calls 200000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import statistics
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+
+def _best_and_median(fn, repeat):
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times), statistics.median(times)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--points", type=int, default=100_000)
+    ap.add_argument("--repeat", type=int, default=15)
+    ap.add_argument("--calls", type=int, default=200_000)
+    ap.add_argument("--peer-calls", type=int, default=200)
+    args = ap.parse_args(argv)
+
+    import numba
+
+    from sahrs import igrf
+
+    date = dt.datetime(2026, 12, 12)
+    year = igrf.decimal_year_from_date(date)
+    rng = np.random.default_rng(20261212)
+    n = args.points
+    lat_deg = np.degrees(np.arcsin(rng.uniform(-1.0, 1.0, n)))
+    lon_deg = rng.uniform(-180.0, 180.0, n)
+    alt_m = rng.uniform(0.0, 20_000.0, n)
+    lat, lon = np.radians(lat_deg), np.radians(lon_deg)
+
+    print(f"IGRF-14 benchmark: {n} points at {date:%Y-%m-%d} (decimal year {year:.4f}), "
+          f"numba {numba.__version__}, {numba.config.NUMBA_NUM_THREADS} threads")
+
+    # --- batch -------------------------------------------------------------------
+    igrf.field_ned(lat, lon, alt_m, year)  # warm-up (loads the cached kernels)
+    best, med = _best_and_median(lambda: igrf.field_ned(lat, lon, alt_m, year), args.repeat)
+    sahrs_batch = n / best
+    print(f"batch  sahrs.igrf.field_ned : {sahrs_batch / 1e6:7.2f} M points/s best, "
+          f"{n / med / 1e6:.2f} median (target >= 2.5)")
+
+    try:
+        import ppigrf
+    except ImportError:  # pragma: no cover - dev extra
+        ppigrf = None
+        print("ppigrf not installed (pip install ppigrf): no peer figures")
+    if ppigrf is not None:
+        t0 = time.perf_counter()
+        be, bn, bu = ppigrf.igrf(lon_deg, lat_deg, alt_m / 1000.0, date)
+        t_peer = time.perf_counter() - t0
+        peer_batch = n / t_peer
+        peer = np.stack([bn[0], be[0], -bu[0]], axis=-1)
+        ours = igrf.field_ned(lat, lon, alt_m, year)
+        # ppigrf takes a date and interpolates its coefficients per day; compare at the same instant.
+        diff = np.abs(ours - peer).max()
+        print(f"batch  ppigrf.igrf          : {peer_batch / 1e6:7.3f} M points/s   "
+              f"ratio sahrs/ppigrf = {sahrs_batch / peer_batch:.0f}x   max |diff| = {diff:.4f} nT")
+
+    # --- single point -------------------------------------------------------------
+    f = igrf.field_ned_point
+    f(0.5, 0.3, 1000.0, year)
+    calls = args.calls
+    pts = [(float(a), float(b), float(c)) for a, b, c in zip(lat[:1000], lon[:1000], alt_m[:1000])]
+    reps = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        k = 0
+        while k < calls:
+            for a, b, c in pts:
+                f(a, b, c, year)
+            k += len(pts)
+        reps.append((time.perf_counter() - t0) / k)
+    sahrs_point = min(reps)
+    print(f"point  sahrs.igrf.field_ned_point: {sahrs_point * 1e6:6.2f} us/call best, "
+          f"{statistics.median(reps) * 1e6:.2f} median (target <= 3)")
+    if ppigrf is not None:
+        m = args.peer_calls
+        t0 = time.perf_counter()
+        for a, b, c in zip(lat_deg[:m], lon_deg[:m], alt_m[:m]):
+            ppigrf.igrf(b, a, c / 1000.0, date)
+        peer_point = (time.perf_counter() - t0) / m
+        print(f"point  ppigrf.igrf (1 point)     : {peer_point * 1e6:8.0f} us/call   "
+              f"ratio ppigrf/sahrs = {peer_point / sahrs_point:.0f}x")
+
+    # --- start-up -------------------------------------------------------------------
+    code = (
+        "import time; t=time.perf_counter(); import sahrs.igrf as m; "
+        "m.field_ned_point(0.1, 0.2, 0.0, 2026.9); m.field_ned([0.1]*5000, 0.2, 0.0, 2026.9); "
+        "print(time.perf_counter()-t)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    print(f"start  new process: import + first point + first batch = {float(out.stdout) * 1e3:.0f} ms "
+          "(kernels from numba's on-disk cache)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,661 @@
+"""Sensor error models (paper §2): turn a truth :class:`Trajectory` into a flight record.
+
+Each sensor of the paper has a typed, documented error model with seeded draws:
+
+* flight-control **rate gyros** (:class:`GyroConfig`): inertial body rate times
+  ``(I + scale + misalignment)`` plus a turn-on bias drawn per flight (~1 deg/s per
+  axis), a slow Gauss-Markov drift and white noise; optionally three redundant
+  channels with independent errors, voted by the per-axis mid-value;
+* the strap-down **magnetic detector** (:class:`MagConfig`): true field = IGRF + crustal
+  anomaly (:mod:`sahrs.bench.anomaly`) rotated into body axes; raw reading
+  ``(I + D) b_true + b_hard + noise`` with the hard-iron bias ``b_hard`` and the
+  soft-iron/scale/misalignment matrix ``D`` of the aircraft installation;
+* **air data** (:class:`AirDataConfig`): true airspeed, alpha, beta, barometric altitude
+  and its rate with bias, noise and first-order lag;
+* **load factor** (:class:`LoadFactorConfig`): bias and noise;
+* the **INS** attitude (:class:`InsConfig`): small noise and bias, validity flag with
+  optional dropouts;
+* the coarse **position** for the geomagnetic model (:class:`PositionConfig`): an offset
+  drawn per flight, updated at a slow rate and held in between.
+
+Sample rates are per sensor; a sensor slower than the frame gives NaN between its
+samples (not the gyros: they define the frame). The defaults and the presets
+(``sahrs/bench/presets/*.json``: ``default``, ``uncalibrated``, ``ideal``) are
+explained with their physical reasoning in ``docs/flight-record.md``.
+
+Seeds: every draw comes from ``numpy.random.default_rng(SeedSequence([seed, stream]))``
+with one fixed stream per sensor, so that changing one sensor's settings does not
+change the others' errors. ``MagConfig.unit_seed`` (if set) draws the detector's
+installation errors from that seed instead: the same aircraft on several flights, as
+the calibration workflow (calibrate on one flight, use on the next) needs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from sahrs.bench.anomaly import AnomalyConfig, CrustalAnomaly
+from sahrs.bench.trajectory import Trajectory
+from sahrs.data import FlightRecord, InsData, SensorData, TruthData
+from sahrs.errors import InputError
+from sahrs.rotation import dcm_from_euler, wrap_pi
+
+__all__ = [
+    "GyroConfig",
+    "MagConfig",
+    "AnomalyConfig",
+    "AirDataConfig",
+    "LoadFactorConfig",
+    "InsConfig",
+    "PositionConfig",
+    "SensorConfig",
+    "PRESETS",
+    "PRESET_DIR",
+    "load_sensor_config",
+    "sensor_config_from_dict",
+    "sensor_config_to_dict",
+    "simulate_sensors",
+    "detector_errors",
+    "true_calibration_params",
+]
+
+_DEG = math.pi / 180.0
+PRESET_DIR = Path(__file__).with_name("presets")
+PRESETS = ("default", "uncalibrated", "triplex", "ideal")
+"""Preset names (files ``<name>.json`` in :data:`PRESET_DIR`)."""
+
+# Seed streams, one per sensor (never renumber: flights must stay reproducible).
+_STREAM = {"gyro": 1, "mag": 2, "anomaly": 3, "air": 4, "load": 5, "ins": 6, "position": 7, "unit": 102}
+
+
+def _nonneg(obj, *names):
+    for name in names:
+        value = getattr(obj, name)
+        if value is not None and not value >= 0:
+            raise ValueError(f"{type(obj).__name__}.{name} must be >= 0, got {value}")
+
+
+def _rate(obj, name="rate_hz"):
+    value = getattr(obj, name)
+    if value is not None and not value > 0:
+        raise ValueError(f"{type(obj).__name__}.{name} must be > 0 (or null for every frame), got {value}")
+
+
+@dataclass(frozen=True)
+class GyroConfig:
+    """Flight-control rate gyros (EFCS), at the frame rate.
+
+    Attributes
+    ----------
+    bias_sigma_deg_s : float
+        Turn-on bias per axis, drawn N(0, sigma) per flight (deg/s).
+    drift_sigma_deg_s : float
+        Steady-state sigma of the slow drift (first-order Gauss-Markov), deg/s.
+    drift_tau_s : float
+        Correlation time of the drift (s).
+    scale_sigma : float
+        Scale-factor error per axis, N(0, sigma) (dimensionless; 0.01 = 1 %).
+    misalign_sigma_deg : float
+        Axis misalignment (off-diagonal terms), N(0, sigma) in deg.
+    noise_deg_s : float
+        White noise of each (interval-averaged) frame sample, deg/s.
+    channels : int
+        1, or 3 redundant channels with independent errors (voted by mid-value).
+    range_deg_s : float or None
+        Saturation of the output (None: none).
+    """
+
+    bias_sigma_deg_s: float = 1.0
+    drift_sigma_deg_s: float = 0.05
+    drift_tau_s: float = 300.0
+    scale_sigma: float = 0.01
+    misalign_sigma_deg: float = 0.1
+    noise_deg_s: float = 0.05
+    channels: int = 1
+    range_deg_s: float | None = None
+
+    def __post_init__(self):
+        _nonneg(self, "bias_sigma_deg_s", "drift_sigma_deg_s", "scale_sigma", "misalign_sigma_deg", "noise_deg_s")
+        if not self.drift_tau_s > 0:
+            raise ValueError("GyroConfig.drift_tau_s must be > 0")
+        if self.channels not in (1, 3):
+            raise ValueError(f"GyroConfig.channels must be 1 or 3, got {self.channels}")
+        if self.range_deg_s is not None and not self.range_deg_s > 0:
+            raise ValueError("GyroConfig.range_deg_s must be > 0 or null")
+
+
+@dataclass(frozen=True)
+class MagConfig:
+    """Strap-down magnetic detector (SMDU) in its aircraft installation.
+
+    raw = (I + D) b_true + b_hard + noise, with ``D = diag(scale) + misalignment``.
+
+    Attributes
+    ----------
+    rate_hz : float or None
+        Sample rate (None: every frame); NaN rows in between.
+    hard_iron_sigma_nT : float
+        Hard-iron bias per axis, N(0, sigma) (nT).
+    scale_max : float
+        Scale error per axis, uniform in [-scale_max, scale_max].
+    misalign_max_deg : float
+        Each of the six off-diagonal terms of D (soft iron, axis misalignment),
+        uniform in [-max, max] degrees (as a small angle, rad).
+    noise_nT : float
+        White noise per sample and axis (nT).
+    unit_seed : int or None
+        Seed of the installation errors (b_hard, D); None: drawn from the flight seed.
+    """
+
+    rate_hz: float | None = 10.0
+    hard_iron_sigma_nT: float = 50.0
+    scale_max: float = 0.003
+    misalign_max_deg: float = 0.2
+    noise_nT: float = 30.0
+    unit_seed: int | None = None
+
+    def __post_init__(self):
+        _rate(self)
+        _nonneg(self, "hard_iron_sigma_nT", "scale_max", "misalign_max_deg", "noise_nT")
+
+
+@dataclass(frozen=True)
+class AirDataConfig:
+    """Air data computer: true airspeed, alpha/beta vanes, barometric altitude and rate.
+
+    Biases are drawn N(0, sigma) per flight; noise is white per sample; each output
+    passes a first-order lag (time constant ``*_lag_s``, 0: none) before sampling.
+    """
+
+    rate_hz: float | None = 15.0
+    tas_bias_sigma_m_s: float = 1.0
+    tas_noise_m_s: float = 0.5
+    tas_lag_s: float = 0.1
+    alpha_bias_sigma_deg: float = 0.3
+    alpha_noise_deg: float = 0.1
+    beta_bias_sigma_deg: float = 0.3
+    beta_noise_deg: float = 0.1
+    vane_lag_s: float = 0.05
+    baro_alt_bias_sigma_m: float = 30.0
+    baro_alt_noise_m: float = 1.0
+    baro_alt_lag_s: float = 0.2
+    baro_rate_noise_m_s: float = 0.3
+    baro_rate_lag_s: float = 0.5
+    baro_rate: bool = True
+
+    def __post_init__(self):
+        _rate(self)
+        _nonneg(self, *[f.name for f in dataclasses.fields(self) if f.name not in ("rate_hz", "baro_rate")])
+
+
+@dataclass(frozen=True)
+class LoadFactorConfig:
+    """Load factor (EFCS accelerometers), in g: bias drawn per flight, white noise."""
+
+    rate_hz: float | None = None
+    bias_sigma_g: float = 0.005
+    noise_g: float = 0.005
+
+    def __post_init__(self):
+        _rate(self)
+        _nonneg(self, "bias_sigma_g", "noise_g")
+
+
+@dataclass(frozen=True)
+class InsConfig:
+    """INS attitude (for calibration and monitoring only).
+
+    Attributes
+    ----------
+    bias_sigma_deg, heading_bias_sigma_deg : float
+        Constant attitude error per flight (roll/pitch, heading), N(0, sigma).
+    noise_deg, heading_noise_deg : float
+        White noise per sample.
+    dropouts : int
+        Number of invalid intervals (``ins_valid = 0``, attitude NaN) placed at random.
+    dropout_s : float
+        Length of each dropout (s).
+    """
+
+    rate_hz: float | None = None
+    bias_sigma_deg: float = 0.02
+    heading_bias_sigma_deg: float = 0.05
+    noise_deg: float = 0.01
+    heading_noise_deg: float = 0.02
+    dropouts: int = 0
+    dropout_s: float = 10.0
+
+    def __post_init__(self):
+        _rate(self)
+        _nonneg(self, "bias_sigma_deg", "heading_bias_sigma_deg", "noise_deg", "heading_noise_deg", "dropout_s")
+        if self.dropouts < 0:
+            raise ValueError("InsConfig.dropouts must be >= 0")
+
+
+@dataclass(frozen=True)
+class PositionConfig:
+    """Coarse position for the geomagnetic model (independent of the INS).
+
+    A horizontal offset drawn per flight (N(0, sigma) per axis, m), updated at
+    ``rate_hz`` and held between updates (position is a state, not a sensor sample).
+    """
+
+    rate_hz: float = 1.0
+    error_sigma_m: float = 200.0
+
+    def __post_init__(self):
+        _rate(self)
+        _nonneg(self, "error_sigma_m")
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """All sensor error models of one simulated aircraft."""
+
+    name: str = "custom"
+    description: str = ""
+    gyro: GyroConfig = field(default_factory=GyroConfig)
+    mag: MagConfig = field(default_factory=MagConfig)
+    anomaly: AnomalyConfig = field(default_factory=AnomalyConfig)
+    air: AirDataConfig = field(default_factory=AirDataConfig)
+    load_factor: LoadFactorConfig = field(default_factory=LoadFactorConfig)
+    ins: InsConfig = field(default_factory=InsConfig)
+    position: PositionConfig = field(default_factory=PositionConfig)
+
+    @classmethod
+    def preset(cls, name: str) -> "SensorConfig":
+        """A preset by name (see :data:`PRESETS`)."""
+        if name not in PRESETS:
+            raise InputError(f"unknown sensor preset {name!r}; choose from {', '.join(PRESETS)} or give a JSON file")
+        return load_sensor_config(PRESET_DIR / f"{name}.json")
+
+
+_SECTIONS = {
+    "gyro": GyroConfig,
+    "mag": MagConfig,
+    "anomaly": AnomalyConfig,
+    "air": AirDataConfig,
+    "load_factor": LoadFactorConfig,
+    "ins": InsConfig,
+    "position": PositionConfig,
+}
+
+
+def _check_value(where: str, f: dataclasses.Field, value):
+    typ = str(f.type)
+    optional = "None" in typ
+    if value is None:
+        if optional:
+            return None
+        raise InputError(f"{where}: must not be null")
+    if "bool" in typ:
+        if not isinstance(value, bool):
+            raise InputError(f"{where}: must be true or false, got {value!r}")
+        return value
+    if "int" in typ and "float" not in typ:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise InputError(f"{where}: must be an integer, got {value!r}")
+        return value
+    if "float" in typ:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise InputError(f"{where}: must be a number, got {value!r}")
+        return float(value)
+    if "str" in typ:
+        if not isinstance(value, str):
+            raise InputError(f"{where}: must be text, got {value!r}")
+        return value
+    raise AssertionError(f"unhandled field type {typ}")  # pragma: no cover
+
+
+def sensor_config_from_dict(data: dict, source: str = "sensor config", base: SensorConfig | None = None) -> SensorConfig:
+    """Build a :class:`SensorConfig` from a JSON-like dict, checking every key.
+
+    Keys not given keep the value of ``base`` (or of the preset named by a ``"base"``
+    key, or the dataclass defaults). Unknown keys, wrong types and values out of range
+    raise :class:`InputError` naming the key.
+    """
+    if not isinstance(data, dict):
+        raise InputError(f"{source}: must be a JSON object")
+    data = dict(data)
+    if "base" in data:
+        base_name = data.pop("base")
+        if base_name not in PRESETS:
+            raise InputError(f"{source}: 'base': unknown preset {base_name!r}; choose from {', '.join(PRESETS)}")
+        base = SensorConfig.preset(base_name)
+    base = base if base is not None else SensorConfig()
+    top_known = {"name", "description", *_SECTIONS}
+    unknown = sorted(set(data) - top_known)
+    if unknown:
+        raise InputError(f"{source}: unknown key {unknown[0]!r}; known keys: base, {', '.join(sorted(top_known))}")
+    changes = {}
+    for key in ("name", "description"):
+        if key in data:
+            if not isinstance(data[key], str):
+                raise InputError(f"{source}: '{key}' must be text")
+            changes[key] = data[key]
+    for section, cls in _SECTIONS.items():
+        if section not in data:
+            continue
+        sub = data[section]
+        if not isinstance(sub, dict):
+            raise InputError(f"{source}: '{section}' must be a JSON object")
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        unknown = sorted(set(sub) - set(fields))
+        if unknown:
+            raise InputError(
+                f"{source}: unknown key '{section}.{unknown[0]}'; known keys of '{section}': {', '.join(fields)}"
+            )
+        values = {k: _check_value(f"{source}: '{section}.{k}'", fields[k], v) for k, v in sub.items()}
+        try:
+            changes[section] = dataclasses.replace(getattr(base, section), **values)
+        except ValueError as exc:
+            raise InputError(f"{source}: {exc}") from None
+    return dataclasses.replace(base, **changes)
+
+
+def sensor_config_to_dict(config: SensorConfig) -> dict:
+    """JSON-able dict of a configuration (the format of the preset files)."""
+    return dataclasses.asdict(config)
+
+
+def load_sensor_config(spec) -> SensorConfig:
+    """A preset name (``"default"``, ``"uncalibrated"``, ``"ideal"``), a JSON file, or a
+    :class:`SensorConfig` (returned as is)."""
+    if isinstance(spec, SensorConfig):
+        return spec
+    spec = str(spec)
+    if spec in PRESETS and not Path(spec).exists():
+        path = PRESET_DIR / f"{spec}.json"
+    else:
+        path = Path(spec)
+        if not path.suffix == ".json" and not path.exists():
+            raise InputError(f"unknown sensor preset {spec!r}; choose from {', '.join(PRESETS)} or give a JSON file")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"sensor config {path}: no such file") from None
+    except OSError as exc:
+        raise InputError(f"sensor config {path}: cannot read ({exc.strerror})") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"sensor config {path}: invalid JSON at line {exc.lineno}: {exc.msg}") from None
+    return sensor_config_from_dict(data, source=f"sensor config {path}")
+
+
+# --------------------------------------------------------------------------- models
+
+
+@numba.njit(cache=True)
+def _ar1(x, a, y0):
+    """y[k] = a y[k-1] + (1 - a) x[k], y[-1] = y0 (first-order lag), along axis 0."""
+    y = np.empty_like(x)
+    prev = y0
+    for k in range(x.shape[0]):
+        prev = a * prev + (1.0 - a) * x[k]
+        y[k] = prev
+    return y
+
+
+def _lag(x: np.ndarray, tau_s: float, dt: float) -> np.ndarray:
+    """First-order lag (exact discretisation for a held input), started in steady state."""
+    if tau_s <= 0:
+        return x.copy()
+    a = math.exp(-dt / tau_s)
+    if x.ndim == 1:
+        return _ar1(np.ascontiguousarray(x, dtype=float), a, float(x[0]))
+    return np.column_stack([_ar1(np.ascontiguousarray(x[:, j], dtype=float), a, float(x[0, j])) for j in range(x.shape[1])])
+
+
+def _gauss_markov(rng, n: int, sigma: float, tau_s: float, dt: float, dims: int = 3) -> np.ndarray:
+    """First-order Gauss-Markov process, stationary from the start, shape (n, dims)."""
+    if sigma == 0 or n == 0:
+        return np.zeros((n, dims))
+    a = math.exp(-dt / tau_s)
+    w = rng.standard_normal((n, dims)) * sigma * math.sqrt(1.0 - a * a)
+    out = np.empty((n, dims))
+    x0 = rng.standard_normal(dims) * sigma
+    for j in range(dims):
+        # x[k] = a x[k-1] + w[k]  ==  the lag kernel on w / (1 - a)
+        out[:, j] = _ar1(w[:, j] / (1.0 - a), a, x0[j])
+    return out
+
+
+def _sample_mask(time_s: np.ndarray, rate_hz: float | None) -> np.ndarray:
+    """Frames at which a sensor running at ``rate_hz`` delivers a new sample."""
+    if rate_hz is None:
+        return np.ones(time_s.shape[0], dtype=bool)
+    k = np.floor((time_s - time_s[0]) * rate_hz + 1e-6)
+    mask = np.empty(time_s.shape[0], dtype=bool)
+    mask[0] = True
+    mask[1:] = k[1:] != k[:-1]
+    return mask
+
+
+def _small_matrix(diag: np.ndarray, off: np.ndarray) -> np.ndarray:
+    """3x3 matrix with ``diag`` on the diagonal and the six ``off`` terms elsewhere
+    (order (0,1), (0,2), (1,2), (1,0), (2,0), (2,1) as the paper's x7..x12)."""
+    D = np.diag(np.asarray(diag, dtype=float))
+    for value, (i, j) in zip(off, ((0, 1), (0, 2), (1, 2), (1, 0), (2, 0), (2, 1))):
+        D[i, j] = value
+    return D
+
+
+def detector_errors(config: MagConfig, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The installation errors (hard-iron bias (3,) nT, D (3, 3)) a flight's detector has."""
+    base = config.unit_seed if config.unit_seed is not None else seed
+    stream = _STREAM["unit"] if config.unit_seed is not None else _STREAM["mag"]
+    rng = np.random.default_rng(np.random.SeedSequence([int(base), stream, 1]))
+    bias = rng.standard_normal(3) * config.hard_iron_sigma_nT
+    scale = rng.uniform(-1.0, 1.0, 3) * config.scale_max
+    off = rng.uniform(-1.0, 1.0, 6) * config.misalign_max_deg * _DEG
+    return bias, _small_matrix(scale, off)
+
+
+def true_calibration_params(bias_nT, D) -> np.ndarray:
+    """The paper's x1..x12 (§5) that undo ``raw = (I + D) true + bias`` exactly.
+
+    ``b_m = b_r - x_b - M b_r = true`` needs ``M = I - (I + D)^-1`` and
+    ``x_b = (I + D)^-1 bias``.
+    """
+    from sahrs.calibration.model import params_from_matrix
+
+    inv = np.linalg.inv(np.eye(3) + np.asarray(D, dtype=float))
+    return params_from_matrix(inv @ np.asarray(bias_nT, dtype=float), np.eye(3) - inv)
+
+
+def _rng(seed: int, name: str) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence([int(seed), _STREAM[name]]))
+
+
+def simulate_sensors(
+    traj: Trajectory,
+    config: SensorConfig | str = "default",
+    seed: int = 0,
+    *,
+    date="2026-06-01",
+) -> FlightRecord:
+    """Sensor readings, INS and truth for a trajectory.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        Truth at the frame rate (:mod:`sahrs.bench.jsbsim_flight` or
+        :mod:`sahrs.bench.kinematic`).
+    config : SensorConfig or str
+        Error models, or a preset name / JSON file (:func:`load_sensor_config`).
+    seed : int
+        Seeds every draw (one stream per sensor).
+    date : str 'YYYY-MM-DD' or datetime.date
+        Flight date for the geomagnetic model (IGRF).
+
+    Returns
+    -------
+    FlightRecord
+        ``sensors`` (what the estimator may read), ``ins``, ``truth`` (attitude, segment,
+        true field in body axes, true gyro bias) and ``meta`` (the trajectory's meta,
+        the sensor configuration, the drawn errors, and the ``true_calibration``
+        x1..x12 of the detector).
+    """
+    from sahrs.igrf import decimal_year_from_date, field_ned
+
+    cfg = load_sensor_config(config)
+    seed = int(seed)
+    t = np.asarray(traj.time_s, dtype=float)
+    n = t.shape[0]
+    if n < 2:
+        raise InputError("a trajectory needs at least two samples")
+    dt = float(np.median(np.diff(t)))
+    year = float(decimal_year_from_date(date))
+    C_bn = dcm_from_euler(traj.roll, traj.pitch, traj.heading)
+    C_nb = np.swapaxes(C_bn, 1, 2)
+
+    # --- rate gyros
+    g = cfg.gyro
+    rng = _rng(seed, "gyro")
+    n_ch = g.channels
+    outputs, biases, info = [], [], []
+    for _ in range(n_ch):
+        bias = rng.standard_normal(3) * g.bias_sigma_deg_s * _DEG
+        S = _small_matrix(rng.standard_normal(3) * g.scale_sigma, rng.standard_normal(6) * g.misalign_sigma_deg * _DEG)
+        drift = _gauss_markov(rng, n, g.drift_sigma_deg_s * _DEG, g.drift_tau_s, dt)
+        noise = rng.standard_normal((n, 3)) * g.noise_deg_s * _DEG
+        out = traj.omega_ib_b @ (np.eye(3) + S).T + bias + drift + noise
+        if g.range_deg_s is not None:
+            out = np.clip(out, -g.range_deg_s * _DEG, g.range_deg_s * _DEG)
+        outputs.append(out)
+        biases.append(bias + drift)
+        info.append({"bias_deg_s": (bias / _DEG).tolist(), "matrix": S.tolist()})
+    if n_ch == 1:
+        gyro_b, channels, true_bias = outputs[0], None, biases[0]
+    else:
+        channels = np.stack(outputs, axis=1)
+        gyro_b = np.median(channels, axis=1)
+        true_bias = np.median(np.stack(biases, axis=1), axis=1)
+
+    # --- position for the geomagnetic model (held between updates)
+    p = cfg.position
+    rng = _rng(seed, "position")
+    off = rng.standard_normal(2) * p.error_sigma_m
+    upd = _sample_mask(t, p.rate_hz)
+    idx = np.maximum.accumulate(np.where(upd, np.arange(n), 0))
+    lat_meas = (traj.lat + off[0] / 6371000.0)[idx]
+    lon_meas = (traj.lon + off[1] / (6371000.0 * np.cos(traj.lat)))[idx]
+
+    # --- true field: IGRF (at <= 1 Hz, interpolated: it varies over kilometres) + anomaly
+    step = max(1, int(round(1.0 / dt)))
+    coarse = np.unique(np.r_[np.arange(0, n, step), n - 1])
+    igrf_c = field_ned(traj.lat[coarse], traj.lon[coarse], traj.alt_m[coarse], year)
+    igrf_n = np.column_stack([np.interp(t, t[coarse], igrf_c[:, j]) for j in range(3)])
+    anomaly = CrustalAnomaly(cfg.anomaly, _rng(seed, "anomaly"), float(traj.lat[0]), float(traj.lon[0]))
+    field_n = igrf_n + anomaly.field_n(traj.lat, traj.lon, traj.alt_m)
+    field_b = np.einsum("nij,nj->ni", C_nb, field_n)
+
+    # --- magnetic detector
+    m = cfg.mag
+    hard, D = detector_errors(m, seed)
+    rng = _rng(seed, "mag")
+    mag = field_b @ (np.eye(3) + D).T + hard + rng.standard_normal((n, 3)) * m.noise_nT
+    mag[~_sample_mask(t, m.rate_hz)] = np.nan
+
+    # --- air data
+    a = cfg.air
+    rng = _rng(seed, "air")
+    mask_air = _sample_mask(t, a.rate_hz)
+
+    def air(x, bias_sigma, noise, lag):
+        bias = rng.standard_normal() * bias_sigma
+        y = _lag(np.asarray(x, dtype=float), lag, dt) + bias + rng.standard_normal(n) * noise
+        y[~mask_air] = np.nan
+        return y, bias
+
+    tas, tas_bias = air(traj.tas_m_s, a.tas_bias_sigma_m_s, a.tas_noise_m_s, a.tas_lag_s)
+    tas = np.where(np.isnan(tas), np.nan, np.maximum(tas, 0.0))
+    alpha, alpha_bias = air(traj.alpha, a.alpha_bias_sigma_deg * _DEG, a.alpha_noise_deg * _DEG, a.vane_lag_s)
+    beta, beta_bias = air(traj.beta, a.beta_bias_sigma_deg * _DEG, a.beta_noise_deg * _DEG, a.vane_lag_s)
+    baro, baro_bias = air(traj.alt_m, a.baro_alt_bias_sigma_m, a.baro_alt_noise_m, a.baro_alt_lag_s)
+    rate_draw = air(traj.alt_rate_m_s, 0.0, a.baro_rate_noise_m_s, a.baro_rate_lag_s)[0]
+    baro_rate = rate_draw if a.baro_rate else np.full(n, np.nan)
+    alpha = np.clip(alpha, -0.5 * np.pi, 0.5 * np.pi)
+    beta = np.clip(beta, -0.5 * np.pi, 0.5 * np.pi)
+
+    # --- load factor
+    lf = cfg.load_factor
+    rng = _rng(seed, "load")
+    lf_bias = rng.standard_normal(3) * lf.bias_sigma_g
+    load = traj.load_factor_b + lf_bias + rng.standard_normal((n, 3)) * lf.noise_g
+    load[~_sample_mask(t, lf.rate_hz)] = np.nan
+
+    # --- INS
+    ic = cfg.ins
+    rng = _rng(seed, "ins")
+    ins_bias = rng.standard_normal(3) * np.array([ic.bias_sigma_deg, ic.bias_sigma_deg, ic.heading_bias_sigma_deg]) * _DEG
+    noise = rng.standard_normal((n, 3)) * np.array([ic.noise_deg, ic.noise_deg, ic.heading_noise_deg]) * _DEG
+    ins_roll = wrap_pi(traj.roll + ins_bias[0] + noise[:, 0])
+    ins_pitch = np.clip(traj.pitch + ins_bias[1] + noise[:, 1], -0.5 * np.pi, 0.5 * np.pi)
+    ins_heading = np.mod(traj.heading + ins_bias[2] + noise[:, 2], 2 * np.pi)
+    valid = np.ones(n, dtype=bool)
+    drop_intervals = []
+    for _ in range(ic.dropouts):
+        start = float(rng.uniform(t[0], max(t[0], t[-1] - ic.dropout_s)))
+        valid &= ~((t >= start) & (t < start + ic.dropout_s))
+        drop_intervals.append([round(start, 3), round(start + ic.dropout_s, 3)])
+    valid &= _sample_mask(t, ic.rate_hz)
+    for x in (ins_roll, ins_pitch, ins_heading):
+        x[~valid] = np.nan
+
+    sensors = SensorData(
+        time_s=t.copy(),
+        gyro_b=gyro_b,
+        mag_b_nT=mag,
+        tas_m_s=tas,
+        alpha=alpha,
+        beta=beta,
+        baro_alt_m=baro,
+        baro_alt_rate_m_s=baro_rate,
+        load_factor_b=load,
+        lat=lat_meas,
+        lon=lon_meas,
+        decimal_year=np.full(n, year),
+        gyro_channels_b=channels,
+    )
+    ins = InsData(roll=ins_roll, pitch=ins_pitch, heading=ins_heading, valid=valid)
+    truth = TruthData(
+        roll=np.asarray(traj.roll, dtype=float).copy(),
+        pitch=np.asarray(traj.pitch, dtype=float).copy(),
+        heading=np.mod(traj.heading, 2 * np.pi),
+        segment=np.asarray(traj.segment, dtype=object).copy(),
+        field_b_nT=field_b,
+        gyro_bias_b=true_bias,
+    )
+    meta = {
+        "trajectory": dict(traj.meta),
+        "seed": seed,
+        "date": str(date),
+        "decimal_year": year,
+        "sensors": sensor_config_to_dict(cfg),
+        "drawn": {
+            "gyro": info,
+            "mag_hard_iron_nT": hard.tolist(),
+            "mag_D": D.tolist(),
+            "tas_bias_m_s": float(tas_bias),
+            "alpha_bias_deg": float(alpha_bias / _DEG),
+            "beta_bias_deg": float(beta_bias / _DEG),
+            "baro_alt_bias_m": float(baro_bias),
+            "load_factor_bias_g": lf_bias.tolist(),
+            "ins_bias_deg": (ins_bias / _DEG).tolist(),
+            "ins_dropouts_s": drop_intervals,
+            "position_offset_m": off.tolist(),
+        },
+        "true_calibration": true_calibration_params(hard, D).tolist(),
+    }
+    return FlightRecord(sensors=sensors, ins=ins, truth=truth, meta=meta)
+
+

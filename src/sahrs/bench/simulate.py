@@ -1,0 +1,112 @@
+"""One call from a scenario name to a complete simulated flight record.
+
+``simulate("calm", seed=3)`` flies the scenario (JSBSim for ``calm``, ``hard``,
+``mixed``, ``long``; the analytic generator of :mod:`sahrs.bench.kinematic` for
+``level``, ``turn``, ``climb``, ``roll``, ``ground-swing``, ``tour``), then applies the
+sensor error models of :mod:`sahrs.bench.sensors`. The seed drives every random draw:
+the trajectory's (start heading, maneuvers, wind) and each sensor's errors.
+"""
+
+from __future__ import annotations
+
+from sahrs.bench import kinematic
+from sahrs.bench.sensors import SensorConfig, load_sensor_config, simulate_sensors
+from sahrs.bench.trajectory import Trajectory
+from sahrs.data import FlightRecord
+from sahrs.errors import InputError
+
+__all__ = ["simulate", "fly", "JSBSIM_SCENARIOS", "KINEMATIC_SCENARIOS", "SCENARIOS"]
+
+JSBSIM_SCENARIOS = ("calm", "hard", "mixed", "long")
+KINEMATIC_SCENARIOS = tuple(kinematic.SCENARIOS)
+SCENARIOS = JSBSIM_SCENARIOS + KINEMATIC_SCENARIOS
+
+
+def _check_scenario(scenario: str) -> None:
+    if scenario not in SCENARIOS:
+        raise InputError(f"unknown scenario {scenario!r}; choose from {', '.join(SCENARIOS)}")
+
+
+def fly(
+    scenario: str,
+    seed: int,
+    *,
+    duration_s: float | None = None,
+    lat_deg: float = 58.4,
+    lon_deg: float = 15.6,
+    progress=False,
+) -> Trajectory:
+    """The truth trajectory of a scenario (JSBSim or kinematic), without sensors."""
+    _check_scenario(scenario)
+    if duration_s is not None and not duration_s > 0:
+        raise InputError(f"duration must be > 0 s, got {duration_s}")
+    if not -90.0 <= lat_deg <= 90.0:
+        raise InputError(f"latitude {lat_deg} deg outside [-90, 90]")
+    if not -180.0 <= lon_deg <= 360.0:
+        raise InputError(f"longitude {lon_deg} deg outside [-180, 360]")
+    if scenario in JSBSIM_SCENARIOS:
+        from sahrs.bench import jsbsim_flight
+
+        return jsbsim_flight.fly(
+            scenario, seed, duration_s=duration_s, lat_deg=lat_deg, lon_deg=lon_deg, progress=progress
+        )
+    return kinematic.fly_kinematic(scenario, seed, duration_s=duration_s, lat_deg=lat_deg, lon_deg=lon_deg)
+
+
+def simulate(
+    scenario: str,
+    seed: int,
+    *,
+    duration_s: float | None = None,
+    lat_deg: float = 58.4,
+    lon_deg: float = 15.6,
+    date="2026-06-01",
+    sensors: SensorConfig | str = "default",
+    progress=False,
+) -> FlightRecord:
+    """Fly a scenario and simulate its sensors: a complete flight record.
+
+    Parameters
+    ----------
+    scenario : str
+        JSBSim: ``calm``, ``hard``, ``mixed``, ``long``; kinematic: ``level``, ``turn``,
+        ``climb``, ``roll``, ``ground-swing``, ``tour``.
+    seed : int
+        Drives every random draw (trajectory and sensors).
+    duration_s : float, optional
+        Default: the scenario's own length.
+    lat_deg, lon_deg : float
+        Start position (deg).
+    date : str 'YYYY-MM-DD' or datetime.date
+        Flight date (geomagnetic model).
+    sensors : SensorConfig or str
+        A preset (``default``, ``uncalibrated``, ``triplex``, ``ideal``), a JSON file, or a
+        configuration.
+    progress : bool or callable
+        Progress bar for the JSBSim flight (``True``: tqdm when installed).
+
+    Returns
+    -------
+    FlightRecord
+        With ``ins`` and ``truth``; ``meta["trajectory"]`` holds the scenario's meta
+        (achieved ranges under ``"ranges"``).
+
+    Raises
+    ------
+    sahrs.errors.InputError
+        Unknown scenario or preset, bad sensor file, out-of-range argument, bad date.
+    """
+    _check_scenario(scenario)
+    config = load_sensor_config(sensors)  # fail fast, before a long flight
+    from sahrs.igrf import decimal_year_from_date
+
+    try:
+        decimal_year_from_date(date)
+    except InputError as exc:
+        raise InputError(f"date {date!r}: {exc}") from None
+    except ValueError:
+        raise InputError(f"date {date!r}: expected YYYY-MM-DD") from None
+    traj = fly(scenario, seed, duration_s=duration_s, lat_deg=lat_deg, lon_deg=lon_deg, progress=progress)
+    record = simulate_sensors(traj, config, seed, date=date)
+    record.meta["scenario"] = scenario
+    return record

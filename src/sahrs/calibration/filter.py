@@ -1,0 +1,142 @@
+"""The 12-state in-flight calibration Kalman filter (paper §5), as a compiled kernel.
+
+The error model of :mod:`sahrs.calibration.model` is linear in the twelve parameters:
+with the pseudo-measurement ``y = b_r - C_nb b_ref`` and ``H = [I3 | D(b_r)]``
+(:func:`sahrs.calibration.model.measurement_jacobian`) the paper's innovation is
+``z = b_m(x) - C_nb b_ref = y - H x``. The parameters are constants with a small
+random walk (slow drift), so the time update is ``P <- P + Q dt`` (``F = I``) and the
+measurement update is the shared gated Joseph-form update of :mod:`sahrs.kalman`.
+
+Two measurement-noise levels are used (docs/calibration.md, "Noise model"):
+
+* ``r_gate`` -- the per-sample variance of the residual (sensor noise plus crustal
+  anomaly plus INS attitude error): the chi-square gate compares the innovation
+  against ``S_gate = H P H^T + r_gate I``.
+* ``r_update`` -- the variance used in the gain. The anomaly is correlated along
+  the track; treating it as white at the frame rate would make the filter hundreds
+  of times over-confident. With correlation time ``tau`` and sample interval
+  ``dt`` the correlated part is inflated by ``2 tau / dt`` (equivalent number of
+  independent samples), so that the covariance stays an honest bound.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from sahrs.kalman import cholesky_lower, correct, nis_from_cholesky, predict
+
+__all__ = ["run_filter", "USED", "NO_SAMPLE", "INS_INVALID", "FAULT", "CHI2", "STATUS_NAMES"]
+
+# Per-sample status codes of the calibration filter.
+USED = 0
+NO_SAMPLE = 1  # no detector reading (NaN) or no reference
+INS_INVALID = 2  # INS flagged invalid (or NaN attitude): sample skipped
+FAULT = 3  # detector fault detected on this sample (out of range, stuck)
+CHI2 = 4  # rejected by the chi-square gate
+STATUS_NAMES = ("used", "no_sample", "ins_invalid", "fault", "chi2")
+
+
+@njit(cache=True)
+def run_filter(x, P, y, H, dt, status, r_white, r_corr_gate, r_corr_update, q_diag, gate, x_hist, sigma_hist, nis_out):
+    """Run the calibration filter over a flight, in place.
+
+    Parameters
+    ----------
+    x : ndarray, shape (12,)
+        Parameter estimate x1..x12, updated in place (start: prior mean).
+    P : ndarray, shape (12, 12)
+        Covariance, updated in place (start: prior covariance).
+    y : ndarray, shape (N, 3)
+        Pseudo-measurement ``b_r - C_nb b_ref`` (nT).
+    H : ndarray, shape (N, 3, 12)
+        Measurement Jacobian per sample.
+    dt : ndarray, shape (N,)
+        Time since the previous sample (s); ``dt[0]`` is ignored.
+    status : ndarray, shape (N,), int8
+        In: USED for samples to process, another code for samples to skip.
+        Out: CHI2 where the gate rejected the sample.
+    r_white : float
+        Variance of the white part of the residual per axis (nT^2).
+    r_corr_gate, r_corr_update : ndarray, shape (N,)
+        Variance of the correlated part per axis, for the gate (true per-sample
+        variance) and for the gain (inflated by 2 tau / dt), nT^2.
+    q_diag : ndarray, shape (12,)
+        Random-walk intensity per parameter (unit^2 / s).
+    gate : float
+        Chi-square bound (3 degrees of freedom) on the NIS.
+    x_hist, sigma_hist : ndarray, shape (N, 12)
+        Out: estimate and one-sigma after each sample.
+    nis_out : ndarray, shape (N,)
+        Out: normalized innovation squared against ``S_gate`` (NaN when skipped).
+    """
+    n = x.shape[0]
+    N = y.shape[0]
+    F = np.eye(n)
+    Qd = np.zeros((n, n))
+    Hk = np.empty((3, n))
+    yk = np.empty(3)
+    Rg = np.zeros((3, 3))
+    Ru = np.zeros((3, 3))
+    S = np.empty((3, 3))
+    L = np.zeros((3, 3))
+    PHt = np.empty((n, 3))
+    for k in range(N):
+        if k > 0 and dt[k] > 0.0:
+            for i in range(n):
+                Qd[i, i] = q_diag[i] * dt[k]
+            predict(P, F, Qd)
+        if status[k] == USED:
+            for i in range(3):
+                yk[i] = y[k, i]
+                for j in range(n):
+                    Hk[i, j] = H[k, i, j]
+            # innovation z = y - H x
+            for i in range(3):
+                s = yk[i]
+                for j in range(n):
+                    s -= Hk[i, j] * x[j]
+                yk[i] = s
+            # gate against the true per-sample residual variance
+            for i in range(n):
+                for j in range(3):
+                    s = 0.0
+                    for m in range(n):
+                        s += P[i, m] * Hk[j, m]
+                    PHt[i, j] = s
+            for i in range(3):
+                for j in range(3):
+                    s = 0.0
+                    for m in range(n):
+                        s += Hk[i, m] * PHt[m, j]
+                    S[i, j] = s
+                S[i, i] += r_white + r_corr_gate[k]
+            for i in range(3):
+                for j in range(i):
+                    a = 0.5 * (S[i, j] + S[j, i])
+                    S[i, j] = a
+                    S[j, i] = a
+            if cholesky_lower(S, L):
+                nis = nis_from_cholesky(L, yk)
+            else:
+                nis = np.nan
+            nis_out[k] = nis
+            if not (nis <= gate):
+                status[k] = CHI2
+            else:
+                for i in range(3):
+                    Ru[i, i] = r_white + r_corr_update[k]
+                # the gate was applied above with the per-sample variance
+                dx = np.zeros(n)
+                nis_u, used = correct(dx, P, yk, Hk, Ru, np.inf)
+                if used:
+                    for i in range(n):
+                        x[i] += dx[i]
+                else:
+                    status[k] = CHI2
+        else:
+            nis_out[k] = np.nan
+        for i in range(n):
+            x_hist[k, i] = x[i]
+            sigma_hist[k, i] = np.sqrt(max(P[i, i], 0.0))
+    return status

@@ -1,0 +1,306 @@
+"""4-DOF ground calibration from a compass swing, before first flight (paper §5).
+
+The aircraft stands level and is turned through headings; the INS (or a surveyed
+compass rose) gives the attitude. From such a swing the stacked Jacobian of the
+twelve-parameter model has rank 9 (docs/calibration.md, "Why four"). We estimate the
+four that dominate the heading error and stay robust::
+
+    theta = (x1, x2, x3, delta)      x = T theta,  x7 = delta, x10 = -delta
+
+the three hard-iron biases and the heading misalignment ``delta`` (a rotation of the
+detector about body z, rad). The other eight stay zero; their prior uncertainty, the
+unknown crustal anomaly at the site and the INS attitude error are carried into the
+stored 12x12 covariance by linear propagation ("consider" covariance), so that the
+first flight's in-flight filter and the estimator see honest sigmas.
+
+The estimate is robust least squares (iteratively reweighted: samples with
+residuals beyond ``outlier_k`` robust sigmas are rejected, as the chi-square gate of
+the in-flight filter does) with the same storage rule and file as in flight.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from sahrs.calibration.inflight import (
+    CalibrationResult,
+    CalibrationSettings,
+    Excitation,
+    _date_str,
+    _longest_run_s,
+    detector_faults,
+    plausibility_problems,
+)
+from sahrs.calibration.model import N_PARAMS, PARAM_NAMES, Calibration, measurement_jacobian
+from sahrs.calibration.reference import ins_attitude, reference_field_n, residual_stats
+from sahrs.errors import InputError
+from sahrs.rotation import dcm_from_euler, euler_from_dcm
+
+__all__ = ["GroundSettings", "ground_calibrate", "ground_transform", "GROUND_DOF"]
+
+GROUND_DOF = ("x1_bias_x", "x2_bias_y", "x3_bias_z", "heading_misalignment")
+_DEG = np.pi / 180.0
+
+
+def ground_transform() -> np.ndarray:
+    """T (12, 4): the twelve parameters from the four ground degrees of freedom."""
+    T = np.zeros((N_PARAMS, 4))
+    T[0, 0] = T[1, 1] = T[2, 2] = 1.0
+    T[6, 3] = 1.0  # x7 = M[0, 1] = delta
+    T[9, 3] = -1.0  # x10 = M[1, 0] = -delta
+    return T
+
+
+def _complement() -> np.ndarray:
+    """U (12, 8): the parameters not estimated, so that x = T theta + U c."""
+    U = np.zeros((N_PARAMS, 8))
+    for j, k in enumerate((3, 4, 5, 7, 8, 10, 11)):
+        U[k, j] = 1.0
+    U[6, 7] = U[9, 7] = 1.0  # symmetric part (x7 + x10) / 2
+    return U
+
+
+@dataclass(frozen=True)
+class GroundSettings:
+    """Ground-calibration tuning and checks (defaults in docs/calibration.md).
+
+    ``prior_scale_sigma``, ``prior_misalign_sigma``: uncertainty of the eight
+    parameters not estimated (uncalibrated detector). ``sensor_noise_nT``;
+    ``site_anomaly_sigma_nT``: unknown local anomaly when the reference is IGRF (use
+    ``surveyed_field_sigma_nT`` when a surveyed field is given); ``ins_heading_sigma_deg``,
+    ``ins_tilt_sigma_deg``: constant INS (or compass-rose) attitude errors.
+    Checks: ``min_duration_s``, ``heading_sectors``/``min_heading_sectors``/
+    ``min_sector_dwell_s``, ``max_tilt_deg`` (level ground), ``outlier_k``,
+    ``max_rejected_fraction``, ``max_bias_sigma_nT``, ``max_misalign_sigma_deg``,
+    ``max_ins_invalid_fraction``.
+    """
+
+    prior_scale_sigma: float = 0.03
+    prior_misalign_sigma: float = 0.02
+    sensor_noise_nT: float = 50.0
+    site_anomaly_sigma_nT: float = 300.0
+    surveyed_field_sigma_nT: float = 30.0
+    ins_heading_sigma_deg: float = 0.2
+    ins_tilt_sigma_deg: float = 0.05
+    min_duration_s: float = 60.0
+    heading_sectors: int = 12
+    min_heading_sectors: int = 8
+    min_sector_dwell_s: float = 2.0
+    max_tilt_deg: float = 5.0
+    outlier_k: float = 5.0
+    max_rejected_fraction: float = 0.05
+    max_bias_sigma_nT: float = 600.0
+    max_misalign_sigma_deg: float = 2.0
+    max_ins_invalid_fraction: float = 0.2
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _reference_b(C_bn, field_n):
+    return np.einsum("nji,nj->ni", C_bn, field_n)
+
+
+def ground_calibrate(
+    record,
+    settings: GroundSettings | None = None,
+    *,
+    field_n_nT=None,
+    previous: Calibration | None = None,
+    plausibility: CalibrationSettings | None = None,
+    swing: str | None = None,
+) -> CalibrationResult:
+    """4-DOF ground calibration from a swing record.
+
+    Parameters
+    ----------
+    record : FlightRecord
+        Raw detector readings and the attitude (``ins``: INS or compass-rose headings
+        with the aircraft level) at the site's position and date.
+    settings : GroundSettings, optional
+    field_n_nT : array_like, shape (3,), optional
+        Surveyed local field at the compass rose (NED, nT); IGRF otherwise.
+    previous : Calibration, optional
+        The calibration that stays if this one is refused (reported only).
+    plausibility : CalibrationSettings, optional
+        Bounds for the plausibility check (shared with the in-flight rule).
+    swing : str, optional
+        Name for the provenance.
+
+    Returns
+    -------
+    CalibrationResult
+        ``calibration.kind == "ground"``; ``trace`` is None.
+    """
+    s = settings or GroundSettings()
+    sensors = record.sensors
+    n = len(sensors)
+    if n < 10:
+        raise InputError(f"swing record has {n} samples: too few to calibrate")
+    t = np.asarray(sensors.time_s, float)
+    mag = np.asarray(sensors.mag_b_nT, float)
+    C_bn, ins_valid = ins_attitude(record.ins, n)
+    field_n = reference_field_n(sensors, field_n_nT)
+    have = np.all(np.isfinite(mag), axis=1)
+    fault, fault_problems = detector_faults(t, mag, plausibility)
+    ok = have & ~fault & ins_valid
+    ref_b = _reference_b(C_bn, field_n)
+    y = mag - ref_b
+    H = measurement_jacobian(np.where(have[:, None], mag, 0.0))
+    T = ground_transform()
+    A_all = H @ T  # (N, 3, 4)
+
+    # robust least squares (IRLS with hard rejection)
+    use = ok.copy()
+    theta = np.zeros(4)
+    for _ in range(8):
+        if np.count_nonzero(use) < 10:
+            break
+        A = A_all[use].reshape(-1, 4)
+        b = y[use].reshape(-1)
+        theta, *_ = np.linalg.lstsq(A, b, rcond=None)
+        r = y - np.einsum("nij,j->ni", A_all, theta)
+        rn = np.linalg.norm(r, axis=1)
+        med = np.median(rn[ok]) if np.any(ok) else 0.0
+        sigma_r = max(1.4826 * np.median(np.abs(rn[ok] - med)) + med / 1.5, s.sensor_noise_nT)
+        new_use = ok & (rn <= med + s.outlier_k * sigma_r)
+        if np.array_equal(new_use, use):
+            break
+        use = new_use
+    n_use = int(np.count_nonzero(use))
+    x = T @ theta
+
+    # covariance: white noise + constant site anomaly + INS attitude errors + the
+    # eight parameters not estimated (consider covariance), propagated linearly.
+    cov = np.full((N_PARAMS, N_PARAMS), np.nan)
+    cov_theta = np.full((4, 4), np.nan)
+    if n_use >= 10:
+        A = A_all[use].reshape(-1, 4)
+        AtA_inv = np.linalg.inv(A.T @ A)
+        G = AtA_inv @ A.T  # theta error = G e (e stacked residual errors)
+        cov_theta = s.sensor_noise_nT**2 * AtA_inv
+        # constant NED anomaly a: e_k = -C_nb,k a
+        Ca = -np.swapaxes(C_bn[use], 1, 2).reshape(-1, 3)
+        sa = s.surveyed_field_sigma_nT if field_n_nT is not None else s.site_anomaly_sigma_nT
+        Ga = G @ Ca
+        cov_theta += sa**2 * Ga @ Ga.T
+        # constant INS attitude errors: e_k = -d(C_nb f)/d(angle) * err
+        roll, pitch, heading = euler_from_dcm(C_bn[use])
+        f_u = field_n[use]
+        eps = 1e-6
+        for which, sig in ((0, s.ins_tilt_sigma_deg), (1, s.ins_tilt_sigma_deg), (2, s.ins_heading_sigma_deg)):
+            ang = [roll.copy(), pitch.copy(), heading.copy()]
+            ang[which] = ang[which] + eps
+            d = (_reference_b(dcm_from_euler(*ang), f_u) - ref_b[use]) / eps
+            g = G @ (-d.reshape(-1))
+            cov_theta += (sig * _DEG) ** 2 * np.outer(g, g)
+        U = _complement()
+        Sc = np.diag(np.r_[np.full(3, s.prior_scale_sigma**2), np.full(4, s.prior_misalign_sigma**2),
+                           s.prior_misalign_sigma**2 / 2.0])
+        HU = (H[use] @ U).reshape(-1, 8)
+        Bc = T @ (G @ HU) - U  # x_hat - x = Bc c + T (G e)
+        cov = Bc @ Sc @ Bc.T + T @ cov_theta @ T.T
+        cov = 0.5 * (cov + cov.T)
+
+    cal = Calibration(params=x, covariance=cov, kind="ground", provenance={})
+    res_raw = residual_stats(y, use)
+    res_after = residual_stats(cal.apply(mag) - ref_b, use)
+    res_prev = residual_stats(previous.apply(mag) - ref_b, use) if previous is not None else None
+
+    # excitation (heading sectors) and level check
+    roll, pitch, heading = euler_from_dcm(C_bn)
+    dt = np.r_[0.0, np.diff(t)]
+    sector = np.floor(np.mod(heading, 2 * np.pi) / (2 * np.pi / s.heading_sectors)).astype(int) % s.heading_sectors
+    dwell = np.bincount(sector[use], weights=dt[use], minlength=s.heading_sectors) if n_use else np.zeros(s.heading_sectors)
+    n_sec = int(np.count_nonzero(dwell >= s.min_sector_dwell_s))
+    r_deg = roll[use] / _DEG if n_use else np.zeros(1)
+    p_deg = pitch[use] / _DEG if n_use else np.zeros(1)
+    exc = Excitation(n_sec, s.heading_sectors, float(np.ptp(r_deg)), float(np.ptp(p_deg)))
+
+    reasons: list[str] = []
+    duration = float(t[-1] - t[0])
+    checks: dict = {"duration_s": duration}
+    if duration < s.min_duration_s:
+        reasons.append(f"swing too short: {duration:.0f} s < {s.min_duration_s:.0f} s required")
+    frac_ins = float(np.count_nonzero(~ins_valid) / n)
+    checks["ins_invalid_fraction"] = frac_ins
+    if frac_ins > s.max_ins_invalid_fraction:
+        reasons.append(f"INS invalid {100 * frac_ins:.0f}% of the swing (max {100 * s.max_ins_invalid_fraction:.0f}%)")
+    reasons.extend(fault_problems)
+    tilt = float(np.max(np.hypot(r_deg, p_deg))) if n_use else 0.0
+    checks["max_tilt_deg"] = tilt
+    if tilt > s.max_tilt_deg:
+        reasons.append(f"aircraft not level: tilt up to {tilt:.1f} deg > {s.max_tilt_deg:g} deg (a ground swing is level)")
+    n_ok = int(np.count_nonzero(ok))
+    frac_rej = (n_ok - n_use) / max(n_ok, 1)
+    checks["rejected_fraction"] = frac_rej
+    if frac_rej > s.max_rejected_fraction:
+        reasons.append(
+            f"repeated innovation failures: {100 * frac_rej:.1f}% of the samples rejected as outliers "
+            f"(max {100 * s.max_rejected_fraction:.0f}%)"
+        )
+    checks.update(exc.to_dict())
+    if n_sec < s.min_heading_sectors:
+        reasons.append(
+            f"insufficient heading coverage: {n_sec} of {s.heading_sectors} heading sectors held for "
+            f">= {s.min_sector_dwell_s:g} s (need {s.min_heading_sectors})"
+        )
+    # Sigma bounds apply to what the swing determines (the four combinations, from
+    # noise, site anomaly and INS error); the stored covariance adds the prior of the
+    # eight parameters the swing cannot see.
+    sig = np.sqrt(np.clip(np.diag(cov), 0, None)) if np.all(np.isfinite(cov)) else np.full(N_PARAMS, np.inf)
+    sig_theta = np.sqrt(np.clip(np.diag(cov_theta), 0, None)) if np.all(np.isfinite(cov_theta)) else np.full(4, np.inf)
+    checks["sigma"] = sig.tolist()
+    checks["sigma_estimated"] = sig_theta.tolist()
+    checks["heading_misalignment_sigma_deg"] = float(sig_theta[3] / _DEG)
+    loose = [
+        f"{GROUND_DOF[k]} {sig_theta[k]:.3g} nT > {s.max_bias_sigma_nT:g} nT"
+        for k in range(3)
+        if not sig_theta[k] <= s.max_bias_sigma_nT
+    ]
+    if not sig_theta[3] <= s.max_misalign_sigma_deg * _DEG:
+        loose.append(f"heading_misalignment {sig_theta[3] / _DEG:.2f} deg > {s.max_misalign_sigma_deg:g} deg")
+    if loose:
+        reasons.append("parameters not determined well enough (sigma above bound): " + ", ".join(loose))
+    reasons.extend(plausibility_problems(x, plausibility))
+    stored = not reasons
+
+    status_counts = {
+        "used": n_use,
+        "no_sample": int(np.count_nonzero(~have)),
+        "ins_invalid": int(np.count_nonzero(have & ~fault & ~ins_valid)),
+        "fault": int(np.count_nonzero(have & fault)),
+        "outlier": n_ok - n_use,
+    }
+    provenance = {
+        "method": "ground swing, 4-DOF least squares (x1, x2, x3, heading misalignment; paper section 5)",
+        "flight": str(swing or record.meta.get("name") or record.meta.get("source") or "unnamed swing"),
+        "flight_date": _date_str(sensors),
+        "duration_s": duration,
+        "samples": int(n),
+        "samples_used": n_use,
+        "status_counts": status_counts,
+        "reference": "surveyed field" if field_n_nT is not None else "IGRF",
+        "heading_misalignment_deg": float(theta[3] / _DEG),
+        "estimated": list(GROUND_DOF),
+        "estimated_sigma": [float(v) for v in sig_theta],
+        "residuals_raw": res_raw.to_dict(),
+        "residuals_after": res_after.to_dict(),
+        "excitation": exc.to_dict(),
+        "settings": s.to_dict(),
+    }
+    cal = Calibration(params=x, covariance=cov, kind="ground", provenance=provenance)
+    return CalibrationResult(
+        calibration=cal,
+        stored=stored,
+        reasons=tuple(reasons),
+        previous=previous,
+        residuals_raw=res_raw,
+        residuals_previous=res_prev,
+        residuals_after=res_after,
+        excitation=exc,
+        trace=None,
+        checks=checks,
+    )

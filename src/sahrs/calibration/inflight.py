@@ -1,0 +1,631 @@
+"""In-flight magnetic detector calibration and the storage rule (paper §5).
+
+:func:`calibrate_inflight` runs the 12-state Kalman filter of
+:mod:`sahrs.calibration.filter` through a whole flight against the INS attitude and
+IGRF, then applies the storage rule: the new calibration is to be stored (and used
+from the *next* flight) only if the flight was long enough, the excitation sufficient,
+no failure occurred and the parameters are plausible. Otherwise the previous
+calibration stays, and :attr:`CalibrationResult.reasons` says exactly why.
+
+This module is core: it reads a :class:`sahrs.data.FlightRecord` and writes nothing.
+Files are :mod:`sahrs.io.calfile`'s business.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from sahrs.calibration import filter as _kf
+from sahrs.calibration.model import N_PARAMS, PARAM_NAMES, Calibration, measurement_jacobian
+from sahrs.calibration.reference import (
+    ResidualStats,
+    ground_speed_m_s,
+    ins_attitude,
+    reference_field_n,
+    residual_stats,
+)
+from sahrs.errors import InputError
+from sahrs.rotation import euler_from_dcm
+
+__all__ = [
+    "CalibrationSettings",
+    "CalibrationResult",
+    "Excitation",
+    "FilterTrace",
+    "calibrate_inflight",
+    "plausibility_problems",
+    "predicted_field_sigma",
+    "detector_faults",
+]
+
+_DEG = np.pi / 180.0
+
+
+@dataclass(frozen=True)
+class CalibrationSettings:
+    """Tuning of the in-flight filter and thresholds of the storage rule.
+
+    Defaults are documented (and justified) in docs/calibration.md. Units are in the
+    names; angles in degrees here because these are user-facing thresholds.
+
+    Prior and drift
+        ``prior_bias_sigma_nT``, ``prior_matrix_sigma``: one-sigma prior with no previous
+        calibration (uncalibrated detector: hard iron up to ~10^4 nT, scale and
+        misalignment of a few percent). ``drift_bias_sigma_nT``, ``drift_matrix_sigma``:
+        added in quadrature to the previous calibration's covariance to start a flight
+        (aging between flights). ``q_bias_nT2_s``, ``q_matrix_1_s``: random-walk
+        intensity during a flight.
+    Noise
+        ``sensor_noise_nT`` (white, per axis), ``anomaly_sigma_nT`` (crustal anomaly that
+        IGRF lacks, per axis), ``anomaly_correlation_m`` (its correlation length along
+        the track), ``ins_attitude_sigma_deg`` (INS attitude error), ``min_speed_m_s``
+        (floor for the correlation time ``L / v``), ``gate_chi2`` (3-dof gate).
+    Storage rule
+        ``min_duration_s``; INS: ``max_ins_invalid_fraction``, ``max_ins_gap_s``;
+        innovation failures: ``max_rejected_fraction``, ``max_rejection_run_s``;
+        detector: ``field_range_nT``, ``stuck_s``, ``max_missing_fraction``,
+        ``max_missing_gap_s``; excitation: ``heading_sectors`` (12 of 30 deg),
+        ``min_heading_sectors``, ``min_sector_dwell_s``, ``min_roll_span_deg``,
+        ``min_pitch_span_deg``; sigma bounds ``max_bias_sigma_nT``,
+        ``max_matrix_sigma`` (per parameter) and ``max_field_sigma_nT`` (predicted rms
+        error of the calibrated reading, vector length, over the flight's attitudes:
+        the bias and the z-column of M are strongly correlated, so this is the bound
+        that matters); plausibility ``max_abs_bias_nT``, ``max_abs_scale``,
+        ``max_abs_misalign``.
+    """
+
+    prior_bias_sigma_nT: float = 20000.0
+    prior_matrix_sigma: float = 0.2
+    drift_bias_sigma_nT: float = 200.0
+    drift_matrix_sigma: float = 0.003
+    q_bias_nT2_s: float = 0.01
+    q_matrix_1_s: float = 1e-10
+    sensor_noise_nT: float = 50.0
+    anomaly_sigma_nT: float = 300.0
+    anomaly_correlation_m: float = 10000.0
+    ins_attitude_sigma_deg: float = 0.1
+    min_speed_m_s: float = 20.0
+    gate_chi2: float = 21.11  # chi-square, 3 dof, p = 1e-4
+    # storage rule
+    min_duration_s: float = 600.0
+    max_ins_invalid_fraction: float = 0.2
+    max_ins_gap_s: float = 60.0
+    max_rejected_fraction: float = 0.05
+    max_rejection_run_s: float = 10.0
+    field_range_nT: tuple = (5000.0, 150000.0)
+    stuck_s: float = 2.0
+    max_missing_fraction: float = 0.1
+    max_missing_gap_s: float = 10.0
+    heading_sectors: int = 12
+    min_heading_sectors: int = 8
+    min_sector_dwell_s: float = 5.0
+    min_roll_span_deg: float = 20.0
+    min_pitch_span_deg: float = 3.0
+    max_bias_sigma_nT: float = 1500.0
+    max_matrix_sigma: float = 0.03
+    max_field_sigma_nT: float = 200.0
+    max_abs_bias_nT: float = 30000.0
+    max_abs_scale: float = 0.3
+    max_abs_misalign: float = 0.2
+    adaptive_noise: bool = True
+    lrv_blocks_s: tuple = (20.0, 40.0, 80.0)
+    lrv_safety: float = 1.5
+
+    def __post_init__(self):
+        lo, hi = self.field_range_nT
+        if not (0 < lo < hi):
+            raise InputError(f"field_range_nT must be (low, high) with 0 < low < high, got {self.field_range_nT}")
+        for name in ("sensor_noise_nT", "anomaly_sigma_nT", "anomaly_correlation_m", "min_speed_m_s", "gate_chi2"):
+            if not (getattr(self, name) > 0):
+                raise InputError(f"calibration setting {name} must be > 0, got {getattr(self, name)}")
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["field_range_nT"] = list(self.field_range_nT)
+        d["lrv_blocks_s"] = list(self.lrv_blocks_s)
+        return d
+
+
+@dataclass(frozen=True)
+class Excitation:
+    """How well the flight excites the twelve parameters.
+
+    ``heading_sectors``: number of 360/n-degree heading sectors with at least the
+    minimum dwell of used samples; ``roll_span_deg`` / ``pitch_span_deg``: the 2nd-98th
+    percentile spread of the INS roll / pitch over the used samples.
+    """
+
+    heading_sectors: int
+    heading_sectors_total: int
+    roll_span_deg: float
+    pitch_span_deg: float
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class FilterTrace:
+    """Per-sample diagnostics of the calibration filter.
+
+    time_s (N,); params, sigma (N, 12) after each sample; innovation_nT (N, 3) (the
+    paper's z before the update, NaN when skipped); nis (N,) against the per-sample
+    residual variance; status (N,) int8 codes of :mod:`sahrs.calibration.filter`
+    (``STATUS_NAMES``).
+    """
+
+    time_s: np.ndarray
+    params: np.ndarray
+    sigma: np.ndarray
+    innovation_nT: np.ndarray
+    nis: np.ndarray
+    status: np.ndarray
+
+    def counts(self) -> dict:
+        return {name: int(np.count_nonzero(self.status == code)) for code, name in enumerate(_kf.STATUS_NAMES)}
+
+
+@dataclass(frozen=True)
+class CalibrationResult:
+    """Outcome of a calibration (in flight or ground).
+
+    Attributes
+    ----------
+    calibration : Calibration
+        What was learned from this record (whether or not it is to be stored).
+    stored : bool
+        The storage rule's decision: True if ``calibration`` is to be stored and used
+        from the next flight.
+    reasons : tuple of str
+        Why it is refused (empty when stored); every failed check, one line each.
+    previous : Calibration or None
+        The calibration in use before; it stays when ``stored`` is False.
+    residuals_raw, residuals_previous, residuals_after : ResidualStats
+        Reading minus reference field in body axes: raw (uncalibrated), with the
+        previous calibration (None without one) and with the new calibration, over
+        the samples the filter used.
+    excitation : Excitation
+    trace : FilterTrace or None
+        Per-sample diagnostics (in-flight filter only).
+    checks : dict
+        Name -> measured value of every storage-rule check (JSON-able).
+    """
+
+    calibration: Calibration
+    stored: bool
+    reasons: tuple
+    previous: Calibration | None
+    residuals_raw: ResidualStats
+    residuals_previous: ResidualStats | None
+    residuals_after: ResidualStats
+    excitation: Excitation
+    trace: FilterTrace | None = None
+    checks: dict = field(default_factory=dict)
+
+    @property
+    def next_calibration(self) -> Calibration | None:
+        """The calibration to use from the next flight (new if stored, else previous)."""
+        return self.calibration if self.stored else self.previous
+
+
+def plausibility_problems(params, settings: CalibrationSettings | None = None) -> list[str]:
+    """Messages for parameters outside the plausible ranges (empty if all plausible)."""
+    s = settings or CalibrationSettings()
+    p = np.asarray(params, float)
+    out = []
+    if p.shape != (N_PARAMS,) or not np.all(np.isfinite(p)):
+        return [f"parameters must be 12 finite numbers, got {p.shape} {p}"]
+    for k in range(N_PARAMS):
+        if k < 3:
+            bound, unit, v = s.max_abs_bias_nT, " nT", p[k]
+        elif k < 6:
+            bound, unit, v = s.max_abs_scale, "", p[k]
+        else:
+            bound, unit, v = s.max_abs_misalign, "", p[k]
+        if abs(v) > bound:
+            out.append(f"implausible {PARAM_NAMES[k]} = {v:.6g}{unit} (|value| must be <= {bound:g}{unit})")
+    return out
+
+
+def _filter_pass(x0, P0, y, H, dt, status_in, r_white, r_gate, r_update, q, s):
+    n = y.shape[0]
+    x = x0.copy()
+    P = P0.copy()
+    x_hist = np.empty((n, N_PARAMS))
+    sig_hist = np.empty((n, N_PARAMS))
+    nis = np.full(n, np.nan)
+    status = status_in.copy()
+    _kf.run_filter(
+        x, P, np.ascontiguousarray(y), np.ascontiguousarray(H), dt, status, float(r_white),
+        np.ascontiguousarray(r_gate, dtype=float), np.ascontiguousarray(r_update, dtype=float), q,
+        float(s.gate_chi2), x_hist, sig_hist, nis,
+    )
+    return x, P, x_hist, sig_hist, nis, status
+
+
+def _long_run_variance(t, resid, used, s):
+    """Per-sample variance and long-run variance (nT^2, nT^2 s) of the residual.
+
+    Batch means: the flight is cut into blocks of ``B`` seconds; the variance of the
+    block means times ``B`` estimates the spectral density at zero frequency (what
+    governs how fast a correlated error averages out). The largest value over the
+    block lengths of ``s.lrv_blocks_s`` with at least 8 blocks is taken, and the
+    largest over the three axes (the filter's R is isotropic). None if too few data.
+    """
+    if np.count_nonzero(used) < 100:
+        return None
+    r = resid[used]
+    tu = t[used]
+    var_inst = float(np.max(np.mean(r**2, axis=0)))
+    best = None
+    for B in s.lrv_blocks_s:
+        blk = np.floor((tu - tu[0]) / B).astype(int)
+        nb = int(blk.max()) + 1
+        if nb < 8:
+            continue
+        counts = np.bincount(blk, minlength=nb)
+        good = counts >= max(3, 0.5 * np.median(counts))
+        if np.count_nonzero(good) < 8:
+            continue
+        lrv_axes = []
+        for a in range(3):
+            means = np.bincount(blk, weights=r[:, a], minlength=nb)[good] / counts[good]
+            lrv_axes.append(B * float(np.mean(means**2)))
+        v = max(lrv_axes)
+        best = v if best is None else max(best, v)
+    if best is None:
+        return None
+    return var_inst, best
+
+
+def predicted_field_sigma(covariance, H) -> float:
+    """Predicted rms length (nT) of the calibrated-reading error ``H dx`` over samples.
+
+    ``sqrt(mean_k trace(H_k P H_k^T))`` for Jacobians ``H`` (K, 3, 12).
+    """
+    H = np.asarray(H, float)
+    if H.ndim == 2:
+        H = H[None]
+    P = np.asarray(covariance, float)
+    # trace(H P H^T) = sum_ij (H P)_ij H_ij
+    tr = np.einsum("kij,jl,kil->k", H, P, H)
+    return float(np.sqrt(np.mean(np.clip(tr, 0, None))))
+
+
+def _runs(mask, t):
+    """(start, stop) index pairs of True runs in mask, stop exclusive."""
+    m = np.asarray(mask, bool)
+    if not np.any(m):
+        return []
+    d = np.diff(np.r_[0, m.astype(np.int8), 0])
+    starts = np.flatnonzero(d == 1)
+    stops = np.flatnonzero(d == -1)
+    return list(zip(starts, stops))
+
+
+def _longest_run_s(mask, t):
+    best, where = 0.0, None
+    n = len(t)
+    for a, b in _runs(mask, t):
+        t0 = t[a - 1] if a > 0 else t[a]
+        t1 = t[b] if b < n else t[b - 1]
+        if t1 - t0 > best:
+            best, where = float(t1 - t0), float(t[a])
+    return best, where
+
+
+def detector_faults(time_s, mag_raw_nT, settings: CalibrationSettings | None = None):
+    """Detect detector faults in a raw reading.
+
+    Returns
+    -------
+    fault : ndarray, shape (N,), bool
+        Samples to exclude (magnitude out of range, reading stuck).
+    problems : list of str
+        One message per fault kind found (empty when none).
+    """
+    s = settings or CalibrationSettings()
+    t = np.asarray(time_s, float)
+    b = np.asarray(mag_raw_nT, float)
+    n = len(t)
+    have = np.all(np.isfinite(b), axis=1)
+    problems = []
+    fault = np.zeros(n, bool)
+    norm = np.linalg.norm(np.where(have[:, None], b, 0.0), axis=1)
+    lo, hi = s.field_range_nT
+    bad = have & ((norm < lo) | (norm > hi))
+    if np.any(bad):
+        i = int(np.flatnonzero(bad)[0])
+        problems.append(
+            f"detector fault: field magnitude out of range [{lo:g}, {hi:g}] nT on {np.count_nonzero(bad)} samples "
+            f"(first at t={t[i]:.1f} s: {norm[i]:.0f} nT)"
+        )
+        fault |= bad
+    # stuck: exactly repeated consecutive readings (noise makes exact repeats
+    # impossible in health). Readings may be slower than the frame: compare readings.
+    idx = np.flatnonzero(have)
+    stuck_total = 0.0
+    first = None
+    if idx.size > 1:
+        same = np.all(b[idx[1:]] == b[idx[:-1]], axis=1)
+        for a, e in _runs(same, t):
+            i0, i1 = idx[a], idx[e]  # first and last reading of the stuck run
+            dur = t[i1] - t[i0]
+            if dur >= s.stuck_s:
+                fault[i0 : i1 + 1] = True
+                stuck_total += dur
+                first = first if first is not None else t[i0]
+    if first is not None:
+        problems.append(f"detector fault: reading stuck for {stuck_total:.1f} s in total (first at t={first:.1f} s)")
+    # missing readings, against the detector's own rate (median interval of readings)
+    duration = float(t[-1] - t[0]) if n > 1 else 0.0
+    if idx.size < 2:
+        problems.append("detector fault: no magnetic-detector readings in the record")
+        return fault, problems
+    period = float(np.median(np.diff(t[idx])))
+    expected = duration / period + 1.0 if period > 0 else idx.size
+    frac = max(0.0, 1.0 - idx.size / expected)
+    gaps = np.r_[t[idx[0]] - t[0], np.diff(t[idx]), t[-1] - t[idx[-1]]]
+    k = int(np.argmax(gaps))
+    gap = float(gaps[k])
+    at = float(t[0] if k == 0 else t[idx[k - 1]])
+    if frac > s.max_missing_fraction:
+        problems.append(
+            f"detector fault: {100 * frac:.0f}% of the readings missing (max {100 * s.max_missing_fraction:.0f}%)"
+        )
+    elif gap > s.max_missing_gap_s:
+        problems.append(f"detector fault: no reading for {gap:.1f} s from t={at:.1f} s (max {s.max_missing_gap_s:g} s)")
+    return fault, problems
+
+
+def _correlation_variance(sensors, C_bn, field_n, s: CalibrationSettings, dt):
+    """Per-sample correlated residual variance: (for the gate, for the gain), nT^2."""
+    f_norm = np.linalg.norm(field_n, axis=1)
+    var = s.anomaly_sigma_nT**2 + (f_norm * s.ins_attitude_sigma_deg * _DEG) ** 2
+    v = ground_speed_m_s(sensors)
+    v = np.where(np.isfinite(v), v, 0.0)
+    tau = s.anomaly_correlation_m / np.maximum(v, s.min_speed_m_s)
+    dtp = np.where(dt > 0, dt, np.median(dt[dt > 0]) if np.any(dt > 0) else 1.0)
+    inflate = np.maximum(2.0 * tau / dtp, 1.0)
+    return var, var * inflate
+
+
+def _excitation(C_bn, used, t, s: CalibrationSettings) -> Excitation:
+    roll, pitch, heading = euler_from_dcm(C_bn)
+    dt = np.r_[0.0, np.diff(t)]
+    if not np.any(used):
+        return Excitation(0, s.heading_sectors, 0.0, 0.0)
+    sector = np.floor((np.mod(heading, 2 * np.pi)) / (2 * np.pi / s.heading_sectors)).astype(int) % s.heading_sectors
+    dwell = np.bincount(sector[used], weights=dt[used], minlength=s.heading_sectors)
+    n_sec = int(np.count_nonzero(dwell >= s.min_sector_dwell_s))
+    r = roll[used] / _DEG
+    p = pitch[used] / _DEG
+    return Excitation(
+        n_sec,
+        s.heading_sectors,
+        float(np.percentile(r, 98) - np.percentile(r, 2)),
+        float(np.percentile(p, 98) - np.percentile(p, 2)),
+    )
+
+
+def _date_str(sensors) -> str | None:
+    y = np.asarray(sensors.decimal_year, float)
+    y = y[np.isfinite(y)]
+    if y.size == 0:
+        return None
+    year = float(y[0])
+    yi = int(np.floor(year))
+    start = _dt.date(yi, 1, 1)
+    days = (_dt.date(yi + 1, 1, 1) - start).days
+    return (start + _dt.timedelta(days=int((year - yi) * days))).isoformat()
+
+
+def _prior(previous: Calibration | None, s: CalibrationSettings):
+    if previous is None:
+        x0 = np.zeros(N_PARAMS)
+        P0 = np.diag(np.r_[np.full(3, s.prior_bias_sigma_nT**2), np.full(9, s.prior_matrix_sigma**2)])
+    else:
+        x0 = np.array(previous.params, float)
+        P0 = np.array(previous.covariance, float) + np.diag(
+            np.r_[np.full(3, s.drift_bias_sigma_nT**2), np.full(9, s.drift_matrix_sigma**2)]
+        )
+    return x0, P0
+
+
+def calibrate_inflight(
+    record,
+    previous: Calibration | None = None,
+    settings: CalibrationSettings | None = None,
+    *,
+    field_n_nT=None,
+    flight: str | None = None,
+) -> CalibrationResult:
+    """Calibrate the magnetic detector over one flight and decide whether to store.
+
+    Parameters
+    ----------
+    record : FlightRecord
+        Sensors (raw ``mag_b_nT``, coarse position and date) and ``ins`` (attitude,
+        validity). Truth is never read.
+    previous : Calibration, optional
+        The calibration in use. It is the filter's starting point (its covariance grown
+        by the between-flight drift) and stays in use if the new one is refused.
+    settings : CalibrationSettings, optional
+    field_n_nT : array_like, shape (3,) or (N, 3), optional
+        Reference field in NED instead of IGRF (tests, surveyed fields).
+    flight : str, optional
+        Name of the flight for the provenance (default: ``record.meta['name']`` or
+        ``record.meta['source']``).
+
+    Returns
+    -------
+    CalibrationResult
+
+    Raises
+    ------
+    CalibrationError
+        The record has no INS attitude, or no position for IGRF.
+    """
+    s = settings or CalibrationSettings()
+    sensors = record.sensors
+    n = len(sensors)
+    if n < 2:
+        raise InputError(f"flight record has {n} samples: too few to calibrate")
+    t = np.asarray(sensors.time_s, float)
+    mag = np.asarray(sensors.mag_b_nT, float)
+    C_bn, ins_valid = ins_attitude(record.ins, n)
+    field_n = reference_field_n(sensors, field_n_nT)
+    have_mag = np.all(np.isfinite(mag), axis=1)
+    fault, fault_problems = detector_faults(t, mag, s)
+
+    status = np.full(n, _kf.USED, np.int8)
+    status[~have_mag] = _kf.NO_SAMPLE
+    status[have_mag & fault] = _kf.FAULT
+    status[(status == _kf.USED) & ~ins_valid] = _kf.INS_INVALID
+
+    ref_b = np.einsum("nji,nj->ni", C_bn, field_n)  # C_nb f_n
+    y = np.where((status == _kf.USED)[:, None], mag - ref_b, 0.0)
+    H = measurement_jacobian(np.where(have_mag[:, None], mag, 0.0))
+    dt = np.r_[0.0, np.diff(t)]
+    r_white = s.sensor_noise_nT**2
+    r_gate, r_update = _correlation_variance(sensors, C_bn, field_n, s, dt)
+    q = np.r_[np.full(3, s.q_bias_nT2_s), np.full(9, s.q_matrix_1_s)]
+
+    x0, P0 = _prior(previous, s)
+    # Pass 1 with the configured noise model; pass 2 with the residual's long-run
+    # variance measured on this flight (batch means), so that the covariance is an
+    # honest bound whatever the correlation of the crustal anomaly along the track.
+    x, P, x_hist, sig_hist, nis, status_run = _filter_pass(x0, P0, y, H, dt, status, r_white, r_gate, r_update, q, s)
+    noise_model = {"pass": 1, "anomaly_sigma_nT": s.anomaly_sigma_nT, "anomaly_correlation_m": s.anomaly_correlation_m}
+    if s.adaptive_noise:
+        used1 = status_run == _kf.USED
+        resid = np.where(used1[:, None], y - np.einsum("nij,j->ni", H, x), np.nan)
+        est = _long_run_variance(t, resid, used1, s)
+        if est is not None:
+            var_inst, lrv = est
+            dtp = np.where(dt > 0, dt, np.median(dt[dt > 0]))
+            r_gate2 = np.maximum(r_gate, var_inst - r_white)
+            # correlated part of the gain variance: long-run variance / dt, never below the white part
+            r_update2 = np.maximum(s.lrv_safety * lrv / dtp - r_white, 0.0)
+            x, P, x_hist, sig_hist, nis, status_run = _filter_pass(
+                x0, P0, y, H, dt, status, r_white, r_gate2, r_update2, q, s
+            )
+            noise_model = {
+                "pass": 2,
+                "residual_sigma_nT": float(np.sqrt(var_inst)),
+                "long_run_sigma_nT_sqrt_s": float(np.sqrt(lrv)),
+                "correlation_time_s": float(lrv / (2.0 * var_inst)) if var_inst > 0 else None,
+            }
+    status = status_run
+    x_prev = np.vstack([x0[None, :], x_hist[:-1]])
+    innov = y - np.einsum("nij,nj->ni", H, x_prev)
+    processed = (status == _kf.USED) | (status == _kf.CHI2)
+    innov[~processed] = np.nan
+
+    cal_new = Calibration(params=x.copy(), covariance=0.5 * (P + P.T), kind="inflight", provenance={})
+    used = status == _kf.USED
+    res_raw = residual_stats(mag - ref_b, used)
+    res_prev = residual_stats(previous.apply(mag) - ref_b, used) if previous is not None else None
+    res_after = residual_stats(cal_new.apply(mag) - ref_b, used)
+    exc = _excitation(C_bn, used, t, s)
+
+    # ---- storage rule -------------------------------------------------------------
+    reasons: list[str] = []
+    duration = float(t[-1] - t[0])
+    checks: dict = {"duration_s": duration}
+    if duration < s.min_duration_s:
+        reasons.append(f"flight too short: {duration:.0f} s < {s.min_duration_s:.0f} s required")
+    ins_bad = ~ins_valid
+    frac_ins = float(np.count_nonzero(ins_bad) / n)
+    gap_ins, at_ins = _longest_run_s(ins_bad, t)
+    checks.update(ins_invalid_fraction=frac_ins, ins_longest_gap_s=gap_ins)
+    if frac_ins > s.max_ins_invalid_fraction:
+        reasons.append(
+            f"INS invalid {100 * frac_ins:.0f}% of the flight (max {100 * s.max_ins_invalid_fraction:.0f}%)"
+        )
+    elif gap_ins > s.max_ins_gap_s:
+        reasons.append(f"INS invalid for {gap_ins:.0f} s in a row from t={at_ins:.0f} s (max {s.max_ins_gap_s:g} s)")
+    reasons.extend(fault_problems)
+    checks["detector_fault"] = bool(fault_problems)
+    n_proc = int(np.count_nonzero(processed))
+    n_rej = int(np.count_nonzero(status == _kf.CHI2))
+    frac_rej = n_rej / max(n_proc, 1)
+    run_rej, at_rej = _longest_run_s(status == _kf.CHI2, t)
+    checks.update(rejected_fraction=frac_rej, longest_rejection_s=run_rej)
+    if frac_rej > s.max_rejected_fraction:
+        reasons.append(
+            f"repeated innovation failures: {100 * frac_rej:.1f}% of the samples rejected by the chi-square gate "
+            f"(max {100 * s.max_rejected_fraction:.0f}%)"
+        )
+    elif run_rej > s.max_rejection_run_s:
+        reasons.append(
+            f"repeated innovation failures: rejected for {run_rej:.1f} s in a row from t={at_rej:.0f} s "
+            f"(max {s.max_rejection_run_s:g} s)"
+        )
+    checks.update(exc.to_dict())
+    if exc.heading_sectors < s.min_heading_sectors:
+        reasons.append(
+            f"insufficient heading coverage: {exc.heading_sectors} of {exc.heading_sectors_total} heading sectors "
+            f"flown for >= {s.min_sector_dwell_s:g} s (need {s.min_heading_sectors})"
+        )
+    if exc.roll_span_deg < s.min_roll_span_deg:
+        reasons.append(f"insufficient attitude excitation: roll span {exc.roll_span_deg:.1f} deg < {s.min_roll_span_deg:g} deg")
+    if exc.pitch_span_deg < s.min_pitch_span_deg:
+        reasons.append(
+            f"insufficient attitude excitation: pitch span {exc.pitch_span_deg:.1f} deg < {s.min_pitch_span_deg:g} deg"
+        )
+    sig = np.sqrt(np.clip(np.diag(cal_new.covariance), 0, None))
+    checks["sigma"] = sig.tolist()
+    loose = []
+    for k in range(N_PARAMS):
+        bound = s.max_bias_sigma_nT if k < 3 else s.max_matrix_sigma
+        if sig[k] > bound:
+            loose.append(f"{PARAM_NAMES[k]} {sig[k]:.3g} > {bound:g}")
+    if loose:
+        reasons.append("parameters not determined well enough (sigma above bound): " + ", ".join(loose))
+    field_sigma = predicted_field_sigma(cal_new.covariance, H[used]) if np.any(used) else float("inf")
+    checks["field_sigma_nT"] = field_sigma
+    if not field_sigma <= s.max_field_sigma_nT:
+        reasons.append(
+            f"calibrated field not determined well enough: predicted rms error {field_sigma:.0f} nT "
+            f"> {s.max_field_sigma_nT:g} nT"
+        )
+    reasons.extend(plausibility_problems(x, s))
+    stored = not reasons
+
+    name = flight or record.meta.get("name") or record.meta.get("source") or "unnamed flight"
+    provenance = {
+        "method": "inflight 12-state Kalman filter against INS attitude and IGRF (paper section 5)",
+        "flight": str(name),
+        "flight_date": _date_str(sensors),
+        "duration_s": duration,
+        "samples": int(n),
+        "samples_used": int(np.count_nonzero(used)),
+        "status_counts": {nm: int(np.count_nonzero(status == c)) for c, nm in enumerate(_kf.STATUS_NAMES)},
+        "previous": (previous.provenance.get("flight") if previous is not None else None),
+        "residuals_raw": res_raw.to_dict(),
+        "residuals_after": res_after.to_dict(),
+        "noise_model": noise_model,
+        "mean_nis": float(np.nanmean(nis[used])) if np.any(used) else None,
+        "excitation": exc.to_dict(),
+        "settings": s.to_dict(),
+    }
+    if res_prev is not None:
+        provenance["residuals_previous"] = res_prev.to_dict()
+    cal_new = Calibration(params=cal_new.params, covariance=cal_new.covariance, kind="inflight", provenance=provenance)
+    trace = FilterTrace(t.copy(), x_hist, sig_hist, innov, nis, status)
+    return CalibrationResult(
+        calibration=cal_new,
+        stored=stored,
+        reasons=tuple(reasons),
+        previous=previous,
+        residuals_raw=res_raw,
+        residuals_previous=res_prev,
+        residuals_after=res_after,
+        excitation=exc,
+        trace=trace,
+        checks=checks,
+    )

@@ -1,0 +1,77 @@
+"""``sahrs evaluate``: errors of an estimates file against a reference, and the requirement table.
+
+Exit status: 0 when the paper's requirements (§6) hold (with ``--strict``: and our
+targets), 1 when one fails, 2 for a user error (bad file, missing column, ...).
+"""
+
+from __future__ import annotations
+
+EXIT_PASS = 0
+EXIT_FAIL = 1
+
+
+def add_reference_options(p, *, reference_required: bool = True) -> None:
+    """Options shared by evaluate, report and compare."""
+    if reference_required:
+        p.add_argument("--reference", required=True, metavar="FLIGHT.csv",
+                       help="flight record with truth (true_roll_deg ...) or INS (ins_roll_deg ...) columns")
+    p.add_argument("--reference-kind", choices=("auto", "truth", "ins"), default="auto",
+                   help="which attitude of the reference to judge against (default: truth if present, else INS)")
+    p.add_argument("--skip", type=float, default=120.0, metavar="S",
+                   help="start-up not counted, seconds after the first sample (default 120)")
+    p.add_argument("--vertical-deg", type=float, default=60.0, metavar="DEG",
+                   help="|pitch| above which roll and heading are replaced by the rotation angle (default 60)")
+    p.add_argument("--date", default=None, metavar="YYYY-MM-DD",
+                   help="flight date for IGRF when the record has no decimal_year column")
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "evaluate",
+        help="errors of estimates against a reference; paper requirements and targets, PASS/FAIL",
+        description=(
+            "Align the estimates with the reference by time and print, per segment (calm/hard), "
+            "rms and max errors of roll, pitch, heading and the rotation angle, the minute after each "
+            "hard segment, the consistency of the reported sigmas, and the paper's requirements beside "
+            "our targets. Exit status: 0 if the paper's requirements hold (with --strict: the targets "
+            "too), 1 if not, 2 on a user error."
+        ),
+    )
+    p.add_argument("estimates", metavar="ESTIMATES.csv", help="output of `sahrs run`")
+    add_reference_options(p)
+    p.add_argument("--json", action="store_true", help="print the result as JSON instead of tables")
+    p.add_argument("--strict", action="store_true", help="exit 1 also when a target (not only a paper requirement) fails")
+    p.set_defaults(func=handler)
+
+
+def load_inputs(args):
+    """(estimates, record) from the command line's files, with one-line errors."""
+    from sahrs.io.estimates import read_estimates
+    from sahrs.io.record import read_record
+
+    est = read_estimates(args.estimates)
+    record = read_record(args.reference, date=args.date)
+    return est, record
+
+
+def handler(args) -> int:
+    import json
+    from pathlib import Path
+
+    from sahrs.evaluation import evaluate
+
+    est, record = load_inputs(args)
+    result = evaluate(
+        est,
+        record,
+        skip_s=args.skip,
+        reference_kind=args.reference_kind,
+        vertical_deg=args.vertical_deg,
+        name=Path(args.estimates).name,
+    )
+    if args.json:
+        print(json.dumps(result.to_dict(), indent=2))
+    else:
+        print(result.format_table())
+    ok = result.passed("all" if args.strict else "paper")
+    return EXIT_PASS if ok else EXIT_FAIL

@@ -1,0 +1,443 @@
+"""``sahrs replay``: replay a real flight log through the estimator; errors vs the autopilot.
+
+Reads an ArduPlane ``.mat``, a PX4 2014 text folder or an OnSpeed ``.csv``
+(:mod:`sahrs.io.logs`), runs :func:`sahrs.estimator.run_batch` on the sensors only
+(never the reference), and prints the roll, pitch and heading errors against the
+autopilot's own attitude (rms, max, percentiles of the absolute error), leaving out
+frames where ``|reference pitch| > 60 deg`` (Euler roll and heading ill-defined) and
+frames before the estimator reports itself aligned, plus how often each measurement
+group was used or rejected and why.
+
+The magnetometer of these UAVs has its own errors. By default the replay first
+calibrates it with an **attitude-free** robust sphere fit of the log's own raw readings
+(hard-iron bias and one scale, scaled to the IGRF strength; :func:`sahrs.io.logs.fit_mag_sphere`),
+the counterpart of the paper's 4-DOF ground calibration that needs no INS; ``--mag-fit none``
+replays the raw readings (robustness case), ``--calibration FILE`` uses a stored calibration.
+Details and measured figures: ``docs/real-flights.md``.
+
+The library function :func:`replay` does the work; the CLI handler parses, calls it and
+formats the result.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["AxisErrors", "ReplayResult", "replay", "attitude_errors", "register", "MAG_FITS"]
+
+MAG_FITS = ("sphere", "ellipsoid", "none")
+_DEG = math.pi / 180.0
+PERCENTILES = (50, 95, 99)
+
+
+@dataclass(frozen=True)
+class AxisErrors:
+    """Statistics of one axis' error (degrees): of e and of |e|."""
+
+    n: int
+    mean_deg: float
+    rms_deg: float
+    max_deg: float
+    p50_deg: float
+    p95_deg: float
+    p99_deg: float
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def _axis_errors(err_rad) -> AxisErrors | None:
+    e = np.asarray(err_rad, dtype=float)
+    if e.size == 0:
+        return None
+    if not np.all(np.isfinite(e)):
+        inf = float("inf")
+        return AxisErrors(int(e.size), float("nan"), inf, inf, inf, inf, inf)
+    a = np.abs(e) / _DEG
+    p = np.percentile(a, PERCENTILES)
+    return AxisErrors(
+        n=int(e.size),
+        mean_deg=float(np.mean(e) / _DEG),
+        rms_deg=float(np.sqrt(np.mean(a**2))),
+        max_deg=float(np.max(a)),
+        p50_deg=float(p[0]),
+        p95_deg=float(p[1]),
+        p99_deg=float(p[2]),
+    )
+
+
+def attitude_errors(est, ins, mask):
+    """Per-frame errors (rad) ``wrap_pi(estimate - reference)``, shape (N, 3), and stats.
+
+    Parameters
+    ----------
+    est : sahrs.estimator.Estimates
+    ins : sahrs.data.InsData
+        Reference on the same frames.
+    mask : ndarray (N,) bool
+        Frames counted.
+
+    Returns
+    -------
+    (errors (N, 3) rad, {"roll": AxisErrors | None, "pitch": ..., "heading": ...})
+    """
+    from sahrs.rotation import wrap_pi
+
+    e = np.column_stack(
+        [
+            wrap_pi(np.asarray(est.roll) - ins.roll),
+            np.asarray(est.pitch) - ins.pitch,
+            wrap_pi(np.asarray(est.heading) - ins.heading),
+        ]
+    )
+    stats = {axis: _axis_errors(e[mask, i]) for i, axis in enumerate(("roll", "pitch", "heading"))}
+    return e, stats
+
+
+@dataclass(frozen=True)
+class ReplayResult:
+    """Outcome of :func:`replay` (errors in degrees at the edges of this object)."""
+
+    source: str
+    format: str
+    record: object  # FlightRecord
+    estimates: object  # Estimates
+    calibration: object | None  # Calibration used, or None (raw readings)
+    mag_fit: str
+    errors: dict  # axis -> AxisErrors | None
+    error_series: np.ndarray  # (N, 3) rad
+    counted: np.ndarray  # (N,) bool
+    frames: int
+    excluded: dict  # reason -> frames
+    usage: dict  # group -> {status name: frames}
+    notes: tuple = field(default_factory=tuple)
+
+    def to_dict(self) -> dict:
+        cal = None
+        if self.calibration is not None:
+            cal = {"kind": self.calibration.kind, "provenance": self.calibration.provenance}
+        return {
+            "source": self.source,
+            "format": self.format,
+            "frames": self.frames,
+            "duration_s": float(self.record.sensors.time_s[-1] - self.record.sensors.time_s[0]),
+            "counted_frames": int(np.count_nonzero(self.counted)),
+            "excluded": self.excluded,
+            "mag_fit": self.mag_fit,
+            "calibration": cal,
+            "errors_deg": {k: (v.to_dict() if v is not None else None) for k, v in self.errors.items()},
+            "usage": self.usage,
+            "reference": self.record.meta.get("reference", ""),
+            "date": self.record.meta.get("date", ""),
+            "notes": list(self.notes),
+        }
+
+    def format_table(self) -> str:
+        d = self.to_dict()
+        lines = [
+            f"sahrs replay: {self.source} ({self.format}), {self.frames} frames, {d['duration_s']:.1f} s, date {d['date']}",
+            f"reference: {d['reference']}",
+            f"magnetometer: {self._cal_text()}",
+            f"errors vs reference over {d['counted_frames']} frames"
+            + "".join(f"; {v} {k}" for k, v in self.excluded.items() if v)
+            + " (deg)",
+            f"  {'':8s} {'rms':>7s} {'max':>7s} {'p50':>7s} {'p95':>7s} {'p99':>7s} {'mean':>7s}",
+        ]
+        for axis in ("roll", "pitch", "heading"):
+            s = self.errors[axis]
+            if s is None:
+                lines.append(f"  {axis:8s} {'n/a':>7s}")
+                continue
+            lines.append(
+                f"  {axis:8s} {s.rms_deg:7.2f} {s.max_deg:7.2f} {s.p50_deg:7.2f} {s.p95_deg:7.2f} "
+                f"{s.p99_deg:7.2f} {s.mean_deg:+7.2f}"
+            )
+        names = sorted({k for u in self.usage.values() for k in u}, key=_status_order)
+        lines.append("measurements (frames per status):")
+        lines.append(f"  {'':6s} " + " ".join(f"{n:>11s}" for n in names))
+        for group, u in self.usage.items():
+            lines.append(f"  {group:6s} " + " ".join(f"{u.get(n, 0):11d}" for n in names))
+        lines.extend(f"note: {n}" for n in self.notes)
+        return "\n".join(lines)
+
+    def _cal_text(self) -> str:
+        if self.calibration is None:
+            return "raw readings (no calibration)"
+        prov = self.calibration.provenance or {}
+        if "residual_rms_nT" in prov:
+            return (
+                f"{prov.get('method', self.calibration.kind)}: {prov.get('samples_used', '?')} of "
+                f"{prov.get('samples', '?')} samples, strength residual {prov['residual_rms_nT']:.0f} nT rms"
+            )
+        return f"calibration file ({self.calibration.kind})"
+
+
+def _status_order(name: str) -> int:
+    from sahrs.estimator import Status
+
+    try:
+        return int(Status[name.upper()])
+    except KeyError:
+        return 99
+
+
+def _field_strength(sensors) -> float:
+    from sahrs.igrf import field_ned
+
+    alt = float(np.nanmedian(sensors.baro_alt_m)) if np.any(np.isfinite(sensors.baro_alt_m)) else 0.0
+    lat = float(np.nanmedian(sensors.lat))
+    lon = float(np.nanmedian(sensors.lon))
+    return float(np.linalg.norm(field_ned(lat, lon, alt, float(sensors.decimal_year[0]))))
+
+
+def replay(
+    record,
+    *,
+    mag_fit: str = "sphere",
+    calibration=None,
+    settings=None,
+    max_pitch_deg: float = 60.0,
+    skip_s: float = 0.0,
+    assume_beta_zero: bool = False,
+    assume_alpha_zero: bool = False,
+    tas_min_m_s: float | None = None,
+) -> ReplayResult:
+    """Replay one flight record (from :mod:`sahrs.io.logs`) through the estimator.
+
+    Parameters
+    ----------
+    record : FlightRecord
+        Sensors and the reference attitude (``ins``); the estimator sees only
+        ``record.sensors``.
+    mag_fit : {"sphere", "ellipsoid", "none"}
+        Attitude-free calibration of the raw magnetometer from this log's readings
+        (ignored when ``calibration`` is given or the log has no magnetometer).
+    calibration : Calibration, optional
+        A stored calibration to use instead.
+    settings : sahrs.estimator.Settings, optional
+        Estimator settings (defaults: the fighter-tuned ones; not tuned to these logs).
+    max_pitch_deg : float
+        Frames with ``|reference pitch|`` above this are not counted.
+    assume_beta_zero, assume_alpha_zero : bool
+        Substitute 0 for a sideslip / angle of attack the log does not record, at the
+        air-data samples (coordinated flight; alpha 0 puts the real alpha into the pitch
+        error). Off by default: the faithful replay runs with what the log has.
+    tas_min_m_s : float, optional
+        Override of ``Settings.tas_min_m_s`` (the fighter's 30 m/s air-data validity
+        bound) for the aircraft's own flight envelope.
+    skip_s : float
+        Frames in the first ``skip_s`` seconds are not counted (start-up).
+
+    Returns
+    -------
+    ReplayResult
+    """
+    from sahrs.errors import InputError
+    from sahrs.estimator import MEASUREMENTS, Status, run_batch
+
+    if mag_fit not in MAG_FITS:
+        raise InputError(f"--mag-fit must be one of {', '.join(MAG_FITS)}, got {mag_fit!r}")
+    if record.ins is None:
+        raise InputError("the record has no reference attitude (ins columns) to compare against")
+    s = record.sensors
+    have_mag = bool(np.any(np.all(np.isfinite(s.mag_b_nT), axis=1)))
+    notes = []
+    s, assumed = _substitute_air_data(s, assume_beta_zero, assume_alpha_zero)
+    notes.extend(assumed)
+    if tas_min_m_s is not None:
+        from sahrs.estimator import Settings
+
+        if not (math.isfinite(tas_min_m_s) and tas_min_m_s > 0):
+            raise InputError(f"--tas-min-m-s must be > 0, got {tas_min_m_s}")
+        settings = (settings or Settings()).replace(tas_min_m_s=float(tas_min_m_s))
+        notes.append(f"air data valid above {tas_min_m_s:g} m/s (Settings.tas_min_m_s overridden)")
+    cal_label = "file" if calibration is not None else (mag_fit if have_mag else "none")
+    if calibration is None and have_mag and mag_fit != "none":
+        from sahrs.io.logs import fit_mag_sphere
+
+        calibration = fit_mag_sphere(s.mag_b_nT, _field_strength(s), kind=mag_fit)
+    if not have_mag:
+        notes.append("no magnetometer in this log: heading is not observable (heading errors are gyro drift)")
+    if np.all(np.isnan(s.alpha)):
+        notes.append("no angle of attack: air-data pitch and load-factor roll cannot be formed")
+    elif np.all(np.isnan(s.beta)):
+        notes.append("no sideslip: air-data pitch and load-factor roll cannot be formed")
+
+    est = run_batch(s, calibration=calibration, settings=settings)
+
+    n = len(s)
+    ins = record.ins
+    aligned = np.asarray(est.aligned, dtype=bool)
+    steep = np.abs(ins.pitch) > max_pitch_deg * _DEG
+    early = s.time_s < s.time_s[0] + skip_s
+    invalid = ~np.asarray(ins.valid, dtype=bool)
+    counted = aligned & ~steep & ~early & ~invalid
+    errors, stats = attitude_errors(est, ins, counted)
+    excluded = {
+        f"|pitch|>{max_pitch_deg:g}deg": int(np.count_nonzero(steep)),
+        "not aligned": int(np.count_nonzero(~aligned)),
+        "reference invalid": int(np.count_nonzero(invalid)),
+        f"first {skip_s:g}s": int(np.count_nonzero(early)),
+    }
+    status = np.asarray(est.status)
+    usage = {}
+    for j, group in enumerate(MEASUREMENTS):
+        values, counts = np.unique(status[:, j], return_counts=True)
+        usage[group] = {Status(int(v)).name.lower(): int(c) for v, c in zip(values, counts)}
+    return ReplayResult(
+        source=str(record.meta.get("source", "")),
+        format=str(record.meta.get("format", "")),
+        record=record,
+        estimates=est,
+        calibration=calibration,
+        mag_fit=cal_label,
+        errors=stats,
+        error_series=errors,
+        counted=counted,
+        frames=n,
+        excluded=excluded,
+        usage=usage,
+        notes=tuple(notes),
+    )
+
+
+def _substitute_air_data(s, beta_zero: bool, alpha_zero: bool):
+    """Sensors with 0 in place of unrecorded alpha/beta at the air-data samples."""
+    import dataclasses
+
+    notes = []
+    changes = {}
+    air = np.isfinite(s.tas_m_s)
+    if alpha_zero and np.all(np.isnan(s.alpha)):
+        changes["alpha"] = np.where(air, 0.0, np.nan)
+        notes.append("ASSUMED alpha = 0 (not recorded): the pitch error contains the real angle of attack")
+    alpha = changes.get("alpha", s.alpha)
+    if beta_zero and np.all(np.isnan(s.beta)):
+        changes["beta"] = np.where(air | np.isfinite(alpha), 0.0, np.nan)
+        notes.append("ASSUMED beta = 0 (not recorded): coordinated flight, as the roll gate's |ny| test checks")
+    return (dataclasses.replace(s, **changes) if changes else s), notes
+
+
+# --------------------------------------------------------------------------- CLI
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "replay",
+        help="replay a real flight log through the estimator; errors vs the autopilot attitude",
+        description=(
+            "Replay an ArduPlane .mat, a PX4 2014 text folder or an OnSpeed .csv through the SAHRS "
+            "estimator (sensors only) and print the roll, pitch and heading errors against the "
+            "autopilot's own attitude (|pitch| > 60 deg left out), and how often each measurement "
+            "was used or rejected. See docs/real-flights.md."
+        ),
+    )
+    p.add_argument("log", help="log file or PX4 folder")
+    p.add_argument("--format", dest="fmt", choices=("ardupilot-mat", "px4-text", "onspeed-csv"), default=None,
+                   help="log kind (auto-detected by default)")
+    p.add_argument("--out", default=None, help="write the estimates CSV here")
+    p.add_argument("--record-out", default=None, help="write the converted sahrs flight record CSV here")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--mag-fit", choices=MAG_FITS, default="sphere",
+                   help="attitude-free calibration of the raw magnetometer from the log itself (default sphere)")
+    p.add_argument("--calibration", default=None, help="use this stored calibration file instead of a fit")
+    p.add_argument("--settings", default=None, help="estimator settings file (JSON); defaults otherwise")
+    p.add_argument("--max-pitch-deg", type=float, default=60.0, help="leave out |reference pitch| above this")
+    p.add_argument("--skip-s", type=float, default=0.0, help="leave out the first seconds (start-up)")
+    p.add_argument("--assume-beta-zero", action="store_true",
+                   help="substitute beta = 0 where the log records no sideslip (coordinated flight)")
+    p.add_argument("--assume-alpha-zero", action="store_true",
+                   help="substitute alpha = 0 where the log records no angle of attack (biases pitch by alpha)")
+    p.add_argument("--tas-min-m-s", type=float, default=None,
+                   help="air-data validity bound for this aircraft (default: the settings' 30 m/s)")
+    p.add_argument("--plot", default=None, help="save a figure (PNG) of estimate, reference and errors")
+    p.set_defaults(func=handler)
+
+
+def handler(args) -> int:
+    from sahrs.errors import InputError
+    from sahrs.io.logs import read_log
+
+    for name in ("out", "record_out", "plot"):
+        path = getattr(args, name)
+        if path is not None:
+            from pathlib import Path
+
+            if not Path(path).resolve().parent.is_dir():
+                raise InputError(f"output folder does not exist: {Path(path).parent}")
+    if not (math.isfinite(args.max_pitch_deg) and 0 < args.max_pitch_deg <= 90):
+        raise InputError(f"--max-pitch-deg must be in (0, 90], got {args.max_pitch_deg}")
+    if not (math.isfinite(args.skip_s) and args.skip_s >= 0):
+        raise InputError(f"--skip-s must be >= 0, got {args.skip_s}")
+    record = read_log(args.log, args.fmt)
+    calibration = None
+    if args.calibration:
+        from sahrs.io.calfile import load_calibration
+
+        calibration = load_calibration(args.calibration)
+    settings = None
+    if args.settings:
+        from sahrs.io.settings import load_settings
+
+        settings = load_settings(args.settings)
+    result = replay(
+        record,
+        mag_fit=args.mag_fit,
+        calibration=calibration,
+        settings=settings,
+        max_pitch_deg=args.max_pitch_deg,
+        skip_s=args.skip_s,
+        assume_beta_zero=args.assume_beta_zero,
+        assume_alpha_zero=args.assume_alpha_zero,
+        tas_min_m_s=args.tas_min_m_s,
+    )
+    if args.record_out:
+        from sahrs.io.record import write_record
+
+        write_record(args.record_out, record)
+    if args.out:
+        from sahrs.io.estimates import write_estimates
+
+        write_estimates(args.out, result.estimates)
+    if args.plot:
+        _plot(result, args.plot)
+    if args.json:
+        print(json.dumps(result.to_dict(), indent=2, allow_nan=True))
+    else:
+        print(result.format_table())
+    return 0
+
+
+def _plot(result: ReplayResult, path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from sahrs.io.atomic import atomic_write
+
+    s, ins, est = result.record.sensors, result.record.ins, result.estimates
+    t = s.time_s - s.time_s[0]
+    fig, axes = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
+    for ax, name, ref, val in zip(
+        axes[:3], ("roll", "pitch", "heading"), (ins.roll, ins.pitch, ins.heading), (est.roll, est.pitch, est.heading)
+    ):
+        ax.plot(t, np.degrees(ref), "k--", lw=0.8, label="autopilot (reference)")
+        ax.plot(t, np.degrees(np.asarray(val)), "C0", lw=0.8, label="sahrs")
+        ax.set_ylabel(f"{name} (deg)")
+    axes[0].legend(loc="upper right", fontsize=8)
+    e = np.where(result.counted[:, None], np.degrees(result.error_series), np.nan)
+    for i, name in enumerate(("roll", "pitch", "heading")):
+        axes[3].plot(t, e[:, i], lw=0.8, label=name)
+    axes[3].set_ylabel("error (deg)")
+    axes[3].set_xlabel("time since log start (s)")
+    axes[3].legend(loc="upper right", fontsize=8)
+    fig.suptitle(f"sahrs replay: {result.source}", fontsize=10)
+    fig.tight_layout()
+    with atomic_write(path, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=110)
+    plt.close(fig)

@@ -1,0 +1,929 @@
+"""The compiled frame loop of the SAHRS EKF (paper §3): one numba kernel for everything.
+
+:func:`run_frames` processes a block of frames (the whole record for the batch API, one
+frame for the streaming API) and carries everything the filter remembers in one flat
+state vector ``S`` (layout ``S_*`` below), so that streaming and batch run *the same
+code on the same numbers*. Per frame:
+
+1. propagation of C_bn with the measured rates minus the bias estimate (RK2, paper
+   §3.1, :mod:`sahrs.propagation`), covariance time update ``P <- Phi P Phi^T + Q``;
+2. auxiliary filters: hdot from barometric altitude (fading-memory alpha-beta filter)
+   when there is no rate column; smoothed airspeed and alpha rates for the roll gating;
+3. initialization without INS (first frame where pitch and roll can be formed);
+4. measurement updates: magnetic vector (every sample, disturbance test and chi-square
+   gate), air-data pitch and load-factor roll (averaging blocks, noise from the spread
+   inside the block), each folded into C_bn (paper's correction matrix), bias states;
+5. outputs.
+
+No allocation per frame: work arrays are allocated once per call. Layouts of inputs
+(``IN_*``), outputs (``O_*``) and parameters (``P_*`` from
+:data:`sahrs.estimator.settings.PARAM_NAMES`) are module constants.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from sahrs.estimator.measurements import (
+    G0,
+    euler_jacobians,
+    mag_innovation,
+    pitch_from_air_data,
+    roll_from_load_factor,
+    wrap_angle,
+)
+from sahrs.estimator.settings import PARAM_NAMES
+from sahrs.kalman import correct_work
+from sahrs.propagation import euler_from_dcm_scalar, orthonormalize_inplace, rk2_step
+
+# ----------------------------------------------------------------------------- layouts
+# inputs, one row per frame
+IN_T = 0
+IN_GYRO = 1  # 3
+IN_MAG = 4  # 3, raw nT
+IN_TAS = 7
+IN_ALPHA = 8
+IN_BETA = 9
+IN_ALT = 10
+IN_ALT_RATE = 11
+IN_NF = 12  # 3, load factor g
+IN_FIELD = 15  # 3, reference field NED nT (NaN: none)
+N_IN = 18
+
+# outputs, one column per frame: out[O_*, k]
+O_ROLL = 0
+O_PITCH = 1
+O_HEADING = 2
+O_MAG_HEADING = 3
+O_ROLL_SIGMA = 4
+O_PITCH_SIGMA = 5
+O_HEADING_SIGMA = 6
+O_GYRO_BIAS = 7  # 3
+O_MAG_BIAS = 10  # 3
+O_ALIGNED = 13
+N_OUT = 14
+
+# measurement groups
+G_MAG = 0
+G_PITCH = 1
+G_ROLL = 2
+
+# status codes (sahrs.estimator.Status)
+ST_USED = 0
+ST_NO_SAMPLE = 1
+ST_CONDITIONS = 2
+ST_CHI2 = 3
+ST_DISTURBANCE = 4
+ST_INVALID = 5
+ST_ALIGNING = 6
+
+# calibration vector: bias (3), M row-major (9), var(M) (9), var(bias) (3)
+CAL_BIAS = 0
+CAL_M = 3
+CAL_MVAR = 12
+CAL_BVAR = 21
+N_CAL = 24
+
+# filter state
+S_C = 0  # 9
+S_BIAS = 9  # 3
+S_MB = 12  # 3
+S_P = 15  # 81
+S_T = 96  # time of the last frame
+S_W = 97  # 3: last valid raw gyro sample
+S_STARTED = 100  # a frame has been seen
+S_INIT = 101  # provisional attitude exists
+S_HEADING_SET = 102
+S_BARO = 103  # alt, rate, n samples, last time
+S_TAS_F = 107  # value, rate, n, last time
+S_ALPHA_F = 111  # value, rate, n, last time
+S_REJ_START = 115  # 3: start time of the current run of chi-square rejections (NaN: none)
+S_NUSED = 118  # 3: accepted updates per group
+S_XCUM = 121  # 6: cumulative attitude and bias corrections (for block referencing)
+S_LAST_MAG_T = 127
+S_BARO_T0 = 128
+S_BLOCK = 129  # 2 blocks (pitch, roll) of B_SIZE
+B_T0 = 0
+B_FRAMES = 1
+B_N = 2
+B_SD = 3
+B_SD2 = 4
+B_ST = 5
+B_IN = 6  # 9 input sums: tas, alpha, beta, hdot, ny, nz, p, q, r
+B_X = 15  # 6 sums of XCUM
+B_SIZE = 21
+N_STATE = S_BLOCK + 2 * B_SIZE
+
+# parameters
+_PI = {name: i for i, name in enumerate(PARAM_NAMES)}
+P_GYRO_SAMPLING = _PI["gyro_sampling"]
+P_MAX_STEP = _PI["max_step"]
+P_GAP_RATE = _PI["gyro_gap_rate"]
+P_GYRO_PSD = _PI["gyro_noise_psd"]
+P_BIAS_SIGMA = _PI["gyro_bias_sigma"]
+P_BIAS_WALK = _PI["gyro_bias_walk_psd"]
+P_SCALE_PSD = _PI["scale_psd"]
+P_MAG_VAR = _PI["mag_noise_var"]
+P_FIELD_VAR = _PI["field_error_var"]
+P_FIELD_TIME = _PI["field_error_time"]
+P_MB_SIGMA = _PI["mag_bias_sigma"]
+P_MB_WALK = _PI["mag_bias_walk_psd"]
+P_STRENGTH_TOL = _PI["mag_strength_tol"]
+P_DIP_TOL = _PI["mag_dip_tol"]
+P_BLOCK = _PI["block"]
+P_BLOCK_MIN = _PI["block_min_fraction"]
+P_SPREAD_GAIN = _PI["block_spread_gain"]
+P_ALPHA_SIG = _PI["alpha_sigma"]
+P_BETA_SIG = _PI["beta_sigma"]
+P_TAS_SIG = _PI["tas_sigma"]
+P_HDOT_SIG = _PI["hdot_sigma"]
+P_NF_SIG = _PI["nf_sigma"]
+P_PITCH_FLOOR = _PI["pitch_floor"]
+P_ROLL_FLOOR = _PI["roll_floor"]
+P_BARO_TIME = _PI["baro_rate_time"]
+P_TAS_MIN = _PI["tas_min"]
+P_ALPHA_MAX = _PI["alpha_max"]
+P_NY_MAX = _PI["roll_ny_max"]
+P_BETA_MAX = _PI["roll_beta_max"]
+P_VDOT_MAX = _PI["roll_vdot_max"]
+P_ADOT_MAX = _PI["roll_alphadot_max"]
+P_P_MAX = _PI["roll_p_max"]
+P_VERTICAL = _PI["vertical_pitch"]
+P_PITCH_MAX = _PI["pitch_meas_max"]
+P_PITCH_RATE_MAX = _PI["pitch_rate_max"]
+P_SMOOTH_TIME = _PI["smooth_time"]
+P_CHI2_MAG = _PI["chi2_mag"]
+P_CHI2_ANGLE = _PI["chi2_angle"]
+P_REOPEN = _PI["reopen_after"]
+P_INIT_TILT = _PI["init_tilt_sigma"]
+P_INIT_HEADING = _PI["init_heading_sigma"]
+
+
+def new_state() -> np.ndarray:
+    """A fresh filter state (nothing seen yet)."""
+    S = np.zeros(N_STATE)
+    S[S_C : S_C + 9] = np.eye(3).ravel()
+    S[S_REJ_START : S_REJ_START + 3] = np.nan
+    S[S_LAST_MAG_T] = np.nan
+    S[S_BLOCK + B_T0] = np.nan
+    S[S_BLOCK + B_SIZE + B_T0] = np.nan
+    return S
+
+
+# ------------------------------------------------------------------ small compiled helpers
+
+
+@njit(cache=True)
+def _fading_filter(S, i, z, t, tau):
+    """Critically damped alpha-beta (fading-memory) tracker of value and rate, in S[i:i+4]."""
+    n = S[i + 2]
+    if n == 0.0:
+        S[i] = z
+        S[i + 1] = 0.0
+    else:
+        dt = t - S[i + 3]
+        if dt <= 0.0:
+            return
+        th = math.exp(-dt / tau)
+        a = 1.0 - th * th
+        b = (1.0 - th) * (1.0 - th)
+        xp = S[i] + S[i + 1] * dt
+        r = z - xp
+        S[i] = xp + a * r
+        S[i + 1] = S[i + 1] + b * r / dt
+    S[i + 2] = n + 1.0
+    S[i + 3] = t
+
+
+@njit(cache=True)
+def _fold(C, bias, mb, x, S, Ct):
+    """Apply the error state (paper §3.1): C <- C (I - [x]x), re-orthonormalize; zero x."""
+    x0, x1, x2 = x[0], x[1], x[2]
+    for i in range(3):
+        c0, c1, c2 = C[i, 0], C[i, 1], C[i, 2]
+        # row(C) (I - [x]x), (I - [x]x) = [[1, x2, -x1], [-x2, 1, x0], [x1, -x0, 1]]
+        Ct[i, 0] = c0 - c1 * x2 + c2 * x1
+        Ct[i, 1] = c0 * x2 + c1 - c2 * x0
+        Ct[i, 2] = -c0 * x1 + c1 * x0 + c2
+    orthonormalize_inplace(Ct)
+    C[:, :] = Ct
+    for j in range(3):
+        bias[j] += x[3 + j]
+        mb[j] += x[6 + j]
+    for j in range(6):
+        S[S_XCUM + j] += x[j]
+    for j in range(9):
+        x[j] = 0.0
+
+
+@njit(cache=True)
+def _quad3(J, P):
+    """J P[0:3,0:3] J^T for a (3,) row."""
+    s = 0.0
+    for i in range(3):
+        for j in range(3):
+            s += J[i] * P[i, j] * J[j]
+    return s
+
+
+@njit(cache=True)
+def _predict(P, C_dummy, w, dt, prm, gap, Phi_a, Phi_b, M):
+    """P <- Phi P Phi^T + Q for the error dynamics dx_att/dt = -[w]x x_att + x_bias + noise.
+
+    Phi = [[A, B, 0], [0, I, 0], [0, 0, I]], A = exp(-[w]x dt), B = int_0^dt exp(-[w]x s) ds,
+    both by their series to second order in |w| dt (the order of the RK2 propagation).
+    """
+    wx, wy, wz = w[0] * dt, w[1] * dt, w[2] * dt
+    # K = [w dt]x ; A = I - K + K^2/2 ; B = dt (I - K/2 + K^2/6)
+    A = Phi_a
+    M[0, 0] = 0.0
+    M[0, 1] = -wz
+    M[0, 2] = wy
+    M[1, 0] = wz
+    M[1, 1] = 0.0
+    M[1, 2] = -wx
+    M[2, 0] = -wy
+    M[2, 1] = wx
+    M[2, 2] = 0.0
+    for i in range(3):
+        for j in range(3):
+            k2 = M[i, 0] * M[0, j] + M[i, 1] * M[1, j] + M[i, 2] * M[2, j]
+            e = 1.0 if i == j else 0.0
+            A[i, j] = e - M[i, j] + 0.5 * k2
+            Phi_b[i, j] = dt * (e - 0.5 * M[i, j] + k2 / 6.0)
+    # rows 0-2 of Phi P: T = A P[0:3, :] + B P[3:6, :]   (3 x 9), stored in M[0:3, :]
+    for i in range(3):
+        for j in range(9):
+            s = 0.0
+            for k in range(3):
+                s += A[i, k] * P[k, j] + Phi_b[i, k] * P[3 + k, j]
+            M[i, j] = s
+    # P_aa = T[:, 0:3] A^T + T[:, 3:6] B^T ; P_ab = T[:, 3:6] ; P_am = T[:, 6:9]
+    for i in range(3):
+        for j in range(i, 3):
+            s = 0.0
+            for k in range(3):
+                s += M[i, k] * A[j, k] + M[i, 3 + k] * Phi_b[j, k]
+            P[i, j] = s
+            P[j, i] = s
+        for j in range(3, 9):
+            P[i, j] = M[i, j]
+            P[j, i] = M[i, j]
+    # Q (Van Loan to first order in each noise; isotropic parts are rotation invariant)
+    qg = prm[P_GYRO_PSD]
+    qb = prm[P_BIAS_WALK]
+    qs = prm[P_SCALE_PSD]
+    for i in range(3):
+        qa = qg + qs * w[i] * w[i]
+        if gap:
+            qa += prm[P_GAP_RATE] ** 2 * dt
+        P[i, i] += qa * dt + qb * dt * dt * dt / 3.0
+        P[i, 3 + i] += qb * dt * dt / 2.0
+        P[3 + i, i] += qb * dt * dt / 2.0
+        P[3 + i, 3 + i] += qb * dt
+        P[6 + i, 6 + i] += prm[P_MB_WALK] * dt
+
+
+@njit(cache=True)
+def _level_heading(roll, pitch, b, f):
+    """Heading that rotates the levelled body field b onto the horizontal IGRF field f."""
+    cf, sf = math.cos(roll), math.sin(roll)
+    ct, st = math.cos(pitch), math.sin(pitch)
+    # C_level = Ry(pitch) Rx(roll): C_bn with heading zero
+    bn = ct * b[0] + sf * st * b[1] + cf * st * b[2]
+    be = cf * b[1] - sf * b[2]
+    return wrap_angle(math.atan2(f[1], f[0]) - math.atan2(be, bn))
+
+
+@njit(cache=True)
+def _dcm(roll, pitch, heading, C):
+    cf, sf = math.cos(roll), math.sin(roll)
+    ct, st = math.cos(pitch), math.sin(pitch)
+    cp, sp = math.cos(heading), math.sin(heading)
+    C[0, 0] = ct * cp
+    C[0, 1] = sf * st * cp - cf * sp
+    C[0, 2] = cf * st * cp + sf * sp
+    C[1, 0] = ct * sp
+    C[1, 1] = sf * st * sp + cf * cp
+    C[1, 2] = cf * st * sp - sf * cp
+    C[2, 0] = -st
+    C[2, 1] = sf * ct
+    C[2, 2] = cf * ct
+
+
+@njit(cache=True)
+def _inv3(A, out):
+    det = (
+        A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])
+        - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
+        + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0])
+    )
+    if abs(det) < 1e-14:
+        return False
+    out[0, 0] = (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1]) / det
+    out[0, 1] = (A[0, 2] * A[2, 1] - A[0, 1] * A[2, 2]) / det
+    out[0, 2] = (A[0, 1] * A[1, 2] - A[0, 2] * A[1, 1]) / det
+    out[1, 0] = (A[1, 2] * A[2, 0] - A[1, 0] * A[2, 2]) / det
+    out[1, 1] = (A[0, 0] * A[2, 2] - A[0, 2] * A[2, 0]) / det
+    out[1, 2] = (A[0, 2] * A[1, 0] - A[0, 0] * A[1, 2]) / det
+    out[2, 0] = (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]) / det
+    out[2, 1] = (A[0, 1] * A[2, 0] - A[0, 0] * A[2, 1]) / det
+    out[2, 2] = (A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]) / det
+    return True
+
+
+@njit(cache=True)
+def _set_attitude_cov(C, P, var_e, Mb, prm, J, Jinv, T):
+    """P_att from Euler-error covariance ``var_e`` (3,) and its bias sensitivity ``Mb`` (3, 3).
+
+    Euler error e = Mb x_b + n, n ~ N(0, diag(var_e)); x_att = -J^-1 e with J the Euler
+    Jacobian (x_att -> Euler), so P_att = J^-1 (Mb P_b Mb^T + N) J^-T, P_att,b = -J^-1 Mb P_b.
+    """
+    euler_jacobians(C, J[0], J[1], J[2])
+    if not _inv3(J, Jinv):
+        return False
+    # E = Mb Pbb Mb^T + diag(var_e)
+    for i in range(3):
+        for j in range(3):
+            s = 0.0
+            for k in range(3):
+                for m in range(3):
+                    s += Mb[i, k] * P[3 + k, 3 + m] * Mb[j, m]
+            T[i, j] = s + (var_e[i] if i == j else 0.0)
+    for i in range(3):
+        for j in range(3):
+            s = 0.0
+            for k in range(3):
+                for m in range(3):
+                    s += Jinv[i, k] * T[k, m] * Jinv[j, m]
+            P[i, j] = s
+    # cross with bias: -Jinv Mb Pbb
+    for i in range(3):
+        for j in range(3):
+            s = 0.0
+            for k in range(3):
+                for m in range(3):
+                    s += Jinv[i, k] * Mb[k, m] * P[3 + m, 3 + j]
+            P[i, 3 + j] = -s
+            P[3 + j, i] = -s
+        for j in range(6, 9):
+            P[i, j] = 0.0
+            P[j, i] = 0.0
+    return True
+
+
+@njit(cache=True)
+def _scale_rows(P, f):
+    """Scale the attitude and gyro-bias rows/columns of P by sqrt(f) (gate re-opening)."""
+    r = math.sqrt(f)
+    for i in range(9):
+        for j in range(9):
+            a = r if i < 6 else 1.0
+            b = r if j < 6 else 1.0
+            P[i, j] *= a * b
+
+
+@njit(cache=True)
+def _sensor_fd_var(kind, tas, alpha, beta, hdot, ny, nz, p, q, r, roll, prm, drate):
+    """Variance of a block measurement from the sensors' systematic errors (central differences)."""
+    var = 0.0
+    for which in range(5):
+        if which == 0:
+            h, sig = 1e-5, prm[P_ALPHA_SIG]
+        elif which == 1:
+            h, sig = 1e-5, prm[P_BETA_SIG]
+        elif which == 2:
+            h, sig = 1e-3, prm[P_TAS_SIG]
+        elif which == 3:
+            h, sig = 1e-4, (prm[P_HDOT_SIG] if kind == 0 else prm[P_NF_SIG])
+        else:
+            h, sig = 1e-5, prm[P_NF_SIG]
+        if kind == 0 and which == 4:
+            continue
+        v0 = 0.0
+        v1 = 0.0
+        for side in range(2):
+            d = h if side == 0 else -h
+            a_, b_, v_, hd_, ny_, nz_ = alpha, beta, tas, hdot, ny, nz
+            if which == 0:
+                a_ += d
+            elif which == 1:
+                b_ += d
+            elif which == 2:
+                v_ += d
+            elif which == 3:
+                if kind == 0:
+                    hd_ += d
+                else:
+                    ny_ += d
+            else:
+                nz_ += d
+            if kind == 0:
+                val, _ = pitch_from_air_data(v_, a_, b_, hd_, roll)
+            else:
+                val = roll_from_load_factor(v_, a_, b_, ny_, nz_, p, q, r, drate)
+            if side == 0:
+                v0 = val
+            else:
+                v1 = val
+        dv = wrap_angle(v0 - v1) / (2.0 * h)
+        if math.isfinite(dv):
+            var += (dv * sig) ** 2
+    return var
+
+
+# ----------------------------------------------------------------------------- the kernel
+
+
+@njit(cache=True)
+def run_frames(inp, prm, cal, S, out, C_out, status, nis):
+    """Run the EKF over ``inp`` (N, N_IN) from state ``S`` (updated in place).
+
+    Writes ``out`` (N_OUT, N), ``C_out`` (N, 9), ``status`` (N, 3) int8 and ``nis`` (N, 3).
+    """
+    n = inp.shape[0]
+    # ---- work arrays (allocated once per call)
+    C = np.empty((3, 3))
+    Ct = np.empty((3, 3))
+    P = np.empty((9, 9))
+    bias = np.empty(3)
+    mb = np.empty(3)
+    x = np.zeros(9)
+    w = np.empty(3)
+    wa = np.empty(3)
+    Phi_a = np.empty((3, 3))
+    Phi_b = np.empty((3, 3))
+    M39 = np.empty((3, 9))
+    y3 = np.empty(3)
+    H3 = np.empty((3, 9))
+    R3 = np.zeros((3, 3))
+    y1 = np.empty(1)
+    H1 = np.empty((1, 9))
+    R1 = np.empty((1, 1))
+    PHt3 = np.empty((9, 3))
+    S3 = np.empty((3, 3))
+    L3 = np.empty((3, 3))
+    K3 = np.empty((9, 3))
+    w3 = np.empty(3)
+    PHt1 = np.empty((9, 1))
+    S1 = np.empty((1, 1))
+    L1 = np.empty((1, 1))
+    K1 = np.empty((9, 1))
+    w1 = np.empty(1)
+    bcal = np.empty(3)
+    fvec = np.empty(3)
+    drate = np.empty(3)
+    J = np.empty((3, 3))
+    Jinv = np.empty((3, 3))
+    T33 = np.empty((3, 3))
+    Mb = np.zeros((3, 3))
+    var_e = np.empty(3)
+    Jr = np.empty(3)
+    Jp = np.empty(3)
+    Jh = np.empty(3)
+    Mcal = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            Mcal[i, j] = cal[CAL_M + 3 * i + j]
+    # ---- load state
+    for i in range(3):
+        for j in range(3):
+            C[i, j] = S[S_C + 3 * i + j]
+        bias[i] = S[S_BIAS + i]
+        mb[i] = S[S_MB + i]
+    for i in range(9):
+        for j in range(9):
+            P[i, j] = S[S_P + 9 * i + j]
+    instantaneous = prm[P_GYRO_SAMPLING] == 1.0
+
+    for k in range(n):
+        t = inp[k, IN_T]
+        for g in range(3):
+            nis[k, g] = np.nan
+        # ---------------------------------------------------------- 1. propagation
+        g_ok = True
+        for j in range(3):
+            if not math.isfinite(inp[k, IN_GYRO + j]):
+                g_ok = False
+        dt = 0.0
+        if S[S_STARTED] == 1.0:
+            dt = t - S[S_T]
+            if not (dt > 0.0):
+                dt = 0.0
+        if g_ok:
+            for j in range(3):
+                wa[j] = (S[S_W + j] if instantaneous else inp[k, IN_GYRO + j]) - bias[j]
+                w[j] = inp[k, IN_GYRO + j] - bias[j]
+            if S[S_STARTED] == 0.0 or S[S_W] != S[S_W]:
+                for j in range(3):
+                    wa[j] = w[j]
+        else:
+            for j in range(3):
+                w[j] = S[S_W + j] - bias[j] if math.isfinite(S[S_W + j]) else 0.0
+                wa[j] = w[j]
+        if S[S_INIT] == 1.0 and dt > 0.0:
+            nsub = int(math.ceil(dt / prm[P_MAX_STEP]))
+            if nsub < 1:
+                nsub = 1
+            h = dt / nsub
+            for _ in range(nsub):
+                rk2_step(C, wa, w, h, Ct)
+                orthonormalize_inplace(Ct)
+                C[:, :] = Ct
+                _predict(P, C, w, h, prm, not g_ok, Phi_a, Phi_b, M39)
+                for j in range(3):
+                    wa[j] = w[j]
+        if g_ok:
+            for j in range(3):
+                S[S_W + j] = inp[k, IN_GYRO + j]
+        S[S_STARTED] = 1.0
+        S[S_T] = t
+        # body rate (bias-corrected) for the measurements
+        p_, q_, r_ = w[0], w[1], w[2]
+
+        # ---------------------------------------------------------- 2. auxiliary filters
+        alt = inp[k, IN_ALT]
+        if math.isfinite(alt):
+            if S[S_BARO + 2] == 0.0:
+                S[S_BARO_T0] = t
+            _fading_filter(S, S_BARO, alt, t, prm[P_BARO_TIME])
+        tas = inp[k, IN_TAS]
+        alpha = inp[k, IN_ALPHA]
+        beta = inp[k, IN_BETA]
+        air_new = math.isfinite(tas) and math.isfinite(alpha)
+        if air_new:
+            _fading_filter(S, S_TAS_F, tas, t, prm[P_SMOOTH_TIME])
+            _fading_filter(S, S_ALPHA_F, alpha, t, prm[P_SMOOTH_TIME])
+        hdot = inp[k, IN_ALT_RATE]
+        if not math.isfinite(hdot):
+            hdot = np.nan
+            # the filter has settled after two time constants of samples
+            if S[S_BARO + 2] >= 3.0 and t - S[S_BARO + 3] < 1.0 and t - S[S_BARO_T0] >= 2.0 * prm[P_BARO_TIME]:
+                hdot = S[S_BARO + 1]
+        ny = inp[k, IN_NF + 1]
+        nz = inp[k, IN_NF + 2]
+
+        # ---------------------------------------------------------- 3. sample validity
+        # pitch sample
+        pitch_state = ST_NO_SAMPLE
+        if air_new:
+            if not math.isfinite(beta):
+                pitch_state = ST_INVALID
+            elif not math.isfinite(hdot):
+                pitch_state = ST_NO_SAMPLE
+            elif tas < prm[P_TAS_MIN] or abs(alpha) > prm[P_ALPHA_MAX] or abs(beta) > prm[P_ALPHA_MAX] or abs(hdot) >= tas:
+                pitch_state = ST_INVALID
+            else:
+                pitch_state = ST_USED
+        roll_state = ST_NO_SAMPLE
+        if air_new and math.isfinite(ny) and math.isfinite(nz):
+            if not (math.isfinite(beta) and g_ok):
+                roll_state = ST_INVALID
+            elif tas < prm[P_TAS_MIN] or abs(alpha) > prm[P_ALPHA_MAX] or abs(beta) > prm[P_ALPHA_MAX]:
+                roll_state = ST_INVALID
+            else:
+                roll_state = ST_USED
+                smooth_ok = S[S_TAS_F + 2] >= 3.0
+                if (
+                    abs(ny) > prm[P_NY_MAX]
+                    or abs(beta) > prm[P_BETA_MAX]
+                    or abs(p_) > prm[P_P_MAX]
+                    or not smooth_ok
+                    or abs(S[S_TAS_F + 1]) > prm[P_VDOT_MAX]
+                    or abs(S[S_ALPHA_F + 1]) > prm[P_ADOT_MAX]
+                ):
+                    roll_state = ST_CONDITIONS
+
+        # ---------------------------------------------------------- 4. initialization
+        mag_ok = True
+        for j in range(3):
+            if not (math.isfinite(inp[k, IN_MAG + j])):
+                mag_ok = False
+        field_ok = True
+        for j in range(3):
+            fvec[j] = inp[k, IN_FIELD + j]
+            if not math.isfinite(fvec[j]):
+                field_ok = False
+        if mag_ok:
+            for i in range(3):
+                bcal[i] = (
+                    inp[k, IN_MAG + i]
+                    - cal[CAL_BIAS + i]
+                    - (Mcal[i, 0] * inp[k, IN_MAG] + Mcal[i, 1] * inp[k, IN_MAG + 1] + Mcal[i, 2] * inp[k, IN_MAG + 2])
+                )
+        if S[S_INIT] == 0.0 and pitch_state == ST_USED and roll_state == ST_USED:
+            phi0 = roll_from_load_factor(tas, alpha, beta, ny, nz, p_, q_, r_, drate)
+            th0, dth = pitch_from_air_data(tas, alpha, beta, hdot, phi0)
+            if math.isfinite(phi0) and math.isfinite(th0) and abs(th0) < prm[P_VERTICAL]:
+                psi0 = 0.0
+                hs = 0.0
+                if mag_ok and field_ok:
+                    for j in range(3):
+                        y3[j] = bcal[j] - mb[j]
+                    psi0 = _level_heading(phi0, th0, y3, fvec)
+                    hs = 1.0
+                _dcm(phi0, th0, psi0, C)
+                for i in range(9):
+                    for j in range(9):
+                        P[i, j] = 0.0
+                for i in range(3):
+                    P[3 + i, 3 + i] = prm[P_BIAS_SIGMA] ** 2
+                    P[6 + i, 6 + i] = prm[P_MB_SIGMA] ** 2 + cal[CAL_BVAR + i]
+                # Euler errors: roll = phi_m(w_m - b) errs by drate . x_b; pitch via d theta/d phi;
+                # heading from the levelled field via its roll and pitch sensitivities.
+                dpsi_dphi = 0.0
+                dpsi_dth = 0.0
+                if hs == 1.0:
+                    e = 1e-6
+                    dpsi_dphi = wrap_angle(_level_heading(phi0 + e, th0, y3, fvec) - psi0) / e
+                    dpsi_dth = wrap_angle(_level_heading(phi0, th0 + e, y3, fvec) - psi0) / e
+                for j in range(3):
+                    Mb[0, j] = drate[j]
+                    Mb[1, j] = dth * drate[j]
+                    Mb[2, j] = (dpsi_dphi + dpsi_dth * dth) * drate[j]
+                vt = prm[P_INIT_TILT] ** 2
+                var_e[0] = vt
+                var_e[1] = vt
+                var_e[2] = prm[P_INIT_HEADING] ** 2 + (dpsi_dphi**2 + dpsi_dth**2) * vt
+                if hs == 0.0:
+                    var_e[2] = math.pi**2
+                if _set_attitude_cov(C, P, var_e, Mb, prm, J, Jinv, T33):
+                    S[S_INIT] = 1.0
+                    S[S_HEADING_SET] = hs
+
+        # ---------------------------------------------------------- 5. measurement updates
+        aligned_now = S[S_NUSED + G_PITCH] > 0 and S[S_NUSED + G_ROLL] > 0 and S[S_HEADING_SET] == 1.0
+        st_mag = ST_NO_SAMPLE
+        if mag_ok:
+            if not field_ok:
+                st_mag = ST_INVALID
+            elif S[S_INIT] == 0.0:
+                st_mag = ST_ALIGNING
+            elif S[S_HEADING_SET] == 0.0:
+                # first magnetic sample after an initialization without one: set heading
+                for j in range(3):
+                    y3[j] = bcal[j] - mb[j]
+                ro, pi_, he = euler_from_dcm_scalar(C)
+                psi0 = _level_heading(ro, pi_, y3, fvec)
+                euler_jacobians(C, Jr, Jp, Jh)
+                vr = _quad3(Jr, P)
+                vp = _quad3(Jp, P)
+                _dcm(ro, pi_, psi0, C)
+                for i in range(3):
+                    for j in range(3):
+                        Mb[i, j] = 0.0
+                var_e[0] = vr
+                var_e[1] = vp
+                var_e[2] = prm[P_INIT_HEADING] ** 2
+                if _set_attitude_cov(C, P, var_e, Mb, prm, J, Jinv, T33):
+                    S[S_HEADING_SET] = 1.0
+                st_mag = ST_ALIGNING
+            else:
+                bnorm = 0.0
+                fnorm = 0.0
+                for j in range(3):
+                    y3[j] = bcal[j] - mb[j]
+                    bnorm += y3[j] ** 2
+                    fnorm += fvec[j] ** 2
+                bnorm = math.sqrt(bnorm)
+                fnorm = math.sqrt(fnorm)
+                st_mag = ST_USED
+                if fnorm <= 0.0 or bnorm <= 0.0:
+                    st_mag = ST_INVALID
+                elif abs(bnorm - fnorm) > prm[P_STRENGTH_TOL] * fnorm:
+                    st_mag = ST_DISTURBANCE
+                elif aligned_now:
+                    down = C[2, 0] * y3[0] + C[2, 1] * y3[1] + C[2, 2] * y3[2]
+                    dip_m = math.asin(max(-1.0, min(1.0, down / bnorm)))
+                    dip_f = math.asin(max(-1.0, min(1.0, fvec[2] / fnorm)))
+                    tilt = math.sqrt(max(P[0, 0] + P[1, 1], 0.0))
+                    if abs(dip_m - dip_f) > prm[P_DIP_TOL] + 3.0 * tilt:
+                        st_mag = ST_DISTURBANCE
+                if st_mag == ST_USED:
+                    mag_innovation(C, bcal, mb, fvec, y3, H3)
+                    dtm = t - S[S_LAST_MAG_T] if S[S_LAST_MAG_T] == S[S_LAST_MAG_T] else 1.0 / 30.0
+                    if not (dtm > 0.0):
+                        dtm = 1.0 / 30.0
+                    infl = prm[P_FIELD_TIME] / dtm
+                    if infl < 1.0:
+                        infl = 1.0
+                    base = prm[P_MAG_VAR] + prm[P_FIELD_VAR] * infl
+                    # calibration matrix uncertainty: var((dM b)_i) = sum_j var(M_ij) b_j^2 (body), isotropic
+                    vc = 0.0
+                    for i in range(3):
+                        for j in range(3):
+                            vc += cal[CAL_MVAR + 3 * i + j] * bcal[j] * bcal[j]
+                    vc = vc / 3.0 * infl
+                    for i in range(3):
+                        R3[i, i] = base + vc
+                    gate = prm[P_CHI2_MAG] if aligned_now else np.inf
+                    st_mag = _gated_update(
+                        x, P, y3, H3, R3, gate, t, S, G_MAG, prm, nis, k, PHt3, S3, L3, K3, w3, 3.0
+                    )
+                    if st_mag == ST_USED:
+                        _fold(C, bias, mb, x, S, Ct)
+                    if not aligned_now:
+                        st_mag = ST_ALIGNING
+            S[S_LAST_MAG_T] = t
+
+        st_pitch = pitch_state
+        st_roll = roll_state
+        if S[S_INIT] == 1.0:
+            ro, pi_, he = euler_from_dcm_scalar(C)
+            omag = math.sqrt(p_ * p_ + q_ * q_ + r_ * r_)
+            # -- pitch sample -> block
+            if pitch_state == ST_USED:
+                if abs(pi_) > prm[P_PITCH_MAX] or omag > prm[P_PITCH_RATE_MAX]:
+                    st_pitch = ST_CONDITIONS
+                else:
+                    th, dth = pitch_from_air_data(tas, alpha, beta, hdot, ro)
+                    if math.isfinite(th):
+                        _accumulate(S, S_BLOCK, t, wrap_angle(th - pi_), tas, alpha, beta, hdot, ny, nz, p_, q_, r_)
+                    else:
+                        st_pitch = ST_INVALID
+            if roll_state == ST_USED:
+                if abs(pi_) > prm[P_VERTICAL]:
+                    st_roll = ST_CONDITIONS
+                else:
+                    ph = roll_from_load_factor(tas, alpha, beta, ny, nz, p_, q_, r_, drate)
+                    if math.isfinite(ph):
+                        _accumulate(S, S_BLOCK + B_SIZE, t, wrap_angle(ph - ro), tas, alpha, beta, hdot, ny, nz, p_, q_, r_)
+                    else:
+                        st_roll = ST_INVALID
+            # -- block completion
+            for blk in range(2):
+                base_i = S_BLOCK + blk * B_SIZE
+                t0 = S[base_i + B_T0]
+                if t0 == t0:
+                    S[base_i + B_FRAMES] += 1.0
+                    if t - t0 >= prm[P_BLOCK] - 0.5 * max(dt, 1e-6):
+                        res = _finish_block(
+                            blk, S, base_i, C, t, prm, x, P, y1, H1, R1, nis, k, aligned_now, drate,
+                            Jr, Jp, Jh, PHt1, S1, L1, K1, w1,
+                        )  # fmt: skip
+                        if res == ST_USED:
+                            _fold(C, bias, mb, x, S, Ct)
+                        if res >= 0:
+                            if blk == 0:
+                                st_pitch = res
+                            else:
+                                st_roll = res
+                        S[base_i + B_T0] = np.nan
+        aligned_now = S[S_NUSED + G_PITCH] > 0 and S[S_NUSED + G_ROLL] > 0 and S[S_HEADING_SET] == 1.0
+        if not aligned_now:
+            st_mag = ST_ALIGNING
+            st_pitch = ST_ALIGNING
+            st_roll = ST_ALIGNING
+        status[k, G_MAG] = st_mag
+        status[k, G_PITCH] = st_pitch
+        status[k, G_ROLL] = st_roll
+
+        # ---------------------------------------------------------- 6. outputs
+        if S[S_INIT] == 1.0:
+            ro, pi_, he = euler_from_dcm_scalar(C)
+            out[O_ROLL, k] = ro
+            out[O_PITCH, k] = pi_
+            out[O_HEADING, k] = he
+            if field_ok:
+                out[O_MAG_HEADING, k] = wrap_angle(he - math.atan2(fvec[1], fvec[0]))
+            else:
+                out[O_MAG_HEADING, k] = np.nan
+            euler_jacobians(C, Jr, Jp, Jh)
+            out[O_ROLL_SIGMA, k] = math.sqrt(max(_quad3(Jr, P), 0.0))
+            out[O_PITCH_SIGMA, k] = math.sqrt(max(_quad3(Jp, P), 0.0))
+            out[O_HEADING_SIGMA, k] = math.sqrt(max(_quad3(Jh, P), 0.0)) if S[S_HEADING_SET] == 1.0 else math.pi
+            for j in range(3):
+                out[O_GYRO_BIAS + j, k] = bias[j]
+                out[O_MAG_BIAS + j, k] = mb[j]
+            for i in range(3):
+                for j in range(3):
+                    C_out[k, 3 * i + j] = C[i, j]
+        else:
+            for j in range(N_OUT):
+                out[j, k] = np.nan
+            for j in range(9):
+                C_out[k, j] = np.nan
+        out[O_ALIGNED, k] = 1.0 if aligned_now else 0.0
+
+    # ---- store state
+    for i in range(3):
+        for j in range(3):
+            S[S_C + 3 * i + j] = C[i, j]
+        S[S_BIAS + i] = bias[i]
+        S[S_MB + i] = mb[i]
+    for i in range(9):
+        for j in range(9):
+            S[S_P + 9 * i + j] = P[i, j]
+
+
+@njit(cache=True)
+def _accumulate(S, b, t, d, tas, alpha, beta, hdot, ny, nz, p, q, r):
+    if S[b + B_T0] != S[b + B_T0]:
+        S[b + B_T0] = t
+        for j in range(1, B_SIZE):
+            S[b + j] = 0.0
+    S[b + B_N] += 1.0
+    S[b + B_SD] += d
+    S[b + B_SD2] += d * d
+    S[b + B_ST] += t
+    S[b + B_IN + 0] += tas
+    S[b + B_IN + 1] += alpha
+    S[b + B_IN + 2] += beta
+    S[b + B_IN + 3] += hdot if hdot == hdot else 0.0
+    S[b + B_IN + 4] += ny
+    S[b + B_IN + 5] += nz
+    S[b + B_IN + 6] += p
+    S[b + B_IN + 7] += q
+    S[b + B_IN + 8] += r
+    for j in range(6):
+        S[b + B_X + j] += S[S_XCUM + j]
+
+
+@njit(cache=True)
+def _gated_update(x, P, y, H, R, gate, t, S, g, prm, nis, k, PHt, Sm, L, K, wv, dof):
+    """Chi-square-gated update with re-opening after a sustained run of rejections."""
+    val, used = correct_work(x, P, y, H, R, gate, PHt, Sm, L, K, wv)
+    nis[k, g] = val
+    if used:
+        S[S_REJ_START + g] = np.nan
+        S[S_NUSED + g] += 1.0
+        return ST_USED
+    if not (val == val):
+        return ST_INVALID
+    r0 = S[S_REJ_START + g]
+    if r0 != r0:
+        S[S_REJ_START + g] = t
+        return ST_CHI2
+    if t - r0 >= prm[P_REOPEN]:
+        # re-open: make the rejected innovation plausible by scaling up the attitude and
+        # gyro-bias covariance, then apply it without the gate.
+        f = val / dof
+        if f < 1.0:
+            f = 1.0
+        _scale_rows(P, f)
+        val2, used2 = correct_work(x, P, y, H, R, np.inf, PHt, Sm, L, K, wv)
+        S[S_REJ_START + g] = np.nan
+        if used2:
+            S[S_NUSED + g] += 1.0
+            return ST_USED
+        return ST_INVALID
+    return ST_CHI2
+
+
+@njit(cache=True)
+def _finish_block(blk, S, b, C, t, prm, x, P, y1, H1, R1, nis, k, aligned, drate, Jr, Jp, Jh, PHt, Sm, L, K, wv):
+    """Turn an averaging block into one scalar update. Returns a status (or -1: none)."""
+    nb = S[b + B_N]
+    frames = S[b + B_FRAMES]
+    if nb < 2.0 or nb < prm[P_BLOCK_MIN] * frames:
+        return ST_CONDITIONS
+    mean_d = S[b + B_SD] / nb
+    var_d = (S[b + B_SD2] - nb * mean_d * mean_d) / (nb - 1.0)
+    if var_d < 0.0:
+        var_d = 0.0
+    tbar = S[b + B_ST] / nb
+    tas = S[b + B_IN + 0] / nb
+    alpha = S[b + B_IN + 1] / nb
+    beta = S[b + B_IN + 2] / nb
+    hdot = S[b + B_IN + 3] / nb
+    ny = S[b + B_IN + 4] / nb
+    nz = S[b + B_IN + 5] / nb
+    p = S[b + B_IN + 6] / nb
+    q = S[b + B_IN + 7] / nb
+    r = S[b + B_IN + 8] / nb
+    ro, pi_, he = euler_from_dcm_scalar(C)
+    euler_jacobians(C, Jr, Jp, Jh)
+    for j in range(9):
+        H1[0, j] = 0.0
+    if blk == 0:
+        th, dth = pitch_from_air_data(tas, alpha, beta, hdot, ro)
+        if not math.isfinite(th):
+            return ST_INVALID
+        for j in range(3):
+            H1[0, j] = Jp[j] - dth * Jr[j]
+        floor = prm[P_PITCH_FLOOR]
+    else:
+        ph = roll_from_load_factor(tas, alpha, beta, ny, nz, p, q, r, drate)
+        if not math.isfinite(ph):
+            return ST_INVALID
+        for j in range(3):
+            H1[0, j] = Jr[j]
+            H1[0, 3 + j] = drate[j]
+        floor = prm[P_ROLL_FLOOR]
+    # refer the block mean to the current nominal state: corrections applied since each
+    # sample, and the attitude drift a bias error causes since the mean sample time.
+    corr = 0.0
+    for j in range(6):
+        corr += H1[0, j] * (S[S_XCUM + j] - S[b + B_X + j] / nb)
+    y1[0] = mean_d - corr
+    lag = t - tbar
+    for j in range(3):
+        H1[0, 3 + j] -= H1[0, j] * lag
+    spec = _sensor_fd_var(blk, tas, alpha, beta, hdot, ny, nz, p, q, r, ro, prm, drate)
+    R1[0, 0] = prm[P_SPREAD_GAIN] * var_d / nb + spec + floor * floor
+    gate = prm[P_CHI2_ANGLE] if aligned else np.inf
+    g = G_PITCH if blk == 0 else G_ROLL
+    return _gated_update(x, P, y1, H1, R1, gate, t, S, g, prm, nis, k, PHt, Sm, L, K, wv, 1.0)

@@ -1,0 +1,198 @@
+"""The five measurements of the SAHRS EKF (paper §3.2) and their analytic Jacobians.
+
+Error state (paper §3.1), 9 elements, layout :data:`ATT`, :data:`GYRO_BIAS`,
+:data:`MAG_BIAS`:
+
+* ``x[ATT]``: small attitude correction in body axes, applied as the paper's matrix
+  ``C_bn <- C_bn (I - [x]x)`` (:func:`sahrs.rotation.small_rotation_paper`);
+* ``x[GYRO_BIAS]``: gyro-bias correction (rad/s), ``b <- b + x``;
+* ``x[MAG_BIAS]``: residual magnetic-bias correction (nT), ``m <- m + x``.
+
+Every measurement is written as ``0 = g(true state, data) + noise`` or ``z = h(state)``
+and linearized about the current estimate, ``H = dg/dx`` at ``x = 0``. The derivations
+are in ``docs/estimator.md``; ``tests/test_measurements.py`` checks each H against
+central finite differences of the nonlinear functions.
+
+Magnetic vector (3 measurements)
+    The IGRF field ``f_n`` is the measurement, ``h(x) = C_bn(x) (b_m - m(x))`` the
+    prediction, with ``b_m`` the calibrated detector reading (paper §5). Innovation
+    ``y = f_n - C_bn (b_m - m)`` (the paper's ``z`` with the opposite sign);
+    ``H = [C_bn [b_m - m]x, 0, -C_bn]``.
+Air-data pitch (1)
+    ``theta_m`` from ``sin(gamma) = hdot/|V|`` and the kinematic relation of the
+    velocity vector in body axes, solved exactly for theta (the paper's
+    ``asin(hdot/|V|) + alpha cos(phi) + beta sin(phi)`` is its small-angle form); the
+    estimated roll enters, so ``g(x) = theta(x) - theta_m(phi(x))``.
+Load-factor roll (1)
+    ``phi_m = atan2(g ny + r u - p w, g nz + p v - q u)`` from rows y and z of the
+    equation of motion (the derivation restores ``q`` in the denominator that the paper's
+    printed formula lacks); the rates are bias-corrected, so ``g(x) = phi(x) -
+    phi_m(omega_m - b(x))`` and H has a gyro-bias part.
+
+All angle innovations are wrapped to [-pi, pi).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = [
+    "N_STATES", "ATT", "GYRO_BIAS", "MAG_BIAS", "G0",
+    "euler_jacobians", "mag_innovation", "pitch_from_air_data", "roll_from_load_factor",
+    "pitch_jacobian", "roll_jacobian", "wrap_angle",
+]  # fmt: skip
+
+N_STATES = 9
+ATT = slice(0, 3)
+GYRO_BIAS = slice(3, 6)
+MAG_BIAS = slice(6, 9)
+G0 = 9.80665
+
+# Start indices of the slices for the compiled code (numba reads module constants).
+I_ATT = 0
+I_GYRO_BIAS = 3
+I_MAG_BIAS = 6
+
+
+@njit(cache=True)
+def wrap_angle(a):
+    """Wrap one angle to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True)
+def euler_jacobians(C, Jr, Jp, Jh):
+    """d(roll, pitch, heading)/d x_att at x = 0, for ``C(x) = C (I - [x]x)``.
+
+    Writes three (3,) rows. From ``d C(x)/d x_k = -C [e_k]x``: the third row of C
+    varies as ``-[c]x`` (c = that row) and the first column as ``C [e_1]x``.
+    Euler roll and heading are singular at |pitch| = 90 deg (the rows are then large).
+    """
+    c31, c32, c33 = C[2, 0], C[2, 1], C[2, 2]
+    d = c32 * c32 + c33 * c33  # cos^2(pitch)
+    if d < 1e-12:
+        d = 1e-12
+    # roll = atan2(C32, C33)
+    Jr[0] = -1.0
+    Jr[1] = c31 * c32 / d
+    Jr[2] = c31 * c33 / d
+    # pitch = -asin(C31), dC31/dx = (0, C33, -C32)
+    ct = math.sqrt(d)
+    Jp[0] = 0.0
+    Jp[1] = -c33 / ct
+    Jp[2] = c32 / ct
+    # heading = atan2(C21, C11), dC_i1/dx = (0, C_i3, -C_i2)
+    c11, c21 = C[0, 0], C[1, 0]
+    e = c11 * c11 + c21 * c21
+    if e < 1e-12:
+        e = 1e-12
+    Jh[0] = 0.0
+    Jh[1] = (c11 * C[1, 2] - c21 * C[0, 2]) / e
+    Jh[2] = -(c11 * C[1, 1] - c21 * C[0, 1]) / e
+
+
+@njit(cache=True)
+def mag_innovation(C, b_cal, mag_bias, field_n, y, H):
+    """Innovation ``y = f_n - C (b_cal - m)`` (3,) and Jacobian H (3, 9) of the magnetic vector."""
+    b0 = b_cal[0] - mag_bias[0]
+    b1 = b_cal[1] - mag_bias[1]
+    b2 = b_cal[2] - mag_bias[2]
+    for i in range(3):
+        y[i] = field_n[i] - (C[i, 0] * b0 + C[i, 1] * b1 + C[i, 2] * b2)
+        # C [b]x, [b]x = [[0,-b2,b1],[b2,0,-b0],[-b1,b0,0]]
+        H[i, 0] = C[i, 1] * b2 - C[i, 2] * b1
+        H[i, 1] = -C[i, 0] * b2 + C[i, 2] * b0
+        H[i, 2] = C[i, 0] * b1 - C[i, 1] * b0
+        for j in range(3):
+            H[i, 3 + j] = 0.0
+            H[i, 6 + j] = -C[i, j]
+
+
+@njit(cache=True)
+def pitch_from_air_data(tas, alpha, beta, hdot, roll):
+    """Air-data pitch theta_m (rad) and d theta_m / d roll; NaN if not formable.
+
+    Solves ``sin(gamma) = A sin(theta) + B cos(theta)`` exactly, with ``sin(gamma) =
+    hdot/|V|``, ``A = cos(alpha) cos(beta)``, ``B = -(sin(beta) sin(phi) + sin(alpha)
+    cos(beta) cos(phi))`` (down component of the air-relative velocity, no wind):
+    ``theta = asin(s/R) - atan2(B, A)``, ``R = sqrt(A^2 + B^2)``. To first order in
+    alpha and beta this is the paper's ``asin(hdot/|V|) + alpha cos(phi) + beta sin(phi)``.
+    """
+    s = hdot / tas
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    cb, sb = math.cos(beta), math.sin(beta)
+    cf, sf = math.cos(roll), math.sin(roll)
+    A = ca * cb
+    B = -(sb * sf + sa * cb * cf)
+    R2 = A * A + B * B
+    R = math.sqrt(R2)
+    u = s / R
+    if not (abs(u) < 1.0):
+        return np.nan, np.nan
+    theta = math.asin(u) - math.atan2(B, A)
+    dB = -(sb * cf - sa * cb * sf)
+    dR = B * dB / R
+    dtheta = (-s / R2 * dR) / math.sqrt(1.0 - u * u) - A * dB / R2
+    return theta, dtheta
+
+
+@njit(cache=True)
+def roll_from_load_factor(tas, alpha, beta, ny, nz, p, q, r, drate):
+    """Load-factor roll phi_m (rad); writes d phi_m / d(p, q, r) into ``drate`` (3,).
+
+    Rows y and z of ``dV/dt = C_nb (0, 0, g) - n g - omega x V`` with dV/dt neglected
+    (constant airspeed and alpha, coordinated flight)::
+
+        g sin(phi) cos(theta) = g ny + r u - p w
+        g cos(phi) cos(theta) = g nz + p v - q u
+
+    with ``(u, v, w) = |V| (cos a cos b, sin b, sin a cos b)``. With ``ny = v = 0`` this
+    is ``atan2(|V| (r cos a - p sin a), g nz - q |V| cos a)``: the paper's formula with
+    the ``q`` it lacks restored.
+    """
+    cb = math.cos(beta)
+    u = tas * math.cos(alpha) * cb
+    v = tas * math.sin(beta)
+    w = tas * math.sin(alpha) * cb
+    Y = G0 * ny + r * u - p * w
+    Z = G0 * nz + p * v - q * u
+    D = Y * Y + Z * Z
+    if D < 1e-12:
+        drate[0] = 0.0
+        drate[1] = 0.0
+        drate[2] = 0.0
+        return np.nan
+    drate[0] = (Z * (-w) - Y * v) / D
+    drate[1] = (Y * u) / D
+    drate[2] = (Z * u) / D
+    return math.atan2(Y, Z)
+
+
+@njit(cache=True)
+def pitch_jacobian(C, dtheta_droll, H):
+    """H (9,) of ``g(x) = theta(x) - theta_m(phi(x))`` at x = 0."""
+    Jr = np.empty(3)
+    Jp = np.empty(3)
+    Jh = np.empty(3)
+    euler_jacobians(C, Jr, Jp, Jh)
+    for i in range(9):
+        H[i] = 0.0
+    for i in range(3):
+        H[i] = Jp[i] - dtheta_droll * Jr[i]
+
+
+@njit(cache=True)
+def roll_jacobian(C, dphi_drate, H):
+    """H (9,) of ``g(x) = phi(x) - phi_m(omega_m - b - x_b)`` at x = 0."""
+    Jr = np.empty(3)
+    Jp = np.empty(3)
+    Jh = np.empty(3)
+    euler_jacobians(C, Jr, Jp, Jh)
+    for i in range(9):
+        H[i] = 0.0
+    for i in range(3):
+        H[i] = Jr[i]
+        H[3 + i] = dphi_drate[i]

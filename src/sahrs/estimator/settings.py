@@ -1,0 +1,301 @@
+"""Tuning of the SAHRS estimator: sensor noise, process noise, gates and thresholds.
+
+One frozen dataclass, :class:`Settings`, with documented defaults. Field names carry
+their unit where it is not SI (``_deg``, ``_deg_s``, ``_nT``, ``_g``); the numbers are
+the ones a flight-test engineer reads off a sensor specification, so that a settings
+file (:mod:`sahrs.io.settings`, JSON with exactly these names) stays readable.
+:meth:`Settings.to_params` converts them once to the SI/radian parameter vector the
+compiled kernel reads (:mod:`sahrs.estimator.ekf`).
+
+The defaults match the ``default`` sensor preset of the simulation bench (flight-control
+gyros with ~1 deg/s bias, ~1 % scale factor; a calibrated strapdown magnetic detector with
+a crustal anomaly of a few hundred nT left in the field; air data and load factor of
+ordinary quality). They were tuned on seeds that differ from the acceptance seeds and
+never read any truth at run time. See ``docs/estimator.md`` for the reasoning behind
+each value.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Settings", "PARAM_NAMES", "N_PARAMS", "GYRO_SAMPLING"]
+
+GYRO_SAMPLING = ("average", "instantaneous")
+"""How gyro samples relate to the frame interval: ``average`` (integrating sensor:
+sample k is the mean rate over (t[k-1], t[k]]) or ``instantaneous`` (rate at t[k])."""
+
+_DEG = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Estimator tuning (paper §3). All fields have defaults; see ``docs/estimator.md``.
+
+    Propagation (paper §3.1)
+    ------------------------
+    gyro_sampling : str
+        ``"average"`` (default; each gyro sample is the mean rate over the frame
+        interval, as the flight-control gyros and the simulation deliver them) or
+        ``"instantaneous"`` (samples at the frame instants; RK2 then uses the rates at
+        both ends of the step).
+    max_step_s : float
+        Longest time step propagated as one; longer gaps are propagated in sub-steps
+        with the last valid rate and extra process noise (``gyro_gap_rate_deg_s``).
+    gyro_gap_rate_deg_s : float
+        1-sigma rate uncertainty assumed while a gyro sample is missing (held rate).
+
+    Process noise (gyro errors)
+    ---------------------------
+    gyro_noise_deg_s_rthz : float
+        Rate white-noise density (angle random walk), deg/s/sqrt(Hz).
+    gyro_bias_sigma_deg_s : float
+        Initial 1-sigma gyro bias per axis (in-flight start, bias unknown).
+    gyro_bias_walk_deg_s_rts : float
+        Bias random-walk density, deg/s/sqrt(s) (slow drift).
+    gyro_scale_sigma : float
+        Gyro scale-factor error (fraction, 1-sigma). Enters as attitude process noise
+        proportional to the rate (see ``gyro_scale_time_s``).
+    gyro_scale_time_s : float
+        Correlation time that turns the scale-factor error into white noise: per axis,
+        the attitude noise density grows by ``(gyro_scale_sigma * omega_i)^2 * time``.
+
+    Magnetic vector
+    ---------------
+    mag_noise_nT : float
+        Detector white noise per sample and axis.
+    field_error_nT : float
+        1-sigma error of the reference field per NED axis (IGRF commission error and
+        crustal anomaly): a slowly varying error, not white.
+    field_error_time_s : float
+        Correlation time of ``field_error_nT``; the per-sample variance is inflated by
+        ``field_error_time_s / dt`` so that the information gained over that time equals
+        one sample of the correlated error.
+    mag_bias_sigma_nT : float
+        Initial 1-sigma of the residual magnetic bias states (after calibration). When
+        a calibration is given its bias covariance is added.
+    mag_bias_walk_nT_rts : float
+        Residual-bias random walk, nT/sqrt(s).
+    mag_strength_tol : float
+        Magnetic disturbance rejection: a sample whose strength differs from IGRF by more
+        than this fraction is rejected (status DISTURBANCE).
+    mag_dip_tol_deg : float
+        Idem for the dip (inclination) angle, computed with the estimated tilt; the
+        current 3-sigma tilt uncertainty is added to the bound.
+    igrf_interval_s, igrf_distance_m : float
+        The IGRF is evaluated again when this time has passed or the position has moved
+        this far since the last evaluation (never every frame).
+
+    Air-data pitch and load-factor roll (averaging blocks)
+    ------------------------------------------------------
+    block_s : float
+        Length of the averaging blocks. Samples inside a block are averaged; the
+        block's measurement noise is the spread inside the block (``block_spread_gain``
+        times its variance over the number of samples) plus the sensor-specification
+        floor below.
+    block_min_fraction : float
+        A block is used only if at least this fraction of its frames held a valid sample
+        meeting the conditions.
+    block_spread_gain : float
+        Inflation of the spread term for serial correlation inside the block (gusts).
+    alpha_sigma_deg, beta_sigma_deg : float
+        Systematic (bias-like) errors of the vanes, 1-sigma.
+    tas_sigma_m_s : float
+        Systematic true-airspeed error.
+    hdot_sigma_m_s : float
+        Systematic error of the altitude rate.
+    load_factor_sigma_g : float
+        Systematic error (bias) of each load-factor axis.
+    pitch_floor_deg, roll_floor_deg : float
+        Further model-error floors (wind, approximations) added to the block noise.
+    baro_rate_time_s : float
+        Time constant of the alpha-beta filter giving hdot from barometric altitude when
+        the record has no altitude-rate column.
+    tas_min_m_s : float
+        Below this airspeed the air-data measurements are not formed (INVALID).
+    alpha_max_deg : float
+        Beyond this angle of attack the vanes are not trusted (INVALID).
+
+    Roll gating (assumptions of the load-factor roll)
+    -------------------------------------------------
+    roll_ny_max_g : float
+        Coordinated flight: |ny| below this.
+    roll_beta_max_deg : float
+        Coordinated flight: |beta| below this.
+    roll_tas_rate_max_m_s2 : float
+        Nearly constant airspeed: |dV/dt| (smoothed) below this.
+    roll_alpha_rate_max_deg_s : float
+        Nearly constant alpha: |d alpha/dt| (smoothed) below this.
+    roll_rate_max_deg_s : float
+        Not rolling hard: |p| below this (the derivative terms of the assumption grow).
+    vertical_pitch_deg : float
+        Away from vertical flight: the roll measurement only when |pitch| is below this
+        (Euler roll is undefined at +-90 deg).
+    pitch_meas_max_deg : float
+        The air-data pitch only when |estimated pitch| is below this.
+    pitch_rate_max_deg_s : float
+        The air-data pitch only when the body rate magnitude is below this (the
+        block average is meaningless in a fast roll or loop).
+    smooth_time_s : float
+        Time constant of the smoothing behind the airspeed and alpha rates.
+
+    Chi-square gates
+    ----------------
+    chi2_mag, chi2_angle : float
+        Bounds on the normalized innovation squared: 3 degrees of freedom (magnetic
+        vector) and 1 (pitch, roll). Defaults: probability 0.9999.
+    reopen_after_s : float
+        After rejections by the gate lasting this long without one accepted update, the
+        gate re-opens: the attitude and bias covariance is scaled up so that the
+        rejected innovation becomes plausible, and the update is applied.
+
+    Initialization (no INS)
+    -----------------------
+    init_tilt_sigma_deg, init_heading_sigma_deg : float
+        Prior 1-sigma of the provisional attitude (from one sample of air-data pitch,
+        load-factor roll and the levelled magnetic vector) before the first updates.
+    """
+
+    gyro_sampling: str = "average"
+    max_step_s: float = 0.2
+    gyro_gap_rate_deg_s: float = 5.0
+
+    gyro_noise_deg_s_rthz: float = 0.01
+    gyro_bias_sigma_deg_s: float = 1.5
+    gyro_bias_walk_deg_s_rts: float = 0.004
+    gyro_scale_sigma: float = 0.01
+    gyro_scale_time_s: float = 5.0
+
+    mag_noise_nT: float = 30.0
+    field_error_nT: float = 200.0
+    field_error_time_s: float = 20.0
+    mag_bias_sigma_nT: float = 100.0
+    mag_bias_walk_nT_rts: float = 1.0
+    mag_strength_tol: float = 0.06
+    mag_dip_tol_deg: float = 5.0
+    igrf_interval_s: float = 10.0
+    igrf_distance_m: float = 2000.0
+
+    block_s: float = 1.0
+    block_min_fraction: float = 0.5
+    block_spread_gain: float = 3.0
+    alpha_sigma_deg: float = 0.3
+    beta_sigma_deg: float = 0.3
+    tas_sigma_m_s: float = 1.0
+    hdot_sigma_m_s: float = 0.3
+    load_factor_sigma_g: float = 0.005
+    pitch_floor_deg: float = 0.15
+    roll_floor_deg: float = 0.2
+    baro_rate_time_s: float = 1.0
+    tas_min_m_s: float = 30.0
+    alpha_max_deg: float = 40.0
+
+    roll_ny_max_g: float = 0.05
+    roll_beta_max_deg: float = 2.0
+    roll_tas_rate_max_m_s2: float = 1.5
+    roll_alpha_rate_max_deg_s: float = 1.5
+    roll_rate_max_deg_s: float = 10.0
+    vertical_pitch_deg: float = 60.0
+    pitch_meas_max_deg: float = 70.0
+    pitch_rate_max_deg_s: float = 30.0
+    smooth_time_s: float = 0.5
+
+    chi2_mag: float = 21.1
+    chi2_angle: float = 15.1
+    reopen_after_s: float = 10.0
+
+    init_tilt_sigma_deg: float = 10.0
+    init_heading_sigma_deg: float = 30.0
+
+    def __post_init__(self):
+        if self.gyro_sampling not in GYRO_SAMPLING:
+            raise ValueError(f"gyro_sampling must be one of {GYRO_SAMPLING}, not {self.gyro_sampling!r}")
+        for f in dataclasses.fields(self):
+            if f.name == "gyro_sampling":
+                continue
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"setting {f.name} must be a number, not {value!r}")
+            if not math.isfinite(value) or value < 0:
+                raise ValueError(f"setting {f.name} must be finite and >= 0, not {value!r}")
+        for name in ("max_step_s", "block_s", "chi2_mag", "chi2_angle", "mag_noise_nT", "baro_rate_time_s",
+                     "smooth_time_s", "gyro_noise_deg_s_rthz", "tas_min_m_s"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"setting {name} must be > 0, not {getattr(self, name)!r}")
+        if not 0.0 < self.block_min_fraction <= 1.0:
+            raise ValueError(f"setting block_min_fraction must be in (0, 1], not {self.block_min_fraction!r}")
+
+    def replace(self, **changes) -> "Settings":
+        """A copy with some fields changed (validated)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_params(self) -> np.ndarray:
+        """The SI/radian parameter vector of the compiled kernel, ordered as PARAM_NAMES."""
+        d = _DEG
+        v = {
+            "gyro_sampling": float(GYRO_SAMPLING.index(self.gyro_sampling)),
+            "max_step": self.max_step_s,
+            "gyro_gap_rate": self.gyro_gap_rate_deg_s * d,
+            "gyro_noise_psd": (self.gyro_noise_deg_s_rthz * d) ** 2,
+            "gyro_bias_sigma": self.gyro_bias_sigma_deg_s * d,
+            "gyro_bias_walk_psd": (self.gyro_bias_walk_deg_s_rts * d) ** 2,
+            "scale_psd": self.gyro_scale_sigma**2 * self.gyro_scale_time_s,
+            "mag_noise_var": self.mag_noise_nT**2,
+            "field_error_var": self.field_error_nT**2,
+            "field_error_time": self.field_error_time_s,
+            "mag_bias_sigma": self.mag_bias_sigma_nT,
+            "mag_bias_walk_psd": self.mag_bias_walk_nT_rts**2,
+            "mag_strength_tol": self.mag_strength_tol,
+            "mag_dip_tol": self.mag_dip_tol_deg * d,
+            "block": self.block_s,
+            "block_min_fraction": self.block_min_fraction,
+            "block_spread_gain": self.block_spread_gain,
+            "alpha_sigma": self.alpha_sigma_deg * d,
+            "beta_sigma": self.beta_sigma_deg * d,
+            "tas_sigma": self.tas_sigma_m_s,
+            "hdot_sigma": self.hdot_sigma_m_s,
+            "nf_sigma": self.load_factor_sigma_g,
+            "pitch_floor": self.pitch_floor_deg * d,
+            "roll_floor": self.roll_floor_deg * d,
+            "baro_rate_time": self.baro_rate_time_s,
+            "tas_min": self.tas_min_m_s,
+            "alpha_max": self.alpha_max_deg * d,
+            "roll_ny_max": self.roll_ny_max_g,
+            "roll_beta_max": self.roll_beta_max_deg * d,
+            "roll_vdot_max": self.roll_tas_rate_max_m_s2,
+            "roll_alphadot_max": self.roll_alpha_rate_max_deg_s * d,
+            "roll_p_max": self.roll_rate_max_deg_s * d,
+            "vertical_pitch": self.vertical_pitch_deg * d,
+            "pitch_meas_max": self.pitch_meas_max_deg * d,
+            "pitch_rate_max": self.pitch_rate_max_deg_s * d,
+            "smooth_time": self.smooth_time_s,
+            "chi2_mag": self.chi2_mag,
+            "chi2_angle": self.chi2_angle,
+            "reopen_after": self.reopen_after_s,
+            "init_tilt_sigma": self.init_tilt_sigma_deg * d,
+            "init_heading_sigma": self.init_heading_sigma_deg * d,
+        }
+        assert tuple(v) == PARAM_NAMES
+        return np.array([float(v[k]) for k in PARAM_NAMES])
+
+
+PARAM_NAMES = (
+    "gyro_sampling", "max_step", "gyro_gap_rate",
+    "gyro_noise_psd", "gyro_bias_sigma", "gyro_bias_walk_psd", "scale_psd",
+    "mag_noise_var", "field_error_var", "field_error_time", "mag_bias_sigma", "mag_bias_walk_psd",
+    "mag_strength_tol", "mag_dip_tol",
+    "block", "block_min_fraction", "block_spread_gain",
+    "alpha_sigma", "beta_sigma", "tas_sigma", "hdot_sigma", "nf_sigma", "pitch_floor", "roll_floor",
+    "baro_rate_time", "tas_min", "alpha_max",
+    "roll_ny_max", "roll_beta_max", "roll_vdot_max", "roll_alphadot_max", "roll_p_max",
+    "vertical_pitch", "pitch_meas_max", "pitch_rate_max", "smooth_time",
+    "chi2_mag", "chi2_angle", "reopen_after",
+    "init_tilt_sigma", "init_heading_sigma",
+)  # fmt: skip
+"""Order of :meth:`Settings.to_params`; the kernel's P_* indices follow it (tested)."""
+
+N_PARAMS = len(PARAM_NAMES)

@@ -1,0 +1,224 @@
+"""Figures of the report, rendered off-screen (matplotlib's Agg canvas, no pyplot state).
+
+Every function returns a :class:`matplotlib.figure.Figure`; :func:`to_data_uri` turns it
+into a ``data:image/png;base64,...`` string that an HTML page embeds, so the report is
+one self-contained file readable offline. Degrees at this edge.
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+import math
+
+import numpy as np
+
+__all__ = [
+    "to_data_uri",
+    "attitude_figure",
+    "error_figure",
+    "bias_figure",
+    "status_figure",
+    "STATUS_NAMES",
+    "STATUS_COLORS",
+]
+
+_DEG = 180.0 / math.pi
+MAX_POINTS = 6000
+
+#: Status codes of the estimator's measurement groups (interfaces: sahrs.estimator.Status).
+STATUS_NAMES = {
+    0: "used",
+    1: "no sample",
+    2: "conditions",
+    3: "chi-square",
+    4: "disturbance",
+    5: "invalid",
+    6: "aligning",
+}
+STATUS_COLORS = {
+    0: "#2ca02c",
+    1: "#e8e8e8",
+    2: "#f2c12e",
+    3: "#d62728",
+    4: "#9467bd",
+    5: "#000000",
+    6: "#7fa7d9",
+}
+HARD_COLOR = "#f4a582"
+SKIP_COLOR = "#dddddd"
+
+
+def _figure(nrows=1, height=2.6, width=10.0, sharex=True):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height * nrows), dpi=90, layout="constrained")
+    axes = fig.subplots(nrows, 1, sharex=sharex, squeeze=False)[:, 0]
+    return fig, axes
+
+
+def to_data_uri(fig, fmt: str = "png") -> str:
+    """The figure as a base64 data URI (PNG by default, or SVG)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig)
+    buf = io.BytesIO()
+    fig.savefig(buf, format=fmt)
+    mime = "image/svg+xml" if fmt == "svg" else "image/png"
+    return f"data:{mime};base64," + base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _stride(n: int) -> slice:
+    return slice(None, None, max(1, int(math.ceil(n / MAX_POINTS))))
+
+
+def _shade(ax, series):
+    """Shade hard segments and the start-up that is not counted."""
+    from sahrs.evaluation.segments import runs
+
+    t = series.time_s
+    for a, b in runs(series.segment == "hard"):
+        ax.axvspan(t[a], t[b - 1], color=HARD_COLOR, alpha=0.35, lw=0, zorder=0)
+    skip = ~series.evaluated
+    for a, b in runs(skip):
+        ax.axvspan(t[a], t[b - 1], color=SKIP_COLOR, alpha=0.5, lw=0, zorder=0)
+
+
+def _break_wraps(y, period=360.0):
+    """NaN where a wrapped angle jumps, so lines do not cross the plot."""
+    y = np.asarray(y, dtype=float).copy()
+    jumps = np.flatnonzero(np.abs(np.diff(y)) > period / 2)
+    y[jumps + 1] = np.nan
+    return y
+
+
+def attitude_figure(series, axis: str, *, reference_label: str = "reference", figure_no: int | None = None):
+    """Estimated angle against the reference over time (the paper's Figures 1-3)."""
+    fig, (ax,) = _figure(1, height=2.8)
+    s = _stride(len(series.time_s))
+    t = series.time_s[s]
+    ref = series.reference[axis][s] * _DEG
+    est = series.estimate[axis][s] * _DEG
+    if axis == "heading":
+        ref, est = _break_wraps(np.mod(ref, 360.0)), _break_wraps(np.mod(est, 360.0))
+    _shade(ax, series)
+    ax.plot(t, est, color="#1f77b4", lw=1.0, label="sahrs estimate")
+    ax.plot(t, ref, color="k", lw=1.0, ls="--", label=reference_label)
+    ax.set_ylabel(f"{axis} (deg)")
+    ax.set_xlabel("time (s)")
+    title = f"{axis.capitalize()} estimate ({reference_label} dashed)"
+    ax.set_title(f"Figure {figure_no}. {title}" if figure_no else title, loc="left", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    return fig
+
+
+def error_figure(series):
+    """Errors of roll, pitch, heading with the reported +-1 sigma and +-3 sigma bands, and the rotation angle."""
+    fig, axes = _figure(4, height=2.0)
+    s = _stride(len(series.time_s))
+    t = series.time_s[s]
+    for ax, axis in zip(axes[:3], ("roll", "pitch", "heading")):
+        e = series.error[axis][s] * _DEG
+        sig = series.sigma[axis][s] * _DEG
+        if axis != "pitch":
+            e = np.where(series.vertical[s], np.nan, e)
+        _shade(ax, series)
+        if np.isfinite(sig).any():
+            ax.fill_between(t, -3 * sig, 3 * sig, color="#9ecae1", alpha=0.45, lw=0, label="±3σ")
+            ax.fill_between(t, -sig, sig, color="#3182bd", alpha=0.45, lw=0, label="±1σ")
+        ax.plot(t, e, color="k", lw=0.7, label="error")
+        ax.set_ylabel(f"{axis} err (deg)")
+        lim = np.nanpercentile(np.abs(e[series.evaluated[s]]), 99.5) if np.isfinite(e[series.evaluated[s]]).any() else 1.0
+        if np.isfinite(sig).any():
+            lim = max(lim, np.nanpercentile(3 * sig[series.evaluated[s]], 95) if series.evaluated[s].any() else lim)
+        lim = float(lim) if np.isfinite(lim) and lim > 0 else 1.0
+        ax.set_ylim(-1.3 * lim, 1.3 * lim)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=7, ncol=3)
+    ax = axes[3]
+    _shade(ax, series)
+    ax.plot(t, series.error["rotation"][s] * _DEG, color="#d62728", lw=0.7)
+    ax.set_ylabel("rotation (deg)")
+    ax.set_xlabel("time (s)")
+    ev = series.evaluated[s]
+    r = series.error["rotation"][s] * _DEG
+    if ev.any() and np.isfinite(r[ev]).any():
+        ax.set_ylim(0, 1.3 * max(float(np.nanpercentile(r[ev], 99.5)), 0.1))
+    ax.grid(alpha=0.3)
+    axes[0].set_title(
+        "Errors (estimate - reference) with reported ±1σ / ±3σ; shaded: hard segments (orange), start-up not counted (grey)",
+        loc="left",
+        fontsize=10,
+    )
+    return fig
+
+
+def bias_figure(time_s, gyro_bias_b, mag_bias_b_nT, *, true_gyro_bias_b=None):
+    """Gyro-bias (deg/s) and residual magnetic-bias (nT) estimates over time."""
+    fig, axes = _figure(2, height=2.4)
+    s = _stride(len(time_s))
+    t = np.asarray(time_s)[s]
+    colors = ("#1f77b4", "#2ca02c", "#d62728")
+    for k, (c, name) in enumerate(zip(colors, "xyz")):
+        axes[0].plot(t, np.asarray(gyro_bias_b)[s, k] * _DEG, color=c, lw=1.0, label=f"{name} estimate")
+        if true_gyro_bias_b is not None:
+            axes[0].plot(t, np.asarray(true_gyro_bias_b)[s, k] * _DEG, color=c, lw=1.0, ls="--", label=f"{name} true")
+        axes[1].plot(t, np.asarray(mag_bias_b_nT)[s, k], color=c, lw=1.0, label=name)
+    axes[0].set_ylabel("gyro bias (deg/s)")
+    axes[0].set_title("Gyro-bias estimates (states x4-x6)" + (", truth dashed" if true_gyro_bias_b is not None else ""), loc="left", fontsize=10)
+    axes[1].set_ylabel("mag bias (nT)")
+    axes[1].set_title("Residual magnetic-bias estimates (states x7-x9)", loc="left", fontsize=10)
+    axes[1].set_xlabel("time (s)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=7, ncol=6)
+    return fig
+
+
+def status_figure(time_s, status, nis=None, groups=("mag", "pitch", "roll")):
+    """Timeline of which measurement was used or why not, and the normalized innovations."""
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+    from matplotlib.patches import Patch
+
+    nrows = 2 if nis is not None else 1
+    fig, axes = _figure(nrows, height=1.9 if nis is None else 2.1)
+    t = np.asarray(time_s, dtype=float)
+    st = np.asarray(status, dtype=float)
+    s = _stride(len(t))
+    codes = sorted(STATUS_NAMES)
+    cmap = ListedColormap([STATUS_COLORS[c] for c in codes])
+    norm = BoundaryNorm(np.arange(len(codes) + 1) - 0.5, cmap.N)
+    ax = axes[0]
+    ax.imshow(
+        st[s].T,
+        aspect="auto",
+        interpolation="nearest",
+        cmap=cmap,
+        norm=norm,
+        extent=(t[0], t[-1], len(groups) - 0.5, -0.5),
+    )
+    ax.set_yticks(range(len(groups)))
+    ax.set_yticklabels(groups)
+    present = [c for c in codes if np.any(st == c)]
+    ax.legend(
+        handles=[Patch(color=STATUS_COLORS[c], label=STATUS_NAMES[c]) for c in present],
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.25 if nis is None else -0.12),
+        ncol=len(present) or 1,
+        fontsize=8,
+        frameon=False,
+    )
+    ax.set_title("Measurements used or rejected (and why)", loc="left", fontsize=10)
+    if nis is not None:
+        ax2 = axes[1]
+        nis = np.asarray(nis, dtype=float)
+        for k, g in enumerate(groups):
+            ax2.semilogy(t[s], np.where(nis[s, k] > 0, nis[s, k], np.nan), lw=0.6, label=g)
+        ax2.set_ylabel("normalized innovation")
+        ax2.set_xlabel("time (s)")
+        ax2.grid(alpha=0.3, which="both")
+        ax2.legend(loc="upper right", fontsize=7, ncol=3)
+    else:
+        ax.set_xlabel("time (s)")
+    return fig

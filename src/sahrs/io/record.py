@@ -1,0 +1,434 @@
+"""The flight record: the CSV file every part of sahrs reads (``docs/flight-record.md``).
+
+One header row, one row per sample instant (normally the 30 Hz frame), column order
+free, unknown columns ignored. Units are in the column names; the file holds degrees,
+the :class:`sahrs.data.FlightRecord` returned by :func:`read_record` holds radians and SI.
+An empty cell (or ``nan``) in a sensor column means "no new sample of that sensor at
+this instant".
+
+Reading validates: missing required column, non-numeric cell, NaN time or gyro,
+time not strictly increasing and values outside physical ranges each give one
+:class:`sahrs.errors.InputError` naming the file, the line and the column.
+
+The column table :data:`COLUMNS` is the single source of truth for names, units,
+ranges and readers; ``docs/flight-record.md`` lists the same.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from sahrs.data import FlightRecord, InsData, SensorData, TruthData
+from sahrs.errors import InputError
+from sahrs.io.table import Table, read_table, write_table
+
+__all__ = ["read_record", "write_record", "COLUMNS", "Column", "REQUIRED", "record_columns"]
+
+_DEG = np.pi / 180.0
+
+
+@dataclass(frozen=True)
+class Column:
+    """One flight-record column: name, unit, allowed range (file units), decimals written."""
+
+    name: str
+    unit: str
+    meaning: str
+    group: str  # "required", "sensor", "position", "ins", "truth"
+    lo: float = -np.inf
+    hi: float = np.inf
+    decimals: int = 6
+
+
+def _triple(prefix, suffix, unit, meaning, group, lo, hi, decimals):
+    return tuple(
+        Column(f"{prefix}{axis}{suffix}", unit, f"{meaning}, body {axis}", group, lo, hi, decimals)
+        for axis in "xyz"
+    )
+
+
+GYRO_MAX_DEG_S = 1000.0
+MAG_MAX_NT = 200_000.0
+N_MAX_G = 15.0
+
+COLUMNS: tuple[Column, ...] = (
+    Column("time_s", "s", "sample time, strictly increasing", "required", decimals=6),
+    *_triple("gyro_", "_deg_s", "deg/s", "body rate (p, q, r) from the flight-control gyros (voted)",
+             "required", -GYRO_MAX_DEG_S, GYRO_MAX_DEG_S, 6),
+    *(
+        Column(f"gyro{k}_{axis}_deg_s", "deg/s", f"redundant gyro channel {k}, body {axis}", "sensor",
+               -GYRO_MAX_DEG_S, GYRO_MAX_DEG_S, 6)
+        for k in (1, 2, 3)
+        for axis in "xyz"
+    ),
+    *_triple("mag_", "_nT", "nT", "raw magnetic-detector reading (before calibration)", "sensor",
+             -MAG_MAX_NT, MAG_MAX_NT, 2),
+    Column("tas_m_s", "m/s", "true airspeed", "sensor", 0.0, 1500.0, 4),
+    Column("alpha_deg", "deg", "angle of attack (air-relative)", "sensor", -90.0, 90.0, 5),
+    Column("beta_deg", "deg", "angle of sideslip (air-relative)", "sensor", -90.0, 90.0, 5),
+    Column("baro_alt_m", "m", "barometric altitude", "sensor", -2000.0, 50_000.0, 3),
+    Column("baro_alt_rate_m_s", "m/s", "barometric altitude rate, positive up (optional)", "sensor",
+           -1000.0, 1000.0, 4),
+    Column("nx", "g", "load factor -(specific force)/g0, body x", "sensor", -N_MAX_G, N_MAX_G, 6),
+    Column("ny", "g", "load factor, body y", "sensor", -N_MAX_G, N_MAX_G, 6),
+    Column("nz", "g", "load factor, body z (level flight: +1)", "sensor", -N_MAX_G, N_MAX_G, 6),
+    Column("lat_deg", "deg", "geodetic latitude for the geomagnetic model (not from the INS)",
+           "position", -90.0, 90.0, 7),
+    Column("lon_deg", "deg", "longitude for the geomagnetic model (not from the INS)", "position",
+           -360.0, 360.0, 7),
+    Column("decimal_year", "year", "date for the geomagnetic model (else the date argument)",
+           "position", 1900.0, 2030.0, 6),
+    Column("ins_roll_deg", "deg", "INS roll (calibration and monitoring only)", "ins", -180.0, 180.0, 5),
+    Column("ins_pitch_deg", "deg", "INS pitch", "ins", -90.0, 90.0, 5),
+    Column("ins_heading_deg", "deg", "INS true heading", "ins", -360.0, 360.0, 5),
+    Column("ins_valid", "1/0", "INS attitude valid flag (1 valid, 0 not)", "ins", decimals=0),
+    Column("true_roll_deg", "deg", "true roll (simulation; evaluation only)", "truth", -180.0, 180.0, 6),
+    Column("true_pitch_deg", "deg", "true pitch", "truth", -90.0, 90.0, 6),
+    Column("true_heading_deg", "deg", "true heading (true north)", "truth", -360.0, 360.0, 6),
+    Column("segment", "text", "'calm' or 'hard' (maneuvering class of the instant)", "truth"),
+    *_triple("true_field_", "_nT", "nT", "true local field (IGRF + crustal anomaly)", "truth",
+             -MAG_MAX_NT, MAG_MAX_NT, 2),
+    *_triple("true_gyro_bias_", "_deg_s", "deg/s", "true gyro bias (turn-on bias + drift)", "truth",
+             -GYRO_MAX_DEG_S, GYRO_MAX_DEG_S, 6),
+)
+_BY_NAME = {c.name: c for c in COLUMNS}
+GYRO = ("gyro_x_deg_s", "gyro_y_deg_s", "gyro_z_deg_s")
+GYRO_CHANNELS = tuple(f"gyro{k}_{a}_deg_s" for k in (1, 2, 3) for a in "xyz")
+REQUIRED = ("time_s",) + GYRO
+"""Required columns (the gyro columns may be replaced by all nine redundant channels)."""
+
+
+def record_columns() -> tuple[Column, ...]:
+    """All known columns (for documentation and tools)."""
+    return COLUMNS
+
+
+# --------------------------------------------------------------------------- reading
+
+
+def _decimal_year_from_date(date) -> float:
+    from sahrs.igrf import decimal_year_from_date
+
+    return float(decimal_year_from_date(date))
+
+
+def _first_bad(mask: np.ndarray) -> int:
+    return int(np.argmax(mask))
+
+
+def _check_range(table: Table, label: str, name: str, values: np.ndarray, lo: float, hi: float):
+    with np.errstate(invalid="ignore"):
+        bad = (values < lo) | (values > hi) | np.isinf(values)
+    if bad.any():
+        i = _first_bad(bad)
+        unit = _BY_NAME[name].unit if name in _BY_NAME else ""
+        raise InputError(
+            f"{label}: {table.where(i, name)}: value {values[i]:g} {unit} outside the physical "
+            f"range [{lo:g}, {hi:g}]"
+        )
+
+
+def _vector(table: Table, names, label) -> np.ndarray | None:
+    present = [n for n in names if n in table]
+    if not present:
+        return None
+    if len(present) != len(names):
+        missing = [n for n in names if n not in table]
+        raise InputError(
+            f"{label}: column {missing[0]!r} missing while {present[0]!r} is present "
+            f"(the columns {', '.join(names)} go together)"
+        )
+    return np.column_stack([table[n] for n in names])
+
+
+def _hold(values: np.ndarray) -> np.ndarray:
+    """Forward-fill NaN with the last finite value (leading NaN stay)."""
+    idx = np.where(np.isfinite(values), np.arange(values.shape[0]), 0)
+    np.maximum.accumulate(idx, out=idx)
+    out = values[idx]
+    first = np.argmax(np.isfinite(values)) if np.isfinite(values).any() else values.shape[0]
+    out[:first] = np.nan
+    return out
+
+
+def read_record(path, date=None) -> FlightRecord:
+    """Read and validate a flight record CSV.
+
+    Parameters
+    ----------
+    path : str or Path
+    date : datetime.date, str 'YYYY-MM-DD' or None
+        Date of the flight for the geomagnetic model when the file has no
+        ``decimal_year`` column. Given together with that column, both must agree to
+        within a day.
+
+    Returns
+    -------
+    FlightRecord
+        ``sensors`` in SI units and radians (absent optional sensor columns are
+        all-NaN; position and date hold their last value across empty cells);
+        ``ins`` when the ``ins_*`` columns are present; ``truth`` when the ``true_*``
+        attitude columns are present; ``meta`` with ``source``, ``date_source`` and
+        ``unknown_columns``.
+
+    Raises
+    ------
+    sahrs.errors.InputError
+        Naming file, line and column: missing required column, non-numeric cell,
+        NaN time or gyro, time not strictly increasing, value outside its physical
+        range, incomplete vector (``mag_x_nT`` without ``mag_y_nT``), no date, no rows.
+    """
+    path = Path(path)
+    label = "flight record"
+    known = set(_BY_NAME)
+    table = read_table(path, name=label, columns=known, strings=("segment",))
+    label = f"{label} {path}"
+    if "time_s" not in table:
+        raise InputError(f"{label}: missing required column 'time_s'")
+    have_channels = all(n in table for n in GYRO_CHANNELS)
+    if not all(n in table for n in GYRO) and not have_channels:
+        missing = [n for n in GYRO if n not in table]
+        raise InputError(
+            f"{label}: missing required column{'s' if len(missing) > 1 else ''} "
+            + ", ".join(repr(m) for m in missing)
+            + " (or the nine redundant channels gyro1_x_deg_s ... gyro3_z_deg_s)"
+        )
+    n = table.n_rows
+    if n == 0:
+        raise InputError(f"{label}: no data rows after the header")
+
+    # Time: finite, strictly increasing.
+    t = table["time_s"]
+    if not np.isfinite(t).all():
+        i = _first_bad(~np.isfinite(t))
+        raise InputError(f"{label}: {table.where(i, 'time_s')}: time is empty or not finite")
+    if n > 1:
+        dt = np.diff(t)
+        if not (dt > 0).all():
+            i = _first_bad(~(dt > 0)) + 1
+            raise InputError(
+                f"{label}: {table.where(i, 'time_s')}: time not strictly increasing "
+                f"({t[i]:.6f} s after {t[i - 1]:.6f} s)"
+            )
+
+    # Range checks on every known numeric column (NaN = no sample, allowed here).
+    for col in COLUMNS:
+        if col.name in table and col.name != "segment":
+            _check_range(table, label, col.name, table[col.name], col.lo, col.hi)
+    if "ins_valid" in table:
+        v = table["ins_valid"]
+        bad = np.isfinite(v) & (v != 0) & (v != 1)
+        if bad.any():
+            i = _first_bad(bad)
+            raise InputError(f"{label}: {table.where(i, 'ins_valid')}: must be 1 or 0, got {v[i]:g}")
+
+    nan3 = np.full((n, 3), np.nan)
+    nan1 = np.full(n, np.nan)
+
+    # Gyros: voted columns, or the mid-value of three channels.
+    channels = None
+    if have_channels:
+        channels = np.stack(
+            [np.column_stack([table[f"gyro{k}_{a}_deg_s"] for a in "xyz"]) for k in (1, 2, 3)], axis=1
+        )  # (N, 3 channels, 3 axes)
+    if all(g in table for g in GYRO):
+        gyro_deg = np.column_stack([table[g] for g in GYRO])
+        bad = ~np.isfinite(gyro_deg)
+        if bad.any():
+            i, a = np.argwhere(bad)[0]
+            raise InputError(f"{label}: {table.where(int(i), GYRO[a])}: gyro rate is empty or NaN")
+    else:
+        usable = np.isfinite(channels).any(axis=1)  # (N, 3)
+        if not usable.all():
+            i, a = np.argwhere(~usable)[0]
+            axis = "xyz"[a]
+            raise InputError(
+                f"{label}: {table.where(int(i), 'gyro1_' + axis + '_deg_s')}: all three gyro "
+                f"channels of axis {axis} are empty"
+            )
+        with np.errstate(invalid="ignore"):
+            gyro_deg = np.nanmedian(channels, axis=1)
+
+    mag = _vector(table, ("mag_x_nT", "mag_y_nT", "mag_z_nT"), label)
+    # The load factor may be partial (the paper uses only nz): missing axes are NaN.
+    load = None
+    if any(a in table for a in ("nx", "ny", "nz")):
+        load = np.column_stack([table[a] if a in table else nan1 for a in ("nx", "ny", "nz")])
+
+    # Date.
+    date_year = None
+    if date is not None:
+        try:
+            date_year = _decimal_year_from_date(date)
+        except InputError as exc:
+            raise InputError(f"date {date!r}: {exc}") from None
+    if "decimal_year" in table:
+        years = _hold(table["decimal_year"])
+        if not np.isfinite(years).any():
+            if date_year is None:
+                raise InputError(f"{label}: column 'decimal_year' is empty and no date was given")
+            years = np.full(n, date_year)
+            date_source = "argument"
+        else:
+            if np.isnan(years[0]):
+                years[: np.argmax(np.isfinite(years))] = years[np.isfinite(years)][0]
+            if date_year is not None and np.nanmax(np.abs(years - date_year)) > 1.0 / 365.25:
+                raise InputError(
+                    f"{label}: the date given ({date}) disagrees with the file's decimal_year "
+                    f"({years[0]:.4f})"
+                )
+            date_source = "column"
+    elif date_year is not None:
+        years = np.full(n, date_year)
+        date_source = "argument"
+    else:
+        raise InputError(
+            f"{label}: no date: the file has no 'decimal_year' column; give the flight date "
+            "(--date YYYY-MM-DD)"
+        )
+
+    def col(name, scale=1.0):
+        return table[name] * scale if name in table else nan1.copy()
+
+    sensors = SensorData(
+        time_s=t.copy(),
+        gyro_b=gyro_deg * _DEG,
+        mag_b_nT=mag if mag is not None else nan3.copy(),
+        tas_m_s=col("tas_m_s"),
+        alpha=col("alpha_deg", _DEG),
+        beta=col("beta_deg", _DEG),
+        baro_alt_m=col("baro_alt_m"),
+        baro_alt_rate_m_s=col("baro_alt_rate_m_s"),
+        load_factor_b=load if load is not None else nan3.copy(),
+        lat=_hold(col("lat_deg", _DEG)),
+        lon=_hold(col("lon_deg", _DEG)),
+        decimal_year=years,
+        gyro_channels_b=None if channels is None else channels * _DEG,
+    )
+
+    ins = None
+    ins_att = _vector(table, ("ins_roll_deg", "ins_pitch_deg", "ins_heading_deg"), label)
+    if ins_att is not None:
+        valid_col = table["ins_valid"] if "ins_valid" in table else np.ones(n)
+        valid = (valid_col == 1) & np.isfinite(ins_att).all(axis=1)
+        att = ins_att * _DEG
+        ins = InsData(roll=att[:, 0], pitch=att[:, 1], heading=att[:, 2], valid=valid)
+    elif "ins_valid" in table:
+        raise InputError(f"{label}: column 'ins_valid' without 'ins_roll_deg', 'ins_pitch_deg', 'ins_heading_deg'")
+
+    truth = None
+    true_att = _vector(table, ("true_roll_deg", "true_pitch_deg", "true_heading_deg"), label)
+    field = _vector(table, ("true_field_x_nT", "true_field_y_nT", "true_field_z_nT"), label)
+    bias = _vector(table, ("true_gyro_bias_x_deg_s", "true_gyro_bias_y_deg_s", "true_gyro_bias_z_deg_s"), label)
+    if true_att is not None:
+        att = true_att * _DEG
+        segment = table.get("segment")
+        truth = TruthData(
+            roll=att[:, 0],
+            pitch=att[:, 1],
+            heading=att[:, 2],
+            segment=segment,
+            field_b_nT=field,
+            gyro_bias_b=None if bias is None else bias * _DEG,
+        )
+    elif field is not None or bias is not None or "segment" in table:
+        raise InputError(
+            f"{label}: truth columns present without 'true_roll_deg', 'true_pitch_deg', 'true_heading_deg'"
+        )
+
+    meta = {
+        "source": str(path),
+        "date_source": date_source,
+        "unknown_columns": [c for c in table.header if c not in known],
+    }
+    return FlightRecord(sensors=sensors, ins=ins, truth=truth, meta=meta)
+
+
+# --------------------------------------------------------------------------- writing
+
+
+def _deg(x):
+    return np.asarray(x, dtype=float) / _DEG
+
+
+def _heading_deg(x):
+    return np.mod(_deg(x), 360.0)
+
+
+def write_record(path, record: FlightRecord) -> None:
+    """Write a :class:`FlightRecord` as a flight-record CSV (atomically).
+
+    Sensor columns that are entirely NaN (a sensor the record does not have) are left
+    out; ``decimal_year`` is always written so that the file is self-contained.
+    Headings are written in [0, 360). Decimals per column as in :data:`COLUMNS`
+    (e.g. 6 for deg/s, 2 for nT: far below every sensor's noise).
+
+    Raises
+    ------
+    ValueError
+        Arrays of inconsistent length (a programming error).
+    sahrs.errors.InputError
+        The output folder does not exist.
+    """
+    s = record.sensors
+    n = len(s)
+    cols: dict[str, np.ndarray] = {"time_s": np.asarray(s.time_s, dtype=float)}
+    gyro = _deg(s.gyro_b)
+    for a, name in enumerate(GYRO):
+        cols[name] = gyro[:, a]
+    if s.gyro_channels_b is not None:
+        ch = _deg(s.gyro_channels_b)
+        for k in range(3):
+            for a, axis in enumerate("xyz"):
+                cols[f"gyro{k + 1}_{axis}_deg_s"] = ch[:, k, a]
+
+    def optional(name, values):
+        values = np.asarray(values, dtype=float)
+        if values.shape != (n,):
+            raise ValueError(f"{name}: shape {values.shape}, expected ({n},)")
+        if np.isfinite(values).any():
+            cols[name] = values
+
+    mag = np.asarray(s.mag_b_nT, dtype=float)
+    if np.isfinite(mag).any():
+        for a, axis in enumerate("xyz"):
+            cols[f"mag_{axis}_nT"] = mag[:, a]
+    optional("tas_m_s", s.tas_m_s)
+    optional("alpha_deg", _deg(s.alpha))
+    optional("beta_deg", _deg(s.beta))
+    optional("baro_alt_m", s.baro_alt_m)
+    optional("baro_alt_rate_m_s", s.baro_alt_rate_m_s)
+    load = np.asarray(s.load_factor_b, dtype=float)
+    for a, name in enumerate(("nx", "ny", "nz")):
+        optional(name, load[:, a])
+    optional("lat_deg", _deg(s.lat))
+    optional("lon_deg", _deg(s.lon))
+    cols["decimal_year"] = np.asarray(s.decimal_year, dtype=float)
+    if record.ins is not None:
+        cols["ins_roll_deg"] = _deg(record.ins.roll)
+        cols["ins_pitch_deg"] = _deg(record.ins.pitch)
+        cols["ins_heading_deg"] = _heading_deg(record.ins.heading)
+        cols["ins_valid"] = np.asarray(record.ins.valid, dtype=bool)
+    tr = record.truth
+    if tr is not None:
+        cols["true_roll_deg"] = _deg(tr.roll)
+        cols["true_pitch_deg"] = _deg(tr.pitch)
+        cols["true_heading_deg"] = _heading_deg(tr.heading)
+        if tr.segment is not None:
+            cols["segment"] = np.asarray(tr.segment, dtype=object)
+        if tr.field_b_nT is not None:
+            for a, axis in enumerate("xyz"):
+                cols[f"true_field_{axis}_nT"] = np.asarray(tr.field_b_nT, dtype=float)[:, a]
+        if tr.gyro_bias_b is not None:
+            b = _deg(tr.gyro_bias_b)
+            for a, axis in enumerate("xyz"):
+                cols[f"true_gyro_bias_{axis}_deg_s"] = b[:, a]
+    for name, values in cols.items():
+        if np.asarray(values).shape[0] != n:
+            raise ValueError(f"{name}: {np.asarray(values).shape[0]} rows, expected {n}")
+    decimals = {name: _BY_NAME[name].decimals for name in cols if np.asarray(cols[name]).dtype.kind == "f"}
+    write_table(path, cols, decimals)

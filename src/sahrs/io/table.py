@@ -1,0 +1,645 @@
+"""Fast CSV tables: the one reader and writer behind every file sahrs writes.
+
+Flight records, estimates and monitor outputs are plain CSV: one header row, one row
+per sample, ``,`` separated, ``.`` decimal point, UTF-8. An **empty cell means NaN**
+(no sample). Numbers are written with a fixed number of decimals per column, integers
+and booleans as integers, text columns (e.g. ``segment``) as text, quoted only when
+they contain a comma, a quote or a line break.
+
+Both directions run in numba kernels (compiled once, cached on disk): a 108k-row,
+25-column table is written or read in a small fraction of a second, tens of times
+faster than :func:`numpy.savetxt` / :func:`numpy.genfromtxt` (see
+``benchmarks/bench_record.py``).
+
+Reading accepts what spreadsheets and other tools produce: ``\\r\\n`` line ends, a
+UTF-8 byte-order mark, spaces around cells, quoted cells, blank lines, comment lines
+starting with ``#``, ``nan``/``inf`` spelled in any case. Everything else that is
+wrong (missing required column, a cell that is not a number, a row with too few or
+too many cells, an empty file) raises :class:`sahrs.errors.InputError` with one line
+naming the file, the line and the column.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from sahrs.errors import InputError
+from sahrs.io.atomic import atomic_write
+
+__all__ = ["write_table", "read_table", "Table", "DEFAULT_DECIMALS"]
+
+DEFAULT_DECIMALS = 6
+"""Decimals of float columns not named in ``decimals``."""
+
+# Column kinds shared by the kernels.
+_SKIP, _FLOAT, _INT, _STR = 0, 1, 2, 3
+
+_POW10 = np.array([10.0**k for k in range(23)])  # exactly representable powers of ten
+_POW10_INT = np.array([10**k for k in range(19)], dtype=np.int64)
+
+
+# --------------------------------------------------------------------------- writing
+
+
+@numba.njit(cache=True)
+def _write_uint(buf, pos, value):
+    """Write a non-negative int64 in decimal at ``buf[pos:]``; return the new position."""
+    if value == 0:
+        buf[pos] = 48
+        return pos + 1
+    n = 0
+    v = value
+    while v > 0:
+        n += 1
+        v //= 10
+    end = pos + n
+    v = value
+    for i in range(n):
+        buf[end - 1 - i] = 48 + v % 10
+        v //= 10
+    return end
+
+
+@numba.njit(cache=True)
+def _format_kernel(values, kinds, decimals, codes, pool, pool_off, buf, pow10, pow10_int):
+    """Format a table of cells into ``buf``; return the number of bytes used.
+
+    values : (C, N) float64, the numeric columns (kind FLOAT or INT), NaN -> empty
+    codes : (C, N) int64, the string columns (kind STR): index into the pool
+    """
+    ncol = kinds.shape[0]
+    nrow = values.shape[1] if ncol > 0 else 0
+    pos = 0
+    for i in range(nrow):
+        for c in range(ncol):
+            k = kinds[c]
+            if k == _STR:
+                code = codes[c, i]
+                a = pool_off[code]
+                b = pool_off[code + 1]
+                for j in range(a, b):
+                    buf[pos] = pool[j]
+                    pos += 1
+            else:
+                v = values[c, i]
+                if v != v:
+                    pass  # NaN: empty cell
+                elif v == np.inf:
+                    buf[pos] = 105
+                    buf[pos + 1] = 110
+                    buf[pos + 2] = 102
+                    pos += 3
+                elif v == -np.inf:
+                    buf[pos] = 45
+                    buf[pos + 1] = 105
+                    buf[pos + 2] = 110
+                    buf[pos + 3] = 102
+                    pos += 4
+                elif k == _INT:
+                    iv = np.int64(v)
+                    if iv < 0:
+                        buf[pos] = 45
+                        pos += 1
+                        iv = -iv
+                    pos = _write_uint(buf, pos, iv)
+                else:
+                    d = decimals[c]
+                    a = abs(v)
+                    scaled = np.int64(np.floor(a * pow10[d] + 0.5))
+                    if v < 0 and scaled != 0:
+                        buf[pos] = 45
+                        pos += 1
+                    if d == 0:
+                        pos = _write_uint(buf, pos, scaled)
+                    else:
+                        p = pow10_int[d]
+                        pos = _write_uint(buf, pos, scaled // p)
+                        buf[pos] = 46
+                        pos += 1
+                        frac = scaled % p
+                        for j in range(d):
+                            buf[pos + d - 1 - j] = 48 + frac % 10
+                            frac //= 10
+                        pos += d
+            buf[pos] = 44 if c < ncol - 1 else 10
+            pos += 1
+    return pos
+
+
+def _quote(text: str) -> str:
+    if any(ch in text for ch in ',"\n\r') or text != text.strip():
+        return '"' + text.replace('"', '""') + '"'
+    return text
+
+
+def _string_codes(column) -> tuple[np.ndarray, list[bytes]]:
+    """Codes into a pool of encoded, quoted strings for one text column."""
+    index: dict = {}
+    codes = np.empty(len(column), dtype=np.int64)
+    for i, x in enumerate(column):
+        code = index.get(x)
+        if code is None:
+            code = index[x] = len(index)
+        codes[i] = code
+    pool = [_quote("" if x is None else str(x)).encode("utf-8") for x in index]
+    return codes, pool
+
+
+def write_table(path, columns: dict, decimals: dict | None = None) -> None:
+    """Write columns to a CSV file, atomically (see :mod:`sahrs.io.atomic`).
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file; replaced only when the whole table is written.
+    columns : dict[str, array_like]
+        Column name -> 1-D array, all of the same length, in the order to write.
+        float arrays are written with fixed decimals and NaN as an empty cell; integer
+        and bool arrays as integers (``True`` -> 1); str/object arrays as text
+        (``None`` -> empty).
+    decimals : dict[str, int] or None
+        Decimals per float column (0-15); others get :data:`DEFAULT_DECIMALS`.
+
+    Raises
+    ------
+    ValueError
+        Column names with ``,`` ``"`` or line breaks, arrays not 1-D or of different
+        lengths (programming errors, not user input).
+    sahrs.errors.InputError
+        The output folder does not exist.
+    """
+    decimals = {} if decimals is None else dict(decimals)
+    names = list(columns)
+    for name in names:
+        if not isinstance(name, str) or not name or any(ch in name for ch in ',"\n\r'):
+            raise ValueError(f"invalid column name {name!r}")
+    unknown = set(decimals) - set(names)
+    if unknown:
+        raise ValueError(f"decimals given for unknown columns: {sorted(unknown)}")
+    arrays = [np.asarray(columns[name]) for name in names]
+    for name, arr in zip(names, arrays):
+        if arr.ndim != 1:
+            raise ValueError(f"column {name!r} must be 1-D, got shape {arr.shape}")
+    lengths = {arr.shape[0] for arr in arrays}
+    if len(lengths) > 1:
+        raise ValueError(f"columns of different lengths: {dict(zip(names, (a.shape[0] for a in arrays)))}")
+    nrow = lengths.pop() if lengths else 0
+    ncol = len(names)
+
+    kinds = np.zeros(ncol, dtype=np.int64)
+    decs = np.zeros(ncol, dtype=np.int64)
+    values = np.zeros((ncol, nrow))
+    codes = np.zeros((ncol, nrow), dtype=np.int64)
+    pool: list[bytes] = []
+    widths = np.zeros(ncol, dtype=np.int64)
+    for c, (name, arr) in enumerate(zip(names, arrays)):
+        if arr.dtype.kind == "b" or arr.dtype.kind in "iu":
+            if arr.dtype.kind == "u" and nrow and int(arr.max()) >= 2**53:
+                raise ValueError(f"column {name!r}: integers too large")
+            if arr.dtype.kind == "i" and nrow and int(np.abs(arr).max()) >= 2**53:
+                raise ValueError(f"column {name!r}: integers too large")
+            kinds[c] = _INT
+            values[c] = arr
+            widths[c] = 18
+        elif arr.dtype.kind == "f":
+            d = int(decimals.get(name, DEFAULT_DECIMALS))
+            if not 0 <= d <= 15:
+                raise ValueError(f"decimals for {name!r} must be 0-15, got {d}")
+            v = arr.astype(float, copy=False)
+            finite = v[np.isfinite(v)]
+            maxabs = float(np.abs(finite).max()) if finite.size else 0.0
+            if maxabs * 10.0**d >= 1e18:
+                # Beyond int64 fixed point: format these (rare) cells in Python.
+                text = np.array(["" if np.isnan(x) else f"{x:.{d}f}" for x in v], dtype=object)
+                arr_codes, arr_pool = _string_codes(text)
+                kinds[c] = _STR
+                codes[c] = arr_codes + len(pool)
+                pool.extend(arr_pool)
+                widths[c] = max(len(s) for s in arr_pool)
+            else:
+                kinds[c] = _FLOAT
+                decs[c] = d
+                values[c] = v
+                widths[c] = len(str(int(maxabs))) + d + 2
+        elif arr.dtype.kind in "OUS":
+            if arr.dtype.kind == "S":
+                arr = np.char.decode(arr, "utf-8")
+            arr_codes, arr_pool = _string_codes(arr)
+            kinds[c] = _STR
+            codes[c] = arr_codes + len(pool)
+            pool.extend(arr_pool)
+            widths[c] = max((len(s) for s in arr_pool), default=0)
+        else:
+            raise ValueError(f"column {name!r}: unsupported dtype {arr.dtype}")
+    pool_bytes = np.frombuffer(b"".join(pool) or b"\0", dtype=np.uint8)
+    pool_off = np.zeros(len(pool) + 1, dtype=np.int64)
+    pool_off[1:] = np.cumsum([len(s) for s in pool]) if pool else []
+    size = int(nrow * (widths.sum() + ncol + 2))
+    buf = np.empty(max(size, 1), dtype=np.uint8)
+    used = _format_kernel(values, kinds, decs, codes, pool_bytes, pool_off, buf, _POW10, _POW10_INT)
+    header = (",".join(names) + "\n").encode("utf-8")
+    with atomic_write(path, "wb") as fh:
+        fh.write(header)
+        fh.write(memoryview(buf[:used]))
+
+
+# --------------------------------------------------------------------------- reading
+
+_OK, _E_NUMBER, _E_FEW, _E_MANY, _E_QUOTE = 0, 1, 2, 3, 4
+
+
+@numba.njit(cache=True)
+def _is_space(ch):
+    return ch == 32 or ch == 9
+
+
+@numba.njit(cache=True)
+def _lower(ch):
+    if 65 <= ch <= 90:
+        return ch + 32
+    return ch
+
+
+@numba.njit(cache=True)
+def _match_word(buf, a, b, word):
+    """Case-insensitive match of buf[a:b] against ascii codes ``word``."""
+    if b - a != word.shape[0]:
+        return False
+    for i in range(b - a):
+        if _lower(buf[a + i]) != word[i]:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _parse_float(buf, a, b, pow10):
+    """Parse buf[a:b] (already trimmed) as a float. Returns (ok, value)."""
+    if a >= b:
+        return True, np.nan
+    neg = False
+    if buf[a] == 45 or buf[a] == 43:
+        neg = buf[a] == 45
+        a += 1
+        if a >= b:
+            return False, 0.0
+    first = _lower(buf[a])
+    if first == 110 or first == 105:  # nan / inf / infinity
+        if _match_word(buf, a, b, np.array([110, 97, 110], dtype=np.uint8)):
+            return True, np.nan
+        if _match_word(buf, a, b, np.array([105, 110, 102], dtype=np.uint8)) or _match_word(
+            buf, a, b, np.array([105, 110, 102, 105, 110, 105, 116, 121], dtype=np.uint8)
+        ):
+            return True, -np.inf if neg else np.inf
+        return False, 0.0
+    mant = np.int64(0)
+    ndig = 0
+    exp10 = 0
+    seen_digit = False
+    i = a
+    while i < b and 48 <= buf[i] <= 57:
+        seen_digit = True
+        if ndig < 18:
+            mant = mant * 10 + (buf[i] - 48)
+            if mant > 0:
+                ndig += 1
+        else:
+            exp10 += 1
+        i += 1
+    if i < b and buf[i] == 46:
+        i += 1
+        while i < b and 48 <= buf[i] <= 57:
+            seen_digit = True
+            if ndig < 18:
+                mant = mant * 10 + (buf[i] - 48)
+                if mant > 0:
+                    ndig += 1
+                exp10 -= 1
+            i += 1
+    if not seen_digit:
+        return False, 0.0
+    if i < b and (buf[i] == 101 or buf[i] == 69):
+        i += 1
+        eneg = False
+        if i < b and (buf[i] == 45 or buf[i] == 43):
+            eneg = buf[i] == 45
+            i += 1
+        if i >= b:
+            return False, 0.0
+        e = 0
+        while i < b and 48 <= buf[i] <= 57:
+            if e < 100000:
+                e = e * 10 + (buf[i] - 48)
+            i += 1
+        exp10 += -e if eneg else e
+    if i != b:
+        return False, 0.0
+    value = float(mant)
+    if mant == 0:
+        value = 0.0
+    elif 0 <= exp10 <= 22:
+        value = value * pow10[exp10]
+    elif -22 <= exp10 < 0:
+        value = value / pow10[-exp10]
+    else:
+        value = value * 10.0**exp10
+    return True, -value if neg else value
+
+
+@numba.njit(cache=True)
+def _parse_kernel(buf, start, first_line, kinds, slot, nnum, nstr, maxrows, pow10):
+    """Parse data lines of ``buf`` from ``start``.
+
+    Returns (nrows, values (maxrows, nnum), spans (nstr, maxrows, 3), lines (maxrows,),
+    err) with err = (code, line, column, cell_start, cell_end).
+    """
+    ncol = kinds.shape[0]
+    values = np.empty((maxrows, nnum))
+    spans = np.zeros((nstr, maxrows, 3), dtype=np.int64)
+    lines = np.empty(maxrows, dtype=np.int64)
+    err = np.zeros(5, dtype=np.int64)
+    n = buf.shape[0]
+    pos = start
+    line = first_line
+    row = 0
+    while pos < n:
+        # Line extent [pos, eol)
+        eol = pos
+        while eol < n and buf[eol] != 10:
+            eol += 1
+        nxt = eol + 1
+        end = eol
+        if end > pos and buf[end - 1] == 13:
+            end -= 1
+        # blank or comment line?
+        j = pos
+        while j < end and _is_space(buf[j]):
+            j += 1
+        if j == end or buf[j] == 35:
+            pos = nxt
+            line += 1
+            continue
+        c = 0
+        p = pos
+        while True:
+            # one cell starting at p
+            while p < end and _is_space(buf[p]):
+                p += 1
+            quoted = False
+            if p < end and buf[p] == 34:
+                quoted = True
+                q = p + 1
+                a = q
+                closed = False
+                while q < end:
+                    if buf[q] == 34:
+                        if q + 1 < end and buf[q + 1] == 34:
+                            q += 2
+                            continue
+                        closed = True
+                        break
+                    q += 1
+                if not closed:
+                    err[0] = _E_QUOTE
+                    err[1] = line
+                    err[2] = c
+                    return row, values, spans, lines, err
+                b = q
+                p = q + 1
+                while p < end and _is_space(buf[p]):
+                    p += 1
+                if p < end and buf[p] != 44:
+                    err[0] = _E_QUOTE
+                    err[1] = line
+                    err[2] = c
+                    return row, values, spans, lines, err
+            else:
+                a = p
+                while p < end and buf[p] != 44:
+                    p += 1
+                b = p
+                while b > a and _is_space(buf[b - 1]):
+                    b -= 1
+            if c >= ncol:
+                err[0] = _E_MANY
+                err[1] = line
+                err[2] = c
+                return row, values, spans, lines, err
+            k = kinds[c]
+            if k == _FLOAT:
+                ok, v = _parse_float(buf, a, b, pow10)
+                if not ok:
+                    err[0] = _E_NUMBER
+                    err[1] = line
+                    err[2] = c
+                    err[3] = a
+                    err[4] = b
+                    return row, values, spans, lines, err
+                values[row, slot[c]] = v
+            elif k == _STR:
+                spans[slot[c], row, 0] = a
+                spans[slot[c], row, 1] = b
+                spans[slot[c], row, 2] = 1 if quoted else 0
+            c += 1
+            if p < end and buf[p] == 44:
+                p += 1
+                continue
+            break
+        if c < ncol:
+            err[0] = _E_FEW
+            err[1] = line
+            err[2] = c
+            return row, values, spans, lines, err
+        lines[row] = line
+        row += 1
+        pos = nxt
+        line += 1
+    return row, values, spans, lines, err
+
+
+class Table(dict):
+    """Columns read from a CSV file: ``dict[str, ndarray]`` plus where rows came from.
+
+    Attributes
+    ----------
+    path : Path
+        The file read.
+    lines : ndarray of int, shape (N,)
+        1-based line number in the file of each data row (for messages).
+    header : list[str]
+        All column names of the file in file order (read or not).
+    """
+
+    def __init__(self, columns: dict, path: Path, lines: np.ndarray, header: list[str]):
+        super().__init__(columns)
+        self.path = path
+        self.lines = lines
+        self.header = header
+
+    @property
+    def n_rows(self) -> int:
+        return int(self.lines.shape[0])
+
+    def where(self, row: int, column: str | None = None) -> str:
+        """``"line 57 (data row 55), column 'alpha_deg'"`` for messages."""
+        text = f"line {int(self.lines[row])} (data row {row + 1})"
+        if column is not None:
+            text += f", column {column!r}"
+        return text
+
+
+def _split_header(text: str) -> list[str]:
+    import csv
+
+    names = []
+    for name in next(csv.reader([text], skipinitialspace=True)):
+        name = name.strip()
+        if len(name) >= 2 and name[0] == name[-1] == '"':
+            name = name[1:-1].replace('""', '"').strip()
+        names.append(name)
+    return names
+
+
+def read_table(
+    path,
+    required=(),
+    name: str = "file",
+    *,
+    columns=None,
+    strings=(),
+) -> Table:
+    """Read a CSV table: numeric columns as float arrays (empty cell -> NaN).
+
+    Parameters
+    ----------
+    path : str or Path
+    required : iterable of str
+        Columns that must be present.
+    name : str
+        What the file is, for messages (``"flight record"``, ``"estimates"``).
+    columns : iterable of str or None
+        Columns to parse; all others are skipped unread (so unknown columns of any
+        content are ignored). ``None`` parses every column.
+    strings : iterable of str
+        Columns returned as text (object arrays of ``str``, empty cell -> ``""``)
+        instead of numbers.
+
+    Returns
+    -------
+    Table
+        ``dict[str, ndarray]`` of the columns present (float64 (N,), or object (N,)
+        for ``strings``), in file order, with ``.lines`` and ``.where(row, column)``
+        for error messages.
+
+    Raises
+    ------
+    sahrs.errors.InputError
+        Missing file, empty file, no header, duplicate or missing required column,
+        non-numeric cell, ragged row, unterminated quote; the message names the file,
+        the line and the column.
+    """
+    path = Path(path)
+    label = f"{name} {path}"
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise InputError(f"{label}: no such file") from None
+    except IsADirectoryError:
+        raise InputError(f"{label}: is a folder, not a file") from None
+    except OSError as exc:
+        raise InputError(f"{label}: cannot read ({exc.strerror})") from None
+    offset = 3 if raw.startswith(b"\xef\xbb\xbf") else 0
+    # Header: first line that is neither blank nor a comment.
+    pos, line = offset, 1
+    header_text = None
+    while pos < len(raw):
+        eol = raw.find(b"\n", pos)
+        eol = len(raw) if eol < 0 else eol
+        text = raw[pos:eol].rstrip(b"\r")
+        stripped = text.strip()
+        pos = eol + 1
+        if stripped and not stripped.startswith(b"#"):
+            try:
+                header_text = text.decode("utf-8")
+            except UnicodeDecodeError:
+                raise InputError(f"{label}: line {line}: header is not UTF-8 text") from None
+            break
+        line += 1
+    if header_text is None:
+        raise InputError(f"{label}: empty file (no header row)")
+    header = _split_header(header_text)
+    seen = set()
+    for col in header:
+        if not col:
+            raise InputError(f"{label}: line {line}: empty column name in the header")
+        if col in seen:
+            raise InputError(f"{label}: line {line}: column {col!r} appears twice in the header")
+        seen.add(col)
+    missing = [col for col in required if col not in seen]
+    if missing:
+        raise InputError(
+            f"{label}: missing required column{'s' if len(missing) > 1 else ''} "
+            + ", ".join(repr(m) for m in missing)
+        )
+    strings = set(strings)
+    wanted = None if columns is None else set(columns) | set(required) | strings
+    kinds = np.zeros(len(header), dtype=np.int64)
+    slot = np.zeros(len(header), dtype=np.int64)
+    nnum = nstr = 0
+    for c, col in enumerate(header):
+        if wanted is not None and col not in wanted:
+            continue
+        if col in strings:
+            kinds[c], slot[c] = _STR, nstr
+            nstr += 1
+        else:
+            kinds[c], slot[c] = _FLOAT, nnum
+            nnum += 1
+    buf = np.frombuffer(raw, dtype=np.uint8)
+    maxrows = int(np.count_nonzero(buf[pos:] == 10)) + 1 if pos < len(raw) else 0
+    nrows, values, spans, lines, err = _parse_kernel(
+        buf, min(pos, len(raw)), line + 1, kinds, slot, nnum, nstr, maxrows, _POW10
+    )
+    code = int(err[0])
+    if code != _OK:
+        where = f"{label}: line {int(err[1])}"
+        col = header[int(err[2])] if int(err[2]) < len(header) else None
+        if code == _E_NUMBER:
+            cell = raw[int(err[3]) : int(err[4])].decode("utf-8", "replace")
+            if len(cell) > 40:
+                cell = cell[:37] + "..."
+            raise InputError(f"{where}, column {col!r}: not a number: {cell!r}")
+        if code == _E_FEW:
+            raise InputError(
+                f"{where}: {int(err[2])} cells but the header has {len(header)} columns "
+                f"(first missing: {col!r})"
+            )
+        if code == _E_MANY:
+            raise InputError(f"{where}: more cells than the {len(header)} header columns")
+        raise InputError(f"{where}, column {col!r}: unterminated or misplaced quote")
+    out = {}
+    for c, col in enumerate(header):
+        if kinds[c] == _FLOAT:
+            out[col] = np.ascontiguousarray(values[:nrows, slot[c]])
+        elif kinds[c] == _STR:
+            sp = spans[slot[c], :nrows]
+            texts = np.empty(nrows, dtype=object)
+            cache: dict = {}
+            for i in range(nrows):
+                key = (raw[sp[i, 0] : sp[i, 1]], sp[i, 2])
+                s = cache.get(key)
+                if s is None:
+                    try:
+                        s = key[0].decode("utf-8")
+                    except UnicodeDecodeError:
+                        raise InputError(
+                            f"{label}: line {int(lines[i])}, column {col!r}: not UTF-8 text"
+                        ) from None
+                    if sp[i, 2]:
+                        s = s.replace('""', '"')
+                    cache[key] = s
+                texts[i] = s
+            out[col] = texts
+    return Table(out, path, lines[:nrows].copy(), header)

@@ -1,0 +1,595 @@
+"""INS cross-monitoring and reversion to the SAHRS (paper §1: the SAHRS "cross-monitors
+the INS" and "serves as a back-up in case the INS fails or data can not be displayed").
+
+The monitor compares, every frame, the INS attitude with the SAHRS estimate. It is a
+separate, downstream function: the estimator never sees INS data (it has no INS field,
+:class:`sahrs.data.SensorData`), and the monitor only reads the estimator's outputs.
+
+Tests, all causal (frame ``k`` uses frames ``<= k``):
+
+**Level** (the alarm the issue asks for). Per axis the wrapped difference
+``d = INS - SAHRS`` is compared with
+
+    threshold = max(floor, k_sigma * sqrt(sigma_SAHRS^2 + sigma_INS^2))
+
+where ``sigma_SAHRS`` is the estimator's own 1-sigma for that angle and ``sigma_INS``
+an allowance for the INS noise. Roll, pitch and heading are compared away from the
+vertical; near the vertical (``|pitch| > vertical_pitch_deg`` in either source) Euler
+roll and heading are undefined, and the attitude difference is compared as one
+rotation angle instead. A level alarm needs the threshold exceeded in at least
+``persist_fraction`` of the frames of the last ``persist_s`` seconds (N of M), which
+rules out noise and single bad samples.
+
+**Jump.** The change of attitude over the last ``jump_window_s`` seconds, as the INS
+sees it, is compared with the change the SAHRS saw over the same window
+(``rotation_angle(C_ins(t-W)^T C_ins(t), C_sahrs(t-W)^T C_sahrs(t))``). A healthy pair
+moves together; an INS step shows as an increment of the step's size. The threshold
+is ``jump_floor_deg`` plus ``jump_scale`` times the SAHRS path length over the window
+(allowance for gyro scale-factor error during fast rotation), held for ``jump_persist_s``.
+
+**Freeze.** The INS output has not changed at all (every angle within
+``freeze_tolerance_deg`` of the previous frame) since some frame, while the SAHRS
+attitude has turned by more than ``freeze_rotation_deg`` since then. A frozen INS
+that is frozen in steady flight is still right; it is declared frozen as soon as the
+aircraft turns.
+
+**Diagnosis.** When a test fires, the monitor decides which source it distrusts:
+
+* the INS, when it froze, when it jumped, or when the level test fires while the
+  SAHRS is healthy (its innovations are consistent: few chi-square or disturbance
+  rejections, mean normalized innovation per degree of freedom near 1, over the last
+  ``health_window_s``) -- reason ``DRIFT`` for a level alarm with no jump or freeze;
+* the SAHRS, when the SAHRS itself is rejecting most of its measurements or its
+  innovations are inconsistent (``SAHRS_REJECTING``). The INS stays displayed then,
+  with the disagreement flagged.
+
+**Reversion.** The INS is declared failed at the first alarm that distrusts it
+(latched for the rest of the flight unless ``latch`` is off) and while its own
+validity flag is 0. From then on the display source is the SAHRS. The SAHRS estimate
+itself is untouched (it never depended on the INS), so the switch causes no jump in
+the displayed SAHRS attitude: only the source flag changes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import IntEnum
+
+import numpy as np
+
+from sahrs.errors import InputError
+from sahrs.rotation import dcm_from_euler, rotation_angle, wrap_pi
+
+__all__ = [
+    "InsMonitorSettings",
+    "MonitorStatus",
+    "Reason",
+    "Distrust",
+    "Source",
+    "InsAlarm",
+    "InsMonitorResult",
+    "monitor_ins",
+]
+
+_DEG = np.pi / 180.0
+
+# Estimator measurement status codes (sahrs.estimator.Status), repeated here so the
+# monitor can read any Estimates-like object: USED=0, NO_SAMPLE=1, CONDITIONS=2,
+# CHI2=3, DISTURBANCE=4, INVALID=5, ALIGNING=6.
+_USED, _CHI2, _DISTURBANCE = 0, 3, 4
+_MEAS_DOF = np.array([3.0, 1.0, 1.0])  # mag (vector), pitch, roll
+
+
+class MonitorStatus(IntEnum):
+    """Per-frame status of the INS comparison."""
+
+    OK = 0  #: compared, inside every threshold
+    NOT_COMPARED = 1  #: SAHRS not aligned yet, INS missing, or before ``start_s``
+    SUSPECT = 2  #: a threshold is exceeded, not (yet) persistent
+    ALARM = 3  #: an alarm condition holds in this frame
+    INS_INVALID = 4  #: the INS says its own output is invalid (``ins_valid`` = 0)
+
+
+class Reason(IntEnum):
+    """Why the monitor raised an alarm / suspicion, or declared the INS failed."""
+
+    NONE = 0
+    JUMP = 1  #: INS attitude stepped while the SAHRS did not
+    FROZEN = 2  #: INS output constant while the SAHRS says the aircraft turns
+    DRIFT = 3  #: slow disagreement beyond the threshold, SAHRS healthy
+    INVALID_FLAG = 4  #: the INS validity flag is 0
+    SAHRS_REJECTING = 5  #: disagreement while the SAHRS rejects its own measurements
+    SAHRS_UNALIGNED = 6  #: SAHRS not aligned: no comparison
+
+
+class Distrust(IntEnum):
+    NONE = 0
+    INS = 1
+    SAHRS = 2
+
+
+class Source(IntEnum):
+    """Attitude source for display."""
+
+    INS = 0
+    SAHRS = 1
+    NONE = 2  #: INS failed and SAHRS not aligned: no attitude to show
+
+
+@dataclass(frozen=True)
+class InsMonitorSettings:
+    """Thresholds of the INS monitor (angles in degrees, times in seconds).
+
+    Defaults are chosen against the estimator's targets (issue 4: calm max 1.5 deg
+    roll, 1.0 deg pitch, 2.5 deg heading; hard max 6 deg roll, 3 deg pitch) and
+    the acceptance figures of the monitor (INS step of 3 deg detected within 2 s, a
+    1 deg/min drift before 4 deg, a freeze within 5 s of a 3 deg attitude change,
+    no false alarm in 10 flight hours); see ``docs/monitor.md``.
+
+    Attributes
+    ----------
+    k_sigma : float
+        Level threshold in units of the combined 1-sigma.
+    ins_sigma_deg, ins_heading_sigma_deg : float
+        INS noise allowance in roll/pitch and heading.
+    floor_roll_deg, floor_pitch_deg, floor_heading_deg, floor_attitude_deg : float
+        Smallest level thresholds (the attitude one as one rotation angle).
+    vertical_pitch_deg : float
+        Above this |pitch| (either source) roll and heading are not compared; the
+        rotation-angle test is used instead.
+    persist_s, persist_fraction : float
+        N-of-M persistence of the level test: fraction of the frames of the last
+        ``persist_s`` that must exceed.
+    jump_window_s, jump_floor_deg, jump_scale, jump_persist_s : float
+        Jump test: window, fixed threshold, allowance per unit of SAHRS path length
+        in the window, and how long it must hold.
+    freeze_tolerance_deg, freeze_rotation_deg, freeze_persist_s : float
+        Freeze test: a frame-to-frame change at most this large counts as "no change";
+        SAHRS rotation since the INS froze that triggers; persistence.
+    health_window_s, max_reject_fraction, max_nis_per_dof, min_formed : float
+        SAHRS self-check over the trailing window: a measurement group with at least
+        ``min_formed`` formed measurements of which more than ``max_reject_fraction``
+        were rejected, or a mean normalized innovation per degree of freedom above
+        ``max_nis_per_dof``, makes the SAHRS suspect.
+    start_s : float
+        No comparison during the first ``start_s`` seconds after the first aligned
+        frame (the estimator's alignment transient).
+    latch : bool
+        Once declared failed by an alarm, the INS stays failed for the flight.
+    """
+
+    k_sigma: float = 5.0
+    ins_sigma_deg: float = 0.1
+    ins_heading_sigma_deg: float = 0.2
+    floor_roll_deg: float = 2.5
+    floor_pitch_deg: float = 2.0
+    floor_heading_deg: float = 5.0
+    floor_attitude_deg: float = 3.5
+    vertical_pitch_deg: float = 60.0
+    persist_s: float = 1.0
+    persist_fraction: float = 0.8
+    jump_window_s: float = 1.0
+    jump_floor_deg: float = 1.2
+    jump_scale: float = 0.03
+    jump_persist_s: float = 0.2
+    freeze_tolerance_deg: float = 1e-4
+    freeze_rotation_deg: float = 2.0
+    freeze_persist_s: float = 0.2
+    health_window_s: float = 10.0
+    max_reject_fraction: float = 0.5
+    max_nis_per_dof: float = 6.0
+    min_formed: int = 5
+    start_s: float = 60.0
+    latch: bool = True
+
+    def __post_init__(self):
+        positive = (
+            "k_sigma", "floor_roll_deg", "floor_pitch_deg", "floor_heading_deg",
+            "floor_attitude_deg", "persist_s", "jump_window_s", "jump_floor_deg",
+            "freeze_rotation_deg", "health_window_s", "max_nis_per_dof",
+        )
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise InputError(f"InsMonitorSettings.{name} must be > 0, got {getattr(self, name)}")
+        nonneg = ("ins_sigma_deg", "ins_heading_sigma_deg", "jump_scale", "jump_persist_s",
+                  "freeze_tolerance_deg", "freeze_persist_s", "start_s", "min_formed")
+        for name in nonneg:
+            if not getattr(self, name) >= 0:
+                raise InputError(f"InsMonitorSettings.{name} must be >= 0, got {getattr(self, name)}")
+        if not 0 < self.persist_fraction <= 1:
+            raise InputError(f"InsMonitorSettings.persist_fraction must be in (0, 1], got {self.persist_fraction}")
+        if not 0 <= self.max_reject_fraction <= 1:
+            raise InputError("InsMonitorSettings.max_reject_fraction must be in [0, 1]")
+        if not 0 < self.vertical_pitch_deg < 90:
+            raise InputError("InsMonitorSettings.vertical_pitch_deg must be in (0, 90)")
+
+
+@dataclass(frozen=True)
+class InsAlarm:
+    """One monitor event (onset of an alarm, a declaration, a validity change).
+
+    ``kind``: ``"alarm"`` (onset of an alarm run), ``"ins_failed"`` (INS declared
+    failed: display source switched to SAHRS), ``"ins_invalid"`` / ``"ins_valid"``
+    (validity flag changes). ``axis`` names the test that fired (``roll``, ``pitch``,
+    ``heading``, ``attitude``, ``jump``, ``freeze``, or ``""``); ``value_deg`` and
+    ``threshold_deg`` its statistic and threshold at that frame.
+    """
+
+    time_s: float
+    index: int
+    kind: str
+    reason: Reason
+    distrust: Distrust
+    axis: str
+    value_deg: float
+    threshold_deg: float
+
+    def describe(self) -> str:
+        head = f"t={self.time_s:9.2f} s  "
+        if self.kind == "ins_invalid":
+            return head + "INS validity flag 0: display source -> SAHRS"
+        if self.kind == "ins_valid":
+            return head + "INS validity flag 1 again"
+        if self.kind == "ins_failed":
+            return head + f"INS declared FAILED ({self.reason.name.lower()}): display source -> SAHRS"
+        what = {
+            Reason.JUMP: "INS attitude jumped while the SAHRS did not",
+            Reason.FROZEN: "INS output frozen while the aircraft turns",
+            Reason.DRIFT: "INS drifts away from a healthy SAHRS",
+            Reason.SAHRS_REJECTING: "disagreement while the SAHRS rejects its own measurements",
+        }.get(self.reason, self.reason.name.lower())
+        return (
+            head + f"ALARM {self.axis}: {self.value_deg:.2f} deg > {self.threshold_deg:.2f} deg; "
+            f"{what}; distrust {self.distrust.name}"
+        )
+
+
+@dataclass(frozen=True)
+class InsMonitorResult:
+    """Per-frame report of :func:`monitor_ins` (N frames; angles in rad).
+
+    Attributes
+    ----------
+    time_s : (N,)
+    status : (N,) int8, :class:`MonitorStatus`
+    reason : (N,) int8, :class:`Reason` of the current alarm/suspicion or declaration
+    distrust : (N,) int8, :class:`Distrust`
+    source : (N,) int8, :class:`Source`: attitude source for display
+    ins_failed : (N,) bool, INS declared failed (latched) or invalid
+    diff_roll, diff_pitch, diff_heading : (N,)
+        INS minus SAHRS, wrapped to [-pi, pi).
+    diff_attitude : (N,)
+        Attitude difference as one rotation angle (>= 0).
+    threshold_roll, threshold_pitch, threshold_heading, threshold_attitude : (N,)
+        Level thresholds in force (NaN where that axis is not compared).
+    jump, threshold_jump : (N,)
+        Jump statistic and threshold.
+    frozen_rotation : (N,)
+        SAHRS rotation since the INS output stopped changing (0 while it changes).
+    sahrs_suspect : (N,) bool
+        The SAHRS self-check fails (rejecting or inconsistent innovations).
+    display_roll, display_pitch, display_heading : (N,)
+        The attitude to display, from :attr:`source` (NaN when none).
+    events : tuple of InsAlarm
+    """
+
+    time_s: np.ndarray
+    status: np.ndarray
+    reason: np.ndarray
+    distrust: np.ndarray
+    source: np.ndarray
+    ins_failed: np.ndarray
+    diff_roll: np.ndarray
+    diff_pitch: np.ndarray
+    diff_heading: np.ndarray
+    diff_attitude: np.ndarray
+    threshold_roll: np.ndarray
+    threshold_pitch: np.ndarray
+    threshold_heading: np.ndarray
+    threshold_attitude: np.ndarray
+    jump: np.ndarray
+    threshold_jump: np.ndarray
+    frozen_rotation: np.ndarray
+    sahrs_suspect: np.ndarray
+    display_roll: np.ndarray
+    display_pitch: np.ndarray
+    display_heading: np.ndarray
+    events: tuple
+
+    @property
+    def alarms(self) -> tuple:
+        """The ``"alarm"`` and ``"ins_failed"`` events only."""
+        return tuple(e for e in self.events if e.kind in ("alarm", "ins_failed"))
+
+    @property
+    def first_failure_s(self) -> float:
+        """Time at which the INS was first declared failed by an alarm (NaN: never)."""
+        for e in self.events:
+            if e.kind == "ins_failed":
+                return e.time_s
+        return float("nan")
+
+
+def _window_start(t, width):
+    """Index of the first frame inside ``(t_k - width, t_k]`` for every k."""
+    return np.searchsorted(t, t - width, side="right")
+
+
+def _fraction_in_window(flag, start):
+    """Fraction of frames in ``[start_k, k]`` where ``flag`` holds."""
+    cs = np.concatenate(([0], np.cumsum(flag, dtype=np.int64)))
+    k = np.arange(flag.shape[0])
+    n = k - start + 1
+    return (cs[k + 1] - cs[start]) / n
+
+
+def _run_duration(flag, t):
+    """Time since the start of the current run of True in ``flag`` (NaN outside runs)."""
+    n = flag.shape[0]
+    idx = np.where(~flag, np.arange(n), -1)
+    last_false = np.maximum.accumulate(idx) if n else idx
+    # run starts at last_false + 1
+    start = last_false + 1
+    dur = np.full(n, np.nan)
+    on = flag & (start < n)
+    dur[on] = t[np.arange(n)[on]] - t[start[on]]
+    return dur
+
+
+def _sahrs_health(est, t, s: InsMonitorSettings):
+    """SAHRS self-check over the trailing window: suspect (N,) bool."""
+    n = t.shape[0]
+    status = getattr(est, "status", None)
+    if status is None:
+        return np.zeros(n, bool)
+    status = np.asarray(status)
+    if status.ndim == 1:
+        status = status[:, None]
+    start = _window_start(t, s.health_window_s)
+    suspect = np.zeros(n, bool)
+    formed = (status == _USED) | (status == _CHI2) | (status == _DISTURBANCE)
+    rejected = (status == _CHI2) | (status == _DISTURBANCE)
+    cs_f = np.vstack([np.zeros((1, status.shape[1])), np.cumsum(formed, axis=0)])
+    cs_r = np.vstack([np.zeros((1, status.shape[1])), np.cumsum(rejected, axis=0)])
+    k = np.arange(n)
+    nf = cs_f[k + 1] - cs_f[start]
+    nr = cs_r[k + 1] - cs_r[start]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = np.where(nf >= s.min_formed, nr / np.maximum(nf, 1), 0.0)
+    suspect |= np.any(frac > s.max_reject_fraction, axis=1)
+    nis = getattr(est, "nis", None)
+    if nis is not None:
+        nis = np.asarray(nis, dtype=float)
+        if nis.ndim == 1:
+            nis = nis[:, None]
+        dof = _MEAS_DOF[: nis.shape[1]] if nis.shape[1] <= 3 else np.ones(nis.shape[1])
+        per_dof = nis / dof
+        ok = np.isfinite(per_dof)
+        val = np.where(ok, per_dof, 0.0)
+        cs_v = np.concatenate(([0.0], np.cumsum(val.sum(axis=1))))
+        cs_n = np.concatenate(([0], np.cumsum(ok.sum(axis=1))))
+        nn = cs_n[k + 1] - cs_n[start]
+        mean = np.where(nn >= s.min_formed, (cs_v[k + 1] - cs_v[start]) / np.maximum(nn, 1), 0.0)
+        suspect |= mean > s.max_nis_per_dof
+    return suspect
+
+
+def monitor_ins(est, ins, settings: InsMonitorSettings | None = None) -> InsMonitorResult:
+    """Cross-monitor the INS against the SAHRS estimate, frame by frame.
+
+    Parameters
+    ----------
+    est : Estimates
+        SAHRS estimates (:class:`sahrs.estimator.Estimates` or any object with the
+        same fields): ``time_s, roll, pitch, heading`` (rad), ``roll_sigma,
+        pitch_sigma, heading_sigma`` (rad), optional ``C_bn`` (N, 3, 3),
+        ``aligned`` (N,) bool, ``status`` (N, 3) and ``nis`` (N, 3).
+    ins : InsData
+        INS attitude (rad) and validity on the same frames.
+    settings : InsMonitorSettings, optional
+
+    Returns
+    -------
+    InsMonitorResult
+    """
+    s = settings or InsMonitorSettings()
+    t = np.asarray(est.time_s, dtype=float)
+    n = t.shape[0]
+    for name in ("roll", "pitch", "heading", "valid"):
+        arr = np.asarray(getattr(ins, name))
+        if arr.shape != (n,):
+            raise InputError(f"INS {name} has shape {arr.shape}, estimates have {n} frames")
+    if n > 1 and not np.all(np.diff(t) > 0):
+        raise InputError("estimate times must be strictly increasing")
+
+    e_roll = np.asarray(est.roll, float)
+    e_pitch = np.asarray(est.pitch, float)
+    e_head = np.asarray(est.heading, float)
+    C_est = getattr(est, "C_bn", None)
+    C_est = dcm_from_euler(e_roll, e_pitch, e_head) if C_est is None else np.asarray(C_est, float)
+    aligned = np.asarray(getattr(est, "aligned", np.ones(n, bool)), bool)
+    aligned = aligned & np.isfinite(e_roll) & np.isfinite(e_pitch) & np.isfinite(e_head)
+
+    i_roll = np.asarray(ins.roll, float)
+    i_pitch = np.asarray(ins.pitch, float)
+    i_head = np.asarray(ins.heading, float)
+    i_fin = np.isfinite(i_roll) & np.isfinite(i_pitch) & np.isfinite(i_head)
+    ins_valid = np.asarray(ins.valid).astype(bool) & i_fin
+    ins_invalid = ~ins_valid
+    C_ins = dcm_from_euler(np.where(i_fin, i_roll, 0.0), np.where(i_fin, i_pitch, 0.0),
+                           np.where(i_fin, i_head, 0.0))
+
+    # --- comparison window: aligned, after the start-up transient, INS valid
+    first_aligned = np.argmax(aligned) if aligned.any() else n
+    t_start = t[first_aligned] + s.start_s if first_aligned < n else np.inf
+    compare = aligned & (t >= t_start) & ins_valid
+
+    # --- differences
+    with np.errstate(invalid="ignore"):
+        d_roll = wrap_pi(i_roll - e_roll)
+        d_pitch = i_pitch - e_pitch
+        d_head = wrap_pi(i_head - e_head)
+    d_att = rotation_angle(C_ins, C_est)
+    d_att = np.where(i_fin, d_att, np.nan)
+
+    def sig(name):
+        v = getattr(est, name, None)
+        return np.zeros(n) if v is None else np.nan_to_num(np.asarray(v, float), nan=np.inf)
+
+    sr, sp, sh = sig("roll_sigma"), sig("pitch_sigma"), sig("heading_sigma")
+    si = s.ins_sigma_deg * _DEG
+    sih = s.ins_heading_sigma_deg * _DEG
+    k = s.k_sigma
+    thr_roll = np.maximum(s.floor_roll_deg * _DEG, k * np.sqrt(sr**2 + si**2))
+    thr_pitch = np.maximum(s.floor_pitch_deg * _DEG, k * np.sqrt(sp**2 + si**2))
+    thr_head = np.maximum(s.floor_heading_deg * _DEG, k * np.sqrt(sh**2 + sih**2))
+    thr_att = np.maximum(s.floor_attitude_deg * _DEG,
+                         k * np.sqrt(sp**2 + np.minimum(sr, sh) ** 2 * 2 + 3 * si**2))
+    with np.errstate(invalid="ignore"):
+        vertical = (np.abs(e_pitch) > s.vertical_pitch_deg * _DEG) | (
+            np.abs(i_pitch) > s.vertical_pitch_deg * _DEG)
+    euler_ok = compare & ~vertical
+    thr_roll = np.where(euler_ok, thr_roll, np.nan)
+    thr_head = np.where(euler_ok, thr_head, np.nan)
+    thr_pitch = np.where(compare, thr_pitch, np.nan)
+    thr_att = np.where(compare & vertical, thr_att, np.nan)
+
+    with np.errstate(invalid="ignore"):
+        ex_roll = euler_ok & (np.abs(d_roll) > thr_roll)
+        ex_pitch = compare & (np.abs(d_pitch) > thr_pitch)
+        ex_head = euler_ok & (np.abs(d_head) > thr_head)
+        ex_att = compare & vertical & (d_att > thr_att)
+    start_p = _window_start(t, s.persist_s)
+    # N of M over the persistence window, counted over compared frames only
+    frac = {}
+    for name, ex in (("roll", ex_roll), ("pitch", ex_pitch), ("heading", ex_head), ("attitude", ex_att)):
+        frac[name] = _fraction_in_window(ex, start_p)
+    full_window = (t - t[start_p]) >= s.persist_s * 0.95 - 1e-9
+    level_alarm = {name: compare & full_window & (frac[name] >= s.persist_fraction) for name in frac}
+
+    # --- jump test: attitude increment over the window, INS vs SAHRS
+    j0 = np.maximum(_window_start(t, s.jump_window_s) - 1, 0)
+    dC_ins = np.swapaxes(C_ins[j0], -1, -2) @ C_ins
+    dC_est = np.swapaxes(C_est[j0], -1, -2) @ C_est
+    jump = rotation_angle(dC_ins, dC_est)
+    step = np.zeros(n)
+    if n > 1:
+        step[1:] = rotation_angle(C_est[:-1], C_est[1:])
+    step = np.nan_to_num(step)
+    path = np.cumsum(step)
+    thr_jump = s.jump_floor_deg * _DEG + s.jump_scale * (path - path[j0])
+    jump_ok = compare & compare[j0]
+    ex_jump = jump_ok & (jump > thr_jump)
+    jump_dur = _run_duration(ex_jump, t)
+    jump_alarm = ex_jump & (jump_dur >= s.jump_persist_s - 1e-9)
+
+    # --- freeze test: INS output unchanged while the SAHRS turns
+    tol = s.freeze_tolerance_deg * _DEG
+    unchanged = np.zeros(n, bool)
+    if n > 1:
+        with np.errstate(invalid="ignore"):
+            dd = np.maximum.reduce([
+                np.abs(np.diff(i_roll)), np.abs(np.diff(i_pitch)), np.abs(wrap_pi(np.diff(i_head)))])
+        unchanged[1:] = (dd <= tol) & ins_valid[1:] & ins_valid[:-1]
+    idx = np.where(~unchanged, np.arange(n), 0)
+    anchor = np.maximum.accumulate(idx) if n else idx
+    frozen_rot = np.where(unchanged, rotation_angle(C_est[anchor], C_est), 0.0)
+    frozen_rot = np.nan_to_num(frozen_rot)
+    ex_freeze = compare & unchanged & aligned[anchor] & (frozen_rot > s.freeze_rotation_deg * _DEG)
+    freeze_dur = _run_duration(ex_freeze, t)
+    freeze_alarm = ex_freeze & (freeze_dur >= s.freeze_persist_s - 1e-9)
+
+    # a jump test firing while the INS output stands still is a freeze
+    still_dur = _run_duration(unchanged, t)
+    freeze_alarm = freeze_alarm | (jump_alarm & (np.nan_to_num(still_dur) >= s.jump_persist_s))
+
+    # --- SAHRS self-check and diagnosis
+    suspect_sahrs = _sahrs_health(est, t, s)
+    any_level = level_alarm["roll"] | level_alarm["pitch"] | level_alarm["heading"] | level_alarm["attitude"]
+    alarm = any_level | jump_alarm | freeze_alarm
+    reason = np.zeros(n, np.int8)
+    distrust = np.zeros(n, np.int8)
+    # level-only alarms: INS drift unless the SAHRS is suspect
+    lvl = any_level & ~jump_alarm & ~freeze_alarm
+    reason[lvl] = np.where(suspect_sahrs[lvl], Reason.SAHRS_REJECTING, Reason.DRIFT)
+    distrust[lvl] = np.where(suspect_sahrs[lvl], Distrust.SAHRS, Distrust.INS)
+    # a jump the SAHRS did not make: INS (unless the SAHRS is suspect)
+    jmp = jump_alarm & ~freeze_alarm
+    reason[jmp] = np.where(suspect_sahrs[jmp], Reason.SAHRS_REJECTING, Reason.JUMP)
+    distrust[jmp] = np.where(suspect_sahrs[jmp], Distrust.SAHRS, Distrust.INS)
+    # a frozen INS output is the INS's fault whatever the SAHRS's health
+    reason[freeze_alarm] = Reason.FROZEN
+    distrust[freeze_alarm] = Distrust.INS
+
+    status = np.full(n, MonitorStatus.OK, np.int8)
+    status[~compare] = MonitorStatus.NOT_COMPARED
+    suspect_frame = compare & (ex_roll | ex_pitch | ex_head | ex_att | ex_jump | ex_freeze)
+    status[suspect_frame] = MonitorStatus.SUSPECT
+    status[alarm] = MonitorStatus.ALARM
+    status[ins_invalid] = MonitorStatus.INS_INVALID
+    reason[~alarm & ~aligned] = Reason.SAHRS_UNALIGNED
+    reason[ins_invalid] = Reason.INVALID_FLAG
+
+    # --- declaration (latched) and reversion
+    declare = alarm & (distrust == Distrust.INS)
+    if s.latch:
+        declared = np.maximum.accumulate(declare) if n else declare
+    else:
+        declared = declare
+    ins_failed = declared | ins_invalid
+    first_decl = int(np.argmax(declare)) if declare.any() else -1
+    if first_decl >= 0 and s.latch:
+        after = declared & ~alarm & ~ins_invalid
+        reason[after] = reason[first_decl]
+        distrust[after] = Distrust.INS
+    source = np.where(ins_failed, np.where(aligned, Source.SAHRS, Source.NONE), Source.INS).astype(np.int8)
+    disp_roll = np.where(source == Source.INS, i_roll, np.where(source == Source.SAHRS, e_roll, np.nan))
+    disp_pitch = np.where(source == Source.INS, i_pitch, np.where(source == Source.SAHRS, e_pitch, np.nan))
+    disp_head = np.where(source == Source.INS, i_head, np.where(source == Source.SAHRS, e_head, np.nan))
+
+    # --- events
+    values = {
+        "roll": (np.abs(d_roll), thr_roll, level_alarm["roll"]),
+        "pitch": (np.abs(d_pitch), thr_pitch, level_alarm["pitch"]),
+        "heading": (np.abs(d_head), thr_head, level_alarm["heading"]),
+        "attitude": (d_att, thr_att, level_alarm["attitude"]),
+        "jump": (jump, thr_jump, jump_alarm),
+        "freeze": (np.where(ex_freeze, frozen_rot, jump),
+                   np.where(ex_freeze, s.freeze_rotation_deg * _DEG, thr_jump), freeze_alarm),
+    }
+    events = []
+    onset = alarm & ~np.concatenate(([False], alarm[:-1]))
+    for i in np.flatnonzero(onset):
+        order = ("freeze", "jump", "roll", "pitch", "attitude", "heading")
+        axis = next(a for a in order if values[a][2][i])
+        v, th, _ = values[axis]
+        events.append(InsAlarm(float(t[i]), int(i), "alarm", Reason(int(reason[i])), Distrust(int(distrust[i])),
+                               axis, float(v[i]) / _DEG, float(th[i]) / _DEG))
+        if i == first_decl:
+            events.append(InsAlarm(float(t[i]), int(i), "ins_failed", Reason(int(reason[i])), Distrust.INS,
+                                   axis, float(v[i]) / _DEG, float(th[i]) / _DEG))
+    if first_decl >= 0 and not onset[first_decl]:  # declared inside an alarm run (SAHRS was suspect at onset)
+        i = first_decl
+        axis = next(a for a in ("freeze", "jump", "roll", "pitch", "attitude", "heading") if values[a][2][i])
+        v, th, _ = values[axis]
+        events.append(InsAlarm(float(t[i]), int(i), "ins_failed", Reason(int(reason[i])), Distrust.INS,
+                               axis, float(v[i]) / _DEG, float(th[i]) / _DEG))
+    inv_on = ins_invalid & ~np.concatenate(([False], ins_invalid[:-1]))
+    inv_off = ~ins_invalid & np.concatenate(([False], ins_invalid[:-1]))
+    for i in np.flatnonzero(inv_on):
+        events.append(InsAlarm(float(t[i]), int(i), "ins_invalid", Reason.INVALID_FLAG, Distrust.INS, "",
+                               float("nan"), float("nan")))
+    for i in np.flatnonzero(inv_off):
+        events.append(InsAlarm(float(t[i]), int(i), "ins_valid", Reason.NONE, Distrust.NONE, "",
+                               float("nan"), float("nan")))
+    events.sort(key=lambda e: (e.index, e.kind != "alarm"))
+
+    return InsMonitorResult(
+        time_s=t, status=status, reason=reason, distrust=distrust, source=source,
+        ins_failed=ins_failed, diff_roll=d_roll, diff_pitch=d_pitch, diff_heading=d_head,
+        diff_attitude=d_att, threshold_roll=thr_roll, threshold_pitch=thr_pitch,
+        threshold_heading=thr_head, threshold_attitude=thr_att, jump=jump,
+        threshold_jump=thr_jump, frozen_rotation=frozen_rot, sahrs_suspect=suspect_sahrs,
+        display_roll=disp_roll, display_pitch=disp_pitch, display_heading=disp_head,
+        events=tuple(events),
+    )

@@ -1,0 +1,290 @@
+"""JSBSim truth flights: conventions, truth consistency, scenarios.
+
+The authority is JSBSim itself (its integrated attitude, velocities, air data); the
+tests check that the Trajectory built from it obeys the kinematics sahrs relies on:
+integrating ``omega_nb_b`` reproduces JSBSim's attitude, ``hdot = -v_down``, air data
+are relative to the air mass, and the paper's equation of motion (§3.2)
+``V_dot = C_nb [0 0 g] - n g - omega x V`` holds within its approximations.
+Unit tests fly short pieces (tens of seconds); full scenarios are acceptance tests.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from conftest import deg
+from sahrs.errors import InputError
+from sahrs.rotation import dcm_from_euler, dcm_from_rotvec, rotation_angle
+
+jsbsim = pytest.importorskip("jsbsim")
+
+from sahrs.bench import jsbsim_flight as jf  # noqa: E402
+from sahrs.bench.trajectory import Trajectory  # noqa: E402
+
+G0 = 9.80665
+OMEGA_IE = 7.292115e-5  # JSBSim's Earth rotation rate (rad/s)
+
+
+# ----------------------------------------------------------------------------- helpers
+def attitude_drift(tr: Trajectory, rates: np.ndarray) -> np.ndarray:
+    """Rotation angle between JSBSim's attitude and the integral of ``rates`` (rad, per frame)."""
+    C_true = dcm_from_euler(tr.roll, tr.pitch, tr.heading)
+    dt = np.diff(tr.time_s)
+    steps = dcm_from_rotvec(rates[1:] * dt[:, None])
+    C = C_true[0].copy()
+    err = np.zeros(len(tr))
+    for k in range(1, len(tr)):
+        C = C @ steps[k - 1]
+        err[k] = rotation_angle(C, C_true[k])
+    return err
+
+
+def eom_residual(tr: Trajectory, omega: np.ndarray) -> np.ndarray:
+    """Paper §3.2 equation of motion, residual per frame interval (m/s^2), still air.
+
+    ``V`` is the body-axis velocity (relative to the air = ground velocity in still air);
+    ``dV/dt`` by differences of frames, the right side on the interval (gravity and
+    ``omega x V`` at the interval midpoint, the interval-averaged load factor).
+    """
+    C = dcm_from_euler(tr.roll, tr.pitch, tr.heading)
+    V = np.einsum("nji,nj->ni", C, tr.vel_n_m_s)
+    dt = np.diff(tr.time_s)[:, None]
+    g_b = np.einsum("nji,j->ni", C, np.array([0.0, 0.0, G0]))
+    lhs = (V[1:] - V[:-1]) / dt
+    rhs = (0.5 * (g_b[1:] + g_b[:-1]) - tr.load_factor_b[1:] * G0
+           - np.cross(omega[1:], 0.5 * (V[1:] + V[:-1])))
+    return lhs - rhs
+
+
+@pytest.fixture(scope="module")
+def calm_piece():
+    return jf.fly("calm", 3, duration_s=40.0)
+
+
+@pytest.fixture(scope="module")
+def hard_piece():
+    # the first hard turn of seed 0 starts within 80 s; 110 s includes its 6-7 g part
+    return jf.fly("hard", 0, duration_s=110.0)
+
+
+# ------------------------------------------------------------------------- arguments
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(scenario="aerobatics", seed=0), "unknown scenario"),
+        (dict(scenario="calm", seed=-1), "seed"),
+        (dict(scenario="calm", seed=1.5), "seed"),
+        (dict(scenario="calm", seed=0, duration_s=float("nan")), "duration_s"),
+        (dict(scenario="calm", seed=0, duration_s=-5.0), "duration_s"),
+        (dict(scenario="calm", seed=0, lat_deg=95.0), "lat_deg"),
+        (dict(scenario="calm", seed=0, alt_m=100.0), "alt_m"),
+        (dict(scenario="calm", seed=0, frame_rate_hz=0.0), "frame_rate_hz"),
+        (dict(scenario="calm", seed=0, substeps=0), "substeps"),
+        (dict(scenario="calm", seed=0, frame_rate_hz=10.0, substeps=2), "below 60 Hz"),
+        (dict(scenario="calm", seed=0, duration_s=2.0, progress="yes"), "progress"),
+    ],
+)
+def test_bad_arguments_raise_input_error(kwargs, match):
+    with pytest.raises(InputError, match=match):
+        jf.fly(**kwargs)
+
+
+# -------------------------------------------------------------------------- structure
+def test_trajectory_shapes_and_sampling(calm_piece):
+    tr = calm_piece
+    n = len(tr)
+    assert n == 40 * 30 + 1
+    np.testing.assert_allclose(np.diff(tr.time_s), 1.0 / 30.0, rtol=1e-12)
+    for name in ("omega_ib_b", "omega_nb_b", "load_factor_b", "vel_n_m_s"):
+        assert getattr(tr, name).shape == (n, 3)
+    for name in ("roll", "pitch", "heading", "tas_m_s", "alpha", "beta", "alt_m", "lat", "lon"):
+        arr = getattr(tr, name)
+        assert arr.shape == (n,) and np.all(np.isfinite(arr))
+    assert np.all((tr.heading >= 0) & (tr.heading < 2 * np.pi))
+    assert set(tr.segment) == {"calm"}
+    assert tr.meta["scenario"] == "calm" and tr.meta["seed"] == 3
+    assert tr.meta["integration_hz"] == pytest.approx(120.0)
+    assert abs(math.degrees(tr.lat[0]) - 58.4) < 1e-9 and abs(math.degrees(tr.lon[0]) - 15.6) < 1e-9
+
+
+def test_same_seed_same_flight_other_seed_other_flight(calm_piece):
+    again = jf.fly("calm", 3, duration_s=40.0)
+    np.testing.assert_array_equal(again.roll, calm_piece.roll)
+    np.testing.assert_array_equal(again.load_factor_b, calm_piece.load_factor_b)
+    other = jf.fly("calm", 4, duration_s=5.0)
+    assert abs(other.heading[0] - calm_piece.heading[0]) > 1e-3
+
+
+def test_progress_callable_reaches_one():
+    seen = []
+    jf.fly("calm", 0, duration_s=5.0, progress=seen.append)
+    assert seen and seen[-1] == 1.0 and all(b >= a for a, b in zip(seen, seen[1:]))
+
+
+def test_jsbsim_output_is_silent(capfd):
+    jf.fly("calm", 0, duration_s=2.0)
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+
+
+# ------------------------------------------------------------ conventions and truth
+def test_trimmed_level_flight_load_factor(calm_piece):
+    """Level 1 g flight at the start: n = (-sin theta, 0, +1) (sign convention)."""
+    tr = calm_piece
+    k = slice(0, 15)  # first half second: still the trimmed state
+    np.testing.assert_allclose(tr.load_factor_b[k, 2], 1.0, atol=0.01)
+    np.testing.assert_allclose(tr.load_factor_b[k, 0], -np.sin(tr.pitch[k]), atol=0.01)
+    np.testing.assert_allclose(tr.load_factor_b[k, 1], 0.0, atol=0.01)
+
+
+@pytest.mark.parametrize("piece", ["calm_piece", "hard_piece"])
+def test_integrated_rates_reproduce_jsbsim_attitude(piece, request):
+    tr = request.getfixturevalue(piece)
+    err = attitude_drift(tr, tr.omega_nb_b)
+    # measured: calm 40 s ~3e-6 deg, hard 110 s (6-7 g turn) ~1e-3 deg
+    assert err.max() < (1e-4 * deg if piece == "calm_piece" else 0.005 * deg)
+
+
+def test_rates_earth_and_transport_terms(calm_piece):
+    """omega_ib - omega_nb = C_nb (omega_ie + omega_en): Earth rate plus transport rate."""
+    tr = calm_piece
+    C = dcm_from_euler(tr.roll, tr.pitch, tr.heading)
+    w_ie_n = OMEGA_IE * np.stack([np.cos(tr.lat), 0 * tr.lat, -np.sin(tr.lat)], axis=-1)
+    w_en_n = jf.transport_rate_n(tr.lat, tr.alt_m, tr.vel_n_m_s[:, 0], tr.vel_n_m_s[:, 1])
+    expected = np.einsum("nji,nj->ni", C, w_ie_n + w_en_n)
+    diff = tr.omega_ib_b - tr.omega_nb_b
+    # interval means vs. the mean of the terms at the interval ends (second order)
+    np.testing.assert_allclose(diff[1:], 0.5 * (expected[1:] + expected[:-1]), atol=1e-8)
+    assert np.abs(diff).max() > 3e-5  # the terms are really there (Earth rate ~7e-5)
+    # integrating the gyro rate instead drifts by the Earth rate (~15 deg/h)
+    drift = attitude_drift(tr, tr.omega_ib_b)[-1]
+    assert 0.5 * OMEGA_IE * 40 < drift < 1.5 * (OMEGA_IE + 5e-5) * 40
+
+
+def test_hdot_is_minus_v_down_and_the_altitude_rate(calm_piece):
+    tr = calm_piece
+    np.testing.assert_allclose(tr.alt_rate_m_s, -tr.vel_n_m_s[:, 2], atol=1e-9)
+    dt = tr.time_s[1] - tr.time_s[0]
+    fd = (tr.alt_m[2:] - tr.alt_m[:-2]) / (2 * dt)
+    np.testing.assert_allclose(fd, tr.alt_rate_m_s[1:-1], atol=0.01)
+
+
+def test_air_data_in_still_air_match_body_velocity(hard_piece):
+    tr = hard_piece
+    C = dcm_from_euler(tr.roll, tr.pitch, tr.heading)
+    V = np.einsum("nji,nj->ni", C, tr.vel_n_m_s)
+    np.testing.assert_allclose(np.linalg.norm(V, axis=1), tr.tas_m_s, rtol=1e-9)
+    np.testing.assert_allclose(np.arctan2(V[:, 2], V[:, 0]), tr.alpha, atol=1e-9)
+    np.testing.assert_allclose(np.arcsin(V[:, 1] / tr.tas_m_s), tr.beta, atol=1e-9)
+
+
+def test_air_data_are_relative_to_the_air_with_wind():
+    tr = jf.fly("calm", 5, duration_s=45.0, wind=True)
+    wind = np.array([tr.meta["wind_n_m_s"], tr.meta["wind_e_m_s"], 0.0])
+    assert np.linalg.norm(wind) >= 10.0
+    C = dcm_from_euler(tr.roll, tr.pitch, tr.heading)
+    ca, sa, cb, sb = np.cos(tr.alpha), np.sin(tr.alpha), np.cos(tr.beta), np.sin(tr.beta)
+    v_air_b = tr.tas_m_s[:, None] * np.stack([ca * cb, sb, sa * cb], axis=-1)
+    v_air_n = np.einsum("nij,nj->ni", C, v_air_b)
+    after_ramp = tr.time_s > 31.0  # wind ramped in over 30 s after the trim
+    np.testing.assert_allclose(tr.vel_n_m_s[after_ramp] - v_air_n[after_ramp],
+                               np.broadcast_to(wind, v_air_n[after_ramp].shape), atol=1e-6)
+
+
+@pytest.mark.parametrize("piece", ["calm_piece", "hard_piece"])
+def test_paper_equation_of_motion_holds(piece, request):
+    """V_dot = C_nb [0 0 g] - n g - omega x V (paper §3.2), with the gyro rate as omega.
+
+    Approximations: flat non-rotating Earth and g = g0. The residual is the Earth-rate
+    (Coriolis) and gravity-model terms, ~0.01-0.04 m/s^2, plus the frame differencing in
+    maneuvers; the terms themselves are 10-70 m/s^2 in hard flight.
+    """
+    tr = request.getfixturevalue(piece)
+    res = eom_residual(tr, tr.omega_ib_b)
+    rms = np.sqrt((res**2).mean(axis=0))
+    assert np.all(rms < 0.05), rms
+    assert np.abs(res).max() < (0.06 if piece == "calm_piece" else 0.6)
+    if piece == "hard_piece":
+        assert tr.load_factor_b[:, 2].max() > 6.0
+
+
+def test_flaperon_fix_is_applied_to_a_temporary_copy(tmp_path):
+    root = jsbsim.get_default_root_dir()
+    with open(f"{root}/aircraft/f16/f16.xml", encoding="utf-8") as fh:
+        text = fh.read()
+    assert text.count(jf.FLAPERON_FIX[0]) == 1  # installed model untouched
+    fdm = jf._load_f16(jsbsim, root, 1.0 / 120.0)
+    fdm["fcs/aileron-cmd-norm"] = 0.5
+    fdm.run_ic()
+    for _ in range(60):
+        fdm.run()
+    assert abs(fdm["fcs/flaperon-summer"]) > 0.1  # the flaperons do move ...
+    assert fdm["fcs/flaperon-mix-rad"] == 0.0  # ... but no longer act as flaps
+
+
+# ------------------------------------------------------------------------ acceptance
+def _heading_bins_visited(tr, mask):
+    bins = np.floor(np.degrees(tr.heading[mask]) / 10.0).astype(int)
+    return len(set(bins.tolist()))
+
+
+@pytest.mark.acceptance
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_calm_scenario(seed):
+    tr = jf.fly("calm", seed)
+    r = tr.meta["ranges"]["all"]
+    assert tr.time_s[-1] >= 600.0
+    assert set(tr.segment) == {"calm"}
+    assert 24.0 < r["bank_deg"] <= 31.0
+    assert _heading_bins_visited(tr, np.ones(len(tr), bool)) == 36  # all headings
+    assert r["alt_m"][1] - r["alt_m"][0] > 400.0  # climbs and descents
+    assert 0.7 < r["nz_g"][0] and r["nz_g"][1] < 1.3
+    assert r["beta_deg"] < 1.0  # coordinated
+    assert attitude_drift(tr, tr.omega_nb_b).max() < 0.001 * deg
+
+
+@pytest.mark.acceptance
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_hard_scenario(seed):
+    tr = jf.fly("hard", seed)
+    h = tr.meta["ranges"]["hard"]
+    names = [m["name"] for m in tr.meta["maneuvers"]]
+    for needed in ("HardTurn", "AileronRoll", "Loop", "SplitS", "HighAlphaPull"):
+        assert needed in names
+    assert 6.0 < h["nz_g"][1] < 7.6  # 4-7 g turns
+    assert h["bank_deg"] > 170.0  # rolls and inverted flight
+    assert h["pitch_deg"][1] > 80.0 and h["pitch_deg"][0] < -80.0  # loop through +-90
+    assert h["alpha_deg"][1] > 14.0  # high-alpha pull to the FCS limiter
+    assert tr.meta["ranges"]["all"]["alt_m"][0] > 2000.0  # altitude margin
+    # ends with at least 2 minutes of calm flight
+    last_hard = np.nonzero(tr.segment == "hard")[0][-1]
+    assert tr.time_s[-1] - tr.time_s[last_hard] >= 120.0
+    assert tr.meta["ranges"]["calm"]["bank_deg"] < 31.0
+    assert attitude_drift(tr, tr.omega_nb_b).max() < 0.02 * deg
+    res = eom_residual(tr, tr.omega_ib_b)
+    assert np.all(np.sqrt((res**2).mean(axis=0)) < 0.05)
+
+
+@pytest.mark.acceptance
+def test_mixed_scenario():
+    tr = jf.fly("mixed", 0)
+    assert tr.time_s[-1] >= 1200.0
+    assert tr.meta["turbulence"] and math.hypot(tr.meta["wind_n_m_s"], tr.meta["wind_e_m_s"]) >= 10.0
+    seg = tr.segment
+    switches = int(np.sum(seg[1:] != seg[:-1]))
+    assert switches >= 3  # calm and hard alternate
+    assert tr.meta["ranges"]["hard"]["nz_g"][1] > 4.0
+    assert tr.meta["ranges"]["all"]["alt_m"][0] > 2000.0
+    assert attitude_drift(tr, tr.omega_nb_b).max() < 0.02 * deg
+
+
+@pytest.mark.acceptance
+def test_long_scenario():
+    tr = jf.fly("long", 0)
+    assert tr.time_s[-1] >= 3600.0
+    assert set(tr.segment) == {"calm"}
+    assert tr.meta["ranges"]["all"]["bank_deg"] <= 31.0
+    assert attitude_drift(tr, tr.omega_nb_b).max() < 0.002 * deg

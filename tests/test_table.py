@@ -1,0 +1,174 @@
+"""sahrs.io.table: round trips, formatting, and every kind of bad input."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+
+from sahrs.errors import InputError
+from sahrs.io.table import read_table, write_table
+
+
+def _write(tmp_path, text, name="t.csv"):
+    p = tmp_path / name
+    p.write_bytes(text.encode("utf-8") if isinstance(text, str) else text)
+    return p
+
+
+def test_round_trip_all_kinds(tmp_path, rng):
+    n = 1000
+    cols = {
+        "time_s": np.arange(n) / 30.0,
+        "x": rng.normal(size=n) * 1e4,
+        "small": rng.normal(size=n) * 1e-3,
+        "count": rng.integers(-1000, 1000, size=n),
+        "flag": rng.random(n) > 0.5,
+        "label": np.where(np.arange(n) % 7 < 3, "calm", "hard").astype(object),
+    }
+    cols["x"][::5] = np.nan
+    p = tmp_path / "t.csv"
+    write_table(p, cols, {"time_s": 9, "x": 3, "small": 9})
+    t = read_table(p, required=("time_s",), strings=("label",))
+    assert list(t) == list(cols)
+    assert np.max(np.abs(t["time_s"] - cols["time_s"])) <= 0.5e-9
+    assert np.array_equal(np.isnan(t["x"]), np.isnan(cols["x"]))
+    assert np.nanmax(np.abs(t["x"] - cols["x"])) <= 0.5e-3 * (1 + 1e-9)
+    assert np.max(np.abs(t["small"] - cols["small"])) <= 0.5e-9 * (1 + 1e-6)
+    assert np.array_equal(t["count"], cols["count"])
+    assert np.array_equal(t["flag"], cols["flag"].astype(float))
+    assert list(t["label"]) == list(cols["label"])
+    assert t.n_rows == n and t.lines[0] == 2 and t.lines[-1] == n + 1
+
+
+def test_format_matches_python_formatting(tmp_path, rng):
+    """Every cell is what Python's own fixed-point formatting gives (peer check)."""
+    v = np.r_[rng.normal(size=500) * 10.0 ** rng.integers(-3, 6, size=500), 0.0, -0.0, 1e-12, -1e-12, 0.5, 2.5]
+    p = tmp_path / "f.csv"
+    write_table(p, {"v": v}, {"v": 4})
+    with open(p) as fh:
+        rows = list(csv.reader(fh))[1:]
+    ours = [r[0] for r in rows]
+    ref = [f"{x:.4f}" for x in v]
+    # Identical except for the sign of values that round to zero and rare ties at the
+    # last digit (we round |x|*10^d half up; Python rounds the exact binary value).
+    mismatch = [
+        (a, b) for a, b in zip(ours, ref) if a != b and not (b.lstrip("-") == a.lstrip("-") and float(a) == 0)
+    ]
+    for a, b in mismatch:
+        assert abs(float(a) - float(b)) <= 1.0001e-4
+    assert len(mismatch) <= 2
+    assert ours[-6:] == ["0.0000", "0.0000", "0.0000", "0.0000", "0.5000", "2.5000"]
+
+
+def test_nan_inf_ints_text(tmp_path):
+    p = tmp_path / "s.csv"
+    write_table(
+        p,
+        {
+            "a": np.array([np.nan, np.inf, -np.inf, 1.25]),
+            "i": np.array([0, -7, 123456789012, 3]),
+            "s": np.array(["x,y", 'say "hi"', "", None], dtype=object),
+        },
+        {"a": 2},
+    )
+    text = p.read_text()
+    assert text.splitlines() == ["a,i,s", ',0,"x,y"', 'inf,-7,"say ""hi"""', "-inf,123456789012,", "1.25,3,"]
+    t = read_table(p, strings=("s",))
+    assert np.isnan(t["a"][0]) and t["a"][1] == np.inf and t["a"][2] == -np.inf
+    assert list(t["s"]) == ["x,y", 'say "hi"', "", ""]
+
+
+def test_huge_values_fall_back_exactly(tmp_path):
+    v = np.array([1.5e20, -3.25e17, 1.0])
+    p = tmp_path / "h.csv"
+    write_table(p, {"v": v}, {"v": 3})
+    assert np.allclose(read_table(p)["v"], v, rtol=1e-15)
+
+
+def test_reader_tolerates_spreadsheet_habits(tmp_path):
+    text = "\ufeff# exported by a tool\r\n time_s , \"a\" ,b\r\n\r\n0, 1.5 ,\"2\"\r\n# comment\r\n1,NaN,-INF\r\n2,1e3,+.5\r\n"
+    t = read_table(_write(tmp_path, text), required=("time_s", "a"))
+    assert list(t) == ["time_s", "a", "b"]
+    assert np.array_equal(t["time_s"], [0, 1, 2])
+    assert t["a"][0] == 1.5 and np.isnan(t["a"][1]) and t["a"][2] == 1000.0
+    assert t["b"][1] == -np.inf and t["b"][2] == 0.5
+    assert list(t.lines) == [4, 6, 7]
+    assert t.where(1, "a") == "line 6 (data row 2), column 'a'"
+
+
+def test_parsing_is_exact_for_fixed_decimals(tmp_path, rng):
+    v = np.round(rng.normal(size=2000) * 1000, 6)
+    p = _write(tmp_path, "v\n" + "\n".join(f"{x:.6f}" for x in v) + "\n")
+    assert np.array_equal(read_table(p)["v"], np.array([float(f"{x:.6f}") for x in v]))
+    long = "v\n3.14159265358979323846264338\n-0.000000000000000000012345\n123456789012345678901234\n"
+    got = read_table(_write(tmp_path, long, "l.csv"))["v"]
+    assert np.allclose(got, [3.14159265358979323846, -1.2345e-20, 1.23456789012345678e23], rtol=1e-15)
+
+
+def test_columns_and_strings_selection(tmp_path):
+    p = _write(tmp_path, "a,notes,b\n1,hello world,2\n3,,4\n")
+    t = read_table(p, columns=("a", "b"))
+    assert list(t) == ["a", "b"] and t.header == ["a", "notes", "b"]
+    t = read_table(p, strings=("notes",))
+    assert list(t["notes"]) == ["hello world", ""]
+
+
+def test_header_only_gives_zero_rows(tmp_path):
+    t = read_table(_write(tmp_path, "a,b\n"))
+    assert t.n_rows == 0 and t["a"].shape == (0,)
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("", "empty file (no header row)"),
+        ("\n# only a comment\n\n", "empty file (no header row)"),
+        ("a,b\n1,2\n3,x7\n", "line 3, column 'b': not a number: 'x7'"),
+        ("a,b\n1,2\n3,1.2.3\n", "line 3, column 'b': not a number: '1.2.3'"),
+        ("a,b\n1,2\n3\n", "line 3: 1 cells but the header has 2 columns (first missing: 'b')"),
+        ("a,b\n1,2,3\n", "line 2: more cells than the 2 header columns"),
+        ("a,b\n1,\"2\n", "line 2, column 'b': unterminated or misplaced quote"),
+        ("a,a\n1,2\n", "column 'a' appears twice in the header"),
+        ("a,,b\n1,2,3\n", "empty column name in the header"),
+        ("a,c\n1,2\n", "missing required column 'b'"),
+    ],
+)
+def test_bad_input_messages(tmp_path, text, message):
+    p = _write(tmp_path, text)
+    with pytest.raises(InputError) as err:
+        read_table(p, required=("a", "b") if "c" in text else (), name="flight record")
+    assert message in str(err.value)
+    assert str(err.value).startswith(f"flight record {p}")
+
+
+def test_missing_file_and_folder(tmp_path):
+    with pytest.raises(InputError, match="no such file"):
+        read_table(tmp_path / "nope.csv")
+    with pytest.raises(InputError, match="is a folder"):
+        read_table(tmp_path)
+
+
+def test_write_is_atomic_and_validates(tmp_path):
+    p = tmp_path / "out.csv"
+    p.write_text("old\n")
+    with pytest.raises(ValueError, match="different lengths"):
+        write_table(p, {"a": np.zeros(3), "b": np.zeros(4)})
+    with pytest.raises(ValueError, match="invalid column name"):
+        write_table(p, {"a,b": np.zeros(3)})
+    with pytest.raises(ValueError, match="1-D"):
+        write_table(p, {"a": np.zeros((3, 3))})
+    with pytest.raises(ValueError, match="unknown columns"):
+        write_table(p, {"a": np.zeros(3)}, {"b": 2})
+    assert p.read_text() == "old\n"
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["out.csv"]
+    with pytest.raises(InputError, match="output folder does not exist"):
+        write_table(tmp_path / "no" / "x.csv", {"a": np.zeros(3)})
+
+
+def test_inputs_not_modified(tmp_path):
+    a = np.array([1.0, np.nan, 3.0])
+    before = a.copy()
+    write_table(tmp_path / "a.csv", {"a": a})
+    assert np.array_equal(a, before, equal_nan=True)
