@@ -72,12 +72,16 @@ def main(argv=None):
         be, bn, bu = ppigrf.igrf(lon_deg, lat_deg, alt_m / 1000.0, date)
         t_peer = time.perf_counter() - t0
         peer_batch = n / t_peer
-        peer = np.stack([bn[0], be[0], -bu[0]], axis=-1)
-        ours = igrf.field_ned(lat, lon, alt_m, year)
-        # ppigrf takes a date and interpolates its coefficients per day; compare at the same instant.
-        diff = np.abs(ours - peer).max()
         print(f"batch  ppigrf.igrf          : {peer_batch / 1e6:7.3f} M points/s   "
-              f"ratio sahrs/ppigrf = {sahrs_batch / peer_batch:.0f}x   max |diff| = {diff:.4f} nT")
+              f"ratio sahrs/ppigrf = {sahrs_batch / peer_batch:.0f}x")
+        # Agreement at an epoch (2020-01-01), where the two codes' different conversions
+        # of a date to a time (ppigrf: its own day count) cannot differ.
+        m = min(n, 10_000)
+        epoch = dt.datetime(2020, 1, 1)
+        be, bn, bu = ppigrf.igrf(lon_deg[:m], lat_deg[:m], alt_m[:m] / 1000.0, epoch)
+        peer = np.stack([bn[0], be[0], -bu[0]], axis=-1)
+        diff = np.abs(igrf.field_ned(lat[:m], lon[:m], alt_m[:m], 2020.0) - peer).max()
+        print(f"       agreement with ppigrf at 2020-01-01, {m} points: max |diff| = {diff:.4f} nT")
 
     # --- single point -------------------------------------------------------------
     f = igrf.field_ned_point

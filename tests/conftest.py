@@ -29,3 +29,21 @@ def flightlogs():
     if not FLIGHTLOGS.is_dir():
         pytest.skip(f"real flight logs not found at {FLIGHTLOGS} (set SAHRS_SHARED)")
     return FLIGHTLOGS
+
+
+_FLIGHTS: dict = {}
+
+
+def simulated_flight(scenario: str, seed: int, **options):
+    """A simulated flight (``sahrs.bench.simulate``), memoized for the whole test session.
+
+    Many tests judge the same flights; simulating each (scenario, seed, options) once
+    keeps CI short. The returned FlightRecord is frozen (read-only dataclasses); do not
+    modify its arrays.
+    """
+    key = (scenario, seed, tuple(sorted(options.items())))
+    if key not in _FLIGHTS:
+        from sahrs.bench import simulate
+
+        _FLIGHTS[key] = simulate(scenario, seed, **options)
+    return _FLIGHTS[key]

@@ -77,9 +77,27 @@ def test_two_channel_disagreement_flagged(rng):
     kinds = [e.kind for e in v.events]
     assert kinds == ["excluded", "dual_disagreement"]
     assert v.dual_disagree[t > 61].all() and not v.dual_disagree[t < 60].any()
-    # two-channel operation averages the remaining channels
+    # two-channel operation follows the remaining channels (their average up to a constant)
     k = np.flatnonzero((t > 40) & (t < 59))
-    np.testing.assert_allclose(v.rate_b[k], ch[k][:, 1:].mean(axis=1), atol=1e-15)
+    d = v.rate_b[k] - ch[k][:, 1:].mean(axis=1)
+    assert np.ptp(d, axis=0).max() < 1e-12
+
+
+def test_exclusion_is_bumpless(rng):
+    """After an exclusion the voted rate keeps the mid-value's bias (no step to chase)."""
+    t, true, ch = _channels(rng, bias_deg_s=0.0)
+    ch[:, 0] += 1.5 * deg
+    ch[:, 2] -= 2.0 * deg  # mid-value: channel 1 (no bias); plain average of 1, 2: -1 deg/s
+    ch[t >= 60, 0, 1] += 20 * deg
+    v = vote_gyros(ch, time_s=t)
+    assert v.events[0].channel == 0
+    before = (t > 50) & (t < 59.9)
+    after = (t > 61) & (t < 120)
+    bias_before = (v.rate_b[before] - true[before]).mean(axis=0)
+    bias_after = (v.rate_b[after] - true[after]).mean(axis=0)
+    assert np.abs(bias_after - bias_before).max() < 0.1 * deg
+    plain = ch[after][:, 1:].mean(axis=1) - true[after]
+    assert np.abs(plain.mean(axis=0) - bias_before).max() > 0.9 * deg
 
 
 def test_missing_samples_use_the_others(rng):

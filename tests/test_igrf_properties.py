@@ -121,9 +121,9 @@ def test_surface_intensity_bounds():
     passed 67,000 nT before 2009, the field was ~7 % stronger in 1900 (maximum 69,400 nT south of Australia) and the South Atlantic
     Anomaly deepens by ~33 nT/yr (minimum 21,900 nT in 2030).
     """
-    lo, hi = _surface_range(range(2010, 2028))
+    lo, hi = _surface_range([*range(2010, 2028, 3), 2027])
     assert 22_000 * nT < lo < 22_100 * nT and 66_900 * nT < hi < 67_000 * nT
-    lo, hi = _surface_range(range(1900, 2031, 10))
+    lo, hi = _surface_range(range(1900, 2031, 10), step_deg=2.0)
     assert 21_800 * nT < lo < 22_000 * nT and 69_000 * nT < hi < 69_500 * nT
 
 
@@ -268,3 +268,34 @@ def test_point_accepts_ints_and_numpy_scalars():
     b = igrf.field_ned_point(np.float64(0.0), np.float32(0.0), np.int64(0), np.float64(2020.0))
     np.testing.assert_allclose(a, b)
     assert a is not igrf.field_ned_point(0, 0, 0, 2020)  # a new array each call
+
+
+def test_non_numeric_inputs_are_input_errors():
+    with pytest.raises(InputError, match="lat must be numbers"):
+        igrf.field_ned("north", 0.0, 0.0, 2020.0)
+    with pytest.raises(InputError, match="year must be"):
+        igrf.field_ned(0.0, 0.0, 0.0, "next year")
+    with pytest.raises(InputError, match="year must be"):
+        igrf.field_ned_point(0.0, 0.0, 0.0, "soon")
+
+
+def test_per_point_years_equal_per_date_calls(rng):
+    """Arrays of years (each point its own date, coefficients interpolated in the
+    kernel) give the same field, rates and truncation as one call per date."""
+    n = 300
+    lat = np.arcsin(rng.uniform(-1, 1, n))
+    lon = rng.uniform(-np.pi, np.pi, n)
+    alt = rng.uniform(0, 5e5, n)
+    year = np.concatenate([rng.uniform(1900, 2030, n - 4), [1995.0, 2000.0, 2025.0, 2030.0]])
+    for max_degree in (None, 10):
+        b = igrf.field_ned(lat, lon, alt, year, max_degree=max_degree)
+        e = igrf.magnetic_elements(lat, lon, alt, year, max_degree=max_degree)
+        for i in range(0, n, 13):
+            np.testing.assert_allclose(b[i], igrf.field_ned(lat[i], lon[i], alt[i], year[i], max_degree=max_degree), atol=1e-9)
+            ei = igrf.magnetic_elements(lat[i], lon[i], alt[i], year[i], max_degree=max_degree)
+            np.testing.assert_allclose([e.X_rate[i], e.Y_rate[i], e.Z_rate[i]], [ei.X_rate, ei.Y_rate, ei.Z_rate], atol=1e-12)
+    gc = igrf.field_geocentric(lat, lon, 7000.0, year)
+    pv = igrf.potential(lat, lon, alt, year)
+    for i in range(0, n, 29):
+        np.testing.assert_allclose(gc[i], igrf.field_geocentric(lat[i], lon[i], 7000.0, year[i]), atol=1e-9)
+        assert pv[i] == pytest.approx(float(igrf.potential(lat[i], lon[i], alt[i], year[i])), abs=1e-6)

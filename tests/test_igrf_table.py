@@ -194,3 +194,27 @@ def test_model_name_and_span_exported():
     assert igrf.MODEL_NAME == "IGRF-14"
     assert igrf.MAX_DEGREE == 13
     assert deg > 0  # conftest units importable
+
+
+def test_docstring_examples_run():
+    import doctest
+
+    import sahrs.igrf.model as model
+
+    result = doctest.testmod(model, raise_on_error=False, verbose=False)
+    assert result.attempted >= 1 and result.failed == 0
+
+
+def test_docs_example_runs(capsys):
+    import re
+    from pathlib import Path
+
+    doc = Path(__file__).resolve().parents[1] / "docs" / "igrf.md"
+    if not doc.exists():
+        pytest.skip("docs/igrf.md not found")
+    blocks = re.findall(r"```python\n(.*?)```", doc.read_text(), flags=re.S)
+    assert blocks
+    for block in blocks:
+        exec(compile(block, str(doc), "exec"), {})
+    out = capsys.readouterr().out.split()
+    assert abs(float(out[0]) - 6.73) < 0.01 and abs(float(out[1]) - 51508.9) < 0.1

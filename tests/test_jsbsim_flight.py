@@ -118,10 +118,27 @@ def test_same_seed_same_flight_other_seed_other_flight(calm_piece):
     assert abs(other.heading[0] - calm_piece.heading[0]) > 1e-3
 
 
+def test_turbulence_is_seeded():
+    a = jf.fly("mixed", 3, duration_s=40.0)
+    b = jf.fly("mixed", 3, duration_s=40.0)
+    assert a.meta["turbulence"] and a.meta["turb_severity"] >= 2
+    np.testing.assert_array_equal(a.beta, b.beta)
+    np.testing.assert_array_equal(a.load_factor_b, b.load_factor_b)
+    # turbulence is really there: load factor and sideslip vary in "level" flight
+    assert np.abs(a.load_factor_b[:, 2] - 1.0).max() > 0.1
+
+
 def test_progress_callable_reaches_one():
     seen = []
     jf.fly("calm", 0, duration_s=5.0, progress=seen.append)
     assert seen and seen[-1] == 1.0 and all(b >= a for a, b in zip(seen, seen[1:]))
+
+
+def test_progress_bar_runs(capfd):
+    pytest.importorskip("tqdm")
+    tr = jf.fly("calm", 0, duration_s=3.0, progress=True)
+    assert len(tr) == 91
+    assert "JSBSim flight" in capfd.readouterr().err
 
 
 def test_jsbsim_output_is_silent(capfd):
@@ -209,6 +226,54 @@ def test_paper_equation_of_motion_holds(piece, request):
     assert np.abs(res).max() < (0.06 if piece == "calm_piece" else 0.6)
     if piece == "hard_piece":
         assert tr.load_factor_b[:, 2].max() > 6.0
+
+
+def normal_gravity(lat, alt_m):
+    """WGS84 normal gravity (Somigliana, with the second-order free-air term), m/s^2."""
+    s2 = np.sin(lat) ** 2
+    g0 = 9.7803253359 * (1 + 0.00193185265241 * s2) / np.sqrt(1 - 0.00669437999013 * s2)
+    a, f, m = 6378137.0, 1 / 298.257223563, 0.00344978600308
+    return g0 * (1 - 2 / a * (1 + f + m - 2 * f * s2) * alt_m + 3 / a**2 * alt_m**2)
+
+
+def test_paper_equation_residual_is_the_neglected_earth_terms(calm_piece):
+    """Adding what §3.2 neglects (Earth rate, local gravity) removes its residual.
+
+    Exact for Earth-relative V in body axes: ``V_dot = C_nb g_n - n g0 - (omega_ib +
+    C_nb omega_ie) x V``. The paper's form drops ``C_nb omega_ie x V`` (Coriolis) and
+    uses g0 for the local normal gravity.
+    """
+    tr = calm_piece
+    C = dcm_from_euler(tr.roll, tr.pitch, tr.heading)
+    w_ie_b = np.einsum("nji,nj->ni", C, OMEGA_IE * np.stack(
+        [np.cos(tr.lat), 0 * tr.lat, -np.sin(tr.lat)], axis=-1))
+    g = normal_gravity(tr.lat, tr.alt_m)
+    # exact form = paper form + (g - g0) C_nb e_z - (C_nb omega_ie) x V
+    V = np.einsum("nji,nj->ni", C, tr.vel_n_m_s)
+    extra = (np.einsum("nji,j->ni", C, np.array([0.0, 0.0, 1.0])) * (g - G0)[:, None]
+             - np.cross(w_ie_b, V))
+    paper = eom_residual(tr, tr.omega_ib_b)
+    exact = paper - 0.5 * (extra[1:] + extra[:-1])
+    rms_paper = np.sqrt((paper**2).mean(axis=0))
+    rms_exact = np.sqrt((exact**2).mean(axis=0))
+    assert np.all(rms_exact < 0.003), rms_exact  # measured ~(0.0006, 0.0003, 0.0009)
+    assert rms_paper[1] > 10 * rms_exact[1]  # the Coriolis term dominates the paper's residual
+
+
+def test_position_is_geodetic(calm_piece):
+    """lat/lon rates = NED velocity over the WGS84 radii of curvature (geodetic, not geocentric)."""
+    tr = calm_piece
+    dt = tr.time_s[1] - tr.time_s[0]
+    w = np.sqrt(1 - 6.69437999014e-3 * np.sin(tr.lat) ** 2)
+    M = 6378137.0 * (1 - 6.69437999014e-3) / w**3
+    N = 6378137.0 / w
+    lat_rate = (tr.lat[2:] - tr.lat[:-2]) / (2 * dt)
+    lon_rate = (tr.lon[2:] - tr.lon[:-2]) / (2 * dt)
+    v_n, v_e = tr.vel_n_m_s[1:-1, 0], tr.vel_n_m_s[1:-1, 1]
+    h, lat = tr.alt_m[1:-1], tr.lat[1:-1]
+    # relative accuracy 1e-5 (a geocentric radius would be off by up to 0.7 %)
+    np.testing.assert_allclose(lat_rate * (M[1:-1] + h), v_n, atol=1e-5 * 200 + 1e-3)
+    np.testing.assert_allclose(lon_rate * (N[1:-1] + h) * np.cos(lat), v_e, atol=1e-5 * 200 + 1e-3)
 
 
 def test_flaperon_fix_is_applied_to_a_temporary_copy(tmp_path):

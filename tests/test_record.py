@@ -198,3 +198,25 @@ def test_write_failure_leaves_nothing(tmp_path, rng):
     with pytest.raises(ValueError):
         write_record(tmp_path / "x.csv", bad)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_docs_list_every_column_and_preset():
+    from conftest import REPO
+
+    from sahrs.bench.sensors import PRESETS
+
+    doc = (REPO / "docs" / "flight-record.md").read_text()
+    for col in COLUMNS:
+        if col.name.startswith(("gyro2_", "gyro3_", "gyro1_y", "gyro1_z", "true_gyro_bias_y", "true_gyro_bias_z")):
+            continue  # written as ranges "gyro1_x_deg_s ... gyro3_z_deg_s"
+        assert f"`{col.name}`" in doc, col.name
+    for name in PRESETS:
+        assert f"| `{name}` |" in doc
+
+
+@pytest.mark.parametrize("date, message", [("1850-01-01", "outside the span"), ("June", "expected YYYY-MM-DD")])
+def test_bad_date_argument(tmp_path, date, message):
+    p = tmp_path / "d.csv"
+    p.write_text("time_s,gyro_x_deg_s,gyro_y_deg_s,gyro_z_deg_s\n0,0,0,0\n")
+    with pytest.raises(InputError, match=message):
+        read_record(p, date=date)

@@ -257,3 +257,17 @@ def test_simulated_record_round_trips_through_the_file(tmp_path, tour):
     assert np.allclose(back.truth.roll, rec.truth.roll, atol=1e-6 * deg)
     assert np.allclose(back.truth.field_b_nT, rec.truth.field_b_nT, atol=0.005)
     assert np.allclose(back.ins.pitch, rec.ins.pitch, atol=1e-5 * deg)
+
+
+def test_true_field_is_igrf_plus_anomaly(tour):
+    """The truth columns: IGRF-14 (sahrs.igrf) + the crustal anomaly, rotated to body axes."""
+    from sahrs.bench.sensors import _rng
+
+    rec = simulate_sensors(tour, "default", 9)
+    an = CrustalAnomaly(SensorConfig().anomaly, _rng(9, "anomaly"), float(tour.lat[0]), float(tour.lon[0]))
+    C = dcm_from_euler(tour.roll, tour.pitch, tour.heading)
+    exact_n = field_ned(tour.lat, tour.lon, tour.alt_m, rec.meta["decimal_year"]) + an.field_n(tour.lat, tour.lon, tour.alt_m)
+    exact_b = np.einsum("nji,nj->ni", C, exact_n)
+    assert np.abs(rec.truth.field_b_nT - exact_b).max() < 0.1 * nT
+    anomaly_size = np.abs(an.field_n(tour.lat, tour.lon, tour.alt_m)).max()
+    assert 20 * nT < anomaly_size < 1500 * nT  # "a few hundred nT", varying along the track

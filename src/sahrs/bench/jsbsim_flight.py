@@ -61,6 +61,7 @@ __all__ = ["fly", "SCENARIOS", "DEFAULT_DURATION_S", "FLAPERON_FIX"]
 #: Scenario names and their default durations (s); ``hard`` ends when its plan does.
 SCENARIOS = ("calm", "hard", "mixed", "long")
 DEFAULT_DURATION_S = {"calm": 600.0, "hard": None, "mixed": 1200.0, "long": 3600.0}
+_HARD_TYPICAL_S = 660.0
 
 FT = 0.3048
 G0 = 9.80665
@@ -240,7 +241,7 @@ def _calm_plan(rng, duration_s, alt_m, tas, alt_band=(3000.0, 8000.0), sweep=Tru
     # after the sweep, legs come in shuffled groups so that every group has a level
     # leg, two turns and a climb or descent
     queue = ["cruise", "alt"] if sweep else []
-    while t < duration_s + 60.0:
+    while t < duration_s:
         if first:
             kind = "turn"
         else:
@@ -253,10 +254,13 @@ def _calm_plan(rng, duration_s, alt_m, tas, alt_band=(3000.0, 8000.0), sweep=Tru
             t += d
         elif kind == "turn":
             bank = math.radians(float(rng.uniform(25.0, 30.0) if first else rng.uniform(15.0, 30.0)))
+            rate = G0 * math.tan(bank) / tas
             size = math.radians(float(rng.uniform(365.0, 400.0) if first else rng.uniform(60.0, 300.0)))
+            if not first:  # do not overrun the planned duration by much
+                size = min(size, max(math.radians(60.0), rate * (duration_s - t)))
             delta = size * float(rng.choice([-1.0, 1.0]))
             plan.append(ap_mod.Turn(delta, bank, h, tas))
-            t += abs(delta) / (G0 * math.tan(bank) / tas) + 10.0
+            t += abs(delta) / rate + 10.0
             first = False
         else:
             lo, hi = alt_band
@@ -268,7 +272,7 @@ def _calm_plan(rng, duration_s, alt_m, tas, alt_band=(3000.0, 8000.0), sweep=Tru
             t += abs(new - h) / vs + 15.0
             h = new
         # vary the airspeed a little between legs
-        tas = float(np.clip(tas + rng.uniform(-10.0, 10.0), 190.0, 240.0))
+        tas = float(np.clip(tas + rng.uniform(-10.0, 10.0), 180.0, 230.0))
     return plan, h, tas
 
 
@@ -318,22 +322,23 @@ def _build_plan(scenario, rng, duration_s, alt_m, tas):
         plan = [ap_mod.Cruise(lead, None, alt_m, tas)]
         block, calm_alt, tas = _hard_block(rng)
         # then at least 2 minutes of calm flight
-        tail, _, _ = _calm_plan(rng, 150.0, calm_alt, tas, sweep=False)
+        tail, _, _ = _calm_plan(rng, float(rng.uniform(150.0, 180.0)), calm_alt, tas, sweep=False)
         return plan + block + tail
     if scenario == "mixed":
         plan = []
         t = 0.0
         h = alt_m
-        kinds = ["turns", "rolls", "loop", "splits", "alpha"]
         while t < duration_s:
             calm_s = float(rng.uniform(120.0, 200.0))
-            part, h, tas = _calm_plan(rng, calm_s - 60.0, h, tas, sweep=not plan)
+            part, h, tas = _calm_plan(rng, calm_s, h, tas, sweep=not plan)
             plan += part
             t += calm_s
             if t >= duration_s - 150.0:
                 break
-            rng.shuffle(kinds)
-            block, h, tas = _hard_block(rng, kinds[:2])
+            # every block has a high-g maneuver and one more of any kind
+            high_g = str(rng.choice(["turns", "loop", "splits"]))
+            other = str(rng.choice([k for k in ("turns", "rolls", "loop", "splits", "alpha") if k != high_g]))
+            block, h, tas = _hard_block(rng, [high_g, other] if rng.random() < 0.5 else [other, high_g])
             plan += block
             t += 150.0
         tail, _, _ = _calm_plan(rng, duration_s, h, tas, sweep=False)
@@ -419,7 +424,7 @@ def fly(
         ``calm`` (default 10 min): level legs, coordinated turns up to 30 deg bank
         sweeping all headings, climbs and descents. ``hard``: 4-7 g level turns,
         aileron rolls, a loop, a split-S, a high-alpha pull, then >= 2 min calm
-        (default: until the plan ends, about 8-9 min). ``mixed`` (20 min): calm and hard
+        (default: until the plan ends, about 11-15 min). ``mixed`` (20 min): calm and hard
         alternating, with wind and turbulence. ``long`` (60 min): calm with turns.
     seed : int
         Draws the start heading and the timing and size of every maneuver (and the
@@ -540,7 +545,6 @@ def _run(jsbsim, scenario, seed, plan, duration, dt, substeps, frame_rate_hz,
 
     st.nz = 1.0
     pull_state(0.0)
-    frame_label = None
     t0_man = 0.0
     done = False
     cmd_now = ap.cmd
@@ -562,8 +566,7 @@ def _run(jsbsim, scenario, seed, plan, duration, dt, substeps, frame_rate_hz,
                 current.begin(ap, st)
                 t0_man = t
                 done = False
-            frame_label = current.label
-            labels.append(frame_label)
+            labels.append(current.label)
             if _TRACE is not None:
                 _TRACE.append((t, current.describe(), st.roll, st.pitch, st.heading, st.alt_m, st.tas,
                                st.nz, st.alpha, st.beta, st.p, st.q, st.r, cmd_now.elevator, cmd_now.throttle))
@@ -579,8 +582,9 @@ def _run(jsbsim, scenario, seed, plan, duration, dt, substeps, frame_rate_hz,
                 )
             if total_steps is not None and step >= total_steps:
                 break
-            if update_progress is not None and total_steps:
-                frac = step / total_steps
+            if update_progress is not None:
+                # hard ends with its plan: progress against its typical length
+                frac = step / total_steps if total_steps else min(0.99, t / _HARD_TYPICAL_S)
                 if frac - last_report >= 0.01:
                     update_progress(frac)
                     last_report = frac

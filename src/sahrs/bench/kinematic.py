@@ -41,7 +41,7 @@ these smooth functions); sample 0 instantaneous.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -122,19 +122,29 @@ class Channel:
         """Value and its first and second time derivatives at ``t`` (array)."""
         t = np.asarray(t, dtype=float)
         v = self.initial + self.rate * t
+        v = np.array(v, dtype=float, copy=True)
         d1 = np.full_like(t, self.rate)
         d2 = np.zeros_like(t)
         for t0, T, delta in self.steps:
-            S, dS, ddS = _smooth((t - t0) / T)
-            v = v + delta * S
-            d1 = d1 + delta * dS / T
-            d2 = d2 + delta * ddS / T**2
+            s = (t - t0) / T
+            act = (s > 0.0) & (s < 1.0)
+            v = v + np.where(s >= 1.0, delta, 0.0)
+            if act.any():
+                S, dS, ddS = _smooth(s[act])
+                v[act] += delta * S
+                d1[act] += delta * dS / T
+                d2[act] += delta * ddS / T**2
         for t0, T, drate in self.rate_steps:
             s = (t - t0) / T
-            S, dS, _ = _smooth(s)
-            v = v + drate * T * _smooth_integral(np.maximum(s, 0.0))
-            d1 = d1 + drate * S
-            d2 = d2 + drate * dS / T
+            act = (s > 0.0) & (s < 1.0)
+            after = s >= 1.0
+            v = v + np.where(after, drate * T * (s - 0.5), 0.0)
+            d1 = d1 + np.where(after, drate, 0.0)
+            if act.any():
+                S, dS, _ = _smooth(s[act])
+                v[act] += drate * T * _smooth_integral(s[act])
+                d1[act] += drate * S
+                d2[act] += drate * dS / T
         return v, d1, d2
 
 

@@ -554,8 +554,12 @@ def simulate_sensors(
     coarse = np.unique(np.r_[np.arange(0, n, step), n - 1])
     igrf_c = field_ned(traj.lat[coarse], traj.lon[coarse], traj.alt_m[coarse], year)
     igrf_n = np.column_stack([np.interp(t, t[coarse], igrf_c[:, j]) for j in range(3)])
+    # The anomaly (wavelengths >= a few km) at <= 5 Hz, interpolated: < 0.1 nT error at 300 m/s.
     anomaly = CrustalAnomaly(cfg.anomaly, _rng(seed, "anomaly"), float(traj.lat[0]), float(traj.lon[0]))
-    field_n = igrf_n + anomaly.field_n(traj.lat, traj.lon, traj.alt_m)
+    step5 = max(1, int(round(0.2 / dt)))
+    fine = np.unique(np.r_[np.arange(0, n, step5), n - 1])
+    anom_c = anomaly.field_n(traj.lat[fine], traj.lon[fine], traj.alt_m[fine])
+    field_n = igrf_n + np.column_stack([np.interp(t, t[fine], anom_c[:, j]) for j in range(3)])
     field_b = np.einsum("nij,nj->ni", C_nb, field_n)
 
     # --- magnetic detector

@@ -98,14 +98,16 @@ def simulate(
     """
     _check_scenario(scenario)
     config = load_sensor_config(sensors)  # fail fast, before a long flight
-    from sahrs.igrf import decimal_year_from_date
+    from sahrs.igrf import VALID_SPAN, decimal_year_from_date
 
     try:
-        decimal_year_from_date(date)
+        year = decimal_year_from_date(date)
     except InputError as exc:
         raise InputError(f"date {date!r}: {exc}") from None
     except ValueError:
         raise InputError(f"date {date!r}: expected YYYY-MM-DD") from None
+    if not VALID_SPAN[0] <= year <= VALID_SPAN[1]:
+        raise InputError(f"date {date!r}: outside the span of the geomagnetic model, {VALID_SPAN[0]:g}-{VALID_SPAN[1]:g}")
     traj = fly(scenario, seed, duration_s=duration_s, lat_deg=lat_deg, lon_deg=lon_deg, progress=progress)
     record = simulate_sensors(traj, config, seed, date=date)
     record.meta["scenario"] = scenario

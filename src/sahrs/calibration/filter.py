@@ -38,7 +38,8 @@ STATUS_NAMES = ("used", "no_sample", "ins_invalid", "fault", "chi2")
 
 
 @njit(cache=True)
-def run_filter(x, P, y, H, dt, status, r_white, r_corr_gate, r_corr_update, q_diag, gate, x_hist, sigma_hist, nis_out):
+def run_filter(x, P, y, H, dt, status, r_white, r_corr_gate, r_corr_update, q_diag, gate, x_hist, sigma_hist, nis_out,
+               decay, q_aug):
     """Run the calibration filter over a flight, in place.
 
     Parameters
@@ -69,8 +70,13 @@ def run_filter(x, P, y, H, dt, status, r_white, r_corr_gate, r_corr_update, q_di
         Out: estimate and one-sigma after each sample.
     nis_out : ndarray, shape (N,)
         Out: normalized innovation squared against ``S_gate`` (NaN when skipped).
+    decay, q_aug : ndarray, shape (N,)
+        For states beyond the twelve parameters (the crustal-anomaly states, first-order
+        Gauss-Markov along the track): transition factor ``exp(-d/L)`` and discrete
+        process-noise variance per step. Unused when ``x`` has 12 states.
     """
     n = x.shape[0]
+    n_par = 12
     N = y.shape[0]
     F = np.eye(n)
     Qd = np.zeros((n, n))
@@ -83,8 +89,12 @@ def run_filter(x, P, y, H, dt, status, r_white, r_corr_gate, r_corr_update, q_di
     PHt = np.empty((n, 3))
     for k in range(N):
         if k > 0 and dt[k] > 0.0:
-            for i in range(n):
+            for i in range(n_par):
                 Qd[i, i] = q_diag[i] * dt[k]
+            for i in range(n_par, n):
+                F[i, i] = decay[k]
+                Qd[i, i] = q_aug[k]
+                x[i] *= decay[k]
             predict(P, F, Qd)
         if status[k] == USED:
             for i in range(3):
@@ -136,7 +146,7 @@ def run_filter(x, P, y, H, dt, status, r_white, r_corr_gate, r_corr_update, q_di
                     status[k] = CHI2
         else:
             nis_out[k] = np.nan
-        for i in range(n):
+        for i in range(x_hist.shape[1]):
             x_hist[k, i] = x[i]
             sigma_hist[k, i] = np.sqrt(max(P[i, i], 0.0))
     return status

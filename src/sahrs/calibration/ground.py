@@ -38,14 +38,30 @@ from sahrs.calibration.reference import ins_attitude, reference_field_n, residua
 from sahrs.errors import InputError
 from sahrs.rotation import dcm_from_euler, euler_from_dcm
 
-__all__ = ["GroundSettings", "ground_calibrate", "ground_transform", "GROUND_DOF"]
+__all__ = ["GroundSettings", "ground_calibrate", "ground_transform", "GROUND_DOF", "GROUND_DOF_9"]
 
 GROUND_DOF = ("x1_bias_x", "x2_bias_y", "x3_bias_z", "heading_misalignment")
+# The extended ground calibration: all nine combinations a level swing identifies
+# (x6, x8, x9 are aliased with x3, x1, x2 through the constant vertical field).
+GROUND_DOF_9 = ("x1_bias_x", "x2_bias_y", "x3_bias_z", "x4_scale_x", "x5_scale_y", "x7_M_xy", "x10_M_yx",
+                "x11_M_zx", "x12_M_zy")
+_IDX_9 = (0, 1, 2, 3, 4, 6, 9, 10, 11)
 _DEG = np.pi / 180.0
 
 
-def ground_transform() -> np.ndarray:
-    """T (12, 4): the twelve parameters from the four ground degrees of freedom."""
+def ground_transform(dof: int = 4) -> np.ndarray:
+    """T (12, dof): the twelve parameters from the ground degrees of freedom.
+
+    ``dof=4`` (paper): x1, x2, x3 and the heading misalignment delta (x7 = delta,
+    x10 = -delta). ``dof=9``: the nine parameters of :data:`GROUND_DOF_9`.
+    """
+    if dof == 9:
+        T = np.zeros((N_PARAMS, 9))
+        for j, k in enumerate(_IDX_9):
+            T[k, j] = 1.0
+        return T
+    if dof != 4:
+        raise ValueError(f"ground calibration has 4 or 9 degrees of freedom, not {dof}")
     T = np.zeros((N_PARAMS, 4))
     T[0, 0] = T[1, 1] = T[2, 2] = 1.0
     T[6, 3] = 1.0  # x7 = M[0, 1] = delta
@@ -53,8 +69,13 @@ def ground_transform() -> np.ndarray:
     return T
 
 
-def _complement() -> np.ndarray:
-    """U (12, 8): the parameters not estimated, so that x = T theta + U c."""
+def _complement(dof: int = 4) -> np.ndarray:
+    """U (12, 12 - dof): the parameters not estimated, so that x = T theta + U c."""
+    if dof == 9:
+        U = np.zeros((N_PARAMS, 3))
+        for j, k in enumerate((5, 7, 8)):
+            U[k, j] = 1.0
+        return U
     U = np.zeros((N_PARAMS, 8))
     for j, k in enumerate((3, 4, 5, 7, 8, 10, 11)):
         U[k, j] = 1.0
@@ -94,6 +115,11 @@ class GroundSettings:
     max_bias_sigma_nT: float = 600.0
     max_misalign_sigma_deg: float = 2.0
     max_ins_invalid_fraction: float = 0.2
+    dof: int = 4
+
+    def __post_init__(self):
+        if self.dof not in (4, 9):
+            raise InputError(f"ground calibration dof must be 4 (paper) or 9 (extended), got {self.dof}")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -149,16 +175,17 @@ def ground_calibrate(
     ref_b = _reference_b(C_bn, field_n)
     y = mag - ref_b
     H = measurement_jacobian(np.where(have[:, None], mag, 0.0))
-    T = ground_transform()
-    A_all = H @ T  # (N, 3, 4)
+    dof = s.dof
+    T = ground_transform(dof)
+    A_all = H @ T  # (N, 3, dof)
 
     # robust least squares (IRLS with hard rejection)
     use = ok.copy()
-    theta = np.zeros(4)
+    theta = np.zeros(dof)
     for _ in range(8):
         if np.count_nonzero(use) < 10:
             break
-        A = A_all[use].reshape(-1, 4)
+        A = A_all[use].reshape(-1, dof)
         b = y[use].reshape(-1)
         theta, *_ = np.linalg.lstsq(A, b, rcond=None)
         r = y - np.einsum("nij,j->ni", A_all, theta)
@@ -175,9 +202,9 @@ def ground_calibrate(
     # covariance: white noise + constant site anomaly + INS attitude errors + the
     # eight parameters not estimated (consider covariance), propagated linearly.
     cov = np.full((N_PARAMS, N_PARAMS), np.nan)
-    cov_theta = np.full((4, 4), np.nan)
+    cov_theta = np.full((dof, dof), np.nan)
     if n_use >= 10:
-        A = A_all[use].reshape(-1, 4)
+        A = A_all[use].reshape(-1, dof)
         AtA_inv = np.linalg.inv(A.T @ A)
         G = AtA_inv @ A.T  # theta error = G e (e stacked residual errors)
         cov_theta = s.sensor_noise_nT**2 * AtA_inv
@@ -196,10 +223,13 @@ def ground_calibrate(
             d = (_reference_b(dcm_from_euler(*ang), f_u) - ref_b[use]) / eps
             g = G @ (-d.reshape(-1))
             cov_theta += (sig * _DEG) ** 2 * np.outer(g, g)
-        U = _complement()
-        Sc = np.diag(np.r_[np.full(3, s.prior_scale_sigma**2), np.full(4, s.prior_misalign_sigma**2),
-                           s.prior_misalign_sigma**2 / 2.0])
-        HU = (H[use] @ U).reshape(-1, 8)
+        U = _complement(dof)
+        if dof == 4:
+            Sc = np.diag(np.r_[np.full(3, s.prior_scale_sigma**2), np.full(4, s.prior_misalign_sigma**2),
+                               s.prior_misalign_sigma**2 / 2.0])
+        else:
+            Sc = np.diag([s.prior_scale_sigma**2, s.prior_misalign_sigma**2, s.prior_misalign_sigma**2])
+        HU = (H[use] @ U).reshape(-1, U.shape[1])
         Bc = T @ (G @ HU) - U  # x_hat - x = Bc c + T (G e)
         cov = Bc @ Sc @ Bc.T + T @ cov_theta @ T.T
         cov = 0.5 * (cov + cov.T)
@@ -254,14 +284,18 @@ def ground_calibrate(
     sig_theta = np.sqrt(np.clip(np.diag(cov_theta), 0, None)) if np.all(np.isfinite(cov_theta)) else np.full(4, np.inf)
     checks["sigma"] = sig.tolist()
     checks["sigma_estimated"] = sig_theta.tolist()
-    checks["heading_misalignment_sigma_deg"] = float(sig_theta[3] / _DEG)
+    Cd = T @ cov_theta @ T.T if np.all(np.isfinite(cov_theta)) else np.full((N_PARAMS, N_PARAMS), np.inf)
+    sig_det = np.sqrt(np.clip(np.diag(Cd), 0, None))
+    sig_delta = float(np.sqrt(max((Cd[6, 6] + Cd[9, 9] - 2 * Cd[6, 9]) / 4.0, 0.0))) if np.all(np.isfinite(Cd)) else np.inf
+    delta = float((x[6] - x[9]) / 2.0)
+    checks["heading_misalignment_sigma_deg"] = sig_delta / _DEG
     loose = [
-        f"{GROUND_DOF[k]} {sig_theta[k]:.3g} nT > {s.max_bias_sigma_nT:g} nT"
+        f"{PARAM_NAMES[k]} {sig_det[k]:.3g} nT > {s.max_bias_sigma_nT:g} nT"
         for k in range(3)
-        if not sig_theta[k] <= s.max_bias_sigma_nT
+        if not sig_det[k] <= s.max_bias_sigma_nT
     ]
-    if not sig_theta[3] <= s.max_misalign_sigma_deg * _DEG:
-        loose.append(f"heading_misalignment {sig_theta[3] / _DEG:.2f} deg > {s.max_misalign_sigma_deg:g} deg")
+    if not sig_delta <= s.max_misalign_sigma_deg * _DEG:
+        loose.append(f"heading_misalignment {sig_delta / _DEG:.2f} deg > {s.max_misalign_sigma_deg:g} deg")
     if loose:
         reasons.append("parameters not determined well enough (sigma above bound): " + ", ".join(loose))
     reasons.extend(plausibility_problems(x, plausibility))
@@ -275,7 +309,11 @@ def ground_calibrate(
         "outlier": n_ok - n_use,
     }
     provenance = {
-        "method": "ground swing, 4-DOF least squares (x1, x2, x3, heading misalignment; paper section 5)",
+        "method": (
+            "ground swing, 4-DOF least squares (x1, x2, x3, heading misalignment; paper section 5)"
+            if dof == 4
+            else "ground swing, extended 9-DOF least squares (all a level swing identifies)"
+        ),
         "flight": str(swing or record.meta.get("name") or record.meta.get("source") or "unnamed swing"),
         "flight_date": _date_str(sensors),
         "duration_s": duration,
@@ -283,8 +321,8 @@ def ground_calibrate(
         "samples_used": n_use,
         "status_counts": status_counts,
         "reference": "surveyed field" if field_n_nT is not None else "IGRF",
-        "heading_misalignment_deg": float(theta[3] / _DEG),
-        "estimated": list(GROUND_DOF),
+        "heading_misalignment_deg": delta / _DEG,
+        "estimated": list(GROUND_DOF if dof == 4 else GROUND_DOF_9),
         "estimated_sigma": [float(v) for v in sig_theta],
         "residuals_raw": res_raw.to_dict(),
         "residuals_after": res_after.to_dict(),

@@ -84,8 +84,8 @@ class CalibrationSettings:
     q_bias_nT2_s: float = 0.01
     q_matrix_1_s: float = 1e-10
     sensor_noise_nT: float = 50.0
-    anomaly_sigma_nT: float = 300.0
-    anomaly_correlation_m: float = 10000.0
+    anomaly_sigma_nT: float = 150.0
+    anomaly_correlation_m: float = 30000.0
     ins_attitude_sigma_deg: float = 0.1
     min_speed_m_s: float = 20.0
     gate_chi2: float = 21.11  # chi-square, 3 dof, p = 1e-4
@@ -111,6 +111,8 @@ class CalibrationSettings:
     max_abs_scale: float = 0.3
     max_abs_misalign: float = 0.2
     adaptive_noise: bool = True
+    anomaly_states: bool = True
+    ins_inflation: float = 100.0
     lrv_blocks_s: tuple = (20.0, 40.0, 80.0)
     lrv_safety: float = 1.5
 
@@ -230,20 +232,34 @@ def plausibility_problems(params, settings: CalibrationSettings | None = None) -
     return out
 
 
-def _filter_pass(x0, P0, y, H, dt, status_in, r_white, r_gate, r_update, q, s):
+def _filter_pass(x0, P0, y, H, dt, status_in, r_white, r_gate, r_update, q, s, aug=None):
+    """One pass of the filter; ``aug`` = (C_nb (N,3,3), decay (N,), q_aug (N,), sigma0)
+    augments the state with a 3-state NED crustal anomaly (Gauss-Markov along track)."""
     n = y.shape[0]
-    x = x0.copy()
-    P = P0.copy()
+    if aug is None:
+        x = x0.copy()
+        P = P0.copy()
+        Hf = H
+        decay = np.ones(n)
+        q_aug = np.zeros(n)
+    else:
+        C_nb, decay, q_aug, sig0 = aug
+        x = np.r_[x0, np.zeros(3)]
+        P = np.zeros((15, 15))
+        P[:12, :12] = P0
+        P[12:, 12:] = np.eye(3) * sig0**2
+        Hf = np.concatenate([H, C_nb], axis=2)
     x_hist = np.empty((n, N_PARAMS))
     sig_hist = np.empty((n, N_PARAMS))
     nis = np.full(n, np.nan)
     status = status_in.copy()
     _kf.run_filter(
-        x, P, np.ascontiguousarray(y), np.ascontiguousarray(H), dt, status, float(r_white),
+        x, P, np.ascontiguousarray(y), np.ascontiguousarray(Hf), dt, status, float(r_white),
         np.ascontiguousarray(r_gate, dtype=float), np.ascontiguousarray(r_update, dtype=float), q,
-        float(s.gate_chi2), x_hist, sig_hist, nis,
+        float(s.gate_chi2), x_hist, sig_hist, nis, np.ascontiguousarray(decay, dtype=float),
+        np.ascontiguousarray(q_aug, dtype=float),
     )
-    return x, P, x_hist, sig_hist, nis, status
+    return x[:N_PARAMS].copy(), P[:N_PARAMS, :N_PARAMS].copy(), x_hist, sig_hist, nis, status
 
 
 def _long_run_variance(t, resid, used, s):
@@ -498,9 +514,21 @@ def calibrate_inflight(
     # Pass 1 with the configured noise model; pass 2 with the residual's long-run
     # variance measured on this flight (batch means), so that the covariance is an
     # honest bound whatever the correlation of the crustal anomaly along the track.
-    x, P, x_hist, sig_hist, nis, status_run = _filter_pass(x0, P0, y, H, dt, status, r_white, r_gate, r_update, q, s)
-    noise_model = {"pass": 1, "anomaly_sigma_nT": s.anomaly_sigma_nT, "anomaly_correlation_m": s.anomaly_correlation_m}
-    if s.adaptive_noise:
+    if s.anomaly_states:
+        v = np.where(np.isfinite(ground_speed_m_s(sensors)), ground_speed_m_s(sensors), 0.0)
+        dist = np.maximum(v, 1.0) * dt
+        decay = np.exp(-dist / s.anomaly_correlation_m)
+        q_aug = s.anomaly_sigma_nT**2 * (1.0 - decay**2)
+        aug = (np.ascontiguousarray(np.swapaxes(C_bn, 1, 2)), decay, q_aug, s.anomaly_sigma_nT)
+        r_corr = (np.linalg.norm(field_n, axis=1) * s.ins_attitude_sigma_deg * _DEG) ** 2
+        x, P, x_hist, sig_hist, nis, status_run = _filter_pass(
+            x0, P0, y, H, dt, status, r_white, r_corr + s.anomaly_sigma_nT**2, r_corr * s.ins_inflation, q, s, aug
+        )
+        noise_model = {"pass": 1, "anomaly_states": True}
+    else:
+        x, P, x_hist, sig_hist, nis, status_run = _filter_pass(x0, P0, y, H, dt, status, r_white, r_gate, r_update, q, s)
+        noise_model = {"pass": 1, "anomaly_sigma_nT": s.anomaly_sigma_nT, "anomaly_correlation_m": s.anomaly_correlation_m}
+    if s.adaptive_noise and not s.anomaly_states:
         used1 = status_run == _kf.USED
         resid = np.where(used1[:, None], y - np.einsum("nij,j->ni", H, x), np.nan)
         est = _long_run_variance(t, resid, used1, s)

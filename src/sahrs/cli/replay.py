@@ -205,6 +205,7 @@ def replay(
     assume_beta_zero: bool = False,
     assume_alpha_zero: bool = False,
     tas_min_m_s: float | None = None,
+    hold_air_data: bool = False,
 ) -> ReplayResult:
     """Replay one flight record (from :mod:`sahrs.io.logs`) through the estimator.
 
@@ -229,6 +230,11 @@ def replay(
     tas_min_m_s : float, optional
         Override of ``Settings.tas_min_m_s`` (the fighter's 30 m/s air-data validity
         bound) for the aircraft's own flight envelope.
+    hold_air_data : bool
+        Deliver the latest airspeed and baro altitude every frame (what a 30 Hz avionics
+        bus carries) instead of only at the air-data instants. The estimator's averaging
+        blocks need a sample in at least ``block_min_fraction`` of their frames, which
+        10 Hz air data (ArduPlane) never reaches at 30 Hz frames.
     skip_s : float
         Frames in the first ``skip_s`` seconds are not counted (start-up).
 
@@ -246,6 +252,9 @@ def replay(
     s = record.sensors
     have_mag = bool(np.any(np.all(np.isfinite(s.mag_b_nT), axis=1)))
     notes = []
+    if hold_air_data:
+        s = _hold_air_data(s)
+        notes.append("air data held between samples (latest value every frame, as a 30 Hz bus delivers it)")
     s, assumed = _substitute_air_data(s, assume_beta_zero, assume_alpha_zero)
     notes.extend(assumed)
     if tas_min_m_s is not None:
@@ -272,17 +281,36 @@ def replay(
     n = len(s)
     ins = record.ins
     aligned = np.asarray(est.aligned, dtype=bool)
+    # Counted from the estimator's initialization (first finite estimate), not from its
+    # "aligned" flag: stricter (the convergence is included), and it still counts where
+    # the estimator never declares alignment (no magnetometer: heading never set).
+    started = np.isfinite(np.asarray(est.roll)) & np.isfinite(np.asarray(est.pitch))
     steep = np.abs(ins.pitch) > max_pitch_deg * _DEG
     early = s.time_s < s.time_s[0] + skip_s
     invalid = ~np.asarray(ins.valid, dtype=bool)
-    counted = aligned & ~steep & ~early & ~invalid
+    counted = started & ~steep & ~early & ~invalid
     errors, stats = attitude_errors(est, ins, counted)
+    if not have_mag:
+        stats["heading"] = None  # not observable: the figure would be gyro drift from an arbitrary start
     excluded = {
         f"|pitch|>{max_pitch_deg:g}deg": int(np.count_nonzero(steep)),
-        "not aligned": int(np.count_nonzero(~aligned)),
+        "before initialization": int(np.count_nonzero(~started)),
         "reference invalid": int(np.count_nonzero(invalid)),
         f"first {skip_s:g}s": int(np.count_nonzero(early)),
     }
+    if not np.any(started):
+        notes.append(
+            "the estimator never initialized (it needs the air-data pitch and load-factor roll); "
+            "substitutes: --assume-alpha-zero --assume-beta-zero --tas-min-m-s 8 --hold-air-data "
+            "(docs/real-flights.md)"
+        )
+    if np.any(started):
+        t_init = float(s.time_s[np.argmax(started)] - s.time_s[0])
+        notes.append(f"estimator initialized {t_init:.1f} s after the log start")
+    if np.any(aligned):
+        notes.append(f"aligned (pitch, roll and magnetic measurements all used) from {float(s.time_s[np.argmax(aligned)] - s.time_s[0]):.1f} s; aligned in {np.count_nonzero(aligned)} frames")
+    else:
+        notes.append("the estimator never declared itself aligned")
     status = np.asarray(est.status)
     usage = {}
     for j, group in enumerate(MEASUREMENTS):
@@ -303,6 +331,23 @@ def replay(
         usage=usage,
         notes=tuple(notes),
     )
+
+
+def _hold_air_data(s):
+    """Sensors with airspeed, baro altitude and the air-data angles held between samples."""
+    import dataclasses
+
+    from sahrs.io.logs import hold_samples
+
+    changes = {}
+    for name in ("tas_m_s", "baro_alt_m", "alpha", "beta"):
+        v = getattr(s, name)
+        ok = np.isfinite(v)
+        if np.any(ok):
+            held = hold_samples(s.time_s[ok], v[ok], s.time_s)
+            held[s.time_s < s.time_s[ok][0]] = np.nan  # nothing before the first sample
+            changes[name] = held
+    return dataclasses.replace(s, **changes)
 
 
 def _substitute_air_data(s, beta_zero: bool, alpha_zero: bool):
@@ -354,6 +399,8 @@ def register(subparsers) -> None:
                    help="substitute alpha = 0 where the log records no angle of attack (biases pitch by alpha)")
     p.add_argument("--tas-min-m-s", type=float, default=None,
                    help="air-data validity bound for this aircraft (default: the settings' 30 m/s)")
+    p.add_argument("--hold-air-data", action="store_true",
+                   help="deliver the latest air-data value every frame (as a 30 Hz bus does)")
     p.add_argument("--plot", default=None, help="save a figure (PNG) of estimate, reference and errors")
     p.set_defaults(func=handler)
 
@@ -394,6 +441,7 @@ def handler(args) -> int:
         assume_beta_zero=args.assume_beta_zero,
         assume_alpha_zero=args.assume_alpha_zero,
         tas_min_m_s=args.tas_min_m_s,
+        hold_air_data=args.hold_air_data,
     )
     if args.record_out:
         from sahrs.io.record import write_record
@@ -423,11 +471,18 @@ def _plot(result: ReplayResult, path) -> None:
     s, ins, est = result.record.sensors, result.record.ins, result.estimates
     t = s.time_s - s.time_s[0]
     fig, axes = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
+    def wrapped(y_deg, period):
+        # headings in [0, 360) and roll in [-180, 180): break the line at the wraps
+        lo = 0.0 if period == "heading" else -180.0
+        y = (np.asarray(y_deg, dtype=float) - lo) % 360.0 + lo
+        jump = np.r_[False, np.abs(np.diff(y)) > 180.0]
+        return np.where(jump, np.nan, y)
+
     for ax, name, ref, val in zip(
         axes[:3], ("roll", "pitch", "heading"), (ins.roll, ins.pitch, ins.heading), (est.roll, est.pitch, est.heading)
     ):
-        ax.plot(t, np.degrees(ref), "k--", lw=0.8, label="autopilot (reference)")
-        ax.plot(t, np.degrees(np.asarray(val)), "C0", lw=0.8, label="sahrs")
+        ax.plot(t, wrapped(np.degrees(ref), name), "k--", lw=0.8, label="autopilot (reference)")
+        ax.plot(t, wrapped(np.degrees(np.asarray(val)), name), "C0", lw=0.8, label="sahrs")
         ax.set_ylabel(f"{name} (deg)")
     axes[0].legend(loc="upper right", fontsize=8)
     e = np.where(result.counted[:, None], np.degrees(result.error_series), np.nan)

@@ -105,7 +105,10 @@ S_NUSED = 118  # 3: accepted updates per group
 S_XCUM = 121  # 6: cumulative attitude and bias corrections (for block referencing)
 S_LAST_MAG_T = 127
 S_BARO_T0 = 128
-S_BLOCK = 129  # 2 blocks (pitch, roll) of B_SIZE
+S_MAGHOLD = 129  # 3: last calibrated magnetic sample
+S_MAGHOLD_T = 132
+S_DIPREJ = 133  # start of the current run of dip-mismatch rejections (NaN: none)
+S_BLOCK = 134  # 2 blocks (pitch, roll) of B_SIZE
 B_T0 = 0
 B_FRAMES = 1
 B_N = 2
@@ -141,6 +144,7 @@ P_BETA_SIG = _PI["beta_sigma"]
 P_TAS_SIG = _PI["tas_sigma"]
 P_HDOT_SIG = _PI["hdot_sigma"]
 P_NF_SIG = _PI["nf_sigma"]
+P_AIR_TIME = _PI["air_error_time"]
 P_PITCH_FLOOR = _PI["pitch_floor"]
 P_ROLL_FLOOR = _PI["roll_floor"]
 P_BARO_TIME = _PI["baro_rate_time"]
@@ -160,6 +164,8 @@ P_CHI2_ANGLE = _PI["chi2_angle"]
 P_REOPEN = _PI["reopen_after"]
 P_INIT_TILT = _PI["init_tilt_sigma"]
 P_INIT_HEADING = _PI["init_heading_sigma"]
+P_INIT_RATE_MAX = _PI["init_rate_max"]
+P_INIT_ITER = _PI["init_iterations"]
 
 
 def new_state() -> np.ndarray:
@@ -168,6 +174,8 @@ def new_state() -> np.ndarray:
     S[S_C : S_C + 9] = np.eye(3).ravel()
     S[S_REJ_START : S_REJ_START + 3] = np.nan
     S[S_LAST_MAG_T] = np.nan
+    S[S_MAGHOLD_T] = np.nan
+    S[S_DIPREJ] = np.nan
     S[S_BLOCK + B_T0] = np.nan
     S[S_BLOCK + B_SIZE + B_T0] = np.nan
     return S
@@ -200,14 +208,36 @@ def _fading_filter(S, i, z, t, tau):
 
 @njit(cache=True)
 def _fold(C, bias, mb, x, S, Ct):
-    """Apply the error state (paper §3.1): C <- C (I - [x]x), re-orthonormalize; zero x."""
+    """Apply the error state (paper §3.1) and zero it: C <- C R(x), b <- b + x_b, m <- m + x_m.
+
+    R(x) = exp(-[x]x) (Rodrigues), whose first-order form is the paper's correction matrix
+    ``I - [x]x``; the exact rotation keeps C orthonormal also for the large corrections
+    of the initialization (the difference is second order: below 1e-6 rad for |x| < 1e-3).
+    """
     x0, x1, x2 = x[0], x[1], x[2]
+    th2 = x0 * x0 + x1 * x1 + x2 * x2
+    if th2 < 1e-8:
+        a = 1.0 - th2 / 6.0
+        b = 0.5 - th2 / 24.0
+    else:
+        th = math.sqrt(th2)
+        a = math.sin(th) / th
+        b = (1.0 - math.cos(th)) / th2
+    # R = I - a K + b K^2, K = [x]x ; K^2 = x x^T - th2 I
+    R00 = 1.0 + b * (x0 * x0 - th2)
+    R11 = 1.0 + b * (x1 * x1 - th2)
+    R22 = 1.0 + b * (x2 * x2 - th2)
+    R01 = a * x2 + b * x0 * x1
+    R10 = -a * x2 + b * x0 * x1
+    R02 = -a * x1 + b * x0 * x2
+    R20 = a * x1 + b * x0 * x2
+    R12 = a * x0 + b * x1 * x2
+    R21 = -a * x0 + b * x1 * x2
     for i in range(3):
         c0, c1, c2 = C[i, 0], C[i, 1], C[i, 2]
-        # row(C) (I - [x]x), (I - [x]x) = [[1, x2, -x1], [-x2, 1, x0], [x1, -x0, 1]]
-        Ct[i, 0] = c0 - c1 * x2 + c2 * x1
-        Ct[i, 1] = c0 * x2 + c1 - c2 * x0
-        Ct[i, 2] = -c0 * x1 + c1 * x0 + c2
+        Ct[i, 0] = c0 * R00 + c1 * R10 + c2 * R20
+        Ct[i, 1] = c0 * R01 + c1 * R11 + c2 * R21
+        Ct[i, 2] = c0 * R02 + c1 * R12 + c2 * R22
     orthonormalize_inplace(Ct)
     C[:, :] = Ct
     for j in range(3):
@@ -435,6 +465,192 @@ def _sensor_fd_var(kind, tas, alpha, beta, hdot, ny, nz, p, q, r, roll, prm, dra
     return var
 
 
+@njit(cache=True)
+def _mag_R(prm, cal, bcal, infl, R3):
+    """Magnetic measurement noise (NED, isotropic): detector noise, reference-field error
+    and calibration-matrix uncertainty (sum_j var(M_ij) b_j^2), the slowly varying parts
+    inflated by ``infl`` (correlation time over sample interval)."""
+    vc = 0.0
+    for i in range(3):
+        for j in range(3):
+            vc += cal[CAL_MVAR + 3 * i + j] * bcal[j] * bcal[j]
+    v = prm[P_MAG_VAR] + (prm[P_FIELD_VAR] + vc / 3.0) * infl
+    for i in range(3):
+        for j in range(3):
+            R3[i, j] = v if i == j else 0.0
+
+
+@njit(cache=True)
+def _align_about_field(C, b, f, phi_m, theta_m, tas, alpha, beta, hdot, drate, prm, Ct):
+    """Global search of the provisional attitude: all attitudes that map the measured field
+    direction onto the IGRF direction form a one-parameter family (rotation by lambda about
+    the field); pick the lambda whose Euler angles best match the air-data pitch and the
+    load-factor roll (the roll weighted by its uncertainty from the unknown gyro bias).
+
+    The magnetic vector says nothing about rotation around itself, and the linearized
+    update cannot be trusted from tens of degrees away: this 1-D search (1 deg steps)
+    gives the iterated update a start inside its basin. C is overwritten.
+    """
+    bn = math.sqrt(b[0] ** 2 + b[1] ** 2 + b[2] ** 2)
+    fn = math.sqrt(f[0] ** 2 + f[1] ** 2 + f[2] ** 2)
+    if bn <= 0.0 or fn <= 0.0:
+        return
+    # u = C b / |b| ; rotate C so that u -> f/|f| (shortest rotation)
+    u0 = (C[0, 0] * b[0] + C[0, 1] * b[1] + C[0, 2] * b[2]) / bn
+    u1 = (C[1, 0] * b[0] + C[1, 1] * b[1] + C[1, 2] * b[2]) / bn
+    u2 = (C[2, 0] * b[0] + C[2, 1] * b[1] + C[2, 2] * b[2]) / bn
+    f0, f1, f2 = f[0] / fn, f[1] / fn, f[2] / fn
+    ax, ay, az = u1 * f2 - u2 * f1, u2 * f0 - u0 * f2, u0 * f1 - u1 * f0
+    sn = math.sqrt(ax * ax + ay * ay + az * az)
+    cs = u0 * f0 + u1 * f1 + u2 * f2
+    R = np.empty((3, 3))
+    if sn > 1e-12:
+        _axis_rotation(ax / sn, ay / sn, az / sn, math.atan2(sn, cs), R)
+        _matmul3(R, C, Ct)
+        C[:, :] = Ct
+    C0 = C.copy()
+    sig_roll2 = prm[P_INIT_TILT] ** 2 + (prm[P_BIAS_SIGMA] ** 2) * (drate[0] ** 2 + drate[1] ** 2 + drate[2] ** 2)
+    sig_pitch2 = prm[P_ALPHA_SIG] ** 2 + prm[P_PITCH_FLOOR] ** 2 + (0.2 * math.pi / 180.0) ** 2
+    best = 1e300
+    best_l = 0.0
+    for i in range(360):
+        lam = (i - 180) * math.pi / 180.0
+        _axis_rotation(f0, f1, f2, lam, R)
+        _matmul3(R, C0, Ct)
+        ro, pi_, he = euler_from_dcm_scalar(Ct)
+        th, _ = pitch_from_air_data(tas, alpha, beta, hdot, ro)
+        if not math.isfinite(th):
+            continue
+        cost = wrap_angle(th - pi_) ** 2 / sig_pitch2 + wrap_angle(phi_m - ro) ** 2 / sig_roll2
+        if cost < best:
+            best = cost
+            best_l = lam
+    _axis_rotation(f0, f1, f2, best_l, R)
+    _matmul3(R, C0, C)
+
+
+@njit(cache=True)
+def _axis_rotation(x, y, z, angle, R):
+    """Rotation matrix by ``angle`` about the unit axis (x, y, z) (Rodrigues)."""
+    c = math.cos(angle)
+    s = math.sin(angle)
+    v = 1.0 - c
+    R[0, 0] = c + x * x * v
+    R[0, 1] = x * y * v - z * s
+    R[0, 2] = x * z * v + y * s
+    R[1, 0] = y * x * v + z * s
+    R[1, 1] = c + y * y * v
+    R[1, 2] = y * z * v - x * s
+    R[2, 0] = z * x * v - y * s
+    R[2, 1] = z * y * v + x * s
+    R[2, 2] = c + z * z * v
+
+
+@njit(cache=True)
+def _matmul3(A, B, out):
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+
+
+@njit(cache=True)
+def _initialize(
+    inp, k, S, prm, cal, C, P, bias, mb, x, fvec, field_ok, t, dt, Ct, y3, H3, R3, y1, H1, R1,
+    PHt3, S3, L3, K3, w3, PHt1, S1, L1, K1, w1, drate, J, Jinv, T33, Mb, var_e, Jr, Jp, Jh, hdot,
+):  # fmt: skip
+    """Initialization without INS: provisional attitude from one sample of load-factor roll,
+    air-data pitch and the levelled magnetic vector, then an iterated (Gauss-Newton) update
+    with those three measurements from a diffuse attitude prior and the gyro-bias prior.
+
+    Each iteration restarts from the prior (bias and magnetic bias at zero, attitude
+    covariance diffuse) relinearized about the last attitude; the last one leaves the
+    posterior covariance, with the roll/yaw-rate-bias correlation the roll measurement
+    carries. Returns True if the filter was initialized.
+    """
+    tas = inp[k, IN_TAS]
+    alpha = inp[k, IN_ALPHA]
+    beta = inp[k, IN_BETA]
+    ny = inp[k, IN_NF + 1]
+    nz = inp[k, IN_NF + 2]
+    gx, gy, gz = inp[k, IN_GYRO], inp[k, IN_GYRO + 1], inp[k, IN_GYRO + 2]
+    phi0 = roll_from_load_factor(tas, alpha, beta, ny, nz, gx, gy, gz, drate)
+    th0, dth = pitch_from_air_data(tas, alpha, beta, hdot, phi0)
+    if not (math.isfinite(phi0) and math.isfinite(th0)) or abs(th0) >= prm[P_VERTICAL]:
+        return False
+    hm_ok = field_ok and S[S_MAGHOLD_T] == S[S_MAGHOLD_T] and t - S[S_MAGHOLD_T] <= 0.25
+    bh = np.empty(3)
+    psi0 = 0.0
+    if hm_ok:
+        for j in range(3):
+            bh[j] = S[S_MAGHOLD + j]
+        psi0 = _level_heading(phi0, th0, bh, fvec)
+    _dcm(phi0, th0, psi0, C)
+    if hm_ok:
+        _align_about_field(C, bh, fvec, phi0, th0, tas, alpha, beta, hdot, drate, prm, Ct)
+    dtf = dt if dt > 0.0 else 1.0 / 30.0
+    gyro_var = prm[P_GYRO_PSD] / dtf
+    iters = int(prm[P_INIT_ITER]) if hm_ok else 1
+    for it in range(iters):
+        for i in range(9):
+            x[i] = 0.0
+            for j in range(9):
+                P[i, j] = 0.0
+        for i in range(3):
+            bias[i] = 0.0
+            mb[i] = 0.0
+            P[3 + i, 3 + i] = prm[P_BIAS_SIGMA] ** 2
+            P[6 + i, 6 + i] = prm[P_MB_SIGMA] ** 2 + cal[CAL_BVAR + i]
+            for j in range(3):
+                Mb[i, j] = 0.0
+        var_e[0] = prm[P_INIT_TILT] ** 2
+        var_e[1] = prm[P_INIT_TILT] ** 2
+        var_e[2] = prm[P_INIT_HEADING] ** 2 if hm_ok else math.pi**2
+        if not _set_attitude_cov(C, P, var_e, Mb, prm, J, Jinv, T33):
+            return False
+        if hm_ok:
+            mag_innovation(C, bh, mb, fvec, y3, H3)
+            _mag_R(prm, cal, bh, 1.0, R3)
+            _, used = correct_work(x, P, y3, H3, R3, np.inf, PHt3, S3, L3, K3, w3)
+            if used:
+                _fold(C, bias, mb, x, S, Ct)
+        ro, pi_, he = euler_from_dcm_scalar(C)
+        euler_jacobians(C, Jr, Jp, Jh)
+        th, dth = pitch_from_air_data(tas, alpha, beta, hdot, ro)
+        if math.isfinite(th):
+            for j in range(9):
+                H1[0, j] = 0.0
+            for j in range(3):
+                H1[0, j] = Jp[j] - dth * Jr[j]
+            y1[0] = wrap_angle(th - pi_)
+            R1[0, 0] = (
+                _sensor_fd_var(0, tas, alpha, beta, hdot, ny, nz, 0.0, 0.0, 0.0, ro, prm, drate)
+                + prm[P_PITCH_FLOOR] ** 2
+            )
+            _, used = correct_work(x, P, y1, H1, R1, np.inf, PHt1, S1, L1, K1, w1)
+            if used:
+                _fold(C, bias, mb, x, S, Ct)
+        ro, pi_, he = euler_from_dcm_scalar(C)
+        euler_jacobians(C, Jr, Jp, Jh)
+        ph = roll_from_load_factor(tas, alpha, beta, ny, nz, gx - bias[0], gy - bias[1], gz - bias[2], drate)
+        if math.isfinite(ph):
+            for j in range(3):
+                H1[0, j] = Jr[j]
+                H1[0, 3 + j] = drate[j]
+                H1[0, 6 + j] = 0.0
+            y1[0] = wrap_angle(ph - ro)
+            R1[0, 0] = (
+                _sensor_fd_var(1, tas, alpha, beta, hdot, ny, nz, gx, gy, gz, ro, prm, drate)
+                + prm[P_ROLL_FLOOR] ** 2
+                + gyro_var * (drate[0] ** 2 + drate[1] ** 2 + drate[2] ** 2)
+            )
+            _, used = correct_work(x, P, y1, H1, R1, np.inf, PHt1, S1, L1, K1, w1)
+            if used:
+                _fold(C, bias, mb, x, S, Ct)
+    S[S_INIT] = 1.0
+    S[S_HEADING_SET] = 1.0 if hm_ok else 0.0
+    return True
+
+
 # ----------------------------------------------------------------------------- the kernel
 
 
@@ -614,50 +830,22 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis):
                     - cal[CAL_BIAS + i]
                     - (Mcal[i, 0] * inp[k, IN_MAG] + Mcal[i, 1] * inp[k, IN_MAG + 1] + Mcal[i, 2] * inp[k, IN_MAG + 2])
                 )
-        if S[S_INIT] == 0.0 and pitch_state == ST_USED and roll_state == ST_USED:
-            phi0 = roll_from_load_factor(tas, alpha, beta, ny, nz, p_, q_, r_, drate)
-            th0, dth = pitch_from_air_data(tas, alpha, beta, hdot, phi0)
-            if math.isfinite(phi0) and math.isfinite(th0) and abs(th0) < prm[P_VERTICAL]:
-                psi0 = 0.0
-                hs = 0.0
-                if mag_ok and field_ok:
-                    for j in range(3):
-                        y3[j] = bcal[j] - mb[j]
-                    psi0 = _level_heading(phi0, th0, y3, fvec)
-                    hs = 1.0
-                _dcm(phi0, th0, psi0, C)
-                for i in range(9):
-                    for j in range(9):
-                        P[i, j] = 0.0
-                for i in range(3):
-                    P[3 + i, 3 + i] = prm[P_BIAS_SIGMA] ** 2
-                    P[6 + i, 6 + i] = prm[P_MB_SIGMA] ** 2 + cal[CAL_BVAR + i]
-                # Euler errors: roll = phi_m(w_m - b) errs by drate . x_b; pitch via d theta/d phi;
-                # heading from the levelled field via its roll and pitch sensitivities.
-                dpsi_dphi = 0.0
-                dpsi_dth = 0.0
-                if hs == 1.0:
-                    e = 1e-6
-                    dpsi_dphi = wrap_angle(_level_heading(phi0 + e, th0, y3, fvec) - psi0) / e
-                    dpsi_dth = wrap_angle(_level_heading(phi0, th0 + e, y3, fvec) - psi0) / e
-                for j in range(3):
-                    Mb[0, j] = drate[j]
-                    Mb[1, j] = dth * drate[j]
-                    Mb[2, j] = (dpsi_dphi + dpsi_dth * dth) * drate[j]
-                vt = prm[P_INIT_TILT] ** 2
-                var_e[0] = vt
-                var_e[1] = vt
-                var_e[2] = prm[P_INIT_HEADING] ** 2 + (dpsi_dphi**2 + dpsi_dth**2) * vt
-                if hs == 0.0:
-                    var_e[2] = math.pi**2
-                if _set_attitude_cov(C, P, var_e, Mb, prm, J, Jinv, T33):
-                    S[S_INIT] = 1.0
-                    S[S_HEADING_SET] = hs
+                S[S_MAGHOLD + i] = bcal[i]
+            S[S_MAGHOLD_T] = t
+        init_frame = False
+        omag0 = math.sqrt(p_ * p_ + q_ * q_ + r_ * r_)
+        if S[S_INIT] == 0.0 and pitch_state == ST_USED and roll_state == ST_USED and omag0 < prm[P_INIT_RATE_MAX]:
+            init_frame = _initialize(
+                inp, k, S, prm, cal, C, P, bias, mb, x, fvec, field_ok, t, dt, Ct, y3, H3, R3, y1, H1, R1,
+                PHt3, S3, L3, K3, w3, PHt1, S1, L1, K1, w1, drate, J, Jinv, T33, Mb, var_e, Jr, Jp, Jh, hdot,
+            )  # fmt: skip
 
         # ---------------------------------------------------------- 5. measurement updates
         aligned_now = S[S_NUSED + G_PITCH] > 0 and S[S_NUSED + G_ROLL] > 0 and S[S_HEADING_SET] == 1.0
         st_mag = ST_NO_SAMPLE
-        if mag_ok:
+        if mag_ok and init_frame:
+            st_mag = ST_ALIGNING
+        elif mag_ok:
             if not field_ok:
                 st_mag = ST_INVALID
             elif S[S_INIT] == 0.0:
@@ -701,7 +889,21 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis):
                     dip_f = math.asin(max(-1.0, min(1.0, fvec[2] / fnorm)))
                     tilt = math.sqrt(max(P[0, 0] + P[1, 1], 0.0))
                     if abs(dip_m - dip_f) > prm[P_DIP_TOL] + 3.0 * tilt:
-                        st_mag = ST_DISTURBANCE
+                        # a dip mismatch that lasts is the attitude's fault, not a disturbance:
+                        # after reopen_after_s the sample goes on to the chi-square gate,
+                        # which re-opens at once.
+                        d0 = S[S_DIPREJ]
+                        if d0 != d0:
+                            S[S_DIPREJ] = t
+                            st_mag = ST_DISTURBANCE
+                        elif t - d0 < prm[P_REOPEN]:
+                            st_mag = ST_DISTURBANCE
+                        else:
+                            r0 = S[S_REJ_START + G_MAG]
+                            if r0 != r0 or r0 > t - prm[P_REOPEN]:
+                                S[S_REJ_START + G_MAG] = t - prm[P_REOPEN]
+                    else:
+                        S[S_DIPREJ] = np.nan
                 if st_mag == ST_USED:
                     mag_innovation(C, bcal, mb, fvec, y3, H3)
                     dtm = t - S[S_LAST_MAG_T] if S[S_LAST_MAG_T] == S[S_LAST_MAG_T] else 1.0 / 30.0
@@ -710,23 +912,17 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis):
                     infl = prm[P_FIELD_TIME] / dtm
                     if infl < 1.0:
                         infl = 1.0
-                    base = prm[P_MAG_VAR] + prm[P_FIELD_VAR] * infl
-                    # calibration matrix uncertainty: var((dM b)_i) = sum_j var(M_ij) b_j^2 (body), isotropic
-                    vc = 0.0
-                    for i in range(3):
-                        for j in range(3):
-                            vc += cal[CAL_MVAR + 3 * i + j] * bcal[j] * bcal[j]
-                    vc = vc / 3.0 * infl
-                    for i in range(3):
-                        R3[i, i] = base + vc
+                    _mag_R(prm, cal, bcal, infl, R3)
                     gate = prm[P_CHI2_MAG] if aligned_now else np.inf
                     st_mag = _gated_update(
                         x, P, y3, H3, R3, gate, t, S, G_MAG, prm, nis, k, PHt3, S3, L3, K3, w3, 3.0
                     )
                     if st_mag == ST_USED:
                         _fold(C, bias, mb, x, S, Ct)
+                        S[S_DIPREJ] = np.nan
                     if not aligned_now:
                         st_mag = ST_ALIGNING
+        if mag_ok:
             S[S_LAST_MAG_T] = t
 
         st_pitch = pitch_state
@@ -782,6 +978,24 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis):
         status[k, G_ROLL] = st_roll
 
         # ---------------------------------------------------------- 6. outputs
+        if S[S_INIT] == 1.0:
+            health = C[0, 0] + C[1, 1] + C[2, 2] + bias[0] + bias[1] + bias[2] + mb[0] + mb[1] + mb[2]
+            for i in range(9):
+                if not (P[i, i] >= 0.0):
+                    health = np.nan
+                health += P[i, i]
+            if not math.isfinite(health):
+                # numerical breakdown (should not happen): start again with a new alignment
+                S[S_INIT] = 0.0
+                S[S_HEADING_SET] = 0.0
+                for g in range(3):
+                    S[S_NUSED + g] = 0.0
+                    S[S_REJ_START + g] = np.nan
+                S[S_BLOCK + B_T0] = np.nan
+                S[S_BLOCK + B_SIZE + B_T0] = np.nan
+                aligned_now = False
+                for g in range(3):
+                    status[k, g] = ST_ALIGNING
         if S[S_INIT] == 1.0:
             ro, pi_, he = euler_from_dcm_scalar(C)
             out[O_ROLL, k] = ro
@@ -923,7 +1137,10 @@ def _finish_block(blk, S, b, C, t, prm, x, P, y1, H1, R1, nis, k, aligned, drate
     for j in range(3):
         H1[0, 3 + j] -= H1[0, j] * lag
     spec = _sensor_fd_var(blk, tas, alpha, beta, hdot, ny, nz, p, q, r, ro, prm, drate)
-    R1[0, 0] = prm[P_SPREAD_GAIN] * var_d / nb + spec + floor * floor
+    infl = prm[P_AIR_TIME] / prm[P_BLOCK]
+    if infl < 1.0:
+        infl = 1.0
+    R1[0, 0] = prm[P_SPREAD_GAIN] * var_d / nb + (spec + floor * floor) * infl
     gate = prm[P_CHI2_ANGLE] if aligned else np.inf
     g = G_PITCH if blk == 0 else G_ROLL
     return _gated_update(x, P, y1, H1, R1, gate, t, S, g, prm, nis, k, PHt, Sm, L, K, wv, 1.0)

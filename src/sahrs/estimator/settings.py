@@ -110,6 +110,11 @@ class Settings:
         Systematic error of the altitude rate.
     load_factor_sigma_g : float
         Systematic error (bias) of each load-factor axis.
+    air_data_error_time_s : float
+        Correlation time of the systematic sensor errors above (vane and airspeed biases
+        drawn per flight, wind): the block variance from them is inflated by
+        ``air_data_error_time_s / block_s`` so that repeated blocks do not average a
+        bias away (the filter stays consistent; the magnetic vector then carries pitch).
     pitch_floor_deg, roll_floor_deg : float
         Further model-error floors (wind, approximations) added to the block noise.
     baro_rate_time_s : float
@@ -157,7 +162,13 @@ class Settings:
     -----------------------
     init_tilt_sigma_deg, init_heading_sigma_deg : float
         Prior 1-sigma of the provisional attitude (from one sample of air-data pitch,
-        load-factor roll and the levelled magnetic vector) before the first updates.
+        load-factor roll and the levelled magnetic vector) before the initial
+        iterated update.
+    init_rate_max_deg_s : float
+        The initialization waits for a frame with body rate below this (and the roll
+        conditions met), so that one sample of each measurement describes the attitude.
+    init_iterations : int
+        Gauss-Newton iterations of the initial update (relinearized each time).
     """
 
     gyro_sampling: str = "average"
@@ -188,6 +199,7 @@ class Settings:
     tas_sigma_m_s: float = 1.0
     hdot_sigma_m_s: float = 0.3
     load_factor_sigma_g: float = 0.005
+    air_data_error_time_s: float = 30.0
     pitch_floor_deg: float = 0.15
     roll_floor_deg: float = 0.2
     baro_rate_time_s: float = 1.0
@@ -210,6 +222,8 @@ class Settings:
 
     init_tilt_sigma_deg: float = 10.0
     init_heading_sigma_deg: float = 30.0
+    init_rate_max_deg_s: float = 5.0
+    init_iterations: int = 4
 
     def __post_init__(self):
         if self.gyro_sampling not in GYRO_SAMPLING:
@@ -226,6 +240,8 @@ class Settings:
                      "smooth_time_s", "gyro_noise_deg_s_rthz", "tas_min_m_s"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"setting {name} must be > 0, not {getattr(self, name)!r}")
+        if isinstance(self.init_iterations, bool) or not isinstance(self.init_iterations, int) or self.init_iterations < 1:
+            raise ValueError(f"setting init_iterations must be an integer >= 1, not {self.init_iterations!r}")
         if not 0.0 < self.block_min_fraction <= 1.0:
             raise ValueError(f"setting block_min_fraction must be in (0, 1], not {self.block_min_fraction!r}")
 
@@ -259,6 +275,7 @@ class Settings:
             "tas_sigma": self.tas_sigma_m_s,
             "hdot_sigma": self.hdot_sigma_m_s,
             "nf_sigma": self.load_factor_sigma_g,
+            "air_error_time": self.air_data_error_time_s,
             "pitch_floor": self.pitch_floor_deg * d,
             "roll_floor": self.roll_floor_deg * d,
             "baro_rate_time": self.baro_rate_time_s,
@@ -278,6 +295,8 @@ class Settings:
             "reopen_after": self.reopen_after_s,
             "init_tilt_sigma": self.init_tilt_sigma_deg * d,
             "init_heading_sigma": self.init_heading_sigma_deg * d,
+            "init_rate_max": self.init_rate_max_deg_s * d,
+            "init_iterations": float(self.init_iterations),
         }
         assert tuple(v) == PARAM_NAMES
         return np.array([float(v[k]) for k in PARAM_NAMES])
@@ -289,12 +308,12 @@ PARAM_NAMES = (
     "mag_noise_var", "field_error_var", "field_error_time", "mag_bias_sigma", "mag_bias_walk_psd",
     "mag_strength_tol", "mag_dip_tol",
     "block", "block_min_fraction", "block_spread_gain",
-    "alpha_sigma", "beta_sigma", "tas_sigma", "hdot_sigma", "nf_sigma", "pitch_floor", "roll_floor",
+    "alpha_sigma", "beta_sigma", "tas_sigma", "hdot_sigma", "nf_sigma", "air_error_time", "pitch_floor", "roll_floor",
     "baro_rate_time", "tas_min", "alpha_max",
     "roll_ny_max", "roll_beta_max", "roll_vdot_max", "roll_alphadot_max", "roll_p_max",
     "vertical_pitch", "pitch_meas_max", "pitch_rate_max", "smooth_time",
     "chi2_mag", "chi2_angle", "reopen_after",
-    "init_tilt_sigma", "init_heading_sigma",
+    "init_tilt_sigma", "init_heading_sigma", "init_rate_max", "init_iterations",
 )  # fmt: skip
 """Order of :meth:`Settings.to_params`; the kernel's P_* indices follow it (tested)."""
 

@@ -38,7 +38,7 @@ import numpy as np
 from sahrs.errors import InputError
 from sahrs.rotation import euler_from_dcm
 
-__all__ = ["PEERS", "PeerEstimate", "Comparison", "run_peer", "compare", "peer_available", "quat_to_dcm", "accelerometer_from_load_factor"]
+__all__ = ["PEERS", "PeerEstimate", "Comparison", "run_peer", "compare", "compare_estimates", "skipped_note", "peer_available", "quat_to_dcm", "accelerometer_from_load_factor"]
 
 G0 = 9.80665
 
@@ -260,12 +260,10 @@ def compare(
     progress : bool
         A tqdm bar over the filters.
     """
-    from sahrs.evaluation.evaluate import evaluate
-
     unknown = [p for p in peers if p not in PEERS]
     if unknown:
         raise InputError(f"unknown peer {unknown[0]!r}; choose from {', '.join(PEERS)}")
-    results, ests, seconds, notes = {}, {}, {}, []
+    ests, notes = {}, []
     todo = ["sahrs"] + list(peers)
     bar = _bar(len(todo), "filters", progress)
     try:
@@ -278,26 +276,42 @@ def compare(
 
                     t0 = time.perf_counter()
                     estimates = run_batch(record.sensors, calibration=calibration, settings=settings)
-                    seconds[label] = time.perf_counter() - t0
-                est = estimates
+                    ests[label] = (estimates, time.perf_counter() - t0)
+                else:
+                    ests[label] = (estimates, None)
+            elif not peer_available(label):
+                notes.append(skipped_note(label))
             else:
-                if not peer_available(label):
-                    notes.append(f"{label} skipped: Python package {PEERS[label][0]} not installed (pip install 'sahrs[peers]')")
-                    if bar is not None:
-                        bar.update(1)
-                    continue
                 est = run_peer(label, record.sensors, calibration)
-                seconds[label] = est.seconds
-                if est.note:
-                    notes.append(f"{label}: {est.note}")
-            ests[label] = est
-            results[label] = evaluate(est, record, skip_s=skip_s, reference_kind=reference_kind, name=label)
+                ests[label] = (est, est.seconds)
             if bar is not None:
                 bar.update(1)
     finally:
         if bar is not None:
             bar.close()
-    if calibration is None:
+    return compare_estimates(record, ests, notes=notes, calibration_given=calibration is not None,
+                             reference_kind=reference_kind, skip_s=skip_s)
+
+
+def skipped_note(name: str) -> str:
+    return f"{name} skipped: Python package {PEERS[name][0]} not installed (pip install 'sahrs[peers]')"
+
+
+def compare_estimates(record, estimates: dict, *, notes=(), calibration_given: bool = True,
+                      reference_kind: str = "auto", skip_s: float = 120.0) -> Comparison:
+    """Evaluate already computed estimates alike: ``label -> (estimates, seconds or None)``."""
+    from sahrs.evaluation.evaluate import evaluate
+
+    results, ests, seconds, notes = {}, {}, {}, list(notes)
+    for label, (est, secs) in estimates.items():
+        ests[label] = est
+        if secs is not None:
+            seconds[label] = secs
+        note = getattr(est, "note", "")
+        if note:
+            notes.append(f"{label}: {note}")
+        results[label] = evaluate(est, record, skip_s=skip_s, reference_kind=reference_kind, name=label)
+    if not calibration_given:
         notes.append("no calibration given: the peers got the raw magnetometer")
     return Comparison(results, ests, seconds, tuple(notes))
 

@@ -57,6 +57,7 @@ _S[1] = 1.0
 for _m in range(2, _NMAX + 1):
     _S[_m] = math.sqrt((2 * _m - 1) / (2 * _m))
 del _n, _m, _den
+_N1 = np.arange(_NMAX + 1, dtype=np.float64) + 1.0  # n + 1 as floats
 
 # Floating-point contraction (FMA) only: no value-changing reassociation, NaN kept.
 _FM = {"contract"}
@@ -74,7 +75,7 @@ def geocentric_from_geodetic_scalar(slat, clat, alt_km):
     one = _A2 * clat * clat
     two = _B2 * slat * slat
     three = one + two
-    rho = math.sqrt(three)  # a^2 / N(lat) ... = sqrt(a^2 cos^2 + b^2 sin^2)
+    rho = math.sqrt(three)  # sqrt(a^2 cos^2(lat) + b^2 sin^2(lat))
     r = math.sqrt(alt_km * (alt_km + 2.0 * rho) + (_A2 * one + _B2 * two) / three)
     cd = (alt_km + rho) / r
     sd = (_A2 - _B2) / rho * slat * clat / r
@@ -91,73 +92,73 @@ def synth_geocentric(ct, st, clon, slon, ratio, gh, nmax):
     clon, slon: cos and sin of longitude; ratio = a / r; gh (2, 14, 14) coefficients;
     nmax: highest degree summed.
     """
+    # The recursions run on functions scaled by (a/r)^(n+2) (the radial factor of the
+    # field), which folds the powers of a/r into the recursion constants:
+    # P~_n = K1 (ratio cos) P~_{n-1} - K2 ratio^2 P~_{n-2}, seeds scaled by (a/r)^(m+2).
     x = 0.0
     y = 0.0
     z = 0.0
-    # Order m = 0: recursion on P_n^0 and dP_n^0/dtheta.
-    rn = ratio * ratio
-    p1 = 1.0
+    r2 = ratio * ratio
+    ctr = ct * ratio
+    # Order m = 0: P~_n^0 and dP~_n^0/dtheta.
+    p1 = r2
     p2 = 0.0
     d1 = 0.0
     d2 = 0.0
+    str_ = st * ratio
     for n in range(1, nmax + 1):
-        rn *= ratio  # (a/r)^(n+2)
         k1 = _K1[n, 0]
-        k2 = _K2[n, 0]
-        p = k1 * ct * p1 - k2 * p2
-        d = k1 * (ct * d1 - st * p1) - k2 * d2
-        g = gh[0, n, 0] * rn
+        k2r = _K2[n, 0] * r2
+        p = k1 * ctr * p1 - k2r * p2
+        d = k1 * ctr * d1 - (k1 * str_ * p1 + k2r * d2)  # short dependency chain on d1
+        g = gh[0, n, 0]
         x += g * d
-        z -= (n + 1) * g * p
+        z -= _N1[n] * g * p
         p2 = p1
         p1 = p
         d2 = d1
         d1 = d
-    # Orders m >= 1: recursion on A_n^m = P_n^m / sin(theta) and dP_n^m/dtheta.
-    amm = 1.0  # A_1^1
-    dmm = ct  # dP_1^1/dtheta
-    rm = ratio * ratio * ratio  # (a/r)^(m+2), m = 1
+    # Orders m >= 1: A~_n^m = (a/r)^(n+2) P_n^m / sin(theta) and dP~_n^m/dtheta.
+    amm = r2 * ratio  # A~_1^1
+    dmm = amm * ct  # dP~_1^1/dtheta
     cm = clon
     sm = slon
-    sst = st * st
+    sstr = st * st * ratio
     for m in range(1, nmax + 1):
         if m > 1:
-            f = _S[m]
+            f = _S[m] * ratio
             dmm = f * (st * dmm + ct * st * amm)
             amm = f * st * amm
-            rm *= ratio
             c = cm * clon - sm * slon
             sm = sm * clon + cm * slon
             cm = c
-        rn = rm
         a1 = amm
         d1 = dmm
         a2 = 0.0
         d2 = 0.0
-        g = gh[0, m, m] * rn
-        h = gh[1, m, m] * rn
+        g = gh[0, m, m]
+        h = gh[1, m, m]
         xc = g * d1
         xs = h * d1
         yc = g * a1
         ys = h * a1
-        zc = (m + 1) * yc
-        zs = (m + 1) * ys
+        zc = _N1[m] * yc
+        zs = _N1[m] * ys
         for n in range(m + 1, nmax + 1):
-            rn *= ratio
             k1 = _K1[n, m]
-            k2 = _K2[n, m]
-            a = k1 * ct * a1 - k2 * a2
-            d = k1 * (ct * d1 - sst * a1) - k2 * d2
-            g = gh[0, n, m] * rn
-            h = gh[1, n, m] * rn
+            k2r = _K2[n, m] * r2
+            a = k1 * ctr * a1 - k2r * a2
+            d = k1 * ctr * d1 - (k1 * sstr * a1 + k2r * d2)
+            g = gh[0, n, m]
+            h = gh[1, n, m]
             xc += g * d
             xs += h * d
             ga = g * a
             ha = h * a
             yc += ga
             ys += ha
-            zc += (n + 1) * ga
-            zs += (n + 1) * ha
+            zc += _N1[n] * ga
+            zs += _N1[n] * ha
             a2 = a1
             a1 = a
             d2 = d1
@@ -228,24 +229,18 @@ def ned_point_new(lat, lon, alt_m, gh, nmax):
 
 
 @njit(cache=True, fastmath=_FM, nogil=True)
-def _ned_serial(lat, lon, alt_m, idx, gh, nmax, out):
-    n = lat.shape[0]
-    per_point = idx.shape[0] == n
-    for i in range(n):
-        k = idx[i] if per_point else 0
-        x, y, z = ned_point(lat[i], lon[i], alt_m[i], gh[k], nmax[k])
+def _ned_serial(lat, lon, alt_m, gh, nmax, out):
+    for i in range(lat.shape[0]):
+        x, y, z = ned_point(lat[i], lon[i], alt_m[i], gh, nmax)
         out[i, 0] = x
         out[i, 1] = y
         out[i, 2] = z
 
 
 @njit(cache=True, fastmath=_FM, nogil=True, parallel=True)
-def _ned_parallel(lat, lon, alt_m, idx, gh, nmax, out):
-    n = lat.shape[0]
-    per_point = idx.shape[0] == n
-    for i in prange(n):
-        k = idx[i] if per_point else 0
-        x, y, z = ned_point(lat[i], lon[i], alt_m[i], gh[k], nmax[k])
+def _ned_parallel(lat, lon, alt_m, gh, nmax, out):
+    for i in prange(lat.shape[0]):
+        x, y, z = ned_point(lat[i], lon[i], alt_m[i], gh, nmax)
         out[i, 0] = x
         out[i, 1] = y
         out[i, 2] = z
@@ -255,29 +250,90 @@ def _ned_parallel(lat, lon, alt_m, idx, gh, nmax, out):
 PARALLEL_THRESHOLD = 4096
 
 
-def ned_batch(lat, lon, alt_m, idx, gh, nmax, out):
-    """Fill ``out`` (N, 3) with the geodetic-NED field of N points.
+def ned_batch(lat, lon, alt_m, gh, nmax, out):
+    """Fill ``out`` (N, 3) with the geodetic-NED field of N points at one date.
 
-    lat, lon, alt_m: (N,) float64 contiguous; gh (U, 2, 14, 14), nmax (U,) int64;
-    idx (N,) int64 selects the coefficient set of each point, or (1,) for one set.
+    lat, lon, alt_m: (N,) float64 contiguous; gh (2, 14, 14) coefficients of the
+    date (interpolated once), nmax their highest degree.
     """
     if lat.shape[0] >= PARALLEL_THRESHOLD:
-        _ned_parallel(lat, lon, alt_m, idx, gh, nmax, out)
+        _ned_parallel(lat, lon, alt_m, gh, nmax, out)
     else:
-        _ned_serial(lat, lon, alt_m, idx, gh, nmax, out)
+        _ned_serial(lat, lon, alt_m, gh, nmax, out)
     return out
 
 
 @njit(cache=True, fastmath=_FM, nogil=True)
-def geocentric_batch(lat_gc, lon, r_km, idx, gh, nmax, out):
-    """Fill ``out`` (N, 3) with the field in geocentric North, East, Down (nT)."""
-    n = lat_gc.shape[0]
-    per_point = idx.shape[0] == n
-    for i in range(n):
-        k = idx[i] if per_point else 0
+def fill_coefficients(buf, year, epochs, base, slope, interval_degree, max_degree, rate):
+    """Coefficients at ``year`` (or their rate) into ``buf`` (392,); return nmax.
+
+    base, slope (E, 392): the table's ``gh`` and ``slope`` flattened; the same
+    formula as :func:`sahrs.igrf.coefficients.coefficients_at`,
+    gh = base[e] + (year - epochs[e]) * slope[e].
+    """
+    last = epochs.shape[0] - 1
+    e = int(math.floor((year - epochs[0]) / 5.0))
+    e = min(max(e, 0), last)
+    if rate:
+        for j in range(buf.shape[0]):
+            buf[j] = slope[e, j]
+    else:
+        dt = year - epochs[e]
+        for j in range(buf.shape[0]):
+            buf[j] = base[e, j] + dt * slope[e, j]
+    return min(interval_degree[e], max_degree)
+
+
+@njit(cache=True, fastmath=_FM, nogil=True)
+def _ned_years_range(lat, lon, alt_m, year, epochs, base, slope, interval_degree, max_degree, rate, out, start, stop):
+    buf = np.zeros(2 * (_NMAX + 1) * (_NMAX + 1))
+    gh = buf.reshape((2, _NMAX + 1, _NMAX + 1))
+    current = np.nan
+    nmax = 0
+    for i in range(start, stop):
+        if year[i] != current:  # runs of equal years interpolate once
+            nmax = fill_coefficients(buf, year[i], epochs, base, slope, interval_degree, max_degree, rate)
+            current = year[i]
+        x, y, z = ned_point(lat[i], lon[i], alt_m[i], gh, nmax)
+        out[i, 0] = x
+        out[i, 1] = y
+        out[i, 2] = z
+
+
+@njit(cache=True, fastmath=_FM, nogil=True, parallel=True)
+def _ned_years_parallel(lat, lon, alt_m, year, epochs, base, slope, interval_degree, max_degree, rate, out):
+    n = lat.shape[0]
+    chunks = 64
+    size = (n + chunks - 1) // chunks
+    for c in prange(chunks):
+        _ned_years_range(lat, lon, alt_m, year, epochs, base, slope, interval_degree, max_degree, rate, out,
+                         min(c * size, n), min((c + 1) * size, n))
+
+
+def ned_years_batch(lat, lon, alt_m, year, epochs, base, slope, interval_degree, max_degree, rate, out):
+    """Fill ``out`` (N, 3) with the field (``rate=False``) or its annual rate
+    (``rate=True``) of N points, each at its own decimal year.
+
+    The coefficients are interpolated in the kernel, point by point (once per run of
+    equal years; 392 multiply-adds), so memory stays O(N) whatever the number of
+    distinct dates. epochs (E,), base and slope (E, 392), interval_degree (E,): the
+    parsed table (:class:`sahrs.igrf.coefficients.CoefficientTable`).
+    """
+    if lat.shape[0] >= PARALLEL_THRESHOLD:
+        _ned_years_parallel(lat, lon, alt_m, year, epochs, base, slope, interval_degree, max_degree, rate, out)
+    else:
+        _ned_years_range(lat, lon, alt_m, year, epochs, base, slope, interval_degree, max_degree, rate, out,
+                         0, lat.shape[0])
+    return out
+
+
+@njit(cache=True, fastmath=_FM, nogil=True)
+def geocentric_batch(lat_gc, lon, r_km, gh, nmax, out):
+    """Fill ``out`` (N, 3) with the field in geocentric North, East, Down (nT), one date."""
+    for i in range(lat_gc.shape[0]):
         x, y, z = synth_geocentric(
             math.sin(lat_gc[i]), math.cos(lat_gc[i]), math.cos(lon[i]), math.sin(lon[i]),
-            REFERENCE_RADIUS_KM / r_km[i], gh[k], nmax[k],
+            REFERENCE_RADIUS_KM / r_km[i], gh, nmax,
         )
         out[i, 0] = x
         out[i, 1] = y
@@ -285,14 +341,11 @@ def geocentric_batch(lat_gc, lon, r_km, idx, gh, nmax, out):
 
 
 @njit(cache=True, fastmath=_FM, nogil=True)
-def potential_batch(lat, lon, alt_m, idx, gh, nmax, out):
-    """Fill ``out`` (N,) with the potential V (nT m) at geodetic points."""
-    n = lat.shape[0]
-    per_point = idx.shape[0] == n
-    for i in range(n):
-        k = idx[i] if per_point else 0
+def potential_batch(lat, lon, alt_m, gh, nmax, out):
+    """Fill ``out`` (N,) with the potential V (nT m) at geodetic points, one date."""
+    for i in range(lat.shape[0]):
         ct, st, r, cd, sd = geocentric_from_geodetic_scalar(math.sin(lat[i]), math.cos(lat[i]), alt_m[i] * 1e-3)
-        v = potential_geocentric_scalar(ct, st, math.cos(lon[i]), math.sin(lon[i]), REFERENCE_RADIUS_KM / r, gh[k], nmax[k])
+        v = potential_geocentric_scalar(ct, st, math.cos(lon[i]), math.sin(lon[i]), REFERENCE_RADIUS_KM / r, gh, nmax)
         out[i] = v * (REFERENCE_RADIUS_KM * 1e3)
 
 

@@ -70,6 +70,12 @@ class CoefficientTable:
         Highest degree of the secular variation (8).
     sha256 : str
         Digest of the bytes parsed.
+    slope : ndarray (E, 2, N+1, N+1)
+        Time derivative (nT/yr) in the interval that starts at each epoch:
+        ``(gh[e+1] - gh[e]) / 5``, and ``sv`` for the last epoch. The coefficients at
+        a year t in interval e are ``gh[e] + (t - epochs[e]) * slope[e]``.
+    interval_degree : ndarray (E,) int
+        Highest degree needed in each interval (the larger of its two end models).
     """
 
     epochs: np.ndarray
@@ -78,6 +84,8 @@ class CoefficientTable:
     degree: np.ndarray
     sv_degree: int
     sha256: str
+    slope: np.ndarray
+    interval_degree: np.ndarray
 
 
 def parse_table(text: str, sha256: str = "") -> CoefficientTable:
@@ -144,9 +152,11 @@ def parse_table(text: str, sha256: str = "") -> CoefficientTable:
     expected = sum(2 * n + 1 for n in range(1, nmax + 1))
     if len(seen) != expected:
         raise InputError(f"IGRF table: {len(seen)} coefficients, expected {expected} to degree {nmax}")
-    for a in (epochs, gh, sv, degree):
+    slope = np.concatenate([np.diff(gh, axis=0) / 5.0, sv[None]], axis=0)
+    interval_degree = np.concatenate([np.maximum(degree[:-1], degree[1:]), degree[-1:]])
+    for a in (epochs, gh, sv, degree, slope, interval_degree):
         a.setflags(write=False)
-    return CoefficientTable(epochs, gh, sv, degree, sv_degree, sha256)
+    return CoefficientTable(epochs, gh, sv, degree, sv_degree, sha256, slope, interval_degree)
 
 
 @functools.lru_cache(maxsize=1)
@@ -172,6 +182,13 @@ def load_table() -> CoefficientTable:
     return table
 
 
+def interval_index(year, epochs):
+    """Index e of the interval [epochs[e], epochs[e] + 5) holding each year; the last
+    epoch for years from it on (secular variation). Years before the first epoch get 0."""
+    i = np.floor((np.asarray(year, dtype=np.float64) - epochs[0]) / 5.0).astype(np.int64)
+    return np.clip(i, 0, len(epochs) - 1)
+
+
 def check_years(year, allow_extrapolation: bool = False) -> np.ndarray:
     """Validate decimal years; return them as a float64 array.
 
@@ -181,7 +198,10 @@ def check_years(year, allow_extrapolation: bool = False) -> np.ndarray:
         If a year is NaN or outside :data:`VALID_SPAN` (or beyond
         :data:`EXTRAPOLATION_LIMIT` with ``allow_extrapolation``).
     """
-    y = np.asarray(year, dtype=np.float64)
+    try:
+        y = np.asarray(year, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"year must be decimal years (numbers); got {year!r:.60}") from None
     lo, hi = VALID_SPAN[0], (EXTRAPOLATION_LIMIT if allow_extrapolation else VALID_SPAN[1])
     ok = (y >= lo) & (y <= hi)
     if not np.all(ok):
@@ -231,17 +251,11 @@ def coefficients_at(year, allow_extrapolation: bool = False, max_degree: int | N
     scalar = y.ndim == 0
     y = np.atleast_1d(y).ravel()
     tab = load_table()
-    last = len(tab.epochs) - 1
-    i = np.floor((y - tab.epochs[0]) / 5.0).astype(np.int64)
-    inside = i < last
-    i = np.clip(i, 0, last - 1)
-    t = ((y - tab.epochs[i]) / 5.0)[:, None, None, None]
-    g0 = tab.gh[i]
-    g1 = tab.gh[i + 1]
-    after = (y - tab.epochs[last])[:, None, None, None]
-    gh = np.where(inside[:, None, None, None], (1.0 - t) * g0 + t * g1, tab.gh[last] + after * tab.sv)
-    rate = np.where(inside[:, None, None, None], (g1 - g0) / 5.0, tab.sv)
-    degree = np.where(inside, np.maximum(tab.degree[i], tab.degree[i + 1]), tab.degree[last])
+    i = interval_index(y, tab.epochs)
+    dt = (y - tab.epochs[i])[:, None, None, None]
+    gh = tab.gh[i] + dt * tab.slope[i]
+    rate = tab.slope[i].copy()
+    degree = tab.interval_degree[i]
     if max_degree is not None:
         if not (1 <= int(max_degree) <= MAX_DEGREE):
             raise InputError(f"max_degree must be 1..{MAX_DEGREE}, got {max_degree}")

@@ -15,7 +15,7 @@ import numpy as np
 
 from sahrs.errors import InputError
 from sahrs.igrf import _kernels as _k
-from sahrs.igrf.coefficients import check_years, coefficients_at
+from sahrs.igrf.coefficients import MAX_DEGREE, check_years, coefficients_at, load_table
 
 __all__ = [
     "MIN_ALTITUDE_M",
@@ -103,17 +103,48 @@ def _check_position(lat, lon, alt_m) -> None:
         )
 
 
-def _coefficient_sets(year, shape, allow_extrapolation, max_degree):
-    """Coefficients for the points: (idx, gh, gh_rate, nmax) with idx (N,) or (1,)."""
-    y = check_years(year, allow_extrapolation)
-    if y.ndim == 0 or y.size == 1 or np.all(y == y.flat[0]):
-        gh, rate, deg = coefficients_at(float(y.flat[0]), allow_extrapolation, max_degree)
-        idx = np.zeros(1, dtype=np.int64)
-        return idx, gh[None], rate[None], np.array([deg], dtype=np.int64)
-    yb = np.broadcast_to(y, shape).ravel()
-    uniq, idx = np.unique(yb, return_inverse=True)
-    gh, rate, deg = coefficients_at(uniq, allow_extrapolation, max_degree)
-    return idx.astype(np.int64).ravel(), gh, rate, deg
+def _one_date(year):
+    """The single decimal year of ``year`` (array of equal values), or None."""
+    if year.ndim == 0 or year.size == 1:
+        return float(year.reshape(-1)[0]) if year.size else None
+    first = year.reshape(-1)[0]
+    return float(first) if np.all(year == first) else None
+
+
+def _max_degree(max_degree):
+    if max_degree is None:
+        return MAX_DEGREE
+    if not (1 <= int(max_degree) <= MAX_DEGREE):
+        raise InputError(f"max_degree must be 1..{MAX_DEGREE}, got {max_degree}")
+    return int(max_degree)
+
+
+def _ned(la, lo, al, year, shape, allow_extrapolation, max_degree, rate):
+    """Field (or its rate) (N, 3) at flattened points; ``year`` checked, broadcastable."""
+    out = np.empty((la.shape[0], 3))
+    single = _one_date(year)
+    if single is not None or la.shape[0] == 0:
+        gh, gh_rate, deg = coefficients_at(single if single is not None else 2000.0, allow_extrapolation, max_degree)
+        _k.ned_batch(la, lo, al, gh_rate if rate else gh, deg, out)
+    else:
+        tab = load_table()
+        e = len(tab.epochs)
+        _k.ned_years_batch(la, lo, al, _flat(year, shape), tab.epochs, tab.gh.reshape(e, -1),
+                           tab.slope.reshape(e, -1), tab.interval_degree, _max_degree(max_degree), rate, out)
+    return out
+
+
+def _per_date(year, shape, allow_extrapolation, max_degree, fill):
+    """Call ``fill(gh, nmax, index)`` for each distinct date (index selects its points)."""
+    single = _one_date(year)
+    if single is not None:
+        gh, _, deg = coefficients_at(single, allow_extrapolation, max_degree)
+        fill(gh, deg, slice(None))
+        return
+    flat = _flat(year, shape)
+    for y in np.unique(flat):
+        gh, _, deg = coefficients_at(float(y), allow_extrapolation, max_degree)
+        fill(gh, deg, np.flatnonzero(flat == y))
 
 
 def _flat(a, shape):
@@ -123,10 +154,17 @@ def _flat(a, shape):
     return np.array(np.broadcast_to(a, shape).ravel(), dtype=np.float64)
 
 
+def _as_float(name, value):
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be numbers; got {value!r:.60}") from None
+
+
 def _prepare(lat, lon, alt_m, year):
-    lat = np.asarray(lat, dtype=np.float64)
-    lon = np.asarray(lon, dtype=np.float64)
-    alt_m = np.asarray(alt_m, dtype=np.float64)
+    lat = _as_float("lat", lat)
+    lon = _as_float("lon", lon)
+    alt_m = _as_float("alt_m", alt_m)
     try:
         shape = np.broadcast_shapes(lat.shape, lon.shape, alt_m.shape, np.shape(year))
     except ValueError:
@@ -178,10 +216,8 @@ def field_ned(lat, lon, alt_m, year, *, allow_extrapolation: bool = False, max_d
     ((3,), True)
     """
     shape, la, lo, al = _prepare(lat, lon, alt_m, year)
-    idx, gh, _, nmax = _coefficient_sets(year, shape, allow_extrapolation, max_degree)
-    out = np.empty((la.shape[0], 3))
-    _k.ned_batch(la, lo, al, idx, gh, nmax, out)
-    return out.reshape(shape + (3,))
+    y = check_years(year, allow_extrapolation)
+    return _ned(la, lo, al, y, shape, allow_extrapolation, max_degree, False).reshape(shape + (3,))
 
 
 # Single-point path: the interpolated coefficients of recent years, ready for the kernel.
@@ -224,7 +260,10 @@ def field_ned_point(lat, lon, alt_m, year, allow_extrapolation: bool = False):
     ndarray (3,)
         (X, Y, Z) in nT, geodetic NED; a new array on each call.
     """
-    entry = (_POINT_SETS_EXTRAPOLATED if allow_extrapolation else _POINT_SETS).get(year)
+    try:
+        entry = (_POINT_SETS_EXTRAPOLATED if allow_extrapolation else _POINT_SETS).get(year)
+    except TypeError:  # unhashable year, e.g. a 0-d array
+        entry = None
     if entry is None:
         entry = _point_set(year, allow_extrapolation)
     if not (-_LAT_LIMIT <= lat <= _LAT_LIMIT):
@@ -254,9 +293,9 @@ def field_geocentric(lat_gc, lon, radius_km, year, *, allow_extrapolation: bool 
     ndarray (..., 3)
         Geocentric (North, East, Down) components in nT.
     """
-    la = np.asarray(lat_gc, dtype=np.float64)
-    lo = np.asarray(lon, dtype=np.float64)
-    rk = np.asarray(radius_km, dtype=np.float64)
+    la = _as_float("lat_gc", lat_gc)
+    lo = _as_float("lon", lon)
+    rk = _as_float("radius_km", radius_km)
     try:
         shape = np.broadcast_shapes(la.shape, lo.shape, rk.shape, np.shape(year))
     except ValueError:
@@ -265,9 +304,19 @@ def field_geocentric(lat_gc, lon, radius_km, year, *, allow_extrapolation: bool 
     ok = (rk > 0.0) & (rk < np.inf)
     if not ok.all():
         raise InputError(f"radius_km must be positive and finite{_first_bad(ok)}")
-    idx, gh, _, nmax = _coefficient_sets(year, shape, allow_extrapolation, max_degree)
-    out = np.empty((int(np.prod(shape, dtype=np.int64)), 3))
-    _k.geocentric_batch(_flat(la, shape), _flat(lo, shape), _flat(rk, shape), idx, gh, nmax, out)
+    y = check_years(year, allow_extrapolation)
+    la, lo, rk = _flat(la, shape), _flat(lo, shape), _flat(rk, shape)
+    out = np.empty((la.shape[0], 3))
+
+    def fill(gh, nmax, i):
+        if isinstance(i, slice):
+            _k.geocentric_batch(la, lo, rk, gh, nmax, out)
+        else:
+            part = np.empty((i.shape[0], 3))
+            _k.geocentric_batch(la[i], lo[i], rk[i], gh, nmax, part)
+            out[i] = part
+
+    _per_date(y, shape, allow_extrapolation, max_degree, fill)
     return out.reshape(shape + (3,))
 
 
@@ -277,9 +326,18 @@ def potential(lat, lon, alt_m, year, *, allow_extrapolation: bool = False, max_d
     Same inputs as :func:`field_ned`; returns an array of the broadcast shape.
     """
     shape, la, lo, al = _prepare(lat, lon, alt_m, year)
-    idx, gh, _, nmax = _coefficient_sets(year, shape, allow_extrapolation, max_degree)
+    y = check_years(year, allow_extrapolation)
     out = np.empty(la.shape[0])
-    _k.potential_batch(la, lo, al, idx, gh, nmax, out)
+
+    def fill(gh, nmax, i):
+        if isinstance(i, slice):
+            _k.potential_batch(la, lo, al, gh, nmax, out)
+        else:
+            part = np.empty(i.shape[0])
+            _k.potential_batch(la[i], lo[i], al[i], gh, nmax, part)
+            out[i] = part
+
+    _per_date(y, shape, allow_extrapolation, max_degree, fill)
     return out.reshape(shape)
 
 
@@ -297,11 +355,9 @@ def magnetic_elements(lat, lon, alt_m, year, *, allow_extrapolation: bool = Fals
         radians, rates per year.
     """
     shape, la, lo, al = _prepare(lat, lon, alt_m, year)
-    idx, gh, rate, nmax = _coefficient_sets(year, shape, allow_extrapolation, max_degree)
-    b = np.empty((la.shape[0], 3))
-    db = np.empty((la.shape[0], 3))
-    _k.ned_batch(la, lo, al, idx, gh, nmax, b)
-    _k.ned_batch(la, lo, al, idx, rate, nmax, db)
+    y = check_years(year, allow_extrapolation)
+    b = _ned(la, lo, al, y, shape, allow_extrapolation, max_degree, False)
+    db = _ned(la, lo, al, y, shape, allow_extrapolation, max_degree, True)
     x, y, z = b.T
     dx, dy, dz = db.T
     h = np.hypot(x, y)

@@ -16,7 +16,6 @@ ranges and readers; ``docs/flight-record.md`` lists the same.
 
 from __future__ import annotations
 
-import datetime as _dt
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,6 +23,7 @@ import numpy as np
 
 from sahrs.data import FlightRecord, InsData, SensorData, TruthData
 from sahrs.errors import InputError
+from sahrs.igrf import VALID_SPAN
 from sahrs.io.table import Table, read_table, write_table
 
 __all__ = ["read_record", "write_record", "COLUMNS", "Column", "REQUIRED", "record_columns"]
@@ -81,7 +81,7 @@ COLUMNS: tuple[Column, ...] = (
     Column("lon_deg", "deg", "longitude for the geomagnetic model (not from the INS)", "position",
            -360.0, 360.0, 7),
     Column("decimal_year", "year", "date for the geomagnetic model (else the date argument)",
-           "position", 1900.0, 2030.0, 6),
+           "position", VALID_SPAN[0], VALID_SPAN[1], 6),
     Column("ins_roll_deg", "deg", "INS roll (calibration and monitoring only)", "ins", -180.0, 180.0, 5),
     Column("ins_pitch_deg", "deg", "INS pitch", "ins", -90.0, 90.0, 5),
     Column("ins_heading_deg", "deg", "INS true heading", "ins", -360.0, 360.0, 5),
@@ -113,7 +113,15 @@ def record_columns() -> tuple[Column, ...]:
 def _decimal_year_from_date(date) -> float:
     from sahrs.igrf import decimal_year_from_date
 
-    return float(decimal_year_from_date(date))
+    try:
+        year = float(decimal_year_from_date(date))
+    except InputError:
+        raise
+    except (ValueError, TypeError):
+        raise InputError("expected YYYY-MM-DD") from None
+    if not VALID_SPAN[0] <= year <= VALID_SPAN[1]:
+        raise InputError(f"outside the span of the geomagnetic model, {VALID_SPAN[0]:g}-{VALID_SPAN[1]:g}")
+    return year
 
 
 def _first_bad(mask: np.ndarray) -> int:

@@ -251,7 +251,7 @@ def write_table(path, columns: dict, decimals: dict | None = None) -> None:
 _OK, _E_NUMBER, _E_FEW, _E_MANY, _E_QUOTE = 0, 1, 2, 3, 4
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _is_space(ch):
     return ch == 32 or ch == 9
 
@@ -274,7 +274,7 @@ def _match_word(buf, a, b, word):
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _parse_float(buf, a, b, pow10):
     """Parse buf[a:b] (already trimmed) as a float. Returns (ok, value)."""
     if a >= b:
@@ -459,6 +459,50 @@ def _parse_kernel(buf, start, first_line, kinds, slot, nnum, nstr, maxrows, pow1
     return row, values, spans, lines, err
 
 
+@numba.njit(cache=True)
+def _categorize(buf, spans, max_unique):
+    """Codes of equal cells of a text column: (codes (N,), first row of each code, count).
+
+    Returns count = -1 when there are more than ``max_unique`` distinct cells.
+    """
+    n = spans.shape[0]
+    codes = np.empty(n, dtype=np.int64)
+    first = np.empty(max_unique, dtype=np.int64)
+    count = 0
+    for i in range(n):
+        a, b, q = spans[i, 0], spans[i, 1], spans[i, 2]
+        found = -1
+        for u in range(count):
+            j = first[u]
+            a2, b2 = spans[j, 0], spans[j, 1]
+            if b2 - a2 != b - a or spans[j, 2] != q:
+                continue
+            same = True
+            for k in range(b - a):
+                if buf[a + k] != buf[a2 + k]:
+                    same = False
+                    break
+            if same:
+                found = u
+                break
+        if found < 0:
+            if count == max_unique:
+                return codes, first, -1
+            first[count] = i
+            found = count
+            count += 1
+        codes[i] = found
+    return codes, first, count
+
+
+def _decode_cell(raw: bytes, span, label: str, line: int, col: str) -> str:
+    try:
+        s = raw[span[0] : span[1]].decode("utf-8")
+    except UnicodeDecodeError:
+        raise InputError(f"{label}: line {line}, column {col!r}: not UTF-8 text") from None
+    return s.replace('""', '"') if span[2] else s
+
+
 class Table(dict):
     """Columns read from a CSV file: ``dict[str, ndarray]`` plus where rows came from.
 
@@ -624,22 +668,16 @@ def read_table(
         if kinds[c] == _FLOAT:
             out[col] = np.ascontiguousarray(values[:nrows, slot[c]])
         elif kinds[c] == _STR:
-            sp = spans[slot[c], :nrows]
-            texts = np.empty(nrows, dtype=object)
-            cache: dict = {}
-            for i in range(nrows):
-                key = (raw[sp[i, 0] : sp[i, 1]], sp[i, 2])
-                s = cache.get(key)
-                if s is None:
-                    try:
-                        s = key[0].decode("utf-8")
-                    except UnicodeDecodeError:
-                        raise InputError(
-                            f"{label}: line {int(lines[i])}, column {col!r}: not UTF-8 text"
-                        ) from None
-                    if sp[i, 2]:
-                        s = s.replace('""', '"')
-                    cache[key] = s
-                texts[i] = s
+            sp = np.ascontiguousarray(spans[slot[c], :nrows])
+            codes, first, count = _categorize(buf, sp, 256)
+            if count >= 0:
+                uniques = np.empty(count, dtype=object)
+                for u in range(count):
+                    uniques[u] = _decode_cell(raw, sp[first[u]], label, int(lines[first[u]]), col)
+                texts = uniques[codes] if nrows else np.empty(0, dtype=object)
+            else:
+                texts = np.empty(nrows, dtype=object)
+                for i in range(nrows):
+                    texts[i] = _decode_cell(raw, sp[i], label, int(lines[i]), col)
             out[col] = texts
     return Table(out, path, lines[:nrows].copy(), header)

@@ -18,7 +18,9 @@ very reliable"). The SAHRS runs on one voted rate per axis:
    channel somewhat later, noise spikes never. The isolated channel is excluded for
    the rest of the flight and reported.
 3. **Two-channel operation.** After an exclusion the voted rate is the average of the
-   two remaining channels, watched by a disagreement monitor with the same bound and
+   two remaining channels with their learnt offsets removed (so that the voted rate
+   keeps the bias it had under mid-value selection: no step for the estimator's bias
+   states to chase), watched by a disagreement monitor with the same bound and
    persistence: when the two disagree, the fault cannot be isolated any more and every
    such frame is flagged (``dual_disagree``).
 
@@ -198,7 +200,13 @@ def _vote_kernel(t, ch, bound0, scale_allow, persist, decay, tau, max_off, acqui
                 else:
                     mid[a] = 0.5 * (v[j // 2 - 1] + v[j // 2])
             elif j == 2:
-                mid[a] = 0.5 * (v[0] + v[1])
+                # two channels: average with their learnt offsets removed, so that
+                # the voted rate keeps the mid-value's bias across an exclusion
+                s2 = 0.0
+                for c in range(K):
+                    if avail[c]:
+                        s2 += ch[k, c, a] - (offset[c, a] if n_excl > 0 else 0.0)
+                mid[a] = 0.5 * s2
             else:
                 mid[a] = v[0]
         for a in range(3):
@@ -261,7 +269,11 @@ def _vote_kernel(t, ch, bound0, scale_allow, persist, decay, tau, max_off, acqui
                     if jj % 2 == 1:
                         s = v[jj // 2]
                     else:
-                        s = 0.5 * (v[jj // 2 - 1] + v[jj // 2])
+                        s = 0.0
+                        for c in range(K):
+                            if avail[c] and c != worst_c:
+                                s += ch[k, c, a] - offset[c, a]
+                        s = s / jj
                     rate[k, a] = s
         elif m == 2:
             c1 = -1

@@ -21,9 +21,11 @@ rotation angle instead. A level alarm needs the threshold exceeded in at least
 rules out noise and single bad samples.
 
 **Jump.** The change of attitude over the last ``jump_window_s`` seconds, as the INS
-sees it, is compared with the change the SAHRS saw over the same window
-(``rotation_angle(C_ins(t-W)^T C_ins(t), C_sahrs(t-W)^T C_sahrs(t))``). A healthy pair
-moves together; an INS step shows as an increment of the step's size. The threshold
+sees it, is compared with the change the gyros measured over the same window (the
+voted rate minus the SAHRS's gyro-bias estimate, integrated:
+``rotation_angle(C_ins(t-W)^T C_ins(t), Q(t-W)^T Q(t))``), or, without gyro data, with
+the SAHRS's own increment. A healthy INS moves with the gyros; an INS step shows as
+an increment of the step's size, whatever the SAHRS's own corrections do. The threshold
 is ``jump_floor_deg`` plus ``jump_scale`` times the SAHRS path length over the window
 (allowance for gyro scale-factor error during fast rotation), held for ``jump_persist_s``.
 
@@ -40,8 +42,10 @@ aircraft turns.
   rejections, mean normalized innovation per degree of freedom near 1, over the last
   ``health_window_s``) -- reason ``DRIFT`` for a level alarm with no jump or freeze;
 * the SAHRS, when the SAHRS itself is rejecting most of its measurements or its
-  innovations are inconsistent (``SAHRS_REJECTING``). The INS stays displayed then,
-  with the disagreement flagged.
+  innovations are inconsistent (``SAHRS_REJECTING``), or when it has just corrected
+  its attitude away from what its gyros say by more than ``max_correction_deg``
+  (``SAHRS_CORRECTING``), at any time from ``health_window_s`` before the
+  disagreement began. The INS stays displayed then, with the disagreement flagged.
 
 **Reversion.** The INS is declared failed at the first alarm that distrusts it
 (latched for the rest of the flight unless ``latch`` is off) and while its own
@@ -56,6 +60,7 @@ from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
+from numba import njit
 
 from sahrs.errors import InputError
 from sahrs.rotation import dcm_from_euler, rotation_angle, wrap_pi
@@ -100,6 +105,7 @@ class Reason(IntEnum):
     INVALID_FLAG = 4  #: the INS validity flag is 0
     SAHRS_REJECTING = 5  #: disagreement while the SAHRS rejects its own measurements
     SAHRS_UNALIGNED = 6  #: SAHRS not aligned: no comparison
+    SAHRS_CORRECTING = 7  #: disagreement after the SAHRS corrected itself by a lot
 
 
 class Distrust(IntEnum):
@@ -128,6 +134,12 @@ class InsMonitorSettings:
 
     Attributes
     ----------
+    maneuver_allowance, maneuver_rate_deg_s, maneuver_tau_s : float
+        Added to every level threshold: ``maneuver_allowance`` times the recent fast
+        rotation (SAHRS rotation at rates above ``maneuver_rate_deg_s``, fading with
+        ``maneuver_tau_s``). Gyro scale-factor errors (~1 %) leave an attitude error
+        proportional to the rotation that the estimator removes only over the
+        following tens of seconds; calm flight (turn rates of a few deg/s) adds nothing.
     k_sigma : float
         Level threshold in units of the combined 1-sigma.
     ins_sigma_deg, ins_heading_sigma_deg : float
@@ -151,6 +163,15 @@ class InsMonitorSettings:
         ``min_formed`` formed measurements of which more than ``max_reject_fraction``
         were rejected, or a mean normalized innovation per degree of freedom above
         ``max_nis_per_dof``, makes the SAHRS suspect.
+    clear_s : float
+        A disagreement blamed on the SAHRS stays blamed on it until INS and SAHRS
+        agree again (every difference below half its floor) for ``clear_s``: a SAHRS
+        that went wrong is not trusted to judge the INS before it has been seen right.
+    correction_window_s, max_correction_deg : float
+        With gyro data: the SAHRS is also suspect while its attitude has moved away
+        from the integrated gyro rates (its own measurement corrections) by more than
+        ``max_correction_deg`` within the last ``correction_window_s`` (healthy: a
+        few tenths of a degree).
     start_s : float
         No comparison during the first ``start_s`` seconds after the first aligned
         frame (the estimator's alignment transient).
@@ -158,10 +179,13 @@ class InsMonitorSettings:
         Once declared failed by an alarm, the INS stays failed for the flight.
     """
 
+    maneuver_allowance: float = 0.02
+    maneuver_rate_deg_s: float = 10.0
+    maneuver_tau_s: float = 30.0
     k_sigma: float = 5.0
     ins_sigma_deg: float = 0.1
     ins_heading_sigma_deg: float = 0.2
-    floor_roll_deg: float = 2.5
+    floor_roll_deg: float = 2.2
     floor_pitch_deg: float = 2.0
     floor_heading_deg: float = 5.0
     floor_attitude_deg: float = 3.5
@@ -179,6 +203,9 @@ class InsMonitorSettings:
     max_reject_fraction: float = 0.5
     max_nis_per_dof: float = 6.0
     min_formed: int = 5
+    clear_s: float = 10.0
+    correction_window_s: float = 10.0
+    max_correction_deg: float = 3.0
     start_s: float = 60.0
     latch: bool = True
 
@@ -186,12 +213,13 @@ class InsMonitorSettings:
         positive = (
             "k_sigma", "floor_roll_deg", "floor_pitch_deg", "floor_heading_deg",
             "floor_attitude_deg", "persist_s", "jump_window_s", "jump_floor_deg",
-            "freeze_rotation_deg", "health_window_s", "max_nis_per_dof",
+            "freeze_rotation_deg", "health_window_s", "max_nis_per_dof", "maneuver_tau_s",
+            "correction_window_s", "max_correction_deg", "clear_s",
         )
         for name in positive:
             if not getattr(self, name) > 0:
                 raise InputError(f"InsMonitorSettings.{name} must be > 0, got {getattr(self, name)}")
-        nonneg = ("ins_sigma_deg", "ins_heading_sigma_deg", "jump_scale", "jump_persist_s",
+        nonneg = ("maneuver_allowance", "maneuver_rate_deg_s", "ins_sigma_deg", "ins_heading_sigma_deg", "jump_scale", "jump_persist_s",
                   "freeze_tolerance_deg", "freeze_persist_s", "start_s", "min_formed")
         for name in nonneg:
             if not getattr(self, name) >= 0:
@@ -237,6 +265,7 @@ class InsAlarm:
             Reason.FROZEN: "INS output frozen while the aircraft turns",
             Reason.DRIFT: "INS drifts away from a healthy SAHRS",
             Reason.SAHRS_REJECTING: "disagreement while the SAHRS rejects its own measurements",
+            Reason.SAHRS_CORRECTING: "disagreement after the SAHRS corrected itself away from its gyros",
         }.get(self.reason, self.reason.name.lower())
         return (
             head + f"ALARM {self.axis}: {self.value_deg:.2f} deg > {self.threshold_deg:.2f} deg; "
@@ -267,7 +296,11 @@ class InsMonitorResult:
     frozen_rotation : (N,)
         SAHRS rotation since the INS output stopped changing (0 while it changes).
     sahrs_suspect : (N,) bool
-        The SAHRS self-check fails (rejecting or inconsistent innovations).
+        The SAHRS self-check fails (rejecting or inconsistent innovations, or large
+        corrections away from the gyros).
+    sahrs_correction : (N,)
+        Net SAHRS correction relative to the gyros over ``correction_window_s`` (rad;
+        0 without gyro data).
     display_roll, display_pitch, display_heading : (N,)
         The attitude to display, from :attr:`source` (NaN when none).
     events : tuple of InsAlarm
@@ -291,6 +324,7 @@ class InsMonitorResult:
     threshold_jump: np.ndarray
     frozen_rotation: np.ndarray
     sahrs_suspect: np.ndarray
+    sahrs_correction: np.ndarray
     display_roll: np.ndarray
     display_pitch: np.ndarray
     display_heading: np.ndarray
@@ -308,6 +342,76 @@ class InsMonitorResult:
             if e.kind == "ins_failed":
                 return e.time_s
         return float("nan")
+
+
+@njit(cache=True)
+def _integrate_rates(t, omega):
+    """Free-running body attitude from body rates: ``Q[k] = Q[k-1] exp([omega[k] dt])``.
+
+    Only increments ``Q[j]^T Q[k]`` are used (the absolute value drifts freely).
+    Interval-averaged rates (sample k covers (t[k-1], t[k]]), as the sensors deliver.
+    """
+    n = t.shape[0]
+    Q = np.empty((n, 3, 3))
+    C = np.eye(3)
+    Q[0] = C
+    for k in range(1, n):
+        dt = t[k] - t[k - 1]
+        a = omega[k] * dt
+        th = np.sqrt(a[0] ** 2 + a[1] ** 2 + a[2] ** 2)
+        K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+        if th < 1e-8:
+            A = 1.0 - th * th / 6.0
+            B = 0.5 - th * th / 24.0
+        else:
+            A = np.sin(th) / th
+            B = (1.0 - np.cos(th)) / (th * th)
+        R = np.eye(3) + A * K + B * (K @ K)
+        C = C @ R
+        # re-orthonormalize: C <- C - 0.5 C (C^T C - I)
+        C = C - 0.5 * C @ (C.T @ C - np.eye(3))
+        Q[k] = C
+    return Q
+
+
+@njit(cache=True)
+def _decayed_path(t, step, tau):
+    """``P[k] = P[k-1] exp(-dt/tau) + step[k]``: recent rotation, fading with tau."""
+    n = t.shape[0]
+    P = np.empty(n)
+    acc = 0.0
+    for k in range(n):
+        if k > 0:
+            acc *= np.exp(-(t[k] - t[k - 1]) / tau)
+        acc += step[k]
+        P[k] = acc
+    return P
+
+
+@njit(cache=True)
+def _blame_sahrs(t, exceed, agree, rejecting, correcting, clear_s):
+    """Latch the blame on the SAHRS for a level disagreement (0 none, 1 rejecting,
+    2 correcting): set when a level threshold is exceeded while the SAHRS was recently
+    suspect; kept until INS and SAHRS agree again (``agree``) for ``clear_s``."""
+    n = t.shape[0]
+    out = np.zeros(n, np.int8)
+    state = 0
+    agree_since = np.inf
+    for k in range(n):
+        if exceed[k] and state == 0:
+            if rejecting[k]:
+                state = 1
+            elif correcting[k]:
+                state = 2
+        if agree[k]:
+            if agree_since == np.inf:
+                agree_since = t[k]
+        else:
+            agree_since = np.inf
+        if state != 0 and agree_since != np.inf and t[k] - agree_since >= clear_s:
+            state = 0
+        out[k] = state
+    return out
 
 
 def _window_start(t, width):
@@ -374,7 +478,7 @@ def _sahrs_health(est, t, s: InsMonitorSettings):
     return suspect
 
 
-def monitor_ins(est, ins, settings: InsMonitorSettings | None = None) -> InsMonitorResult:
+def monitor_ins(est, ins, settings: InsMonitorSettings | None = None, omega_b=None) -> InsMonitorResult:
     """Cross-monitor the INS against the SAHRS estimate, frame by frame.
 
     Parameters
@@ -387,6 +491,12 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None) -> InsMoni
     ins : InsData
         INS attitude (rad) and validity on the same frames.
     settings : InsMonitorSettings, optional
+    omega_b : array_like (N, 3), optional
+        The (voted) gyro rate the estimator ran on (rad/s). With it, the jump test
+        compares the INS attitude increments with the gyro increments (rate minus the
+        SAHRS gyro-bias estimate ``est.gyro_bias_b`` when present), so that the
+        SAHRS's own measurement corrections cannot look like an INS jump. Without it,
+        the SAHRS attitude increments are used.
 
     Returns
     -------
@@ -440,11 +550,19 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None) -> InsMoni
     si = s.ins_sigma_deg * _DEG
     sih = s.ins_heading_sigma_deg * _DEG
     k = s.k_sigma
-    thr_roll = np.maximum(s.floor_roll_deg * _DEG, k * np.sqrt(sr**2 + si**2))
-    thr_pitch = np.maximum(s.floor_pitch_deg * _DEG, k * np.sqrt(sp**2 + si**2))
-    thr_head = np.maximum(s.floor_heading_deg * _DEG, k * np.sqrt(sh**2 + sih**2))
+    # SAHRS rotation per frame, and the recent fast rotation (maneuver allowance)
+    step = np.zeros(n)
+    if n > 1:
+        step[1:] = rotation_angle(C_est[:-1], C_est[1:])
+    step = np.nan_to_num(step)
+    dt = np.diff(t, prepend=t[0] - (t[1] - t[0] if n > 1 else 1.0))
+    fast = np.maximum(step - s.maneuver_rate_deg_s * _DEG * dt, 0.0)
+    allowance = s.maneuver_allowance * _decayed_path(t, fast, s.maneuver_tau_s) if n else np.zeros(0)
+    thr_roll = np.maximum(s.floor_roll_deg * _DEG, k * np.sqrt(sr**2 + si**2)) + allowance
+    thr_pitch = np.maximum(s.floor_pitch_deg * _DEG, k * np.sqrt(sp**2 + si**2)) + allowance
+    thr_head = np.maximum(s.floor_heading_deg * _DEG, k * np.sqrt(sh**2 + sih**2)) + allowance
     thr_att = np.maximum(s.floor_attitude_deg * _DEG,
-                         k * np.sqrt(sp**2 + np.minimum(sr, sh) ** 2 * 2 + 3 * si**2))
+                         k * np.sqrt(sp**2 + np.minimum(sr, sh) ** 2 * 2 + 3 * si**2)) + allowance
     with np.errstate(invalid="ignore"):
         vertical = (np.abs(e_pitch) > s.vertical_pitch_deg * _DEG) | (
             np.abs(i_pitch) > s.vertical_pitch_deg * _DEG)
@@ -470,12 +588,19 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None) -> InsMoni
     # --- jump test: attitude increment over the window, INS vs SAHRS
     j0 = np.maximum(_window_start(t, s.jump_window_s) - 1, 0)
     dC_ins = np.swapaxes(C_ins[j0], -1, -2) @ C_ins
-    dC_est = np.swapaxes(C_est[j0], -1, -2) @ C_est
-    jump = rotation_angle(dC_ins, dC_est)
-    step = np.zeros(n)
-    if n > 1:
-        step[1:] = rotation_angle(C_est[:-1], C_est[1:])
-    step = np.nan_to_num(step)
+    if omega_b is not None:
+        w = np.asarray(omega_b, dtype=float)
+        if w.shape != (n, 3):
+            raise InputError(f"omega_b has shape {w.shape}, expected ({n}, 3)")
+        bias = getattr(est, "gyro_bias_b", None)
+        if bias is not None:
+            w = w - np.nan_to_num(np.asarray(bias, dtype=float))
+        Q = _integrate_rates(np.ascontiguousarray(t), np.ascontiguousarray(np.nan_to_num(w)))
+        dC_gyro = dC_ref = np.swapaxes(Q[j0], -1, -2) @ Q
+    else:
+        Q = dC_gyro = None
+        dC_ref = np.swapaxes(C_est[j0], -1, -2) @ C_est
+    jump = rotation_angle(dC_ins, dC_ref)
     path = np.cumsum(step)
     thr_jump = s.jump_floor_deg * _DEG + s.jump_scale * (path - path[j0])
     jump_ok = compare & compare[j0]
@@ -503,20 +628,58 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None) -> InsMoni
     still_dur = _run_duration(unchanged, t)
     freeze_alarm = freeze_alarm | (jump_alarm & (np.nan_to_num(still_dur) >= s.jump_persist_s))
 
-    # --- SAHRS self-check and diagnosis
-    suspect_sahrs = _sahrs_health(est, t, s)
+    # --- SAHRS self-check: rejecting its measurements, or correcting itself by a lot
+    rejecting = _sahrs_health(est, t, s)
+    if dC_gyro is not None:
+        jc = np.maximum(_window_start(t, s.correction_window_s) - 1, 0)
+        correction = np.nan_to_num(rotation_angle(
+            np.swapaxes(C_est[jc], -1, -2) @ C_est, np.swapaxes(Q[jc], -1, -2) @ Q))
+    else:
+        correction = np.zeros(n)
+    correcting = aligned & (correction > s.max_correction_deg * _DEG)
+    suspect_sahrs = rejecting | correcting
+
+    # The diagnosis of a level disagreement is made over the whole run of exceedance,
+    # from health_window_s before it began: a SAHRS that was suspect when the
+    # disagreement built up stays the suspect while it lasts.
+    ex_level = ex_roll | ex_pitch | ex_head | ex_att
+    idx = np.where(~ex_level, np.arange(n), -1)
+    last_off = np.maximum.accumulate(idx) if n else idx
+    run_start = np.minimum(last_off + 1, max(n - 1, 0))
+    look_from = np.searchsorted(t, t[run_start] - s.health_window_s)
+    k_idx = np.arange(n)
+
+    def recent(flag):
+        cs = np.concatenate(([0], np.cumsum(flag, dtype=np.int64)))
+        return (cs[k_idx + 1] - cs[look_from]) > 0
+
+    with np.errstate(invalid="ignore"):
+        agree = compare & np.where(
+            vertical, d_att < 0.5 * s.floor_attitude_deg * _DEG,
+            (np.abs(d_roll) < 0.5 * s.floor_roll_deg * _DEG) & (np.abs(d_pitch) < 0.5 * s.floor_pitch_deg * _DEG)
+            & (np.abs(d_head) < 0.5 * s.floor_heading_deg * _DEG))
+    blame = _blame_sahrs(t, ex_level, agree, recent(rejecting), recent(correcting), s.clear_s)
+    recent_rejecting = blame == 1
+    recent_correcting = blame == 2
+
     any_level = level_alarm["roll"] | level_alarm["pitch"] | level_alarm["heading"] | level_alarm["attitude"]
     alarm = any_level | jump_alarm | freeze_alarm
     reason = np.zeros(n, np.int8)
     distrust = np.zeros(n, np.int8)
     # level-only alarms: INS drift unless the SAHRS is suspect
     lvl = any_level & ~jump_alarm & ~freeze_alarm
-    reason[lvl] = np.where(suspect_sahrs[lvl], Reason.SAHRS_REJECTING, Reason.DRIFT)
-    distrust[lvl] = np.where(suspect_sahrs[lvl], Distrust.SAHRS, Distrust.INS)
-    # a jump the SAHRS did not make: INS (unless the SAHRS is suspect)
+    reason[lvl] = np.where(recent_rejecting[lvl], Reason.SAHRS_REJECTING,
+                           np.where(recent_correcting[lvl], Reason.SAHRS_CORRECTING, Reason.DRIFT))
+    distrust[lvl] = np.where(recent_rejecting[lvl] | recent_correcting[lvl], Distrust.SAHRS, Distrust.INS)
+    # a jump: checked against the gyros, it is the INS's; without gyros, against the
+    # SAHRS, it is the INS's unless the SAHRS is suspect
     jmp = jump_alarm & ~freeze_alarm
-    reason[jmp] = np.where(suspect_sahrs[jmp], Reason.SAHRS_REJECTING, Reason.JUMP)
-    distrust[jmp] = np.where(suspect_sahrs[jmp], Distrust.SAHRS, Distrust.INS)
+    if dC_gyro is None:
+        reason[jmp] = np.where(suspect_sahrs[jmp], Reason.SAHRS_REJECTING, Reason.JUMP)
+        distrust[jmp] = np.where(suspect_sahrs[jmp], Distrust.SAHRS, Distrust.INS)
+    else:
+        reason[jmp] = Reason.JUMP
+        distrust[jmp] = Distrust.INS
     # a frozen INS output is the INS's fault whatever the SAHRS's health
     reason[freeze_alarm] = Reason.FROZEN
     distrust[freeze_alarm] = Distrust.INS
@@ -590,6 +753,7 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None) -> InsMoni
         diff_attitude=d_att, threshold_roll=thr_roll, threshold_pitch=thr_pitch,
         threshold_heading=thr_head, threshold_attitude=thr_att, jump=jump,
         threshold_jump=thr_jump, frozen_rotation=frozen_rot, sahrs_suspect=suspect_sahrs,
+        sahrs_correction=correction,
         display_roll=disp_roll, display_pitch=disp_pitch, display_heading=disp_head,
         events=tuple(events),
     )

@@ -103,5 +103,5 @@ def run_monitoring(
 
         raise InputError(
             f"the estimates have {len(estimates.time_s)} rows but the flight record has {len(sensors)}")
-    result = None if ins is None else monitor_ins(estimates, ins, s.ins)
+    result = None if ins is None else monitor_ins(estimates, ins, s.ins, omega_b=sensors.gyro_b)
     return MonitoringResult(sensors=sensors, vote=vote, health=health, estimates=estimates, ins=result)

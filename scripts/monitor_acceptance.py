@@ -1,0 +1,323 @@
+#!/usr/bin/env python
+"""Acceptance figures of the monitoring chain (issue 7) on simulated JSBSim flights.
+
+For every seed: a fault-free flight is simulated (three redundant gyro channels), the
+estimator and the monitor run once on it, then each fault is injected with
+:func:`sahrs.bench.faults.apply_faults` and the chain is run again (the INS faults
+need no new estimator run: the estimator never reads the INS). Prints one table row
+per fault kind: detection latency and errors during the fault, mean and worst over
+seeds, and PASS/FAIL against the issue's figures.
+
+    python scripts/monitor_acceptance.py                 # 10 seeds, as CI does (~2 min)
+    python scripts/monitor_acceptance.py --hours 10      # plus >= 10 h fault-free (~5 min)
+
+The functions here are also what ``tests/test_monitor_acceptance.py`` runs (on the
+same flights), so that the test and the figures in the notes cannot drift apart.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import math
+import sys
+import time
+
+import numpy as np
+
+from sahrs.bench.faults import Fault, apply_faults
+from sahrs.evaluation.evaluate import evaluate
+from sahrs.evaluation.requirements import calm_maxima_deg
+from sahrs.monitor import Distrust, HealthFlag, Reason, run_monitoring
+from sahrs.rotation import dcm_from_euler, rotation_angle
+
+DEG = math.pi / 180.0
+CALM_S = 420.0  # calm flights: fault at 150-250 s, 60 s recovery, calm targets after
+HARD_TARGET = {"roll": 6.0, "pitch": 3.0, "rotation_vertical": 6.0}
+
+
+@functools.lru_cache(maxsize=None)
+def flight(scenario: str, seed: int, duration_s: float | None = None):
+    """A simulated flight with three gyro channels (memoized)."""
+    from sahrs.bench.simulate import simulate
+
+    return simulate(scenario, seed, duration_s=duration_s, sensors="triplex")
+
+
+@functools.lru_cache(maxsize=None)
+def clean_run(scenario: str, seed: int, duration_s: float | None = None):
+    rec = flight(scenario, seed, duration_s)
+    return run_monitoring(rec.sensors, rec.ins)
+
+
+def _errors(est, rec):
+    """Evaluation of ``est`` against the truth (figures and per-frame series)."""
+    return evaluate(est, rec, skip_s=120.0)
+
+
+def _first_alarm(res, after_s=-math.inf):
+    for e in res.ins.events:
+        if e.kind == "alarm" and e.time_s >= after_s:
+            return e
+    return None
+
+
+# ----------------------------------------------------------------------------- INS faults
+def ins_step(seed: int) -> dict:
+    rec = flight("calm", seed, CALM_S)
+    clean = clean_run("calm", seed, CALM_S)
+    t_f = 200.0 + 7.0 * seed
+    axis = "roll" if seed % 2 == 0 else "pitch"
+    size = 3.0 if seed % 4 < 2 else -3.0
+    faulty = apply_faults(rec, [Fault("ins_step", t_f, size=size, axis=axis)])
+    res = run_monitoring(faulty.sensors, faulty.ins, estimates=clean.estimates)
+    a = _first_alarm(res)
+    ok = a is not None and a.time_s >= t_f and a.distrust == Distrust.INS
+    return {"seed": seed, "latency_s": (a.time_s - t_f) if ok else math.inf,
+            "reason": a.reason.name if a else "none", "early": a is not None and a.time_s < t_f}
+
+
+def _freeze_start(rec, seed):
+    """A freeze time after which the true attitude changes by > 3 deg within 60 s."""
+    tr = rec.truth
+    t = rec.sensors.time_s
+    C = dcm_from_euler(tr.roll, tr.pitch, tr.heading)
+    for t_f in np.arange(150.0 + 9.0 * seed, t[-1] - 80.0, 5.0):
+        i0 = np.searchsorted(t, t_f)
+        w = (t >= t_f) & (t <= t_f + 60.0)
+        moved = rotation_angle(C[i0], C[w]) > 3.0 * DEG
+        if moved.any():
+            return t_f, float(t[w][np.argmax(moved)])
+    raise RuntimeError("no attitude change in this flight")
+
+
+def ins_freeze(seed: int) -> dict:
+    rec = flight("calm", seed, CALM_S)
+    clean = clean_run("calm", seed, CALM_S)
+    t_f, t_moved = _freeze_start(rec, seed)
+    faulty = apply_faults(rec, [Fault("ins_freeze", t_f)])
+    res = run_monitoring(faulty.sensors, faulty.ins, estimates=clean.estimates)
+    a = _first_alarm(res)
+    ok = a is not None and a.time_s >= t_f and a.distrust == Distrust.INS
+    return {"seed": seed, "latency_s": (a.time_s - t_moved) if ok else math.inf,
+            "reason": a.reason.name if a else "none", "early": a is not None and a.time_s < t_f}
+
+
+def ins_drift(seed: int) -> dict:
+    rec = flight("calm", seed, CALM_S)
+    clean = clean_run("calm", seed, CALM_S)
+    t_f = 150.0 + 5.0 * seed
+    axis = "pitch" if seed % 2 == 0 else "roll"
+    rate = 1.0 if seed % 4 < 2 else -1.0
+    faulty = apply_faults(rec, [Fault("ins_drift", t_f, size=rate, axis=axis)])
+    res = run_monitoring(faulty.sensors, faulty.ins, estimates=clean.estimates)
+    a = _first_alarm(res)
+    ok = a is not None and a.time_s >= t_f and a.distrust == Distrust.INS
+    if ok:
+        i = np.searchsorted(rec.sensors.time_s, a.time_s)
+        err = abs(getattr(faulty.ins, axis)[i] - getattr(rec.truth, axis)[i]) / DEG
+    else:
+        err = math.inf
+    return {"seed": seed, "latency_s": (a.time_s - t_f) if ok else math.inf, "ins_error_deg": err,
+            "reason": a.reason.name if a else "none", "early": a is not None and a.time_s < t_f}
+
+
+# ------------------------------------------------------------------------ false alarms
+def false_alarms(scenario: str, seed: int, duration_s: float | None = None) -> dict:
+    """Alarms on a fault-free flight, split into false ones and true SAHRS faults.
+
+    An alarm that declares the INS failed is always false here (the INS is healthy).
+    An alarm that distrusts the SAHRS is a true detection when the SAHRS error then
+    exceeds the estimator's own targets (calm maxima in calm flight, hard maxima in
+    hard maneuvering), else false.
+    """
+    rec = flight(scenario, seed, duration_s)
+    res = clean_run(scenario, seed, duration_s)
+    ev = _errors(res.estimates, rec)
+    s = ev.series
+    calm_max = calm_maxima_deg(ev.heading_scale)
+    n_false = n_true = n_ins = 0
+    for e in res.ins.events:
+        if e.kind == "ins_failed":
+            n_ins += 1
+        if e.kind != "alarm":
+            continue
+        if e.distrust == Distrust.INS:
+            n_false += 1
+            continue
+        w = (s.time_s >= e.time_s - 5.0) & (s.time_s <= e.time_s)
+        rot = np.nanmax(s.error["rotation"][w]) / DEG
+        hard = (s.segment[w] == "hard").any()
+        lim = HARD_TARGET["roll"] if hard else max(calm_max.values())
+        if rot > lim or abs(np.nanmax(np.abs(s.error["pitch"][w]))) / DEG > (
+                HARD_TARGET["pitch"] if hard else calm_max["pitch"]):
+            n_true += 1
+        else:
+            n_false += 1
+    return {"scenario": scenario, "seed": seed, "hours": float(rec.sensors.time_s[-1] - rec.sensors.time_s[0]) / 3600,
+            "false": n_false, "ins_declared": n_ins, "true_sahrs": n_true}
+
+
+# --------------------------------------------------------------------------- gyro faults
+def gyro_fault(seed: int, kind: str) -> dict:
+    """One channel hard-over (+20 deg/s) or drifting on a hard flight."""
+    rec = flight("hard", seed)
+    clean = clean_run("hard", seed)
+    channel = seed % 3 + 1
+    axis = "xyz"[seed % 3]
+    t_f = 130.0 + 15.0 * seed
+    if kind == "hardover":
+        f = Fault("gyro_hardover", t_f, channel=channel, axis=axis, size=20.0)
+        t_ref = t_f
+    elif kind == "drift_fast":
+        f = Fault("gyro_drift", t_f, channel=channel, axis=axis, size=10.0)
+        t_ref = t_f
+    else:  # slow drift: 0.5 deg/s per s; latency counted from when it passes the voter bound
+        f = Fault("gyro_drift", t_f, channel=channel, axis=axis, size=0.5)
+        t_ref = None
+    faulty = apply_faults(rec, [f])
+    res = run_monitoring(faulty.sensors, faulty.ins)
+    ex = [e for e in res.vote.events if e.kind == "excluded"]
+    right = bool(ex) and ex[0].channel == channel - 1 and ex[0].time_s >= t_f
+    if t_ref is None and right:
+        t = rec.sensors.time_s
+        over = (t >= t_f) & (res.vote.deviation_b[:, channel - 1] > res.vote.bound)
+        t_ref = float(t[np.argmax(over)]) if over.any() else t_f
+    latency = (ex[0].time_s - t_ref) if right else math.inf
+    ev_f = _errors(res.estimates, rec).figures()
+    ev_c = _errors(clean.estimates, rec).figures()
+    keys = ("calm.max.roll", "calm.max.pitch", "calm.max.heading", "hard.max.roll", "hard.max.pitch",
+            "hard.max.rotation_vertical")
+    return {"seed": seed, "kind": kind, "latency_s": latency, "wrong_exclusions": len(ex) - (1 if right else 0),
+            **{k: ev_f[k] for k in keys}, **{"clean." + k: ev_c[k] for k in keys}}
+
+
+# ------------------------------------------------------------------------ sensor faults
+def sensor_fault(seed: int, kind: str) -> dict:
+    """Magnetic detector stuck/spiking, or air data lost (pitot blocked, vane stuck), 60 s."""
+    rec = flight("calm", seed, CALM_S)
+    t_f = 180.0 + 3.0 * seed
+    t_e = t_f + 60.0
+    fault = {
+        "mag_stuck": Fault("mag_stuck", t_f, 60.0),
+        "mag_spikes": Fault("mag_spikes", t_f, 60.0, size=10000.0, rate_hz=2.0, seed=seed),
+        "pitot_blocked": Fault("pitot_blocked", t_f, 60.0),
+        "alpha_stuck": Fault("alpha_stuck", t_f, 60.0),
+    }[kind]
+    faulty = apply_faults(rec, [fault])
+    res = run_monitoring(faulty.sensors, faulty.ins)
+    ev = _errors(res.estimates, rec)
+    s = ev.series
+    t = s.time_s
+    during = (t >= t_f) & (t < t_e)
+    after = t >= t_e + 60.0
+    h = res.health
+    out = {"seed": seed, "kind": kind}
+    sensor = {"mag_stuck": "mag", "mag_spikes": "mag", "pitot_blocked": "tas", "alpha_stuck": "alpha"}[kind]
+    raw = {"mag": faulty.sensors.mag_b_nT, "tas": faulty.sensors.tas_m_s, "alpha": faulty.sensors.alpha}[sensor]
+    has = np.isfinite(raw).all(axis=1) if raw.ndim == 2 else np.isfinite(raw)
+    mag_status = res.estimates.status[:, 0]
+    if kind == "mag_spikes":
+        hit = during & has & (np.linalg.norm(faulty.sensors.mag_b_nT - rec.sensors.mag_b_nT, axis=1) > 1.0)
+        rejected = h.flagged("mag") | np.isin(mag_status, (3, 4, 5))
+        out["flagged_fraction"] = float(rejected[hit].mean()) if hit.any() else math.nan
+        out["detected_s"] = float(t[hit & rejected][0] - t_f) if (hit & rejected).any() else math.inf
+    else:
+        flag = h.flagged(sensor, HealthFlag.STUCK)
+        k = during & has
+        out["flagged_fraction"] = float(flag[k].mean()) if k.any() else math.nan
+        out["detected_s"] = float(t[k & flag][0] - t_f) if (k & flag).any() else math.inf
+    nv = ~s.vertical
+    out["during.max.heading"] = float(np.nanmax(np.abs(s.error["heading"][during & nv]))) / DEG
+    out["during.max.pitch"] = float(np.nanmax(np.abs(s.error["pitch"][during]))) / DEG
+    out["during.max.roll"] = float(np.nanmax(np.abs(s.error["roll"][during & nv]))) / DEG
+    calm = calm_maxima_deg(ev.heading_scale)
+    out["after.max.roll"] = float(np.nanmax(np.abs(s.error["roll"][after & nv]))) / DEG
+    out["after.max.pitch"] = float(np.nanmax(np.abs(s.error["pitch"][after]))) / DEG
+    out["after.max.heading"] = float(np.nanmax(np.abs(s.error["heading"][after & nv]))) / DEG
+    out["after.inside_calm"] = bool(out["after.max.roll"] <= calm["roll"] and out["after.max.pitch"] <= calm["pitch"]
+                                    and out["after.max.heading"] <= calm["heading"])
+    return out
+
+
+# ---------------------------------------------------------------------------- reporting
+def _fmt(rows, key, worst=max):
+    vals = [r[key] for r in rows]
+    return f"{np.mean(vals):7.2f} {worst(vals):7.2f}"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--hours", type=float, default=0.0,
+                    help="also fly this many fault-free hours (calm, hard, mixed in thirds)")
+    args = ap.parse_args(argv)
+    seeds = range(args.seeds)
+    t0 = time.time()
+    ok = True
+
+    def line(name, rows, key, limit, extra=""):
+        nonlocal ok
+        vals = [r[key] for r in rows]
+        passed = max(vals) <= limit
+        ok &= passed
+        print(f"{name:38s} {np.mean(vals):8.2f} {max(vals):8.2f}   <= {limit:<6g} {'PASS' if passed else 'FAIL'} {extra}")
+
+    print(f"{'figure (10 seeds unless noted)':38s} {'mean':>8s} {'worst':>8s}   limit")
+    rows = [ins_step(s) for s in seeds]
+    line("INS step 3 deg: detection latency s", rows, "latency_s", 2.0,
+         f"reasons {sorted({r['reason'] for r in rows})}")
+    rows = [ins_freeze(s) for s in seeds]
+    line("INS freeze: latency after 3 deg change s", rows, "latency_s", 5.0,
+         f"reasons {sorted({r['reason'] for r in rows})}")
+    rows = [ins_drift(s) for s in seeds]
+    line("INS drift 1 deg/min: latency s", rows, "latency_s", 240.0)
+    line("INS drift: INS error at detection deg", rows, "ins_error_deg", 4.0)
+    for kind in ("hardover", "drift_fast", "drift_slow"):
+        rows = [gyro_fault(s, kind) for s in seeds]
+        line(f"gyro {kind}: isolation latency s", rows, "latency_s", 1.0,
+             f"wrong exclusions {sum(r['wrong_exclusions'] for r in rows)}")
+        for k, lim in (("calm.max.roll", 1.5), ("calm.max.pitch", 1.0), ("hard.max.roll", 6.0),
+                       ("hard.max.pitch", 3.0)):
+            clean_worst = max(r["clean." + k] for r in rows)
+            line(f"  gyro {kind}: {k} deg", rows, k, lim, f"(fault-free worst {clean_worst:.2f})")
+    for kind in ("mag_stuck", "mag_spikes", "pitot_blocked", "alpha_stuck"):
+        rows = [sensor_fault(s, kind) for s in seeds]
+        line(f"{kind}: detected after s", rows, "detected_s", 2.0 if kind != "mag_spikes" else 60.0)
+        print(f"{'  ' + kind + ': flagged fraction':38s} {np.mean([r['flagged_fraction'] for r in rows]):8.3f} "
+              f"{min(r['flagged_fraction'] for r in rows):8.3f} (min)")
+        if kind.startswith("mag"):
+            line(f"  {kind}: heading error during deg", rows, "during.max.heading", 3.0)
+            n_in = sum(r["after.inside_calm"] for r in rows)
+            print(f"{'  ' + kind + ': inside calm maxima 60 s after':38s} {n_in}/{len(rows)} seeds")
+            ok &= n_in == len(rows)
+        else:
+            line(f"  {kind}: pitch error during deg", rows, "during.max.pitch", 3.0)
+
+    fa = [false_alarms("calm", s, CALM_S) for s in seeds] + [false_alarms("hard", s) for s in seeds]
+    hours = args.hours
+    if hours > 0:
+        extra_h = max(0.0, hours - sum(r["hours"] for r in fa))
+        k = 100
+        while extra_h > 0:
+            for sc, dur in (("calm", 600.0), ("hard", None), ("mixed", None)):
+                r = false_alarms(sc, k, dur)
+                fa.append(r)
+                extra_h -= r["hours"]
+                print(f"  ... {sc} seed {k}: {r['hours']:.2f} h, false {r['false']}, "
+                      f"true SAHRS faults {r['true_sahrs']} ({time.time() - t0:.0f} s)", file=sys.stderr)
+            k += 1
+    total_h = sum(r["hours"] for r in fa)
+    n_false = sum(r["false"] for r in fa)
+    n_true = sum(r["true_sahrs"] for r in fa)
+    n_ins = sum(r["ins_declared"] for r in fa)
+    print(f"fault-free: {total_h:.2f} flight hours ({len(fa)} flights): false alarms {n_false}, "
+          f"INS falsely declared failed {n_ins}, alarms on true SAHRS faults {n_true} "
+          f"{'PASS' if n_false == 0 and n_ins == 0 else 'FAIL'}")
+    ok &= n_false == 0 and n_ins == 0
+    print(f"total {time.time() - t0:.0f} s; {'ALL PASS' if ok else 'SOME FAIL'}")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

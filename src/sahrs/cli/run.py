@@ -1,0 +1,73 @@
+"""``sahrs run``: the estimator over a flight record, writing an estimates CSV.
+
+    sahrs run flight.csv --out estimates.csv [--calibration cal.json] [--date YYYY-MM-DD]
+              [--settings settings.json]
+
+The estimator reads only the sensor columns of the record (never the INS or truth
+columns). One estimates row per input row (docs/estimator.md, sahrs.io.estimates).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "run",
+        help="run the SAHRS estimator (9-state EKF) over a flight record",
+        description=(
+            "Run the SAHRS estimator over a flight record CSV and write the estimates CSV: "
+            "roll, pitch, true and magnetic heading, their 1-sigma, bias estimates and, for each "
+            "measurement, whether it was used and its normalized innovation. The INS columns "
+            "are never read."
+        ),
+    )
+    p.add_argument("record", help="flight record CSV (docs/flight-record.md)")
+    p.add_argument("--out", required=True, help="estimates CSV to write")
+    p.add_argument("--calibration", help="stored magnetic calibration JSON (sahrs calibrate); default: none")
+    p.add_argument("--date", help="flight date YYYY-MM-DD when the record has no decimal_year column")
+    p.add_argument("--settings", help="estimator settings JSON (docs/estimator.md); default: built-in")
+    p.add_argument("--quiet", action="store_true", help="no summary on stderr")
+    p.set_defaults(func=handler)
+
+
+def handler(args) -> int:
+    from sahrs.errors import InputError
+
+    t0 = time.perf_counter()
+    settings = None
+    if args.settings:
+        from sahrs.io.settings import load_settings
+
+        settings = load_settings(args.settings)
+    calibration = None
+    if args.calibration:
+        try:
+            from sahrs.io.calfile import load_calibration
+        except ImportError:  # pragma: no cover - calibration files not available in this build
+            raise InputError("this sahrs build cannot read calibration files; run without --calibration") from None
+        calibration = load_calibration(args.calibration)
+    from sahrs.io.record import read_record
+
+    record = read_record(args.record, date=args.date)
+    from sahrs.estimator import MEASUREMENTS, Status, run_batch
+    from sahrs.io.estimates import write_estimates
+
+    est = run_batch(record.sensors, calibration, settings)
+    write_estimates(args.out, est)
+    if not args.quiet:
+        import numpy as np
+
+        n = len(est)
+        aligned = np.flatnonzero(est.aligned)
+        when = f"aligned at {est.time_s[aligned[0]] - est.time_s[0]:.1f} s" if aligned.size else "never aligned"
+        used = ", ".join(
+            f"{name} {100.0 * np.mean(est.status[:, g] == Status.USED):.0f}%" for g, name in enumerate(MEASUREMENTS)
+        )
+        print(
+            f"sahrs run: {n} frames, {when}; used: {used}; wrote {args.out} in {time.perf_counter() - t0:.2f} s",
+            file=sys.stderr,
+        )
+    return 0

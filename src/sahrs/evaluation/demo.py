@@ -1,0 +1,360 @@
+"""``sahrs demo``: the whole system on simulated flights, in under a minute.
+
+What it does (the paper's cycle of use, §5-§6):
+
+1. **Calibration flight.** A calm JSBSim flight (F-16) with an *uncalibrated* magnetic
+   detector (hard iron ~2000 nT, scale ±5 %, misalignment ±2°; preset ``uncalibrated``).
+   The in-flight 12-state calibration (paper §5) runs against the simulated INS and the
+   storage rule decides whether to keep it.
+2. **Calm flight and hard flight** with the *same* detector (same installation errors:
+   one aircraft), the stored calibration applied: the 9-state EKF runs on each without
+   any INS input.
+3. **Evaluation** of both against the simulation truth: per-segment errors, the minute
+   after the hard maneuvers, the paper's requirements and our targets.
+4. **Comparison** with the AHRS filters people use (imufusion, vqf, ahrs Madgwick and
+   Mahony) on both flights, when installed.
+5. **Report**: ``OUT/index.html`` (self-contained), the flight records, estimates,
+   calibration file and ``evaluation.json``, so that every step can be re-run with the
+   ordinary commands (printed at the end).
+
+Exit status 0 when both flights meet the paper's requirements, 1 otherwise.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+__all__ = ["DemoSettings", "DemoResult", "run_demo"]
+
+
+@dataclass(frozen=True)
+class DemoSettings:
+    """Flight lengths and seeds of the demo (shorter than the acceptance scenarios).
+
+    ``calibration_s`` must meet the calibration's storage rule (600 s minimum by
+    default); ``hard_s`` None flies the whole hard scenario (maneuvers then >= 2 min calm).
+    """
+
+    calibration_s: float = 660.0
+    calm_s: float = 420.0
+    hard_s: float | None = None
+    seed: int = 2026
+    unit_seed: int = 7
+    sensors: str = "uncalibrated"
+    compare: bool = True
+    skip_s: float = 120.0
+
+
+@dataclass(frozen=True)
+class DemoResult:
+    out: Path
+    calibration_stored: bool
+    calibration_reasons: tuple
+    results: dict  # "calm"/"hard" -> EvaluationResult
+    comparisons: dict  # "calm"/"hard" -> Comparison (may be empty)
+    seconds: float
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def paper_pass(self) -> bool:
+        return all(r.paper_pass for r in self.results.values())
+
+
+class _SyncExecutor:
+    """The executor interface, running each task at once in this process (one CPU)."""
+
+    def submit(self, fn, *args, **kwargs):
+        from concurrent.futures import Future
+
+        fut = Future()
+        try:
+            fut.set_result(fn(*args, **kwargs))
+        except BaseException as exc:  # noqa: BLE001 - delivered through the future
+            fut.set_exception(exc)
+        return fut
+
+    def shutdown(self, wait=True, cancel_futures=False):
+        pass
+
+
+def _simulate_task(scenario, seed, duration, cfg, warm_estimator=False):
+    """Worker: one simulated flight; optionally run the estimator once (compiles and caches its kernels)."""
+    from sahrs.bench import simulate
+
+    rec = simulate(scenario, seed, duration_s=duration, sensors=cfg)
+    if warm_estimator:
+        from sahrs.calibration import Calibration
+        from sahrs.estimator import run_batch
+
+        run_batch(rec.sensors, calibration=Calibration.identity())
+    return rec
+
+
+def _peer_task(name, sensors, calibration):
+    from sahrs.evaluation.compare import run_peer
+
+    return run_peer(name, sensors, calibration)
+
+
+class _Steps:
+    """One progress bar over the demo's steps (tqdm), or silence."""
+
+    def __init__(self, total, progress, echo):
+        self.bar = None
+        self.echo = echo
+        if progress:
+            try:
+                from tqdm.auto import tqdm
+
+                self.bar = tqdm(total=total, desc="sahrs demo", unit="step",
+                                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} steps {elapsed} {postfix}")
+            except ImportError:  # pragma: no cover
+                self.bar = None
+
+    def done(self, what):
+        if self.bar is not None:
+            self.bar.set_postfix_str(what)
+            self.bar.update(1)
+
+    def say(self, text):
+        if self.bar is not None:
+            self.bar.write(text)
+        else:
+            self.echo(text)
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+
+
+def run_demo(out="sahrs-demo", settings: DemoSettings | None = None, *, progress: bool = True, echo=print,
+             workers: int | None = None) -> DemoResult:
+    """Run the demo and write ``out/`` atomically; see the module docstring.
+
+    The two other flights are simulated in worker processes while this one flies the
+    calibration flight and calibrates (``workers`` processes, default 2 when the machine has
+    two CPUs or more; 0 runs everything here); one of them also runs the estimator once so
+    that a fresh install compiles its kernels meanwhile. The peers run in the workers while
+    the report's plots are drawn here.
+    """
+    from sahrs.bench import simulate
+    from sahrs.bench.sensors import load_sensor_config
+    from sahrs.calibration.inflight import calibrate_inflight
+    from sahrs.estimator import run_batch
+    from sahrs.evaluation.compare import PEERS, compare_estimates, peer_available, skipped_note
+    from sahrs.evaluation.evaluate import evaluate
+    from sahrs.evaluation.report import comparison_section, render_html
+    from sahrs.evaluation.tables import format_requirement_table
+    from sahrs.io.atomic import atomic_dir
+
+    s = settings or DemoSettings()
+    out = Path(out)
+    if not (out.parent if str(out.parent) else Path(".")).exists():
+        from sahrs.errors import InputError
+
+        raise InputError(f"output folder does not exist: {out.parent}")
+    t_start = time.perf_counter()
+    timings = {}
+    cfg = load_sensor_config(s.sensors)
+    cfg = dataclasses.replace(cfg, mag=dataclasses.replace(cfg.mag, unit_seed=s.unit_seed))  # one aircraft
+    if workers is None:
+        workers = 2 if (os.cpu_count() or 1) >= 2 else 0
+    peers = [p for p in PEERS if peer_available(p)] if s.compare else []
+    steps = _Steps(8 + 2 * len(peers), progress, echo)
+    echo(f"sahrs demo: one aircraft, magnetic detector uncalibrated (hard iron, scale, misalignment); output in {out}/")
+    if workers:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+    else:
+        pool = _SyncExecutor()
+    try:
+        t0 = time.perf_counter()
+        plan = (("calm", "calm", s.seed + 1, s.calm_s), ("hard", "hard", s.seed + 2, s.hard_s))
+        futures = {key: pool.submit(_simulate_task, sc, seed, dur, cfg, key == "calm") for key, sc, seed, dur in plan}
+        cal_rec = simulate("calm", s.seed, duration_s=s.calibration_s, sensors=cfg)
+        timings["simulate calibration flight"] = time.perf_counter() - t0
+        steps.done("calibration flight simulated")
+        t1 = time.perf_counter()
+        cal_res = calibrate_inflight(cal_rec, None, flight="demo calibration flight")
+        timings["calibrate"] = time.perf_counter() - t1
+        steps.done("calibrated")
+        calibration = cal_res.next_calibration
+        if cal_res.stored:
+            steps.say(f"in-flight calibration (paper §5): stored, used from the next flight "
+                      f"(bias {', '.join(f'{b:.0f}' for b in calibration.bias_nT)} nT)")
+        else:
+            steps.say("in-flight calibration (paper §5): NOT stored: " + "; ".join(cal_res.reasons))
+
+        flights = {}
+        for key, *_ in plan:
+            rec = futures[key].result()
+            steps.done(f"{key} flight simulated")
+            timings[f"simulate {key} flight (in parallel)"] = time.perf_counter() - t0
+            t1 = time.perf_counter()
+            est = run_batch(rec.sensors, calibration=calibration)
+            timings[f"estimator {key}"] = time.perf_counter() - t1
+            res = evaluate(est, rec, skip_s=s.skip_s, name=f"{key} flight")
+            flights[key] = (rec, est, res)
+            steps.done(f"{key} flight estimated")
+
+        # peers in the workers while the plots are drawn here
+        t1 = time.perf_counter()
+        peer_futures = {(key, p): pool.submit(_peer_task, p, flights[key][0].sensors, calibration)
+                        for key in flights for p in peers}
+        sections = _sections(flights, cal_res, s)
+        timings["report plots"] = time.perf_counter() - t1
+        steps.done("plots drawn")
+        comparisons = {}
+        if s.compare:
+            for key, (rec, est, _res) in flights.items():
+                ests = {"sahrs": (est, timings[f"estimator {key}"])}
+                for p in peers:
+                    pe = peer_futures[(key, p)].result()
+                    ests[p] = (pe, pe.seconds)
+                    steps.done(f"{p} on the {key} flight")
+                notes = [skipped_note(p) for p in PEERS if p not in peers]
+                comparisons[key] = compare_estimates(rec, ests, notes=notes, calibration_given=calibration is not None,
+                                                     skip_s=s.skip_s)
+            timings["peers (in parallel)"] = time.perf_counter() - t1
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+    # -- report ----------------------------------------------------------------------
+    t0 = time.perf_counter()
+    for key, c in comparisons.items():
+        idx = next(i for i, sec in enumerate(sections) if sec.id == f"{key}-summary") + 1
+        sections.insert(idx, comparison_section(c.results, notes=c.notes, key=f"{key}-comparison",
+                                                title=f"{key} flight: comparison with common AHRS filters"))
+    files = _artifacts(cal_rec, cal_res, flights)
+    files["evaluation.json"] = json.dumps(
+        {
+            "calibration": {"stored": cal_res.stored, "reasons": list(cal_res.reasons)},
+            "flights": {k: v[2].to_dict() for k, v in flights.items()},
+            "comparison": {k: c.to_dict() for k, c in comparisons.items()},
+        },
+        indent=2,
+    )
+    page = render_html("sahrs demo", sections, subtitle="calibration, calm and hard flights")
+    files["index.html"] = page
+    with atomic_dir(out) as tmp:
+        for name, content in files.items():
+            target = tmp / name
+            if isinstance(content, bytes):
+                target.write_bytes(content)
+            else:
+                target.write_text(content, encoding="utf-8")
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o777 & ~mask)  # to share, not private like a temporary folder
+    timings["write files"] = time.perf_counter() - t0
+    steps.done("written")
+    steps.close()
+
+    # -- what the user sees ----------------------------------------------------------
+    for key, (_rec, _est, res) in flights.items():
+        echo("")
+        echo(f"== {key} flight: errors (deg) from {s.skip_s:g} s ==")
+        echo(_segment_lines(res))
+        echo(format_requirement_table(res))
+    if comparisons:
+        from sahrs.evaluation.tables import format_error_table
+
+        for key, c in comparisons.items():
+            echo("")
+            echo(f"== {key} flight: sahrs and common AHRS filters (gyros + load factor as accelerometer + magnetometer) ==")
+            echo(format_error_table(c.results))
+            for n in c.notes:
+                echo(f"note: {n}")
+    seconds = time.perf_counter() - t_start
+    result = DemoResult(out, cal_res.stored, tuple(cal_res.reasons), {k: v[2] for k, v in flights.items()}, comparisons, seconds, timings)
+    echo("")
+    echo(f"paper requirements: {'PASS' if result.paper_pass else 'FAIL'} on both flights"
+         if result.paper_pass else "paper requirements: FAIL on " + ", ".join(k for k, r in result.results.items() if not r.paper_pass))
+    echo(f"report: {out / 'index.html'}   ({seconds:.0f} s)")
+    echo("re-run any step yourself, e.g.:")
+    echo(f"  sahrs run {out}/hard-flight.csv --calibration {out}/calibration.json --out hard-estimates.csv")
+    echo(f"  sahrs evaluate {out}/hard-estimates.csv --reference {out}/hard-flight.csv")
+    echo(f"  sahrs compare {out}/calm-flight.csv --calibration {out}/calibration.json")
+    return result
+
+
+def _sections(flights, cal_res, s):
+    """The report's sections (without the comparisons)."""
+    from sahrs.evaluation.report import Section, calibration_section, flight_sections
+
+    overview = [
+        "<p>One simulated aircraft (JSBSim F-16, Gripen-like sensors), its magnetic detector "
+        "uncalibrated as installed. A calibration flight teaches the in-flight calibration "
+        "(paper §5), which is stored and used on the next two flights: a calm one and one with "
+        "hard maneuvering (4-7 g turns, aileron rolls, a loop, a split-S, a high-alpha pull). "
+        "The estimator never sees the INS; the simulation truth is the reference.</p>",
+        "<table><tr><th class=\"l\">flight</th><th>length (s)</th><th>paper requirements</th><th>targets</th></tr>",
+    ]
+    for key, (rec, _est, res) in flights.items():
+        p = "PASS" if res.paper_pass else "FAIL"
+        t = "PASS" if res.target_pass else "FAIL"
+        length = rec.sensors.time_s[-1] - rec.sensors.time_s[0]
+        overview.append(f"<tr><td class=\"l\"><a href=\"#{key}-summary\">{key} flight</a></td><td>{length:.0f}</td>"
+                        f"<td class=\"{p}\">{p}</td><td class=\"{t}\">{t}</td></tr>")
+    overview.append("</table>")
+    sections = [Section("overview", "".join(overview), "overview")]
+    fig_no = 1
+    for key, (rec, est, res) in flights.items():
+        sections.extend(flight_sections(est, rec, res, label=f"{key} flight", key=key, figure_start=fig_no))
+        fig_no += 3
+    sections.append(calibration_section(cal_res.calibration, outcome=cal_res,
+                                        title="calibration flight: magnetic detector calibration"))
+    return sections
+
+
+def _segment_lines(res) -> str:
+    from sahrs.evaluation.tables import fmt
+
+    lines = [f"{'segment':<8} {'roll rms':>8} {'max':>6} {'pitch rms':>9} {'max':>6} {'head rms':>8} {'max':>6} {'rot max':>7}"]
+    for name in ("calm", "hard"):
+        st = res.segments[name]
+        if st.n == 0:
+            continue
+        lines.append(
+            f"{name:<8} {fmt(st.roll.rms_deg):>8} {fmt(st.roll.max_deg):>6} {fmt(st.pitch.rms_deg):>9} "
+            f"{fmt(st.pitch.max_deg):>6} {fmt(st.heading.rms_deg):>8} {fmt(st.heading.max_deg):>6} {fmt(st.rotation.max_deg):>7}"
+        )
+    for r in res.recoveries:
+        rec = "never" if r.recovery_s == float("inf") else f"{r.recovery_s:.0f} s"
+        lines.append(f"after the hard maneuvers ({r.hard_start_s:.0f}-{r.hard_end_s:.0f} s): back inside the calm maxima after {rec}")
+    return "\n".join(lines)
+
+
+def _artifacts(cal_rec, cal_res, flights) -> dict:
+    """Flight records, estimates and the calibration file, as file name -> text."""
+    import tempfile
+
+    files = {}
+    with tempfile.TemporaryDirectory(prefix="sahrs-demo-") as d:
+        d = Path(d)
+        from sahrs.io.record import write_record
+
+        write_record(d / "calibration-flight.csv", cal_rec)
+        for key, (rec, est, _res) in flights.items():
+            write_record(d / f"{key}-flight.csv", rec)
+            try:
+                from sahrs.io.estimates import write_estimates
+            except ImportError:
+                write_estimates = None
+            if write_estimates is not None:
+                write_estimates(d / f"{key}-estimates.csv", est)
+        from sahrs.io.calfile import save_calibration
+
+        if cal_res.next_calibration is not None:
+            save_calibration(d / "calibration.json", cal_res.next_calibration, keep_previous=False)
+        for p in sorted(d.iterdir()):
+            if p.is_file():
+                files[p.name] = p.read_bytes()
+    return files

@@ -1,0 +1,99 @@
+"""The estimates file: the estimator's output as CSV, one row per input frame.
+
+Columns (degrees at the edge, as every sahrs file)::
+
+    time_s, roll_deg, pitch_deg, heading_deg (true, 0-360), mag_heading_deg (0-360),
+    roll_sigma_deg, pitch_sigma_deg, heading_sigma_deg,
+    gyro_bias_x_deg_s, gyro_bias_y_deg_s, gyro_bias_z_deg_s,
+    mag_bias_x_nT, mag_bias_y_nT, mag_bias_z_nT,
+    aligned (1/0), mag_status, pitch_status, roll_status (sahrs.estimator.Status codes),
+    mag_nis, pitch_nis, roll_nis (empty when no update was formed)
+
+Empty cells mean NaN (before the first attitude exists). The direction cosine matrix is
+not written; :func:`read_estimates` rebuilds it from the Euler angles.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sahrs.errors import InputError
+from sahrs.estimator import MEASUREMENTS, Estimates
+from sahrs.io.table import read_table, write_table
+from sahrs.rotation import dcm_from_euler
+
+__all__ = ["write_estimates", "read_estimates", "COLUMNS"]
+
+COLUMNS = (
+    "time_s", "roll_deg", "pitch_deg", "heading_deg", "mag_heading_deg",
+    "roll_sigma_deg", "pitch_sigma_deg", "heading_sigma_deg",
+    "gyro_bias_x_deg_s", "gyro_bias_y_deg_s", "gyro_bias_z_deg_s",
+    "mag_bias_x_nT", "mag_bias_y_nT", "mag_bias_z_nT",
+    "aligned", "mag_status", "pitch_status", "roll_status", "mag_nis", "pitch_nis", "roll_nis",
+)  # fmt: skip
+
+_DECIMALS = {
+    "time_s": 4, "roll_deg": 4, "pitch_deg": 4, "heading_deg": 4, "mag_heading_deg": 4,
+    "roll_sigma_deg": 4, "pitch_sigma_deg": 4, "heading_sigma_deg": 4,
+    "gyro_bias_x_deg_s": 5, "gyro_bias_y_deg_s": 5, "gyro_bias_z_deg_s": 5,
+    "mag_bias_x_nT": 2, "mag_bias_y_nT": 2, "mag_bias_z_nT": 2,
+    "mag_nis": 4, "pitch_nis": 4, "roll_nis": 4,
+}  # fmt: skip
+
+
+def write_estimates(path, est: Estimates) -> None:
+    """Write :class:`~sahrs.estimator.Estimates` as CSV (atomic: no partial file on error)."""
+    deg = np.degrees
+    cols = {
+        "time_s": est.time_s,
+        "roll_deg": deg(est.roll),
+        "pitch_deg": deg(est.pitch),
+        "heading_deg": deg(est.heading) % 360.0,
+        "mag_heading_deg": deg(est.mag_heading) % 360.0,
+        "roll_sigma_deg": deg(est.roll_sigma),
+        "pitch_sigma_deg": deg(est.pitch_sigma),
+        "heading_sigma_deg": deg(est.heading_sigma),
+    }
+    for j, ax in enumerate("xyz"):
+        cols[f"gyro_bias_{ax}_deg_s"] = deg(est.gyro_bias_b[:, j])
+    for j, ax in enumerate("xyz"):
+        cols[f"mag_bias_{ax}_nT"] = np.asarray(est.mag_bias_b_nT[:, j], float)
+    cols["aligned"] = np.asarray(est.aligned, dtype=bool)
+    for g, name in enumerate(MEASUREMENTS):
+        cols[f"{name}_status"] = np.asarray(est.status[:, g], dtype=np.int64)
+    for g, name in enumerate(MEASUREMENTS):
+        cols[f"{name}_nis"] = np.asarray(est.nis[:, g], float)
+    write_table(path, cols, decimals=_DECIMALS)
+
+
+def read_estimates(path) -> Estimates:
+    """Read an estimates CSV written by :func:`write_estimates` (angles back to rad)."""
+    t = read_table(path, required=COLUMNS, name="estimates file")
+    rad = np.radians
+    n = t["time_s"].shape[0]
+    for name in ("aligned", "mag_status", "pitch_status", "roll_status"):
+        v = t[name]
+        if np.any(~np.isfinite(v)):
+            row = int(np.flatnonzero(~np.isfinite(v))[0])
+            raise InputError(f"estimates file {path}: {t.where(row, name)}: empty or not a number")
+    status = np.stack([t[f"{m}_status"] for m in MEASUREMENTS], axis=1)
+    if np.any((status < 0) | (status > 6) | (status != np.round(status))):
+        raise InputError(f"estimates file {path}: a status column holds a code outside 0..6")
+    roll, pitch = rad(t["roll_deg"]), rad(t["pitch_deg"])
+    heading = (rad(t["heading_deg"]) + np.pi) % (2 * np.pi) - np.pi
+    return Estimates(
+        time_s=np.asarray(t["time_s"], float),
+        roll=roll,
+        pitch=pitch,
+        heading=heading,
+        mag_heading=(rad(t["mag_heading_deg"]) + np.pi) % (2 * np.pi) - np.pi,
+        roll_sigma=rad(t["roll_sigma_deg"]),
+        pitch_sigma=rad(t["pitch_sigma_deg"]),
+        heading_sigma=rad(t["heading_sigma_deg"]),
+        C_bn=dcm_from_euler(roll, pitch, heading).reshape(n, 3, 3),
+        gyro_bias_b=rad(np.stack([t[f"gyro_bias_{a}_deg_s"] for a in "xyz"], axis=1)),
+        mag_bias_b_nT=np.stack([t[f"mag_bias_{a}_nT"] for a in "xyz"], axis=1),
+        aligned=t["aligned"] == 1.0,
+        status=status.astype(np.int8),
+        nis=np.stack([t[f"{m}_nis"] for m in MEASUREMENTS], axis=1),
+    )

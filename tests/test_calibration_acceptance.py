@@ -1,0 +1,180 @@
+"""Acceptance of the magnetic detector calibration (issue 5) on simulated flights.
+
+JSBSim calm flights with the ``uncalibrated`` detector preset. The detector
+installation (hard iron, scale, misalignment) is one unit per seed (``unit_seed``),
+so that a calibration learned on one flight can be used on the next. Flights are
+simulated once per module and shared by the tests.
+
+CI budget: the calibration figures use 10 seeds; the next-flight and ground-swing
+figures (which need a second 20-minute flight each) use ``N_NEXT`` seeds here. The
+full 10-seed run of every figure is ``python scripts/calibration_acceptance.py``
+(docs/calibration.md lists its output).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from conftest import deg, nT
+
+pytest.importorskip("jsbsim")
+
+from sahrs.calibration import Calibration, calibrate_inflight, ground_calibrate  # noqa: E402
+from sahrs.rotation import wrap_pi  # noqa: E402
+
+pytestmark = pytest.mark.acceptance
+
+SEEDS = tuple(range(10))
+N_NEXT = 4
+DURATION_S = 1200.0
+
+
+def _config(seed):
+    from sahrs.bench.sensors import SensorConfig
+
+    base = SensorConfig.preset("uncalibrated")
+    return dataclasses.replace(base, mag=dataclasses.replace(base.mag, unit_seed=1000 + seed))
+
+
+@pytest.fixture(scope="module")
+def flights():
+    from sahrs.bench import simulate
+
+    out = {}
+    for seed in SEEDS:
+        rec = simulate("calm", seed, duration_s=DURATION_S, sensors=_config(seed))
+        out[seed] = (rec, calibrate_inflight(rec))
+    return out
+
+
+@pytest.fixture(scope="module")
+def next_flights():
+    from sahrs.bench import simulate
+
+    return {seed: simulate("calm", seed + 500, duration_s=DURATION_S, sensors=_config(seed)) for seed in SEEDS[:N_NEXT]}
+
+
+def _rms(x):
+    return float(np.sqrt(np.nanmean(x**2)))
+
+
+def _heading_rms_deg(record, calibration, start_s=120.0):
+    from sahrs.estimator import run_batch
+
+    est = run_batch(record.sensors, calibration)
+    m = record.sensors.time_s >= record.sensors.time_s[0] + start_s
+    return _rms(wrap_pi(est.heading - record.truth.heading)[m]) / deg
+
+
+def test_calibrated_reading_within_100_nT_of_true_field(flights):
+    rows = []
+    for seed, (rec, res) in flights.items():
+        assert res.stored, (seed, res.reasons)
+        mag = rec.sensors.mag_b_nT
+        ok = np.all(np.isfinite(mag), axis=1)
+        true_b = rec.truth.field_b_nT[ok]
+        p_true = np.array(rec.meta["true_calibration"])
+        before = np.sqrt(np.mean(np.sum((mag[ok] - true_b) ** 2, axis=1)))
+        calib = res.calibration.apply(mag[ok])
+        # the calibration's own error: calibrated minus perfectly calibrated reading
+        cal_err = np.sqrt(np.mean(np.sum((calib - Calibration(p_true, np.eye(12)).apply(mag[ok])) ** 2, axis=1)))
+        # the calibrated reading against the true field (includes 30 nT/axis detector noise)
+        total = np.sqrt(np.mean(np.sum((calib - true_b) ** 2, axis=1)))
+        rows.append((seed, before, cal_err, total))
+        assert before > 1000 * nT
+        assert cal_err <= 100 * nT, rows[-1]
+        assert total <= 100 * nT + 30 * nT, rows[-1]  # noise floor: 30 nT per axis = 52 nT
+    print("\nseed  before  calibration-error  reading-vs-true (nT)")
+    for r in rows:
+        print(f"{r[0]:4d} {r[1]:7.0f} {r[2]:10.0f} {r[3]:10.0f}")
+
+
+def test_each_parameter_within_three_sigma(flights):
+    z = []
+    for seed, (rec, res) in flights.items():
+        p_true = np.array(rec.meta["true_calibration"])
+        sig = np.sqrt(np.diag(res.calibration.covariance))
+        z.append((res.calibration.params - p_true) / sig)
+    z = np.array(z)
+    assert np.all(np.abs(z) <= 3.0), np.abs(z).max(axis=0)
+    assert np.sqrt(np.mean(z**2)) > 0.2  # sigmas honest, not absurdly large
+
+
+def test_next_flight_with_stored_calibration_meets_calm_heading(flights, next_flights):
+    for seed, rec2 in next_flights.items():
+        stored = flights[seed][1].next_calibration
+        assert stored is not None
+        h = _heading_rms_deg(rec2, stored)
+        assert h <= 1.0, (seed, h)
+
+
+def test_estimate_is_independent_of_the_calibration_being_learned(flights, next_flights):
+    """The estimator of flight 2 uses flight 1's calibration; learning on flight 2
+    (from its INS) changes nothing in flight 2's estimate."""
+    from sahrs.data import FlightRecord, InsData
+    from sahrs.estimator import run_batch
+
+    seed = SEEDS[0]
+    stored = flights[seed][1].calibration
+    rec2 = next_flights[seed]
+    params_before = stored.params.copy()
+    est_a = run_batch(rec2.sensors, stored)
+    learning = calibrate_inflight(rec2, stored)  # what flight 2 learns, for flight 3
+    bad_ins = InsData(rec2.ins.roll, rec2.ins.pitch, rec2.ins.heading + 0.2, rec2.ins.valid)
+    calibrate_inflight(FlightRecord(rec2.sensors, bad_ins, rec2.truth, rec2.meta), stored)
+    est_b = run_batch(rec2.sensors, stored)
+    np.testing.assert_array_equal(stored.params, params_before)
+    np.testing.assert_array_equal(est_a.heading, est_b.heading)
+    assert learning.stored and not np.array_equal(learning.calibration.params, stored.params)
+
+
+def _cli(args):
+    from sahrs.cli.main import main
+
+    return main([str(a) for a in args])
+
+
+def test_bad_flights_refused_and_previous_file_stays(flights, tmp_path, capsys):
+    from sahrs.bench import simulate
+    from sahrs.bench.faults import apply_faults
+    from sahrs.io.calfile import save_calibration
+    from sahrs.io.record import write_record
+
+    seed = SEEDS[1]
+    rec, res = flights[seed]
+    cal = tmp_path / "cal.json"
+    save_calibration(cal, res.calibration)
+    original = cal.read_bytes()
+
+    short = simulate("calm", seed + 900, duration_s=180.0, sensors=_config(seed))
+    half = apply_faults(rec, [{"kind": "ins_invalid", "start_s": t0, "duration_s": 60.0} for t0 in range(30, 1200, 120)])
+    stuck = apply_faults(rec, [{"kind": "mag_stuck", "start_s": 400.0, "duration_s": 60.0}])
+    cases = {
+        "short": (short, "flight too short: 18"),
+        "ins_half": (half, "INS invalid 50% of the flight"),
+        "stuck": (stuck, "detector fault: reading stuck for 60"),
+    }
+    for name, (record, reason) in cases.items():
+        path = tmp_path / f"{name}.csv"
+        write_record(path, record)
+        capsys.readouterr()
+        code = _cli(["calibrate", path, "--out", cal])
+        out = capsys.readouterr().out
+        assert code == 3, (name, out)
+        assert "decision: NOT STORED" in out and reason in out, (name, out)
+        assert cal.read_bytes() == original, name
+    assert sorted(p.name for p in tmp_path.iterdir() if p.suffix == ".json" or ".json." in p.name) == ["cal.json"]
+
+
+def test_ground_calibration_then_first_flight(next_flights):
+    from sahrs.bench import simulate
+
+    for seed, rec2 in next_flights.items():
+        swing = simulate("ground-swing", seed, sensors=_config(seed))
+        res = ground_calibrate(swing)
+        assert res.stored, (seed, res.reasons)
+        assert res.residuals_after.rms_norm_nT < 0.5 * res.residuals_raw.rms_norm_nT
+        h = _heading_rms_deg(rec2, res.calibration)
+        assert h <= 3.0, (seed, h)
