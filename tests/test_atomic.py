@@ -16,7 +16,9 @@ def test_success_replaces_and_has_usual_mode(tmp_path):
         fh.write("new")
     assert target.read_text() == "new"
     mode = stat.S_IMODE(os.stat(target).st_mode)
-    assert mode & stat.S_IRGRP or os.umask(0o022) & 0o040  # group-readable unless umask forbids
+    umask = os.umask(0)
+    os.umask(umask)
+    assert mode == 0o666 & ~umask  # as open() would create it, not mkstemp's 0600
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.txt"]
 
 
