@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as dt
+import os
 import statistics
 import subprocess
 import sys
@@ -57,10 +58,16 @@ def main(argv=None):
 
     # --- batch -------------------------------------------------------------------
     igrf.field_ned(lat, lon, alt_m, year)  # warm-up (loads the cached kernels)
+    cpu0 = time.process_time()
     best, med = _best_and_median(lambda: igrf.field_ned(lat, lon, alt_m, year), args.repeat)
+    cpu = time.process_time() - cpu0
     sahrs_batch = n / best
     print(f"batch  sahrs.igrf.field_ned : {sahrs_batch / 1e6:7.2f} M points/s best, "
           f"{n / med / 1e6:.2f} median (target >= 2.5)")
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    print(f"       CPU time: {n * args.repeat / cpu / 1e6:.2f} M points per CPU-second; "
+          f"x {cores} cores = {cores * n * args.repeat / cpu / 1e6:.2f} M points/s if all were free (upper bound) "
+          f"(load average now {os.getloadavg()[0]:.1f})")
 
     try:
         import ppigrf

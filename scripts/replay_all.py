@@ -7,10 +7,11 @@ Usage::
 For each log it runs the configurations documented in docs/real-flights.md:
 
 * ``as recorded``: the sensors as the log has them (no substitutions), default settings;
-* ``assumed air data``: beta = 0 and (UAVs) alpha = 0 where the log records none, air
-  data valid above 8 m/s (the UAVs' envelope; the fighter default is 30 m/s);
-* the same with the raw magnetometer (``--mag-fit none``, robustness case) where the
-  log has one.
+* ``substitutes``: beta = 0 and (UAVs) alpha = 0 where the log records none, air data
+  valid above 8 m/s (the UAVs' envelope; the fighter default is 30 m/s), with the air
+  data at its own instants or held to every frame (as a 30 Hz bus delivers it);
+* the held configuration with the raw magnetometer (``--mag-fit none``, robustness
+  case) where the log has one.
 
 It prints one markdown table per configuration (rms / max / p95 of |error| in deg,
 |reference pitch| > 60 deg excluded) and the measurement usage, so that the figures in
@@ -34,10 +35,15 @@ LOGS = (
     ("onspeed-vac-decel-run.csv", "OnSpeed decel run"),
 )
 
+SUBSTITUTES = dict(assume_beta_zero=True, assume_alpha_zero=True, tas_min_m_s=8.0)
+
 CONFIGS = (
-    ("as recorded", dict()),
-    ("assumed air data", dict(assume_beta_zero=True, assume_alpha_zero=True, tas_min_m_s=8.0)),
-    ("assumed air data, raw magnetometer", dict(assume_beta_zero=True, assume_alpha_zero=True, tas_min_m_s=8.0, mag_fit="none")),
+    ("as recorded", {}),
+    ("substitutes, air data at its own instants", dict(SUBSTITUTES)),
+    ("substitutes, air data held (default substitute configuration)", dict(SUBSTITUTES, hold_air_data=True)),
+    ("substitutes, air data held, raw magnetometer", dict(SUBSTITUTES, hold_air_data=True, mag_fit="none")),
+    ("substitutes, air data held, in-flight start 40 s after the log start (PX4: after the launch)",
+     dict(SUBSTITUTES, hold_air_data=True, start_s=40.0), ("px4-fixedwing-2014",)),
 )
 
 
@@ -59,12 +65,14 @@ def main(argv=None) -> int:
     from sahrs.io.logs import read_log
 
     results = {}
-    for name, config in CONFIGS:
+    for name, config, *only in CONFIGS:
         print(f"\n### {name}\n")
         print("| log | frames counted | roll rms | roll max | roll p95 | pitch rms | pitch max | pitch p95 "
               "| heading rms | heading max | heading p95 | mag used | pitch used | roll used | run s |")
         print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
         for fname, label in LOGS:
+            if only and fname not in only[0]:
+                continue
             record = read_log(args.logs / fname)
             has_mag = record.meta.get("magnetometer") != "none"
             if config.get("mag_fit") == "none" and not has_mag:
@@ -86,7 +94,8 @@ def main(argv=None) -> int:
             print("| " + " | ".join(cells) + " |")
             if args.plots:
                 args.plots.mkdir(parents=True, exist_ok=True)
-                tag = name.replace(" ", "-").replace(",", "")
+                tag = "".join(c if c.isalnum() else "-" for c in name.split(" (")[0]).strip("-")
+                tag = "-".join(filter(None, tag.split("-")))
                 _plot(res, args.plots / f"{Path(fname).stem}-{tag}.png")
         print()
         for key, d in results.items():

@@ -154,7 +154,7 @@ def test_bad_flights_refused_and_previous_file_stays(flights, tmp_path, capsys):
     cases = {
         "short": (short, "flight too short: 18"),
         "ins_half": (half, "INS invalid 50% of the flight"),
-        "stuck": (stuck, "detector fault: reading stuck for 60"),
+        "stuck": (stuck, "detector fault: reading stuck for 59.9 s"),
     }
     for name, (record, reason) in cases.items():
         path = tmp_path / f"{name}.csv"

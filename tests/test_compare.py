@@ -106,3 +106,20 @@ def test_unknown_peer_is_a_user_error():
     rec = static_record(duration_s=5.0)
     with pytest.raises(InputError, match="unknown peer"):
         compare(rec, estimates=estimates_with(rec), peers=("kalman9000",))
+
+
+@pytest.mark.parametrize("peer", INSTALLED)
+def test_peer_tracks_a_yaw_rotation(peer):
+    """Gyro signs and frames in motion: a steady 3 deg/s yaw at 5 deg pitch, gravity exact."""
+    t = np.arange(0.0, 200.0, 1 / 30)
+    n = len(t)
+    pitch = np.full(n, math.radians(5.0))
+    heading = math.radians(20.0) + math.radians(3.0) * t
+    rate = math.radians(3.0)
+    gyro = np.c_[-rate * np.sin(pitch), np.zeros(n), rate * np.cos(pitch)]  # body rates of a pure heading rate
+    lf = np.tile([-math.sin(pitch[0]), 0.0, math.cos(pitch[0])], (n, 1))
+    rec = kinematic_record(np.zeros(n), pitch, heading, gyro, lf, t)
+    est = run_peer(peer, rec.sensors)
+    late = t > 60.0
+    err = rotation_angle(dcm_from_euler(np.zeros(n), pitch, heading)[late], est.C_bn[late])
+    assert err.max() < 0.5 * deg, f"{peer}: {math.degrees(err.max()):.2f} deg"

@@ -32,10 +32,12 @@ def test_level_swing_identifies_nine_combinations_flight_twelve():
     assert flight.rank == 12
 
 
-def test_ground_transform_maps_heading_misalignment():
+def test_ground_transform_maps_horizontal_scale():
     T = ground_transform()
     x = T @ np.array([1.0, 2.0, 3.0, 0.01])
-    assert x[6] == 0.01 and x[9] == -0.01 and np.count_nonzero(x) == 5
+    assert x[3] == 0.01 and x[4] == 0.01 and np.count_nonzero(x) == 5
+    T9 = ground_transform(9)
+    assert T9.shape == (12, 9) and np.all(T9[[5, 7, 8]] == 0)
 
 
 @pytest.fixture(scope="module")
@@ -55,8 +57,9 @@ def test_swing_estimates_the_four_within_three_sigma(swings):
         sig = np.sqrt(np.diag(c.covariance))
         z = (c.params - p) / sig
         assert np.all(np.abs(z) < 3.5), z
-        delta_true = (p[6] - p[9]) / 2
-        assert abs(c.params[6] - delta_true) < 3 * res.checks["heading_misalignment_sigma_deg"] * deg
+        s_true = (p[3] + p[4]) / 2
+        s_sig = res.checks["sigma_estimated"][3]
+        assert abs(c.params[3] - s_true) < 3 * s_sig
         # level: the horizontal residual falls from thousands to the 2nd-harmonic terms left
         assert res.residuals_after.rms_norm_nT < 0.3 * res.residuals_raw.rms_norm_nT
 
@@ -103,17 +106,33 @@ def test_ins_invalid_refused():
     assert any(r.startswith("INS invalid 50% of the swing") for r in res.reasons), res.reasons
 
 
-def test_unsurveyed_site_has_larger_misalignment_sigma():
-    rec, p = synth_swing(10)
-    surveyed = ground_calibrate(rec, field_n_nT=F_N)
-    from sahrs.calibration.ground import GroundSettings
+def test_unsurveyed_site_has_larger_sigma():
+    """Against IGRF the site anomaly aliases into the horizontal block: a_E / H into the
+    heading misalignment (which the 4-DOF choice therefore leaves out), a_N / H into the
+    horizontal scale."""
+    from sahrs.calibration import GroundSettings
 
-    # same data judged as against IGRF (site anomaly unknown): sigma grows by ~anomaly/H
-    igrf_like = ground_calibrate(rec, GroundSettings(surveyed_field_sigma_nT=300.0), field_n_nT=F_N)
+    rec, p = synth_swing(10)
+    surveyed = ground_calibrate(rec, GroundSettings(dof=9), field_n_nT=F_N)
+    igrf_like = ground_calibrate(rec, GroundSettings(dof=9, surveyed_field_sigma_nT=300.0), field_n_nT=F_N)
     a = surveyed.checks["heading_misalignment_sigma_deg"]
     b = igrf_like.checks["heading_misalignment_sigma_deg"]
     assert b > 3 * a
-    assert 0.8 * deg < b * deg < 1.5 * deg  # 300 nT / 15500 nT = 1.1 deg
+    assert 0.8 < b < 1.5  # deg: 300 nT / 15500 nT = 1.1 deg
+    # and the 4-DOF scale sigma grows the same way (300 / 15500 = 0.019)
+    s4 = ground_calibrate(rec, GroundSettings(surveyed_field_sigma_nT=300.0), field_n_nT=F_N).checks["sigma_estimated"][3]
+    assert 0.012 < s4 < 0.03
+
+
+def test_nine_dof_swing(rng):
+    from sahrs.calibration import GroundSettings
+
+    rec, p = synth_swing(11)
+    res = ground_calibrate(rec, GroundSettings(dof=9), field_n_nT=F_N)
+    assert res.stored, res.reasons
+    sig = np.sqrt(np.diag(res.calibration.covariance))
+    assert np.all(np.abs(res.calibration.params - p) < 3.5 * sig)
+    assert res.residuals_after.rms_norm_nT < 100 * nT
 
 
 def test_ellipsoid_fit_on_full_sphere(rng):

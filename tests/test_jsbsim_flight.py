@@ -110,6 +110,22 @@ def test_trajectory_shapes_and_sampling(calm_piece):
     assert abs(math.degrees(tr.lat[0]) - 58.4) < 1e-9 and abs(math.degrees(tr.lon[0]) - 15.6) < 1e-9
 
 
+def test_meta_is_json_and_names_the_maneuvers(hard_piece):
+    import json
+
+    meta = json.loads(json.dumps(hard_piece.meta))
+    names = [m["name"] for m in meta["maneuvers"]]
+    assert names[:3] == ["Cruise", "Setup", "HardTurn"]
+    assert set(meta["ranges"]) == {"all", "calm", "hard"}
+    assert meta["ranges"]["hard"]["nz_g"][1] > 6.0
+
+
+def test_other_frame_rate():
+    tr = jf.fly("calm", 1, duration_s=20.0, frame_rate_hz=50.0)
+    assert len(tr) == 1001 and tr.meta["integration_hz"] == pytest.approx(150.0)
+    assert attitude_drift(tr, tr.omega_nb_b).max() < 1e-4 * deg
+
+
 def test_same_seed_same_flight_other_seed_other_flight(calm_piece):
     again = jf.fly("calm", 3, duration_s=40.0)
     np.testing.assert_array_equal(again.roll, calm_piece.roll)
@@ -308,7 +324,7 @@ def test_calm_scenario(seed):
     assert r["alt_m"][1] - r["alt_m"][0] > 400.0  # climbs and descents
     assert 0.7 < r["nz_g"][0] and r["nz_g"][1] < 1.3
     assert r["beta_deg"] < 1.0  # coordinated
-    assert attitude_drift(tr, tr.omega_nb_b).max() < 0.001 * deg
+    assert attitude_drift(tr, tr.omega_nb_b).max() < 3e-4 * deg  # measured ~9e-5 deg
 
 
 @pytest.mark.acceptance
@@ -322,13 +338,13 @@ def test_hard_scenario(seed):
     assert 6.0 < h["nz_g"][1] < 7.6  # 4-7 g turns
     assert h["bank_deg"] > 170.0  # rolls and inverted flight
     assert h["pitch_deg"][1] > 80.0 and h["pitch_deg"][0] < -80.0  # loop through +-90
-    assert h["alpha_deg"][1] > 14.0  # high-alpha pull to the FCS limiter
+    assert h["alpha_deg"][1] > 20.0  # high-alpha pull beyond the FCS limiter (~17 deg)
     assert tr.meta["ranges"]["all"]["alt_m"][0] > 2000.0  # altitude margin
     # ends with at least 2 minutes of calm flight
     last_hard = np.nonzero(tr.segment == "hard")[0][-1]
     assert tr.time_s[-1] - tr.time_s[last_hard] >= 120.0
     assert tr.meta["ranges"]["calm"]["bank_deg"] < 31.0
-    assert attitude_drift(tr, tr.omega_nb_b).max() < 0.02 * deg
+    assert attitude_drift(tr, tr.omega_nb_b).max() < 0.01 * deg  # measured ~0.003 deg
     res = eom_residual(tr, tr.omega_ib_b)
     assert np.all(np.sqrt((res**2).mean(axis=0)) < 0.05)
 
@@ -343,7 +359,7 @@ def test_mixed_scenario():
     assert switches >= 3  # calm and hard alternate
     assert tr.meta["ranges"]["hard"]["nz_g"][1] > 4.0
     assert tr.meta["ranges"]["all"]["alt_m"][0] > 2000.0
-    assert attitude_drift(tr, tr.omega_nb_b).max() < 0.02 * deg
+    assert attitude_drift(tr, tr.omega_nb_b).max() < 0.01 * deg
 
 
 @pytest.mark.acceptance
@@ -352,4 +368,4 @@ def test_long_scenario():
     assert tr.time_s[-1] >= 3600.0
     assert set(tr.segment) == {"calm"}
     assert tr.meta["ranges"]["all"]["bank_deg"] <= 31.0
-    assert attitude_drift(tr, tr.omega_nb_b).max() < 0.002 * deg
+    assert attitude_drift(tr, tr.omega_nb_b).max() < 4e-4 * deg  # measured ~1e-4 deg

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from sahrs.cli.main import main
+from sahrs.errors import InputError
 from sahrs.io import logs
 
 LOGS = {
@@ -74,20 +75,156 @@ def test_unrecognized_file_and_bad_options(capsys, tmp_path, flightlogs):
 
 # --------------------------------------------------------------------------- end to end
 
+# The substitutes that let the estimator form the air-data pitch and load-factor roll on
+# these logs (docs/real-flights.md, "Replay configurations"): beta = 0, alpha = 0 where
+# not recorded, air data valid above 8 m/s (UAV envelope), latest air data every frame.
+SUBSTITUTES = dict(assume_beta_zero=True, assume_alpha_zero=True, tas_min_m_s=8.0, hold_air_data=True)
+
 
 @functools.lru_cache(maxsize=None)
-def _replay(path: str, **kw):
+def _replay(path: str, substitutes: bool = False, mag_fit: str = "sphere", start_s: float = 0.0):
     from sahrs.cli.replay import replay
 
-    return replay(logs.read_log(path), **kw)
+    kw = dict(SUBSTITUTES) if substitutes else {}
+    return replay(logs.read_log(path), mag_fit=mag_fit, start_s=start_s, **kw)
 
 
-def test_replay_as_recorded_reports_what_it_could_use(flightlogs):
-    """Faithful replay: no alpha/beta -> no air-data pitch or load-factor roll is formed."""
+@pytest.mark.parametrize("fmt", list(LOGS))
+def test_replay_as_recorded_forms_no_air_data_measurement_without_alpha_beta(flightlogs, fmt):
+    """Faithful replay: no alpha or no beta -> no air-data pitch or load-factor roll is used."""
     est = _estimator()
-    res = _replay(str(flightlogs / LOGS["ardupilot-mat"]))
-    assert res.frames == len(res.estimates.time_s)
+    res = _replay(str(flightlogs / LOGS[fmt]))
+    assert res.frames == len(res.estimates.time_s) == len(res.record)
+    assert set(res.usage) == set(est.MEASUREMENTS)
     for group in ("pitch", "roll"):
         assert res.usage[group].get("used", 0) == 0
-    assert any("angle of attack" in n for n in res.notes)
-    assert set(res.usage) == set(est.MEASUREMENTS)
+        assert sum(res.usage[group].values()) == res.frames
+    assert any("cannot be formed" in n for n in res.notes)
+    # never a counted frame without an estimate
+    assert np.all(np.isfinite(res.error_series[res.counted]))
+
+
+def test_replay_arduplane_with_substitutes(flightlogs):
+    """ArduPlane, 320 s of flight with aerobatics, sphere-fitted magnetometer.
+
+    Measured (docs/real-flights.md): rms roll 6.3, pitch 5.2, heading 19.5 deg. Bounds
+    ~1.5x: the reference is ArduPilot's DCM (a few deg), alpha = 0 biases the air-data
+    pitch by the real alpha (several deg in pull-ups), and at the dip of -69 deg every
+    degree of tilt error moves the magnetic heading by up to tan(69) = 2.6 deg.
+    """
+    _estimator()
+    res = _replay(str(flightlogs / LOGS["ardupilot-mat"]), True)
+    e = res.errors
+    assert res.counted.sum() > 9000  # the whole flight, from the take-off (~255 s)
+    assert e["roll"].rms_deg < 10 and e["pitch"].rms_deg < 8 and e["heading"].rms_deg < 30
+    assert e["roll"].p95_deg < 18 and e["pitch"].p95_deg < 16
+    # all three measurement groups were used
+    for group in ("mag", "pitch", "roll"):
+        assert res.usage[group].get("used", 0) > 1000
+    # a gross failure would show: errors of the size of the attitude itself
+    ref_rms = np.sqrt(np.mean(res.record.ins.roll[res.counted] ** 2)) / (np.pi / 180)
+    assert ref_rms > 4 * e["roll"].rms_deg
+
+
+def test_replay_onspeed_with_substitutes(flightlogs):
+    """OnSpeed stall run: measured alpha, beta = 0, no magnetometer; VN-300 reference.
+
+    Measured: rms roll 2.0, pitch 3.8 deg (max 10 deg at the stall break, where the
+    coordinated-flight and constant-alpha assumptions fail). Heading not observable.
+    """
+    _estimator()
+    res = _replay(str(flightlogs / LOGS["onspeed-csv"]), True)
+    e = res.errors
+    assert e["heading"] is None and any("not observable" in n for n in res.notes)
+    assert res.counted.sum() > 800
+    assert e["roll"].rms_deg < 4 and e["pitch"].rms_deg < 6
+    assert e["roll"].max_deg < 12 and e["pitch"].max_deg < 16
+
+
+def test_replay_px4_with_substitutes_runs_and_reports(flightlogs):
+    """PX4: poorly calibrated, launch-disturbed magnetometer (robustness case).
+
+    The replay completes, estimates stay finite after initialization and the
+    disturbance test rejects magnetic samples. The accuracy is checked separately.
+    """
+    _estimator()
+    res = _replay(str(flightlogs / LOGS["px4-text"]), True)
+    est = res.estimates
+    started = np.isfinite(est.roll)
+    assert started.sum() > 3000
+    assert np.all(np.isfinite(np.asarray(est.heading)[started]))
+    assert res.usage["mag"].get("disturbance", 0) > 0
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="estimator: PX4 initialization during the launch (mag disturbed) leaves a 13 deg/s yaw-rate "
+    "bias and ~8000 nT residual magnetic bias; see docs/real-flights.md",
+)
+def test_replay_px4_accuracy(flightlogs):
+    """What a healthy estimator should reach on the PX4 flight: rms roll and pitch < 10 deg."""
+    _estimator()
+    res = _replay(str(flightlogs / LOGS["px4-text"]), True)
+    assert res.errors["roll"].rms_deg < 10 and res.errors["pitch"].rms_deg < 10
+
+
+def test_replay_px4_in_flight_start_after_the_launch(flightlogs):
+    """PX4 with the estimator switched on at 40 s, after the magnetically disturbed launch.
+
+    Measured: rms roll 4.6, pitch 7.4 (mean -5.6: alpha = 0 puts the real angle of
+    attack into the pitch), heading 13.9 deg against a reference whose own heading
+    drifts by several deg/s from its gyros. Bounds ~1.5x. The raw magnetometer
+    (no sphere fit) is worse: the fit is what makes the magnetic vector usable here.
+    """
+    _estimator()
+    res = _replay(str(flightlogs / LOGS["px4-text"]), True, "sphere", 40.0)
+    e = res.errors
+    assert res.counted.sum() > 2800
+    assert e["roll"].rms_deg < 7 and e["pitch"].rms_deg < 11 and e["heading"].rms_deg < 21
+    assert res.usage["mag"]["used"] > 2000
+    raw = _replay(str(flightlogs / LOGS["px4-text"]), True, "none", 40.0)
+    assert raw.usage["mag"].get("disturbance", 0) > 2 * res.usage["mag"].get("disturbance", 0)
+    with pytest.raises(InputError, match="beyond the end"):
+        _replay(str(flightlogs / LOGS["px4-text"]), True, "sphere", 400.0)
+
+
+def test_cli_errors_after_reading(capsys, flightlogs, tmp_path):
+    """User errors found after the log is read: still one line, exit 2, no output file."""
+    _estimator()
+    px4 = str(flightlogs / LOGS["px4-text"])
+    out = tmp_path / "est.csv"
+    code, _, err = run_cli(capsys, "replay", px4, "--mag-fit", "ellipsoid", "--out", str(out))
+    assert code == 2 and "ill-conditioned" in err and err.count("\n") == 1
+    code, _, err = run_cli(capsys, "replay", px4, "--start-s", "1000", "--out", str(out))
+    assert code == 2 and "beyond the end of the log" in err and err.count("\n") == 1
+    code, _, err = run_cli(capsys, "replay", px4, "--tas-min-m-s", "-1")
+    assert code == 2 and "--tas-min-m-s" in err
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_cli_outputs_and_json(capsys, tmp_path, flightlogs):
+    _estimator()
+    from sahrs.io.estimates import read_estimates
+    from sahrs.io.record import read_record
+
+    log = str(flightlogs / LOGS["onspeed-csv"])
+    est_path, rec_path, png = tmp_path / "est.csv", tmp_path / "flight.csv", tmp_path / "replay.png"
+    code, out, err = run_cli(
+        capsys, "replay", log, "--assume-beta-zero", "--tas-min-m-s", "8", "--hold-air-data",
+        "--out", str(est_path), "--record-out", str(rec_path), "--json", "--plot", str(png),
+    )  # fmt: skip
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["format"] == "onspeed-csv" and d["errors_deg"]["heading"] is None
+    assert d["errors_deg"]["roll"]["rms_deg"] < 4
+    est = read_estimates(est_path)
+    assert len(est.time_s) == d["frames"]
+    rec = read_record(rec_path)
+    assert len(rec) == d["frames"] and rec.ins is not None
+    # the record holds the log as recorded: measured alpha, no substituted beta
+    assert np.all(rec.sensors.alpha[np.isfinite(rec.sensors.alpha)] > 0)
+    assert np.all(np.isnan(rec.sensors.beta))
+    assert png.stat().st_size > 10_000
+    # the table form names the three axes and the measurement groups
+    code, out, _ = run_cli(capsys, "replay", log, "--assume-beta-zero", "--tas-min-m-s", "8")
+    assert code == 0 and "roll" in out and "heading" in out and "measurements" in out

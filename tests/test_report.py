@@ -120,3 +120,11 @@ def test_report_renders_in_headless_chromium(report_dir, tmp_path):
     green = np.all(np.abs(img - np.array([0x2A, 0x9D, 0x45]) / 255.0) < 0.06, axis=-1)
     assert green.sum() > 200
     Path(tmp_path / "profile").exists()
+
+
+def test_status_bins_show_rejections_over_no_sample():
+    from sahrs.evaluation.plots import status_bins
+
+    st = np.array([[1, 0], [1, 1], [0, 1], [1, 3], [1, 1], [1, 1]])
+    assert status_bins(st, 3).tolist() == [[1, 0], [0, 3], [1, 1]]
+    assert status_bins(st, 100).shape == (6, 2)

@@ -72,21 +72,18 @@ def rk2_step(C, wa, wb, dt, out):
 
 @njit(cache=True)
 def orthonormalize_inplace(C):
-    """``C <- C - C (C^T C - I) / 2`` in place (first-order nearest rotation)."""
-    E = np.empty((3, 3))
+    """``C <- C - C (C^T C - I) / 2`` in place (first-order nearest rotation), no allocation."""
+    e00 = C[0, 0] * C[0, 0] + C[1, 0] * C[1, 0] + C[2, 0] * C[2, 0] - 1.0
+    e11 = C[0, 1] * C[0, 1] + C[1, 1] * C[1, 1] + C[2, 1] * C[2, 1] - 1.0
+    e22 = C[0, 2] * C[0, 2] + C[1, 2] * C[1, 2] + C[2, 2] * C[2, 2] - 1.0
+    e01 = C[0, 0] * C[0, 1] + C[1, 0] * C[1, 1] + C[2, 0] * C[2, 1]
+    e02 = C[0, 0] * C[0, 2] + C[1, 0] * C[1, 2] + C[2, 0] * C[2, 2]
+    e12 = C[0, 1] * C[0, 2] + C[1, 1] * C[1, 2] + C[2, 1] * C[2, 2]
     for i in range(3):
-        for j in range(3):
-            s = 0.0
-            for k in range(3):
-                s += C[k, i] * C[k, j]
-            E[i, j] = s - (1.0 if i == j else 0.0)
-    D = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            D[i, j] = C[i, 0] * E[0, j] + C[i, 1] * E[1, j] + C[i, 2] * E[2, j]
-    for i in range(3):
-        for j in range(3):
-            C[i, j] -= 0.5 * D[i, j]
+        c0, c1, c2 = C[i, 0], C[i, 1], C[i, 2]
+        C[i, 0] = c0 - 0.5 * (c0 * e00 + c1 * e01 + c2 * e02)
+        C[i, 1] = c1 - 0.5 * (c0 * e01 + c1 * e11 + c2 * e12)
+        C[i, 2] = c2 - 0.5 * (c0 * e02 + c1 * e12 + c2 * e22)
 
 
 @njit(cache=True)

@@ -10,10 +10,11 @@ around it (see ``docs/bench-jsbsim.md``):
   (aileron rolls, loops);
 * vertical: load factor at the centre of gravity by a PI loop on the stick, the load
   factor demand coming from altitude / vertical-speed hold (``nz = (1 + hddot/g) /
-  (cos phi cos theta)``), from a maneuver (loops, hard turns) or a direct stick (the
-  high-alpha pull);
-* directional: sideslip trimmed to zero with the rudder (feed-forward that cancels the
-  yaw damper's steady turn-rate term, plus PI on beta) so that turns are coordinated;
+  (cos phi cos theta)``) or from a maneuver (loops, hard turns); for the high-alpha
+  pull, angle of attack held on the elevator with the FCS bypassed
+  (``fcs/fbw-override``), beyond its ~17 deg alpha limiter;
+* directional: the FCS yaw damper (no washout) is cancelled by the flight loop and
+  replaced by a washed-out one plus PI on sideslip, so that turns are coordinated;
 * speed: PI on true airspeed through a rate-limited throttle (the afterburner makes
   thrust step with throttle).
 
@@ -95,6 +96,9 @@ class Commands:
     #: this value on ``fcs/yaw-trim-cmd-norm`` (see ``docs/bench-jsbsim.md``).
     rudder: float = 0.0
     throttle: float = 0.5
+    #: Bypass the FCS pitch and roll channels (``fcs/fbw-override``): the stick and
+    #: aileron commands go straight to the surfaces (high-alpha pull only).
+    fbw_override: bool = False
 
 
 class Autopilot:
@@ -107,8 +111,10 @@ class Autopilot:
         or ``"rate"`` (roll rate :attr:`roll_rate_cmd`).
     ``vertical``
         ``"alt"`` (altitude :attr:`alt_cmd`, vertical speed limited to :attr:`vs_max`),
-        ``"vs"`` (vertical speed :attr:`vs_cmd`), ``"nz"`` (load factor :attr:`nz_cmd`) or
-        ``"stick"`` (elevator command :attr:`stick_cmd` straight to the FCS).
+        ``"vs"`` (vertical speed :attr:`vs_cmd`), ``"nz"`` (load factor :attr:`nz_cmd`),
+        ``"stick"`` (elevator command :attr:`stick_cmd` straight to the FCS) or
+        ``"alpha"`` (angle of attack :attr:`alpha_cmd` with the FCS bypassed: beyond its
+        ~17 deg limiter; roll then also commands the ailerons directly).
     ``speed``
         ``"tas"`` (true airspeed :attr:`tas_cmd`) or ``"throttle"`` (:attr:`throttle_cmd`).
     """
@@ -131,6 +137,8 @@ class Autopilot:
         self.nz_max = 2.5
         self.nz_min = -0.5
         self.stick_cmd = 0.0
+        self.alpha_cmd = 0.0
+        self._alpha_int = 0.0
         self.speed = "tas"
         self.tas_cmd = 0.0
         self.throttle_cmd = throttle_trim
@@ -156,7 +164,12 @@ class Autopilot:
             p_cmd = _clip(2.0 * _wrap(self.bank_cmd - st.roll), -self.roll_rate_max, self.roll_rate_max)
         else:
             p_cmd = self.roll_rate_cmd
-        cmd.aileron = _clip(ROLL_RATE_GAIN * p_cmd, -1.0, 1.0)
+        direct = self.vertical == "alpha"
+        cmd.fbw_override = direct
+        if direct:  # surfaces directly: feed-forward plus the FCS's proportional rate gain
+            cmd.aileron = _clip(ROLL_RATE_GAIN * p_cmd + 0.95 * (p_cmd - st.p), -1.0, 1.0)
+        else:
+            cmd.aileron = _clip(ROLL_RATE_GAIN * p_cmd, -1.0, 1.0)
 
         # vertical: load-factor demand, then PI on the stick
         cphi_ct = math.cos(st.roll) * math.cos(st.pitch)
@@ -173,6 +186,12 @@ class Autopilot:
         if self.vertical == "stick":
             cmd.elevator = _clip(self.stick_cmd, -1.0, 0.44)
             self._elev_int = cmd.elevator
+        elif direct:
+            # angle of attack on the elevator itself: PI plus pitch-rate damping
+            err = self.alpha_cmd - st.alpha
+            self._alpha_int = _clip(self._alpha_int + err * dt, -0.5, 0.5)
+            cmd.elevator = _clip(-(2.0 * err + 1.5 * self._alpha_int) + 1.0 * st.q, -1.0, 0.44)
+            self._elev_int = 0.0
         else:
             sched = self.qbar_ref / max(st.qbar_pa, 2000.0)
             err = nz_cmd - st.nz
@@ -347,7 +366,6 @@ class HardTurn(Maneuver):
         ap.vertical = "nz"
         ap.nz_min, ap.nz_max = -1.0, 9.0
         ap.speed, ap.tas_cmd, ap.throttle_rate, ap.throttle_max = "tas", st.tas, 0.5, 1.0
-        self.phase = "roll-in"
         self.n_now = 1.0
 
     def step(self, ap, st):
@@ -390,13 +408,12 @@ class AileronRoll(Maneuver):
         ap.vertical, ap.nz_cmd = "nz", 1.0
         ap.nz_min, ap.nz_max = -2.0, 3.0
         ap.speed, ap.throttle_cmd, ap.throttle_rate = "throttle", 0.9, 0.5
-        self.t0 = st.t
 
     def step(self, ap, st):
         self.rolled += st.p * ap.dt
         if self.phase == "roll":
-            # pull slightly before the roll so it does not end nose-low
             ap.nz_cmd = 1.0
+            # hand over to bank hold 40 deg before the full turn: it stops the roll level
             if abs(self.rolled) >= TWO_PI - math.radians(40.0):
                 self.phase = "stop"
                 ap.lateral, ap.bank_cmd, ap.roll_rate_max = "bank", 0.0, abs(self.rate)
@@ -421,7 +438,6 @@ class Loop(Maneuver):
         ap.nz_min, ap.nz_max = -1.0, 9.0
         ap.speed, ap.tas_cmd, ap.throttle_rate, ap.throttle_max = "tas", st.tas, 0.5, 1.0
         self.n_now = 1.0
-        self.alt0 = st.alt_m
 
     def step(self, ap, st):
         # with no roll or yaw, the flight path turns at the pitch rate
@@ -480,14 +496,20 @@ class SplitS(Maneuver):
 
 
 class HighAlphaPull(Maneuver):
-    """Slow down, then full aft stick for ``hold_s``: alpha up to the FCS limiter."""
+    """Slow down, then pull to ``alpha`` (beyond the FCS limiter) for ``hold_s``, recover.
+
+    The FCS limits alpha to about 17 deg; for the pull the autopilot bypasses it
+    (``fcs/fbw-override``) and holds the angle of attack on the elevator, with roll rate
+    held at zero on the ailerons. The pull ends after ``hold_s`` or at 60 deg pitch;
+    alpha is then brought back below 10 deg before the FCS is re-engaged.
+    """
 
     label = "hard"
 
-    def __init__(self, entry_tas, hold_s, stick, alt_m):
+    def __init__(self, entry_tas, hold_s, alpha, alt_m):
         self.entry_tas = entry_tas
         self.hold_s = hold_s
-        self.stick = stick
+        self.alpha = alpha
         self.alt_m = alt_m
         self.max_time_s = 150.0
 
@@ -504,13 +526,23 @@ class HighAlphaPull(Maneuver):
             ap.bank_cmd = ap.heading_to_bank(st, self.heading, math.radians(20.0))
             if st.tas <= self.entry_tas:
                 self.phase = "pull"
-                self.t_pull = st.t
-                ap.vertical, ap.stick_cmd = "stick", self.stick
+                self.t_pull = None
+                ap.vertical, ap.alpha_cmd, ap._alpha_int = "alpha", st.alpha, 0.0
                 ap.throttle_cmd = 1.0
                 ap.lateral, ap.roll_rate_cmd = "rate", 0.0
             return False
         if self.phase == "pull":
-            if st.t - self.t_pull >= self.hold_s or st.pitch > math.radians(60.0):
+            # ramp alpha up at 10 deg/s, hold it
+            ap.alpha_cmd = min(self.alpha, ap.alpha_cmd + math.radians(10.0) * ap.dt)
+            if self.t_pull is None and st.alpha > self.alpha - math.radians(1.0):
+                self.t_pull = st.t
+            held = self.t_pull is not None and st.t - self.t_pull >= self.hold_s
+            if held or st.pitch > math.radians(60.0):
+                self.phase = "unload"
+            return False
+        if self.phase == "unload":
+            ap.alpha_cmd = max(math.radians(2.0), ap.alpha_cmd - math.radians(20.0) * ap.dt)
+            if st.alpha < math.radians(10.0):
                 self.phase = "recover"
                 ap.vertical, ap.nz_cmd = "nz", 0.5
                 ap.nz_min, ap.nz_max = -1.0, 4.0

@@ -37,6 +37,11 @@ to ~2 g and several degrees of sideslip in rolls). The flights use a copy of the
 installed ``f16.xml``, made at run time in a temporary directory, with that gain
 (``fcs/flaperon-mix-rad``) set to 0; nothing else is changed and nothing is written
 outside the temporary directory.
+
+Flight control: the model's FCS stays in the loop, except that the flight loop cancels
+its yaw damper's input (it has no washout and would hold rudder against every turn)
+and sets the autopilot's rudder on ``fcs/yaw-trim-cmd-norm``, and that the high-alpha
+pull bypasses the FCS (``fcs/fbw-override``) to go beyond its ~17 deg alpha limiter.
 """
 
 from __future__ import annotations
@@ -56,7 +61,7 @@ from sahrs.bench.trajectory import Trajectory
 from sahrs.errors import InputError
 from sahrs.rotation import dcm_from_euler, wrap_pi
 
-__all__ = ["fly", "SCENARIOS", "DEFAULT_DURATION_S", "FLAPERON_FIX"]
+__all__ = ["fly", "achieved_ranges", "transport_rate_n", "SCENARIOS", "DEFAULT_DURATION_S", "FLAPERON_FIX"]
 
 #: Scenario names and their default durations (s); ``hard`` ends when its plan does.
 SCENARIOS = ("calm", "hard", "mixed", "long")
@@ -67,6 +72,7 @@ FT = 0.3048
 G0 = 9.80665
 G0_FPS2 = G0 / FT
 KTS = 1852.0 / 3600.0
+PSF = 47.880259  # Pa per lbf/ft^2
 # WGS84 (JSBSim's default planet)
 WGS84_A = 6378137.0
 WGS84_E2 = 6.69437999014e-3
@@ -303,7 +309,8 @@ def _hard_block(rng, which=("turns", "rolls", "loop", "splits", "alpha")):
         elif w == "alpha":
             alt = float(rng.uniform(5000.0, 6000.0))
             plan.append(ap_mod.Setup(alt, float(rng.uniform(160.0, 175.0)), alt_tol=150.0))
-            plan.append(ap_mod.HighAlphaPull(float(rng.uniform(125.0, 140.0)), float(rng.uniform(3.0, 5.0)), -1.0, alt))
+            plan.append(ap_mod.HighAlphaPull(float(rng.uniform(125.0, 140.0)), float(rng.uniform(2.0, 4.0)),
+                                             math.radians(float(rng.uniform(22.0, 28.0))), alt))
         else:  # pragma: no cover - internal
             raise ValueError(w)
     # back to calm conditions before the next calm segment (still part of the hard block)
@@ -502,9 +509,9 @@ def _run(jsbsim, scenario, seed, plan, duration, dt, substeps, frame_rate_hz,
     fdm["atmosphere/randomseed"] = seed % (2**31 - 1)
 
     throttle_trim = fdm["fcs/throttle-cmd-norm"]
-    elevator_trim = fdm["fcs/elevator-cmd-norm"] + fdm["fcs/pitch-trim-cmd-norm"]
-    pitch_trim = fdm["fcs/pitch-trim-cmd-norm"]
-    ap = ap_mod.Autopilot(dt, throttle_trim, elevator_trim - pitch_trim, fdm["aero/qbar-psf"] * 47.880259)
+    # the trim sets fcs/pitch-trim-cmd-norm (kept); the autopilot's stick starts from
+    # the trimmed fcs/elevator-cmd-norm
+    ap = ap_mod.Autopilot(dt, throttle_trim, fdm["fcs/elevator-cmd-norm"], fdm["aero/qbar-psf"] * PSF)
 
     state_props = [p for _, p, _ in _STATE]
     state_scale = [s for _, _, s in _STATE]
@@ -527,26 +534,32 @@ def _run(jsbsim, scenario, seed, plan, duration, dt, substeps, frame_rate_hz,
     hold = ap_mod.Cruise(1e9, None, alt0, tas0)  # after the plan: level flight
     last_report = -1.0
 
+    i_roll, i_pitch, i_heading = _IDX["roll"], _IDX["pitch"], _IDX["heading"]
+    i_p, i_q, i_r = _IDX["p"], _IDX["q"], _IDX["r"]
+    i_alt, i_tas, i_alpha, i_beta, i_hdot = (_IDX[k] for k in ("alt", "tas", "alpha", "beta", "hdot"))
+
     def pull_state(t):
+        """Autopilot's view of the latest recorded state."""
         base = len(states) - n_state
         st.t = t
-        st.roll = states[base]
-        st.pitch = states[base + 1]
-        st.heading = states[base + 2]
-        st.p = states[base + 3]
-        st.q = states[base + 4]
-        st.r = states[base + 5]
-        st.alt_m = states[base + 11]
-        st.tas = states[base + 15]
-        st.alpha = states[base + 16]
-        st.beta = states[base + 17]
-        st.hdot = states[base + 18]
-        st.qbar_pa = fdm["aero/qbar-psf"] * 47.880259
+        st.roll = states[base + i_roll]
+        st.pitch = states[base + i_pitch]
+        st.heading = states[base + i_heading]
+        st.p = states[base + i_p]
+        st.q = states[base + i_q]
+        st.r = states[base + i_r]
+        st.alt_m = states[base + i_alt]
+        st.tas = states[base + i_tas]
+        st.alpha = states[base + i_alpha]
+        st.beta = states[base + i_beta]
+        st.hdot = states[base + i_hdot]
+        st.qbar_pa = fdm["aero/qbar-psf"] * PSF
 
     st.nz = 1.0
     pull_state(0.0)
     t0_man = 0.0
     done = False
+    fbw = False
     cmd_now = ap.cmd
     while True:
         t = step * dt
@@ -603,6 +616,12 @@ def _run(jsbsim, scenario, seed, plan, duration, dt, substeps, frame_rate_hz,
         if not done:
             done = current.step(ap, st)
         cmd = ap.update(st)
+        if cmd.fbw_override != fbw:
+            fbw = cmd.fbw_override
+            fdm["fcs/fbw-override"] = 1.0 if fbw else 0.0
+            if not fbw:  # re-engage the FCS without the wind-up of its integrators
+                fdm["fcs/g-load-pid/initial-integrator-value"] = 0.0
+                fdm["fcs/roll-rate-pid/initial-integrator-value"] = 0.0
         fdm["fcs/aileron-cmd-norm"] = cmd.aileron
         fdm["fcs/elevator-cmd-norm"] = cmd.elevator
         # cancel the FCS yaw damper's input (no washout) and set the rudder directly

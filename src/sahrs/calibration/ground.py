@@ -1,21 +1,31 @@
-"""4-DOF ground calibration from a compass swing, before first flight (paper §5).
+"""Ground calibration from a compass swing, before first flight (paper §5).
 
 The aircraft stands level and is turned through headings; the INS (or a surveyed
 compass rose) gives the attitude. From such a swing the stacked Jacobian of the
-twelve-parameter model has rank 9 (docs/calibration.md, "Why four"). We estimate the
-four that dominate the heading error and stay robust::
+twelve-parameter model has rank 9, not 12 (docs/calibration.md, "Why four"): with
+the vertical field constant in body axes, x6, x8 and x9 (the z-column of M times D)
+are indistinguishable from the biases x3, x1, x2.
 
-    theta = (x1, x2, x3, delta)      x = T theta,  x7 = delta, x10 = -delta
+The paper's ground calibration has four degrees of freedom. Ours, chosen by the
+observability and conditioning analysis of docs/calibration.md::
 
-the three hard-iron biases and the heading misalignment ``delta`` (a rotation of the
-detector about body z, rad). The other eight stay zero; their prior uncertainty, the
-unknown crustal anomaly at the site and the INS attitude error are carried into the
-stored 12x12 covariance by linear propagation ("consider" covariance), so that the
-first flight's in-flight filter and the estimator see honest sigmas.
+    theta = (x1, x2, x3, s)      x = T theta,  x4 = x5 = s
 
-The estimate is robust least squares (iteratively reweighted: samples with
-residuals beyond ``outlier_k`` robust sigmas are rejected, as the chi-square gate of
-the in-flight filter does) with the same storage rule and file as in flight.
+the three hard-iron biases (which absorb the aliased z-column terms at level) and
+the horizontal isotropic scale ``s``. The heading misalignment (the antisymmetric
+part of the horizontal block) is *not* chosen: against IGRF it is aliased with the
+east component of the unknown site anomaly (``a_E / H`` ~ 1 deg) and with the INS
+heading error, so a swing determines it no better than its prior; see the docs for
+the figures. ``GroundSettings(dof=9)`` estimates all nine identifiable parameters
+(our extension beyond the paper).
+
+Parameters not estimated stay zero; their prior uncertainty, the site anomaly and the
+INS attitude error are carried into the stored 12x12 covariance by linear propagation
+("consider" covariance), so that the sigmas stay honest.
+
+The estimate is robust least squares (samples with residuals beyond ``outlier_k``
+robust sigmas are rejected, as the chi-square gate of the in-flight filter does),
+with the same checks and the same file as in flight.
 """
 
 from __future__ import annotations
@@ -29,7 +39,6 @@ from sahrs.calibration.inflight import (
     CalibrationSettings,
     Excitation,
     _date_str,
-    _longest_run_s,
     detector_faults,
     plausibility_problems,
 )
@@ -40,64 +49,61 @@ from sahrs.rotation import dcm_from_euler, euler_from_dcm
 
 __all__ = ["GroundSettings", "ground_calibrate", "ground_transform", "GROUND_DOF", "GROUND_DOF_9"]
 
-GROUND_DOF = ("x1_bias_x", "x2_bias_y", "x3_bias_z", "heading_misalignment")
-# The extended ground calibration: all nine combinations a level swing identifies
-# (x6, x8, x9 are aliased with x3, x1, x2 through the constant vertical field).
+GROUND_DOF = ("x1_bias_x", "x2_bias_y", "x3_bias_z", "horizontal_scale")
+"""The four ground degrees of freedom (paper §5): theta = (x1, x2, x3, s), x4 = x5 = s."""
 GROUND_DOF_9 = ("x1_bias_x", "x2_bias_y", "x3_bias_z", "x4_scale_x", "x5_scale_y", "x7_M_xy", "x10_M_yx",
                 "x11_M_zx", "x12_M_zy")
+"""The extended ground calibration: all nine parameters a level swing identifies."""
 _IDX_9 = (0, 1, 2, 3, 4, 6, 9, 10, 11)
 _DEG = np.pi / 180.0
 
 
 def ground_transform(dof: int = 4) -> np.ndarray:
-    """T (12, dof): the twelve parameters from the ground degrees of freedom.
-
-    ``dof=4`` (paper): x1, x2, x3 and the heading misalignment delta (x7 = delta,
-    x10 = -delta). ``dof=9``: the nine parameters of :data:`GROUND_DOF_9`.
-    """
+    """T (12, dof): the twelve parameters from the ground degrees of freedom, x = T theta."""
+    T = np.zeros((N_PARAMS, dof))
     if dof == 9:
-        T = np.zeros((N_PARAMS, 9))
         for j, k in enumerate(_IDX_9):
             T[k, j] = 1.0
         return T
     if dof != 4:
         raise ValueError(f"ground calibration has 4 or 9 degrees of freedom, not {dof}")
-    T = np.zeros((N_PARAMS, 4))
     T[0, 0] = T[1, 1] = T[2, 2] = 1.0
-    T[6, 3] = 1.0  # x7 = M[0, 1] = delta
-    T[9, 3] = -1.0  # x10 = M[1, 0] = -delta
+    T[3, 3] = T[4, 3] = 1.0  # x4 = x5 = s
     return T
 
 
-def _complement(dof: int = 4) -> np.ndarray:
-    """U (12, 12 - dof): the parameters not estimated, so that x = T theta + U c."""
+def _complement(dof: int, s) -> tuple[np.ndarray, np.ndarray]:
+    """U (12, 12 - dof) and the prior covariance of c, so that x = T theta + U c."""
     if dof == 9:
         U = np.zeros((N_PARAMS, 3))
-        for j, k in enumerate((5, 7, 8)):
+        for j, k in enumerate((5, 7, 8)):  # x6, x8, x9
             U[k, j] = 1.0
-        return U
+        return U, np.diag([s.prior_scale_sigma**2, s.prior_misalign_sigma**2, s.prior_misalign_sigma**2])
     U = np.zeros((N_PARAMS, 8))
-    for j, k in enumerate((3, 4, 5, 7, 8, 10, 11)):
-        U[k, j] = 1.0
-    U[6, 7] = U[9, 7] = 1.0  # symmetric part (x7 + x10) / 2
-    return U
+    U[3, 0], U[4, 0] = 1.0, -1.0  # anisotropic horizontal scale: x4 = s + c, x5 = s - c
+    for j, k in enumerate((5, 6, 7, 8, 9, 10, 11)):
+        U[k, 1 + j] = 1.0
+    var = np.r_[s.prior_scale_sigma**2 / 2.0, s.prior_scale_sigma**2, np.full(6, s.prior_misalign_sigma**2)]
+    return U, np.diag(var)
 
 
 @dataclass(frozen=True)
 class GroundSettings:
     """Ground-calibration tuning and checks (defaults in docs/calibration.md).
 
-    ``prior_scale_sigma``, ``prior_misalign_sigma``: uncertainty of the eight
+    ``dof``: 4 (paper; x1, x2, x3, horizontal scale) or 9 (all a level swing
+    identifies). ``prior_scale_sigma``, ``prior_misalign_sigma``: uncertainty of the
     parameters not estimated (uncalibrated detector). ``sensor_noise_nT``;
-    ``site_anomaly_sigma_nT``: unknown local anomaly when the reference is IGRF (use
-    ``surveyed_field_sigma_nT`` when a surveyed field is given); ``ins_heading_sigma_deg``,
+    ``site_anomaly_sigma_nT``: unknown local anomaly when the reference is IGRF
+    (``surveyed_field_sigma_nT`` when a surveyed field is given); ``ins_heading_sigma_deg``,
     ``ins_tilt_sigma_deg``: constant INS (or compass-rose) attitude errors.
     Checks: ``min_duration_s``, ``heading_sectors``/``min_heading_sectors``/
     ``min_sector_dwell_s``, ``max_tilt_deg`` (level ground), ``outlier_k``,
-    ``max_rejected_fraction``, ``max_bias_sigma_nT``, ``max_misalign_sigma_deg``,
-    ``max_ins_invalid_fraction``.
+    ``max_rejected_fraction``, ``max_bias_sigma_nT`` and ``max_matrix_sigma`` (bounds
+    on what the swing determines), ``max_ins_invalid_fraction``.
     """
 
+    dof: int = 4
     prior_scale_sigma: float = 0.03
     prior_misalign_sigma: float = 0.02
     sensor_noise_nT: float = 50.0
@@ -113,9 +119,8 @@ class GroundSettings:
     outlier_k: float = 5.0
     max_rejected_fraction: float = 0.05
     max_bias_sigma_nT: float = 600.0
-    max_misalign_sigma_deg: float = 2.0
+    max_matrix_sigma: float = 0.03
     max_ins_invalid_fraction: float = 0.2
-    dof: int = 4
 
     def __post_init__(self):
         if self.dof not in (4, 9):
@@ -200,7 +205,7 @@ def ground_calibrate(
     x = T @ theta
 
     # covariance: white noise + constant site anomaly + INS attitude errors + the
-    # eight parameters not estimated (consider covariance), propagated linearly.
+    # parameters not estimated (consider covariance), propagated linearly.
     cov = np.full((N_PARAMS, N_PARAMS), np.nan)
     cov_theta = np.full((dof, dof), np.nan)
     if n_use >= 10:
@@ -223,12 +228,7 @@ def ground_calibrate(
             d = (_reference_b(dcm_from_euler(*ang), f_u) - ref_b[use]) / eps
             g = G @ (-d.reshape(-1))
             cov_theta += (sig * _DEG) ** 2 * np.outer(g, g)
-        U = _complement(dof)
-        if dof == 4:
-            Sc = np.diag(np.r_[np.full(3, s.prior_scale_sigma**2), np.full(4, s.prior_misalign_sigma**2),
-                               s.prior_misalign_sigma**2 / 2.0])
-        else:
-            Sc = np.diag([s.prior_scale_sigma**2, s.prior_misalign_sigma**2, s.prior_misalign_sigma**2])
+        U, Sc = _complement(dof, s)
         HU = (H[use] @ U).reshape(-1, U.shape[1])
         Bc = T @ (G @ HU) - U  # x_hat - x = Bc c + T (G e)
         cov = Bc @ Sc @ Bc.T + T @ cov_theta @ T.T
@@ -286,16 +286,19 @@ def ground_calibrate(
     checks["sigma_estimated"] = sig_theta.tolist()
     Cd = T @ cov_theta @ T.T if np.all(np.isfinite(cov_theta)) else np.full((N_PARAMS, N_PARAMS), np.inf)
     sig_det = np.sqrt(np.clip(np.diag(Cd), 0, None))
-    sig_delta = float(np.sqrt(max((Cd[6, 6] + Cd[9, 9] - 2 * Cd[6, 9]) / 4.0, 0.0))) if np.all(np.isfinite(Cd)) else np.inf
-    delta = float((x[6] - x[9]) / 2.0)
-    checks["heading_misalignment_sigma_deg"] = sig_delta / _DEG
+    if dof == 9:  # heading misalignment (antisymmetric part of the horizontal block)
+        sig_delta = float(np.sqrt(max((Cd[6, 6] + Cd[9, 9] - 2 * Cd[6, 9]) / 4.0, 0.0))) if np.all(np.isfinite(Cd)) else np.inf
+        checks["heading_misalignment_deg"] = float((x[6] - x[9]) / 2.0) / _DEG
+        checks["heading_misalignment_sigma_deg"] = sig_delta / _DEG
     loose = [
         f"{PARAM_NAMES[k]} {sig_det[k]:.3g} nT > {s.max_bias_sigma_nT:g} nT"
         for k in range(3)
         if not sig_det[k] <= s.max_bias_sigma_nT
     ]
-    if not sig_delta <= s.max_misalign_sigma_deg * _DEG:
-        loose.append(f"heading_misalignment {sig_delta / _DEG:.2f} deg > {s.max_misalign_sigma_deg:g} deg")
+    names = GROUND_DOF if dof == 4 else GROUND_DOF_9
+    for k in range(3, dof):
+        if not sig_theta[k] <= s.max_matrix_sigma:
+            loose.append(f"{names[k]} {sig_theta[k]:.3g} > {s.max_matrix_sigma:g}")
     if loose:
         reasons.append("parameters not determined well enough (sigma above bound): " + ", ".join(loose))
     reasons.extend(plausibility_problems(x, plausibility))
@@ -310,7 +313,7 @@ def ground_calibrate(
     }
     provenance = {
         "method": (
-            "ground swing, 4-DOF least squares (x1, x2, x3, heading misalignment; paper section 5)"
+            "ground swing, 4-DOF least squares (x1, x2, x3, horizontal scale; paper section 5)"
             if dof == 4
             else "ground swing, extended 9-DOF least squares (all a level swing identifies)"
         ),
@@ -321,7 +324,7 @@ def ground_calibrate(
         "samples_used": n_use,
         "status_counts": status_counts,
         "reference": "surveyed field" if field_n_nT is not None else "IGRF",
-        "heading_misalignment_deg": delta / _DEG,
+        "dof": dof,
         "estimated": list(GROUND_DOF if dof == 4 else GROUND_DOF_9),
         "estimated_sigma": [float(v) for v in sig_theta],
         "residuals_raw": res_raw.to_dict(),

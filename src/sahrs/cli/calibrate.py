@@ -29,7 +29,7 @@ def register(subparsers) -> None:
             "Calibrate the magnetic detector (paper section 5). In flight: the 12-state Kalman "
             "filter against the INS attitude and IGRF; the result is stored only if the storage "
             "rule accepts the flight, and is meant for the NEXT flight. With --ground: a 4-DOF "
-            "least-squares fit (hard iron x1-x3 and heading misalignment) from a compass swing. "
+            "least-squares fit (hard iron x1-x3 and the horizontal scale; --dof 9: all nine a level swing identifies) from a compass swing. "
             "Exit status 0 stored, 3 refused (the existing file stays), 2 user error."
         ),
     )
@@ -37,6 +37,11 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, help="calibration file to write (JSON); an existing one is kept as <out>.prev")
     p.add_argument("--previous", help="calibration in use (default: --out if it exists)")
     p.add_argument("--ground", action="store_true", help="the record is a ground swing: 4-DOF ground calibration")
+    p.add_argument(
+        "--dof", type=int, choices=(4, 9), default=4,
+        help="ground calibration degrees of freedom: 4 (paper: x1-x3 and horizontal scale) or 9 "
+        "(all a level swing identifies)",
+    )
     p.add_argument("--date", help="flight date YYYY-MM-DD when the record has no decimal_year column")
     p.add_argument(
         "--field-ned", nargs=3, type=float, metavar=("N_NT", "E_NT", "D_NT"),
@@ -83,8 +88,10 @@ def handler(args) -> int:
     name = args.name or Path(args.record).name
     field = np.asarray(args.field_ned, float) if args.field_ned else None
     if args.ground:
-        result = ground_calibrate(record, field_n_nT=field, previous=previous, swing=name)
-        title = "ground calibration (4 DOF: x1, x2, x3, heading misalignment)"
+        from sahrs.calibration import GroundSettings
+
+        result = ground_calibrate(record, GroundSettings(dof=args.dof), field_n_nT=field, previous=previous, swing=name)
+        title = f"ground calibration ({args.dof} degrees of freedom)"
     else:
         result = calibrate_inflight(record, previous, field_n_nT=field, flight=name)
         title = "in-flight calibration (12-state Kalman filter)"
@@ -99,8 +106,11 @@ def handler(args) -> int:
     for k in range(12):
         w(_fmt_param(k, cal.params[k], sig[k]) + "\n")
     if args.ground:
-        d = cal.provenance.get("heading_misalignment_deg", 0.0)
-        w(f"  heading misalignment {d:+.2f} deg +- {result.checks.get('heading_misalignment_sigma_deg', float('nan')):.2f} deg\n")
+        est = ", ".join(cal.provenance.get("estimated", ()))
+        w(f"  estimated on the ground: {est}; the others stay 0 (their prior is in the covariance)\n")
+        if "heading_misalignment_deg" in result.checks:
+            w(f"  heading misalignment {result.checks['heading_misalignment_deg']:+.2f} deg "
+              f"+- {result.checks['heading_misalignment_sigma_deg']:.2f} deg\n")
     ref = "surveyed field" if field is not None else "IGRF"
     w(f"residuals against {ref} in body axes (samples used):\n")
     w(_fmt_res("before (raw)", result.residuals_raw) + "\n")

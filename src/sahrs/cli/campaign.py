@@ -19,7 +19,8 @@ def register(subparsers) -> None:
             "every run meets the paper's requirements, 1 if not, 2 on a user error."
         ),
     )
-    p.add_argument("--scenario", default="hard", help="calm, hard, mixed or long (default hard)")
+    p.add_argument("--scenario", default="hard",
+                   help="JSBSim: calm, hard, mixed, long; kinematic: level, turn, climb, roll, tour ... (default hard)")
     p.add_argument("--runs", type=int, default=10, help="number of seeds (default 10)")
     p.add_argument("--seed0", type=int, default=0, help="first seed (default 0)")
     p.add_argument("--workers", type=int, default=None, help="local processes (default: number of CPUs)")
@@ -39,10 +40,8 @@ def handler(args) -> int:
     from sahrs.errors import InputError
     from sahrs.evaluation.campaign import run_campaign
 
-    try:
-        from sahrs.bench.jsbsim_flight import SCENARIOS
-    except ImportError:  # pragma: no cover - bench always ships
-        SCENARIOS = ("calm", "hard", "mixed", "long")
+    from sahrs.bench.simulate import SCENARIOS
+
     if args.scenario not in SCENARIOS:
         raise InputError(f"unknown scenario {args.scenario!r}; choose one of {', '.join(SCENARIOS)}")
     cal = None

@@ -39,6 +39,7 @@ def register(subparsers) -> None:
     p.add_argument("--peers", default=None, metavar="LIST", help=f"comma-separated subset of {','.join(PEERS)}")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--report", default=None, metavar="DIR", help="also write an HTML report with the comparison")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=handler)
 
 
@@ -61,7 +62,7 @@ def handler(args) -> int:
 
         est = read_estimates(args.estimates)
     cmp = compare(record, calibration=cal, estimates=est, peers=parse_peers(args.peers),
-                  reference_kind=args.reference_kind, skip_s=args.skip, progress=not args.json)
+                  reference_kind=args.reference_kind, skip_s=args.skip, progress=not (args.json or args.no_progress))
     if args.json:
         print(json.dumps(cmp.to_dict(), indent=2))
     else:

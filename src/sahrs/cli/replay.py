@@ -139,7 +139,8 @@ class ReplayResult:
     def format_table(self) -> str:
         d = self.to_dict()
         lines = [
-            f"sahrs replay: {self.source} ({self.format}), {self.frames} frames, {d['duration_s']:.1f} s, date {d['date']}",
+            f"sahrs replay: {self.source} ({self.format}), {self.frames} frames, "
+            f"{d['duration_s']:.1f} s, date {d['date']}",
             f"reference: {d['reference']}",
             f"magnetometer: {self._cal_text()}",
             f"errors vs reference over {d['counted_frames']} frames"
@@ -206,6 +207,7 @@ def replay(
     assume_alpha_zero: bool = False,
     tas_min_m_s: float | None = None,
     hold_air_data: bool = False,
+    start_s: float = 0.0,
 ) -> ReplayResult:
     """Replay one flight record (from :mod:`sahrs.io.logs`) through the estimator.
 
@@ -235,6 +237,10 @@ def replay(
         bus carries) instead of only at the air-data instants. The estimator's averaging
         blocks need a sample in at least ``block_min_fraction`` of their frames, which
         10 Hz air data (ArduPlane) never reaches at 30 Hz frames.
+    start_s : float
+        Switch the estimator on this many seconds after the log start (an in-flight
+        start): earlier frames are not given to it at all (unlike ``skip_s``, which only
+        leaves them out of the statistics).
     skip_s : float
         Frames in the first ``skip_s`` seconds are not counted (start-up).
 
@@ -249,9 +255,14 @@ def replay(
         raise InputError(f"--mag-fit must be one of {', '.join(MAG_FITS)}, got {mag_fit!r}")
     if record.ins is None:
         raise InputError("the record has no reference attitude (ins columns) to compare against")
+    notes = []
+    if start_s:
+        if not (math.isfinite(start_s) and start_s > 0):
+            raise InputError(f"--start-s must be >= 0, got {start_s}")
+        record = _from_time(record, start_s)
+        notes.append(f"estimator switched on {start_s:g} s after the log start")
     s = record.sensors
     have_mag = bool(np.any(np.all(np.isfinite(s.mag_b_nT), axis=1)))
-    notes = []
     if hold_air_data:
         s = _hold_air_data(s)
         notes.append("air data held between samples (latest value every frame, as a 30 Hz bus delivers it)")
@@ -306,9 +317,13 @@ def replay(
         )
     if np.any(started):
         t_init = float(s.time_s[np.argmax(started)] - s.time_s[0])
-        notes.append(f"estimator initialized {t_init:.1f} s after the log start")
+        notes.append(f"estimator initialized {t_init:.1f} s after it was switched on")
     if np.any(aligned):
-        notes.append(f"aligned (pitch, roll and magnetic measurements all used) from {float(s.time_s[np.argmax(aligned)] - s.time_s[0]):.1f} s; aligned in {np.count_nonzero(aligned)} frames")
+        t_al = float(s.time_s[np.argmax(aligned)] - s.time_s[0])
+        notes.append(
+            f"aligned (pitch, roll and magnetic measurements all used) from {t_al:.1f} s; "
+            f"in {np.count_nonzero(aligned)} frames"
+        )
     else:
         notes.append("the estimator never declared itself aligned")
     status = np.asarray(est.status)
@@ -331,6 +346,30 @@ def replay(
         usage=usage,
         notes=tuple(notes),
     )
+
+
+def _from_time(record, start_s: float):
+    """The record without its first ``start_s`` seconds (sensors and reference)."""
+    import dataclasses
+
+    from sahrs.errors import InputError
+
+    s = record.sensors
+    keep = s.time_s >= s.time_s[0] + start_s
+    if np.count_nonzero(keep) < 2:
+        raise InputError(f"--start-s {start_s:g} is beyond the end of the log ({s.time_s[-1] - s.time_s[0]:.1f} s)")
+
+    def cut(obj):
+        return dataclasses.replace(
+            obj,
+            **{
+                f.name: getattr(obj, f.name)[keep]
+                for f in dataclasses.fields(obj)
+                if isinstance(getattr(obj, f.name), np.ndarray) and getattr(obj, f.name).shape[:1] == keep.shape
+            },
+        )
+
+    return dataclasses.replace(record, sensors=cut(s), ins=cut(record.ins))
 
 
 def _hold_air_data(s):
@@ -382,7 +421,9 @@ def register(subparsers) -> None:
         ),
     )
     p.add_argument("log", help="log file or PX4 folder")
-    p.add_argument("--format", dest="fmt", choices=("ardupilot-mat", "px4-text", "onspeed-csv"), default=None,
+    from sahrs.io.logs import FORMATS
+
+    p.add_argument("--format", dest="fmt", choices=FORMATS, default=None,
                    help="log kind (auto-detected by default)")
     p.add_argument("--out", default=None, help="write the estimates CSV here")
     p.add_argument("--record-out", default=None, help="write the converted sahrs flight record CSV here")
@@ -392,7 +433,9 @@ def register(subparsers) -> None:
     p.add_argument("--calibration", default=None, help="use this stored calibration file instead of a fit")
     p.add_argument("--settings", default=None, help="estimator settings file (JSON); defaults otherwise")
     p.add_argument("--max-pitch-deg", type=float, default=60.0, help="leave out |reference pitch| above this")
-    p.add_argument("--skip-s", type=float, default=0.0, help="leave out the first seconds (start-up)")
+    p.add_argument("--skip-s", type=float, default=0.0, help="leave out the first seconds from the statistics")
+    p.add_argument("--start-s", type=float, default=0.0,
+                   help="switch the estimator on this many seconds after the log start (in-flight start)")
     p.add_argument("--assume-beta-zero", action="store_true",
                    help="substitute beta = 0 where the log records no sideslip (coordinated flight)")
     p.add_argument("--assume-alpha-zero", action="store_true",
@@ -442,6 +485,7 @@ def handler(args) -> int:
         assume_alpha_zero=args.assume_alpha_zero,
         tas_min_m_s=args.tas_min_m_s,
         hold_air_data=args.hold_air_data,
+        start_s=args.start_s,
     )
     if args.record_out:
         from sahrs.io.record import write_record
@@ -487,10 +531,15 @@ def _plot(result: ReplayResult, path) -> None:
     axes[0].legend(loc="upper right", fontsize=8)
     e = np.where(result.counted[:, None], np.degrees(result.error_series), np.nan)
     for i, name in enumerate(("roll", "pitch", "heading")):
-        axes[3].plot(t, e[:, i], lw=0.8, label=name)
+        if result.errors[name] is not None:  # heading: not observable without a magnetometer
+            axes[3].plot(t, e[:, i], lw=0.8, label=name)
     axes[3].set_ylabel("error (deg)")
     axes[3].set_xlabel("time since log start (s)")
-    axes[3].legend(loc="upper right", fontsize=8)
+    if not result.counted.any():
+        axes[3].text(0.5, 0.5, "no estimate (the estimator did not initialize)", transform=axes[3].transAxes,
+                     ha="center", va="center")
+    else:
+        axes[3].legend(loc="upper right", fontsize=8)
     fig.suptitle(f"sahrs replay: {result.source}", fontsize=10)
     fig.tight_layout()
     with atomic_write(path, "wb") as fh:

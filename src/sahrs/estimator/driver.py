@@ -10,6 +10,7 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -92,9 +93,8 @@ class Estimates:
         return int(self.time_s.shape[0])
 
 
-@dataclass(frozen=True)
-class FrameEstimate:
-    """One frame of :class:`Estimates` (scalars; ``C_bn`` (3, 3), vectors (3,))."""
+class FrameEstimate(NamedTuple):
+    """One frame of :class:`Estimates` (scalars; ``C_bn`` (3, 3), vectors (3,)); immutable."""
 
     time_s: float
     roll: float
@@ -322,7 +322,7 @@ def run_batch(
     status = np.empty((n, 3), dtype=np.int8)
     nis = np.empty((n, 3))
     state = ekf.new_state()
-    ekf.run_frames(inp, settings.to_params(), _cal_vector(calibration), state, out, C_out, status, nis)
+    ekf.run_frames(inp, settings.to_params(), _cal_vector(calibration), state, out, C_out, status, nis, ekf.new_work())
     return _estimates(inp[:, ekf.IN_T], out, C_out, status, nis)
 
 
@@ -358,6 +358,13 @@ class Estimator:
         self._nis = np.empty((1, 3))
         self._due = np.zeros(1, dtype=np.bool_)
         self._points = np.full((1, 4), np.nan)
+        self._row = self._inp[0]
+        self._work = ekf.new_work()
+        self._t_view = self._inp[0, ekf.IN_T : ekf.IN_T + 1]
+        self._alt_view = self._inp[0, ekf.IN_ALT : ekf.IN_ALT + 1]
+        self._pos = np.full((3, 1), np.nan)
+        assert (ekf.IN_GYRO, ekf.IN_MAG, ekf.IN_TAS, ekf.IN_NF, ekf.IN_FIELD, ekf.O_GYRO_BIAS, ekf.O_MAG_BIAS,
+                ekf.O_ALIGNED) == (1, 4, 7, 12, 15, 7, 10, 13)  # the literal indices of step()
         self._last_t = -np.inf
 
     def step(
@@ -379,43 +386,39 @@ class Estimator:
         t = float(time_s)
         if not (t > self._last_t):
             raise InputError(f"time {t} s does not increase (last frame at {self._last_t} s)")
-        row = self._inp[0]
-        row[ekf.IN_T] = t
-        row[ekf.IN_GYRO : ekf.IN_GYRO + 3] = gyro_b
-        row[ekf.IN_MAG : ekf.IN_MAG + 3] = np.nan if mag_b_nT is None else mag_b_nT
-        row[ekf.IN_TAS] = tas_m_s
-        row[ekf.IN_ALPHA] = alpha
-        row[ekf.IN_BETA] = beta
-        row[ekf.IN_ALT] = baro_alt_m
-        row[ekf.IN_ALT_RATE] = baro_alt_rate_m_s
-        row[ekf.IN_NF : ekf.IN_NF + 3] = np.nan if load_factor_b is None else load_factor_b
+        row = self._row
+        row[0] = t
+        row[1:4] = gyro_b
+        row[4:7] = np.nan if mag_b_nT is None else mag_b_nT
+        row[7] = tas_m_s
+        row[8] = alpha
+        row[9] = beta
+        row[10] = baro_alt_m
+        row[11] = baro_alt_rate_m_s
+        row[12:15] = np.nan if load_factor_b is None else load_factor_b
         if self._fixed_field is not None:
-            row[ekf.IN_FIELD : ekf.IN_FIELD + 3] = self._fixed_field
+            row[15:18] = self._fixed_field
         else:
+            pos = self._pos
+            pos[0, 0] = lat
+            pos[1, 0] = lon
+            pos[2, 0] = decimal_year
             _igrf_schedule(
-                row[ekf.IN_T : ekf.IN_T + 1], np.array([lat], float), np.array([lon], float),
-                row[ekf.IN_ALT : ekf.IN_ALT + 1], np.array([decimal_year], float), self._sched,
+                self._t_view, pos[0], pos[1], self._alt_view, pos[2], self._sched,
                 self.settings.igrf_interval_s, self.settings.igrf_distance_m, self._due, self._points,
             )  # fmt: skip
             if self._due[0]:
                 self._field = _field_at(self._points[0])
-            row[ekf.IN_FIELD : ekf.IN_FIELD + 3] = self._field
-        ekf.run_frames(self._inp, self._prm, self._cal, self._state, self._out, self._C, self._status, self._nis)
+            row[15:18] = self._field
+        out = np.empty((ekf.N_OUT, 1))
+        C = np.empty((1, 9))
+        status = np.empty((1, 3), dtype=np.int8)
+        nis = np.empty((1, 3))
+        ekf.run_frames(self._inp, self._prm, self._cal, self._state, out, C, status, nis, self._work)
         self._last_t = t
-        o = self._out[:, 0]
+        o = out[:, 0]
+        v = o.tolist()
         return FrameEstimate(
-            time_s=t,
-            roll=float(o[ekf.O_ROLL]),
-            pitch=float(o[ekf.O_PITCH]),
-            heading=float(o[ekf.O_HEADING]),
-            mag_heading=float(o[ekf.O_MAG_HEADING]),
-            roll_sigma=float(o[ekf.O_ROLL_SIGMA]),
-            pitch_sigma=float(o[ekf.O_PITCH_SIGMA]),
-            heading_sigma=float(o[ekf.O_HEADING_SIGMA]),
-            C_bn=self._C[0].reshape(3, 3).copy(),
-            gyro_bias_b=o[ekf.O_GYRO_BIAS : ekf.O_GYRO_BIAS + 3].copy(),
-            mag_bias_b_nT=o[ekf.O_MAG_BIAS : ekf.O_MAG_BIAS + 3].copy(),
-            aligned=bool(o[ekf.O_ALIGNED] == 1.0),
-            status=self._status[0].copy(),
-            nis=self._nis[0].copy(),
-        )
+            t, v[0], v[1], v[2], v[3], v[4], v[5], v[6], C.reshape(3, 3), o[7:10], o[10:13], v[13] == 1.0,
+            status[0], nis[0],
+        )  # fmt: skip

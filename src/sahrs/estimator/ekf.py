@@ -118,7 +118,17 @@ B_ST = 5
 B_IN = 6  # 9 input sums: tas, alpha, beta, hdot, ny, nz, p, q, r
 B_X = 15  # 6 sums of XCUM
 B_SIZE = 21
-N_STATE = S_BLOCK + 2 * B_SIZE
+S_PRE = S_BLOCK + 2 * B_SIZE  # pre-alignment gyro-bias estimation from the magnetic vector
+PRE_T0 = 0  # window start (NaN: not running)
+PRE_N = 1  # 9: normal matrix sum A^T A (3 x 3)
+PRE_RHS = 10  # 3: sum A^T d
+PRE_S = 13  # 3: integral of b dt
+PRE_D = 16  # 3: integral of omega_m x b dt
+PRE_B0 = 19  # 3: first magnetic sample of the window
+PRE_COUNT = 22
+PRE_LAST_T = 23
+PRE_SIZE = 24
+N_STATE = S_PRE + PRE_SIZE
 
 # parameters
 _PI = {name: i for i, name in enumerate(PARAM_NAMES)}
@@ -166,6 +176,15 @@ P_INIT_TILT = _PI["init_tilt_sigma"]
 P_INIT_HEADING = _PI["init_heading_sigma"]
 P_INIT_RATE_MAX = _PI["init_rate_max"]
 P_INIT_ITER = _PI["init_iterations"]
+P_PREALIGN = _PI["prealign"]
+
+
+N_WORK = 377
+
+
+def new_work() -> np.ndarray:
+    """The work buffer of :func:`run_frames` (allocate once, reuse across calls)."""
+    return np.zeros(N_WORK)
 
 
 def new_state() -> np.ndarray:
@@ -178,6 +197,7 @@ def new_state() -> np.ndarray:
     S[S_DIPREJ] = np.nan
     S[S_BLOCK + B_T0] = np.nan
     S[S_BLOCK + B_SIZE + B_T0] = np.nan
+    S[S_PRE + PRE_T0] = np.nan
     return S
 
 
@@ -481,7 +501,7 @@ def _mag_R(prm, cal, bcal, infl, R3):
 
 
 @njit(cache=True)
-def _align_about_field(C, b, f, phi_m, theta_m, tas, alpha, beta, hdot, drate, prm, Ct):
+def _align_about_field(C, b, f, phi_m, theta_m, tas, alpha, beta, hdot, drate, prm, Ct, b_sig2):
     """Global search of the provisional attitude: all attitudes that map the measured field
     direction onto the IGRF direction form a one-parameter family (rotation by lambda about
     the field); pick the lambda whose Euler angles best match the air-data pitch and the
@@ -509,7 +529,7 @@ def _align_about_field(C, b, f, phi_m, theta_m, tas, alpha, beta, hdot, drate, p
         _matmul3(R, C, Ct)
         C[:, :] = Ct
     C0 = C.copy()
-    sig_roll2 = prm[P_INIT_TILT] ** 2 + (prm[P_BIAS_SIGMA] ** 2) * (drate[0] ** 2 + drate[1] ** 2 + drate[2] ** 2)
+    sig_roll2 = prm[P_INIT_TILT] ** 2 + b_sig2[0] * drate[0] ** 2 + b_sig2[1] * drate[1] ** 2 + b_sig2[2] * drate[2] ** 2
     sig_pitch2 = prm[P_ALPHA_SIG] ** 2 + prm[P_PITCH_FLOOR] ** 2 + (0.2 * math.pi / 180.0) ** 2
     best = 1e300
     best_l = 0.0
@@ -554,6 +574,86 @@ def _matmul3(A, B, out):
 
 
 @njit(cache=True)
+def _prealign(S, inp, k, t, g_ok, mag_ok, omag, prm):
+    """Accumulate the pre-alignment least squares; True when its window is complete.
+
+    The field is constant in NED, so in body axes ``db/dt = -(omega_m - b_g) x b``, i.e.
+    ``b_g x S(t) = b(t) - b(t0) + D(t)`` with ``S = int b dt`` and ``D = int omega_m x b dt``:
+    linear in the bias, one 3-vector equation per magnetic sample, ``A = -[S]x``.
+    The window restarts when a gyro sample is missing or the rate exceeds twice the
+    initialization limit (large rotations between samples).
+    """
+    b = S_PRE
+    if not g_ok or omag > 2.0 * prm[P_INIT_RATE_MAX]:
+        S[b + PRE_T0] = np.nan
+        return False
+    if S[b + PRE_T0] != S[b + PRE_T0]:
+        if not mag_ok:
+            return False
+        for j in range(PRE_SIZE):
+            S[b + j] = 0.0
+        S[b + PRE_T0] = t
+        S[b + PRE_LAST_T] = t
+        for j in range(3):
+            S[b + PRE_B0 + j] = S[S_MAGHOLD + j]
+        return prm[P_PREALIGN] <= 0.0
+    dt = t - S[b + PRE_LAST_T]
+    S[b + PRE_LAST_T] = t
+    if t - S[S_MAGHOLD_T] > 0.5:  # magnetic samples stopped: start again
+        S[b + PRE_T0] = np.nan
+        return False
+    # integrals with the magnetic sample held over the frame (rates are interval means)
+    h0, h1, h2 = S[S_MAGHOLD], S[S_MAGHOLD + 1], S[S_MAGHOLD + 2]
+    w0, w1, w2 = inp[k, IN_GYRO], inp[k, IN_GYRO + 1], inp[k, IN_GYRO + 2]
+    S[b + PRE_S] += h0 * dt
+    S[b + PRE_S + 1] += h1 * dt
+    S[b + PRE_S + 2] += h2 * dt
+    S[b + PRE_D] += (w1 * h2 - w2 * h1) * dt
+    S[b + PRE_D + 1] += (w2 * h0 - w0 * h2) * dt
+    S[b + PRE_D + 2] += (w0 * h1 - w1 * h0) * dt
+    if mag_ok:
+        s0, s1, s2 = S[b + PRE_S], S[b + PRE_S + 1], S[b + PRE_S + 2]
+        # A = -[S]x
+        A00, A01, A02 = 0.0, s2, -s1
+        A10, A11, A12 = -s2, 0.0, s0
+        A20, A21, A22 = s1, -s0, 0.0
+        d0 = h0 - S[b + PRE_B0] + S[b + PRE_D]
+        d1 = h1 - S[b + PRE_B0 + 1] + S[b + PRE_D + 1]
+        d2 = h2 - S[b + PRE_B0 + 2] + S[b + PRE_D + 2]
+        cols = ((A00, A10, A20), (A01, A11, A21), (A02, A12, A22))
+        for i in range(3):
+            ci = cols[i]
+            S[b + PRE_RHS + i] += ci[0] * d0 + ci[1] * d1 + ci[2] * d2
+            for j in range(3):
+                cj = cols[j]
+                S[b + PRE_N + 3 * i + j] += ci[0] * cj[0] + ci[1] * cj[1] + ci[2] * cj[2]
+        S[b + PRE_COUNT] += 1.0
+    return t - S[b + PRE_T0] >= prm[P_PREALIGN]
+
+
+@njit(cache=True)
+def _prealign_solution(S, prm, bias, Pb):
+    """Bias estimate and covariance of the pre-alignment (prior N(0, sigma_b^2 I))."""
+    b = S_PRE
+    # equation noise: two detector samples and the integrated gyro noise, per axis (nT)
+    var = 2.0 * prm[P_MAG_VAR] + 50.0**2
+    A = np.empty((3, 3))
+    Ai = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            A[i, j] = S[b + PRE_N + 3 * i + j] / var + (1.0 / prm[P_BIAS_SIGMA] ** 2 if i == j else 0.0)
+    if not _inv3(A, Ai):
+        return False
+    for i in range(3):
+        s = 0.0
+        for j in range(3):
+            s += Ai[i, j] * S[b + PRE_RHS + j] / var
+            Pb[i, j] = Ai[i, j]
+        bias[i] = s
+    return True
+
+
+@njit(cache=True)
 def _initialize(
     inp, k, S, prm, cal, C, P, bias, mb, x, fvec, field_ok, t, dt, Ct, y3, H3, R3, y1, H1, R1,
     PHt3, S3, L3, K3, w3, PHt1, S1, L1, K1, w1, drate, J, Jinv, T33, Mb, var_e, Jr, Jp, Jh, hdot,
@@ -586,9 +686,27 @@ def _initialize(
         psi0 = _level_heading(phi0, th0, bh, fvec)
     _dcm(phi0, th0, psi0, C)
     if hm_ok:
-        _align_about_field(C, bh, fvec, phi0, th0, tas, alpha, beta, hdot, drate, prm, Ct)
+        b_sig2 = np.full(3, prm[P_BIAS_SIGMA] ** 2)
+        _align_about_field(C, bh, fvec, phi0, th0, tas, alpha, beta, hdot, drate, prm, Ct, b_sig2)
     dtf = dt if dt > 0.0 else 1.0 / 30.0
     gyro_var = prm[P_GYRO_PSD] / dtf
+    # gyro-bias prior from the pre-alignment (least squares with the settings' prior)
+    pre_b = np.zeros(3)
+    pre_P = np.zeros((3, 3))
+    use_pre = False
+    if hm_ok and S[S_PRE + PRE_COUNT] >= 5.0:
+        use_pre = _prealign_solution(S, prm, pre_b, pre_P)
+    if use_pre:
+        phi0 = roll_from_load_factor(tas, alpha, beta, ny, nz, gx - pre_b[0], gy - pre_b[1], gz - pre_b[2], drate)
+        th0, dth = pitch_from_air_data(tas, alpha, beta, hdot, phi0)
+        if not (math.isfinite(phi0) and math.isfinite(th0)):
+            return False
+        psi0 = _level_heading(phi0, th0, bh, fvec)
+        _dcm(phi0, th0, psi0, C)
+        b_sig2 = np.zeros(3)
+        for j in range(3):
+            b_sig2[j] = pre_P[j, j]
+        _align_about_field(C, bh, fvec, phi0, th0, tas, alpha, beta, hdot, drate, prm, Ct, b_sig2)
     iters = int(prm[P_INIT_ITER]) if hm_ok else 1
     for it in range(iters):
         for i in range(9):
@@ -600,6 +718,12 @@ def _initialize(
             mb[i] = 0.0
             P[3 + i, 3 + i] = prm[P_BIAS_SIGMA] ** 2
             P[6 + i, 6 + i] = prm[P_MB_SIGMA] ** 2 + cal[CAL_BVAR + i]
+        if use_pre:
+            for i in range(3):
+                bias[i] = pre_b[i]
+                for j in range(3):
+                    P[3 + i, 3 + j] = pre_P[i, j]
+        for i in range(3):
             for j in range(3):
                 Mb[i, j] = 0.0
         var_e[0] = prm[P_INIT_TILT] ** 2
@@ -655,52 +779,97 @@ def _initialize(
 
 
 @njit(cache=True)
-def run_frames(inp, prm, cal, S, out, C_out, status, nis):
+def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
     """Run the EKF over ``inp`` (N, N_IN) from state ``S`` (updated in place).
 
     Writes ``out`` (N_OUT, N), ``C_out`` (N, 9), ``status`` (N, 3) int8 and ``nis`` (N, 3).
+    ``W`` is a work buffer of at least N_WORK floats (see :func:`new_work`).
     """
     n = inp.shape[0]
     # ---- work arrays (allocated once per call)
-    C = np.empty((3, 3))
-    Ct = np.empty((3, 3))
-    P = np.empty((9, 9))
-    bias = np.empty(3)
-    mb = np.empty(3)
-    x = np.zeros(9)
-    w = np.empty(3)
-    wa = np.empty(3)
-    Phi_a = np.empty((3, 3))
-    Phi_b = np.empty((3, 3))
-    M39 = np.empty((3, 9))
-    y3 = np.empty(3)
-    H3 = np.empty((3, 9))
-    R3 = np.zeros((3, 3))
-    y1 = np.empty(1)
-    H1 = np.empty((1, 9))
-    R1 = np.empty((1, 1))
-    PHt3 = np.empty((9, 3))
-    S3 = np.empty((3, 3))
-    L3 = np.empty((3, 3))
-    K3 = np.empty((9, 3))
-    w3 = np.empty(3)
-    PHt1 = np.empty((9, 1))
-    S1 = np.empty((1, 1))
-    L1 = np.empty((1, 1))
-    K1 = np.empty((9, 1))
-    w1 = np.empty(1)
-    bcal = np.empty(3)
-    fvec = np.empty(3)
-    drate = np.empty(3)
-    J = np.empty((3, 3))
-    Jinv = np.empty((3, 3))
-    T33 = np.empty((3, 3))
-    Mb = np.zeros((3, 3))
-    var_e = np.empty(3)
-    Jr = np.empty(3)
-    Jp = np.empty(3)
-    Jh = np.empty(3)
-    Mcal = np.empty((3, 3))
+    # views into the caller's work buffer W (no allocation in the frame loop)
+    o = 0
+    C = W[o : o + 9].reshape((3, 3))
+    o += 9
+    Ct = W[o : o + 9].reshape((3, 3))
+    o += 9
+    P = W[o : o + 81].reshape((9, 9))
+    o += 81
+    bias = W[o : o + 3]
+    o += 3
+    mb = W[o : o + 3]
+    o += 3
+    x = W[o : o + 9]
+    o += 9
+    w = W[o : o + 3]
+    o += 3
+    wa = W[o : o + 3]
+    o += 3
+    Phi_a = W[o : o + 9].reshape((3, 3))
+    o += 9
+    Phi_b = W[o : o + 9].reshape((3, 3))
+    o += 9
+    M39 = W[o : o + 27].reshape((3, 9))
+    o += 27
+    y3 = W[o : o + 3]
+    o += 3
+    H3 = W[o : o + 27].reshape((3, 9))
+    o += 27
+    R3 = W[o : o + 9].reshape((3, 3))
+    o += 9
+    y1 = W[o : o + 1]
+    o += 1
+    H1 = W[o : o + 9].reshape((1, 9))
+    o += 9
+    R1 = W[o : o + 1].reshape((1, 1))
+    o += 1
+    PHt3 = W[o : o + 27].reshape((9, 3))
+    o += 27
+    S3 = W[o : o + 9].reshape((3, 3))
+    o += 9
+    L3 = W[o : o + 9].reshape((3, 3))
+    o += 9
+    K3 = W[o : o + 27].reshape((9, 3))
+    o += 27
+    w3 = W[o : o + 3]
+    o += 3
+    PHt1 = W[o : o + 9].reshape((9, 1))
+    o += 9
+    S1 = W[o : o + 1].reshape((1, 1))
+    o += 1
+    L1 = W[o : o + 1].reshape((1, 1))
+    o += 1
+    K1 = W[o : o + 9].reshape((9, 1))
+    o += 9
+    w1 = W[o : o + 1]
+    o += 1
+    bcal = W[o : o + 3]
+    o += 3
+    fvec = W[o : o + 3]
+    o += 3
+    drate = W[o : o + 3]
+    o += 3
+    J = W[o : o + 9].reshape((3, 3))
+    o += 9
+    Jinv = W[o : o + 9].reshape((3, 3))
+    o += 9
+    T33 = W[o : o + 9].reshape((3, 3))
+    o += 9
+    Mb = W[o : o + 9].reshape((3, 3))
+    o += 9
+    var_e = W[o : o + 3]
+    o += 3
+    Jr = W[o : o + 3]
+    o += 3
+    Jp = W[o : o + 3]
+    o += 3
+    Jh = W[o : o + 3]
+    o += 3
+    Mcal = W[o : o + 9].reshape((3, 3))
+    o += 9
+    x[:] = 0.0
+    R3[:, :] = 0.0
+    Mb[:, :] = 0.0
     for i in range(3):
         for j in range(3):
             Mcal[i, j] = cal[CAL_M + 3 * i + j]
@@ -834,7 +1003,10 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis):
             S[S_MAGHOLD_T] = t
         init_frame = False
         omag0 = math.sqrt(p_ * p_ + q_ * q_ + r_ * r_)
-        if S[S_INIT] == 0.0 and pitch_state == ST_USED and roll_state == ST_USED and omag0 < prm[P_INIT_RATE_MAX]:
+        pre_ready = True
+        if S[S_INIT] == 0.0 and prm[P_PREALIGN] > 0.0:
+            pre_ready = _prealign(S, inp, k, t, g_ok, mag_ok, omag0, prm)
+        if S[S_INIT] == 0.0 and pitch_state == ST_USED and roll_state == ST_USED and omag0 < prm[P_INIT_RATE_MAX] and pre_ready:
             init_frame = _initialize(
                 inp, k, S, prm, cal, C, P, bias, mb, x, fvec, field_ok, t, dt, Ct, y3, H3, R3, y1, H1, R1,
                 PHt3, S3, L3, K3, w3, PHt1, S1, L1, K1, w1, drate, J, Jinv, T33, Mb, var_e, Jr, Jp, Jh, hdot,

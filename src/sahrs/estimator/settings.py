@@ -169,6 +169,11 @@ class Settings:
         conditions met), so that one sample of each measurement describes the attitude.
     init_iterations : int
         Gauss-Newton iterations of the initial update (relinearized each time).
+    prealign_s : float
+        Before the initialization, the gyro bias is estimated over this window from the
+        rotation of the magnetic vector in body axes (``db/dt = -(omega_m - b_g) x b``,
+        least squares with the bias prior): the two components across the field are
+        observable, which cuts the error of the first load-factor roll. 0 disables it.
     """
 
     gyro_sampling: str = "average"
@@ -224,6 +229,7 @@ class Settings:
     init_heading_sigma_deg: float = 30.0
     init_rate_max_deg_s: float = 5.0
     init_iterations: int = 4
+    prealign_s: float = 4.0
 
     def __post_init__(self):
         if self.gyro_sampling not in GYRO_SAMPLING:
@@ -297,6 +303,7 @@ class Settings:
             "init_heading_sigma": self.init_heading_sigma_deg * d,
             "init_rate_max": self.init_rate_max_deg_s * d,
             "init_iterations": float(self.init_iterations),
+            "prealign": self.prealign_s,
         }
         assert tuple(v) == PARAM_NAMES
         return np.array([float(v[k]) for k in PARAM_NAMES])
@@ -313,7 +320,7 @@ PARAM_NAMES = (
     "roll_ny_max", "roll_beta_max", "roll_vdot_max", "roll_alphadot_max", "roll_p_max",
     "vertical_pitch", "pitch_meas_max", "pitch_rate_max", "smooth_time",
     "chi2_mag", "chi2_angle", "reopen_after",
-    "init_tilt_sigma", "init_heading_sigma", "init_rate_max", "init_iterations",
+    "init_tilt_sigma", "init_heading_sigma", "init_rate_max", "init_iterations", "prealign",
 )  # fmt: skip
 """Order of :meth:`Settings.to_params`; the kernel's P_* indices follow it (tested)."""
 

@@ -102,6 +102,7 @@ class CampaignResult:
                 )
                 n_formed = sum(1 for v in vals if not math.isnan(v))
                 tgt = f"{t.lower:g}-{t.limit:g}" if t.lower is not None else f"{t.limit:g}"
+                tgt += "*" if t.heading_scaled else ""
                 within_s = f"{within}/{n_formed}"
             else:
                 tgt, within_s = "", ""
@@ -113,6 +114,7 @@ class CampaignResult:
         n_paper = sum(r.paper_pass for r in ok)
         n_target = sum(r.target_pass for r in ok)
         lines.append(f"runs meeting the paper's requirements: {n_paper}/{len(self.runs)}; all targets: {n_target}/{len(self.runs)}")
+        lines.append("* heading targets scaled in each run by max(1, 18000 nT / H) of its flight")
         for r in self.failed_runs:
             lines.append(f"  seed {r.seed} failed: {r.error}")
         for n in self.notes:
@@ -180,6 +182,7 @@ def run_campaign(
     sensors: str = "default",
     progress: bool = True,
     run=one_run,
+    connect_timeout_s: float = 10.0,
 ) -> CampaignResult:
     """Run seeds ``seed0 .. seed0 + runs - 1`` of ``scenario``; see :func:`one_run`.
 
@@ -201,6 +204,8 @@ def run_campaign(
         A tqdm progress bar.
     run : callable
         The task (default :func:`one_run`); must be picklable for pools and Dask.
+    connect_timeout_s : float
+        How long to wait for the Dask scheduler before giving up (user error).
     """
     if runs < 1:
         raise InputError(f"--runs must be at least 1, not {runs}")
@@ -227,7 +232,7 @@ def run_campaign(
             except ImportError as exc:
                 raise InputError("--scheduler needs Dask distributed (pip install 'sahrs[dask]')") from exc
             try:
-                client = Client(scheduler, timeout=10)
+                client = Client(scheduler, timeout=connect_timeout_s)
             except (OSError, TimeoutError) as exc:
                 raise InputError(f"cannot connect to the Dask scheduler at {scheduler}: {exc}") from exc
             try:

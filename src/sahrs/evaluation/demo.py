@@ -65,6 +65,17 @@ class DemoResult:
         return all(r.paper_pass for r in self.results.values())
 
 
+def _require_extras() -> None:
+    """Fail at once, in one line, when an extra the demo needs is not installed."""
+    import importlib.util
+
+    from sahrs.errors import SahrsError
+
+    for module, extra in (("jsbsim", "sim"), ("matplotlib", "plot")):
+        if importlib.util.find_spec(module) is None:
+            raise SahrsError(f"sahrs demo needs {module}: pip install 'sahrs[{extra}]' (or 'sahrs[all]')")
+
+
 class _SyncExecutor:
     """The executor interface, running each task at once in this process (one CPU)."""
 
@@ -152,6 +163,7 @@ def run_demo(out="sahrs-demo", settings: DemoSettings | None = None, *, progress
     from sahrs.evaluation.tables import format_requirement_table
     from sahrs.io.atomic import atomic_dir
 
+    _require_extras()
     s = settings or DemoSettings()
     out = Path(out)
     if not (out.parent if str(out.parent) else Path(".")).exists():

@@ -19,6 +19,7 @@ __all__ = [
     "error_figure",
     "bias_figure",
     "status_figure",
+    "status_bins",
     "STATUS_NAMES",
     "STATUS_COLORS",
 ]
@@ -50,7 +51,12 @@ SKIP_COLOR = "#dddddd"
 
 
 def _figure(nrows=1, height=2.6, width=10.0, sharex=True):
-    from matplotlib.figure import Figure
+    try:
+        from matplotlib.figure import Figure
+    except ImportError:
+        from sahrs.errors import SahrsError
+
+        raise SahrsError("the report's plots need matplotlib: pip install 'sahrs[plot]'") from None
 
     fig = Figure(figsize=(width, height * nrows), dpi=90, layout="constrained")
     axes = fig.subplots(nrows, 1, sharex=sharex, squeeze=False)[:, 0]
@@ -101,6 +107,8 @@ def attitude_figure(series, axis: str, *, reference_label: str = "reference", fi
     est = series.estimate[axis][s] * _DEG
     if axis == "heading":
         ref, est = _break_wraps(np.mod(ref, 360.0)), _break_wraps(np.mod(est, 360.0))
+    elif axis == "roll":
+        ref, est = _break_wraps(ref), _break_wraps(est)
     _shade(ax, series)
     ax.plot(t, est, color="#1f77b4", lw=1.0, label="sahrs estimate")
     ax.plot(t, ref, color="k", lw=1.0, ls="--", label=reference_label)
@@ -176,22 +184,52 @@ def bias_figure(time_s, gyro_bias_b, mag_bias_b_nT, *, true_gyro_bias_b=None):
     return fig
 
 
+def status_bins(status, n_bins: int):
+    """Per time bin and group, the most frequent status other than ``no sample`` (else ``no sample``).
+
+    Parameters
+    ----------
+    status : ndarray, shape (N, G) int
+    n_bins : int
+
+    Returns
+    -------
+    ndarray, shape (min(N, n_bins), G) int
+    """
+    st = np.asarray(status, dtype=int)
+    n, g = st.shape
+    n_bins = max(1, min(n, n_bins))
+    edges = np.linspace(0, n, n_bins + 1).astype(int)
+    codes = np.array(sorted(STATUS_NAMES))
+    out = np.full((n_bins, g), 1, dtype=int)
+    for k in range(g):
+        onehot = st[:, k][:, None] == codes[None, :]
+        counts = np.add.reduceat(onehot.astype(np.int64), edges[:-1], axis=0)
+        counts[:, codes == 1] = 0  # "no sample" only when nothing else happened
+        best = counts.argmax(axis=1)
+        out[:, k] = np.where(counts.max(axis=1) > 0, codes[best], 1)
+    return out
+
+
 def status_figure(time_s, status, nis=None, groups=("mag", "pitch", "roll")):
-    """Timeline of which measurement was used or why not, and the normalized innovations."""
+    """Timeline of which measurement was used or why not, and the normalized innovations.
+
+    Each column of the strip is one time bin showing its most frequent status other than
+    *no sample* (a measurement slower than the frame is not "missing").
+    """
     from matplotlib.colors import BoundaryNorm, ListedColormap
     from matplotlib.patches import Patch
 
     nrows = 2 if nis is not None else 1
     fig, axes = _figure(nrows, height=1.9 if nis is None else 2.1)
     t = np.asarray(time_s, dtype=float)
-    st = np.asarray(status, dtype=float)
-    s = _stride(len(t))
+    st = np.asarray(status)
     codes = sorted(STATUS_NAMES)
     cmap = ListedColormap([STATUS_COLORS[c] for c in codes])
     norm = BoundaryNorm(np.arange(len(codes) + 1) - 0.5, cmap.N)
     ax = axes[0]
     ax.imshow(
-        st[s].T,
+        status_bins(st, 1200).T,
         aspect="auto",
         interpolation="nearest",
         cmap=cmap,
@@ -214,11 +252,16 @@ def status_figure(time_s, status, nis=None, groups=("mag", "pitch", "roll")):
         ax2 = axes[1]
         nis = np.asarray(nis, dtype=float)
         for k, g in enumerate(groups):
-            ax2.semilogy(t[s], np.where(nis[s, k] > 0, nis[s, k], np.nan), lw=0.6, label=g)
-        ax2.set_ylabel("normalized innovation")
+            ok = np.flatnonzero(np.isfinite(nis[:, k]) & (nis[:, k] > 0))
+            ok = ok[_stride(ok.size)]
+            if ok.size:
+                ax2.semilogy(t[ok], nis[ok, k], ".", ms=1.5, label=g)
+        ax2.set_ylabel("normalized innovation²")
         ax2.set_xlabel("time (s)")
+        ax2.set_xlim(t[0], t[-1])
         ax2.grid(alpha=0.3, which="both")
-        ax2.legend(loc="upper right", fontsize=7, ncol=3)
+        if ax2.get_legend_handles_labels()[0]:
+            ax2.legend(loc="upper right", fontsize=7, ncol=3, markerscale=6)
     else:
         ax.set_xlabel("time (s)")
     return fig

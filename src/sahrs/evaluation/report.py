@@ -238,7 +238,11 @@ def flight_sections(est, record, result, *, label: str = "", key: str = "flight"
         sections.append(
             Section(
                 f"{prefix}measurements used and rejected",
-                _img(plots.status_figure(est.time_s, st, getattr(est, "nis", None), groups), "measurement timeline") + table,
+                _img(plots.status_figure(est.time_s, st, getattr(est, "nis", None), groups), "measurement timeline")
+                + '<p class="note">Each column of the strip is a short time bin coloured by its most frequent status '
+                "other than “no sample” (a sensor slower than the 30 Hz frame is not missing). Below: the normalized "
+                "innovation squared of each update formed. Table: share of frames in each status.</p>"
+                + table,
                 f"{key}-measurements",
             )
         )

@@ -457,14 +457,18 @@ _ONSPEED_COLUMNS = (
 def read_onspeed_csv(path, *, frame_rate_hz: float = 30.0, date=ONSPEED_DEFAULT_DATE) -> FlightRecord:
     """Read an OnSpeed Gen3 csv log (50 Hz; manned aircraft; no magnetometer).
 
-    Conversions (signs checked against the VN-300's own body accelerations and rates,
-    see docs/real-flights.md): ``p = -RollRate`` (the log's roll rate is positive left
-wing down: it anti-correlates, r = -0.97, with the VN-300 roll rate and with the
-derivative of vnRoll, while PitchRate and YawRate correlate positively), ``n_x = -ForwardG`` (ForwardG is the accelerometer's
-    specific force in g), ``n_y = -LateralG``, ``n_z = VerticalG`` (already +1 g in level
-    flight); rates deg/s -> rad/s; TAS kt -> m/s; Palt ft -> m; ``AngleofAttack`` deg ->
-    alpha (rad). Sideslip is not measured (NaN); the magnetometer column is absent
-    (all NaN). Reference: the VN-300 GNSS/INS ``vnRoll/vnPitch/vnYaw`` (true heading).
+    Conversions (signs checked against the VN-300's own body rates and accelerations,
+    see docs/real-flights.md):
+
+    * ``p = -RollRate``: the log's roll rate is positive left wing down (it
+      anti-correlates, r = -0.97, with the VN-300 roll rate and with the derivative of
+      vnRoll, while PitchRate and YawRate correlate positively); deg/s -> rad/s;
+    * ``n_x = -ForwardG`` (ForwardG is the accelerometer's specific force in g),
+      ``n_y = -LateralG``, ``n_z = VerticalG`` (already +1 g in level flight);
+    * TAS kt -> m/s; Palt ft -> m; ``AngleofAttack`` deg -> alpha (rad).
+
+    Sideslip is not measured (NaN); there is no magnetometer (all NaN). Reference: the
+    VN-300 GNSS/INS ``vnRoll/vnPitch/vnYaw`` (true heading).
     """
     path = Path(path)
     _require_file(path, "OnSpeed log")
@@ -516,7 +520,8 @@ def _read_csv_columns(path, names) -> dict:
             try:
                 vals[i] = float(row[j]) if row[j].strip() else np.nan
             except (ValueError, IndexError):
-                raise InputError(f"{path}: line {i + 2}, column {name!r}: not a number: {row[j] if j < len(row) else ''!r}") from None
+                cell = row[j] if j < len(row) else ""
+                raise InputError(f"{path}: line {i + 2}, column {name!r}: not a number: {cell!r}") from None
         out[name] = vals
     return out
 
@@ -642,6 +647,8 @@ def _fit_once(b, field_strength_nT, kind):
         S = Q / k
         w, V = np.linalg.eigh(S)
         if np.any(w <= 0) or w.max() / w.min() > 4.0:
-            raise InputError("magnetometer ellipsoid fit is ill-conditioned (too little attitude variety); use the sphere fit")
+            raise InputError(
+                "magnetometer ellipsoid fit is ill-conditioned (too little attitude variety); use the sphere fit"
+            )
         W = V @ np.diag(np.sqrt(w) * field_strength_nT) @ V.T
     return c, W

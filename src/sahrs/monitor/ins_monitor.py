@@ -23,8 +23,10 @@ rules out noise and single bad samples.
 **Jump.** The change of attitude over the last ``jump_window_s`` seconds, as the INS
 sees it, is compared with the change the gyros measured over the same window (the
 voted rate minus the SAHRS's gyro-bias estimate, integrated:
-``rotation_angle(C_ins(t-W)^T C_ins(t), Q(t-W)^T Q(t))``), or, without gyro data, with
-the SAHRS's own increment. A healthy INS moves with the gyros; an INS step shows as
+``rotation_angle(C_ins(t-W)^T C_ins(t), Q(t-W)^T Q(t))``) and with the SAHRS's own
+increment; the smaller of the two counts (without gyro data: the SAHRS increment).
+So neither the SAHRS's measurement corrections nor a wrong gyro-bias estimate of a
+failed SAHRS can look like an INS jump. A healthy INS moves with the gyros; an INS step shows as
 an increment of the step's size, whatever the SAHRS's own corrections do. The threshold
 is ``jump_floor_deg`` plus ``jump_scale`` times the SAHRS path length over the window
 (allowance for gyro scale-factor error during fast rotation), held for ``jump_persist_s``.
@@ -163,10 +165,11 @@ class InsMonitorSettings:
         ``min_formed`` formed measurements of which more than ``max_reject_fraction``
         were rejected, or a mean normalized innovation per degree of freedom above
         ``max_nis_per_dof``, makes the SAHRS suspect.
-    clear_s : float
+    clear_s, agree_fraction : float
         A disagreement blamed on the SAHRS stays blamed on it until INS and SAHRS
-        agree again (every difference below half its floor) for ``clear_s``: a SAHRS
-        that went wrong is not trusted to judge the INS before it has been seen right.
+        agree again (every difference below ``agree_fraction`` times its floor) for
+        ``clear_s``: a SAHRS that went wrong is not trusted to judge the INS before it
+        has been seen right again.
     correction_window_s, max_correction_deg : float
         With gyro data: the SAHRS is also suspect while its attitude has moved away
         from the integrated gyro rates (its own measurement corrections) by more than
@@ -182,7 +185,7 @@ class InsMonitorSettings:
     maneuver_allowance: float = 0.02
     maneuver_rate_deg_s: float = 10.0
     maneuver_tau_s: float = 30.0
-    k_sigma: float = 5.0
+    k_sigma: float = 4.0
     ins_sigma_deg: float = 0.1
     ins_heading_sigma_deg: float = 0.2
     floor_roll_deg: float = 2.2
@@ -204,6 +207,7 @@ class InsMonitorSettings:
     max_nis_per_dof: float = 6.0
     min_formed: int = 5
     clear_s: float = 10.0
+    agree_fraction: float = 0.75
     correction_window_s: float = 10.0
     max_correction_deg: float = 3.0
     start_s: float = 60.0
@@ -214,7 +218,7 @@ class InsMonitorSettings:
             "k_sigma", "floor_roll_deg", "floor_pitch_deg", "floor_heading_deg",
             "floor_attitude_deg", "persist_s", "jump_window_s", "jump_floor_deg",
             "freeze_rotation_deg", "health_window_s", "max_nis_per_dof", "maneuver_tau_s",
-            "correction_window_s", "max_correction_deg", "clear_s",
+            "correction_window_s", "max_correction_deg", "clear_s", "agree_fraction",
         )
         for name in positive:
             if not getattr(self, name) > 0:
@@ -601,6 +605,10 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None, omega_b=No
         Q = dC_gyro = None
         dC_ref = np.swapaxes(C_est[j0], -1, -2) @ C_est
     jump = rotation_angle(dC_ins, dC_ref)
+    # the INS increment must also disagree with the SAHRS's own: a wrong SAHRS gyro-bias
+    # estimate makes the gyro reference drift, but then the SAHRS moves like the INS
+    jump_vs_sahrs = rotation_angle(dC_ins, np.swapaxes(C_est[j0], -1, -2) @ C_est)
+    jump = np.minimum(jump, jump_vs_sahrs)
     path = np.cumsum(step)
     thr_jump = s.jump_floor_deg * _DEG + s.jump_scale * (path - path[j0])
     jump_ok = compare & compare[j0]
@@ -654,10 +662,11 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None, omega_b=No
         return (cs[k_idx + 1] - cs[look_from]) > 0
 
     with np.errstate(invalid="ignore"):
+        f = s.agree_fraction * _DEG
         agree = compare & np.where(
-            vertical, d_att < 0.5 * s.floor_attitude_deg * _DEG,
-            (np.abs(d_roll) < 0.5 * s.floor_roll_deg * _DEG) & (np.abs(d_pitch) < 0.5 * s.floor_pitch_deg * _DEG)
-            & (np.abs(d_head) < 0.5 * s.floor_heading_deg * _DEG))
+            vertical, d_att < f * s.floor_attitude_deg,
+            (np.abs(d_roll) < f * s.floor_roll_deg) & (np.abs(d_pitch) < f * s.floor_pitch_deg)
+            & (np.abs(d_head) < f * s.floor_heading_deg))
     blame = _blame_sahrs(t, ex_level, agree, recent(rejecting), recent(correcting), s.clear_s)
     recent_rejecting = blame == 1
     recent_correcting = blame == 2
@@ -678,8 +687,11 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None, omega_b=No
         reason[jmp] = np.where(suspect_sahrs[jmp], Reason.SAHRS_REJECTING, Reason.JUMP)
         distrust[jmp] = np.where(suspect_sahrs[jmp], Distrust.SAHRS, Distrust.INS)
     else:
-        reason[jmp] = Reason.JUMP
-        distrust[jmp] = Distrust.INS
+        # a SAHRS already blamed for a disagreement is not trusted to judge a jump
+        blamed = blame != 0
+        reason[jmp] = np.where(blamed[jmp], np.where(blame[jmp] == 1, Reason.SAHRS_REJECTING,
+                                                      Reason.SAHRS_CORRECTING), Reason.JUMP)
+        distrust[jmp] = np.where(blamed[jmp], Distrust.SAHRS, Distrust.INS)
     # a frozen INS output is the INS's fault whatever the SAHRS's health
     reason[freeze_alarm] = Reason.FROZEN
     distrust[freeze_alarm] = Distrust.INS

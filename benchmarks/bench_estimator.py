@@ -1,0 +1,154 @@
+"""Speed of the SAHRS estimator: batch kernel, streaming step, ``sahrs run`` end to end.
+
+Prints microseconds per 30 Hz frame for the batch replay (kernel only, start-up
+excluded, best of several runs), the full ``run_batch`` (IGRF schedule and input packing
+included), the streaming ``Estimator.step``, and for peers on the same data in the
+same run: vqf (C++, batch update) and imufusion (C, per-sample update from Python),
+with ratios. Then times ``sahrs run`` on a 60-minute record file (start-up, reading,
+estimating and writing included) as a subprocess.
+
+    python benchmarks/bench_estimator.py [--minutes 60] [--stream-frames 20000]
+
+Targets (issue 4): batch <= 1 us/frame, streaming <= 10 us/call, ``sahrs run`` on a
+60-minute record <= 1.5 s wall.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _best(fn, repeat):
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def _takes_period(imufusion) -> bool:
+    try:
+        imufusion.Ahrs(1.0 / 30.0)
+        return True
+    except TypeError:
+        return False
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--minutes", type=float, default=60.0, help="record length (default 60)")
+    ap.add_argument("--stream-frames", type=int, default=20000, help="frames timed through the streaming API")
+    ap.add_argument("--repeat", type=int, default=5)
+    args = ap.parse_args(argv)
+
+    from sahrs.bench.simulate import simulate
+    from sahrs.estimator import Estimator, Settings, run_batch
+    from sahrs.estimator import driver, ekf
+
+    print(f"simulating a {args.minutes:g}-minute kinematic tour (30 Hz, default sensors) ...", flush=True)
+    rec = simulate("tour", 1, duration_s=args.minutes * 60.0)
+    s = rec.sensors
+    n = len(s)
+    run_batch(s)  # compile / load caches
+
+    # --- batch kernel only
+    field = driver.reference_field(s)
+    inp = driver._inputs(s, field)
+    prm = Settings().to_params()
+    cal = driver._cal_vector(None)
+    out = np.empty((ekf.N_OUT, n))
+    C_out = np.empty((n, 9))
+    status = np.empty((n, 3), np.int8)
+    nis = np.empty((n, 3))
+    work = ekf.new_work()
+
+    def kernel():
+        ekf.run_frames(inp, prm, cal, ekf.new_state(), out, C_out, status, nis, work)
+
+    t_kernel = _best(kernel, args.repeat)
+    t_batch = _best(lambda: run_batch(s), max(2, args.repeat // 2))
+
+    # --- streaming
+    m = min(args.stream_frames, n)
+    est = Estimator()
+    rows = [
+        (s.time_s[i], s.gyro_b[i], s.mag_b_nT[i], s.tas_m_s[i], s.alpha[i], s.beta[i], s.baro_alt_m[i],
+         s.baro_alt_rate_m_s[i], s.load_factor_b[i], s.lat[i], s.lon[i], s.decimal_year[i])
+        for i in range(m)
+    ]  # fmt: skip
+    t0 = time.perf_counter()
+    for r in rows:
+        est.step(*r)
+    t_stream = time.perf_counter() - t0
+
+    # --- peers on the same data
+    gyr = np.ascontiguousarray(s.gyro_b)
+    acc = np.ascontiguousarray(-s.load_factor_b * 9.80665)  # specific force, m/s^2
+    mag = s.mag_b_nT.copy()
+    ok = np.isfinite(mag[:, 0])
+    idx = np.maximum.accumulate(np.where(ok, np.arange(n), 0))
+    mag = np.ascontiguousarray(mag[idx] / 1000.0)  # held, uT
+    peers = {}
+    try:
+        import vqf
+
+        def run_vqf():
+            v = vqf.VQF(1.0 / 30.0)
+            v.updateBatch(gyr, acc, mag)
+
+        peers["vqf (C++, batch)"] = _best(run_vqf, args.repeat) / n
+    except ImportError:
+        print("vqf not installed (pip install sahrs[peers])")
+    try:
+        import imufusion
+
+        gyr_deg = np.degrees(gyr)
+        acc_g = -s.load_factor_b
+        k = min(n, 50000)
+
+        def run_fusion():
+            a = imufusion.Ahrs(1.0 / 30.0) if _takes_period(imufusion) else imufusion.Ahrs()
+            for i in range(k):
+                a.update(gyr_deg[i], acc_g[i], mag[i])
+
+        peers["imufusion (C, per sample from Python)"] = _best(run_fusion, 2) / k
+    except ImportError:
+        print("imufusion not installed (pip install sahrs[peers])")
+
+    # --- sahrs run end to end
+    from sahrs.io.record import write_record
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "flight.csv"
+        write_record(path, rec)
+        out_csv = Path(tmp) / "est.csv"
+        cmd = [sys.executable, "-m", "sahrs", "run", str(path), "--out", str(out_csv), "--quiet"]
+        subprocess.run(cmd, check=True)  # warm the caches once
+        walls = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            subprocess.run(cmd, check=True)
+            walls.append(time.perf_counter() - t0)
+        t_cli = min(walls)
+
+    us = 1e6
+    print(f"\nrecord: {n} frames ({n / 30 / 60:.1f} min at 30 Hz)")
+    print(f"sahrs batch kernel     : {t_kernel / n * us:7.3f} us/frame  ({t_kernel:.3f} s for the record; target <= 1 us)")
+    print(f"sahrs run_batch (all)  : {t_batch / n * us:7.3f} us/frame  ({t_batch:.3f} s)")
+    print(f"sahrs streaming step   : {t_stream / m * us:7.3f} us/call   (target <= 10 us)")
+    for name, t in peers.items():
+        print(f"peer {name:34s}: {t * us:7.3f} us/sample; sahrs batch kernel is {t / (t_kernel / n):.2f}x its speed")
+    print(f"sahrs run (CLI, 60-min file read+estimate+write, subprocess): {t_cli:.2f} s wall (target <= 1.5 s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

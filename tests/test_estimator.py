@@ -1,0 +1,217 @@
+"""The 9-state EKF (paper §3) on short simulated flights: behaviour, robustness, API."""
+
+import ast
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import deg
+
+from sahrs.data import SensorData
+from sahrs.estimator import (
+    ATT,
+    GYRO_BIAS,
+    MAG_BIAS,
+    MEASUREMENTS,
+    Estimator,
+    Settings,
+    Status,
+    run_batch,
+)
+from sahrs.rotation import wrap_pi
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "sahrs"
+
+
+@pytest.fixture(scope="module")
+def tour():
+    from sahrs.bench.simulate import simulate
+
+    return simulate("tour", 11, duration_s=300.0)
+
+
+def errors(est, truth, start_s=120.0):
+    m = est.time_s >= est.time_s[0] + start_s
+    return (
+        np.degrees(wrap_pi(est.roll - truth.roll))[m],
+        np.degrees(wrap_pi(est.pitch - truth.pitch))[m],
+        np.degrees(wrap_pi(est.heading - truth.heading))[m],
+    )
+
+
+def test_interface_constants():
+    assert MEASUREMENTS == ("mag", "pitch", "roll")
+    assert {s.name: s.value for s in Status} == {
+        "USED": 0, "NO_SAMPLE": 1, "CONDITIONS": 2, "CHI2": 3, "DISTURBANCE": 4, "INVALID": 5, "ALIGNING": 6,
+    }  # fmt: skip
+    assert (ATT, GYRO_BIAS, MAG_BIAS) == (slice(0, 3), slice(3, 6), slice(6, 9))
+
+
+def test_settings_param_layout_and_validation():
+    from sahrs.estimator import ekf
+    from sahrs.estimator.settings import PARAM_NAMES
+
+    p = Settings().to_params()
+    assert p.shape == (len(PARAM_NAMES),)
+    assert p[ekf.P_CHI2_MAG] == Settings().chi2_mag
+    assert p[ekf.P_INIT_ITER] == Settings().init_iterations
+    with pytest.raises(ValueError, match="block_s"):
+        Settings(block_s=0.0)
+    with pytest.raises(ValueError, match="gyro_sampling"):
+        Settings(gyro_sampling="sometimes")
+    with pytest.raises(ValueError, match="chi2_mag"):
+        Settings(chi2_mag=float("nan"))
+
+
+def test_tour_accuracy_and_outputs(tour):
+    est = run_batch(tour.sensors)
+    n = len(tour)
+    assert len(est) == n and est.C_bn.shape == (n, 3, 3) and est.status.shape == (n, 3)
+    assert est.status.dtype == np.int8 and est.aligned.dtype == bool
+    assert est.aligned[-1] and est.time_s[np.argmax(est.aligned)] < 10.0
+    er, ep, eh = errors(est, tour.truth)
+    calm = tour.truth.segment[est.time_s >= 120.0] == "calm"
+    before_roll = calm & (est.time_s[est.time_s >= 120.0] < 200.0)
+    assert np.sqrt(np.mean(er[before_roll] ** 2)) < 0.6 and np.sqrt(np.mean(ep[before_roll] ** 2)) < 0.6
+    assert np.sqrt(np.mean(eh[before_roll] ** 2)) < 2.5
+    # the 360 deg aileron roll (1 % gyro scale factor: ~3.6 deg) stays bounded
+    assert np.max(np.abs(er)) < 5.0 and np.max(np.abs(ep)) < 3.0
+    # sigma is finite and positive once aligned; the bias estimate approaches the truth
+    a = est.aligned
+    assert np.all(est.roll_sigma[a] > 0) and np.all(np.isfinite(est.heading_sigma[a]))
+    bias_err = np.degrees(est.gyro_bias_b[-1] - tour.truth.gyro_bias_b[-1])
+    assert np.all(np.abs(bias_err) < 0.3)
+    # every measurement group was used, and NIS only where formed
+    for g in range(3):
+        assert np.mean(est.status[a, g] == Status.USED) > 0.2
+    assert np.all(np.isnan(est.nis[est.status[:, 0] == Status.NO_SAMPLE, 0]))
+    # magnetic heading = true heading - declination (about +4 deg at 58N 15E in 2026)
+    decl = np.degrees(wrap_pi(est.heading - est.mag_heading))[a]
+    assert np.all((decl > 2) & (decl < 8))
+
+
+def test_streaming_identical_to_batch(tour):
+    s = tour.sensors
+    k = 1500
+    short = SensorData(**{f.name: (getattr(s, f.name)[:k] if getattr(s, f.name) is not None else None)
+                          for f in dataclasses.fields(s)})
+    batch = run_batch(short)
+    est = Estimator()
+    for i in range(k):
+        fe = est.step(
+            short.time_s[i], short.gyro_b[i], short.mag_b_nT[i], short.tas_m_s[i], short.alpha[i],
+            short.beta[i], short.baro_alt_m[i], short.baro_alt_rate_m_s[i], short.load_factor_b[i],
+            short.lat[i], short.lon[i], short.decimal_year[i],
+        )  # fmt: skip
+        for name in ("roll", "pitch", "heading", "mag_heading", "roll_sigma", "pitch_sigma", "heading_sigma"):
+            a, b = getattr(fe, name), getattr(batch, name)[i]
+            assert (a == b) or (np.isnan(a) and np.isnan(b)), (name, i)
+        assert np.array_equal(fe.status, batch.status[i])
+        assert np.array_equal(fe.gyro_bias_b, batch.gyro_bias_b[i], equal_nan=True)
+        assert np.array_equal(fe.C_bn, batch.C_bn[i], equal_nan=True)
+        assert np.array_equal(fe.nis, batch.nis[i], equal_nan=True)
+        assert fe.aligned == batch.aligned[i]
+    with pytest.raises(Exception, match="does not increase"):
+        est.step(short.time_s[k - 1], short.gyro_b[k - 1])
+
+
+def _with(s, **changes):
+    return dataclasses.replace(s, **changes)
+
+
+def test_gaps_nan_and_missing_sensors_never_crash(tour):
+    s = tour.sensors
+    n = len(s)
+    gyro = s.gyro_b.copy()
+    gyro[3000:3030] = np.nan  # one second without gyros
+    tas = s.tas_m_s.copy()
+    tas[4000:4600] = np.nan  # 20 s without air data
+    mag = s.mag_b_nT.copy()
+    mag[5000:5900, 1] = np.nan  # partial magnetic vector: invalid
+    est = run_batch(_with(s, gyro_b=gyro, tas_m_s=tas, mag_b_nT=mag))
+    assert np.all(np.isfinite(est.roll[est.aligned]))
+    assert np.all(est.status[4010:4590, 1] == Status.NO_SAMPLE)
+    assert np.all(est.status[5000:5900, 0] == Status.NO_SAMPLE)
+    er, ep, eh = errors(est, tour.truth)
+    assert np.max(np.abs(er)) < 5 and np.max(np.abs(ep)) < 5
+    # no magnetic detector at all: attitude from air data, heading never set
+    est2 = run_batch(_with(s, mag_b_nT=np.full((n, 3), np.nan)))
+    assert not est2.aligned.any()
+    assert np.all(est2.status[:, 0] == Status.ALIGNING) or np.all(est2.status[:, 0] <= Status.ALIGNING)
+    assert np.isfinite(est2.roll[-1])
+    # no position: the magnetic group is INVALID (no reference field), nothing crashes
+    est3 = run_batch(_with(s, lat=np.full(n, np.nan)))
+    assert np.isfinite(est3.roll[-1])
+    # only gyros
+    nan = np.full(n, np.nan)
+    est4 = run_batch(_with(s, mag_b_nT=np.full((n, 3), np.nan), tas_m_s=nan, alpha=nan, beta=nan,
+                           load_factor_b=np.full((n, 3), np.nan)))
+    assert np.all(np.isnan(est4.roll)) and not est4.aligned.any()
+
+
+def test_magnetic_disturbance_rejected(tour):
+    from sahrs.rotation import dcm_from_rotvec
+
+    s = tour.sensors
+    mag = s.mag_b_nT.copy()
+    mag[6000:6300] *= 1.2  # 10 s of a strength disturbance (+20 %)
+    rot = dcm_from_rotvec([0.0, 0.25, 0.0])  # 5 s of a 14 deg direction (dip) disturbance
+    mag[7000:7150] = mag[7000:7150] @ rot.T
+    est = run_batch(_with(s, mag_b_nT=mag))
+    for a, b in ((6000, 6300), (7000, 7150)):
+        has = np.isfinite(mag[a:b, 0])
+        assert np.mean(est.status[a:b, 0][has] == Status.DISTURBANCE) > 0.9, (a, b)
+    er, ep, eh = errors(est, tour.truth)
+    ref = errors(run_batch(s), tour.truth)
+    assert np.sqrt(np.mean(eh**2)) < np.sqrt(np.mean(ref[2] ** 2)) + 0.2
+
+
+def test_bad_input_errors(tour):
+    from sahrs.errors import InputError
+
+    s = tour.sensors
+    t = s.time_s.copy()
+    t[10] = t[9]
+    with pytest.raises(InputError, match="strictly increasing at row 10"):
+        run_batch(_with(s, time_s=t))
+    with pytest.raises(InputError, match="shape"):
+        run_batch(_with(s, alpha=s.alpha[:-1]))
+    with pytest.raises(TypeError, match="record.sensors"):
+        run_batch(tour)
+
+
+def test_estimator_never_reads_ins():
+    """Structural independence: SensorData has no INS field, and no estimator module
+    mentions InsData, the ins attribute of a record or an ins_* column."""
+    names = {f.name for f in dataclasses.fields(SensorData)}
+    assert not any("ins" in n.split("_") for n in names)
+    files = list((SRC / "estimator").glob("*.py")) + [SRC / "propagation.py"]
+    for path in files:
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Name):
+                assert node.id != "InsData", path
+            if isinstance(node, ast.Attribute):
+                assert node.attr not in ("ins", "InsData"), path
+            if isinstance(node, ast.Constant) and isinstance(node.value, str):
+                assert not node.value.startswith("ins_"), path
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                mod = getattr(node, "module", None) or ""
+                assert not any("InsData" == a.name for a in node.names), path
+                assert not mod.startswith("sahrs.io"), path
+
+
+def test_calibration_is_applied(tour):
+    from sahrs.calibration.model import Calibration, params_from_matrix
+
+    s = tour.sensors
+    # corrupt the detector with a hard-iron offset; the matching calibration removes it
+    off = np.array([2500.0, -1800.0, 900.0])
+    bad = _with(s, mag_b_nT=s.mag_b_nT + off)
+    cal = Calibration(params_from_matrix(off, np.zeros((3, 3))), np.diag(np.r_[np.full(3, 20.0**2), np.full(9, 1e-6)]))
+    good = run_batch(bad, cal)
+    ref = run_batch(s)
+    _, _, eh_good = errors(good, tour.truth)
+    _, _, eh_ref = errors(ref, tour.truth)
+    assert abs(np.sqrt(np.mean(eh_good**2)) - np.sqrt(np.mean(eh_ref**2))) < 0.3

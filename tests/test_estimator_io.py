@@ -1,0 +1,89 @@
+"""Estimates file, settings file and the ``sahrs run`` command."""
+
+import json
+
+import numpy as np
+import pytest
+
+from sahrs.errors import InputError
+from sahrs.estimator import Settings, run_batch
+
+
+@pytest.fixture(scope="module")
+def record_file(tmp_path_factory):
+    from sahrs.bench.simulate import simulate
+    from sahrs.io.record import write_record
+
+    rec = simulate("tour", 5, duration_s=60.0)
+    path = tmp_path_factory.mktemp("run") / "flight.csv"
+    write_record(path, rec)
+    return path, rec
+
+
+def test_estimates_roundtrip(tmp_path, record_file):
+    from sahrs.io.estimates import read_estimates, write_estimates
+
+    _, rec = record_file
+    est = run_batch(rec.sensors)
+    path = tmp_path / "est.csv"
+    write_estimates(path, est)
+    back = read_estimates(path)
+    assert len(back) == len(est)
+    a = est.aligned
+    assert np.allclose(back.roll[a], est.roll[a], atol=1e-6)
+    assert np.allclose(np.cos(back.heading[a] - est.heading[a]), 1.0)
+    assert np.array_equal(back.status, est.status) and np.array_equal(back.aligned, est.aligned)
+    assert np.allclose(back.C_bn[a], est.C_bn[a], atol=1e-5)
+    header = path.read_text().splitlines()[0].split(",")
+    assert header[:4] == ["time_s", "roll_deg", "pitch_deg", "heading_deg"]
+    h = np.genfromtxt(path, delimiter=",", names=True)["heading_deg"]
+    assert np.nanmin(h) >= 0 and np.nanmax(h) < 360
+
+
+def test_settings_file(tmp_path):
+    from sahrs.io.settings import load_settings, save_settings
+
+    p = tmp_path / "s.json"
+    p.write_text(json.dumps({"_comment": "tuning", "chi2_mag": 30, "gyro_sampling": "instantaneous"}))
+    s = load_settings(p)
+    assert s.chi2_mag == 30.0 and s.gyro_sampling == "instantaneous" and s.block_s == Settings().block_s
+    save_settings(tmp_path / "all.json", s)
+    assert load_settings(tmp_path / "all.json") == s
+    for doc, msg in [
+        ({"chi2_magg": 3}, "unknown setting 'chi2_magg'"),
+        ({"block_s": "1"}, "must be a number"),
+        ({"block_s": -1}, "block_s"),
+        ({"init_iterations": 2.5}, "integer"),
+        ([1, 2], "JSON object"),
+    ]:
+        p.write_text(json.dumps(doc))
+        with pytest.raises(InputError, match=msg):
+            load_settings(p)
+    p.write_text("{not json")
+    with pytest.raises(InputError, match="not valid JSON"):
+        load_settings(p)
+    with pytest.raises(InputError, match="not found"):
+        load_settings(tmp_path / "missing.json")
+
+
+def test_cli_run(tmp_path, record_file, capsys):
+    from sahrs.cli.main import main
+
+    path, rec = record_file
+    out = tmp_path / "est.csv"
+    assert main(["run", str(path), "--out", str(out), "--quiet"]) == 0
+    lines = out.read_text().splitlines()
+    assert len(lines) == len(rec) + 1
+    # user errors: one line, exit 2, no output file
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time_s,gyro_x_deg_s\n0,1\n")
+    out2 = tmp_path / "never.csv"
+    assert main(["run", str(bad), "--out", str(out2)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("sahrs: error:") and "gyro_y_deg_s" in err and not out2.exists()
+    sfile = tmp_path / "s.json"
+    sfile.write_text('{"bogus": 1}')
+    assert main(["run", str(path), "--out", str(out2), "--settings", str(sfile)]) == 2
+    assert not out2.exists()
+    assert main(["run", str(path), "--out", str(out2), "--calibration", str(tmp_path / "nocal.json")]) == 2
+    assert not out2.exists()

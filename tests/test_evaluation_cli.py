@@ -1,0 +1,87 @@
+"""The commands as users run them: sahrs evaluate / report / compare on files, exit codes, errors."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from sahrs.cli.main import main
+
+pytest.importorskip("sahrs.bench.simulate", reason="simulation bench not built")
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    """A short kinematic tour (calm and hard, truth and INS) and its estimates, as files."""
+    from sahrs.bench import simulate
+    from sahrs.estimator import run_batch
+    from sahrs.io.estimates import write_estimates
+    from sahrs.io.record import write_record
+
+    d = tmp_path_factory.mktemp("cli")
+    rec = simulate("tour", 3, duration_s=300.0)
+    est = run_batch(rec.sensors)
+    write_record(d / "flight.csv", rec)
+    write_estimates(d / "est.csv", est)
+    bad = dataclasses.replace(est, roll=est.roll + np.radians(15.0))  # 15 deg off: fails the paper's 10 deg
+    write_estimates(d / "bad.csv", bad)
+    return d
+
+
+def test_evaluate_prints_table_and_exit_status(files, capsys):
+    code = main(["evaluate", str(files / "est.csv"), "--reference", str(files / "flight.csv")])
+    out = capsys.readouterr().out
+    assert "calm rms roll" in out and "paper requirements:" in out
+    paper_ok = "paper requirements: PASS" in out
+    assert code == (0 if paper_ok else 1)
+    code = main(["evaluate", str(files / "bad.csv"), "--reference", str(files / "flight.csv")])
+    out = capsys.readouterr().out
+    assert code == 1 and "paper requirements: FAIL" in out
+
+
+def test_evaluate_json_and_reference_kinds(files, capsys):
+    for kind in ("truth", "ins"):
+        code = main(["evaluate", str(files / "est.csv"), "--reference", str(files / "flight.csv"), "--json",
+                     "--reference-kind", kind])
+        d = json.loads(capsys.readouterr().out)
+        assert d["reference_kind"] == kind
+        assert code == (0 if d["paper_pass"] else 1)
+        assert d["segments"]["calm"]["n"] > 0
+
+
+def test_evaluate_user_errors_exit_2_without_traceback(files, capsys, tmp_path):
+    code = main(["evaluate", str(tmp_path / "nope.csv"), "--reference", str(files / "flight.csv")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith("sahrs: error:") and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    code = main(["evaluate", str(files / "est.csv"), "--reference", str(files / "flight.csv"), "--skip", "1e6"])
+    err = capsys.readouterr().err
+    assert code == 2 and "nothing to evaluate" in err
+
+
+def test_report_command(files, capsys, tmp_path):
+    pytest.importorskip("matplotlib")
+    from sahrs.calibration import Calibration
+    from sahrs.io.calfile import save_calibration
+
+    cal = Calibration(np.r_[10.0, -5.0, 20.0, np.zeros(9)], np.eye(12) * 1e-6, kind="inflight", provenance={"flight": "test"})
+    save_calibration(tmp_path / "cal.json", cal, keep_previous=False)
+    out_dir = tmp_path / "rep"
+    code = main(["report", str(files / "est.csv"), "--reference", str(files / "flight.csv"), "--out", str(out_dir),
+                 "--calibration", str(tmp_path / "cal.json"), "--compare", "--peers", "imufusion"])
+    out = capsys.readouterr().out
+    assert code == 0 and "report written" in out
+    html = (out_dir / "index.html").read_text()
+    assert "magnetic detector calibration" in html and "imufusion" in html and "Figure 3. Heading" in html
+    assert json.loads((out_dir / "evaluation.json").read_text())["reference_kind"] == "truth"
+
+
+def test_compare_command(files, capsys):
+    code = main(["compare", str(files / "flight.csv"), "--estimates", str(files / "est.csv"), "--peers", "imufusion,vqf", "--json"])
+    d = json.loads(capsys.readouterr().out)
+    assert code == 0
+    assert set(d["filters"]) == {"sahrs", "imufusion", "vqf"}
+    code = main(["compare", str(files / "flight.csv"), "--peers", "nosuchfilter"])
+    assert code == 2 and "unknown peer" in capsys.readouterr().err

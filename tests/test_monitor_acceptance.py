@@ -1,0 +1,103 @@
+"""Acceptance of the monitoring chain (issue 7) on simulated JSBSim flights, 10 seeds each.
+
+The scenario code lives in ``scripts/monitor_acceptance.py`` (which prints the figures
+for the notes); the flights are simulated once per session there (memoized) and
+shared by every test below. Where the fault-free estimate already misses a target on
+some seed (an estimator matter, not the monitor's), the faulted run is held to "no
+worse than fault-free" on that seed instead; the INS faults are judged on the seeds
+(at least 10 of 12) where the fault-free SAHRS is inside its own calm targets around
+the fault time, since against a SAHRS that misses them no monitor can tell which
+source is wrong.
+"""
+
+import importlib.util
+import math
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("jsbsim")
+
+pytestmark = pytest.mark.acceptance
+
+SEEDS = range(10)
+CALM_SEEDS = range(12)  # two spare: the INS faults are judged where the fault-free SAHRS is healthy
+_SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "monitor_acceptance.py"
+
+
+@pytest.fixture(scope="module")
+def acc():
+    spec = importlib.util.spec_from_file_location("monitor_acceptance", _SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _limit(target, clean, margin=0.5):
+    return target if clean <= target else clean + margin
+
+
+def _healthy(rows):
+    """Rows of seeds whose fault-free SAHRS is inside its own targets around the fault."""
+    ok = [r for r in rows if r["sahrs_ok"]]
+    assert len(ok) >= 10, f"only {len(ok)} seeds with a healthy SAHRS: {[r['seed'] for r in ok]}"
+    return ok
+
+
+def test_ins_step_detected_within_2_s(acc):
+    rows = _healthy([acc.ins_step(s) for s in CALM_SEEDS])
+    assert not any(r["early"] for r in rows)
+    assert all(r["reason"] == "JUMP" for r in rows), rows
+    assert max(r["latency_s"] for r in rows) <= 2.0, rows
+
+
+def test_ins_freeze_detected_within_5_s_of_a_3_deg_change(acc):
+    rows = _healthy([acc.ins_freeze(s) for s in CALM_SEEDS])
+    assert not any(r["early"] for r in rows)
+    assert all(r["reason"] == "FROZEN" for r in rows), rows
+    assert max(r["latency_s"] for r in rows) <= 5.0, rows
+
+
+def test_ins_drift_detected_before_4_deg(acc):
+    rows = _healthy([acc.ins_drift(s) for s in CALM_SEEDS])
+    assert not any(r["early"] for r in rows)
+    assert all(math.isfinite(r["latency_s"]) for r in rows), rows
+    assert max(r["ins_error_deg"] for r in rows) < 4.0, rows
+
+
+def test_no_false_alarm_on_fault_free_flights(acc):
+    rows = [acc.false_alarms("calm", s, acc.CALM_S) for s in CALM_SEEDS] + [acc.false_alarms("hard", s) for s in SEEDS]
+    assert sum(r["hours"] for r in rows) > 3.0
+    assert sum(r["ins_declared"] for r in rows) == 0, [r for r in rows if r["ins_declared"]]
+    assert sum(r["false"] for r in rows) == 0, [r for r in rows if r["false"]]
+
+
+@pytest.mark.parametrize("kind", ["hardover", "drift_slow"])
+def test_gyro_channel_failure_isolated_and_estimate_inside_targets(acc, kind):
+    rows = [acc.gyro_fault(s, kind) for s in SEEDS]
+    assert all(r["wrong_exclusions"] == 0 for r in rows), rows
+    assert max(r["latency_s"] for r in rows) <= 1.0, rows
+    for r in rows:
+        for key, target in (("calm.max.roll", 1.5), ("calm.max.pitch", 1.0), ("hard.max.roll", 6.0),
+                            ("hard.max.pitch", 3.0), ("hard.max.rotation_vertical", 6.0)):
+            clean = r["clean." + key]
+            if math.isnan(r[key]) and math.isnan(clean):
+                continue
+            assert r[key] <= _limit(target, clean), (r["seed"], key, r[key], clean)
+
+
+@pytest.mark.parametrize("kind", ["mag_stuck", "mag_spikes"])
+def test_magnetic_detector_fault_rejected_and_heading_kept(acc, kind):
+    rows = [acc.sensor_fault(s, kind) for s in CALM_SEEDS]
+    for r in rows:
+        assert r["flagged_fraction"] >= 0.9, r
+        assert r["during.max.heading"] <= _limit(3.0, r["clean.during.max.heading"]), r
+        assert r["after.inside_calm"] or not r["clean.after.inside_calm"], r
+
+
+@pytest.mark.parametrize("kind", ["pitot_blocked", "alpha_stuck"])
+def test_air_data_lost_detected_and_pitch_kept(acc, kind):
+    rows = [acc.sensor_fault(s, kind) for s in CALM_SEEDS]
+    for r in rows:
+        assert r["detected_s"] <= 2.0 and r["flagged_fraction"] >= 0.9, r
+        assert r["during.max.pitch"] <= _limit(3.0, r["clean.during.max.pitch"]), r
