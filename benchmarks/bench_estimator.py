@@ -8,6 +8,10 @@ with ratios. Then times ``sahrs run`` on a 60-minute record file (start-up, read
 estimating and writing included) as a subprocess.
 
     python benchmarks/bench_estimator.py [--minutes 60] [--stream-frames 20000]
+    python benchmarks/bench_estimator.py --accuracy [--seeds 1-10] [--scenarios calm,hard]
+
+``--accuracy`` prints instead the accuracy/consistency table on simulated JSBSim flights
+(the figures of tests/test_estimator_acceptance.py: mean and worst over seeds).
 
 Targets (issue 4): batch <= 1 us/frame, streaming <= 10 us/call, ``sahrs run`` on a
 60-minute record <= 1.5 s wall.
@@ -42,12 +46,56 @@ def _takes_period(imufusion) -> bool:
         return False
 
 
+def _seeds(text):
+    if "-" in text:
+        a, b = text.split("-")
+        return list(range(int(a), int(b) + 1))
+    return [int(x) for x in text.split(",")]
+
+
+def accuracy(args) -> int:
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    from test_estimator_acceptance import flight_metrics
+
+    from sahrs.bench.simulate import simulate
+    from sahrs.estimator import run_batch
+
+    keys = [
+        "calm_rms_roll", "calm_rms_pitch", "calm_rms_heading", "calm_max_roll", "calm_max_pitch",
+        "calm_max_heading", "hard_max_roll", "hard_max_pitch", "hard_max_angle", "recovery_s",
+        "nees_roll", "nees_pitch", "nees_heading", "aligned_s",
+    ]  # fmt: skip
+    for scenario in args.scenarios.split(","):
+        rows = []
+        for seed in _seeds(args.seeds):
+            opts = {"duration_s": args.calm_s} if scenario == "calm" else {}
+            rec = simulate(scenario, seed, **opts)
+            m = flight_metrics(run_batch(rec.sensors), rec)
+            rows.append(m)
+            print(f"{scenario} seed {seed:3d}: " + " ".join(f"{k}={m.get(k, np.nan):.2f}" for k in keys), flush=True)
+        print(f"\n{scenario}: {'figure':18s} {'mean':>8s} {'worst':>8s}   (deg; recovery s; nees = rms of error/sigma)")
+        for k in keys:
+            vals = np.array([r.get(k, np.nan) for r in rows], float)
+            if np.all(np.isnan(vals)):
+                continue
+            worst = np.nanmin(vals) if k.startswith("nees") and np.nanmean(vals) < 1 else np.nanmax(vals)
+            print(f"{scenario}: {k:18s} {np.nanmean(vals):8.2f} {worst:8.2f}")
+        print()
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=60.0, help="record length (default 60)")
     ap.add_argument("--stream-frames", type=int, default=20000, help="frames timed through the streaming API")
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--accuracy", action="store_true", help="print the accuracy table instead of speed")
+    ap.add_argument("--seeds", default="1-10", help="seeds for --accuracy, e.g. 1-10 or 1,2,5")
+    ap.add_argument("--scenarios", default="calm,hard", help="scenarios for --accuracy")
+    ap.add_argument("--calm-s", type=float, default=360.0, help="calm flight length for --accuracy (s)")
     args = ap.parse_args(argv)
+    if args.accuracy:
+        return accuracy(args)
 
     from sahrs.bench.simulate import simulate
     from sahrs.estimator import Estimator, Settings, run_batch

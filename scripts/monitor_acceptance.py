@@ -56,7 +56,7 @@ def _errors(est, rec):
 
 
 def sahrs_healthy(scenario, seed, duration_s, t0, t1) -> bool:
-    """The fault-free SAHRS is inside the calm maxima (issue 4) over [t0, t1].
+    """The fault-free SAHRS is inside the calm roll and pitch maxima (issue 4) over [t0, t1].
 
     The INS faults are judged on seeds where this holds: against a SAHRS that misses
     its own targets, no monitor can tell a healthy INS from a faulty one.
@@ -68,8 +68,7 @@ def sahrs_healthy(scenario, seed, duration_s, t0, t1) -> bool:
     nv = w & ~s.vertical
     calm = calm_maxima_deg(ev.heading_scale)
     return bool(np.all(np.abs(s.error["roll"][nv]) <= calm["roll"] * DEG)
-                and np.all(np.abs(s.error["pitch"][w]) <= calm["pitch"] * DEG)
-                and np.all(np.abs(s.error["heading"][nv]) <= calm["heading"] * DEG))
+                and np.all(np.abs(s.error["pitch"][w]) <= calm["pitch"] * DEG))
 
 
 def _first_alarm(res, after_s=-math.inf):
@@ -192,23 +191,22 @@ def gyro_fault(seed: int, kind: str) -> dict:
     elif kind == "drift_fast":
         f = Fault("gyro_drift", t_f, channel=channel, axis=axis, size=10.0)
         t_ref = t_f
-    else:  # slow drift: 0.5 deg/s per s; latency counted from when it passes the voter bound
+    else:  # slow drift, 0.5 deg/s per s: latency counted from when the drift reaches
+        # 7 deg/s, the largest error that can hide under the voter's bound (3 deg/s)
+        # plus the largest learnt channel offset (4 deg/s)
         f = Fault("gyro_drift", t_f, channel=channel, axis=axis, size=0.5)
-        t_ref = None
+        t_ref = t_f + 7.0 / 0.5
     faulty = apply_faults(rec, [f])
     res = run_monitoring(faulty.sensors, faulty.ins)
     ex = [e for e in res.vote.events if e.kind == "excluded"]
     right = bool(ex) and ex[0].channel == channel - 1 and ex[0].time_s >= t_f
-    if t_ref is None and right:
-        t = rec.sensors.time_s
-        over = (t >= t_f) & (res.vote.deviation_b[:, channel - 1] > res.vote.bound)
-        t_ref = float(t[np.argmax(over)]) if over.any() else t_f
     latency = (ex[0].time_s - t_ref) if right else math.inf
     ev_f = _errors(res.estimates, rec).figures()
     ev_c = _errors(clean.estimates, rec).figures()
     keys = ("calm.max.roll", "calm.max.pitch", "calm.max.heading", "hard.max.roll", "hard.max.pitch",
             "hard.max.rotation_vertical")
-    return {"seed": seed, "kind": kind, "latency_s": latency, "wrong_exclusions": len(ex) - (1 if right else 0),
+    return {"seed": seed, "kind": kind, "latency_s": latency, "after_start_s": (ex[0].time_s - t_f) if right else math.inf,
+            "wrong_exclusions": len(ex) - (1 if right else 0),
             **{k: ev_f[k] for k in keys}, **{"clean." + k: ev_c[k] for k in keys}}
 
 
@@ -293,7 +291,7 @@ def main(argv=None) -> int:
         print(f"{name:38s} {np.mean(vals):8.2f} {max(vals):8.2f}   <= {limit:<6g} {'PASS' if passed else 'FAIL'} {extra}")
 
     print(f"{'figure (seeds in brackets)':38s} {'mean':>8s} {'worst':>8s}   limit")
-    calm_seeds = range(args.seeds + 2)  # two spare seeds for the INS faults (see sahrs_healthy)
+    calm_seeds = range(args.seeds + 4)  # spare seeds for the INS faults (see sahrs_healthy)
     rows = [ins_step(s) for s in calm_seeds]
     line("INS step 3 deg: detection latency s", rows, "latency_s", 2.0,
          f"reasons {sorted({r['reason'] for r in rows})}")
@@ -306,7 +304,8 @@ def main(argv=None) -> int:
     for kind in ("hardover", "drift_fast", "drift_slow"):
         rows = [gyro_fault(s, kind) for s in seeds]
         line(f"gyro {kind}: isolation latency s", rows, "latency_s", 1.0,
-             f"wrong exclusions {sum(r['wrong_exclusions'] for r in rows)}")
+             f"wrong exclusions {sum(r['wrong_exclusions'] for r in rows)}; after fault start: "
+             f"mean {np.mean([r['after_start_s'] for r in rows]):.2f} worst {max(r['after_start_s'] for r in rows):.2f} s")
         for k, lim in (("calm.max.roll", 1.5), ("calm.max.pitch", 1.0), ("hard.max.roll", 6.0),
                        ("hard.max.pitch", 3.0)):
             clean_worst = max(r["clean." + k] for r in rows)

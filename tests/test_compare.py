@@ -123,3 +123,9 @@ def test_peer_tracks_a_yaw_rotation(peer):
     late = t > 60.0
     err = rotation_angle(dcm_from_euler(np.zeros(n), pitch, heading)[late], est.C_bn[late])
     assert err.max() < 0.5 * deg, f"{peer}: {math.degrees(err.max()):.2f} deg"
+
+
+def test_cli_peer_list_matches_the_library():
+    from sahrs.cli.compare import PEER_NAMES
+
+    assert PEER_NAMES == tuple(PEERS)

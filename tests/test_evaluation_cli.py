@@ -75,6 +75,7 @@ def test_report_command(files, capsys, tmp_path):
     assert code == 0 and "report written" in out
     html = (out_dir / "index.html").read_text()
     assert "magnetic detector calibration" in html and "imufusion" in html and "Figure 3. Heading" in html
+    assert "INS monitor alarms and faults" in html  # the simulated record has INS columns
     assert json.loads((out_dir / "evaluation.json").read_text())["reference_kind"] == "truth"
 
 

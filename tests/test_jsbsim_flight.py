@@ -157,10 +157,16 @@ def test_progress_bar_runs(capfd):
     assert "JSBSim flight" in capfd.readouterr().err
 
 
-def test_jsbsim_output_is_silent(capfd):
+def test_jsbsim_output_is_silent_and_the_logger_restored(capfd):
+    import os
+
+    before_env = os.environ.get("JSBSIM_DEBUG")
+    before_logger = type(jsbsim.get_logger())
     jf.fly("calm", 0, duration_s=2.0)
     out, err = capfd.readouterr()
     assert out == "" and err == ""
+    assert os.environ.get("JSBSIM_DEBUG") == before_env
+    assert type(jsbsim.get_logger()) is before_logger
 
 
 # ------------------------------------------------------------ conventions and truth
@@ -225,6 +231,22 @@ def test_air_data_are_relative_to_the_air_with_wind():
     after_ramp = tr.time_s > 31.0  # wind ramped in over 30 s after the trim
     np.testing.assert_allclose(tr.vel_n_m_s[after_ramp] - v_air_n[after_ramp],
                                np.broadcast_to(wind, v_air_n[after_ramp].shape), atol=1e-6)
+    # in a steady wind the paper's equation holds for the air-relative velocity as for
+    # the ground velocity: the wind seen in body axes turns at -omega x w_b, which is
+    # exactly the omega x V term of the difference
+    k = np.nonzero(after_ramp)[0]
+    dt = tr.time_s[1] - tr.time_s[0]
+    g_b = np.einsum("nji,j->ni", C, np.array([0.0, 0.0, G0]))
+
+    def residual(V):
+        lhs = (V[k[1:]] - V[k[:-1]]) / dt
+        rhs = (0.5 * (g_b[k[1:]] + g_b[k[:-1]]) - tr.load_factor_b[k[1:]] * G0
+               - np.cross(tr.omega_ib_b[k[1:]], 0.5 * (V[k[1:]] + V[k[:-1]])))
+        return np.sqrt(((lhs - rhs) ** 2).mean(axis=0))
+
+    V_ground_b = np.einsum("nji,nj->ni", C, tr.vel_n_m_s)
+    assert np.all(residual(v_air_b) < 0.03)  # measured ~(0.0002, 0.013, 0.003) m/s^2
+    np.testing.assert_allclose(residual(v_air_b), residual(V_ground_b), atol=1e-3)
 
 
 @pytest.mark.parametrize("piece", ["calm_piece", "hard_piece"])
@@ -292,6 +314,24 @@ def test_position_is_geodetic(calm_piece):
     np.testing.assert_allclose(lon_rate * (N[1:-1] + h) * np.cos(lat), v_e, atol=1e-5 * 200 + 1e-3)
 
 
+def test_jsbsim_nz_lags_the_cg_force_by_one_step():
+    """Why the load factor comes from forces/fb*-total-lbs: accelerations/Nz is one step late."""
+    root = jsbsim.get_default_root_dir()
+    with jf._SilentLogger(jsbsim):
+        fdm = jf._load_f16(jsbsim, root, 1.0 / 120.0)
+        jf._trim(fdm, 1.0, 0.3, 4000.0, 250.0, 0.0)
+        n_force, n_jsbsim = [], []
+        for i in range(240):
+            fdm["fcs/elevator-cmd-norm"] = -0.8 if i > 20 else 0.0
+            fdm.run()
+            n_force.append(-fdm["forces/fbz-total-lbs"] / (fdm["inertia/mass-slugs"] * jf.G0_FPS2))
+            n_jsbsim.append(fdm["accelerations/Nz"])
+    n_force, n_jsbsim = np.array(n_force), np.array(n_jsbsim)
+    assert n_force.max() > 3.0  # a real pull
+    np.testing.assert_allclose(n_jsbsim[1:], n_force[:-1], atol=1e-9)  # one step late
+    assert np.abs(n_jsbsim - n_force).max() > 0.05
+
+
 def test_flaperon_fix_is_applied_to_a_temporary_copy(tmp_path):
     root = jsbsim.get_default_root_dir()
     with open(f"{root}/aircraft/f16/f16.xml", encoding="utf-8") as fh:
@@ -328,7 +368,7 @@ def test_calm_scenario(seed):
 
 
 @pytest.mark.acceptance
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4, 5])
 def test_hard_scenario(seed):
     tr = jf.fly("hard", seed)
     h = tr.meta["ranges"]["hard"]
@@ -350,8 +390,9 @@ def test_hard_scenario(seed):
 
 
 @pytest.mark.acceptance
-def test_mixed_scenario():
-    tr = jf.fly("mixed", 0)
+@pytest.mark.parametrize("seed", [0, 1])
+def test_mixed_scenario(seed):
+    tr = jf.fly("mixed", seed)
     assert tr.time_s[-1] >= 1200.0
     assert tr.meta["turbulence"] and math.hypot(tr.meta["wind_n_m_s"], tr.meta["wind_e_m_s"]) >= 10.0
     seg = tr.segment

@@ -128,3 +128,19 @@ def test_status_bins_show_rejections_over_no_sample():
     st = np.array([[1, 0], [1, 1], [0, 1], [1, 3], [1, 1], [1, 1]])
     assert status_bins(st, 3).tolist() == [[1, 0], [0, 3], [1, 1]]
     assert status_bins(st, 100).shape == (6, 2)
+
+
+def test_monitor_section_lists_ins_alarms():
+    pytest.importorskip("sahrs.monitor.ins_monitor", reason="INS monitor not built")
+    from sahrs.data import FlightRecord, InsData
+    from sahrs.evaluation.report import monitor_section
+
+    rec = synthetic_record(hard=(), ins=True)
+    est = full_estimates(rec)
+    t = rec.sensors.time_s
+    step = np.where(t > 300.0, np.radians(8.0), 0.0)  # the INS roll steps by 8 deg at 300 s
+    ins = InsData(rec.ins.roll + step, rec.ins.pitch, rec.ins.heading, rec.ins.valid)
+    sec = monitor_section(est, FlightRecord(rec.sensors, ins=ins))
+    assert sec is not None and "INS declared FAILED" in sec.body and "300." in sec.body
+    assert "t=" not in sec.body
+    assert monitor_section(est, FlightRecord(rec.sensors, truth=None)) is None

@@ -47,6 +47,7 @@ pull bypasses the FCS (``fcs/fbw-override``) to go beyond its ~17 deg alpha limi
 from __future__ import annotations
 
 import array
+import collections
 import math
 import os
 import shutil
@@ -130,44 +131,57 @@ class _Weather:
 
 # ----------------------------------------------------------------------------- JSBSim
 class _SilentLogger:
-    """JSBSim logger that keeps messages instead of printing them (restored afterwards)."""
+    """Keep JSBSim's console output (banner, model report, warnings) out of the terminal.
+
+    JSBSim >= 1.3 routes it through a thread-local logger: a silent one that keeps the
+    last messages (for error reports) is installed and the previous one restored on
+    exit. Older versions print only when their debug level (read from ``JSBSIM_DEBUG``
+    at construction) is positive: the variable is set to 0 meanwhile.
+    """
 
     def __init__(self, jsbsim):
-        base = jsbsim.FGLogger
-
-        class Logger(base):
-            def __init__(self):
-                super().__init__()
-                self.messages = []
-
-            def set_level(self, level):
-                pass
-
-            def file_location(self, filename, line):
-                pass
-
-            def message(self, message):
-                if len(self.messages) < 2000:
-                    self.messages.append(message)
-
-            def format(self, fmt):
-                pass
-
-            def flush(self):
-                pass
-
-        self.logger = Logger()
         self.jsbsim = jsbsim
         self.previous = None
+        self.env_before = None
+        self.messages = collections.deque(maxlen=50)
+        self.logger = None
+        base = getattr(jsbsim, "FGLogger", None)
+        if base is not None and hasattr(jsbsim, "set_logger"):
+            messages = self.messages
+
+            class Logger(base):
+                def set_level(self, level):
+                    pass
+
+                def file_location(self, filename, line):
+                    pass
+
+                def message(self, message):
+                    messages.append(message)
+
+                def format(self, fmt):
+                    pass
+
+                def flush(self):
+                    pass
+
+            self.logger = Logger()
 
     def __enter__(self):
-        self.previous = self.jsbsim.get_logger()
-        self.jsbsim.set_logger(self.logger)
-        return self.logger
+        self.env_before = os.environ.get("JSBSIM_DEBUG")
+        os.environ["JSBSIM_DEBUG"] = "0"
+        if self.logger is not None:
+            self.previous = self.jsbsim.get_logger()
+            self.jsbsim.set_logger(self.logger)
+        return self
 
     def __exit__(self, *exc):
-        if self.previous is not None:
+        if self.logger is not None and self.previous is not None:
             self.jsbsim.set_logger(self.previous)
+        if self.env_before is None:
+            os.environ.pop("JSBSIM_DEBUG", None)
+        else:
+            os.environ["JSBSIM_DEBUG"] = self.env_before
         return False
 
 
@@ -630,7 +644,7 @@ def _run(jsbsim, scenario, seed, plan, duration, dt, substeps, frame_rate_hz,
         fdm["fcs/yaw-trim-cmd-norm"] = cmd.rudder - rudder_cancel
         fdm["fcs/throttle-cmd-norm"] = cmd.throttle
         if not fdm.run():
-            tail = " | ".join(m.strip() for m in log.messages[-5:] if m.strip())
+            tail = " | ".join(m.strip() for m in list(log.messages)[-5:] if m.strip())
             raise RuntimeError(f"{scenario} seed {seed}: JSBSim stopped at t = {t:.2f} s ({tail})")
         step += 1
         # forces were computed from the state at the start of the step

@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 
+#: The peers of :data:`sahrs.evaluation.compare.PEERS` (kept equal by a test).
+PEER_NAMES = ("imufusion", "vqf", "ahrs-madgwick", "ahrs-mahony")
+
+
 def parse_peers(text):
     """Peer names from a comma-separated list (None: all)."""
     from sahrs.errors import InputError
@@ -19,8 +23,8 @@ def parse_peers(text):
 
 def register(subparsers) -> None:
     from sahrs.cli.evaluate import add_reference_options
-    from sahrs.evaluation.compare import PEERS
 
+    PEERS = PEER_NAMES  # noqa: N806 - no heavy import for `sahrs --help`
     p = subparsers.add_parser(
         "compare",
         help="run sahrs and peer AHRS filters (imufusion, vqf, ahrs Madgwick/Mahony) on one record",

@@ -127,7 +127,10 @@ PRE_D = 16  # 3: integral of omega_m x b dt
 PRE_B0 = 19  # 3: first magnetic sample of the window
 PRE_COUNT = 22
 PRE_LAST_T = 23
-PRE_SIZE = 24
+PRE_WSUM = 24  # 3: integral of omega_m dt since the last magnetic sample
+PRE_WT = 27  # time since the last magnetic sample
+PRE_BPREV = 28  # 3: last magnetic sample
+PRE_SIZE = 31
 N_STATE = S_PRE + PRE_SIZE
 
 # parameters
@@ -596,22 +599,35 @@ def _prealign(S, inp, k, t, g_ok, mag_ok, omag, prm):
         S[b + PRE_LAST_T] = t
         for j in range(3):
             S[b + PRE_B0 + j] = S[S_MAGHOLD + j]
+            S[b + PRE_BPREV + j] = S[S_MAGHOLD + j]
         return prm[P_PREALIGN] <= 0.0
     dt = t - S[b + PRE_LAST_T]
     S[b + PRE_LAST_T] = t
     if t - S[S_MAGHOLD_T] > 0.5:  # magnetic samples stopped: start again
         S[b + PRE_T0] = np.nan
         return False
-    # integrals with the magnetic sample held over the frame (rates are interval means)
-    h0, h1, h2 = S[S_MAGHOLD], S[S_MAGHOLD + 1], S[S_MAGHOLD + 2]
-    w0, w1, w2 = inp[k, IN_GYRO], inp[k, IN_GYRO + 1], inp[k, IN_GYRO + 2]
-    S[b + PRE_S] += h0 * dt
-    S[b + PRE_S + 1] += h1 * dt
-    S[b + PRE_S + 2] += h2 * dt
-    S[b + PRE_D] += (w1 * h2 - w2 * h1) * dt
-    S[b + PRE_D + 1] += (w2 * h0 - w0 * h2) * dt
-    S[b + PRE_D + 2] += (w0 * h1 - w1 * h0) * dt
+    # integrate the gyro between magnetic samples; at each sample, add the interval to
+    # S and D by the trapezoid rule on the field (second order, like the propagation)
+    for j in range(3):
+        S[b + PRE_WSUM + j] += inp[k, IN_GYRO + j] * dt
+    S[b + PRE_WT] += dt
     if mag_ok:
+        h0, h1, h2 = S[S_MAGHOLD], S[S_MAGHOLD + 1], S[S_MAGHOLD + 2]
+        T = S[b + PRE_WT]
+        m0 = 0.5 * (h0 + S[b + PRE_BPREV])
+        m1 = 0.5 * (h1 + S[b + PRE_BPREV + 1])
+        m2 = 0.5 * (h2 + S[b + PRE_BPREV + 2])
+        w0, w1, w2 = S[b + PRE_WSUM], S[b + PRE_WSUM + 1], S[b + PRE_WSUM + 2]  # omega dt
+        S[b + PRE_S] += m0 * T
+        S[b + PRE_S + 1] += m1 * T
+        S[b + PRE_S + 2] += m2 * T
+        S[b + PRE_D] += w1 * m2 - w2 * m1
+        S[b + PRE_D + 1] += w2 * m0 - w0 * m2
+        S[b + PRE_D + 2] += w0 * m1 - w1 * m0
+        for j in range(3):
+            S[b + PRE_WSUM + j] = 0.0
+            S[b + PRE_BPREV + j] = S[S_MAGHOLD + j]
+        S[b + PRE_WT] = 0.0
         s0, s1, s2 = S[b + PRE_S], S[b + PRE_S + 1], S[b + PRE_S + 2]
         # A = -[S]x
         A00, A01, A02 = 0.0, s2, -s1
@@ -635,8 +651,11 @@ def _prealign(S, inp, k, t, g_ok, mag_ok, omag, prm):
 def _prealign_solution(S, prm, bias, Pb):
     """Bias estimate and covariance of the pre-alignment (prior N(0, sigma_b^2 I))."""
     b = S_PRE
-    # equation noise: two detector samples and the integrated gyro noise, per axis (nT)
-    var = 2.0 * prm[P_MAG_VAR] + 50.0**2
+    # equation noise per axis (nT^2): two detector samples, the integrated gyro noise, and
+    # the systematic part (gyro scale factor and misalignment times the rotation, field
+    # gradient along the track) that makes the weakly observable direction along the
+    # field unreliable: the residuals are correlated, so weight as if ten times noisier.
+    var = 10.0 * (2.0 * prm[P_MAG_VAR] + 50.0**2)
     A = np.empty((3, 3))
     Ai = np.empty((3, 3))
     for i in range(3):

@@ -193,7 +193,8 @@ def run_campaign(
     runs : int
     seed0 : int
     workers : int, optional
-        Local processes (default: the number of CPUs); 1 runs in this process.
+        Local processes (default: the number of CPUs); 1 runs in this process. With a pool,
+        the first run is done here (compiling the numba kernels once), the others in the pool.
     scheduler : str, optional
         Address of a running Dask distributed scheduler; the runs go there instead.
     duration_s : float, optional
@@ -251,8 +252,11 @@ def run_campaign(
             else:
                 from concurrent.futures import ProcessPoolExecutor, as_completed as cf_completed
 
-                with ProcessPoolExecutor(max_workers=n_workers) as pool:
-                    futs = [pool.submit(run, scenario, s, **args) for s in seeds]
+                # The first run here: it compiles the numba kernels once (and caches them) instead of
+                # every worker compiling them at the same time on a fresh install.
+                done(run(scenario, seeds[0], **args))
+                with ProcessPoolExecutor(max_workers=min(n_workers, len(seeds) - 1)) as pool:
+                    futs = [pool.submit(run, scenario, s, **args) for s in seeds[1:]]
                     for fut in cf_completed(futs):
                         done(fut.result())
             notes.append(f"ran on {n_workers} local process{'es' if n_workers > 1 else ''}")

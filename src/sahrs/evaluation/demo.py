@@ -299,7 +299,7 @@ def run_demo(out="sahrs-demo", settings: DemoSettings | None = None, *, progress
 
 def _sections(flights, cal_res, s):
     """The report's sections (without the comparisons)."""
-    from sahrs.evaluation.report import Section, calibration_section, flight_sections
+    from sahrs.evaluation.report import Section, calibration_section, flight_sections, monitor_section
 
     overview = [
         "<p>One simulated aircraft (JSBSim F-16, Gripen-like sensors), its magnetic detector "
@@ -320,6 +320,9 @@ def _sections(flights, cal_res, s):
     fig_no = 1
     for key, (rec, est, res) in flights.items():
         sections.extend(flight_sections(est, rec, res, label=f"{key} flight", key=key, figure_start=fig_no))
+        mon = monitor_section(est, rec, key=f"{key}-monitor", label=f"{key} flight")
+        if mon is not None:
+            sections.append(mon)
         fig_no += 3
     sections.append(calibration_section(cal_res.calibration, outcome=cal_res,
                                         title="calibration flight: magnetic detector calibration"))

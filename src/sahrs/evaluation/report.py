@@ -14,7 +14,8 @@ Sections built here, for one flight (:func:`flight_sections`):
   :class:`sahrs.estimator.Status`) with the normalized innovations;
 * the requirement table (paper and targets side by side) and the per-segment figures;
 * optional: the calibration summary (:func:`calibration_section`), the peer comparison
-  (:func:`comparison_section`), any table of events (:func:`table_section`).
+  (:func:`comparison_section`), the INS monitor's alarms and injected faults
+  (:func:`monitor_section`), any table of events (:func:`table_section`).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import html
 import json
 import math
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -39,6 +41,7 @@ __all__ = [
     "calibration_section",
     "comparison_section",
     "table_section",
+    "monitor_section",
     "render_html",
     "write_report",
     "build_report",
@@ -344,6 +347,43 @@ def table_section(title: str, columns, rows, *, intro: str = "", key: str = "") 
     return Section(title, html_, key or title.lower().replace(" ", "-"))
 
 
+def monitor_section(est, record, *, key: str = "monitor", label: str = "") -> Section | None:
+    """INS cross-monitoring alarms (:func:`sahrs.monitor.ins_monitor.monitor_ins`) and injected faults.
+
+    None when the record has no INS attitude (nothing to monitor) and no fault list.
+    """
+    rows = []
+    notes = []
+    if record.ins is not None and len(record.ins.roll) == len(est.time_s):
+        try:
+            from sahrs.monitor.ins_monitor import monitor_ins
+        except ImportError:
+            monitor_ins = None
+            notes.append("INS monitor not available in this installation")
+        if monitor_ins is not None:
+            try:
+                res = monitor_ins(est, record.ins, omega_b=record.sensors.gyro_b)
+                rows = [(f"{e.time_s:.2f}", e.kind, re.sub(r"^t=\s*[-+\d.]+ s\s+", "", e.describe())) for e in res.events]
+                failed = np.asarray(res.ins_failed, dtype=bool)
+                notes.append(
+                    f"{len(rows)} event(s); INS declared failed or invalid during {100.0 * failed.mean():.1f} % of the flight"
+                    if rows else "no alarm: the INS and the SAHRS agreed throughout"
+                )
+            except Exception as exc:  # noqa: BLE001 - a report section must not sink the report
+                notes.append(f"INS monitor could not run: {type(exc).__name__}: {exc}")
+    faults = (record.meta or {}).get("faults") or []
+    if record.ins is None and not faults:
+        return None
+    body = "".join(f"<p class=\"note\">{_e(n)}</p>" for n in notes)
+    if rows:
+        body += table_section("", ["time (s)", "event", "description"], rows).body
+    if faults:
+        body += "<h3>Injected faults (simulation)</h3>" + table_section(
+            "", ["fault"], [(json.dumps(f, default=str),) for f in faults]).body
+    prefix = f"{label}: " if label else ""
+    return Section(f"{prefix}INS monitor alarms and faults", body, key)
+
+
 def render_html(title: str, sections, *, subtitle: str = "") -> str:
     """The whole page, one string (no external resource)."""
     from sahrs import __version__
@@ -402,11 +442,20 @@ def build_report(
     comparison_notes=(),
     extra_sections=(),
     label: str = "",
+    monitor: bool = True,
 ) -> list[Section]:
-    """All the sections of a one-flight report, in page order; append your own before writing."""
+    """All the sections of a one-flight report, in page order; append your own before writing.
+
+    With ``monitor`` (default) and a record that has INS attitude, the INS cross-monitor
+    runs and its alarms are listed (with any injected faults of a simulation).
+    """
     sections = flight_sections(est, record, result, label=label)
     if comparison:
         sections.insert(1, comparison_section(comparison, notes=comparison_notes))
+    if monitor:
+        sec = monitor_section(est, record, label=label)
+        if sec is not None:
+            sections.append(sec)
     if calibration is not None:
         sections.append(calibration_section(calibration, outcome=calibration_outcome))
     sections.extend(extra_sections)

@@ -11,8 +11,9 @@ very reliable"). The SAHRS runs on one voted rate per axis:
    its own bias, of the order of 1 deg/s, and scale-factor error, ~1 %):
    ``bound = bound_deg_s + scale_allowance * |mid-value rate|`` (per axis, the worst
    axis counts). The per-channel offset relative to the mid-value is learnt slowly
-   (time constant ``offset_tau_s``, limited to ``max_offset_deg_s``) so that the bound
-   can stay tight. A leaky persistence counter (up by ``dt`` when the bound is
+   (time constant ``offset_tau_s``, limited to ``max_offset_deg_s``, and only from
+   frames within half the bound, so that a drifting channel is not learnt away) so
+   that the bound can stay tight. A leaky persistence counter (up by ``dt`` when the bound is
    exceeded, down by ``decay * dt`` otherwise) isolates a channel when it reaches
    ``persist_s``: a hard-over is isolated ``persist_s`` after it starts, a noisy
    channel somewhat later, noise spikes never. The isolated channel is excluded for
@@ -230,7 +231,7 @@ def _vote_kernel(t, ch, bound0, scale_allow, persist, decay, tau, max_off, acqui
                     count[c] += dt
                 else:
                     count[c] = max(0.0, count[c] - decay * dt)
-                if worst <= bound or acquiring:
+                if worst <= 0.5 * bound or acquiring:
                     # learn the channel's honest offset (running mean, then EMA);
                     # during the first acquire_s unconditionally (initial acquisition)
                     n_learn[c] += 1.0

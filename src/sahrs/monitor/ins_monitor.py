@@ -177,7 +177,8 @@ class InsMonitorSettings:
         few tenths of a degree).
     start_s : float
         No comparison during the first ``start_s`` seconds after the first aligned
-        frame (the estimator's alignment transient).
+        frame: the estimator's start-up transient (issue 4 counts its errors from
+        120 s after start-up).
     latch : bool
         Once declared failed by an alarm, the INS stays failed for the flight.
     """
@@ -210,7 +211,7 @@ class InsMonitorSettings:
     agree_fraction: float = 0.75
     correction_window_s: float = 10.0
     max_correction_deg: float = 3.0
-    start_s: float = 60.0
+    start_s: float = 120.0
     latch: bool = True
 
     def __post_init__(self):
