@@ -54,9 +54,12 @@ def format_requirement_table(result) -> str:
                 txt = f"{_limit_text(c)} {verdict(c.passed)}"
                 cells.append(f"{txt:<16}")
         lines.append(f"{r['text'] + unit:<46} {fmt(r['value']):>8}   {cells[0]} {cells[1]}".rstrip())
-    notes = sorted({f"{c.requirement.figure}: {c.note}" for c in result.checks if c.note and c.passed is not True})
-    for n in notes:
-        lines.append(f"  note: {n}")
+    by_note: dict[str, list[str]] = {}
+    for c in result.checks:
+        if c.note and c.passed is not True and c.requirement.text not in by_note.setdefault(c.note, []):
+            by_note[c.note].append(c.requirement.text)
+    for note, texts in by_note.items():
+        lines.append(f"  {'N/A' if note.startswith('no ') and 'estimate' not in note else 'note'}: {note} ({', '.join(texts)})")
     return "\n".join(lines)
 
 

@@ -11,9 +11,9 @@ very reliable"). The SAHRS runs on one voted rate per axis:
    its own bias, of the order of 1 deg/s, and scale-factor error, ~1 %):
    ``bound = bound_deg_s + scale_allowance * |mid-value rate|`` (per axis, the worst
    axis counts). The per-channel offset relative to the mid-value is learnt slowly
-   (time constant ``offset_tau_s``, limited to ``max_offset_deg_s``, and only from
-   frames within half the bound, so that a drifting channel is not learnt away) so
-   that the bound can stay tight. A leaky persistence counter (up by ``dt`` when the bound is
+   (time constant ``offset_tau_s``, limited to ``max_offset_deg_s``, only from frames
+   inside the bound and at rates below ``learn_max_rate_deg_s``, where scale-factor
+   differences do not masquerade as offsets) so that the bound can stay tight. A leaky persistence counter (up by ``dt`` when the bound is
    exceeded, down by ``decay * dt`` otherwise) isolates a channel when it reaches
    ``persist_s``: a hard-over is isolated ``persist_s`` after it starts, a noisy
    channel somewhat later, noise spikes never. The isolated channel is excluded for
@@ -68,6 +68,9 @@ class GyroVoteSettings:
     max_offset_deg_s : float
         Largest learnt offset (deg/s): a channel that is off by more than this from the
         start is not "learnt away".
+    learn_max_rate_deg_s : float
+        Offsets are learnt only while the mid-value rate is below this (deg/s): at
+        high rates the channels' scale-factor differences would be learnt as offsets.
     acquire_s : float
         Initial acquisition: during the first ``acquire_s`` seconds the offsets are
         learnt from every frame and no channel is isolated (channel biases of a few
@@ -81,12 +84,13 @@ class GyroVoteSettings:
     offset_tau_s: float = 60.0
     max_offset_deg_s: float = 4.0
     acquire_s: float = 5.0
+    learn_max_rate_deg_s: float = 30.0
 
     def __post_init__(self):
         for name in ("bound_deg_s", "persist_s", "offset_tau_s"):
             if not getattr(self, name) > 0:
                 raise InputError(f"GyroVoteSettings.{name} must be > 0, got {getattr(self, name)}")
-        for name in ("scale_allowance", "decay", "max_offset_deg_s", "acquire_s"):
+        for name in ("scale_allowance", "decay", "max_offset_deg_s", "acquire_s", "learn_max_rate_deg_s"):
             if not getattr(self, name) >= 0:
                 raise InputError(f"GyroVoteSettings.{name} must be >= 0, got {getattr(self, name)}")
 
@@ -151,7 +155,7 @@ class GyroVote:
 
 
 @njit(cache=True)
-def _vote_kernel(t, ch, bound0, scale_allow, persist, decay, tau, max_off, acquire_s):
+def _vote_kernel(t, ch, bound0, scale_allow, persist, decay, tau, max_off, acquire_s, learn_rate):
     N, K, _ = ch.shape
     rate = np.full((N, 3), np.nan)
     excluded_out = np.full(N, -1, np.int8)
@@ -231,7 +235,7 @@ def _vote_kernel(t, ch, bound0, scale_allow, persist, decay, tau, max_off, acqui
                     count[c] += dt
                 else:
                     count[c] = max(0.0, count[c] - decay * dt)
-                if worst <= 0.5 * bound or acquiring:
+                if (worst <= bound and mag <= learn_rate) or acquiring:
                     # learn the channel's honest offset (running mean, then EMA);
                     # during the first acquire_s unconditionally (initial acquisition)
                     n_learn[c] += 1.0
@@ -354,6 +358,7 @@ def vote_gyros(channels_b, settings: GyroVoteSettings | None = None, time_s=None
     out = _vote_kernel(
         t, ch, settings.bound_deg_s * _DEG, settings.scale_allowance, settings.persist_s,
         settings.decay, settings.offset_tau_s, settings.max_offset_deg_s * _DEG, settings.acquire_s,
+        settings.learn_max_rate_deg_s * _DEG,
     )
     rate, excl, n_used, dev, bound, dual, ei, ek, ec, ed = out
     events = tuple(
