@@ -50,7 +50,7 @@ def main():
     args = ap.parse_args()
     t0 = time.time()
     print("seed | before  cal-err  vs-true  max|z|  stored | ellipsoid(sphere/full) vs-true | "
-          "next-flight hdg | ground 4dof: after  1st-flight hdg | 9dof: after  1st-flight hdg | uncal hdg")
+          "next-flight hdg (true cal) | ground 4dof: after  1st-flight hdg | 9dof: after  1st-flight hdg | uncal hdg")
     rows = []
     for seed in range(args.seeds):
         a = simulate("calm", seed, duration_s=1200.0, sensors=config(seed))
@@ -74,20 +74,22 @@ def main():
             except CalibrationError:
                 ell.append("  fail")
         nxt = heading_rms_deg(b, r.next_calibration)
+        nxt_true = heading_rms_deg(b, Calibration(p, r.calibration.covariance))
         g4 = ground_calibrate(g)
         g9 = ground_calibrate(g, GroundSettings(dof=9))
         h4 = heading_rms_deg(b, g4.calibration)
         h9 = heading_rms_deg(b, g9.calibration)
         h0 = heading_rms_deg(b, None)
-        rows.append((before, cal_err, total, z, nxt, h4, h9, h0))
+        rows.append((before, cal_err, total, z, nxt, h4, h9, h0, nxt_true))
         print(f"{seed:4d} | {before:6.0f} {cal_err:7.0f} {total:8.0f} {z:7.2f}  {str(r.stored):6} | "
-              f"{ell[0]} / {ell[1]}                  | {nxt:8.2f}        | "
+              f"{ell[0]} / {ell[1]}                  | {nxt:5.2f} ({nxt_true:4.2f}) | "
               f"{g4.residuals_after.rms_norm_nT:6.0f} {h4:10.2f}        | {g9.residuals_after.rms_norm_nT:6.0f} {h9:10.2f}"
               f"        | {h0:6.2f}", flush=True)
     R = np.array(rows)
     print(f"max over seeds: cal-err {R[:, 1].max():.0f} nT, vs-true {R[:, 2].max():.0f} nT, |z| {R[:, 3].max():.2f}, "
-          f"next-flight heading {R[:, 4].max():.2f} deg, ground-4dof first flight {R[:, 5].max():.2f} deg "
-          f"(median {np.median(R[:, 5]):.2f}), ground-9dof {R[:, 6].max():.2f} deg (median {np.median(R[:, 6]):.2f})")
+          f"next-flight heading {R[:, 4].max():.2f} deg (<= 1.0 on {int(np.sum(R[:, 4] <= 1.0))}/{len(R)}; "
+          f"stored minus true-calibration heading rms at most {np.max(R[:, 4] - R[:, 8]):+.2f} deg), ground-4dof first flight {R[:, 5].max():.2f} deg "
+          f"(median {np.median(R[:, 5]):.2f}, <= 3 on {int(np.sum(R[:, 5] <= 3.0))}/{len(R)}), ground-9dof {R[:, 6].max():.2f} deg (median {np.median(R[:, 6]):.2f})")
     seed = 1
     a = simulate("calm", seed, duration_s=1200.0, sensors=config(seed))
     short = simulate("calm", seed + 900, duration_s=180.0, sensors=config(seed))

@@ -248,6 +248,12 @@ def sensor_fault(seed: int, kind: str) -> dict:
         out["detected_s"] = float(t[k & flag][0] - t_f) if (k & flag).any() else math.inf
     nv = ~s.vertical
     calm = calm_maxima_deg(ev.heading_scale)
+    # judged where the fault-free SAHRS is inside its calm targets through the fault
+    # window and after it (else the figure measures the estimator, not the fault)
+    w = (t >= t_f - 30.0) & (t <= t[-1])
+    out["sahrs_ok"] = bool(np.all(np.abs(sc.error["roll"][w & nv]) <= calm["roll"] * DEG)
+                           and np.all(np.abs(sc.error["pitch"][w]) <= calm["pitch"] * DEG)
+                           and np.all(np.abs(sc.error["heading"][w & nv]) <= calm["heading"] * DEG))
     for prefix, ser in (("", s), ("clean.", sc)):
         e = ser.error
         out[prefix + "during.max.heading"] = float(np.nanmax(np.abs(e["heading"][during & nv]))) / DEG
@@ -278,9 +284,9 @@ def main(argv=None) -> int:
     t0 = time.time()
     ok = True
 
-    def line(name, rows, key, limit, extra=""):
+    def line(name, rows, key, limit, extra="", judged_only=True):
         nonlocal ok
-        if rows and "sahrs_ok" in rows[0]:
+        if judged_only and rows and "sahrs_ok" in rows[0]:
             bad = [r["seed"] for r in rows if not r["sahrs_ok"]]
             rows = [r for r in rows if r["sahrs_ok"]]
             extra += f" [{len(rows)} seeds" + (f"; excluded {bad}: fault-free SAHRS off its targets]" if bad else "]")
@@ -312,20 +318,20 @@ def main(argv=None) -> int:
             line(f"  gyro {kind}: {k} deg", rows, k, lim, f"(fault-free worst {clean_worst:.2f})")
     for kind in ("mag_stuck", "mag_spikes", "pitot_blocked", "alpha_stuck"):
         rows = [sensor_fault(s, kind) for s in calm_seeds]
-        line(f"{kind}: detected after s", rows, "detected_s", 2.0 if kind != "mag_spikes" else 60.0)
+        line(f"{kind}: detected after s", rows, "detected_s", 2.0 if kind != "mag_spikes" else 60.0,
+             f"[all {len(rows)} seeds]", judged_only=False)
         print(f"{'  ' + kind + ': flagged fraction':38s} {np.mean([r['flagged_fraction'] for r in rows]):8.3f} "
               f"{min(r['flagged_fraction'] for r in rows):8.3f} (min)")
         if kind.startswith("mag"):
             line(f"  {kind}: heading error during deg", rows, "during.max.heading", 3.0,
-                 f"(fault-free worst {max(r['clean.during.max.heading'] for r in rows):.2f})")
-            n_in = sum(r["after.inside_calm"] for r in rows)
-            n_in_clean = sum(r["clean.after.inside_calm"] for r in rows)
-            print(f"{'  ' + kind + ': inside calm maxima 60 s after':38s} {n_in}/{len(rows)} seeds "
-                  f"(fault-free: {n_in_clean}/{len(rows)})")
-            ok &= n_in == len(rows)
+                 f"(fault-free worst {max(r['clean.during.max.heading'] for r in rows if r['sahrs_ok']):.2f})")
+            judged = [r for r in rows if r["sahrs_ok"]]
+            n_in = sum(r["after.inside_calm"] for r in judged)
+            print(f"{'  ' + kind + ': inside calm maxima 60 s after':38s} {n_in}/{len(judged)} seeds")
+            ok &= n_in == len(judged) and len(judged) >= 10
         else:
             line(f"  {kind}: pitch error during deg", rows, "during.max.pitch", 3.0,
-                 f"(fault-free worst {max(r['clean.during.max.pitch'] for r in rows):.2f})")
+                 f"(fault-free worst {max(r['clean.during.max.pitch'] for r in rows if r['sahrs_ok']):.2f})")
 
     fa = [false_alarms("calm", s, CALM_S) for s in calm_seeds] + [false_alarms("hard", s) for s in seeds]
     hours = args.hours

@@ -394,3 +394,32 @@ def test_with_igrf_reference():
     res = calibrate_inflight(replace_sensors(rec, mag_b_nT=raw))
     assert res.stored, res.reasons
     assert rms_norm(res.calibration.apply(raw) - true_b) < 80 * nT
+
+
+def test_inflated_noise_model_alternative():
+    """anomaly_states=False: the anomaly in R (inflated, adapted to the flight) instead."""
+    rec, p = synth_flight(20)
+    res = calibrate_inflight(rec, settings=CalibrationSettings(anomaly_states=False), field_n_nT=F_N)
+    assert res.stored, res.reasons
+    assert res.calibration.provenance["noise_model"]["pass"] == 2
+    err = rms_norm(res.calibration.apply(rec.sensors.mag_b_nT) - rec.truth.field_b_nT)
+    assert err < 200 * nT
+    sig = np.sqrt(np.diag(res.calibration.covariance))
+    assert np.all(np.abs(res.calibration.params - p) < 4 * sig)
+    default = calibrate_inflight(rec, field_n_nT=F_N)
+    assert default.calibration.provenance["noise_model"]["anomaly_states"] is True
+
+
+def test_real_logs_are_refused_for_their_reasons(flightlogs):
+    """Real hobby-aircraft logs (autopilot attitude as the 'INS'): too short or too
+    little heading coverage for a 12-parameter calibration; refused, with reasons."""
+    from sahrs.io.logs import read_log
+
+    px4 = flightlogs / "px4-fixedwing-2014"
+    if not px4.is_dir():
+        pytest.skip(f"{px4} not found")
+    res = calibrate_inflight(read_log(px4))
+    assert not res.stored
+    assert any(r.startswith("flight too short: 150 s") for r in res.reasons), res.reasons
+    assert any("insufficient heading coverage" in r for r in res.reasons), res.reasons
+    assert res.residuals_after.rms_norm_nT < res.residuals_raw.rms_norm_nT

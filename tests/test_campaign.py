@@ -22,8 +22,7 @@ def fake_run(scenario, seed, duration_s=None, calibration=None, skip_s=120.0, se
 
 
 def safe_fake_run(*args, **kwargs):
-    from sahrs.evaluation.campaign import one_run  # noqa: F401  (same contract as one_run: never raises)
-
+    """Same contract as one_run: never raises, records the error."""
     try:
         return fake_run(*args, **kwargs)
     except RuntimeError as exc:
@@ -50,13 +49,19 @@ def test_bad_arguments():
         run_campaign("tour", 2, workers=0, progress=False)
 
 
-def test_local_pool_two_runs(capsys):
+def test_local_pool_two_runs(capsys, tmp_path):
+    import json
+
     code = main(["campaign", "--scenario", "tour", "--runs", "2", "--workers", "2", "--duration", "200", "--seed0", "5",
-                 "--no-progress"])
+                 "--no-progress", "--json", str(tmp_path / "c.json")])
     out = capsys.readouterr().out
     assert "campaign: scenario tour, 2 runs (0 failed to run)" in out
     assert "calm.rms.roll" in out and "ran on 2 local processes" in out
-    assert code in (0, 1)
+    doc = json.loads((tmp_path / "c.json").read_text())
+    assert [r["seed"] for r in doc["runs"]] == [5, 6]
+    assert code == (0 if all(r["paper_pass"] for r in doc["runs"]) else 1)
+    p50 = doc["percentiles"]["calm.rms.roll"]["p50"]
+    assert p50 in [r["figures"]["calm.rms.roll"] for r in doc["runs"]]
     assert main(["campaign", "--scenario", "nosuch", "--runs", "1"]) == 2
 
 

@@ -77,7 +77,7 @@ def test_peers_show_wings_level_in_a_sustained_turn(peer):
     est = run_peer(peer, rec.sensors)
     late = rec.sensors.time_s > 300.0  # 150 s into the turn
     roll_err = np.degrees(np.abs(est.roll[late] - rec.truth.roll[late]))
-    assert np.median(roll_err) > 25.0, f"{peer}: median roll error {np.median(roll_err):.1f} deg"
+    assert np.median(roll_err) > 28.0, f"{peer}: median roll error {np.median(roll_err):.1f} deg"
     level = rec.sensors.time_s < 145.0
     assert np.degrees(np.abs(est.roll[level][-30:])).max() < 1.0  # and right in level flight
 

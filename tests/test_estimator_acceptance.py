@@ -36,7 +36,10 @@ def flight_metrics(est, record, start_s: float = 120.0) -> dict:
     hscale = max(1.0, 18000.0 / H)
     calm = m & (seg == "calm")
     hard = m & (seg == "hard")
-    euler_ok = np.abs(np.degrees(tr.pitch)) < 80.0
+    # Euler roll and heading are undefined at vertical flight and ill-conditioned near it
+    # (errors amplified by 1/cos(pitch)); beyond 60 deg (the estimator's own vertical-flight
+    # bound) the attitude error is judged as one rotation angle. Pitch is always defined.
+    euler_ok = np.abs(np.degrees(tr.pitch)) < 60.0
     out = {"h_scale": hscale, "aligned_s": float(t[np.argmax(est.aligned)]) if est.aligned.any() else np.inf}
 
     def rms(x):
@@ -51,7 +54,7 @@ def flight_metrics(est, record, start_s: float = 120.0) -> dict:
     )
     if hard.any():
         out.update(
-            hard_max_roll=mx(er[hard & euler_ok]), hard_max_pitch=mx(ep[hard & euler_ok]), hard_max_angle=mx(ang[hard]),
+            hard_max_roll=mx(er[hard & euler_ok]), hard_max_pitch=mx(ep[hard]), hard_max_angle=mx(ang[hard]),
         )
         # recovery: after the last hard sample, time until errors stay inside the calm maxima
         last_hard = np.flatnonzero(seg == "hard")[-1]
@@ -69,13 +72,14 @@ def flight_metrics(est, record, start_s: float = 120.0) -> dict:
     ok = m & est.aligned
     out.update(
         nees_roll=rms((er / np.degrees(est.roll_sigma))[ok & euler_ok]),
-        nees_pitch=rms((ep / np.degrees(est.pitch_sigma))[ok & euler_ok]),
+        nees_pitch=rms((ep / np.degrees(est.pitch_sigma))[ok]),
         nees_heading=rms((eh / np.degrees(est.heading_sigma))[ok & euler_ok]),
     )
     return out
 
 
 SEEDS = tuple(range(1, 11))
+MIXED_SEEDS = (1, 2)
 CALM_S = 360.0
 
 
@@ -93,6 +97,11 @@ def results():
             rec = simulated_flight(scenario, seed, **opts)
             rows.append(flight_metrics(run_batch(rec.sensors), rec))
         out[scenario] = rows
+    rows = []
+    for seed in MIXED_SEEDS:  # 20 minutes of calm and hard flight with wind and turbulence
+        rec = simulated_flight("mixed", seed)
+        rows.append(flight_metrics(run_batch(rec.sensors), rec))
+    out["mixed"] = rows
     return out
 
 
@@ -114,6 +123,17 @@ def test_paper_requirements_met(results):
 
 
 @pytest.mark.acceptance
+def test_mixed_twice_better_than_paper(results):
+    """20-minute flights with wind and turbulence: half the paper's requirements."""
+    mixed = results["mixed"]
+    assert _worst(mixed, "calm_rms_roll") <= 1.0 and _worst(mixed, "calm_rms_pitch") <= 1.0
+    assert _worst(mixed, "calm_rms_heading") <= 2.5
+    assert _worst(mixed, "calm_max_roll") <= 5.0 and _worst(mixed, "calm_max_pitch") <= 2.5
+    assert _worst(mixed, "calm_max_heading") <= 5.0
+    assert _worst(mixed, "hard_max_roll") <= 15.0 and _worst(mixed, "hard_max_pitch") <= 10.0
+
+
+@pytest.mark.acceptance
 def test_alignment_and_consistency_bounds(results):
     for rows in results.values():
         assert _worst(rows, "aligned_s") <= 15.0
@@ -130,9 +150,10 @@ def test_hard_maneuvers(results):
 
 
 @pytest.mark.acceptance
-@pytest.mark.xfail(reason="issue-4 calm targets not met on every seed yet: an in-flight start in a turn with "
-                          "an unknown yaw-rate bias can pick the wrong branch of the rotation about the field "
-                          "and needs ~2-3 min to recover (see docs/estimator.md, status)", strict=False)
+@pytest.mark.xfail(reason="issue-4 calm targets not met on every seed yet: in long straight legs the yaw-rate "
+                          "bias drift, roll and heading are only weakly observable at high dip (rotation about "
+                          "the field); worst seeds reach 0.5 deg roll / 1.4 deg heading rms (docs/estimator.md)",
+                   strict=False)
 def test_issue_targets_calm(results):
     calm = results["calm"]
     assert _mean(calm, "calm_rms_roll") <= 0.4 and _worst(calm, "calm_rms_roll") <= 0.4
@@ -151,6 +172,6 @@ def test_issue_targets_consistency(results):
 
 
 @pytest.mark.acceptance
-@pytest.mark.xfail(reason="recovery within 60 s after the hard maneuvers not met on every seed", strict=False)
+@pytest.mark.xfail(reason="recovery within 60 s after the hard maneuvers: worst seed ~65 s (heading)", strict=False)
 def test_issue_targets_hard_recovery(results):
     assert _worst(results["hard"], "recovery_s") <= 60.0

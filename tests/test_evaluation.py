@@ -340,3 +340,13 @@ def test_unlabelled_record_is_classified():
     res = evaluate(estimates_with(rec), rec, heading_scale=1.0)
     assert res.segment_source == "classified"
     assert res.segments["hard"].duration_s == pytest.approx(44.0, abs=1.0)  # 40 s widened by 2 s each side
+
+
+def test_empty_segment_labels_are_classified():
+    rec = synthetic_record(hard=((300.0, 340.0),))
+    seg = rec.truth.segment.copy()
+    seg[rec.sensors.time_s > 250.0] = ""  # labels missing from 250 s on
+    rec = FlightRecord(rec.sensors, truth=TruthData(rec.truth.roll, rec.truth.pitch, rec.truth.heading, seg))
+    res = evaluate(estimates_with(rec), rec, heading_scale=1.0)
+    assert res.segment_source == "record+classified"
+    assert res.segments["hard"].duration_s == pytest.approx(44.0, abs=1.0)

@@ -23,10 +23,20 @@ def _channels(rng, n_s=120.0, bias_deg_s=1.0, sf=0.01, noise_deg_s=0.1, fast=Fal
 
 
 def test_mid_value_of_three_is_the_median(rng):
-    t, _, ch = _channels(rng, n_s=5)
+    # channels without bias: the learnt offsets stay at noise level, the vote is the median
+    t, _, ch = _channels(rng, n_s=20, bias_deg_s=0.0, sf=0.0)
     v = vote_gyros(ch, time_s=t)
-    np.testing.assert_allclose(v.rate_b, np.median(ch, axis=1), atol=1e-15)
+    k = t > 5.0  # after the initial acquisition of the channel offsets
+    np.testing.assert_allclose(v.rate_b[k], np.median(ch, axis=1)[k], atol=0.05 * deg)
     assert (v.n_used == 3).all() and (v.excluded == -1).all() and v.events == ()
+
+
+def test_one_wild_channel_is_never_selected(rng):
+    t, true, ch = _channels(rng, n_s=20, bias_deg_s=0.0, sf=0.0)
+    wild = rng.integers(0, 3, t.size)
+    ch[np.arange(t.size), wild] += rng.choice([-1, 1], (t.size, 1)) * 50 * deg  # every frame one channel off
+    v = vote_gyros(ch, GyroVoteSettings(persist_s=1e9), time_s=t)
+    assert np.abs(v.rate_b - true).max() < 0.5 * deg
 
 
 @pytest.mark.parametrize("fast", [False, True])
@@ -101,11 +111,14 @@ def test_exclusion_is_bumpless(rng):
 
 
 def test_missing_samples_use_the_others(rng):
-    t, _, ch = _channels(rng, n_s=5)
-    ch[10:20, 1] = np.nan
+    t, true, ch = _channels(rng, n_s=20)
+    ch[300:310, 1] = np.nan
     v = vote_gyros(ch, time_s=t)
-    assert (v.n_used[10:20] == 2).all()
-    np.testing.assert_allclose(v.rate_b[10:20], ch[10:20][:, [0, 2]].mean(axis=1))
+    assert (v.n_used[300:310] == 2).all()
+    assert np.isfinite(v.rate_b).all()
+    # no step in the voted bias while one channel is missing
+    err = v.rate_b - true
+    assert np.abs(err[300:310].mean(axis=0) - err[280:300].mean(axis=0)).max() < 0.15 * deg
     assert v.events == ()
 
 

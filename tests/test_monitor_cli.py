@@ -1,11 +1,14 @@
 """`sahrs monitor` end to end on a short kinematic flight with injected faults."""
 
+import dataclasses
 import json
 
 import numpy as np
 import pytest
 
 from sahrs.cli.main import main
+
+TEXT = ("monitor_status", "source", "distrust", "reason", "fault", "event")
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +37,7 @@ def test_monitor_cli_reports_faults_and_alarms(flight_csv, tmp_path, capsys):
     assert "INS declared FAILED (jump)" in text
     assert "gyro channel 3 isolated" in text
     assert "mag stuck" in text
-    t = read_table(out, strings=("monitor_status", "source", "distrust", "reason", "fault", "event"))
+    t = read_table(out, strings=TEXT)
     time_s = t["time_s"]
     assert t.n_rows == time_s.size and np.all(np.diff(time_s) > 0)
     failed = time_s[t["ins_failed"] == 1]
@@ -64,3 +67,41 @@ def test_monitor_cli_user_errors(flight_csv, tmp_path, capsys):
     assert not out.exists()
     assert main(["monitor", str(flight_csv), "--out", str(tmp_path / "no" / "dir" / "m.csv")]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_monitor_cli_with_existing_estimates(flight_csv, tmp_path, capsys):
+    """`--estimates`: the estimator is not run again; same alarms as running it."""
+    from sahrs.estimator import run_batch
+    from sahrs.io.estimates import write_estimates
+    from sahrs.io.record import read_record
+    from sahrs.io.table import read_table
+    from sahrs.monitor import check_sensors, vote_gyros
+
+    rec = read_record(flight_csv)
+
+    s = dataclasses.replace(rec.sensors, gyro_b=vote_gyros(rec.sensors.gyro_channels_b, time_s=rec.sensors.time_s).rate_b)
+    s, _ = check_sensors(s)
+    est_csv = tmp_path / "est.csv"
+    write_estimates(est_csv, run_batch(s))
+    faults = tmp_path / "f.json"
+    faults.write_text('[{"kind": "ins_step", "start_s": 170, "size": -4, "axis": "roll"}]')
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    assert main(["monitor", str(flight_csv), "--out", str(a), "--faults", str(faults), "--quiet"]) == 0
+    assert main(["monitor", str(flight_csv), "--out", str(b), "--faults", str(faults), "--quiet",
+                 "--estimates", str(est_csv)]) == 0
+    out = capsys.readouterr().out
+    assert out.count("INS declared failed") == 2
+    ta = read_table(a, strings=TEXT)
+    tb = read_table(b, strings=TEXT)
+    t = ta["time_s"]
+    fa, fb = t[ta["ins_failed"] == 1][0], t[tb["ins_failed"] == 1][0]
+    assert abs(fa - fb) < 0.5  # estimates file rounding only
+    # estimates of another flight length are refused
+    short = tmp_path / "short.csv"
+    from sahrs.io.estimates import read_estimates
+
+    e = read_estimates(est_csv)
+    e2 = dataclasses.replace(e, **{f.name: getattr(e, f.name)[:-10] for f in dataclasses.fields(e)})
+    write_estimates(short, e2)
+    assert main(["monitor", str(flight_csv), "--out", str(tmp_path / "c.csv"), "--estimates", str(short)]) == 2
+    assert "do not match" in capsys.readouterr().err

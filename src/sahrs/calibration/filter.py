@@ -7,7 +7,11 @@ with the pseudo-measurement ``y = b_r - C_nb b_ref`` and ``H = [I3 | D(b_r)]``
 random walk (slow drift), so the time update is ``P <- P + Q dt`` (``F = I``) and the
 measurement update is the shared gated Joseph-form update of :mod:`sahrs.kalman`.
 
-Two measurement-noise levels are used (docs/calibration.md, "Noise model"):
+Optionally (the default of :class:`sahrs.calibration.CalibrationSettings`) the state
+carries three more entries after the twelve parameters: the crustal anomaly in NED, a
+first-order Gauss-Markov process along the track (``decay``, ``q_aug`` per step), with
+``C_nb`` as its columns of ``H``. Two measurement-noise levels are used
+(docs/calibration.md, "Noise model"):
 
 * ``r_gate`` -- the per-sample variance of the residual (sensor noise plus crustal
   anomaly plus INS attitude error): the chi-square gate compares the innovation
@@ -82,7 +86,6 @@ def run_filter(x, P, y, H, dt, status, r_white, r_corr_gate, r_corr_update, q_di
     Qd = np.zeros((n, n))
     Hk = np.empty((3, n))
     yk = np.empty(3)
-    Rg = np.zeros((3, 3))
     Ru = np.zeros((3, 3))
     S = np.empty((3, 3))
     L = np.zeros((3, 3))

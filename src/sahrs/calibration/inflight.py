@@ -61,8 +61,14 @@ class CalibrationSettings:
     Noise
         ``sensor_noise_nT`` (white, per axis), ``anomaly_sigma_nT`` (crustal anomaly that
         IGRF lacks, per axis), ``anomaly_correlation_m`` (its correlation length along
-        the track), ``ins_attitude_sigma_deg`` (INS attitude error), ``min_speed_m_s``
-        (floor for the correlation time ``L / v``), ``gate_chi2`` (3-dof gate).
+        the track), ``ins_attitude_sigma_deg`` (INS attitude error), ``gate_chi2``
+        (3-dof gate). ``anomaly_states`` (default True): the anomaly is estimated as
+        three NED Gauss-Markov states beside the twelve parameters; the INS part of R
+        is inflated by ``ins_inflation`` (slowly varying error). With
+        ``anomaly_states=False`` the anomaly goes into R instead, inflated by
+        ``2 tau / dt`` (``tau = L / max(v, min_speed_m_s)``) and, with
+        ``adaptive_noise``, re-estimated from the flight's residual by batch means over
+        ``lrv_blocks_s`` (times ``lrv_safety``). docs/calibration.md compares both.
     Storage rule
         ``min_duration_s``; INS: ``max_ins_invalid_fraction``, ``max_ins_gap_s``;
         innovation failures: ``max_rejected_fraction``, ``max_rejection_run_s``;
@@ -511,9 +517,10 @@ def calibrate_inflight(
     q = np.r_[np.full(3, s.q_bias_nT2_s), np.full(9, s.q_matrix_1_s)]
 
     x0, P0 = _prior(previous, s)
-    # Pass 1 with the configured noise model; pass 2 with the residual's long-run
-    # variance measured on this flight (batch means), so that the covariance is an
-    # honest bound whatever the correlation of the crustal anomaly along the track.
+    # Default: the crustal anomaly as three NED Gauss-Markov states beside the twelve
+    # parameters. Alternative: the anomaly in R, inflated by 2 tau / dt (pass 1), then
+    # re-estimated from this flight's residual by batch means (pass 2), so that the
+    # covariance stays an honest bound whatever the anomaly's correlation.
     if s.anomaly_states:
         v = np.where(np.isfinite(ground_speed_m_s(sensors)), ground_speed_m_s(sensors), 0.0)
         dist = np.maximum(v, 1.0) * dt
@@ -626,7 +633,11 @@ def calibrate_inflight(
 
     name = flight or record.meta.get("name") or record.meta.get("source") or "unnamed flight"
     provenance = {
-        "method": "inflight 12-state Kalman filter against INS attitude and IGRF (paper section 5)",
+        "method": (
+            "inflight 12-state Kalman filter"
+            + (" (+3 crustal-anomaly states)" if s.anomaly_states else "")
+            + " against INS attitude and IGRF (paper section 5)"
+        ),
         "flight": str(name),
         "flight_date": _date_str(sensors),
         "duration_s": duration,

@@ -36,8 +36,12 @@ def register(subparsers) -> None:
     p.set_defaults(func=handler)
 
 
-def monitor_table(result, time_s, fault=None) -> dict:
-    """Columns of the monitor CSV (degrees at the edge) from a MonitoringResult."""
+def monitor_table(result, time_s, fault=None) -> tuple[dict, dict]:
+    """Columns of the monitor CSV (degrees at the edge) from a MonitoringResult.
+
+    Returns ``(columns, decimals)`` for :func:`sahrs.io.table.write_table`; the columns
+    are documented in ``docs/monitor.md``. ``fault``: per-frame fault labels or None.
+    """
     from sahrs.monitor import SENSORS, Distrust, MonitorStatus, Reason, Source
 
     n = len(time_s)

@@ -348,7 +348,9 @@ class Estimator:
         self._prm = self.settings.to_params()
         self._cal = _cal_vector(calibration)
         self._state = ekf.new_state()
-        self._sched = _new_schedule()
+        self._sched = [math.nan] * 7
+        self._interval = float(self.settings.igrf_interval_s)
+        self._distance = float(self.settings.igrf_distance_m)
         self._field = np.full(3, np.nan)
         self._fixed_field = None if field_n_nT is None else np.asarray(field_n_nT, dtype=float).reshape(3)
         self._inp = np.full((1, ekf.N_IN), np.nan)
@@ -359,6 +361,8 @@ class Estimator:
         self._due = np.zeros(1, dtype=np.bool_)
         self._points = np.full((1, 4), np.nan)
         self._row = self._inp[0]
+        if self._fixed_field is not None:
+            self._row[ekf.IN_FIELD : ekf.IN_FIELD + 3] = self._fixed_field
         self._work = ekf.new_work()
         self._t_view = self._inp[0, ekf.IN_T : ekf.IN_T + 1]
         self._alt_view = self._inp[0, ekf.IN_ALT : ekf.IN_ALT + 1]
@@ -366,6 +370,29 @@ class Estimator:
         assert (ekf.IN_GYRO, ekf.IN_MAG, ekf.IN_TAS, ekf.IN_NF, ekf.IN_FIELD, ekf.O_GYRO_BIAS, ekf.O_MAG_BIAS,
                 ekf.O_ALIGNED) == (1, 4, 7, 12, 15, 7, 10, 13)  # the literal indices of step()
         self._last_t = -np.inf
+
+    def _schedule_step(self, t, lat, lon, alt, year):
+        """:func:`_igrf_schedule` for one frame in plain Python (same arithmetic, no dispatch)."""
+        sc = self._sched
+        if alt == alt:
+            sc[5] = alt
+        if year == year:
+            sc[6] = year
+        if not (lat == lat and lon == lon and sc[6] == sc[6]):
+            return None
+        a = sc[5] if sc[5] == sc[5] else 0.0
+        if sc[0] == sc[0]:
+            dlat = lat - sc[1]
+            dlon = (lon - sc[2] + math.pi) % (2.0 * math.pi) - math.pi
+            d = 6371000.0 * math.sqrt(dlat * dlat + (math.cos(lat) * dlon) ** 2)
+            if not (t - sc[0] >= self._interval or d >= self._distance or abs(sc[6] - sc[4]) > 1.0 / 365.0):
+                return None
+        sc[0] = t
+        sc[1] = lat
+        sc[2] = lon
+        sc[3] = a
+        sc[4] = sc[6]
+        return (lat, lon, a, sc[6])
 
     def step(
         self,
@@ -396,20 +423,11 @@ class Estimator:
         row[10] = baro_alt_m
         row[11] = baro_alt_rate_m_s
         row[12:15] = np.nan if load_factor_b is None else load_factor_b
-        if self._fixed_field is not None:
-            row[15:18] = self._fixed_field
-        else:
-            pos = self._pos
-            pos[0, 0] = lat
-            pos[1, 0] = lon
-            pos[2, 0] = decimal_year
-            _igrf_schedule(
-                self._t_view, pos[0], pos[1], self._alt_view, pos[2], self._sched,
-                self.settings.igrf_interval_s, self.settings.igrf_distance_m, self._due, self._points,
-            )  # fmt: skip
-            if self._due[0]:
-                self._field = _field_at(self._points[0])
-            row[15:18] = self._field
+        if self._fixed_field is None:
+            point = self._schedule_step(t, float(lat), float(lon), float(baro_alt_m), float(decimal_year))
+            if point is not None:  # the row keeps the field between evaluations
+                self._field = _field_at(point)
+                row[15:18] = self._field
         out = np.empty((ekf.N_OUT, 1))
         C = np.empty((1, 9))
         status = np.empty((1, 3), dtype=np.int8)

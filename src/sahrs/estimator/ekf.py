@@ -131,7 +131,8 @@ PRE_WSUM = 24  # 3: integral of omega_m dt since the last magnetic sample
 PRE_WT = 27  # time since the last magnetic sample
 PRE_BPREV = 28  # 3: last magnetic sample
 PRE_SIZE = 31
-N_STATE = S_PRE + PRE_SIZE
+S_HDD = S_PRE + PRE_SIZE  # 4: fading filter of hdot (its rate: vertical acceleration)
+N_STATE = S_HDD + 4
 
 # parameters
 _PI = {name: i for i, name in enumerate(PARAM_NAMES)}
@@ -504,7 +505,7 @@ def _mag_R(prm, cal, bcal, infl, R3):
 
 
 @njit(cache=True)
-def _align_about_field(C, b, f, phi_m, theta_m, tas, alpha, beta, hdot, drate, prm, Ct, b_sig2):
+def _align_about_field(C, b, f, phi_m, theta_m, tas, alpha, beta, hdot, drate, prm, Ct, b_sig2, nf, hdd):
     """Global search of the provisional attitude: all attitudes that map the measured field
     direction onto the IGRF direction form a one-parameter family (rotation by lambda about
     the field); pick the lambda whose Euler angles best match the air-data pitch and the
@@ -513,6 +514,12 @@ def _align_about_field(C, b, f, phi_m, theta_m, tas, alpha, beta, hdot, drate, p
     The magnetic vector says nothing about rotation around itself, and the linearized
     update cannot be trusted from tens of degrees away: this 1-D search (1 deg steps)
     gives the iterated update a start inside its basin. C is overwritten.
+
+    The branches that fit the pitch are told apart, beside the (gyro-bias-corrupted)
+    roll, by the vertical channel of the load factor, which needs no gyro: with ``hdd``
+    the vertical acceleration from the air-data altitude rate,
+    ``hdd / g = -sin(theta) nx + cos(theta) (sin(phi) ny + cos(phi) nz) - 1``
+    (exact kinematics; in a level turn the familiar ``nz cos(phi) = 1``).
     """
     bn = math.sqrt(b[0] ** 2 + b[1] ** 2 + b[2] ** 2)
     fn = math.sqrt(f[0] ** 2 + f[1] ** 2 + f[2] ** 2)
@@ -534,6 +541,7 @@ def _align_about_field(C, b, f, phi_m, theta_m, tas, alpha, beta, hdot, drate, p
     C0 = C.copy()
     sig_roll2 = prm[P_INIT_TILT] ** 2 + b_sig2[0] * drate[0] ** 2 + b_sig2[1] * drate[1] ** 2 + b_sig2[2] * drate[2] ** 2
     sig_pitch2 = prm[P_ALPHA_SIG] ** 2 + prm[P_PITCH_FLOOR] ** 2 + (0.2 * math.pi / 180.0) ** 2
+    sig_vert2 = 0.02**2 + 3.0 * prm[P_NF_SIG] ** 2
     best = 1e300
     best_l = 0.0
     for i in range(360):
@@ -545,6 +553,9 @@ def _align_about_field(C, b, f, phi_m, theta_m, tas, alpha, beta, hdot, drate, p
         if not math.isfinite(th):
             continue
         cost = wrap_angle(th - pi_) ** 2 / sig_pitch2 + wrap_angle(phi_m - ro) ** 2 / sig_roll2
+        if hdd == hdd:
+            vert = -math.sin(pi_) * nf[0] + math.cos(pi_) * (math.sin(ro) * nf[1] + math.cos(ro) * nf[2]) - 1.0
+            cost += (hdd / G0 - vert) ** 2 / sig_vert2
         if cost < best:
             best = cost
             best_l = lam
@@ -697,6 +708,10 @@ def _initialize(
     if not (math.isfinite(phi0) and math.isfinite(th0)) or abs(th0) >= prm[P_VERTICAL]:
         return False
     hm_ok = field_ok and S[S_MAGHOLD_T] == S[S_MAGHOLD_T] and t - S[S_MAGHOLD_T] <= 0.25
+    nf = np.empty(3)
+    for j in range(3):
+        nf[j] = inp[k, IN_NF + j]
+    hdd = S[S_HDD + 1] if S[S_HDD + 2] >= 10.0 and math.isfinite(nf[0]) else np.nan
     bh = np.empty(3)
     psi0 = 0.0
     if hm_ok:
@@ -706,7 +721,7 @@ def _initialize(
     _dcm(phi0, th0, psi0, C)
     if hm_ok:
         b_sig2 = np.full(3, prm[P_BIAS_SIGMA] ** 2)
-        _align_about_field(C, bh, fvec, phi0, th0, tas, alpha, beta, hdot, drate, prm, Ct, b_sig2)
+        _align_about_field(C, bh, fvec, phi0, th0, tas, alpha, beta, hdot, drate, prm, Ct, b_sig2, nf, hdd)
     dtf = dt if dt > 0.0 else 1.0 / 30.0
     gyro_var = prm[P_GYRO_PSD] / dtf
     # gyro-bias prior from the pre-alignment (least squares with the settings' prior)
@@ -725,7 +740,7 @@ def _initialize(
         b_sig2 = np.zeros(3)
         for j in range(3):
             b_sig2[j] = pre_P[j, j]
-        _align_about_field(C, bh, fvec, phi0, th0, tas, alpha, beta, hdot, drate, prm, Ct, b_sig2)
+        _align_about_field(C, bh, fvec, phi0, th0, tas, alpha, beta, hdot, drate, prm, Ct, b_sig2, nf, hdd)
     iters = int(prm[P_INIT_ITER]) if hm_ok else 1
     for it in range(iters):
         for i in range(9):
@@ -969,6 +984,8 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
                 hdot = S[S_BARO + 1]
         ny = inp[k, IN_NF + 1]
         nz = inp[k, IN_NF + 2]
+        if math.isfinite(hdot):
+            _fading_filter(S, S_HDD, hdot, t, prm[P_BARO_TIME])
 
         # ---------------------------------------------------------- 3. sample validity
         # pitch sample
@@ -1025,6 +1042,8 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
         pre_ready = True
         if S[S_INIT] == 0.0 and prm[P_PREALIGN] > 0.0:
             pre_ready = _prealign(S, inp, k, t, g_ok, mag_ok, omag0, prm)
+            if not (S[S_MAGHOLD_T] == S[S_MAGHOLD_T] and t - S[S_MAGHOLD_T] <= 1.0):
+                pre_ready = True  # no magnetic detector (now): initialize without it
         if S[S_INIT] == 0.0 and pitch_state == ST_USED and roll_state == ST_USED and omag0 < prm[P_INIT_RATE_MAX] and pre_ready:
             init_frame = _initialize(
                 inp, k, S, prm, cal, C, P, bias, mb, x, fvec, field_ok, t, dt, Ct, y3, H3, R3, y1, H1, R1,

@@ -187,8 +187,8 @@ class Settings:
     gyro_scale_time_s: float = 5.0
 
     mag_noise_nT: float = 30.0
-    field_error_nT: float = 200.0
-    field_error_time_s: float = 20.0
+    field_error_nT: float = 150.0
+    field_error_time_s: float = 10.0
     mag_bias_sigma_nT: float = 100.0
     mag_bias_walk_nT_rts: float = 1.0
     mag_strength_tol: float = 0.06
@@ -196,14 +196,14 @@ class Settings:
     igrf_interval_s: float = 10.0
     igrf_distance_m: float = 2000.0
 
-    block_s: float = 1.0
+    block_s: float = 2.0
     block_min_fraction: float = 0.5
     block_spread_gain: float = 3.0
     alpha_sigma_deg: float = 0.3
     beta_sigma_deg: float = 0.3
-    tas_sigma_m_s: float = 1.0
+    tas_sigma_m_s: float = 1.5
     hdot_sigma_m_s: float = 0.3
-    load_factor_sigma_g: float = 0.005
+    load_factor_sigma_g: float = 0.0075
     air_data_error_time_s: float = 30.0
     pitch_floor_deg: float = 0.15
     roll_floor_deg: float = 0.2

@@ -2,7 +2,7 @@
 
 What it does (the paper's cycle of use, §5-§6):
 
-1. **Calibration flight.** A calm JSBSim flight (F-16) with an *uncalibrated* magnetic
+1. **Calibration flight.** A 20-minute calm JSBSim flight (F-16) with an *uncalibrated* magnetic
    detector (hard iron ~2000 nT, scale ±5 %, misalignment ±2°; preset ``uncalibrated``).
    The in-flight 12-state calibration (paper §5) runs against the simulated INS and the
    storage rule decides whether to keep it.
@@ -37,10 +37,12 @@ class DemoSettings:
     """Flight lengths and seeds of the demo (shorter than the acceptance scenarios).
 
     ``calibration_s`` must meet the calibration's storage rule (600 s minimum by
-    default); ``hard_s`` None flies the whole hard scenario (maneuvers then >= 2 min calm).
+    default); 20 minutes leave residual hard-iron errors of a few tens of nT (11 minutes:
+    ~150 nT, enough to spoil the heading after hard maneuvering). ``hard_s`` None flies the
+    whole hard scenario (maneuvers then >= 2 min calm).
     """
 
-    calibration_s: float = 660.0
+    calibration_s: float = 1200.0
     calm_s: float = 420.0
     hard_s: float | None = None
     seed: int = 2026
@@ -93,17 +95,24 @@ class _SyncExecutor:
         pass
 
 
-def _simulate_task(scenario, seed, duration, cfg, warm_estimator=False):
-    """Worker: one simulated flight; optionally run the estimator once (compiles and caches its kernels)."""
+def _simulate_task(scenario, seed, duration, cfg):
+    """Worker: one simulated flight."""
     from sahrs.bench import simulate
 
-    rec = simulate(scenario, seed, duration_s=duration, sensors=cfg)
-    if warm_estimator:
-        from sahrs.calibration import Calibration
-        from sahrs.estimator import run_batch
+    return simulate(scenario, seed, duration_s=duration, sensors=cfg)
 
-        run_batch(rec.sensors, calibration=Calibration.identity())
-    return rec
+
+def _warm_estimator_task(cfg) -> float:
+    """Worker: run the estimator once on a short kinematic flight, so that a fresh install
+    compiles (and caches) its numba kernels while the other processes fly. Returns seconds."""
+    t0 = time.perf_counter()
+    from sahrs.bench import simulate
+    from sahrs.calibration import Calibration
+    from sahrs.estimator import run_batch
+
+    rec = simulate("level", 0, duration_s=20.0, sensors=cfg)
+    run_batch(rec.sensors, calibration=Calibration.identity())
+    return time.perf_counter() - t0
 
 
 def _peer_task(name, sensors, calibration):
@@ -123,7 +132,7 @@ class _Steps:
                 from tqdm.auto import tqdm
 
                 self.bar = tqdm(total=total, desc="sahrs demo", unit="step",
-                                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} steps {elapsed} {postfix}")
+                                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} steps {elapsed}{postfix}")
             except ImportError:  # pragma: no cover
                 self.bar = None
 
@@ -149,8 +158,8 @@ def run_demo(out="sahrs-demo", settings: DemoSettings | None = None, *, progress
 
     The two other flights are simulated in worker processes while this one flies the
     calibration flight and calibrates (``workers`` processes, default 2 when the machine has
-    two CPUs or more; 0 runs everything here); one of them also runs the estimator once so
-    that a fresh install compiles its kernels meanwhile. The peers run in the workers while
+    two CPUs or more; 0 runs everything here); one of them first runs the estimator once on
+    a short kinematic flight so that a fresh install compiles its kernels meanwhile. The peers run in the workers while
     the report's plots are drawn here.
     """
     from sahrs.bench import simulate
@@ -177,8 +186,8 @@ def run_demo(out="sahrs-demo", settings: DemoSettings | None = None, *, progress
     if workers is None:
         workers = 2 if (os.cpu_count() or 1) >= 2 else 0
     peers = [p for p in PEERS if peer_available(p)] if s.compare else []
-    steps = _Steps(8 + 2 * len(peers), progress, echo)
     echo(f"sahrs demo: one aircraft, magnetic detector uncalibrated (hard iron, scale, misalignment); output in {out}/")
+    steps = _Steps(8 + 2 * len(peers), progress, echo)
     if workers:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
@@ -189,7 +198,8 @@ def run_demo(out="sahrs-demo", settings: DemoSettings | None = None, *, progress
     try:
         t0 = time.perf_counter()
         plan = (("calm", "calm", s.seed + 1, s.calm_s), ("hard", "hard", s.seed + 2, s.hard_s))
-        futures = {key: pool.submit(_simulate_task, sc, seed, dur, cfg, key == "calm") for key, sc, seed, dur in plan}
+        warm = pool.submit(_warm_estimator_task, cfg)
+        futures = {key: pool.submit(_simulate_task, sc, seed, dur, cfg) for key, sc, seed, dur in plan}
         cal_rec = simulate("calm", s.seed, duration_s=s.calibration_s, sensors=cfg)
         timings["simulate calibration flight"] = time.perf_counter() - t0
         steps.done("calibration flight simulated")
@@ -204,6 +214,7 @@ def run_demo(out="sahrs-demo", settings: DemoSettings | None = None, *, progress
         else:
             steps.say("in-flight calibration (paper §5): NOT stored: " + "; ".join(cal_res.reasons))
 
+        timings["estimator warm-up (in parallel)"] = warm.result()
         flights = {}
         for key, *_ in plan:
             rec = futures[key].result()

@@ -400,11 +400,16 @@ def evaluate(
 
     # segments
     labels = reference.truth.segment if reference.truth is not None else None
+    s = reference.sensors
     if labels is not None and len(labels) == len(t):
-        segment = np.asarray(labels, dtype=object)
+        segment = np.asarray(labels, dtype=object).copy()
         segment_source = "record"
+        unknown = ~np.isin(segment, (CALM, HARD))
+        if unknown.any():  # empty or unknown labels: classified by the rule
+            classified = classify_segments(t, s.load_factor_b, s.gyro_b, r_roll, r_pitch, segment_rule)
+            segment[unknown] = classified[unknown]
+            segment_source = "record+classified" if not unknown.all() else "classified"
     else:
-        s = reference.sensors
         segment = classify_segments(t, s.load_factor_b, s.gyro_b, r_roll, r_pitch, segment_rule)
         segment_source = "classified"
     is_hard = segment == HARD

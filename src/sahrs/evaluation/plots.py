@@ -20,6 +20,7 @@ __all__ = [
     "bias_figure",
     "status_figure",
     "status_bins",
+    "comparison_figure",
     "STATUS_NAMES",
     "STATUS_COLORS",
 ]
@@ -264,4 +265,30 @@ def status_figure(time_s, status, nis=None, groups=("mag", "pitch", "roll")):
             ax2.legend(loc="upper right", fontsize=7, ncol=3, markerscale=6)
     else:
         ax.set_xlabel("time (s)")
+    return fig
+
+
+def comparison_figure(results: dict, axes_names=("roll", "heading")):
+    """Roll (and heading) of sahrs and each peer against the reference over time."""
+    first = next(iter(results.values())).series
+    fig, axes = _figure(len(axes_names), height=2.6)
+    s = _stride(len(first.time_s))
+    t = first.time_s[s]
+    palette = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2")
+    for ax, axis in zip(axes, axes_names):
+        _shade(ax, first)
+        ref = first.reference[axis][s] * _DEG
+        if axis == "heading":
+            ref = _break_wraps(np.mod(ref, 360.0))
+        ax.plot(t, ref, color="k", lw=1.2, ls="--", label="reference", zorder=5)
+        for k, (label, res) in enumerate(results.items()):
+            y = res.series.estimate[axis][s] * _DEG
+            y = _break_wraps(np.mod(y, 360.0)) if axis == "heading" else _break_wraps(y)
+            ax.plot(t, y, color=palette[k % len(palette)], lw=1.4 if label == "sahrs" else 0.8,
+                    label=label, zorder=6 if label == "sahrs" else 4)
+        ax.set_ylabel(f"{axis} (deg)")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=7, ncol=len(results) + 1)
+    axes[-1].set_xlabel("time (s)")
+    axes[0].set_title("sahrs and the peer filters against the reference (dashed)", loc="left", fontsize=10)
     return fig

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sahrs.evaluation.tables import fmt, verdict
+from sahrs.evaluation.tables import _SEGMENT_SOURCE, fmt, verdict
 
 __all__ = [
     "Section",
@@ -181,7 +181,7 @@ def flight_sections(est, record, result, *, label: str = "", key: str = "flight"
         Section(
             f"{prefix}summary",
             f"<p>{_badges(result)}</p><p class=\"note\">Reference: {_e(ref_label)}; segments "
-            f"{'from the record' if result.segment_source == 'record' else 'classified from load factor, rates and attitude'}; "
+            f"{_SEGMENT_SOURCE.get(result.segment_source, result.segment_source)}; "
             f"errors counted from {result.skip_s:g} s; heading targets ×{result.heading_scale:.2f} "
             f"({_e(result.heading_scale_note)}).</p>" + requirement_table_html(result),
             f"{key}-summary",
@@ -311,7 +311,8 @@ def _short(v) -> str:
     return str(v)
 
 
-def comparison_section(results: dict, *, notes=(), title: str = "comparison with common AHRS filters", key: str = "comparison") -> Section:
+def comparison_section(results: dict, *, notes=(), title: str = "comparison with common AHRS filters",
+                       key: str = "comparison", plot: bool = True) -> Section:
     """The same error table for sahrs and each peer filter (``label -> EvaluationResult``)."""
     head = (
         "<tr><th class=\"l\">filter</th><th class=\"l\">segment</th><th>roll rms</th><th>roll max</th>"
@@ -332,6 +333,13 @@ def comparison_section(results: dict, *, notes=(), title: str = "comparison with
                 f"<td>{fmt(st.rotation.max_deg)}</td>{_cell(res.paper_pass)}{_cell(res.target_pass)}</tr>"
             )
     body = '<table class="comparison">' + head + "".join(rows) + "</table>"
+    if plot and results:
+        from sahrs.evaluation import plots
+
+        body += _img(plots.comparison_figure(results), "sahrs and the peers against the reference")
+        body += ('<p class="note">The peers take the load factor (the accelerometer) as the direction of '
+                 "gravity: in a sustained coordinated turn it points along the body z axis and they show wings "
+                 "level; their heading errors follow from that tilt error.</p>")
     if notes:
         body += "<ul class=\"note\">" + "".join(f"<li>{_e(n)}</li>" for n in notes) + "</ul>"
     return Section(title, body, key)

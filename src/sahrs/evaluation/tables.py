@@ -7,6 +7,13 @@ import math
 __all__ = ["fmt", "format_evaluation", "format_error_table", "format_requirement_table", "verdict"]
 
 
+_SEGMENT_SOURCE = {
+    "record": "from the record",
+    "classified": "classified by load factor, rates and attitude",
+    "record+classified": "from the record, unlabelled samples classified",
+}
+
+
 def fmt(x, digits: int = 2) -> str:
     """A number for a table: ``-`` for NaN, ``inf`` for unbounded."""
     if x is None:
@@ -91,7 +98,7 @@ def format_evaluation(result) -> str:
     """Everything ``sahrs evaluate`` prints for one evaluation."""
     head = (
         f"evaluation{': ' + result.name if result.name else ''} against {result.reference_kind} "
-        f"(segments {'from the record' if result.segment_source == 'record' else 'classified'}; "
+        f"(segments {_SEGMENT_SOURCE.get(result.segment_source, result.segment_source)}; "
         f"errors from {result.skip_s:g} s; roll/heading not counted above {result.vertical_deg:g} deg pitch)"
     )
     lines = [head, f"heading targets x{result.heading_scale:.2f} ({result.heading_scale_note})", ""]

@@ -4,8 +4,11 @@ The flight-control rate gyros are triple redundant (paper §2: "triple redundant
 very reliable"). The SAHRS runs on one voted rate per axis:
 
 1. **Mid-value selection.** With three healthy channels the voted rate of each axis is
-   the middle one of the three values (the median). One wrong channel, however
-   wrong, can never be selected alone: it is either the highest or the lowest.
+   the middle one of the three values (the median), taken after removing each
+   channel's learnt offset (below; anchored so that the middle channel's offset is
+   zero), so that a change of which honest channel is in the middle causes no step
+   in the voted bias. One wrong channel, however wrong, can never be selected alone:
+   it is either the highest or the lowest.
 2. **Fault isolation.** Each channel's deviation from the mid-value is compared with
    a bound that allows for the honest differences between channels (each channel has
    its own bias, of the order of 1 deg/s, and scale-factor error, ~1 %):
@@ -73,7 +76,7 @@ class GyroVoteSettings:
         high rates the channels' scale-factor differences would be learnt as offsets.
     acquire_s : float
         Initial acquisition: during the first ``acquire_s`` seconds the offsets are
-        learnt from every frame and no channel is isolated (channel biases of a few
+        learnt from every frame within ``bound + max_offset`` and no channel is isolated (channel biases of a few
         deg/s would otherwise look like faults before they are learnt).
     """
 
@@ -190,30 +193,21 @@ def _vote_kernel(t, ch, bound0, scale_allow, persist, decay, tau, max_off, acqui
         if m == 0:
             excluded_out[k] = _first_excluded(excluded)
             continue
-        # voted rate: mid-value (>= 3), average (2), the one (1)
+        # voted rate: mid-value (>= 3), average (2), the one (1), of the channels with
+        # their learnt offsets removed (anchored so that the middle offset is zero):
+        # which honest channel is the middle one may change without a step in bias
         mid = np.empty(3)
         for a in range(3):
             j = 0
             for c in range(K):
                 if avail[c]:
-                    vals[j] = ch[k, c, a]
+                    vals[j] = ch[k, c, a] - offset[c, a]
                     j += 1
             v = np.sort(vals[:j])
-            if j >= 3:
-                if j % 2 == 1:
-                    mid[a] = v[j // 2]
-                else:
-                    mid[a] = 0.5 * (v[j // 2 - 1] + v[j // 2])
-            elif j == 2:
-                # two channels: average with their learnt offsets removed, so that
-                # the voted rate keeps the mid-value's bias across an exclusion
-                s2 = 0.0
-                for c in range(K):
-                    if avail[c]:
-                        s2 += ch[k, c, a] - (offset[c, a] if n_excl > 0 else 0.0)
-                mid[a] = 0.5 * s2
+            if j % 2 == 1:
+                mid[a] = v[j // 2]
             else:
-                mid[a] = v[0]
+                mid[a] = 0.5 * (v[j // 2 - 1] + v[j // 2])
         for a in range(3):
             rate[k, a] = mid[a]
         mag = max(abs(mid[0]), max(abs(mid[1]), abs(mid[2])))
@@ -235,7 +229,7 @@ def _vote_kernel(t, ch, bound0, scale_allow, persist, decay, tau, max_off, acqui
                     count[c] += dt
                 else:
                     count[c] = max(0.0, count[c] - decay * dt)
-                if (worst <= bound and mag <= learn_rate) or acquiring:
+                if (worst <= bound and mag <= learn_rate) or (acquiring and worst <= bound + max_off):
                     # learn the channel's honest offset (running mean, then EMA);
                     # during the first acquire_s unconditionally (initial acquisition)
                     n_learn[c] += 1.0
@@ -243,6 +237,20 @@ def _vote_kernel(t, ch, bound0, scale_allow, persist, decay, tau, max_off, acqui
                     for a in range(3):
                         o = offset[c, a] + alpha * (ch[k, c, a] - mid[a] - offset[c, a])
                         offset[c, a] = min(max_off, max(-max_off, o))
+            # anchor: the median of the offsets is zero (the common mode is the bias
+            # of the vote, left to the estimator's bias states)
+            for a in range(3):
+                j = 0
+                for c in range(K):
+                    if not excluded[c]:
+                        vals[j] = offset[c, a]
+                        j += 1
+                if j >= 3:
+                    v = np.sort(vals[:j])
+                    med = v[j // 2] if j % 2 == 1 else 0.5 * (v[j // 2 - 1] + v[j // 2])
+                    for c in range(K):
+                        if not excluded[c]:
+                            offset[c, a] -= med
             # isolate at most one channel per frame: the worst persistent one
             worst_c = -1
             for c in range(K):
@@ -264,22 +272,16 @@ def _vote_kernel(t, ch, bound0, scale_allow, persist, decay, tau, max_off, acqui
                         j += 1
                 n_used[k] = j
                 for a in range(3):
-                    s = 0.0
                     jj = 0
                     for c in range(K):
                         if avail[c] and c != worst_c:
-                            vals[jj] = ch[k, c, a]
+                            vals[jj] = ch[k, c, a] - offset[c, a]
                             jj += 1
                     v = np.sort(vals[:jj])
                     if jj % 2 == 1:
-                        s = v[jj // 2]
+                        rate[k, a] = v[jj // 2]
                     else:
-                        s = 0.0
-                        for c in range(K):
-                            if avail[c] and c != worst_c:
-                                s += ch[k, c, a] - offset[c, a]
-                        s = s / jj
-                    rate[k, a] = s
+                        rate[k, a] = 0.5 * (v[jj // 2 - 1] + v[jj // 2])
         elif m == 2:
             c1 = -1
             c2 = -1

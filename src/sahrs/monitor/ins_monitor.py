@@ -186,7 +186,7 @@ class InsMonitorSettings:
     maneuver_allowance: float = 0.02
     maneuver_rate_deg_s: float = 10.0
     maneuver_tau_s: float = 30.0
-    k_sigma: float = 4.0
+    k_sigma: float = 3.0
     ins_sigma_deg: float = 0.1
     ins_heading_sigma_deg: float = 0.2
     floor_roll_deg: float = 2.2
