@@ -150,3 +150,13 @@ def test_save_then_cli_previous_roundtrip(records, tmp_path, capsys):
     code, text, err = run(["calibrate", paths["good"], "--out", out], capsys)
     assert code == 0
     assert load_calibration(tmp_path / "c.json.prev").kind == "identity"
+
+
+def test_plot(records, tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    paths, p = records
+    for args, name in (([paths["good"]], "f.png"), (["--ground", paths["swing"]], "g.png")):
+        png = tmp_path / name
+        code, text, err = run(["calibrate", *args, "--out", tmp_path / f"{name}.json", "--plot", png], capsys)
+        assert code == 0, text + err
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -48,7 +48,7 @@ def format_requirement_table(result) -> str:
             rows[key] = {"text": c.requirement.text, "unit": c.requirement.unit, "value": c.value}
             order.append(key)
         rows[key][c.requirement.source] = c
-    lines = [f"{'requirement':<46} {'value':>8}   {'paper':<16} {'target':<16}"]
+    lines = [f"{'requirement':<46} {'value':>8}   {'paper':<16} {'target'}"]
     for key in order:
         r = rows[key]
         unit = {"deg": " (deg)", "s": " (s)", "": ""}[r["unit"]]
