@@ -132,6 +132,7 @@ def main(argv=None) -> int:
          s.baro_alt_rate_m_s[i], s.load_factor_b[i], s.lat[i], s.lon[i], s.decimal_year[i])
         for i in range(m)
     ]  # fmt: skip
+    Estimator().step(*rows[0])  # warm (start-up excluded, as for the batch)
     t0 = time.perf_counter()
     for r in rows:
         est.step(*r)

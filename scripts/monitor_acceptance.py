@@ -28,7 +28,7 @@ import numpy as np
 from sahrs.bench.faults import Fault, apply_faults
 from sahrs.evaluation.evaluate import evaluate
 from sahrs.evaluation.requirements import calm_maxima_deg
-from sahrs.monitor import Distrust, HealthFlag, Reason, run_monitoring
+from sahrs.monitor import Distrust, HealthFlag, run_monitoring
 from sahrs.rotation import dcm_from_euler, rotation_angle
 
 DEG = math.pi / 180.0
@@ -302,14 +302,16 @@ def main(argv=None) -> int:
     line("INS step 3 deg: detection latency s", rows, "latency_s", 2.0,
          f"reasons {sorted({r['reason'] for r in rows})}")
     rows = [ins_freeze(s) for s in calm_seeds]
-    line("INS freeze: latency after 3 deg change s", rows, "latency_s", 5.0,
+    line("INS freeze: s after a 3 deg change", rows, "latency_s", 5.0,
          f"reasons {sorted({r['reason'] for r in rows})}")
     rows = [ins_drift(s) for s in calm_seeds]
     line("INS drift 1 deg/min: latency s", rows, "latency_s", 240.0)
     line("INS drift: INS error at detection deg", rows, "ins_error_deg", 4.0)
     for kind in ("hardover", "drift_fast", "drift_slow"):
         rows = [gyro_fault(s, kind) for s in seeds]
-        line(f"gyro {kind}: isolation latency s", rows, "latency_s", 1.0,
+        label = ("gyro drift_slow: isolated s after 7 deg/s" if kind == "drift_slow"
+                 else f"gyro {kind}: isolation latency s")
+        line(label, rows, "latency_s", 1.0,
              f"wrong exclusions {sum(r['wrong_exclusions'] for r in rows)}; after fault start: "
              f"mean {np.mean([r['after_start_s'] for r in rows]):.2f} worst {max(r['after_start_s'] for r in rows):.2f} s")
         for k, lim in (("calm.max.roll", 1.5), ("calm.max.pitch", 1.0), ("hard.max.roll", 6.0),

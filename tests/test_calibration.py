@@ -423,3 +423,14 @@ def test_real_logs_are_refused_for_their_reasons(flightlogs):
     assert any(r.startswith("flight too short: 150 s") for r in res.reasons), res.reasons
     assert any("insufficient heading coverage" in r for r in res.reasons), res.reasons
     assert res.residuals_after.rms_norm_nT < res.residuals_raw.rms_norm_nT
+
+
+def test_long_rejection_run_refused_with_slow_detector():
+    """A 20 s disturbance is one run of rejections even when readings are every 3rd frame."""
+    rec, p = synth_flight(21)
+    mag = rec.sensors.mag_b_nT.copy()
+    mag[np.arange(len(rec)) % 3 != 0] = np.nan  # detector at a third of the frame rate
+    mag[4000:4200] += np.array([3000.0, 0.0, 0.0])  # 20 s disturbance
+    res = calibrate_inflight(replace_sensors(rec, mag_b_nT=mag), field_n_nT=F_N)
+    assert not res.stored
+    assert any("rejected for 20.1 s in a row from t=400 s" in r for r in res.reasons), res.reasons

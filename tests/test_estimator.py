@@ -152,6 +152,20 @@ def test_gaps_nan_and_missing_sensors_never_crash(tour):
     assert np.all(np.isnan(est4.roll)) and not est4.aligned.any()
 
 
+def test_no_alpha_beta_runs_on_what_it_can_form(tour):
+    """Real logs without vanes: tilt from the load factor, then the magnetic vector only."""
+    s = tour.sensors
+    n = len(s)
+    nan = np.full(n, np.nan)
+    est = run_batch(_with(s, alpha=nan, beta=nan))
+    assert np.all(est.status[:, 1:] >= Status.NO_SAMPLE)  # pitch and roll never used
+    k = np.flatnonzero(np.isfinite(est.roll))[0]
+    assert 19.0 <= est.time_s[k] <= 25.0  # init_fallback_s after the start
+    assert est.aligned[-1] and np.all(np.isfinite(est.heading[k:]))
+    eh = np.degrees(wrap_pi(est.heading - tour.truth.heading))[k + 300 : k + 1500]
+    assert np.max(np.abs(eh)) < 15.0
+
+
 def test_magnetic_disturbance_rejected(tour):
     from sahrs.rotation import dcm_from_rotvec
 
@@ -217,3 +231,14 @@ def test_calibration_is_applied(tour):
     _, _, eh_good = errors(good, tour.truth)
     _, _, eh_ref = errors(ref, tour.truth)
     assert abs(np.sqrt(np.mean(eh_good**2)) - np.sqrt(np.mean(eh_ref**2))) < 0.3
+
+
+def test_docstring_examples_run():
+    import doctest
+
+    import sahrs.estimator.driver
+    import sahrs.propagation
+
+    for mod in (sahrs.estimator.driver, sahrs.propagation):
+        result = doctest.testmod(mod)
+        assert result.failed == 0, mod.__name__

@@ -259,3 +259,45 @@ def test_health_zero_magnetic_vector_is_a_dropout(rng):
     cleaned, h = check_sensors(dataclasses.replace(s, mag_b_nT=mag))
     z = (T >= 300) & (T < 301) & np.isfinite(mag[:, 0])
     assert np.isnan(cleaned.mag_b_nT[z]).all() and h.removed["mag"][z].all()
+
+
+def _true_rates():
+    """Body rates (interval averages) that integrate exactly into the synthetic truth."""
+    from sahrs.rotation import rotvec_from_dcm
+
+    C = dcm_from_euler(*_truth())
+    w = np.zeros((N, 3))
+    w[1:] = rotvec_from_dcm(np.swapaxes(C[:-1], -1, -2) @ C[1:]) * RATE
+    return w
+
+
+def test_a_sahrs_jump_is_blamed_on_the_sahrs_with_gyros(rng):
+    est = _estimates(rng)
+    est.gyro_bias_b = np.zeros((N, 3))
+    # the SAHRS corrects itself by 4 deg in roll (a bad update); the INS is fine
+    est.roll = est.roll + 4 * deg * (T >= 300)
+    est.C_bn = dcm_from_euler(est.roll, est.pitch, est.heading)
+    omega = _true_rates() + 0.02 * deg * rng.standard_normal((N, 3))
+    m = monitor_ins(est, _ins(rng), omega_b=omega)
+    assert m.alarms and all(a.distrust == Distrust.SAHRS for a in m.alarms)
+    assert m.alarms[0].reason == Reason.SAHRS_CORRECTING
+    assert not m.ins_failed.any() and (m.source == Source.INS).all()
+    assert m.sahrs_correction[np.searchsorted(T, 305)] > 3.5 * deg
+    # an INS step is still found against the gyros, with the same latency
+    est2 = _estimates(rng)
+    est2.gyro_bias_b = np.zeros((N, 3))
+    ins = _ins(rng)
+    ins = dataclasses.replace(ins, pitch=ins.pitch + 3 * deg * (T >= 300))
+    m2 = monitor_ins(est2, ins, omega_b=omega)
+    assert m2.alarms[0].reason == Reason.JUMP and 0 < m2.first_failure_s - 300 < 1.0
+
+
+def test_without_latch_the_ins_comes_back(rng):
+    est = _estimates(rng)
+    ins = _ins(rng)
+    ins = dataclasses.replace(ins, roll=ins.roll + 4 * deg * ((T >= 300) & (T < 320)))
+    m = monitor_ins(est, ins, InsMonitorSettings(latch=False))
+    assert m.ins_failed[np.searchsorted(T, 310)]
+    assert not m.ins_failed[T > 330].any() and (m.source[T > 330] == Source.INS).all()
+    latched = monitor_ins(est, ins)
+    assert latched.ins_failed[T > 300.5].all()

@@ -105,3 +105,23 @@ def test_monitor_cli_with_existing_estimates(flight_csv, tmp_path, capsys):
     write_estimates(short, e2)
     assert main(["monitor", str(flight_csv), "--out", str(tmp_path / "c.csv"), "--estimates", str(short)]) == 2
     assert "do not match" in capsys.readouterr().err
+
+
+def test_monitor_cli_passes_a_fault_column_on(flight_csv, tmp_path, capsys):
+    """A record that carries a `fault` text column (a simulated faulty flight)."""
+    from sahrs.bench.faults import Fault, apply_faults
+    from sahrs.io.record import read_record, write_record
+    from sahrs.io.table import read_table, write_table
+
+    rec = apply_faults(read_record(flight_csv), [Fault("mag_dropout", 120, 10)])
+    plain = tmp_path / "plain.csv"
+    write_record(plain, rec)
+    cols = dict(read_table(plain, strings=("segment",)))
+    cols["fault"] = rec.meta["fault"]
+    faulty = tmp_path / "faulty.csv"
+    write_table(faulty, cols)
+    out = tmp_path / "m.csv"
+    assert main(["monitor", str(faulty), "--out", str(out), "--quiet"]) == 0
+    t = read_table(out, strings=TEXT)
+    f = np.asarray(t["fault"])
+    assert (f[(t["time_s"] >= 120) & (t["time_s"] < 130)] == "mag_dropout").all() and f[0] == ""

@@ -134,6 +134,14 @@ def propagate(C0, omega_b, time_s, sampling: str = "average") -> np.ndarray:
     -------
     ndarray (N, 3, 3)
         C_bn at each time.
+
+    Examples
+    --------
+    One second of 0.1 rad/s yaw rate at 30 Hz turns the heading by 0.1 rad:
+
+    >>> C = propagate(np.eye(3), np.tile([0.0, 0.0, 0.1], (31, 1)), np.arange(31) / 30.0)
+    >>> round(float(np.degrees(np.arctan2(C[-1, 1, 0], C[-1, 0, 0]))), 3)
+    5.73
     """
     C0 = np.ascontiguousarray(C0, dtype=float)
     omega = np.ascontiguousarray(omega_b, dtype=float)

@@ -588,7 +588,9 @@ def calibrate_inflight(
     n_proc = int(np.count_nonzero(processed))
     n_rej = int(np.count_nonzero(status == _kf.CHI2))
     frac_rej = n_rej / max(n_proc, 1)
-    run_rej, at_rej = _longest_run_s(status == _kf.CHI2, t)
+    # runs of consecutive rejected readings (the detector may be slower than the frame)
+    idx_proc = np.flatnonzero(processed)
+    run_rej, at_rej = _longest_run_s(status[idx_proc] == _kf.CHI2, t[idx_proc]) if idx_proc.size else (0.0, None)
     checks.update(rejected_fraction=frac_rej, longest_rejection_s=run_rej)
     if frac_rej > s.max_rejected_fraction:
         reasons.append(

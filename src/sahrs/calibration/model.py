@@ -141,6 +141,14 @@ def measurement_jacobian(mag_raw_nT) -> np.ndarray:
     -------
     ndarray, shape (3, 12) or (N, 3, 12)
         Units nT/nT for the biases, nT per unit for the matrix entries.
+
+    Examples
+    --------
+    >>> H = measurement_jacobian([1000.0, 2000.0, 3000.0])
+    >>> H.shape
+    (3, 12)
+    >>> H[0, [0, 3, 6, 7]].tolist()   # d/dx1, d/dx4 = b_x, d/dx7 = b_y, d/dx8 = b_z
+    [1.0, 1000.0, 2000.0, 3000.0]
     """
     b = np.asarray(mag_raw_nT, dtype=float)
     H = np.zeros(b.shape[:-1] + (3, N_PARAMS))

@@ -107,11 +107,23 @@ def handler(args) -> int:
 
     record = read_record(args.flight, date=args.date)
     fault = record.meta.get("fault")
+    if fault is None and "fault" in record.meta.get("unknown_columns", ()):
+        # a simulated record with injected faults: pass its labels on to the timeline
+        from sahrs.io.table import read_table
+
+        fault = read_table(args.flight, name="flight record", columns={"fault"}, strings=("fault",))["fault"]
     if args.faults:
         from sahrs.bench.faults import apply_faults, load_faults
 
-        record = apply_faults(record, load_faults(args.faults))
-        fault = record.meta["fault"]
+        faults = load_faults(args.faults)
+        record = apply_faults(record, faults)
+        if fault is not None:
+            from sahrs.bench.faults import fault_labels
+
+            new = fault_labels(record.sensors.time_s, faults)
+            fault = np.array([(a + "+" + b) if (a and b) else (a or b) for a, b in zip(fault, new)], dtype=object)
+        else:
+            fault = record.meta["fault"]
     estimates = None
     if args.estimates:
         from sahrs.io.estimates import read_estimates

@@ -132,7 +132,10 @@ PRE_WT = 27  # time since the last magnetic sample
 PRE_BPREV = 28  # 3: last magnetic sample
 PRE_SIZE = 31
 S_HDD = S_PRE + PRE_SIZE  # 4: fading filter of hdot (its rate: vertical acceleration)
-N_STATE = S_HDD + 4
+S_T_FIRST = S_HDD + 4  # time of the first frame
+S_FALLBACK = S_HDD + 5  # initialized by the load-factor tilt (no air data)
+S_T_INIT = S_HDD + 6  # time of the initialization
+N_STATE = S_HDD + 7
 
 # parameters
 _PI = {name: i for i, name in enumerate(PARAM_NAMES)}
@@ -181,6 +184,7 @@ P_INIT_HEADING = _PI["init_heading_sigma"]
 P_INIT_RATE_MAX = _PI["init_rate_max"]
 P_INIT_ITER = _PI["init_iterations"]
 P_PREALIGN = _PI["prealign"]
+P_INIT_FALLBACK = _PI["init_fallback"]
 
 
 N_WORK = 377
@@ -684,6 +688,59 @@ def _prealign_solution(S, prm, bias, Pb):
 
 
 @njit(cache=True)
+def _is_aligned(S, t):
+    """Aligned: heading set and the first pitch and roll block updates applied (or, after a
+    load-factor-tilt initialization without air data, 10 s of magnetic updates)."""
+    if S[S_HEADING_SET] != 1.0:
+        return False
+    if S[S_NUSED + G_PITCH] > 0 and S[S_NUSED + G_ROLL] > 0:
+        return True
+    return S[S_FALLBACK] == 1.0 and S[S_NUSED + G_MAG] > 0 and t - S[S_T_INIT] >= 10.0
+
+
+@njit(cache=True)
+def _initialize_tilt(inp, k, S, prm, cal, C, P, bias, mb, fvec, field_ok, t, J, Jinv, T33, Mb, var_e):
+    """Fallback initialization without air data: tilt from the load factor taken as the
+    gravity direction (``n = C_nb (0, 0, 1)`` when unaccelerated), heading by levelling the
+    magnetic vector, diffuse covariance (``init_tilt_sigma_deg``, ``init_heading_sigma_deg``)."""
+    nx, ny, nz = inp[k, IN_NF], inp[k, IN_NF + 1], inp[k, IN_NF + 2]
+    if not (math.isfinite(nx) and math.isfinite(ny) and math.isfinite(nz)):
+        return False
+    nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+    if abs(nn - 1.0) > 0.1:  # accelerating: the load factor is not the gravity direction
+        return False
+    roll = math.atan2(ny, nz)
+    pitch = math.atan2(-nx, math.sqrt(ny * ny + nz * nz))
+    hm_ok = field_ok and S[S_MAGHOLD_T] == S[S_MAGHOLD_T] and t - S[S_MAGHOLD_T] <= 0.25
+    psi = 0.0
+    if hm_ok:
+        bh = np.empty(3)
+        for j in range(3):
+            bh[j] = S[S_MAGHOLD + j]
+        psi = _level_heading(roll, pitch, bh, fvec)
+    _dcm(roll, pitch, psi, C)
+    for i in range(9):
+        for j in range(9):
+            P[i, j] = 0.0
+    for i in range(3):
+        bias[i] = 0.0
+        mb[i] = 0.0
+        P[3 + i, 3 + i] = prm[P_BIAS_SIGMA] ** 2
+        P[6 + i, 6 + i] = prm[P_MB_SIGMA] ** 2 + cal[CAL_BVAR + i]
+        for j in range(3):
+            Mb[i, j] = 0.0
+    var_e[0] = prm[P_INIT_TILT] ** 2
+    var_e[1] = prm[P_INIT_TILT] ** 2
+    var_e[2] = prm[P_INIT_HEADING] ** 2 if hm_ok else math.pi**2
+    if not _set_attitude_cov(C, P, var_e, Mb, prm, J, Jinv, T33):
+        return False
+    S[S_INIT] = 1.0
+    S[S_HEADING_SET] = 1.0 if hm_ok else 0.0
+    S[S_FALLBACK] = 1.0
+    return True
+
+
+@njit(cache=True)
 def _initialize(
     inp, k, S, prm, cal, C, P, bias, mb, x, fvec, field_ok, t, dt, Ct, y3, H3, R3, y1, H1, R1,
     PHt3, S3, L3, K3, w3, PHt1, S1, L1, K1, w1, drate, J, Jinv, T33, Mb, var_e, Jr, Jp, Jh, hdot,
@@ -958,6 +1015,8 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
         if g_ok:
             for j in range(3):
                 S[S_W + j] = inp[k, IN_GYRO + j]
+        if S[S_STARTED] == 0.0:
+            S[S_T_FIRST] = t
         S[S_STARTED] = 1.0
         S[S_T] = t
         # body rate (bias-corrected) for the measurements
@@ -1050,8 +1109,19 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
                 PHt3, S3, L3, K3, w3, PHt1, S1, L1, K1, w1, drate, J, Jinv, T33, Mb, var_e, Jr, Jp, Jh, hdot,
             )  # fmt: skip
 
+        if (
+            S[S_INIT] == 0.0
+            and prm[P_INIT_FALLBACK] > 0.0
+            and t - S[S_T_FIRST] >= prm[P_INIT_FALLBACK]
+            and g_ok
+            and omag0 < prm[P_INIT_RATE_MAX]
+        ):
+            init_frame = _initialize_tilt(inp, k, S, prm, cal, C, P, bias, mb, fvec, field_ok, t, J, Jinv, T33, Mb, var_e)
+        if init_frame:
+            S[S_T_INIT] = t
+
         # ---------------------------------------------------------- 5. measurement updates
-        aligned_now = S[S_NUSED + G_PITCH] > 0 and S[S_NUSED + G_ROLL] > 0 and S[S_HEADING_SET] == 1.0
+        aligned_now = _is_aligned(S, t)
         st_mag = ST_NO_SAMPLE
         if mag_ok and init_frame:
             st_mag = ST_ALIGNING
@@ -1178,7 +1248,7 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
                             else:
                                 st_roll = res
                         S[base_i + B_T0] = np.nan
-        aligned_now = S[S_NUSED + G_PITCH] > 0 and S[S_NUSED + G_ROLL] > 0 and S[S_HEADING_SET] == 1.0
+        aligned_now = _is_aligned(S, t)
         if not aligned_now:
             st_mag = ST_ALIGNING
             st_pitch = ST_ALIGNING
@@ -1198,6 +1268,7 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
                 # numerical breakdown (should not happen): start again with a new alignment
                 S[S_INIT] = 0.0
                 S[S_HEADING_SET] = 0.0
+                S[S_FALLBACK] = 0.0
                 for g in range(3):
                     S[S_NUSED + g] = 0.0
                     S[S_REJ_START + g] = np.nan

@@ -169,6 +169,13 @@ class Settings:
         conditions met), so that one sample of each measurement describes the attitude.
     init_iterations : int
         Gauss-Newton iterations of the initial update (relinearized each time).
+    init_fallback_s : float
+        When no air-data pitch and load-factor roll could be formed for this long (a
+        record without alpha/beta, or air data failed), initialize the tilt from the load
+        factor as a gravity vector (``n ~ C_nb (0, 0, 1)`` in unaccelerated flight) and the
+        heading from the magnetic vector; afterwards only the measurements that can be
+        formed are used (then the magnetic vector alone bounds the attitude, except for
+        rotation about the field). 0 disables the fallback.
     prealign_s : float
         Before the initialization, the gyro bias is estimated over this window from the
         rotation of the magnetic vector in body axes (``db/dt = -(omega_m - b_g) x b``,
@@ -230,6 +237,7 @@ class Settings:
     init_rate_max_deg_s: float = 5.0
     init_iterations: int = 4
     prealign_s: float = 4.0
+    init_fallback_s: float = 20.0
 
     def __post_init__(self):
         if self.gyro_sampling not in GYRO_SAMPLING:
@@ -304,6 +312,7 @@ class Settings:
             "init_rate_max": self.init_rate_max_deg_s * d,
             "init_iterations": float(self.init_iterations),
             "prealign": self.prealign_s,
+            "init_fallback": self.init_fallback_s,
         }
         assert tuple(v) == PARAM_NAMES
         return np.array([float(v[k]) for k in PARAM_NAMES])
@@ -320,7 +329,7 @@ PARAM_NAMES = (
     "roll_ny_max", "roll_beta_max", "roll_vdot_max", "roll_alphadot_max", "roll_p_max",
     "vertical_pitch", "pitch_meas_max", "pitch_rate_max", "smooth_time",
     "chi2_mag", "chi2_angle", "reopen_after",
-    "init_tilt_sigma", "init_heading_sigma", "init_rate_max", "init_iterations", "prealign",
+    "init_tilt_sigma", "init_heading_sigma", "init_rate_max", "init_iterations", "prealign", "init_fallback",
 )  # fmt: skip
 """Order of :meth:`Settings.to_params`; the kernel's P_* indices follow it (tested)."""
 

@@ -205,6 +205,17 @@ def save_calibration(path, cal: Calibration, *, keep_previous: bool = True) -> P
     -------
     Path or None
         The kept previous file, or None when there was none.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> save_calibration(folder / "cal.json", Calibration.identity()) is None
+    True
+    >>> save_calibration(folder / "cal.json", Calibration.identity()).name
+    'cal.json.prev'
+    >>> load_calibration(folder / "cal.json").kind
+    'identity'
     """
     path = Path(path)
     doc = calibration_to_dict(cal)

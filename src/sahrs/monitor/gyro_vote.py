@@ -179,13 +179,15 @@ def _vote_kernel(t, ch, bound0, scale_allow, persist, decay, tau, max_off, acqui
     ev_dev = np.empty(K + N)
     n_ev = 0
     vals = np.empty(K)
+    avail = np.zeros(K, np.bool_)
+    mid = np.empty(3)
     prev_dual = False
     for k in range(N):
         dt = t[k] - t[k - 1] if k > 0 else (t[1] - t[0] if N > 1 else 0.0)
         # channels with a full sample this frame
-        avail = np.zeros(K, np.bool_)
         m = 0
         for c in range(K):
+            avail[c] = False
             if not excluded[c] and np.isfinite(ch[k, c, 0]) and np.isfinite(ch[k, c, 1]) and np.isfinite(ch[k, c, 2]):
                 avail[c] = True
                 m += 1
@@ -196,18 +198,13 @@ def _vote_kernel(t, ch, bound0, scale_allow, persist, decay, tau, max_off, acqui
         # voted rate: mid-value (>= 3), average (2), the one (1), of the channels with
         # their learnt offsets removed (anchored so that the middle offset is zero):
         # which honest channel is the middle one may change without a step in bias
-        mid = np.empty(3)
         for a in range(3):
             j = 0
             for c in range(K):
                 if avail[c]:
                     vals[j] = ch[k, c, a] - offset[c, a]
                     j += 1
-            v = np.sort(vals[:j])
-            if j % 2 == 1:
-                mid[a] = v[j // 2]
-            else:
-                mid[a] = 0.5 * (v[j // 2 - 1] + v[j // 2])
+            mid[a] = _middle(vals, j)
         for a in range(3):
             rate[k, a] = mid[a]
         mag = max(abs(mid[0]), max(abs(mid[1]), abs(mid[2])))
@@ -246,8 +243,7 @@ def _vote_kernel(t, ch, bound0, scale_allow, persist, decay, tau, max_off, acqui
                         vals[j] = offset[c, a]
                         j += 1
                 if j >= 3:
-                    v = np.sort(vals[:j])
-                    med = v[j // 2] if j % 2 == 1 else 0.5 * (v[j // 2 - 1] + v[j // 2])
+                    med = _middle(vals, j)
                     for c in range(K):
                         if not excluded[c]:
                             offset[c, a] -= med
@@ -277,11 +273,7 @@ def _vote_kernel(t, ch, bound0, scale_allow, persist, decay, tau, max_off, acqui
                         if avail[c] and c != worst_c:
                             vals[jj] = ch[k, c, a] - offset[c, a]
                             jj += 1
-                    v = np.sort(vals[:jj])
-                    if jj % 2 == 1:
-                        rate[k, a] = v[jj // 2]
-                    else:
-                        rate[k, a] = 0.5 * (v[jj // 2 - 1] + v[jj // 2])
+                    rate[k, a] = _middle(vals, jj)
         elif m == 2:
             c1 = -1
             c2 = -1
@@ -315,6 +307,21 @@ def _vote_kernel(t, ch, bound0, scale_allow, persist, decay, tau, max_off, acqui
         excluded_out[k] = _first_excluded(excluded)
     return (rate, excluded_out, n_used, dev_out, bound_out, dual,
             ev_idx[:n_ev], ev_kind[:n_ev], ev_ch[:n_ev], ev_dev[:n_ev])
+
+
+@njit(cache=True)
+def _middle(vals, j):
+    """Median of ``vals[:j]`` (sorted in place by insertion: j <= a few)."""
+    for i in range(1, j):
+        x = vals[i]
+        m = i - 1
+        while m >= 0 and vals[m] > x:
+            vals[m + 1] = vals[m]
+            m -= 1
+        vals[m + 1] = x
+    if j % 2 == 1:
+        return vals[j // 2]
+    return 0.5 * (vals[j // 2 - 1] + vals[j // 2])
 
 
 @njit(cache=True)
