@@ -344,7 +344,7 @@ def apply_faults(record: FlightRecord, faults, seed: int = 0) -> FlightRecord:
         elif f.kind == "pitot_blocked":
             v = _hold_from(sens["tas_m_s"], a, f.start_s, t)
             fin = a & np.isfinite(v)
-            v[fin] += size * (t[fin] - f.start_s)
+            v[fin] = np.maximum(v[fin] + size * (t[fin] - f.start_s), 0.0)  # a blocked pitot reads >= 0
             sens["tas_m_s"] = v
         elif f.kind == "alpha_stuck":
             sens["alpha"] = _hold_from(sens["alpha"], a, f.start_s, t)

@@ -19,8 +19,8 @@ Checks, per sensor (``mag`` as a 3-vector, ``tas``, ``alpha``, ``beta``,
   aircraft maneuvers. Flagged from the frame the condition is met until the output
   changes again.
 * **Spike** (:attr:`HealthFlag.SPIKE`): a sample departs from the prediction from the
-  last accepted sample by more than a floor plus a physical rate allowance times the
-  elapsed time. For the magnetic detector the prediction is the last accepted vector
+  last accepted sample by more than a floor (at least ``spike_noise_factor`` times the
+  sensor's own scatter) plus a physical rate allowance times the elapsed time. For the magnetic detector the prediction is the last accepted vector
   rotated with the measured body rate (the field is fixed in NED, so in body axes it
   turns with ``-omega``), with an allowance growing with the rotation angle (hard iron
   does not turn). A run of departures longer than ``spike_max_s`` is accepted as a
@@ -88,6 +88,11 @@ class SensorHealthSettings:
         accepted sample).
     spike_max_s : float
         A departure lasting longer than this is a new level, not a spike.
+    spike_noise_factor, noise_samples : float, int
+        The spike floor is at least ``spike_noise_factor`` times the sensor's own mean
+        absolute sample-to-sample residual (running mean over the last
+        ``noise_samples`` accepted samples): a noisy sensor (a small UAV's
+        magnetometer beside its motor) is not read as a stream of spikes.
     dropout_min_s, dropout_factor : float
         Dropout when no sample for ``max(dropout_min_s, dropout_factor * nominal
         interval)``.
@@ -111,6 +116,8 @@ class SensorHealthSettings:
     load_spike_g: float = 2.0
     load_rate_g_s: float = 30.0
     spike_max_s: float = 0.5
+    spike_noise_factor: float = 8.0
+    noise_samples: int = 300
     dropout_min_s: float = 0.5
     dropout_factor: float = 5.0
 
@@ -121,6 +128,8 @@ class SensorHealthSettings:
                 raise InputError(f"SensorHealthSettings.{f.name} must be a finite number >= 0, got {v!r}")
         if self.stuck_min_samples < 2:
             raise InputError("SensorHealthSettings.stuck_min_samples must be >= 2")
+        if self.noise_samples < 1:
+            raise InputError("SensorHealthSettings.noise_samples must be >= 1")
 
 
 @dataclass(frozen=True)
@@ -168,7 +177,7 @@ class SensorHealth:
 
 @njit(cache=True)
 def _health_kernel(t, x, omega, rotate, tol, stuck_min, stuck_time, stuck_rot, rot_floor,
-                   spike_floor, spike_rate, rot_allow, spike_max, dropout_s):
+                   spike_floor, spike_rate, rot_allow, spike_max, dropout_s, noise_factor, noise_n):
     n, m = x.shape
     flags = np.zeros(n, np.uint8)
     removed = np.zeros(n, np.bool_)
@@ -185,6 +194,8 @@ def _health_kernel(t, x, omega, rotate, tol, stuck_min, stuck_time, stuck_rot, r
     last_sample_t = t[0]
     seen = False
     in_stuck = False
+    noise = 0.0
+    n_noise = 0.0
     for k in range(n):
         # rotation of the body over this frame (for mag prediction and stuck "maneuver")
         if k > 0:
@@ -259,7 +270,12 @@ def _health_kernel(t, x, omega, rotate, tol, stuck_min, stuck_time, stuck_rot, r
             for j in range(m):
                 d2 += (x[k, j] - ref[j]) ** 2
             dev = np.sqrt(d2)
-            allow = spike_floor + spike_rate * (t[k] - t_ref) + rot_allow * rot_since_ref
+            allow = (max(spike_floor, noise_factor * noise) + spike_rate * (t[k] - t_ref)
+                     + rot_allow * rot_since_ref)
+            if dev <= allow:
+                # the sensor's own sample-to-sample scatter (mean absolute residual)
+                n_noise += 1.0
+                noise += (dev - noise) / min(n_noise, noise_n)
             if dev > allow:
                 if dep_start < 0:
                     dep_start = t[k]
@@ -367,7 +383,8 @@ def check_sensors(sensors: SensorData, settings: SensorHealthSettings | None = N
         f, r = _health_kernel(
             t, x, omega, rotate, float(tol), int(s.stuck_min_samples), float(s.stuck_time_s),
             s.stuck_rotation_deg * _DEG, s.rotation_floor_deg_s * _DEG, float(floor), float(rate),
-            float(rot_allow), float(s.spike_max_s), float(dropout_s),
+            float(rot_allow), float(s.spike_max_s), float(dropout_s), float(s.spike_noise_factor),
+            float(s.noise_samples),
         )
         flags[name] = f
         removed[name] = r
