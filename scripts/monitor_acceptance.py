@@ -268,6 +268,25 @@ def sensor_fault(seed: int, kind: str) -> dict:
     return out
 
 
+def slow_sensor_fault(seed: int, kind: str) -> dict:
+    """Sensor faults the chi-square gates do not catch (drifting pitot 1 m/s per s,
+    3000 nT magnetic disturbance, 60 s): the SAHRS is pulled off; the monitor must not
+    take the healthy INS for the failed source."""
+    rec = flight("calm", seed, CALM_S)
+    t_f = 180.0 + 3.0 * seed
+    fault = {"pitot_drift": Fault("pitot_blocked", t_f, 60.0, size=-1.0),
+             "mag_disturbance": Fault("mag_disturbance", t_f, 60.0, axis="x", size=3000.0)}[kind]
+    faulty = apply_faults(rec, [fault])
+    res = run_monitoring(faulty.sensors, faulty.ins)
+    alarms = [e for e in res.ins.events if e.kind == "alarm"]
+    s = _errors(res.estimates, rec).series
+    w = (s.time_s >= t_f) & (s.time_s <= t_f + 120.0)
+    return {"seed": seed, "kind": kind, "alarms": len(alarms),
+            "ins_declared": int(bool(res.ins.ins_failed.any())),
+            "sahrs_blamed": sum(e.distrust == Distrust.SAHRS for e in alarms),
+            "max_rotation_error_deg": float(np.nanmax(s.error["rotation"][w])) / DEG}
+
+
 # ---------------------------------------------------------------------------- reporting
 def _fmt(rows, key, worst=max):
     vals = [r[key] for r in rows]
@@ -334,6 +353,14 @@ def main(argv=None) -> int:
         else:
             line(f"  {kind}: pitch error during deg", rows, "during.max.pitch", 3.0,
                  f"(fault-free worst {max(r['clean.during.max.pitch'] for r in rows if r['sahrs_ok']):.2f})")
+
+    for kind in ("pitot_drift", "mag_disturbance"):
+        rows = [slow_sensor_fault(s, kind) for s in seeds]
+        n_decl = sum(r["ins_declared"] for r in rows)
+        ok &= n_decl == 0
+        print(f"{kind + ' (undetected by gates)':38s} SAHRS error up to {max(r['max_rotation_error_deg'] for r in rows):.1f} deg; "
+              f"alarms {sum(r['alarms'] for r in rows)} (SAHRS blamed {sum(r['sahrs_blamed'] for r in rows)}), "
+              f"healthy INS declared failed on {n_decl}/{len(rows)} seeds {'PASS' if n_decl == 0 else 'FAIL'}")
 
     fa = [false_alarms("calm", s, CALM_S) for s in calm_seeds] + [false_alarms("hard", s) for s in seeds]
     hours = args.hours

@@ -132,16 +132,26 @@ def test_gaps_nan_and_missing_sensors_never_crash(tour):
     est = run_batch(_with(s, gyro_b=gyro, tas_m_s=tas, mag_b_nT=mag))
     assert np.all(np.isfinite(est.roll[est.aligned]))
     gap = est.status[4010:4590, 1]
-    # no sample, except the frame that closes a block begun before the gap (too few samples)
-    assert np.all((gap == Status.NO_SAMPLE) | (gap == Status.CONDITIONS)) and np.mean(gap == Status.NO_SAMPLE) > 0.95
+    # no sample, except the frame that closes the block begun before the gap (used with the
+    # samples it had, or too few of the samples the air-data rate would have given)
+    assert np.count_nonzero(gap != Status.NO_SAMPLE) <= 1
+    assert np.all((gap == Status.NO_SAMPLE) | (gap == Status.CONDITIONS) | (gap == Status.USED))
     assert np.all(est.status[5000:5900, 0] == Status.NO_SAMPLE)
     er, ep, eh = errors(est, tour.truth)
     assert np.max(np.abs(er)) < 5 and np.max(np.abs(ep)) < 5
-    # no magnetic detector at all: attitude from air data, heading never set
+    # no magnetic detector at all: roll and pitch aligned from air data, heading unknown
+    # (infinite sigma), the pitch and roll blocks reported as used
     est2 = run_batch(_with(s, mag_b_nT=np.full((n, 3), np.nan)))
-    assert not est2.aligned.any()
-    assert np.all(est2.status[:, 0] == Status.ALIGNING) or np.all(est2.status[:, 0] <= Status.ALIGNING)
-    assert np.isfinite(est2.roll[-1])
+    k2 = np.argmax(est2.aligned)
+    assert est2.aligned[-1] and est2.time_s[k2] < 15.0 and np.all(est2.aligned[k2:])
+    assert np.all(est2.status[k2:, 0] == Status.NO_SAMPLE)
+    assert np.mean(est2.status[k2:, 1] == Status.USED) > 0.2 and np.mean(est2.status[k2:, 2] == Status.USED) > 0.2
+    assert np.all(np.isinf(est2.heading_sigma[k2:])) and np.all(np.isfinite(est2.roll_sigma[k2:]))
+    er2, ep2, _ = errors(est2, tour.truth)
+    # measured 2.9 / 0.6 deg: without the magnetic vector the yaw-rate bias (which the
+    # load-factor roll needs) is observable only through the turns, and the tour's 360 deg
+    # aileron roll (1 % scale factor) leaves a roll error the air data remove slowly
+    assert np.sqrt(np.mean(er2**2)) < 4.0 and np.sqrt(np.mean(ep2**2)) < 1.0
     # no position: the magnetic group is INVALID (no reference field), nothing crashes
     est3 = run_batch(_with(s, lat=np.full(n, np.nan)))
     assert np.isfinite(est3.roll[-1])

@@ -12,69 +12,40 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sahrs.rotation import dcm_from_euler, rotation_angle, wrap_pi  # noqa: E402
-
-CALM_MAX_DEG = (1.5, 1.0, 2.5)  # roll, pitch, heading (issue 4)
 
 
 def flight_metrics(est, record, start_s: float = 120.0) -> dict:
-    """Errors (deg) from ``start_s`` after start: calm rms/max, hard max, recovery, NEES."""
-    tr = record.truth
+    """Figures (deg; s; normalized) of one flight, by :func:`sahrs.evaluation.evaluate`.
+
+    The authority for every figure is the evaluation module (what ``sahrs evaluate``
+    prints): errors from ``start_s``, calm figures outside the minute after each hard
+    segment, roll and heading not counted near vertical flight (rotation angle there),
+    recovery time, consistency (rms of error / reported sigma). Heading figures are
+    divided by its ``heading_scale`` = max(1, 18000 nT / H) (issue 4; x1.14 at 58.4 N),
+    so that they compare with the unscaled targets 1.0 / 2.5 deg.
+    """
+    from sahrs.evaluation import evaluate
+
+    res = evaluate(est, record, skip_s=start_s)
+    f = res.figures()
+    hs = res.heading_scale
     t = est.time_s - est.time_s[0]
-    m = t >= start_s
-    seg = tr.segment if tr.segment is not None else np.full(len(t), "calm", dtype=object)
-    er = np.degrees(wrap_pi(est.roll - tr.roll))
-    ep = np.degrees(wrap_pi(est.pitch - tr.pitch))
-    eh = np.degrees(wrap_pi(est.heading - tr.heading))
-    ang = np.degrees(rotation_angle(est.C_bn, dcm_from_euler(tr.roll, tr.pitch, tr.heading)))
-    # heading figures scale with 18,000 nT / H (issue 4)
-    f = record.sensors
-    from sahrs.estimator import reference_field
-
-    field = reference_field(f)
-    H = np.nanmedian(np.hypot(field[:, 0], field[:, 1]))
-    hscale = max(1.0, 18000.0 / H)
-    calm = m & (seg == "calm")
-    hard = m & (seg == "hard")
-    # Euler roll and heading are undefined at vertical flight and ill-conditioned near it
-    # (errors amplified by 1/cos(pitch)); beyond 60 deg (the estimator's own vertical-flight
-    # bound) the attitude error is judged as one rotation angle. Pitch is always defined.
-    euler_ok = np.abs(np.degrees(tr.pitch)) < 60.0
-    out = {"h_scale": hscale, "aligned_s": float(t[np.argmax(est.aligned)]) if est.aligned.any() else np.inf}
-
-    def rms(x):
-        return float(np.sqrt(np.nanmean(x**2))) if x.size else np.nan
-
-    def mx(x):
-        return float(np.nanmax(np.abs(x))) if x.size else np.nan
-
+    out = {"h_scale": hs, "aligned_s": float(t[np.argmax(est.aligned)]) if est.aligned.any() else np.inf}
     out.update(
-        calm_rms_roll=rms(er[calm]), calm_rms_pitch=rms(ep[calm]), calm_rms_heading=rms(eh[calm]) / hscale,
-        calm_max_roll=mx(er[calm]), calm_max_pitch=mx(ep[calm]), calm_max_heading=mx(eh[calm]) / hscale,
-    )
-    if hard.any():
+        calm_rms_roll=f["calm.rms.roll"], calm_rms_pitch=f["calm.rms.pitch"],
+        calm_rms_heading=f["calm.rms.heading"] / hs,
+        calm_max_roll=f["calm.max.roll"], calm_max_pitch=f["calm.max.pitch"],
+        calm_max_heading=f["calm.max.heading"] / hs,
+    )  # fmt: skip
+    if res.segments["hard"].n:
+        rv = f["hard.max.rotation_vertical"]
         out.update(
-            hard_max_roll=mx(er[hard & euler_ok]), hard_max_pitch=mx(ep[hard]), hard_max_angle=mx(ang[hard]),
-        )
-        # recovery: after the last hard sample, time until errors stay inside the calm maxima
-        last_hard = np.flatnonzero(seg == "hard")[-1]
-        after = np.arange(last_hard + 1, len(t))
-        bad = (np.abs(er[after]) > CALM_MAX_DEG[0]) | (np.abs(ep[after]) > CALM_MAX_DEG[1]) | (
-            np.abs(eh[after]) / hscale > CALM_MAX_DEG[2]
-        )
-        if after.size == 0:
-            out["recovery_s"] = np.nan
-        elif not bad.any():
-            out["recovery_s"] = 0.0
-        else:
-            k = np.flatnonzero(bad)[-1]
-            out["recovery_s"] = float(t[after[k]] - t[last_hard]) if k < after.size - 1 else np.inf
-    ok = m & est.aligned
-    out.update(
-        nees_roll=rms((er / np.degrees(est.roll_sigma))[ok & euler_ok]),
-        nees_pitch=rms((ep / np.degrees(est.pitch_sigma))[ok]),
-        nees_heading=rms((eh / np.degrees(est.heading_sigma))[ok & euler_ok]),
-    )
+            hard_max_roll=f["hard.max.roll"], hard_max_pitch=f["hard.max.pitch"],
+            hard_max_angle=f["hard.max.rotation"], hard_max_angle_vertical=rv if rv == rv else 0.0,
+            recovery_s=f["recovery.max_s"],
+        )  # fmt: skip
+    out.update(nees_roll=f["consistency.roll"], nees_pitch=f["consistency.pitch"],
+               nees_heading=f["consistency.heading"])  # fmt: skip
     return out
 
 

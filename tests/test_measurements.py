@@ -63,7 +63,7 @@ def test_mag_jacobian_fd(att, rng):
     def h(x):  # prediction C(x) (b - m(x)); y = f - h  =>  H = dh/dx
         return corrected(C, x[0:3]) @ (b - m - x[6:9])
 
-    assert np.allclose(H, fd(h, 9, h=1e-4), rtol=1e-6, atol=1e-6)
+    assert np.allclose(H, fd(h, N_STATES, h=1e-4), rtol=1e-6, atol=1e-6)
 
 
 def air_relative_velocity(tas, alpha, beta):
@@ -102,13 +102,17 @@ def test_pitch_jacobian_fd(att):
 
     _, dth = pitch_from_air_data(tas, alpha, beta, hdot, att[0])
     H = np.empty(N_STATES)
-    pitch_jacobian(C, dth, H)
+    from sahrs.estimator.measurements import air_data_sensitivities
 
-    def g(x):
+    sens = np.empty(6)
+    air_data_sensitivities(tas, alpha, beta, hdot, att[0], 0.0, 1.0, 0.0, 0.0, 0.0, sens)
+    pitch_jacobian(C, dth, H, sens[0], sens[1])
+
+    def g(x):  # theta(x) - theta_m(phi(x), alpha - x_alpha, beta - x_beta)
         r, p, _ = euler_from_dcm(corrected(C, x[0:3]))
-        return p - pitch_from_air_data(tas, alpha, beta, hdot, r)[0]
+        return p - pitch_from_air_data(tas, alpha - x[9], beta - x[10], hdot, r)[0]
 
-    assert np.allclose(H, fd(g, 9)[0], atol=1e-6)
+    assert np.allclose(H, fd(g, N_STATES)[0], atol=1e-6)
 
 
 def test_roll_from_load_factor_steady_turn_exact():
@@ -137,15 +141,29 @@ def test_roll_jacobian_fd(rates):
     d = np.empty(3)
     roll_from_load_factor(tas, alpha, beta, ny, nz, *rates, d)
     H = np.empty(N_STATES)
-    roll_jacobian(C, d, H)
+    from sahrs.estimator.measurements import air_data_sensitivities
+
+    sens = np.empty(6)
+    air_data_sensitivities(tas, alpha, beta, 30.0, 0.5, ny, nz, *rates, sens)
+    roll_jacobian(C, d, H, sens)
     w = np.asarray(rates)
 
-    def g(x):  # phi(x) - phi_m(omega_m - b - x_b), omega_m - b = rates
+    def g(x):
+        # phi(x) - phi_m with the rates omega_m - b - x_b (omega_m - b = rates), the vanes
+        # corrected by their biases x[9:11], the lateral load factor by x[11] and Y by its
+        # relative error x[12]
         r, _, _ = euler_from_dcm(corrected(C, x[0:3]))
-        dd = np.empty(3)
-        return wrap_pi(r - roll_from_load_factor(tas, alpha, beta, ny, nz, *(w - x[3:6]), dd))
+        p, q, rr = w - x[3:6]
+        a, b = alpha - x[9], beta - x[10]
+        u = tas * np.array([math.cos(a) * math.cos(b), math.sin(b), math.sin(a) * math.cos(b)])
+        Y = (G0 * (ny - x[11]) + rr * u[0] - p * u[2]) / (1.0 + x[12])
+        Z = G0 * nz + p * u[1] - q * u[0]
+        return wrap_pi(r - math.atan2(Y, Z))
 
-    assert np.allclose(H, fd(g, 9)[0], atol=1e-6)
+    assert np.allclose(H, fd(g, N_STATES)[0], atol=1e-6)
+    # the physical check: Y from roll_from_load_factor
+    dd = np.empty(3)
+    assert abs(g(np.zeros(N_STATES)) - wrap_pi(euler_from_dcm(C)[0] - roll_from_load_factor(tas, alpha, beta, ny, nz, *w, dd))) < 1e-12
 
 
 def test_roll_equation_of_motion_with_sideslip():

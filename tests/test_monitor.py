@@ -301,3 +301,12 @@ def test_without_latch_the_ins_comes_back(rng):
     assert not m.ins_failed[T > 330].any() and (m.source[T > 330] == Source.INS).all()
     latched = monitor_ins(est, ins)
     assert latched.ins_failed[T > 300.5].all()
+
+
+def test_disagreement_from_the_start_is_the_sahrs_start_up(rng):
+    est = _estimates(rng)
+    est.roll = est.roll + 4 * deg * np.exp(-T / 400)  # SAHRS not converged when comparing begins
+    est.C_bn = dcm_from_euler(est.roll, est.pitch, est.heading)
+    m = monitor_ins(est, _ins(rng))
+    assert m.alarms and m.alarms[0].reason == Reason.SAHRS_UNSETTLED
+    assert m.alarms[0].distrust == Distrust.SAHRS and not m.ins_failed.any()

@@ -121,3 +121,11 @@ def test_air_data_lost_detected_and_pitch_kept(acc, kind):
         assert r["detected_s"] <= 2.0 and r["flagged_fraction"] >= 0.9, r
     for r in _healthy(rows):
         assert r["during.max.pitch"] <= 3.0, r
+
+
+@pytest.mark.parametrize("kind", ["pitot_drift", "mag_disturbance"])
+def test_slow_sensor_fault_never_fails_the_healthy_ins(acc, kind):
+    """A drifting pitot or a magnetic disturbance pulls the SAHRS off without tripping the
+    estimator's gates; the monitor must then blame the SAHRS, not the INS."""
+    rows = [acc.slow_sensor_fault(s, kind) for s in SEEDS]
+    assert sum(r["ins_declared"] for r in rows) == 0, [r for r in rows if r["ins_declared"]]

@@ -33,7 +33,6 @@ the calibration workflow (calibrate on one flight, use on the next) needs.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -277,50 +276,15 @@ class SensorConfig:
         return load_sensor_config(PRESET_DIR / f"{name}.json")
 
 
-_SECTIONS = {
-    "gyro": GyroConfig,
-    "mag": MagConfig,
-    "anomaly": AnomalyConfig,
-    "air": AirDataConfig,
-    "load_factor": LoadFactorConfig,
-    "ins": InsConfig,
-    "position": PositionConfig,
-}
-
-
-def _check_value(where: str, f: dataclasses.Field, value):
-    typ = str(f.type)
-    optional = "None" in typ
-    if value is None:
-        if optional:
-            return None
-        raise InputError(f"{where}: must not be null")
-    if "bool" in typ:
-        if not isinstance(value, bool):
-            raise InputError(f"{where}: must be true or false, got {value!r}")
-        return value
-    if "int" in typ and "float" not in typ:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise InputError(f"{where}: must be an integer, got {value!r}")
-        return value
-    if "float" in typ:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise InputError(f"{where}: must be a number, got {value!r}")
-        return float(value)
-    if "str" in typ:
-        if not isinstance(value, str):
-            raise InputError(f"{where}: must be text, got {value!r}")
-        return value
-    raise AssertionError(f"unhandled field type {typ}")  # pragma: no cover
-
-
 def sensor_config_from_dict(data: dict, source: str = "sensor config", base: SensorConfig | None = None) -> SensorConfig:
     """Build a :class:`SensorConfig` from a JSON-like dict, checking every key.
 
     Keys not given keep the value of ``base`` (or of the preset named by a ``"base"``
     key, or the dataclass defaults). Unknown keys, wrong types and values out of range
-    raise :class:`InputError` naming the key.
+    raise :class:`InputError` naming the key (:func:`sahrs.io.jsonconfig.dataclass_from_dict`).
     """
+    from sahrs.io.jsonconfig import dataclass_from_dict
+
     if not isinstance(data, dict):
         raise InputError(f"{source}: must be a JSON object")
     data = dict(data)
@@ -329,35 +293,7 @@ def sensor_config_from_dict(data: dict, source: str = "sensor config", base: Sen
         if base_name not in PRESETS:
             raise InputError(f"{source}: 'base': unknown preset {base_name!r}; choose from {', '.join(PRESETS)}")
         base = SensorConfig.preset(base_name)
-    base = base if base is not None else SensorConfig()
-    top_known = {"name", "description", *_SECTIONS}
-    unknown = sorted(set(data) - top_known)
-    if unknown:
-        raise InputError(f"{source}: unknown key {unknown[0]!r}; known keys: base, {', '.join(sorted(top_known))}")
-    changes = {}
-    for key in ("name", "description"):
-        if key in data:
-            if not isinstance(data[key], str):
-                raise InputError(f"{source}: '{key}' must be text")
-            changes[key] = data[key]
-    for section, cls in _SECTIONS.items():
-        if section not in data:
-            continue
-        sub = data[section]
-        if not isinstance(sub, dict):
-            raise InputError(f"{source}: '{section}' must be a JSON object")
-        fields = {f.name: f for f in dataclasses.fields(cls)}
-        unknown = sorted(set(sub) - set(fields))
-        if unknown:
-            raise InputError(
-                f"{source}: unknown key '{section}.{unknown[0]}'; known keys of '{section}': {', '.join(fields)}"
-            )
-        values = {k: _check_value(f"{source}: '{section}.{k}'", fields[k], v) for k, v in sub.items()}
-        try:
-            changes[section] = dataclasses.replace(getattr(base, section), **values)
-        except ValueError as exc:
-            raise InputError(f"{source}: {exc}") from None
-    return dataclasses.replace(base, **changes)
+    return dataclass_from_dict(SensorConfig, data, source, base=base if base is not None else SensorConfig())
 
 
 def sensor_config_to_dict(config: SensorConfig) -> dict:
@@ -377,17 +313,9 @@ def load_sensor_config(spec) -> SensorConfig:
         path = Path(spec)
         if not path.suffix == ".json" and not path.exists():
             raise InputError(f"unknown sensor preset {spec!r}; choose from {', '.join(PRESETS)} or give a JSON file")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"sensor config {path}: no such file") from None
-    except OSError as exc:
-        raise InputError(f"sensor config {path}: cannot read ({exc.strerror})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"sensor config {path}: invalid JSON at line {exc.lineno}: {exc.msg}") from None
-    return sensor_config_from_dict(data, source=f"sensor config {path}")
+    from sahrs.io.jsonconfig import read_json
+
+    return sensor_config_from_dict(read_json(path, "sensor config"), source=f"sensor config {path}")
 
 
 # --------------------------------------------------------------------------- models

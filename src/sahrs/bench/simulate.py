@@ -20,6 +20,8 @@ __all__ = ["simulate", "fly", "JSBSIM_SCENARIOS", "KINEMATIC_SCENARIOS", "SCENAR
 JSBSIM_SCENARIOS = ("calm", "hard", "mixed", "long")
 KINEMATIC_SCENARIOS = tuple(kinematic.SCENARIOS)
 SCENARIOS = JSBSIM_SCENARIOS + KINEMATIC_SCENARIOS
+MAX_DURATION_S = 86_400.0
+"""Longest flight simulated (24 h; 2.6 million frames at 30 Hz)."""
 
 
 def _check_scenario(scenario: str) -> None:
@@ -38,8 +40,9 @@ def fly(
 ) -> Trajectory:
     """The truth trajectory of a scenario (JSBSim or kinematic), without sensors."""
     _check_scenario(scenario)
-    if duration_s is not None and not duration_s > 0:
-        raise InputError(f"duration must be > 0 s, got {duration_s}")
+    _check_seed(seed)
+    if duration_s is not None and not 0 < duration_s <= MAX_DURATION_S:
+        raise InputError(f"duration must be > 0 s and at most {MAX_DURATION_S:g} s (24 h), got {duration_s:g}")
     if not -90.0 <= lat_deg <= 90.0:
         raise InputError(f"latitude {lat_deg} deg outside [-90, 90]")
     if not -180.0 <= lon_deg <= 360.0:
@@ -47,10 +50,26 @@ def fly(
     if scenario in JSBSIM_SCENARIOS:
         from sahrs.bench import jsbsim_flight
 
-        return jsbsim_flight.fly(
+        traj = jsbsim_flight.fly(
             scenario, seed, duration_s=duration_s, lat_deg=lat_deg, lon_deg=lon_deg, progress=progress
         )
-    return kinematic.fly_kinematic(scenario, seed, duration_s=duration_s, lat_deg=lat_deg, lon_deg=lon_deg)
+    else:
+        traj = kinematic.fly_kinematic(scenario, seed, duration_s=duration_s, lat_deg=lat_deg, lon_deg=lon_deg)
+    import numpy as np
+
+    if not np.all(np.abs(traj.lat) < np.pi / 2):
+        raise InputError(
+            f"the {scenario} flight from latitude {lat_deg:g} deg reaches a pole (the geomagnetic model's "
+            "frame is undefined there); start further from it"
+        )
+    return traj
+
+
+def _check_seed(seed) -> None:
+    import numbers
+
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise InputError(f"seed must be an integer >= 0, got {seed!r}")
 
 
 def simulate(
@@ -97,6 +116,7 @@ def simulate(
         Unknown scenario or preset, bad sensor file, out-of-range argument, bad date.
     """
     _check_scenario(scenario)
+    _check_seed(seed)
     config = load_sensor_config(sensors)  # fail fast, before a long flight
     from sahrs.igrf import VALID_SPAN, decimal_year_from_date
 

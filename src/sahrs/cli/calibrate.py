@@ -67,6 +67,35 @@ def _fmt_res(label, r):
     return f"  {label:<18} rms x {x:8.0f}  y {y:8.0f}  z {z:8.0f}  |b| {r.rms_norm_nT:8.0f}  max {r.max_norm_nT:8.0f} nT"
 
 
+#: Plausible strength of a surveyed field, nT (the Earth's is 22,000-67,000 nT at the surface).
+FIELD_STRENGTH_NT = (15_000.0, 80_000.0)
+
+
+def _field_option(values):
+    """``--field-ned`` as a (3,) array in nT, or None; InputError if not a plausible field."""
+    import numpy as np
+
+    from sahrs.errors import InputError
+
+    if values is None:
+        return None
+    field = np.asarray(values, float)
+    if not np.all(np.isfinite(field)):
+        raise InputError(f"--field-ned must be three finite numbers (nT), got {' '.join(f'{v:g}' for v in values)}")
+    strength = float(np.linalg.norm(field))
+    lo, hi = FIELD_STRENGTH_NT
+    if not lo <= strength <= hi:
+        hint = ""
+        for unit, factor in (("microtesla", 1e3), ("gauss", 1e5)):
+            if lo <= strength * factor <= hi:
+                hint = f" (it looks like {unit}: give nT, i.e. multiply by {factor:g})"
+        raise InputError(
+            f"--field-ned strength {strength:.6g} nT is not a plausible geomagnetic field "
+            f"({lo:.0f}-{hi:.0f} nT){hint}"
+        )
+    return field
+
+
 def handler(args) -> int:
     from pathlib import Path
 
@@ -74,12 +103,17 @@ def handler(args) -> int:
 
     from sahrs.calibration import calibrate_inflight, ground_calibrate
     from sahrs.errors import InputError
+    from sahrs.io.atomic import check_output
     from sahrs.io.calfile import load_calibration, save_calibration
     from sahrs.io.record import read_record
 
-    out = Path(args.out)
-    if out.exists() and out.is_dir():
-        raise InputError(f"--out is a folder: {out}")
+    # Every output path and option is checked before the (long) calibration runs.
+    out = check_output(args.out, inputs=(args.record,))
+    if args.plot:
+        check_output(args.plot, inputs=(args.record, args.out, args.previous), option="--plot")
+    if args.dof != 4 and not args.ground:
+        raise InputError("--dof is for the ground calibration: give --ground as well (in flight all 12 are estimated)")
+    field = _field_option(args.field_ned)
     previous = None
     if args.previous:
         previous = load_calibration(args.previous)
@@ -87,7 +121,6 @@ def handler(args) -> int:
         previous = load_calibration(out)
     record = read_record(args.record, date=args.date)
     name = args.name or Path(args.record).name
-    field = np.asarray(args.field_ned, float) if args.field_ned else None
     if args.ground:
         from sahrs.calibration import GroundSettings
 

@@ -44,6 +44,10 @@ def handler(args) -> int:
 
     if args.scenario not in SCENARIOS:
         raise InputError(f"unknown scenario {args.scenario!r}; choose one of {', '.join(SCENARIOS)}")
+    if args.json:
+        from sahrs.io.atomic import check_output
+
+        check_output(args.json, inputs=(args.calibration,), option="--json")
     cal = None
     if args.calibration:
         from sahrs.io.calfile import load_calibration

@@ -15,6 +15,8 @@ def parse_peers(text):
     if not text:
         return tuple(PEERS)
     names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if not names:
+        raise InputError(f"--peers {text!r} names no peer; choose from {', '.join(PEERS)}")
     for n in names:
         if n not in PEERS:
             raise InputError(f"unknown peer {n!r}; choose from {', '.join(PEERS)}")
@@ -51,9 +53,16 @@ def handler(args) -> int:
     import json
     from pathlib import Path
 
+    from sahrs.cli.evaluate import check_reference_options
     from sahrs.evaluation.compare import compare
     from sahrs.io.record import read_record
 
+    check_reference_options(args)
+    if args.report:
+        from sahrs.io.atomic import check_output_dir
+
+        check_output_dir(args.report, inputs=(args.flight, args.calibration, args.estimates), option="--report")
+    peers = parse_peers(args.peers)
     record = read_record(args.flight, date=args.date)
     cal = None
     if args.calibration:
@@ -65,7 +74,7 @@ def handler(args) -> int:
         from sahrs.io.estimates import read_estimates
 
         est = read_estimates(args.estimates)
-    cmp = compare(record, calibration=cal, estimates=est, peers=parse_peers(args.peers),
+    cmp = compare(record, calibration=cal, estimates=est, peers=peers,
                   reference_kind=args.reference_kind, skip_s=args.skip, progress=not (args.json or args.no_progress))
     if args.json:
         print(json.dumps(cmp.to_dict(), indent=2))

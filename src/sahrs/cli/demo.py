@@ -27,8 +27,11 @@ def handler(args) -> int:
     from sahrs.errors import InputError
     from sahrs.evaluation.demo import DemoSettings, run_demo
 
-    if not args.calm_s >= 180.0:
-        raise InputError(f"--calm-s must be at least 180 s (120 s of start-up are not counted), not {args.calm_s:g}")
+    if args.seed < 0:
+        raise InputError(f"--seed must be >= 0, not {args.seed}")
+    if not 180.0 <= args.calm_s <= 86_400.0:
+        raise InputError(
+            f"--calm-s must be from 180 s (120 s of start-up are not counted) to 86400 s, not {args.calm_s:g}")
     settings = DemoSettings(seed=args.seed, calm_s=args.calm_s, compare=not args.no_compare)
     result = run_demo(args.out, settings, progress=not args.no_progress)
     return 0 if result.paper_pass else 1

@@ -25,6 +25,18 @@ def add_reference_options(p, *, reference_required: bool = True) -> None:
                    help="flight date for IGRF when the record has no decimal_year column")
 
 
+def check_reference_options(args) -> None:
+    """The options of :func:`add_reference_options` in range (InputError naming the option)."""
+    import math
+
+    from sahrs.errors import InputError
+
+    if not (math.isfinite(args.skip) and args.skip >= 0):
+        raise InputError(f"--skip must be a finite number of seconds >= 0, not {args.skip:g}")
+    if not (0 < args.vertical_deg <= 90):
+        raise InputError(f"--vertical-deg must be in (0, 90] deg, not {args.vertical_deg:g}")
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "evaluate",
@@ -49,6 +61,7 @@ def load_inputs(args):
     from sahrs.io.estimates import read_estimates
     from sahrs.io.record import read_record
 
+    check_reference_options(args)
     est = read_estimates(args.estimates)
     record = read_record(args.reference, date=args.date)
     return est, record

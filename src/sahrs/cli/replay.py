@@ -25,11 +25,11 @@ import json
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
-
 __all__ = ["AxisErrors", "ReplayResult", "replay", "attitude_errors", "register", "MAG_FITS"]
 
 MAG_FITS = ("sphere", "ellipsoid", "none")
+#: :data:`sahrs.io.logs.FORMATS`, repeated so that ``sahrs --help`` imports no numpy (kept equal by a test).
+LOG_FORMATS = ("ardupilot-mat", "px4-text", "onspeed-csv")
 _DEG = math.pi / 180.0
 PERCENTILES = (50, 95, 99)
 
@@ -51,6 +51,7 @@ class AxisErrors:
 
 
 def _axis_errors(err_rad) -> AxisErrors | None:
+    import numpy as np
     e = np.asarray(err_rad, dtype=float)
     if e.size == 0:
         return None
@@ -85,6 +86,7 @@ def attitude_errors(est, ins, mask):
     -------
     (errors (N, 3) rad, {"roll": AxisErrors | None, "pitch": ..., "heading": ...})
     """
+    import numpy as np
     from sahrs.rotation import wrap_pi
 
     e = np.column_stack(
@@ -117,6 +119,7 @@ class ReplayResult:
     notes: tuple = field(default_factory=tuple)
 
     def to_dict(self) -> dict:
+        import numpy as np
         cal = None
         if self.calibration is not None:
             cal = {"kind": self.calibration.kind, "provenance": self.calibration.provenance}
@@ -187,6 +190,7 @@ def _status_order(name: str) -> int:
 
 
 def _field_strength(sensors) -> float:
+    import numpy as np
     from sahrs.igrf import field_ned
 
     alt = float(np.nanmedian(sensors.baro_alt_m)) if np.any(np.isfinite(sensors.baro_alt_m)) else 0.0
@@ -248,6 +252,7 @@ def replay(
     -------
     ReplayResult
     """
+    import numpy as np
     from sahrs.errors import InputError
     from sahrs.estimator import MEASUREMENTS, Status, run_batch
 
@@ -350,6 +355,7 @@ def replay(
 
 def _from_time(record, start_s: float):
     """The record without its first ``start_s`` seconds (sensors and reference)."""
+    import numpy as np
     import dataclasses
 
     from sahrs.errors import InputError
@@ -374,6 +380,7 @@ def _from_time(record, start_s: float):
 
 def _hold_air_data(s):
     """Sensors with airspeed, baro altitude and the air-data angles held between samples."""
+    import numpy as np
     import dataclasses
 
     from sahrs.io.logs import hold_samples
@@ -391,6 +398,7 @@ def _hold_air_data(s):
 
 def _substitute_air_data(s, beta_zero: bool, alpha_zero: bool):
     """Sensors with 0 in place of unrecorded alpha/beta at the air-data samples."""
+    import numpy as np
     import dataclasses
 
     notes = []
@@ -421,9 +429,7 @@ def register(subparsers) -> None:
         ),
     )
     p.add_argument("log", help="log file or PX4 folder")
-    from sahrs.io.logs import FORMATS
-
-    p.add_argument("--format", dest="fmt", choices=FORMATS, default=None,
+    p.add_argument("--format", dest="fmt", choices=LOG_FORMATS, default=None,
                    help="log kind (auto-detected by default)")
     p.add_argument("--out", default=None, help="write the estimates CSV here")
     p.add_argument("--record-out", default=None, help="write the converted sahrs flight record CSV here")
@@ -449,16 +455,23 @@ def register(subparsers) -> None:
 
 
 def handler(args) -> int:
+    from pathlib import Path
+
     from sahrs.errors import InputError
     from sahrs.io.logs import read_log
 
+    from sahrs.io.atomic import check_output
+
+    written = {}
     for name in ("out", "record_out", "plot"):
         path = getattr(args, name)
         if path is not None:
-            from pathlib import Path
-
-            if not Path(path).resolve().parent.is_dir():
-                raise InputError(f"output folder does not exist: {Path(path).parent}")
+            option = "--" + name.replace("_", "-")
+            check_output(path, inputs=(args.log, args.calibration, args.settings), option=option)
+            for other, other_path in written.items():
+                if Path(path).resolve() == Path(other_path).resolve():
+                    raise InputError(f"{option} and {other} name the same file {path}")
+            written[option] = path
     if not (math.isfinite(args.max_pitch_deg) and 0 < args.max_pitch_deg <= 90):
         raise InputError(f"--max-pitch-deg must be in (0, 90], got {args.max_pitch_deg}")
     if not (math.isfinite(args.skip_s) and args.skip_s >= 0):
@@ -505,6 +518,7 @@ def handler(args) -> int:
 
 
 def _plot(result: ReplayResult, path) -> None:
+    import numpy as np
     import matplotlib
 
     matplotlib.use("Agg")

@@ -33,10 +33,17 @@ def handler(args) -> int:
     from pathlib import Path
 
     from sahrs.cli.compare import parse_peers
-    from sahrs.cli.evaluate import load_inputs
+    from sahrs.cli.evaluate import check_reference_options, load_inputs
+    from sahrs.errors import InputError
     from sahrs.evaluation import evaluate
     from sahrs.evaluation.report import build_report, write_report
+    from sahrs.io.atomic import check_output_dir
 
+    check_reference_options(args)
+    check_output_dir(args.out, inputs=(args.estimates, args.reference, args.calibration))
+    if args.peers and not args.compare:
+        raise InputError("--peers chooses the peers of --compare: give --compare as well")
+    peers = parse_peers(args.peers) if args.compare else None
     est, record = load_inputs(args)
     cal = None
     if args.calibration:
@@ -50,7 +57,7 @@ def handler(args) -> int:
     if args.compare:
         from sahrs.evaluation.compare import compare
 
-        cmp = compare(record, calibration=cal, estimates=est, peers=parse_peers(args.peers),
+        cmp = compare(record, calibration=cal, estimates=est, peers=peers,
                       reference_kind=args.reference_kind, skip_s=args.skip, progress=True)
         comparison, notes = cmp.results, cmp.notes
     sections = build_report(est, record, result, calibration=cal, comparison=comparison, comparison_notes=notes)

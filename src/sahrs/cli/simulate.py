@@ -76,15 +76,13 @@ def summary(record) -> list[str]:
 def handler(args) -> int:
     from sahrs.bench.sensors import load_sensor_config
     from sahrs.bench.simulate import simulate
-    from sahrs.errors import InputError
-    from sahrs.io.atomic import atomic_write
+    from sahrs.io.atomic import atomic_write, check_output
     from sahrs.io.record import write_record
 
-    out = Path(args.out)
-    if not (out.parent if str(out.parent) else Path(".")).is_dir():
-        raise InputError(f"output folder does not exist: {out.parent}")
-    if out.is_dir():
-        raise InputError(f"--out {out} is a folder; give a file name")
+    sensors_file = args.sensors if Path(args.sensors).is_file() else None
+    out = check_output(args.out, inputs=(sensors_file,))
+    if not args.no_meta:
+        check_output(meta_path(out), inputs=(sensors_file,), option="--out's metadata file")
     config = load_sensor_config(args.sensors)
     progress = (not args.quiet) and sys.stderr.isatty()
     record = simulate(

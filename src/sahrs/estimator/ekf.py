@@ -29,9 +29,12 @@ from numba import njit
 
 from sahrs.estimator.measurements import (
     G0,
+    I_AIR_BIAS,
+    N_STATES,
     euler_jacobians,
     mag_innovation,
     pitch_from_air_data,
+    air_data_sensitivities,
     roll_from_load_factor,
     wrap_angle,
 )
@@ -91,24 +94,27 @@ N_CAL = 24
 S_C = 0  # 9
 S_BIAS = 9  # 3
 S_MB = 12  # 3
-S_P = 15  # 81
-S_T = 96  # time of the last frame
-S_W = 97  # 3: last valid raw gyro sample
-S_STARTED = 100  # a frame has been seen
-S_INIT = 101  # provisional attitude exists
-S_HEADING_SET = 102
-S_BARO = 103  # alt, rate, n samples, last time
-S_TAS_F = 107  # value, rate, n, last time
-S_ALPHA_F = 111  # value, rate, n, last time
-S_REJ_START = 115  # 3: start time of the current run of chi-square rejections (NaN: none)
-S_NUSED = 118  # 3: accepted updates per group
-S_XCUM = 121  # 6: cumulative attitude and bias corrections (for block referencing)
-S_LAST_MAG_T = 127
-S_BARO_T0 = 128
-S_MAGHOLD = 129  # 3: last calibrated magnetic sample
-S_MAGHOLD_T = 132
-S_DIPREJ = 133  # start of the current run of dip-mismatch rejections (NaN: none)
-S_BLOCK = 134  # 2 blocks (pitch, roll) of B_SIZE
+NX = N_STATES  # error-state size: the paper's 9 and the air-data measurement biases
+N_AIR = N_STATES - I_AIR_BIAS
+S_P = 15  # NX * NX
+S_T = S_P + NX * NX  # time of the last frame
+S_W = S_T + 1  # 3: last valid raw gyro sample
+S_STARTED = S_T + 4  # a frame has been seen
+S_INIT = S_T + 5  # provisional attitude exists
+S_HEADING_SET = S_T + 6
+S_BARO = S_T + 7  # alt, rate, n samples, last time
+S_TAS_F = S_T + 11  # value, rate, n, last time
+S_ALPHA_F = S_T + 15  # value, rate, n, last time
+S_REJ_START = S_T + 19  # 3: start time of the current run of chi-square rejections (NaN: none)
+S_NUSED = S_T + 22  # 3: accepted updates per group
+S_XCUM = S_T + 25  # 6: cumulative attitude and bias corrections (for block referencing)
+S_LAST_MAG_T = S_T + 31
+S_BARO_T0 = S_T + 32
+S_MAGHOLD = S_T + 33  # 3: last calibrated magnetic sample
+S_MAGHOLD_T = S_T + 36
+S_DIPREJ = S_T + 37  # start of the current run of dip-mismatch rejections (NaN: none)
+S_AB = S_T + 38  # N_AIR: air-data error estimates (alpha, beta bias rad; ny bias g; roll scale)
+S_BLOCK = S_T + 42  # 2 blocks (pitch, roll) of B_SIZE
 B_T0 = 0
 B_FRAMES = 1
 B_N = 2
@@ -135,7 +141,9 @@ S_HDD = S_PRE + PRE_SIZE  # 4: fading filter of hdot (its rate: vertical acceler
 S_T_FIRST = S_HDD + 4  # time of the first frame
 S_FALLBACK = S_HDD + 5  # initialized by the load-factor tilt (no air data)
 S_T_INIT = S_HDD + 6  # time of the initialization
-N_STATE = S_HDD + 7
+S_AIR_DT = S_HDD + 7  # mean interval between air-data samples (NaN: unknown)
+S_AIR_LAST = S_HDD + 8  # time of the last air-data sample
+N_STATE = S_HDD + 9
 
 # parameters
 _PI = {name: i for i, name in enumerate(PARAM_NAMES)}
@@ -185,9 +193,12 @@ P_INIT_RATE_MAX = _PI["init_rate_max"]
 P_INIT_ITER = _PI["init_iterations"]
 P_PREALIGN = _PI["prealign"]
 P_INIT_FALLBACK = _PI["init_fallback"]
+P_AB_SIGMA = _PI["alpha_bias_sigma"]  # then beta, ny, roll scale
+P_AB_TIME = _PI["air_bias_time"]
+assert (_PI["beta_bias_sigma"], _PI["ny_bias_sigma"], _PI["roll_scale_sigma"]) == tuple(P_AB_SIGMA + i for i in (1, 2, 3))
 
 
-N_WORK = 377
+N_WORK = 377 + 16 * (N_STATES - 9) + N_STATES * N_STATES - 81
 
 
 def new_work() -> np.ndarray:
@@ -206,6 +217,8 @@ def new_state() -> np.ndarray:
     S[S_BLOCK + B_T0] = np.nan
     S[S_BLOCK + B_SIZE + B_T0] = np.nan
     S[S_PRE + PRE_T0] = np.nan
+    S[S_AIR_DT] = np.nan
+    S[S_AIR_LAST] = np.nan
     return S
 
 
@@ -271,9 +284,11 @@ def _fold(C, bias, mb, x, S, Ct):
     for j in range(3):
         bias[j] += x[3 + j]
         mb[j] += x[6 + j]
+    for j in range(N_AIR):
+        S[S_AB + j] += x[I_AIR_BIAS + j]
     for j in range(6):
         S[S_XCUM + j] += x[j]
-    for j in range(9):
+    for j in range(NX):
         x[j] = 0.0
 
 
@@ -312,9 +327,9 @@ def _predict(P, C_dummy, w, dt, prm, gap, Phi_a, Phi_b, M):
             e = 1.0 if i == j else 0.0
             A[i, j] = e - M[i, j] + 0.5 * k2
             Phi_b[i, j] = dt * (e - 0.5 * M[i, j] + k2 / 6.0)
-    # rows 0-2 of Phi P: T = A P[0:3, :] + B P[3:6, :]   (3 x 9), stored in M[0:3, :]
+    # rows 0-2 of Phi P: T = A P[0:3, :] + B P[3:6, :]   (3 x NX), stored in M[0:3, :]
     for i in range(3):
-        for j in range(9):
+        for j in range(NX):
             s = 0.0
             for k in range(3):
                 s += A[i, k] * P[k, j] + Phi_b[i, k] * P[3 + k, j]
@@ -327,7 +342,7 @@ def _predict(P, C_dummy, w, dt, prm, gap, Phi_a, Phi_b, M):
                 s += M[i, k] * A[j, k] + M[i, 3 + k] * Phi_b[j, k]
             P[i, j] = s
             P[j, i] = s
-        for j in range(3, 9):
+        for j in range(3, NX):
             P[i, j] = M[i, j]
             P[j, i] = M[i, j]
     # Q (Van Loan to first order in each noise; isotropic parts are rotation invariant)
@@ -343,6 +358,12 @@ def _predict(P, C_dummy, w, dt, prm, gap, Phi_a, Phi_b, M):
         P[3 + i, i] += qb * dt * dt / 2.0
         P[3 + i, 3 + i] += qb * dt
         P[6 + i, 6 + i] += prm[P_MB_WALK] * dt
+    # air-data measurement biases: random walks whose variance grows to the prior's over
+    # air_bias_time (slow changes: flight condition, wind); unused states stay at zero
+    if prm[P_AB_TIME] > 0.0:
+        for i in range(N_AIR):
+            if P[I_AIR_BIAS + i, I_AIR_BIAS + i] > 0.0:
+                P[I_AIR_BIAS + i, I_AIR_BIAS + i] += prm[P_AB_SIGMA + i] ** 2 * dt / prm[P_AB_TIME]
 
 
 @njit(cache=True)
@@ -427,7 +448,7 @@ def _set_attitude_cov(C, P, var_e, Mb, prm, J, Jinv, T):
                     s += Jinv[i, k] * Mb[k, m] * P[3 + m, 3 + j]
             P[i, 3 + j] = -s
             P[3 + j, i] = -s
-        for j in range(6, 9):
+        for j in range(6, NX):
             P[i, j] = 0.0
             P[j, i] = 0.0
     return True
@@ -437,8 +458,8 @@ def _set_attitude_cov(C, P, var_e, Mb, prm, J, Jinv, T):
 def _scale_rows(P, f):
     """Scale the attitude and gyro-bias rows/columns of P by sqrt(f) (gate re-opening)."""
     r = math.sqrt(f)
-    for i in range(9):
-        for j in range(9):
+    for i in range(NX):
+        for j in range(NX):
             a = r if i < 6 else 1.0
             b = r if j < 6 else 1.0
             P[i, j] *= a * b
@@ -689,13 +710,21 @@ def _prealign_solution(S, prm, bias, Pb):
 
 @njit(cache=True)
 def _is_aligned(S, t):
-    """Aligned: heading set and the first pitch and roll block updates applied (or, after a
-    load-factor-tilt initialization without air data, 10 s of magnetic updates)."""
-    if S[S_HEADING_SET] != 1.0:
-        return False
+    """Aligned: the first pitch and roll block updates applied (roll and pitch are then
+    known; the heading too once the magnetic vector has set it: without a magnetic
+    detector the heading stays unknown, reported with an infinite sigma), or, after a
+    load-factor-tilt initialization without air data, 10 s of magnetic updates."""
     if S[S_NUSED + G_PITCH] > 0 and S[S_NUSED + G_ROLL] > 0:
         return True
-    return S[S_FALLBACK] == 1.0 and S[S_NUSED + G_MAG] > 0 and t - S[S_T_INIT] >= 10.0
+    return S[S_HEADING_SET] == 1.0 and S[S_FALLBACK] == 1.0 and S[S_NUSED + G_MAG] > 0 and t - S[S_T_INIT] >= 10.0
+
+
+@njit(cache=True)
+def _air_bias_prior(S, P, prm):
+    """Prior of the air-data measurement-bias states (zero estimate; 0 sigma: not used)."""
+    for j in range(N_AIR):
+        S[S_AB + j] = 0.0
+        P[I_AIR_BIAS + j, I_AIR_BIAS + j] = prm[P_AB_SIGMA + j] ** 2
 
 
 @njit(cache=True)
@@ -719,8 +748,8 @@ def _initialize_tilt(inp, k, S, prm, cal, C, P, bias, mb, fvec, field_ok, t, J, 
             bh[j] = S[S_MAGHOLD + j]
         psi = _level_heading(roll, pitch, bh, fvec)
     _dcm(roll, pitch, psi, C)
-    for i in range(9):
-        for j in range(9):
+    for i in range(NX):
+        for j in range(NX):
             P[i, j] = 0.0
     for i in range(3):
         bias[i] = 0.0
@@ -729,6 +758,7 @@ def _initialize_tilt(inp, k, S, prm, cal, C, P, bias, mb, fvec, field_ok, t, J, 
         P[6 + i, 6 + i] = prm[P_MB_SIGMA] ** 2 + cal[CAL_BVAR + i]
         for j in range(3):
             Mb[i, j] = 0.0
+    _air_bias_prior(S, P, prm)
     var_e[0] = prm[P_INIT_TILT] ** 2
     var_e[1] = prm[P_INIT_TILT] ** 2
     var_e[2] = prm[P_INIT_HEADING] ** 2 if hm_ok else math.pi**2
@@ -766,6 +796,7 @@ def _initialize(
         return False
     hm_ok = field_ok and S[S_MAGHOLD_T] == S[S_MAGHOLD_T] and t - S[S_MAGHOLD_T] <= 0.25
     nf = np.empty(3)
+    sens = np.empty(6)
     for j in range(3):
         nf[j] = inp[k, IN_NF + j]
     hdd = S[S_HDD + 1] if S[S_HDD + 2] >= 10.0 and math.isfinite(nf[0]) else np.nan
@@ -800,15 +831,16 @@ def _initialize(
         _align_about_field(C, bh, fvec, phi0, th0, tas, alpha, beta, hdot, drate, prm, Ct, b_sig2, nf, hdd)
     iters = int(prm[P_INIT_ITER]) if hm_ok else 1
     for it in range(iters):
-        for i in range(9):
+        for i in range(NX):
             x[i] = 0.0
-            for j in range(9):
+            for j in range(NX):
                 P[i, j] = 0.0
         for i in range(3):
             bias[i] = 0.0
             mb[i] = 0.0
             P[3 + i, 3 + i] = prm[P_BIAS_SIGMA] ** 2
             P[6 + i, 6 + i] = prm[P_MB_SIGMA] ** 2 + cal[CAL_BVAR + i]
+        _air_bias_prior(S, P, prm)
         if use_pre:
             for i in range(3):
                 bias[i] = pre_b[i]
@@ -832,11 +864,16 @@ def _initialize(
         euler_jacobians(C, Jr, Jp, Jh)
         th, dth = pitch_from_air_data(tas, alpha, beta, hdot, ro)
         if math.isfinite(th):
-            for j in range(9):
+            for j in range(NX):
                 H1[0, j] = 0.0
             for j in range(3):
                 H1[0, j] = Jp[j] - dth * Jr[j]
-            y1[0] = wrap_angle(th - pi_)
+            air_data_sensitivities(tas, alpha, beta, hdot, ro, ny, nz, 0.0, 0.0, 0.0, sens)
+            corr = 0.0
+            for j in range(2):
+                H1[0, I_AIR_BIAS + j] = sens[j]
+                corr += sens[j] * S[S_AB + j]
+            y1[0] = wrap_angle(th - pi_) - corr
             R1[0, 0] = (
                 _sensor_fd_var(0, tas, alpha, beta, hdot, ny, nz, 0.0, 0.0, 0.0, ro, prm, drate)
                 + prm[P_PITCH_FLOOR] ** 2
@@ -852,7 +889,12 @@ def _initialize(
                 H1[0, j] = Jr[j]
                 H1[0, 3 + j] = drate[j]
                 H1[0, 6 + j] = 0.0
-            y1[0] = wrap_angle(ph - ro)
+            air_data_sensitivities(tas, alpha, beta, hdot, ro, ny, nz, gx - bias[0], gy - bias[1], gz - bias[2], sens)
+            corr = 0.0
+            for j in range(N_AIR):
+                H1[0, I_AIR_BIAS + j] = sens[2 + j]
+                corr += sens[2 + j] * S[S_AB + j]
+            y1[0] = wrap_angle(ph - ro) - corr
             R1[0, 0] = (
                 _sensor_fd_var(1, tas, alpha, beta, hdot, ny, nz, gx, gy, gz, ro, prm, drate)
                 + prm[P_ROLL_FLOOR] ** 2
@@ -884,14 +926,14 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
     o += 9
     Ct = W[o : o + 9].reshape((3, 3))
     o += 9
-    P = W[o : o + 81].reshape((9, 9))
-    o += 81
+    P = W[o : o + NX * NX].reshape((NX, NX))
+    o += NX * NX
     bias = W[o : o + 3]
     o += 3
     mb = W[o : o + 3]
     o += 3
-    x = W[o : o + 9]
-    o += 9
+    x = W[o : o + NX]
+    o += NX
     w = W[o : o + 3]
     o += 3
     wa = W[o : o + 3]
@@ -900,38 +942,38 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
     o += 9
     Phi_b = W[o : o + 9].reshape((3, 3))
     o += 9
-    M39 = W[o : o + 27].reshape((3, 9))
-    o += 27
+    M39 = W[o : o + 3 * NX].reshape((3, NX))
+    o += 3 * NX
     y3 = W[o : o + 3]
     o += 3
-    H3 = W[o : o + 27].reshape((3, 9))
-    o += 27
+    H3 = W[o : o + 3 * NX].reshape((3, NX))
+    o += 3 * NX
     R3 = W[o : o + 9].reshape((3, 3))
     o += 9
     y1 = W[o : o + 1]
     o += 1
-    H1 = W[o : o + 9].reshape((1, 9))
-    o += 9
+    H1 = W[o : o + NX].reshape((1, NX))
+    o += NX
     R1 = W[o : o + 1].reshape((1, 1))
     o += 1
-    PHt3 = W[o : o + 27].reshape((9, 3))
-    o += 27
+    PHt3 = W[o : o + 3 * NX].reshape((NX, 3))
+    o += 3 * NX
     S3 = W[o : o + 9].reshape((3, 3))
     o += 9
     L3 = W[o : o + 9].reshape((3, 3))
     o += 9
-    K3 = W[o : o + 27].reshape((9, 3))
-    o += 27
+    K3 = W[o : o + 3 * NX].reshape((NX, 3))
+    o += 3 * NX
     w3 = W[o : o + 3]
     o += 3
-    PHt1 = W[o : o + 9].reshape((9, 1))
-    o += 9
+    PHt1 = W[o : o + NX].reshape((NX, 1))
+    o += NX
     S1 = W[o : o + 1].reshape((1, 1))
     o += 1
     L1 = W[o : o + 1].reshape((1, 1))
     o += 1
-    K1 = W[o : o + 9].reshape((9, 1))
-    o += 9
+    K1 = W[o : o + NX].reshape((NX, 1))
+    o += NX
     w1 = W[o : o + 1]
     o += 1
     bcal = W[o : o + 3]
@@ -970,9 +1012,9 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
             C[i, j] = S[S_C + 3 * i + j]
         bias[i] = S[S_BIAS + i]
         mb[i] = S[S_MB + i]
-    for i in range(9):
-        for j in range(9):
-            P[i, j] = S[S_P + 9 * i + j]
+    for i in range(NX):
+        for j in range(NX):
+            P[i, j] = S[S_P + NX * i + j]
     instantaneous = prm[P_GYRO_SAMPLING] == 1.0
 
     for k in range(n):
@@ -1033,6 +1075,14 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
         beta = inp[k, IN_BETA]
         air_new = math.isfinite(tas) and math.isfinite(alpha)
         if air_new:
+            # the air-data sample interval (blocks count samples against the sensor's rate)
+            last = S[S_AIR_LAST]
+            if last == last and 0.0 < t - last <= 1.0:
+                if S[S_AIR_DT] == S[S_AIR_DT]:
+                    S[S_AIR_DT] += 0.05 * ((t - last) - S[S_AIR_DT])
+                else:
+                    S[S_AIR_DT] = t - last
+            S[S_AIR_LAST] = t
             _fading_filter(S, S_TAS_F, tas, t, prm[P_SMOOTH_TIME])
             _fading_filter(S, S_ALPHA_F, alpha, t, prm[P_SMOOTH_TIME])
         hdot = inp[k, IN_ALT_RATE]
@@ -1260,7 +1310,7 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
         # ---------------------------------------------------------- 6. outputs
         if S[S_INIT] == 1.0:
             health = C[0, 0] + C[1, 1] + C[2, 2] + bias[0] + bias[1] + bias[2] + mb[0] + mb[1] + mb[2]
-            for i in range(9):
+            for i in range(NX):
                 if not (P[i, i] >= 0.0):
                     health = np.nan
                 health += P[i, i]
@@ -1289,7 +1339,7 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
             euler_jacobians(C, Jr, Jp, Jh)
             out[O_ROLL_SIGMA, k] = math.sqrt(max(_quad3(Jr, P), 0.0))
             out[O_PITCH_SIGMA, k] = math.sqrt(max(_quad3(Jp, P), 0.0))
-            out[O_HEADING_SIGMA, k] = math.sqrt(max(_quad3(Jh, P), 0.0)) if S[S_HEADING_SET] == 1.0 else math.pi
+            out[O_HEADING_SIGMA, k] = math.sqrt(max(_quad3(Jh, P), 0.0)) if S[S_HEADING_SET] == 1.0 else np.inf
             for j in range(3):
                 out[O_GYRO_BIAS + j, k] = bias[j]
                 out[O_MAG_BIAS + j, k] = mb[j]
@@ -1309,9 +1359,9 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
             S[S_C + 3 * i + j] = C[i, j]
         S[S_BIAS + i] = bias[i]
         S[S_MB + i] = mb[i]
-    for i in range(9):
-        for j in range(9):
-            S[S_P + 9 * i + j] = P[i, j]
+    for i in range(NX):
+        for j in range(NX):
+            S[S_P + NX * i + j] = P[i, j]
 
 
 @njit(cache=True)
@@ -1371,9 +1421,17 @@ def _gated_update(x, P, y, H, R, gate, t, S, g, prm, nis, k, PHt, Sm, L, K, wv, 
 @njit(cache=True)
 def _finish_block(blk, S, b, C, t, prm, x, P, y1, H1, R1, nis, k, aligned, drate, Jr, Jp, Jh, PHt, Sm, L, K, wv):
     """Turn an averaging block into one scalar update. Returns a status (or -1: none)."""
+    sens = np.empty(6)
     nb = S[b + B_N]
-    frames = S[b + B_FRAMES]
-    if nb < 2.0 or nb < prm[P_BLOCK_MIN] * frames:
+    # samples the block could have held: its frames, or fewer when the air data are slower
+    # than the frames (10 Hz air data at 30 Hz frames: a third)
+    expected = S[b + B_FRAMES]
+    adt = S[S_AIR_DT]
+    if adt == adt and adt > 0.0:
+        e2 = (t - S[b + B_T0]) / adt + 1.0
+        if e2 < expected:
+            expected = e2
+    if nb < 2.0 or nb < prm[P_BLOCK_MIN] * expected:
         return ST_CONDITIONS
     mean_d = S[b + B_SD] / nb
     var_d = (S[b + B_SD2] - nb * mean_d * mean_d) / (nb - 1.0)
@@ -1391,7 +1449,7 @@ def _finish_block(blk, S, b, C, t, prm, x, P, y1, H1, R1, nis, k, aligned, drate
     r = S[b + B_IN + 8] / nb
     ro, pi_, he = euler_from_dcm_scalar(C)
     euler_jacobians(C, Jr, Jp, Jh)
-    for j in range(9):
+    for j in range(NX):
         H1[0, j] = 0.0
     if blk == 0:
         th, dth = pitch_from_air_data(tas, alpha, beta, hdot, ro)
@@ -1399,6 +1457,9 @@ def _finish_block(blk, S, b, C, t, prm, x, P, y1, H1, R1, nis, k, aligned, drate
             return ST_INVALID
         for j in range(3):
             H1[0, j] = Jp[j] - dth * Jr[j]
+        air_data_sensitivities(tas, alpha, beta, hdot, ro, ny, nz, p, q, r, sens)
+        for j in range(2):
+            H1[0, I_AIR_BIAS + j] = sens[j]
         floor = prm[P_PITCH_FLOOR]
     else:
         ph = roll_from_load_factor(tas, alpha, beta, ny, nz, p, q, r, drate)
@@ -1407,12 +1468,17 @@ def _finish_block(blk, S, b, C, t, prm, x, P, y1, H1, R1, nis, k, aligned, drate
         for j in range(3):
             H1[0, j] = Jr[j]
             H1[0, 3 + j] = drate[j]
+        air_data_sensitivities(tas, alpha, beta, hdot, ro, ny, nz, p, q, r, sens)
+        for j in range(N_AIR):
+            H1[0, I_AIR_BIAS + j] = sens[2 + j]
         floor = prm[P_ROLL_FLOOR]
     # refer the block mean to the current nominal state: corrections applied since each
     # sample, and the attitude drift a bias error causes since the mean sample time.
     corr = 0.0
     for j in range(6):
         corr += H1[0, j] * (S[S_XCUM + j] - S[b + B_X + j] / nb)
+    for j in range(N_AIR):
+        corr += H1[0, I_AIR_BIAS + j] * S[S_AB + j]
     y1[0] = mean_d - corr
     lag = t - tbar
     for j in range(3):

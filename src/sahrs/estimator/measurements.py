@@ -40,21 +40,24 @@ import numpy as np
 from numba import njit
 
 __all__ = [
-    "N_STATES", "ATT", "GYRO_BIAS", "MAG_BIAS", "G0",
+    "N_STATES", "N_PAPER_STATES", "ATT", "GYRO_BIAS", "MAG_BIAS", "AIR_BIAS", "G0", "air_data_sensitivities",
     "euler_jacobians", "mag_innovation", "pitch_from_air_data", "roll_from_load_factor",
     "pitch_jacobian", "roll_jacobian", "wrap_angle",
 ]  # fmt: skip
 
-N_STATES = 9
+N_STATES = 13
 ATT = slice(0, 3)
 GYRO_BIAS = slice(3, 6)
 MAG_BIAS = slice(6, 9)
+AIR_BIAS = slice(9, 13)
+N_PAPER_STATES = 9
 G0 = 9.80665
 
 # Start indices of the slices for the compiled code (numba reads module constants).
 I_ATT = 0
 I_GYRO_BIAS = 3
 I_MAG_BIAS = 6
+I_AIR_BIAS = 9
 
 
 @njit(cache=True)
@@ -109,6 +112,8 @@ def mag_innovation(C, b_cal, mag_bias, field_n, y, H):
         for j in range(3):
             H[i, 3 + j] = 0.0
             H[i, 6 + j] = -C[i, j]
+        for j in range(9, H.shape[1]):
+            H[i, j] = 0.0
 
 
 @njit(cache=True)
@@ -172,27 +177,104 @@ def roll_from_load_factor(tas, alpha, beta, ny, nz, p, q, r, drate):
 
 
 @njit(cache=True)
-def pitch_jacobian(C, dtheta_droll, H):
-    """H (9,) of ``g(x) = theta(x) - theta_m(phi(x))`` at x = 0."""
-    Jr = np.empty(3)
-    Jp = np.empty(3)
-    Jh = np.empty(3)
-    euler_jacobians(C, Jr, Jp, Jh)
-    for i in range(9):
-        H[i] = 0.0
-    for i in range(3):
-        H[i] = Jp[i] - dtheta_droll * Jr[i]
+def air_data_sensitivities(tas, alpha, beta, hdot, roll, ny, nz, p, q, r, out):
+    """Sensitivities of the two air-data measurements to the slowly varying sensor errors.
+
+    Writes ``out`` (6,): d theta_m/d alpha, d theta_m/d beta (:func:`pitch_from_air_data`
+    at the estimated ``roll``), d phi_m/d alpha, d phi_m/d beta, d phi_m/d ny (per g) and
+    d phi_m/d epsilon for ``Y -> Y (1 + epsilon)`` (:func:`roll_from_load_factor`, rates
+    ``p, q, r``). These are the H columns of the error states ``AIR_BIAS`` (vane biases,
+    lateral load-factor bias, relative error of the roll numerator Y against the
+    denominator Z: yaw-rate scale factor, airspeed bias, normal load-factor scale).
+    Analytic; NaN-free (zeros) where a measurement cannot be formed.
+
+    Pitch: ``theta = asin(s/R) - atan2(B, A)`` with ``s = hdot/|V|``, ``A = cos a cos b``,
+    ``B = -(sin b sin phi + sin a cos b cos phi)``, ``R^2 = A^2 + B^2``, so
+    ``d theta = -s dR / (R^2 sqrt(1 - s^2/R^2)) - (A dB - B dA) / R^2``.
+    Roll: ``phi = atan2(Y, Z)``, ``d phi = (Z dY - Y dZ) / (Y^2 + Z^2)`` with
+    ``Y = g ny + r u - p w``, ``Z = g nz + p v - q u``, ``(u, v, w) = |V| (ca cb, sb, sa cb)``.
+    A lateral load-factor bias adds ``g dny`` to Y (~cos^2(phi)/nz in a turn); a relative
+    error of Y gives ``Y Z / (Y^2 + Z^2)`` (~sin(phi) cos(phi)): odd in the bank, so one
+    angle bias cannot describe both level flight and turns.
+    """
+    for i in range(6):
+        out[i] = 0.0
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    cb, sb = math.cos(beta), math.sin(beta)
+    cf, sf = math.cos(roll), math.sin(roll)
+    # pitch
+    s = hdot / tas
+    A = ca * cb
+    B = -(sb * sf + sa * cb * cf)
+    R2 = A * A + B * B
+    R = math.sqrt(R2)
+    uu = s / R
+    if abs(uu) < 1.0 and R2 > 0.0:
+        root = math.sqrt(1.0 - uu * uu)
+        for k in range(2):
+            if k == 0:
+                dA = -sa * cb
+                dB = -ca * cb * cf
+            else:
+                dA = -ca * sb
+                dB = -(cb * sf - sa * sb * cf)
+            dR = (A * dA + B * dB) / R
+            out[k] = -s * dR / (R2 * root) - (A * dB - B * dA) / R2
+    # roll
+    u = tas * ca * cb
+    v = tas * sb
+    w = tas * sa * cb
+    Y = G0 * ny + r * u - p * w
+    Z = G0 * nz + p * v - q * u
+    D = Y * Y + Z * Z
+    if D >= 1e-12:
+        dY = r * (-tas * sa * cb) - p * (tas * ca * cb)
+        dZ = -q * (-tas * sa * cb)
+        out[2] = (Z * dY - Y * dZ) / D
+        dY = r * (-tas * ca * sb) - p * (-tas * sa * sb)
+        dZ = p * tas * cb - q * (-tas * ca * sb)
+        out[3] = (Z * dY - Y * dZ) / D
+        out[4] = G0 * Z / D
+        out[5] = Y * Z / D
 
 
 @njit(cache=True)
-def roll_jacobian(C, dphi_drate, H):
-    """H (9,) of ``g(x) = phi(x) - phi_m(omega_m - b - x_b)`` at x = 0."""
+def pitch_jacobian(C, dtheta_droll, H, dtheta_dalpha=0.0, dtheta_dbeta=0.0):
+    """H (N_STATES,) of ``g(x) = theta(x) - theta_m(phi(x), alpha - x_a, beta - x_b)`` at x = 0.
+
+    ``x_a, x_b`` (states ``AIR_BIAS[0:2]``) are the vane biases; their columns are the
+    sensitivities of :func:`air_data_sensitivities`. A 9-element H (the paper's states)
+    omits them."""
     Jr = np.empty(3)
     Jp = np.empty(3)
     Jh = np.empty(3)
     euler_jacobians(C, Jr, Jp, Jh)
-    for i in range(9):
+    for i in range(H.shape[0]):
+        H[i] = 0.0
+    for i in range(3):
+        H[i] = Jp[i] - dtheta_droll * Jr[i]
+    if H.shape[0] > I_AIR_BIAS + 1:
+        H[I_AIR_BIAS] = dtheta_dalpha
+        H[I_AIR_BIAS + 1] = dtheta_dbeta
+
+
+@njit(cache=True)
+def roll_jacobian(C, dphi_drate, H, sens=None):
+    """H (N_STATES,) of ``g(x) = phi(x) + b_phi(x) - phi_m(omega_m - b - x_b)`` at x = 0.
+
+    The load-factor roll's slowly varying errors are the states ``AIR_BIAS``: vane
+    biases, lateral load-factor bias (g), relative error of the numerator Y (yaw-rate
+    scale factor, airspeed bias) against the denominator Z; their columns are
+    ``sens[2:6]`` of :func:`air_data_sensitivities`. A 9-element H omits them."""
+    Jr = np.empty(3)
+    Jp = np.empty(3)
+    Jh = np.empty(3)
+    euler_jacobians(C, Jr, Jp, Jh)
+    for i in range(H.shape[0]):
         H[i] = 0.0
     for i in range(3):
         H[i] = Jr[i]
         H[3 + i] = dphi_drate[i]
+    if H.shape[0] > I_AIR_BIAS + 3 and sens is not None:
+        for i in range(4):
+            H[I_AIR_BIAS + i] = sens[2 + i]

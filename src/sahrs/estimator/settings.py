@@ -194,8 +194,8 @@ class Settings:
     gyro_scale_time_s: float = 5.0
 
     mag_noise_nT: float = 30.0
-    field_error_nT: float = 150.0
-    field_error_time_s: float = 10.0
+    field_error_nT: float = 100.0
+    field_error_time_s: float = 5.0
     mag_bias_sigma_nT: float = 100.0
     mag_bias_walk_nT_rts: float = 1.0
     mag_strength_tol: float = 0.06
@@ -211,7 +211,7 @@ class Settings:
     tas_sigma_m_s: float = 1.5
     hdot_sigma_m_s: float = 0.3
     load_factor_sigma_g: float = 0.0075
-    air_data_error_time_s: float = 30.0
+    air_data_error_time_s: float = 5.0
     pitch_floor_deg: float = 0.15
     roll_floor_deg: float = 0.2
     baro_rate_time_s: float = 1.0
@@ -238,6 +238,12 @@ class Settings:
     init_iterations: int = 4
     prealign_s: float = 4.0
     init_fallback_s: float = 20.0
+
+    alpha_bias_sigma_deg: float = 0.3
+    beta_bias_sigma_deg: float = 0.3
+    ny_bias_sigma_g: float = 0.0075
+    roll_scale_sigma: float = 0.015
+    air_bias_time_s: float = 3000.0
 
     def __post_init__(self):
         if self.gyro_sampling not in GYRO_SAMPLING:
@@ -313,6 +319,11 @@ class Settings:
             "init_iterations": float(self.init_iterations),
             "prealign": self.prealign_s,
             "init_fallback": self.init_fallback_s,
+            "alpha_bias_sigma": self.alpha_bias_sigma_deg * d,
+            "beta_bias_sigma": self.beta_bias_sigma_deg * d,
+            "ny_bias_sigma": self.ny_bias_sigma_g,
+            "roll_scale_sigma": self.roll_scale_sigma,
+            "air_bias_time": self.air_bias_time_s,
         }
         assert tuple(v) == PARAM_NAMES
         return np.array([float(v[k]) for k in PARAM_NAMES])
@@ -330,6 +341,7 @@ PARAM_NAMES = (
     "vertical_pitch", "pitch_meas_max", "pitch_rate_max", "smooth_time",
     "chi2_mag", "chi2_angle", "reopen_after",
     "init_tilt_sigma", "init_heading_sigma", "init_rate_max", "init_iterations", "prealign", "init_fallback",
+    "alpha_bias_sigma", "beta_bias_sigma", "ny_bias_sigma", "roll_scale_sigma", "air_bias_time",
 )  # fmt: skip
 """Order of :meth:`Settings.to_params`; the kernel's P_* indices follow it (tested)."""
 

@@ -212,6 +212,18 @@ def run_campaign(
         raise InputError(f"--runs must be at least 1, not {runs}")
     if workers is not None and workers < 1:
         raise InputError(f"--workers must be at least 1, not {workers}")
+    if seed0 < 0:
+        raise InputError(f"--seed0 must be >= 0, not {seed0}")
+    if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0):
+        raise InputError(f"--duration must be a finite number of seconds > 0, not {duration_s:g}")
+    if not (math.isfinite(skip_s) and skip_s >= 0):
+        raise InputError(f"--skip must be a finite number of seconds >= 0, not {skip_s:g}")
+    if duration_s is not None and skip_s >= duration_s:
+        raise InputError(f"--skip {skip_s:g} s leaves nothing of the {duration_s:g} s flights to evaluate")
+    if isinstance(sensors, str):
+        from sahrs.bench.sensors import load_sensor_config
+
+        load_sensor_config(sensors)  # a bad preset or file is a user error, not a failure of every run
     seeds = [int(seed0) + k for k in range(int(runs))]
     args = dict(duration_s=duration_s, calibration=calibration, skip_s=skip_s, sensors=sensors)
     bar = _bar(len(seeds), f"{scenario} runs", progress)

@@ -170,15 +170,11 @@ def run_demo(out="sahrs-demo", settings: DemoSettings | None = None, *, progress
     from sahrs.evaluation.evaluate import evaluate
     from sahrs.evaluation.report import comparison_section, render_html
     from sahrs.evaluation.tables import format_requirement_table
-    from sahrs.io.atomic import atomic_dir
+    from sahrs.io.atomic import atomic_dir, check_output_dir
 
     _require_extras()
     s = settings or DemoSettings()
-    out = Path(out)
-    if not (out.parent if str(out.parent) else Path(".")).exists():
-        from sahrs.errors import InputError
-
-        raise InputError(f"output folder does not exist: {out.parent}")
+    out = check_output_dir(out)  # before a minute of work: a missing folder, a file or a user's folder
     t_start = time.perf_counter()
     timings = {}
     cfg = load_sensor_config(s.sensors)

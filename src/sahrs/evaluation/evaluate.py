@@ -277,9 +277,15 @@ def _align(est, t_ref):
     t_est = np.asarray(est.time_s, dtype=float)
     if t_est.ndim != 1 or t_est.size == 0:
         raise InputError("the estimates have no rows")
+    if not np.all(np.isfinite(t_est)):
+        k = int(np.flatnonzero(~np.isfinite(t_est))[0])
+        raise InputError(f"estimates: time_s is empty or not finite at data row {k + 1}")
     if np.any(np.diff(t_est) <= 0):
         k = int(np.flatnonzero(np.diff(t_est) <= 0)[0]) + 1
-        raise InputError(f"estimates: time_s does not increase at row {k + 1} ({t_est[k]!r} s)")
+        raise InputError(
+            f"estimates: time_s not strictly increasing at data row {k + 1} "
+            f"({float(t_est[k]):.6f} s after {float(t_est[k - 1]):.6f} s)"
+        )
     sig = {}
     for a in AXES:
         s = getattr(est, f"{a}_sigma", None)
@@ -392,8 +398,12 @@ def evaluate(
     -------
     EvaluationResult
     """
-    if skip_s < 0:
-        raise InputError(f"skip_s must be >= 0, not {skip_s}")
+    if not (math.isfinite(skip_s) and skip_s >= 0):
+        raise InputError(f"skip_s must be a finite number >= 0, not {skip_s}")
+    if not (0 < vertical_deg <= 90):
+        raise InputError(f"vertical_deg must be in (0, 90] deg, not {vertical_deg}")
+    if not (math.isfinite(recovery_s) and recovery_s > 0):
+        raise InputError(f"recovery_s must be a finite number > 0, not {recovery_s}")
     kind, r_roll, r_pitch, r_heading, valid = reference_attitude(reference, reference_kind)
     t = np.asarray(reference.sensors.time_s, dtype=float)
     ang, sig, C_est, inside = _align(est, t)

@@ -2,7 +2,13 @@
 
 Every file sahrs writes goes through :func:`atomic_write`, so that an error half-way
 (bad row, interrupted run) never leaves a partial output behind and an existing file
-is replaced only by a complete new one.
+is replaced only by a complete new one. Multi-file outputs (reports) go through
+:func:`atomic_dir`, which replaces an existing folder only when sahrs wrote it (it
+holds the marker file :data:`MARKER`), never a user's folder or a file.
+
+:func:`check_output` and :func:`check_output_dir` make the same checks up front, so a
+command refuses an impossible output path (missing or unwritable folder, a folder
+where a file is wanted, the path of one of its own inputs) before it does any work.
 """
 
 from __future__ import annotations
@@ -12,7 +18,10 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_write", "atomic_dir"]
+__all__ = ["atomic_write", "atomic_dir", "check_output", "check_output_dir", "MARKER"]
+
+MARKER = ".sahrs-output"
+"""File that :func:`atomic_dir` puts in every folder it writes (so it may replace it later)."""
 
 
 def _umask() -> int:
@@ -21,19 +30,117 @@ def _umask() -> int:
     return mask
 
 
+def _error(message: str):
+    from sahrs.errors import InputError
+
+    return InputError(message)
+
+
+def _parent(path: Path) -> Path:
+    return path.parent if str(path.parent) else Path(".")
+
+
+def _check_folder(directory: Path) -> None:
+    if not directory.exists():
+        raise _error(f"output folder does not exist: {directory}")
+    if not directory.is_dir():
+        raise _error(f"output folder {directory} is not a folder")
+    if not os.access(directory, os.W_OK | os.X_OK):
+        raise _error(f"cannot write in the output folder {directory} (permission denied)")
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return a.resolve() == b.resolve() or (a.exists() and b.exists() and os.path.samefile(a, b))
+    except OSError:
+        return False
+
+
+def check_output(path, *, inputs=(), option: str = "--out") -> Path:
+    """Check that ``path`` can be written as a file, before any work is done.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file.
+    inputs : iterable of str or Path or None
+        Files the command reads; the output must not be one of them (writing it
+        would destroy the input).
+    option : str
+        The option that named the path, for the message.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    sahrs.errors.InputError
+        The folder does not exist or is not writable, ``path`` is a folder, or it is
+        one of ``inputs``.
+    """
+    path = Path(path)
+    _check_folder(_parent(path))
+    if path.is_dir():
+        raise _error(f"{option} {path} is a folder; give a file name")
+    for src in inputs:
+        if src is not None and _same_file(path, Path(src)):
+            raise _error(f"{option} {path} is also an input of this command; writing it would destroy it")
+    return path
+
+
+def _is_sahrs_dir(path: Path) -> bool:
+    return (path / MARKER).is_file() or not any(path.iterdir())
+
+
+def check_output_dir(path, *, inputs=(), option: str = "--out") -> Path:
+    """Check that :func:`atomic_dir` may write the folder ``path`` (see :func:`check_output`).
+
+    An existing ``path`` must be a folder that sahrs wrote (or an empty one): sahrs
+    never replaces a file or a folder of the user's with its output.
+    """
+    path = Path(path)
+    _check_folder(_parent(path))
+    if path.exists() and not path.is_dir():
+        raise _error(f"{option} {path} is an existing file, not a folder; give a folder name")
+    if path.is_dir() and not _is_sahrs_dir(path):
+        raise _error(
+            f"{option} {path} is an existing folder that sahrs did not write (no {MARKER} in it); "
+            "give a new folder name or remove it"
+        )
+    for src in inputs:
+        if src is None:
+            continue
+        src = Path(src)
+        try:
+            inside = src.resolve().is_relative_to(path.resolve())
+        except OSError:
+            inside = False
+        if inside:
+            raise _error(f"{option} {path} contains {src}, an input of this command; give another folder")
+    return path
+
+
 @contextlib.contextmanager
 def atomic_write(path, mode: str = "w", encoding: str | None = "utf-8", newline: str | None = None):
     """Context manager yielding a file object; on success it replaces ``path``.
 
     On any exception the temporary file is removed and ``path`` is left untouched.
+
+    Raises
+    ------
+    sahrs.errors.InputError
+        The folder does not exist or cannot be written, or ``path`` is a folder.
     """
     path = Path(path)
-    directory = path.parent if str(path.parent) else Path(".")
-    if not directory.exists():
-        from sahrs.errors import InputError
-
-        raise InputError(f"output folder does not exist: {directory}")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+    directory = _parent(path)
+    _check_folder(directory)
+    if path.is_dir():
+        raise _error(f"output {path} is a folder; give a file name")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+    except OSError as exc:
+        raise _error(f"cannot write in the output folder {directory} ({exc.strerror})") from None
     try:
         kwargs = {} if "b" in mode else {"encoding": encoding, "newline": newline}
         with os.fdopen(fd, mode, **kwargs) as fh:
@@ -53,21 +160,25 @@ def atomic_dir(path):
     """Context manager yielding a temporary folder that replaces ``path`` on success.
 
     Used for multi-file outputs (reports): the folder appears whole or not at all.
-    An existing ``path`` is replaced only after the new one is complete.
+    An existing ``path`` is replaced only after the new one is complete, and only if
+    sahrs wrote it (it holds :data:`MARKER`) or it is empty; a file or any other
+    folder at ``path`` is an :class:`sahrs.errors.InputError` (nothing is written).
     """
     import shutil
 
-    path = Path(path)
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.exists():
-        from sahrs.errors import InputError
-
-        raise InputError(f"output folder does not exist: {parent}")
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent))
+    path = check_output_dir(path)
+    parent = _parent(path)
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent))
+    except OSError as exc:
+        raise _error(f"cannot write in the output folder {parent} ({exc.strerror})") from None
     try:
         yield tmp
+        (tmp / MARKER).write_text("written by sahrs; sahrs may replace this folder with a new output\n",
+                                  encoding="utf-8")
         os.chmod(tmp, 0o777 & ~_umask())
         if path.exists():
+            check_output_dir(path)  # still ours (nothing else appeared there meanwhile)
             old = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=parent))
             old.rmdir()
             os.replace(path, old)

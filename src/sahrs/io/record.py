@@ -53,6 +53,8 @@ def _triple(prefix, suffix, unit, meaning, group, lo, hi, decimals):
 
 GYRO_MAX_DEG_S = 1000.0
 MAG_MAX_NT = 200_000.0
+MAG_MIN_MEDIAN_NT = 1_000.0
+"""Median detector strength below which the readings cannot be nT (the Earth's field is >= 22,000 nT)."""
 N_MAX_G = 15.0
 
 COLUMNS: tuple[Column, ...] = (
@@ -137,6 +139,21 @@ def _check_range(table: Table, label: str, name: str, values: np.ndarray, lo: fl
         raise InputError(
             f"{label}: {table.where(i, name)}: value {values[i]:g} {unit} outside the physical "
             f"range [{lo:g}, {hi:g}]"
+        )
+
+
+def _check_mag_unit(label: str, mag: np.ndarray) -> None:
+    """A detector in microtesla or gauss: median strength far below any geomagnetic field."""
+    strength = np.linalg.norm(mag, axis=1)
+    ok = np.isfinite(strength)
+    if not ok.any():
+        return
+    median = float(np.median(strength[ok]))
+    if median < MAG_MIN_MEDIAN_NT:
+        unit = "microtesla" if median > 5.0 else "gauss (or microtesla)"
+        raise InputError(
+            f"{label}: columns mag_x_nT, mag_y_nT, mag_z_nT: median field strength {median:.3g} nT is far "
+            f"below the Earth's (22,000-67,000 nT): are they in {unit}? sahrs reads nT"
         )
 
 
@@ -262,6 +279,8 @@ def read_record(path, date=None) -> FlightRecord:
             gyro_deg = np.nanmedian(channels, axis=1)
 
     mag = _vector(table, ("mag_x_nT", "mag_y_nT", "mag_z_nT"), label)
+    if mag is not None:
+        _check_mag_unit(label, mag)
     # The load factor may be partial (the paper uses only nz): missing axes are NaN.
     load = None
     if any(a in table for a in ("nx", "ny", "nz")):

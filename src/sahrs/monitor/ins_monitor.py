@@ -105,9 +105,10 @@ class Reason(IntEnum):
     FROZEN = 2  #: INS output constant while the SAHRS says the aircraft turns
     DRIFT = 3  #: slow disagreement beyond the threshold, SAHRS healthy
     INVALID_FLAG = 4  #: the INS validity flag is 0
-    SAHRS_REJECTING = 5  #: disagreement while the SAHRS rejects its own measurements
+    SAHRS_REJECTING = 5  #: disagreement while the SAHRS rejects its measurements or their innovations grew
     SAHRS_UNALIGNED = 6  #: SAHRS not aligned: no comparison
     SAHRS_CORRECTING = 7  #: disagreement after the SAHRS corrected itself by a lot
+    SAHRS_UNSETTLED = 8  #: disagreement before INS and SAHRS were ever seen to agree
 
 
 class Distrust(IntEnum):
@@ -165,6 +166,15 @@ class InsMonitorSettings:
         ``min_formed`` formed measurements of which more than ``max_reject_fraction``
         were rejected, or a mean normalized innovation per degree of freedom above
         ``max_nis_per_dof``, makes the SAHRS suspect.
+    nis_baseline_s, nis_ratio, nis_floor_per_dof : float
+        Also suspect: a group whose mean normalized innovation per degree of freedom
+        over ``health_window_s`` exceeds both ``nis_floor_per_dof`` and ``nis_ratio``
+        times its own mean over the last ``nis_baseline_s`` (a sensor going bad slowly
+        enough to pass the chi-square gate: a drifting pitot, a magnetic disturbance).
+    suspect_memory_s : float
+        A disagreement is blamed on the SAHRS when the SAHRS was suspect at any time
+        from ``suspect_memory_s`` before the disagreement exceeded a threshold (a
+        sensor fault pulls the SAHRS away slowly; its innovations show it early).
     clear_s, agree_fraction : float
         A disagreement blamed on the SAHRS stays blamed on it until INS and SAHRS
         agree again (every difference below ``agree_fraction`` times its floor) for
@@ -207,6 +217,10 @@ class InsMonitorSettings:
     max_reject_fraction: float = 0.5
     max_nis_per_dof: float = 6.0
     min_formed: int = 5
+    nis_baseline_s: float = 300.0
+    nis_ratio: float = 5.0
+    nis_floor_per_dof: float = 0.3
+    suspect_memory_s: float = 60.0
     clear_s: float = 10.0
     agree_fraction: float = 0.75
     correction_window_s: float = 10.0
@@ -220,11 +234,12 @@ class InsMonitorSettings:
             "floor_attitude_deg", "persist_s", "jump_window_s", "jump_floor_deg",
             "freeze_rotation_deg", "health_window_s", "max_nis_per_dof", "maneuver_tau_s",
             "correction_window_s", "max_correction_deg", "clear_s", "agree_fraction",
+            "nis_baseline_s", "nis_ratio",
         )
         for name in positive:
             if not getattr(self, name) > 0:
                 raise InputError(f"InsMonitorSettings.{name} must be > 0, got {getattr(self, name)}")
-        nonneg = ("maneuver_allowance", "maneuver_rate_deg_s", "ins_sigma_deg", "ins_heading_sigma_deg", "jump_scale", "jump_persist_s",
+        nonneg = ("nis_floor_per_dof", "suspect_memory_s", "maneuver_allowance", "maneuver_rate_deg_s", "ins_sigma_deg", "ins_heading_sigma_deg", "jump_scale", "jump_persist_s",
                   "freeze_tolerance_deg", "freeze_persist_s", "start_s", "min_formed")
         for name in nonneg:
             if not getattr(self, name) >= 0:
@@ -269,8 +284,9 @@ class InsAlarm:
             Reason.JUMP: "INS attitude jumped while the SAHRS did not",
             Reason.FROZEN: "INS output frozen while the aircraft turns",
             Reason.DRIFT: "INS drifts away from a healthy SAHRS",
-            Reason.SAHRS_REJECTING: "disagreement while the SAHRS rejects its own measurements",
+            Reason.SAHRS_REJECTING: "disagreement while the SAHRS's own measurements are inconsistent",
             Reason.SAHRS_CORRECTING: "disagreement after the SAHRS corrected itself away from its gyros",
+            Reason.SAHRS_UNSETTLED: "disagreement before INS and SAHRS were ever seen to agree (SAHRS start-up)",
         }.get(self.reason, self.reason.name.lower())
         return (
             head + f"ALARM {self.axis}: {self.value_deg:.2f} deg > {self.threshold_deg:.2f} deg; "
@@ -397,10 +413,12 @@ def _decayed_path(t, step, tau):
 def _blame_sahrs(t, exceed, agree, rejecting, correcting, clear_s):
     """Latch the blame on the SAHRS for a level disagreement (0 none, 1 rejecting,
     2 correcting): set when a level threshold is exceeded while the SAHRS was recently
-    suspect; kept until INS and SAHRS agree again (``agree``) for ``clear_s``."""
+    suspect; kept until INS and SAHRS agree again (``agree``) for ``clear_s``. The
+    state starts at 3 (not yet seen to agree): a disagreement that exists from the
+    start of the comparison is the SAHRS's start-up, not an INS drift."""
     n = t.shape[0]
     out = np.zeros(n, np.int8)
-    state = 0
+    state = 3
     agree_since = np.inf
     for k in range(n):
         if exceed[k] and state == 0:
@@ -475,11 +493,19 @@ def _sahrs_health(est, t, s: InsMonitorSettings):
         per_dof = nis / dof
         ok = np.isfinite(per_dof)
         val = np.where(ok, per_dof, 0.0)
-        cs_v = np.concatenate(([0.0], np.cumsum(val.sum(axis=1))))
-        cs_n = np.concatenate(([0], np.cumsum(ok.sum(axis=1))))
+        cs_v = np.vstack([np.zeros((1, nis.shape[1])), np.cumsum(val, axis=0)])
+        cs_n = np.vstack([np.zeros((1, nis.shape[1])), np.cumsum(ok, axis=0)])
+        # per group: short-window mean, and its baseline over a long window
         nn = cs_n[k + 1] - cs_n[start]
-        mean = np.where(nn >= s.min_formed, (cs_v[k + 1] - cs_v[start]) / np.maximum(nn, 1), 0.0)
-        suspect |= mean > s.max_nis_per_dof
+        short = np.where(nn >= s.min_formed, (cs_v[k + 1] - cs_v[start]) / np.maximum(nn, 1), 0.0)
+        start_b = _window_start(t, s.nis_baseline_s)
+        nb = cs_n[k + 1] - cs_n[start_b]
+        base = np.where(nb >= s.min_formed, (cs_v[k + 1] - cs_v[start_b]) / np.maximum(nb, 1), np.inf)
+        # absolute: inconsistent whatever the estimator's scale; relative: a group
+        # whose innovations grew far beyond their own recent level (a sensor going
+        # bad slowly enough to pass the chi-square gate)
+        suspect |= np.any(short > s.max_nis_per_dof, axis=1)
+        suspect |= np.any((short > s.nis_floor_per_dof) & (short > s.nis_ratio * base), axis=1)
     return suspect
 
 
@@ -655,7 +681,7 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None, omega_b=No
     idx = np.where(~ex_level, np.arange(n), -1)
     last_off = np.maximum.accumulate(idx) if n else idx
     run_start = np.minimum(last_off + 1, max(n - 1, 0))
-    look_from = np.searchsorted(t, t[run_start] - s.health_window_s)
+    look_from = np.searchsorted(t, t[run_start] - s.suspect_memory_s)
     k_idx = np.arange(n)
 
     def recent(flag):
@@ -669,8 +695,8 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None, omega_b=No
             (np.abs(d_roll) < f * s.floor_roll_deg) & (np.abs(d_pitch) < f * s.floor_pitch_deg)
             & (np.abs(d_head) < f * s.floor_heading_deg))
     blame = _blame_sahrs(t, ex_level, agree, recent(rejecting), recent(correcting), s.clear_s)
-    recent_rejecting = blame == 1
-    recent_correcting = blame == 2
+    blame_reason = np.array([Reason.NONE, Reason.SAHRS_REJECTING, Reason.SAHRS_CORRECTING,
+                             Reason.SAHRS_UNSETTLED], np.int8)[blame]
 
     any_level = level_alarm["roll"] | level_alarm["pitch"] | level_alarm["heading"] | level_alarm["attitude"]
     alarm = any_level | jump_alarm | freeze_alarm
@@ -678,9 +704,8 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None, omega_b=No
     distrust = np.zeros(n, np.int8)
     # level-only alarms: INS drift unless the SAHRS is suspect
     lvl = any_level & ~jump_alarm & ~freeze_alarm
-    reason[lvl] = np.where(recent_rejecting[lvl], Reason.SAHRS_REJECTING,
-                           np.where(recent_correcting[lvl], Reason.SAHRS_CORRECTING, Reason.DRIFT))
-    distrust[lvl] = np.where(recent_rejecting[lvl] | recent_correcting[lvl], Distrust.SAHRS, Distrust.INS)
+    reason[lvl] = np.where(blame[lvl] != 0, blame_reason[lvl], Reason.DRIFT)
+    distrust[lvl] = np.where(blame[lvl] != 0, Distrust.SAHRS, Distrust.INS)
     # a jump: checked against the gyros, it is the INS's; without gyros, against the
     # SAHRS, it is the INS's unless the SAHRS is suspect
     jmp = jump_alarm & ~freeze_alarm
@@ -689,9 +714,8 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None, omega_b=No
         distrust[jmp] = np.where(suspect_sahrs[jmp], Distrust.SAHRS, Distrust.INS)
     else:
         # a SAHRS already blamed for a disagreement is not trusted to judge a jump
-        blamed = blame != 0
-        reason[jmp] = np.where(blamed[jmp], np.where(blame[jmp] == 1, Reason.SAHRS_REJECTING,
-                                                      Reason.SAHRS_CORRECTING), Reason.JUMP)
+        blamed = (blame == 1) | (blame == 2)  # a jump before the first agreement still counts
+        reason[jmp] = np.where(blamed[jmp], blame_reason[jmp], Reason.JUMP)
         distrust[jmp] = np.where(blamed[jmp], Distrust.SAHRS, Distrust.INS)
     # a frozen INS output is the INS's fault whatever the SAHRS's health
     reason[freeze_alarm] = Reason.FROZEN
