@@ -11,7 +11,12 @@ estimating and writing included) as a subprocess.
     python benchmarks/bench_estimator.py --accuracy [--seeds 1-10] [--scenarios calm,hard]
 
 ``--accuracy`` prints instead the accuracy/consistency table on simulated JSBSim flights
-(the figures of tests/test_estimator_acceptance.py: mean and worst over seeds).
+(the figures of tests/test_estimator_acceptance.py, all from ``sahrs.evaluation.evaluate``:
+mean and worst over seeds; heading figures divided by its heading scale max(1, 18000 nT/H),
+so that they compare with the unscaled targets 1.0 / 2.5 deg)::
+
+    python benchmarks/bench_estimator.py --accuracy --seeds 1-10 --scenarios calm,hard
+    python benchmarks/bench_estimator.py --accuracy --seeds 1-4 --scenarios mixed
 
 Targets (issue 4): batch <= 1 us/frame, streaming <= 10 us/call, ``sahrs run`` on a
 60-minute record <= 1.5 s wall.
@@ -62,7 +67,7 @@ def accuracy(args) -> int:
 
     keys = [
         "calm_rms_roll", "calm_rms_pitch", "calm_rms_heading", "calm_max_roll", "calm_max_pitch",
-        "calm_max_heading", "hard_max_roll", "hard_max_pitch", "hard_max_angle", "recovery_s",
+        "calm_max_heading", "hard_max_roll", "hard_max_pitch", "hard_max_angle", "hard_max_angle_vertical", "recovery_s",
         "nees_roll", "nees_pitch", "nees_heading", "aligned_s",
     ]  # fmt: skip
     for scenario in args.scenarios.split(","):
@@ -73,13 +78,15 @@ def accuracy(args) -> int:
             m = flight_metrics(run_batch(rec.sensors), rec)
             rows.append(m)
             print(f"{scenario} seed {seed:3d}: " + " ".join(f"{k}={m.get(k, np.nan):.2f}" for k in keys), flush=True)
-        print(f"\n{scenario}: {'figure':18s} {'mean':>8s} {'worst':>8s}   (deg; recovery s; nees = rms of error/sigma)")
+        print(f"\n{scenario}: {'figure':18s} {'mean':>8s} {'worst':>8s}   (deg; recovery s; nees = rms of error/sigma: mean, min..max)")
         for k in keys:
             vals = np.array([r.get(k, np.nan) for r in rows], float)
             if np.all(np.isnan(vals)):
                 continue
-            worst = np.nanmin(vals) if k.startswith("nees") and np.nanmean(vals) < 1 else np.nanmax(vals)
-            print(f"{scenario}: {k:18s} {np.nanmean(vals):8.2f} {worst:8.2f}")
+            if k.startswith("nees"):  # both ends matter (target 0.5-2 on every flight)
+                print(f"{scenario}: {k:18s} {np.nanmean(vals):8.2f} {np.nanmin(vals):8.2f}..{np.nanmax(vals):.2f}")
+            else:
+                print(f"{scenario}: {k:18s} {np.nanmean(vals):8.2f} {np.nanmax(vals):8.2f}")
         print()
     return 0
 

@@ -108,12 +108,12 @@ def test_corrupt_json_refused(tmp_path, rng):
     path = tmp_path / "cal.json"
     save_calibration(path, _cal(rng))
     path.write_text(path.read_text()[:200])  # truncated
-    with pytest.raises(CalibrationError, match="corrupt JSON"):
+    with pytest.raises(CalibrationError, match="not valid JSON"):
         load_calibration(path)
 
 
 def test_missing_file_is_input_error(tmp_path):
-    with pytest.raises(InputError, match="calibration file not found"):
+    with pytest.raises(InputError, match="calibration file .*: no such file"):
         load_calibration(tmp_path / "none.json")
 
 

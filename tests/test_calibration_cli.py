@@ -92,7 +92,7 @@ def test_corrupt_previous_is_user_error(records, tmp_path, capsys):
     out.write_text("{ not json")
     code, text, err = run(["calibrate", paths["good"], "--out", out], capsys)
     assert code == 2
-    assert err.startswith("sahrs: error: calibration file") and "corrupt JSON" in err
+    assert err.startswith("sahrs: error: calibration file") and "not valid JSON" in err
     assert "Traceback" not in err
     assert out.read_text() == "{ not json"
 

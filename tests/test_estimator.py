@@ -252,3 +252,38 @@ def test_docstring_examples_run():
     for mod in (sahrs.estimator.driver, sahrs.propagation):
         result = doctest.testmod(mod)
         assert result.failed == 0, mod.__name__
+
+
+def test_slow_air_data_fills_blocks(tour):
+    """5 Hz air data at 30 Hz frames: blocks count samples against the sensor's rate."""
+    s = tour.sensors
+    keep = np.zeros(len(s), dtype=bool)
+    keep[np.flatnonzero(np.isfinite(s.tas_m_s))[::3]] = True  # every third sample of 15 Hz
+    nan_unless = {name: np.where(keep, getattr(s, name), np.nan)
+                  for name in ("tas_m_s", "alpha", "beta", "baro_alt_m", "baro_alt_rate_m_s")}  # fmt: skip
+    est = run_batch(_with(s, **nan_unless))
+    assert est.aligned[-1] and est.time_s[np.argmax(est.aligned)] < 15.0
+    a = est.aligned
+    closed = np.isfinite(est.nis[:, 1:]) & a[:, None]
+    assert closed[:, 0].sum() > 100 and closed[:, 1].sum() > 50  # block updates formed (2 s each)
+    er, ep, eh = errors(est, tour.truth)  # measured 1.15 / 0.3 deg (the tour has a 360 deg roll)
+    assert np.sqrt(np.mean(er**2)) < 2.0 and np.sqrt(np.mean(ep**2)) < 1.0
+
+
+def test_paper_nine_states_option(tour):
+    """Zero prior sigma on the air-data error states: the paper's nine-state filter."""
+    nine = Settings(alpha_bias_sigma_deg=0.0, beta_bias_sigma_deg=0.0, ny_bias_sigma_g=0.0, roll_scale_sigma=0.0)
+    est = run_batch(tour.sensors, settings=nine)
+    er, ep, eh = errors(est, tour.truth)
+    assert est.aligned[-1] and np.sqrt(np.mean(er**2)) < 1.5 and np.sqrt(np.mean(ep**2)) < 1.0
+    from sahrs.estimator import AIR_BIAS, N_PAPER_STATES, N_STATES, ekf
+
+    assert (AIR_BIAS.start, AIR_BIAS.stop, N_PAPER_STATES) == (9, N_STATES, 9)
+    e = Estimator(nine)
+    for i in range(600):
+        e.step(tour.sensors.time_s[i], tour.sensors.gyro_b[i], tour.sensors.mag_b_nT[i], tour.sensors.tas_m_s[i],
+               tour.sensors.alpha[i], tour.sensors.beta[i], tour.sensors.baro_alt_m[i],
+               tour.sensors.baro_alt_rate_m_s[i], tour.sensors.load_factor_b[i], tour.sensors.lat[i],
+               tour.sensors.lon[i], tour.sensors.decimal_year[i])  # fmt: skip
+    P = e._state[ekf.S_P : ekf.S_P + N_STATES**2].reshape(N_STATES, N_STATES)
+    assert np.all(P[AIR_BIAS, :] == 0.0) and np.all(e._state[ekf.S_AB : ekf.S_AB + 4] == 0.0)

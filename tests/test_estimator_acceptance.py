@@ -1,17 +1,19 @@
 """Acceptance of the estimator on simulated JSBSim flights (issue 4), default sensors.
 
-Acceptance seeds 1-10 (tuning used 101-106; no truth is read at run time). Flights are
-shared through the session-memoized ``simulated_flight`` fixture of conftest; calm
-flights are shortened to 6 minutes to keep CI within its budget. The figures are
-printed by ``python benchmarks/bench_estimator.py --accuracy`` (mean and worst per
-scenario).
+Acceptance seeds 1-10 (tuning used seeds 101-108 only; no truth is read at run time).
+Every figure comes from :func:`sahrs.evaluation.evaluate` (the authority ``sahrs
+evaluate`` uses: calm figures outside the minute after each hard segment, heading
+scaled by max(1, 18000 nT / H)). Flights are shared through the session-memoized
+``simulated_flight`` fixture of conftest; calm flights are shortened to 6 minutes to
+keep CI within its budget. The figures are printed by
+``python benchmarks/bench_estimator.py --accuracy --scenarios calm,hard,mixed``
+(mean and worst per scenario); docs/estimator.md has the table.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-
 
 
 def flight_metrics(est, record, start_s: float = 120.0) -> dict:
@@ -90,6 +92,8 @@ def test_paper_requirements_met(results):
     calm, hard = results["calm"], results["hard"]
     assert _worst(calm, "calm_rms_roll") <= 2.0 and _worst(calm, "calm_rms_pitch") <= 2.0
     assert _worst(calm, "calm_rms_heading") <= 5.0
+    assert _worst(calm, "calm_max_roll") <= 10.0 and _worst(calm, "calm_max_pitch") <= 5.0
+    assert _worst(calm, "calm_max_heading") <= 10.0
     assert _worst(hard, "hard_max_roll") <= 30.0 and _worst(hard, "hard_max_pitch") <= 20.0
 
 
@@ -105,44 +109,73 @@ def test_mixed_twice_better_than_paper(results):
 
 
 @pytest.mark.acceptance
-def test_alignment_and_consistency_bounds(results):
+def test_alignment(results):
     for rows in results.values():
         assert _worst(rows, "aligned_s") <= 30.0  # turbulence can delay the first steady frame
-        for axis in ("roll", "pitch", "heading"):
-            assert 0.3 <= _mean(rows, f"nees_{axis}") <= 3.0
 
 
 @pytest.mark.acceptance
 def test_hard_maneuvers(results):
+    """Issue 4 hard-maneuver maxima (worst seed measured: roll 1.1, pitch 1.3, rotation 4.3)."""
     hard = results["hard"]
     assert _worst(hard, "hard_max_roll") <= 6.0
     assert _worst(hard, "hard_max_pitch") <= 3.0
-    assert _worst(hard, "hard_max_angle") <= 6.0
+    assert _worst(hard, "hard_max_angle_vertical") <= 6.0
+    assert _worst(hard, "hard_max_angle") <= 6.0  # also over the whole hard segments
 
 
 @pytest.mark.acceptance
-@pytest.mark.xfail(reason="issue-4 calm targets not met on every seed yet: in long straight legs the yaw-rate "
-                          "bias drift, roll and heading are only weakly observable at high dip (rotation about "
-                          "the field); worst seeds reach 0.5 deg roll / 1.4 deg heading rms (docs/estimator.md)",
-                   strict=False)
-def test_issue_targets_calm(results):
+def test_issue_targets_calm_met(results):
+    """The calm targets met on every seed: pitch rms and the three maxima (worst seed measured:
+    pitch rms 0.24; max roll 0.85, pitch 0.44, heading 2.48 deg scaled), and on average the
+    roll and heading rms (0.23, 0.65)."""
     calm = results["calm"]
-    assert _mean(calm, "calm_rms_roll") <= 0.4 and _worst(calm, "calm_rms_roll") <= 0.4
-    assert _worst(calm, "calm_rms_pitch") <= 0.5 and _worst(calm, "calm_rms_heading") <= 1.0
+    assert _mean(calm, "calm_rms_roll") <= 0.4 and _mean(calm, "calm_rms_heading") <= 1.0
+    assert _worst(calm, "calm_rms_pitch") <= 0.5
     assert _worst(calm, "calm_max_roll") <= 1.5 and _worst(calm, "calm_max_pitch") <= 1.0
     assert _worst(calm, "calm_max_heading") <= 2.5
 
 
 @pytest.mark.acceptance
-@pytest.mark.xfail(reason="consistency target 0.5-2 not met on every seed (see docs/estimator.md)", strict=False)
-def test_issue_targets_consistency(results):
-    for rows in results.values():
-        for r in rows:
-            for axis in ("roll", "pitch", "heading"):
-                assert 0.5 <= r[f"nees_{axis}"] <= 2.0
+@pytest.mark.xfail(reason="calm roll rms / heading rms on the worst seeds (0.44 deg / 1.23 deg scaled, seeds 8 "
+                          "and 10): after a long constant-bank turn the lateral load-factor bias and the "
+                          "roll-numerator scale error are not separable, and on the straight northbound leg "
+                          "that follows a roll error is invisible to the magnetic vector (72 deg dip: "
+                          "heading error ~3x roll error); docs/estimator.md", strict=False)
+def test_issue_targets_calm_rms_every_seed(results):
+    calm = results["calm"]
+    assert _worst(calm, "calm_rms_roll") <= 0.4 and _worst(calm, "calm_rms_heading") <= 1.0
 
 
 @pytest.mark.acceptance
-@pytest.mark.xfail(reason="recovery within 60 s after the hard maneuvers: worst seed ~65 s (heading)", strict=False)
+def test_consistency_hard_and_mixed(results):
+    """Normalized error rms within 0.5-2 on every hard and mixed flight (measured 0.81-1.41)."""
+    for name in ("hard", "mixed"):
+        for r in results[name]:
+            for axis in ("roll", "pitch", "heading"):
+                assert 0.5 <= r[f"nees_{axis}"] <= 2.0, (name, axis, r[f"nees_{axis}"])
+
+
+@pytest.mark.acceptance
+def test_consistency_calm_mean(results):
+    """Calm: the mean over seeds within 0.5-2 (measured roll 0.92, pitch 0.70, heading 0.67)."""
+    for axis in ("roll", "pitch", "heading"):
+        assert 0.5 <= _mean(results["calm"], f"nees_{axis}") <= 2.0
+
+
+@pytest.mark.acceptance
+@pytest.mark.xfail(reason="calm consistency per flight: 0.33-2.02 (a 6-minute flight is dominated by one "
+                          "realization of the per-flight sensor biases, so its normalized error scatters; "
+                          "heading sigma also keeps the crustal-anomaly floor that calm seeds do not reach)",
+                   strict=False)
+def test_issue_targets_consistency_calm_every_seed(results):
+    for r in results["calm"]:
+        for axis in ("roll", "pitch", "heading"):
+            assert 0.5 <= r[f"nees_{axis}"] <= 2.0
+
+
+@pytest.mark.acceptance
 def test_issue_targets_hard_recovery(results):
+    """Back inside the calm maxima within 60 s after the hard maneuvers (measured: at once)."""
     assert _worst(results["hard"], "recovery_s") <= 60.0
+    assert _worst(results["mixed"], "recovery_s") <= 60.0

@@ -103,12 +103,10 @@ def test_magnetic_spikes_heading_kept(acc):
         assert r["after.inside_calm"], r
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "estimator accuracy (issue 4): during 60 s without magnetic samples the heading drifts "
-    "with the z-gyro bias error (0.02-0.04 deg/s seen), from a start error up to the 2.9 deg "
-    "calm maximum; and the magnetic-bias states absorb heading error in the straight flight "
-    "after it. The monitor's part (flag, remove) is tested above."))
 def test_magnetic_stuck_heading_kept(acc):
+    """Without magnetic samples for 60 s the heading drifts with the z-gyro bias error: this
+    figure measures the estimator as much as the monitor (earlier estimator versions
+    missed it by 0.2-0.6 deg on 1-3 of 13 seeds)."""
     for r in _healthy([acc.sensor_fault(s, "mag_stuck") for s in CALM_SEEDS]):
         assert r["during.max.heading"] <= 3.0, r
         assert r["after.inside_calm"], r
@@ -129,3 +127,18 @@ def test_slow_sensor_fault_never_fails_the_healthy_ins(acc, kind):
     estimator's gates; the monitor must then blame the SAHRS, not the INS."""
     rows = [acc.slow_sensor_fault(s, kind) for s in SEEDS]
     assert sum(r["ins_declared"] for r in rows) == 0, [r for r in rows if r["ins_declared"]]
+
+
+@pytest.mark.parametrize("name", ["arduplane-testlog2.mat", "px4-fixedwing-2014"])
+def test_real_flights_never_fail_the_autopilot_attitude(flightlogs, name):
+    """Real recorded flights (docs/real-flights.md), the autopilot's attitude standing in
+    for the INS: whatever the SAHRS's accuracy on these small aircraft (no alpha, noisy
+    magnetometers), the healthy reference must never be declared failed."""
+    from sahrs.io.logs import read_log
+    from sahrs.monitor import run_monitoring
+
+    rec = read_log(flightlogs / name)
+    assert rec.ins is not None
+    res = run_monitoring(rec.sensors, rec.ins)
+    assert not res.ins.ins_failed.any(), [e.describe() for e in res.ins.events][:5]
+    assert all(e.distrust.name == "SAHRS" for e in res.ins.alarms)

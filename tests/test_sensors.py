@@ -88,7 +88,7 @@ def test_bad_sensor_files(tmp_path, content, message):
 def test_bad_specs(tmp_path):
     with pytest.raises(InputError, match="unknown sensor preset 'fancy'"):
         load_sensor_config("fancy")
-    with pytest.raises(InputError, match="sensor config not found"):
+    with pytest.raises(InputError, match="no such file"):
         load_sensor_config(tmp_path / "none.json")
     (tmp_path / "broken.json").write_text("{\n 'a': 1}")
     with pytest.raises(InputError, match=r"not valid JSON \(line 2, column"):

@@ -74,7 +74,7 @@ def test_cli_sensor_file_and_no_meta(tmp_path, capsys):
     "extra, message",
     [
         (["--scenario", "barrel"], "unknown scenario 'barrel'"),
-        (["--scenario", "level", "--sensors", "{bad}.json"], "sensor config not found"),
+        (["--scenario", "level", "--sensors", "{bad}.json"], "no such file"),
         (["--scenario", "level", "--date", "yesterday"], "date 'yesterday'"),
         (["--scenario", "level", "--duration-s", "-5"], "duration must be > 0"),
         (["--scenario", "level", "--lat-deg", "-91"], "latitude -91.0 deg outside"),

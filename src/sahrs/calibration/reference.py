@@ -82,8 +82,8 @@ def ins_attitude(ins, n: int):
     """
     if ins is None:
         raise CalibrationError(
-            "the record has no INS attitude (ins_roll/ins_pitch/ins_heading columns): "
-            "in-flight calibration needs it"
+            "the record has no INS attitude (columns ins_roll_deg, ins_pitch_deg, ins_heading_deg): "
+            "the calibration needs the reference attitude (in flight: the INS; on a swing: the surveyed headings)"
         )
     roll = np.asarray(ins.roll, float)
     pitch = np.asarray(ins.pitch, float)

@@ -434,7 +434,7 @@ def register(subparsers) -> None:
     p.add_argument("--out", default=None, help="write the estimates CSV here")
     p.add_argument("--record-out", default=None, help="write the converted sahrs flight record CSV here")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
-    p.add_argument("--mag-fit", choices=MAG_FITS, default="sphere",
+    p.add_argument("--mag-fit", choices=MAG_FITS, default=None,
                    help="attitude-free calibration of the raw magnetometer from the log itself (default sphere)")
     p.add_argument("--calibration", default=None, help="use this stored calibration file instead of a fit")
     p.add_argument("--settings", default=None, help="estimator settings file (JSON); defaults otherwise")
@@ -476,6 +476,8 @@ def handler(args) -> int:
         raise InputError(f"--max-pitch-deg must be in (0, 90], got {args.max_pitch_deg}")
     if not (math.isfinite(args.skip_s) and args.skip_s >= 0):
         raise InputError(f"--skip-s must be >= 0, got {args.skip_s}")
+    if args.calibration and args.mag_fit is not None:
+        raise InputError("--mag-fit and --calibration exclude each other: a stored calibration replaces the fit")
     record = read_log(args.log, args.fmt)
     calibration = None
     if args.calibration:
@@ -489,7 +491,7 @@ def handler(args) -> int:
         settings = load_settings(args.settings)
     result = replay(
         record,
-        mag_fit=args.mag_fit,
+        mag_fit=args.mag_fit or "sphere",
         calibration=calibration,
         settings=settings,
         max_pitch_deg=args.max_pitch_deg,

@@ -1,4 +1,4 @@
-"""The 9-state SAHRS EKF (paper §3): rate propagation, five measurements, gating.
+"""The SAHRS EKF (paper §3): rate propagation, five measurements, gating.
 
 Public API::
 
@@ -6,8 +6,10 @@ Public API::
     est = run_batch(record.sensors, calibration, Settings())      # whole record
     e = Estimator(settings, calibration); fe = e.step(t, gyro_b, ...)  # one frame
 
-State layout (paper §3.1): :data:`ATT` (attitude correction, body axes),
-:data:`GYRO_BIAS` (rad/s), :data:`MAG_BIAS` (nT). See ``docs/estimator.md``.
+State layout: the paper's nine (§3.1) :data:`ATT` (attitude correction, body axes),
+:data:`GYRO_BIAS` (rad/s), :data:`MAG_BIAS` (nT), and :data:`AIR_BIAS` (vane biases,
+lateral load-factor bias, roll-numerator scale error; zero prior sigma in the settings
+gives the paper's nine-state filter). See ``docs/estimator.md``.
 """
 
 from sahrs.estimator.driver import (
@@ -19,10 +21,10 @@ from sahrs.estimator.driver import (
     reference_field,
     run_batch,
 )
-from sahrs.estimator.measurements import ATT, GYRO_BIAS, MAG_BIAS, N_STATES
+from sahrs.estimator.measurements import AIR_BIAS, ATT, GYRO_BIAS, MAG_BIAS, N_PAPER_STATES, N_STATES
 from sahrs.estimator.settings import Settings
 
 __all__ = [
     "run_batch", "Estimator", "Estimates", "FrameEstimate", "Status", "MEASUREMENTS", "Settings",
-    "reference_field", "ATT", "GYRO_BIAS", "MAG_BIAS", "N_STATES",
+    "reference_field", "ATT", "GYRO_BIAS", "MAG_BIAS", "AIR_BIAS", "N_STATES", "N_PAPER_STATES",
 ]  # fmt: skip

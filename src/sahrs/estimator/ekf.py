@@ -123,7 +123,8 @@ B_SD2 = 4
 B_ST = 5
 B_IN = 6  # 9 input sums: tas, alpha, beta, hdot, ny, nz, p, q, r
 B_X = 15  # 6 sums of XCUM
-B_SIZE = 21
+B_W2 = 21  # 3 sums of p^2, q^2, r^2 (rate spread: unsteady flight)
+B_SIZE = 24
 S_PRE = S_BLOCK + 2 * B_SIZE  # pre-alignment gyro-bias estimation from the magnetic vector
 PRE_T0 = 0  # window start (NaN: not running)
 PRE_N = 1  # 9: normal matrix sum A^T A (3 x 3)
@@ -195,6 +196,7 @@ P_PREALIGN = _PI["prealign"]
 P_INIT_FALLBACK = _PI["init_fallback"]
 P_AB_SIGMA = _PI["alpha_bias_sigma"]  # then beta, ny, roll scale
 P_AB_TIME = _PI["air_bias_time"]
+P_AIR_LAG = _PI["air_data_lag"]
 assert (_PI["beta_bias_sigma"], _PI["ny_bias_sigma"], _PI["roll_scale_sigma"]) == tuple(P_AB_SIGMA + i for i in (1, 2, 3))
 
 
@@ -1385,6 +1387,9 @@ def _accumulate(S, b, t, d, tas, alpha, beta, hdot, ny, nz, p, q, r):
     S[b + B_IN + 8] += r
     for j in range(6):
         S[b + B_X + j] += S[S_XCUM + j]
+    S[b + B_W2] += p * p
+    S[b + B_W2 + 1] += q * q
+    S[b + B_W2 + 2] += r * r
 
 
 @njit(cache=True)
@@ -1487,7 +1492,17 @@ def _finish_block(blk, S, b, C, t, prm, x, P, y1, H1, R1, nis, k, aligned, drate
     infl = prm[P_AIR_TIME] / prm[P_BLOCK]
     if infl < 1.0:
         infl = 1.0
-    R1[0, 0] = prm[P_SPREAD_GAIN] * var_d / nb + (spec + floor * floor) * infl
+    # unsteady flight: sensor lags and the neglected derivatives (dV/dt, d alpha/dt) make
+    # errors that grow with the change of the rates inside the block, correlated like the
+    # systematic errors: (air_data_lag_s * rate spread)^2
+    var_w = 0.0
+    for j in range(3):
+        mw = S[b + B_IN + 6 + j] / nb
+        vw = S[b + B_W2 + j] / nb - mw * mw
+        if vw > 0.0:
+            var_w += vw
+    lag_var = prm[P_AIR_LAG] ** 2 * var_w
+    R1[0, 0] = prm[P_SPREAD_GAIN] * var_d / nb + (spec + floor * floor + lag_var) * infl
     gate = prm[P_CHI2_ANGLE] if aligned else np.inf
     g = G_PITCH if blk == 0 else G_ROLL
     return _gated_update(x, P, y1, H1, R1, gate, t, S, g, prm, nis, k, PHt, Sm, L, K, wv, 1.0)

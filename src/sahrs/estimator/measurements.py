@@ -1,12 +1,16 @@
 """The five measurements of the SAHRS EKF (paper §3.2) and their analytic Jacobians.
 
-Error state (paper §3.1), 9 elements, layout :data:`ATT`, :data:`GYRO_BIAS`,
-:data:`MAG_BIAS`:
+Error state: the paper's nine (§3.1) and four air-data error states, layout :data:`ATT`,
+:data:`GYRO_BIAS`, :data:`MAG_BIAS`, :data:`AIR_BIAS` (:data:`N_STATES` = 13):
 
 * ``x[ATT]``: small attitude correction in body axes, applied as the paper's matrix
   ``C_bn <- C_bn (I - [x]x)`` (:func:`sahrs.rotation.small_rotation_paper`);
 * ``x[GYRO_BIAS]``: gyro-bias correction (rad/s), ``b <- b + x``;
-* ``x[MAG_BIAS]``: residual magnetic-bias correction (nT), ``m <- m + x``.
+* ``x[MAG_BIAS]``: residual magnetic-bias correction (nT), ``m <- m + x``;
+* ``x[AIR_BIAS]``: alpha and beta vane biases (rad), lateral load-factor bias (g),
+  relative error of the load-factor roll's numerator (see
+  :func:`air_data_sensitivities`). With zero prior sigma (settings) they stay at zero
+  and the filter is the paper's nine-state one.
 
 Every measurement is written as ``0 = g(true state, data) + noise`` or ``z = h(state)``
 and linearized about the current estimate, ``H = dg/dx`` at ``x = 0``. The derivations

@@ -70,7 +70,8 @@ class Settings:
         Detector white noise per sample and axis.
     field_error_nT : float
         1-sigma error of the reference field per NED axis (IGRF commission error and
-        crustal anomaly): a slowly varying error, not white.
+        crustal anomaly: the default bench's 150 nT rms anomaly is its vertical component;
+        the horizontal ones, which set the heading, are 30-140 nT): slowly varying.
     field_error_time_s : float
         Correlation time of ``field_error_nT``; the per-sample variance is inflated by
         ``field_error_time_s / dt`` so that the information gained over that time equals
@@ -98,8 +99,10 @@ class Settings:
         times its variance over the number of samples) plus the sensor-specification
         floor below.
     block_min_fraction : float
-        A block is used only if at least this fraction of its frames held a valid sample
-        meeting the conditions.
+        A block is used only if at least this fraction of the samples it could have held
+        were valid and met the conditions; "could have held" counts against the air-data
+        sensor's own rate (measured from the intervals between its samples), not the
+        frames: 10 Hz air data at 30 Hz frames fill a block.
     block_spread_gain : float
         Inflation of the spread term for serial correlation inside the block (gusts).
     alpha_sigma_deg, beta_sigma_deg : float
@@ -111,10 +114,15 @@ class Settings:
     load_factor_sigma_g : float
         Systematic error (bias) of each load-factor axis.
     air_data_error_time_s : float
-        Correlation time of the systematic sensor errors above (vane and airspeed biases
-        drawn per flight, wind): the block variance from them is inflated by
-        ``air_data_error_time_s / block_s`` so that repeated blocks do not average a
-        bias away (the filter stays consistent; the magnetic vector then carries pitch).
+        Correlation time of the systematic sensor errors above that the air-data error
+        states do not model (airspeed, altitude rate, wind, flight-condition dependence):
+        the block variance from them is inflated by ``air_data_error_time_s / block_s``
+        so that repeated blocks do not average them away.
+    air_data_lag_s : float
+        Unsteady flight: sensor lags and the neglected derivatives of the roll
+        assumptions make errors that grow with the change of the body rates inside a
+        block; its noise gets ``(air_data_lag_s * rate spread)^2`` (inflated like the
+        systematic part). Zero in steady turns and level flight.
     pitch_floor_deg, roll_floor_deg : float
         Further model-error floors (wind, approximations) added to the block noise.
     baro_rate_time_s : float
@@ -181,6 +189,24 @@ class Settings:
         rotation of the magnetic vector in body axes (``db/dt = -(omega_m - b_g) x b``,
         least squares with the bias prior): the two components across the field are
         observable, which cuts the error of the first load-factor roll. 0 disables it.
+
+    Air-data error states (beyond the paper's nine; 0 sigma removes a state)
+    -----------------------------------------------------------------------
+    alpha_bias_sigma_deg, beta_bias_sigma_deg : float
+        Prior 1-sigma of the vane biases, estimated as states ``AIR_BIAS[0:2]`` (the
+        sensor specification). They enter the air-data pitch (~cos/sin of the roll) and
+        the load-factor roll; the magnetic vector makes them observable whenever the
+        heading changes (it fixes the tilt about the horizontal axis across the field).
+    ny_bias_sigma_g : float
+        Prior 1-sigma of the lateral load-factor bias (state ``AIR_BIAS[2]``): the
+        dominant error of the load-factor roll in level flight (1 mg ~ 0.06 deg).
+    roll_scale_sigma : float
+        Prior 1-sigma of the relative error of the load-factor roll's numerator
+        ``g ny + r u - p w`` against its denominator (yaw-rate scale factor, airspeed
+        bias; state ``AIR_BIAS[3]``): its effect ~sin(phi) cos(phi) is odd in the bank.
+    air_bias_time_s : float
+        The air-data error states are random walks whose variance grows by their prior
+        over this time (slow changes of the errors with the flight condition).
     """
 
     gyro_sampling: str = "average"
@@ -211,7 +237,7 @@ class Settings:
     tas_sigma_m_s: float = 1.5
     hdot_sigma_m_s: float = 0.3
     load_factor_sigma_g: float = 0.0075
-    air_data_error_time_s: float = 5.0
+    air_data_error_time_s: float = 7.0
     pitch_floor_deg: float = 0.15
     roll_floor_deg: float = 0.2
     baro_rate_time_s: float = 1.0
@@ -244,6 +270,7 @@ class Settings:
     ny_bias_sigma_g: float = 0.0075
     roll_scale_sigma: float = 0.015
     air_bias_time_s: float = 3000.0
+    air_data_lag_s: float = 0.1
 
     def __post_init__(self):
         if self.gyro_sampling not in GYRO_SAMPLING:
@@ -324,6 +351,7 @@ class Settings:
             "ny_bias_sigma": self.ny_bias_sigma_g,
             "roll_scale_sigma": self.roll_scale_sigma,
             "air_bias_time": self.air_bias_time_s,
+            "air_data_lag": self.air_data_lag_s,
         }
         assert tuple(v) == PARAM_NAMES
         return np.array([float(v[k]) for k in PARAM_NAMES])
@@ -341,7 +369,7 @@ PARAM_NAMES = (
     "vertical_pitch", "pitch_meas_max", "pitch_rate_max", "smooth_time",
     "chi2_mag", "chi2_angle", "reopen_after",
     "init_tilt_sigma", "init_heading_sigma", "init_rate_max", "init_iterations", "prealign", "init_fallback",
-    "alpha_bias_sigma", "beta_bias_sigma", "ny_bias_sigma", "roll_scale_sigma", "air_bias_time",
+    "alpha_bias_sigma", "beta_bias_sigma", "ny_bias_sigma", "roll_scale_sigma", "air_bias_time", "air_data_lag",
 )  # fmt: skip
 """Order of :meth:`Settings.to_params`; the kernel's P_* indices follow it (tested)."""
 

@@ -276,6 +276,11 @@ def run_campaign(
         if bar is not None:
             bar.close()
     ordered = tuple(outcomes[s] for s in seeds)
+    errors = {o.error for o in ordered}
+    if len(errors) == 1 and None not in errors:
+        kind, _, message = errors.pop().partition(": ")
+        if kind in ("InputError", "OutOfRangeError"):  # the same user error in every run: the arguments
+            raise InputError(f"every run failed: {message}")
     return CampaignResult(scenario, ordered, duration_s, time.perf_counter() - t0, tuple(notes))
 
 

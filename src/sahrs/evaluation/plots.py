@@ -163,16 +163,25 @@ def error_figure(series):
     return fig
 
 
-def bias_figure(time_s, gyro_bias_b, mag_bias_b_nT, *, true_gyro_bias_b=None):
-    """Gyro-bias (deg/s) and residual magnetic-bias (nT) estimates over time."""
+def bias_figure(time_s, gyro_bias_b, mag_bias_b_nT, *, true_gyro_bias_b=None, true_time_s=None):
+    """Gyro-bias (deg/s) and residual magnetic-bias (nT) estimates over time.
+
+    ``true_gyro_bias_b`` (M, 3) is on ``true_time_s`` (M,) (the reference record's
+    times; default ``time_s``, when the estimates have one row per record row).
+    """
     fig, axes = _figure(2, height=2.4)
     s = _stride(len(time_s))
     t = np.asarray(time_s)[s]
+    if true_gyro_bias_b is not None:
+        t_true = np.asarray(time_s if true_time_s is None else true_time_s)
+        s_true = _stride(len(t_true))
+        t_true = t_true[s_true]
     colors = ("#1f77b4", "#2ca02c", "#d62728")
     for k, (c, name) in enumerate(zip(colors, "xyz")):
         axes[0].plot(t, np.asarray(gyro_bias_b)[s, k] * _DEG, color=c, lw=1.0, label=f"{name} estimate")
         if true_gyro_bias_b is not None:
-            axes[0].plot(t, np.asarray(true_gyro_bias_b)[s, k] * _DEG, color=c, lw=1.0, ls="--", label=f"{name} true")
+            axes[0].plot(t_true, np.asarray(true_gyro_bias_b)[s_true, k] * _DEG, color=c, lw=1.0, ls="--",
+                         label=f"{name} true")
         axes[1].plot(t, np.asarray(mag_bias_b_nT)[s, k], color=c, lw=1.0, label=name)
     axes[0].set_ylabel("gyro bias (deg/s)")
     axes[0].set_title("Gyro-bias estimates (states x4-x6)" + (", truth dashed" if true_gyro_bias_b is not None else ""), loc="left", fontsize=10)

@@ -217,7 +217,8 @@ def flight_sections(est, record, result, *, label: str = "", key: str = "flight"
         sections.append(
             Section(
                 f"{prefix}bias estimates",
-                _img(plots.bias_figure(est.time_s, gb, mb, true_gyro_bias_b=true_gb), "bias estimates"),
+                _img(plots.bias_figure(est.time_s, gb, mb, true_gyro_bias_b=true_gb,
+                                       true_time_s=record.sensors.time_s), "bias estimates"),
                 f"{key}-biases",
             )
         )

@@ -49,6 +49,16 @@ def _check_folder(directory: Path) -> None:
         raise _error(f"cannot write in the output folder {directory} (permission denied)")
 
 
+def _probe_folder(directory: Path) -> None:
+    """Create and remove a temporary file: the only sure test (read-only mounts, /proc, root)."""
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".sahrs-probe.", suffix=".tmp", dir=directory)
+    except OSError as exc:
+        raise _error(f"cannot write in the output folder {directory} ({exc.strerror})") from None
+    os.close(fd)
+    os.unlink(tmp)
+
+
 def _same_file(a: Path, b: Path) -> bool:
     try:
         return a.resolve() == b.resolve() or (a.exists() and b.exists() and os.path.samefile(a, b))
@@ -83,6 +93,7 @@ def check_output(path, *, inputs=(), option: str = "--out") -> Path:
     _check_folder(_parent(path))
     if path.is_dir():
         raise _error(f"{option} {path} is a folder; give a file name")
+    _probe_folder(_parent(path))
     for src in inputs:
         if src is not None and _same_file(path, Path(src)):
             raise _error(f"{option} {path} is also an input of this command; writing it would destroy it")
@@ -101,6 +112,7 @@ def check_output_dir(path, *, inputs=(), option: str = "--out") -> Path:
     """
     path = Path(path)
     _check_folder(_parent(path))
+    _probe_folder(_parent(path))
     if path.exists() and not path.is_dir():
         raise _error(f"{option} {path} is an existing file, not a folder; give a folder name")
     if path.is_dir() and not _is_sahrs_dir(path):

@@ -178,24 +178,10 @@ def load_calibration(path, settings: CalibrationSettings | None = None) -> Calib
         It is not valid JSON, not a sahrs calibration, or its values are corrupt or
         implausible (see :func:`calibration_from_dict`).
     """
-    path = Path(path)
+    from sahrs.io.jsonconfig import read_json
+
     label = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"calibration file not found: {label}") from None
-    except IsADirectoryError:
-        raise InputError(f"cannot read calibration file {label} (it is a folder)") from None
-    except OSError as exc:
-        raise InputError(f"cannot read calibration file {label} ({exc.strerror or exc})") from None
-    except UnicodeDecodeError:
-        raise InputError(f"cannot read calibration file {label} (not UTF-8 text)") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise CalibrationError(
-            f"calibration file {label}: corrupt JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})"
-        ) from None
+    doc = read_json(path, "calibration file", invalid=CalibrationError)
     return calibration_from_dict(doc, label, settings)
 
 

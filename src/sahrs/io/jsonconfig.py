@@ -42,30 +42,36 @@ MAX_LISTED_KEYS = 16
 """Classes with more fields than this get "did you mean ..." instead of the list of keys."""
 
 
-def read_json(path, what: str):
+def read_json(path, what: str, *, invalid: type = InputError):
     """Parse the JSON file ``path``; ``what`` names it in messages (``"sensor config"``).
+
+    Parameters
+    ----------
+    path : str or Path
+    what : str
+    invalid : type
+        The :class:`sahrs.errors.SahrsError` subclass raised when the text is not valid
+        JSON (e.g. :class:`sahrs.errors.CalibrationError` for a corrupt calibration file).
 
     Raises
     ------
     sahrs.errors.InputError
-        ``<what> not found: <path>``, ``cannot read <what> <path> (<reason>)`` (a folder,
-        no permission, not UTF-8) or ``<what> <path>: not valid JSON (line N, column M: <reason>)``.
+        ``<what> <path>: no such file``, ``... is a folder, not a file``, ``... cannot read
+        (<reason>)`` (:func:`sahrs.io.inputs.read_input`) or ``... not UTF-8 text``.
+    invalid
+        ``<what> <path>: not valid JSON (line N, column M: <reason>)``.
     """
+    from sahrs.io.inputs import read_input
+
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{what} not found: {path}") from None
-    except IsADirectoryError:
-        raise InputError(f"cannot read {what} {path} (it is a folder)") from None
-    except OSError as exc:
-        raise InputError(f"cannot read {what} {path} ({exc.strerror or exc})") from None
+        text = read_input(path, what).decode("utf-8")
     except UnicodeDecodeError:
-        raise InputError(f"cannot read {what} {path} (not UTF-8 text)") from None
+        raise InputError(f"{what} {path}: not UTF-8 text") from None
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
-        raise InputError(f"{what} {path}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
+        raise invalid(f"{what} {path}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
 
 
 def _unknown_key(source: str, key: str, prefix: str, names: list[str]) -> InputError:

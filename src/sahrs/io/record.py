@@ -53,6 +53,8 @@ def _triple(prefix, suffix, unit, meaning, group, lo, hi, decimals):
 
 GYRO_MAX_DEG_S = 1000.0
 MAG_MAX_NT = 200_000.0
+GYRO_CHECK_MIN_RATE_DEG_S = 5.0
+GYRO_CHECK_MIN_SAMPLES = 30
 MAG_MIN_MEDIAN_NT = 1_000.0
 """Median detector strength below which the readings cannot be nT (the Earth's field is >= 22,000 nT)."""
 N_MAX_G = 15.0
@@ -154,6 +156,36 @@ def _check_mag_unit(label: str, mag: np.ndarray) -> None:
         raise InputError(
             f"{label}: columns mag_x_nT, mag_y_nT, mag_z_nT: median field strength {median:.3g} nT is far "
             f"below the Earth's (22,000-67,000 nT): are they in {unit}? sahrs reads nT"
+        )
+
+
+def _check_gyro_unit(label: str, t: np.ndarray, gyro_b: np.ndarray, att: np.ndarray, valid: np.ndarray) -> None:
+    """Gyros in rad/s in the deg/s columns: 1/57 of the rotation rate the INS attitude shows.
+
+    Decided only where the INS attitude turns faster than :data:`GYRO_CHECK_MIN_RATE_DEG_S`
+    for at least :data:`GYRO_CHECK_MIN_SAMPLES` samples (a level flight cannot tell).
+    """
+    ok = valid & (np.abs(att[:, 1]) < np.radians(70.0))  # Euler rates ill-defined near vertical
+    if np.count_nonzero(ok) < GYRO_CHECK_MIN_SAMPLES:
+        return
+    tt = t[ok]
+    roll, pitch, heading = (np.unwrap(att[ok, k]) for k in range(3))
+    d_roll, d_pitch, d_heading = (np.gradient(a, tt) for a in (roll, pitch, heading))
+    sr, cr, sp, cp = np.sin(roll), np.cos(roll), np.sin(pitch), np.cos(pitch)
+    omega = np.column_stack([  # body rates from the ZYX Euler-angle rates
+        d_roll - d_heading * sp,
+        d_pitch * cr + d_heading * sr * cp,
+        -d_pitch * sr + d_heading * cr * cp,
+    ])
+    ins_rate = np.linalg.norm(omega, axis=1)
+    turning = ins_rate > np.radians(GYRO_CHECK_MIN_RATE_DEG_S)
+    if np.count_nonzero(turning) < GYRO_CHECK_MIN_SAMPLES:
+        return
+    ratio = float(np.median(np.linalg.norm(gyro_b[ok][turning], axis=1) / ins_rate[turning]))
+    if ratio < 0.15:
+        raise InputError(
+            f"{label}: columns gyro_*_deg_s: the rates are {ratio:.3f} times the rotation rate of the INS "
+            f"attitude (1/57 = {_DEG:.4f} would be rad/s): are they in rad/s? sahrs reads deg/s"
         )
 
 
@@ -344,6 +376,7 @@ def read_record(path, date=None) -> FlightRecord:
         valid = (valid_col == 1) & np.isfinite(ins_att).all(axis=1)
         att = ins_att * _DEG
         ins = InsData(roll=att[:, 0], pitch=att[:, 1], heading=att[:, 2], valid=valid)
+        _check_gyro_unit(label, t, gyro_deg * _DEG, att, valid)
     elif "ins_valid" in table:
         raise InputError(f"{label}: column 'ins_valid' without 'ins_roll_deg', 'ins_pitch_deg', 'ins_heading_deg'")
 

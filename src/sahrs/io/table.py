@@ -584,16 +584,11 @@ def read_table(
         non-numeric cell, ragged row, unterminated quote; the message names the file,
         the line and the column.
     """
+    from sahrs.io.inputs import read_input
+
     path = Path(path)
     label = f"{name} {path}"
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise InputError(f"{label}: no such file") from None
-    except IsADirectoryError:
-        raise InputError(f"{label}: is a folder, not a file") from None
-    except OSError as exc:
-        raise InputError(f"{label}: cannot read ({exc.strerror})") from None
+    raw = read_input(path, name)
     offset = 3 if raw.startswith(b"\xef\xbb\xbf") else 0
     # Header: first line that is neither blank nor a comment.
     pos, line = offset, 1

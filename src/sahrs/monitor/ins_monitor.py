@@ -168,8 +168,9 @@ class InsMonitorSettings:
         ``max_nis_per_dof``, makes the SAHRS suspect.
     nis_baseline_s, nis_ratio, nis_floor_per_dof : float
         Also suspect: a group whose mean normalized innovation per degree of freedom
-        over ``health_window_s`` exceeds both ``nis_floor_per_dof`` and ``nis_ratio``
-        times its own mean over the last ``nis_baseline_s`` (a sensor going bad slowly
+        over ``health_window_s`` exceeds both ``nis_floor_per_dof`` and ``nis_ratio *
+        (1 + 3 sqrt(2 / n))`` times its own mean over the last ``nis_baseline_s`` (n:
+        the group's samples in the window) (a sensor going bad slowly
         enough to pass the chi-square gate: a drifting pitot, a magnetic disturbance).
     suspect_memory_s : float
         A disagreement is blamed on the SAHRS when the SAHRS was suspect at any time
@@ -219,7 +220,7 @@ class InsMonitorSettings:
     min_formed: int = 5
     nis_baseline_s: float = 300.0
     nis_ratio: float = 5.0
-    nis_floor_per_dof: float = 0.3
+    nis_floor_per_dof: float = 0.5
     suspect_memory_s: float = 60.0
     clear_s: float = 10.0
     agree_fraction: float = 0.75
@@ -498,14 +499,20 @@ def _sahrs_health(est, t, s: InsMonitorSettings):
         # per group: short-window mean, and its baseline over a long window
         nn = cs_n[k + 1] - cs_n[start]
         short = np.where(nn >= s.min_formed, (cs_v[k + 1] - cs_v[start]) / np.maximum(nn, 1), 0.0)
+        # baseline over (t - nis_baseline_s, t - 3 health windows]: a fault that has been
+        # building up for a while must not raise its own reference
         start_b = _window_start(t, s.nis_baseline_s)
-        nb = cs_n[k + 1] - cs_n[start_b]
-        base = np.where(nb >= s.min_formed, (cs_v[k + 1] - cs_v[start_b]) / np.maximum(nb, 1), np.inf)
+        end_b = np.maximum(_window_start(t, 3.0 * s.health_window_s), start_b)
+        nb = cs_n[end_b] - cs_n[start_b]
+        base = np.where(nb >= s.min_formed, (cs_v[end_b] - cs_v[start_b]) / np.maximum(nb, 1), np.inf)
         # absolute: inconsistent whatever the estimator's scale; relative: a group
         # whose innovations grew far beyond their own recent level (a sensor going
         # bad slowly enough to pass the chi-square gate)
         suspect |= np.any(short > s.max_nis_per_dof, axis=1)
-        suspect |= np.any((short > s.nis_floor_per_dof) & (short > s.nis_ratio * base), axis=1)
+        # the mean of n chi-square samples scatters by ~sqrt(2/n) of itself: a group with
+        # few samples in the window (block-averaged pitch/roll) needs a larger ratio
+        ratio = s.nis_ratio * (1.0 + 3.0 * np.sqrt(2.0 / np.maximum(nn, 1)))
+        suspect |= np.any((short > s.nis_floor_per_dof) & (short > ratio * base), axis=1)
     return suspect
 
 
@@ -706,15 +713,17 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None, omega_b=No
     lvl = any_level & ~jump_alarm & ~freeze_alarm
     reason[lvl] = np.where(blame[lvl] != 0, blame_reason[lvl], Reason.DRIFT)
     distrust[lvl] = np.where(blame[lvl] != 0, Distrust.SAHRS, Distrust.INS)
-    # a jump: checked against the gyros, it is the INS's; without gyros, against the
-    # SAHRS, it is the INS's unless the SAHRS is suspect
+    # a jump: checked against the gyros and the SAHRS, it is the INS's; without gyros,
+    # against the SAHRS only, it is the INS's unless the SAHRS is suspect
     jmp = jump_alarm & ~freeze_alarm
     if dC_gyro is None:
         reason[jmp] = np.where(suspect_sahrs[jmp], Reason.SAHRS_REJECTING, Reason.JUMP)
         distrust[jmp] = np.where(suspect_sahrs[jmp], Distrust.SAHRS, Distrust.INS)
     else:
         # a SAHRS already blamed for a disagreement is not trusted to judge a jump
-        blamed = (blame == 1) | (blame == 2)  # a jump before the first agreement still counts
+        # a jump is judged against the gyros: only a SAHRS that has just corrected itself
+        # away from them (its gyro-bias estimate then suspect) is not trusted to judge it
+        blamed = blame == 2
         reason[jmp] = np.where(blamed[jmp], blame_reason[jmp], Reason.JUMP)
         distrust[jmp] = np.where(blamed[jmp], Distrust.SAHRS, Distrust.INS)
     # a frozen INS output is the INS's fault whatever the SAHRS's health
