@@ -54,20 +54,15 @@ def main(argv=None):
     lat, lon = np.radians(lat_deg), np.radians(lon_deg)
 
     print(f"IGRF-14 benchmark: {n} points at {date:%Y-%m-%d} (decimal year {year:.4f}), "
-          f"numba {numba.__version__}, {numba.config.NUMBA_NUM_THREADS} threads")
+          f"numba {numba.__version__}, {numba.config.NUMBA_NUM_THREADS} threads, "
+          f"load average {os.getloadavg()[0]:.1f} (figures drop when other jobs share the cores)")
 
     # --- batch -------------------------------------------------------------------
     igrf.field_ned(lat, lon, alt_m, year)  # warm-up (loads the cached kernels)
-    cpu0 = time.process_time()
     best, med = _best_and_median(lambda: igrf.field_ned(lat, lon, alt_m, year), args.repeat)
-    cpu = time.process_time() - cpu0
     sahrs_batch = n / best
     print(f"batch  sahrs.igrf.field_ned : {sahrs_batch / 1e6:7.2f} M points/s best, "
           f"{n / med / 1e6:.2f} median (target >= 2.5)")
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    print(f"       CPU time: {n * args.repeat / cpu / 1e6:.2f} M points per CPU-second; "
-          f"x {cores} cores = {cores * n * args.repeat / cpu / 1e6:.2f} M points/s if all were free (upper bound) "
-          f"(load average now {os.getloadavg()[0]:.1f})")
 
     try:
         import ppigrf

@@ -524,3 +524,30 @@ def test_report_on_a_reference_with_other_frames(good, tmp_path, capsys):
     code = main(["report", str(good / "est.csv"), "--reference", str(ref), "--skip", "0", "--out", str(tmp_path / "r")])
     assert code == 0, capsys.readouterr().err
     assert (tmp_path / "r" / "index.html").is_file()
+
+
+@pytest.fixture(scope="module")
+def maneuvering(tmp_path_factory):
+    """A 30 s rolling flight (rotation the INS sees) as a file, and the same with gyros in rad/s."""
+    from conftest import simulated_flight
+
+    from sahrs.io.record import write_record
+
+    d = tmp_path_factory.mktemp("roll")
+    write_record(d / "roll.csv", simulated_flight("roll", 1, duration_s=30.0))
+    _scale(d / "roll.csv", d / "roll-rad-s.csv", ("gyro_x_deg_s", "gyro_y_deg_s", "gyro_z_deg_s"), 3.141592653589793 / 180)
+    return d
+
+
+@pytest.mark.parametrize("command", ["run", "calibrate", "compare", "monitor"])
+def test_gyro_in_rad_s_is_detected_when_the_ins_shows_rotation(maneuvering, tmp_path, capsys, command):
+    flight = maneuvering / "roll-rad-s.csv"
+    argv = _record_commands(flight, tmp_path)[command]
+    user_error(argv, capsys, tmp_path, maneuvering, expect=("columns gyro_*_deg_s", "are they in rad/s?"))
+
+
+def test_gyro_in_deg_s_passes_the_unit_check(maneuvering):
+    from sahrs.io.record import read_record
+
+    rec = read_record(maneuvering / "roll.csv")  # the same flight in the right unit: no complaint
+    assert len(rec) > 800

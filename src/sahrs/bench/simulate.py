@@ -81,6 +81,7 @@ def simulate(
     lon_deg: float = 15.6,
     date="2026-06-01",
     sensors: SensorConfig | str = "default",
+    faults=None,
     progress=False,
 ) -> FlightRecord:
     """Fly a scenario and simulate its sensors: a complete flight record.
@@ -101,6 +102,10 @@ def simulate(
     sensors : SensorConfig or str
         A preset (``default``, ``uncalibrated``, ``triplex``, ``ideal``), a JSON file, or a
         configuration.
+    faults : sequence of sahrs.bench.faults.Fault (or their dicts), optional
+        Faults to inject after the sensor simulation (INS, gyro channels, magnetic
+        detector, air data; docs/monitor.md). Their labels per frame go to
+        ``meta["fault"]`` and the ``fault`` column of the written record.
     progress : bool or callable
         Progress bar for the JSBSim flight (``True``: tqdm when installed).
 
@@ -118,6 +123,10 @@ def simulate(
     _check_scenario(scenario)
     _check_seed(seed)
     config = load_sensor_config(sensors)  # fail fast, before a long flight
+    if faults is not None:
+        from sahrs.bench.faults import faults_from_json
+
+        faults = tuple(faults_from_json([f if isinstance(f, dict) else f.to_dict() for f in faults]))
     from sahrs.igrf import VALID_SPAN, decimal_year_from_date
 
     try:
@@ -131,4 +140,8 @@ def simulate(
     traj = fly(scenario, seed, duration_s=duration_s, lat_deg=lat_deg, lon_deg=lon_deg, progress=progress)
     record = simulate_sensors(traj, config, seed, date=date)
     record.meta["scenario"] = scenario
+    if faults:
+        from sahrs.bench.faults import apply_faults
+
+        record = apply_faults(record, faults, seed)
     return record

@@ -35,6 +35,11 @@ def register(subparsers) -> None:
         default="default",
         help="sensor preset (default, uncalibrated, triplex, ideal) or a JSON file (docs/flight-record.md)",
     )
+    p.add_argument(
+        "--faults",
+        metavar="FILE",
+        help="fault configuration JSON to inject (INS, gyro channels, detector, air data; docs/monitor.md)",
+    )
     p.add_argument("--no-meta", action="store_true", help="do not write <name>.meta.json")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     p.set_defaults(func=handler)
@@ -84,6 +89,12 @@ def handler(args) -> int:
     if not args.no_meta:
         check_output(meta_path(out), inputs=(sensors_file,), option="--out's metadata file")
     config = load_sensor_config(args.sensors)
+    faults = None
+    if args.faults:
+        from sahrs.bench.faults import load_faults
+
+        check_output(args.out, inputs=(args.faults,))
+        faults = load_faults(args.faults)  # fail fast, before a long flight
     progress = (not args.quiet) and sys.stderr.isatty()
     record = simulate(
         args.scenario,
@@ -93,6 +104,7 @@ def handler(args) -> int:
         lon_deg=args.lon_deg,
         date=args.date,
         sensors=config,
+        faults=faults,
         progress=progress,
     )
     meta_text = json.dumps(record.meta, indent=1, default=_json_default) + "\n"

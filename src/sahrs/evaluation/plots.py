@@ -19,6 +19,8 @@ __all__ = [
     "error_figure",
     "bias_figure",
     "status_figure",
+    "label_spans",
+    "monitor_figure",
     "status_bins",
     "comparison_figure",
     "STATUS_NAMES",
@@ -221,11 +223,40 @@ def status_bins(status, n_bins: int):
     return out
 
 
-def status_figure(time_s, status, nis=None, groups=("mag", "pitch", "roll")):
+def label_spans(time_s, labels) -> list:
+    """Spans ``(t_start, t_end, label)`` of equal non-empty labels in a per-frame label array.
+
+    Used for injected faults (``meta["fault"]``) and alarm states on timelines.
+    """
+    t = np.asarray(time_s, dtype=float)
+    lab = np.asarray(["" if v is None else str(v) for v in labels], dtype=object)
+    spans = []
+    if lab.size == 0:
+        return spans
+    change = np.flatnonzero(lab[1:] != lab[:-1]) + 1
+    starts = np.r_[0, change]
+    ends = np.r_[change, lab.size]
+    for a, b in zip(starts, ends):
+        if lab[a]:
+            spans.append((float(t[a]), float(t[b - 1]), str(lab[a])))
+    return spans
+
+
+def _mark_events(axes, fault_spans, alarm_times):
+    """Shade fault spans and draw alarm instants on every axis of a timeline."""
+    for ax in axes:
+        for k, (t0, t1, _) in enumerate(fault_spans):
+            ax.axvspan(t0, t1, color="#d62728", alpha=0.12, lw=0, label="injected fault" if k == 0 else None)
+        for k, ta in enumerate(alarm_times):
+            ax.axvline(ta, color="#9467bd", lw=1.0, ls="--", label="monitor alarm" if k == 0 else None)
+
+
+def status_figure(time_s, status, nis=None, groups=("mag", "pitch", "roll"), *, fault_spans=(), alarm_times=()):
     """Timeline of which measurement was used or why not, and the normalized innovations.
 
     Each column of the strip is one time bin showing its most frequent status other than
-    *no sample* (a measurement slower than the frame is not "missing").
+    *no sample* (a measurement slower than the frame is not "missing"). ``fault_spans``
+    (from :func:`label_spans`) are shaded and ``alarm_times`` (s) drawn as dashed lines.
     """
     from matplotlib.colors import BoundaryNorm, ListedColormap
     from matplotlib.patches import Patch
@@ -274,6 +305,35 @@ def status_figure(time_s, status, nis=None, groups=("mag", "pitch", "roll")):
             ax2.legend(loc="upper right", fontsize=7, ncol=3, markerscale=6)
     else:
         ax.set_xlabel("time (s)")
+    if len(fault_spans) or len(alarm_times):
+        _mark_events(axes, fault_spans, alarm_times)
+        axes[-1].legend(loc="upper left", fontsize=7, ncol=2) if nis is None else None
+    return fig
+
+
+def monitor_figure(res, *, fault_spans=()):
+    """INS-minus-SAHRS differences against the monitor's thresholds, with alarms and faults.
+
+    ``res`` is a :class:`sahrs.monitor.ins_monitor.InsMonitorResult`; spans where the INS
+    is declared failed (display reverted to the SAHRS) are shaded grey.
+    """
+    fig, axes = _figure(3, height=1.6)
+    t = np.asarray(res.time_s, dtype=float)
+    sl = _stride(t.size)
+    for ax, name in zip(axes, ("roll", "pitch", "heading")):
+        d = np.degrees(np.abs(np.asarray(getattr(res, f"diff_{name}"), dtype=float)))
+        thr = np.degrees(np.asarray(getattr(res, f"threshold_{name}"), dtype=float))
+        ax.plot(t[sl], d[sl], lw=0.8, color="#1f77b4", label=f"|INS - SAHRS| {name}")
+        ax.plot(t[sl], thr[sl], lw=0.8, color="#ff7f0e", label="threshold")
+        ax.set_ylabel("deg")
+        ax.grid(alpha=0.3)
+        for t0, t1, _ in label_spans(t, np.where(np.asarray(res.ins_failed, bool), "failed", "")):
+            ax.axvspan(t0, t1, color="0.5", alpha=0.2, lw=0)
+        ax.legend(loc="upper right", fontsize=7, ncol=2)
+    _mark_events(axes, fault_spans, [e.time_s for e in res.events])
+    axes[0].set_title("INS cross-monitoring: differences, thresholds, alarms (dashed), faults (red), "
+                      "INS failed (grey)", loc="left", fontsize=10)
+    axes[-1].set_xlabel("time (s)")
     return fig
 
 

@@ -242,7 +242,12 @@ def flight_sections(est, record, result, *, label: str = "", key: str = "flight"
         sections.append(
             Section(
                 f"{prefix}measurements used and rejected",
-                _img(plots.status_figure(est.time_s, st, getattr(est, "nis", None), groups), "measurement timeline")
+                _img(
+                    plots.status_figure(
+                        est.time_s, st, getattr(est, "nis", None), groups, fault_spans=_fault_spans(est, record)
+                    ),
+                    "measurement timeline",
+                )
                 + '<p class="note">Each column of the strip is a short time bin coloured by its most frequent status '
                 "other than “no sample” (a sensor slower than the 30 Hz frame is not missing). Below: the normalized "
                 "innovation squared of each update formed. Table: share of frames in each status.</p>"
@@ -356,13 +361,27 @@ def table_section(title: str, columns, rows, *, intro: str = "", key: str = "") 
     return Section(title, html_, key or title.lower().replace(" ", "-"))
 
 
+def _fault_spans(est, record) -> list:
+    """Injected-fault spans of a simulated record (``meta["fault"]``), on the estimates' time base."""
+    from sahrs.evaluation import plots
+
+    labels = (record.meta or {}).get("fault")
+    if labels is None or len(labels) != len(record.sensors.time_s):
+        return []
+    return plots.label_spans(record.sensors.time_s, labels)
+
+
 def monitor_section(est, record, *, key: str = "monitor", label: str = "") -> Section | None:
     """INS cross-monitoring alarms (:func:`sahrs.monitor.ins_monitor.monitor_ins`) and injected faults.
 
     None when the record has no INS attitude (nothing to monitor) and no fault list.
     """
+    from sahrs.evaluation import plots
+
     rows = []
     notes = []
+    figure = ""
+    spans = _fault_spans(est, record)
     if record.ins is not None and len(record.ins.roll) == len(est.time_s):
         try:
             from sahrs.monitor.ins_monitor import monitor_ins
@@ -374,6 +393,7 @@ def monitor_section(est, record, *, key: str = "monitor", label: str = "") -> Se
                 res = monitor_ins(est, record.ins, omega_b=record.sensors.gyro_b)
                 rows = [(f"{e.time_s:.2f}", e.kind, re.sub(r"^t=\s*[-+\d.]+ s\s+", "", e.describe())) for e in res.events]
                 failed = np.asarray(res.ins_failed, dtype=bool)
+                figure = _img(plots.monitor_figure(res, fault_spans=spans), "INS monitor timeline")
                 notes.append(
                     f"{len(rows)} event(s); INS declared failed or invalid during {100.0 * failed.mean():.1f} % of the flight"
                     if rows else "no alarm: the INS and the SAHRS agreed throughout"
@@ -381,14 +401,17 @@ def monitor_section(est, record, *, key: str = "monitor", label: str = "") -> Se
             except Exception as exc:  # noqa: BLE001 - a report section must not sink the report
                 notes.append(f"INS monitor could not run: {type(exc).__name__}: {exc}")
     faults = (record.meta or {}).get("faults") or []
-    if record.ins is None and not faults:
+    if record.ins is None and not faults and not spans:
         return None
-    body = "".join(f"<p class=\"note\">{_e(n)}</p>" for n in notes)
+    body = figure + "".join(f"<p class=\"note\">{_e(n)}</p>" for n in notes)
     if rows:
         body += table_section("", ["time (s)", "event", "description"], rows).body
     if faults:
         body += "<h3>Injected faults (simulation)</h3>" + table_section(
             "", ["fault"], [(json.dumps(f, default=str),) for f in faults]).body
+    elif spans:
+        body += "<h3>Injected faults (simulation)</h3>" + table_section(
+            "", ["start (s)", "end (s)", "fault"], [(f"{a:.2f}", f"{b:.2f}", lab) for a, b, lab in spans]).body
     prefix = f"{label}: " if label else ""
     return Section(f"{prefix}INS monitor alarms and faults", body, key)
 

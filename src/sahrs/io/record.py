@@ -94,6 +94,8 @@ COLUMNS: tuple[Column, ...] = (
     Column("true_pitch_deg", "deg", "true pitch", "truth", -90.0, 90.0, 6),
     Column("true_heading_deg", "deg", "true heading (true north)", "truth", -360.0, 360.0, 6),
     Column("segment", "text", "'calm' or 'hard' (maneuvering class of the instant)", "truth"),
+    Column("fault", "text", "injected faults active at the instant, '+'-joined labels (simulation; empty: none)",
+           "truth"),
     *_triple("true_field_", "_nT", "nT", "true local field (IGRF + crustal anomaly)", "truth",
              -MAG_MAX_NT, MAG_MAX_NT, 2),
     *_triple("true_gyro_bias_", "_deg_s", "deg/s", "true gyro bias (turn-on bias + drift)", "truth",
@@ -104,6 +106,9 @@ GYRO = ("gyro_x_deg_s", "gyro_y_deg_s", "gyro_z_deg_s")
 GYRO_CHANNELS = tuple(f"gyro{k}_{a}_deg_s" for k in (1, 2, 3) for a in "xyz")
 REQUIRED = ("time_s",) + GYRO
 """Required columns (the gyro columns may be replaced by all nine redundant channels)."""
+
+
+_TEXT_COLUMNS = ("segment", "fault")
 
 
 def record_columns() -> tuple[Column, ...]:
@@ -165,6 +170,8 @@ def _check_gyro_unit(label: str, t: np.ndarray, gyro_b: np.ndarray, att: np.ndar
     Decided only where the INS attitude turns faster than :data:`GYRO_CHECK_MIN_RATE_DEG_S`
     for at least :data:`GYRO_CHECK_MIN_SAMPLES` samples (a level flight cannot tell).
     """
+    stride = max(1, t.shape[0] // 20_000)  # a decision, not a measurement: 20k samples are plenty
+    t, gyro_b, att, valid = t[::stride], gyro_b[::stride], att[::stride], valid[::stride]
     ok = valid & (np.abs(att[:, 1]) < np.radians(70.0))  # Euler rates ill-defined near vertical
     if np.count_nonzero(ok) < GYRO_CHECK_MIN_SAMPLES:
         return
@@ -242,7 +249,7 @@ def read_record(path, date=None) -> FlightRecord:
     path = Path(path)
     label = "flight record"
     known = set(_BY_NAME)
-    table = read_table(path, name=label, columns=known, strings=("segment",))
+    table = read_table(path, name=label, columns=known, strings=_TEXT_COLUMNS)
     label = f"{label} {path}"
     if "time_s" not in table:
         raise InputError(f"{label}: missing required column 'time_s'")
@@ -274,7 +281,7 @@ def read_record(path, date=None) -> FlightRecord:
 
     # Range checks on every known numeric column (NaN = no sample, allowed here).
     for col in COLUMNS:
-        if col.name in table and col.name != "segment":
+        if col.name in table and col.name not in _TEXT_COLUMNS:
             _check_range(table, label, col.name, table[col.name], col.lo, col.hi)
     if "ins_valid" in table:
         v = table["ins_valid"]
@@ -405,6 +412,8 @@ def read_record(path, date=None) -> FlightRecord:
         "date_source": date_source,
         "unknown_columns": [c for c in table.header if c not in known],
     }
+    if "fault" in table:  # injected-fault labels (simulation bench), for timelines
+        meta["fault"] = np.array(["" if v is None else str(v) for v in table["fault"]], dtype=object)
     return FlightRecord(sensors=sensors, ins=ins, truth=truth, meta=meta)
 
 
@@ -487,6 +496,9 @@ def write_record(path, record: FlightRecord) -> None:
             b = _deg(tr.gyro_bias_b)
             for a, axis in enumerate("xyz"):
                 cols[f"true_gyro_bias_{axis}_deg_s"] = b[:, a]
+    fault = record.meta.get("fault")
+    if fault is not None and any(fault):
+        cols["fault"] = np.asarray(fault, dtype=object)
     for name, values in cols.items():
         if np.asarray(values).shape[0] != n:
             raise ValueError(f"{name}: {np.asarray(values).shape[0]} rows, expected {n}")
