@@ -116,7 +116,7 @@ def test_monitor_cli_passes_a_fault_column_on(flight_csv, tmp_path, capsys):
     rec = apply_faults(read_record(flight_csv), [Fault("mag_dropout", 120, 10)])
     plain = tmp_path / "plain.csv"
     write_record(plain, rec)
-    cols = dict(read_table(plain, strings=("segment",)))
+    cols = dict(read_table(plain, strings=("segment", "fault")))
     cols["fault"] = rec.meta["fault"]
     faulty = tmp_path / "faulty.csv"
     write_table(faulty, cols)

@@ -142,5 +142,7 @@ def test_monitor_section_lists_ins_alarms():
     ins = InsData(rec.ins.roll + step, rec.ins.pitch, rec.ins.heading, rec.ins.valid)
     sec = monitor_section(est, FlightRecord(rec.sensors, ins=ins))
     assert sec is not None and "INS declared FAILED" in sec.body and "300." in sec.body
-    assert "t=" not in sec.body
+    text = re.sub(r"<img[^>]*>", "", sec.body)  # the timeline figure is base64 data
+    assert "t=" not in text  # event descriptions without their "t= ... s" prefix
+    assert 'alt="INS monitor timeline"' in sec.body
     assert monitor_section(est, FlightRecord(rec.sensors, truth=None)) is None

@@ -106,12 +106,7 @@ def handler(args) -> int:
     from sahrs.monitor import MonitorSettings, run_monitoring
 
     record = read_record(args.flight, date=args.date)
-    fault = record.meta.get("fault")
-    if fault is None and "fault" in record.meta.get("unknown_columns", ()):
-        # a simulated record with injected faults: pass its labels on to the timeline
-        from sahrs.io.table import read_table
-
-        fault = read_table(args.flight, name="flight record", columns={"fault"}, strings=("fault",))["fault"]
+    fault = record.meta.get("fault")  # a simulated record's injected-fault labels, for the timeline
     if args.faults:
         from sahrs.bench.faults import apply_faults, load_faults
 

@@ -282,7 +282,7 @@ def _fold(C, bias, mb, x, S, Ct):
         Ct[i, 1] = c0 * R01 + c1 * R11 + c2 * R21
         Ct[i, 2] = c0 * R02 + c1 * R12 + c2 * R22
     orthonormalize_inplace(Ct)
-    C[:, :] = Ct
+    _copy33(Ct, C)
     for j in range(3):
         bias[j] += x[3 + j]
         mb[j] += x[6 + j]
@@ -292,6 +292,14 @@ def _fold(C, bias, mb, x, S, Ct):
         S[S_XCUM + j] += x[j]
     for j in range(NX):
         x[j] = 0.0
+
+
+@njit(cache=True)
+def _copy33(src, dst):
+    """dst[:, :] = src for 3 x 3 (explicit loops: no broadcasting machinery to compile)."""
+    for i in range(3):
+        for j in range(3):
+            dst[i, j] = src[i, j]
 
 
 @njit(cache=True)
@@ -564,8 +572,9 @@ def _align_about_field(C, b, f, phi_m, theta_m, tas, alpha, beta, hdot, drate, p
     if sn > 1e-12:
         _axis_rotation(ax / sn, ay / sn, az / sn, math.atan2(sn, cs), R)
         _matmul3(R, C, Ct)
-        C[:, :] = Ct
-    C0 = C.copy()
+        _copy33(Ct, C)
+    C0 = np.empty((3, 3))
+    _copy33(C, C0)
     sig_roll2 = prm[P_INIT_TILT] ** 2 + b_sig2[0] * drate[0] ** 2 + b_sig2[1] * drate[1] ** 2 + b_sig2[2] * drate[2] ** 2
     sig_pitch2 = prm[P_ALPHA_SIG] ** 2 + prm[P_PITCH_FLOOR] ** 2 + (0.2 * math.pi / 180.0) ** 2
     sig_vert2 = 0.02**2 + 3.0 * prm[P_NF_SIG] ** 2
@@ -1002,9 +1011,12 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
     o += 3
     Mcal = W[o : o + 9].reshape((3, 3))
     o += 9
-    x[:] = 0.0
-    R3[:, :] = 0.0
-    Mb[:, :] = 0.0
+    for i in range(NX):
+        x[i] = 0.0
+    for i in range(3):
+        for j in range(3):
+            R3[i, j] = 0.0
+            Mb[i, j] = 0.0
     for i in range(3):
         for j in range(3):
             Mcal[i, j] = cal[CAL_M + 3 * i + j]
@@ -1052,7 +1064,7 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
             for _ in range(nsub):
                 rk2_step(C, wa, w, h, Ct)
                 orthonormalize_inplace(Ct)
-                C[:, :] = Ct
+                _copy33(Ct, C)
                 _predict(P, C, w, h, prm, not g_ok, Phi_a, Phi_b, M39)
                 for j in range(3):
                     wa[j] = w[j]
