@@ -37,7 +37,7 @@ from numba import njit
 __all__ = ["propagate", "rk2_step", "orthonormalize_inplace", "euler_from_dcm_scalar"]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rk2_step(C, wa, wb, dt, out):
     """One Heun (RK2) step of ``dC/dt = C [w]x`` from rate ``wa`` to ``wb``; writes ``out``.
 
@@ -70,7 +70,7 @@ def rk2_step(C, wa, wb, dt, out):
         out[i, 2] = c2 + 0.5 * (k2 + m2)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def orthonormalize_inplace(C):
     """``C <- C - C (C^T C - I) / 2`` in place (first-order nearest rotation), no allocation."""
     e00 = C[0, 0] * C[0, 0] + C[1, 0] * C[1, 0] + C[2, 0] * C[2, 0] - 1.0
@@ -86,7 +86,7 @@ def orthonormalize_inplace(C):
         C[i, 2] = c2 - 0.5 * (c0 * e02 + c1 * e12 + c2 * e22)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def euler_from_dcm_scalar(C):
     """(roll, pitch, heading) in rad by the paper's formulas (heading in [-pi, pi])."""
     s = C[2, 0]
@@ -97,7 +97,7 @@ def euler_from_dcm_scalar(C):
     return math.atan2(C[2, 1], C[2, 2]), -math.asin(s), math.atan2(C[1, 0], C[0, 0])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _propagate_kernel(C0, omega, time_s, instantaneous, out):
     C = C0.copy()
     tmp = np.empty((3, 3))

@@ -227,7 +227,7 @@ def new_state() -> np.ndarray:
 # ------------------------------------------------------------------ small compiled helpers
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _fading_filter(S, i, z, t, tau):
     """Critically damped alpha-beta (fading-memory) tracker of value and rate, in S[i:i+4]."""
     n = S[i + 2]
@@ -249,7 +249,7 @@ def _fading_filter(S, i, z, t, tau):
     S[i + 3] = t
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _fold(C, bias, mb, x, S, Ct):
     """Apply the error state (paper §3.1) and zero it: C <- C R(x), b <- b + x_b, m <- m + x_m.
 
@@ -294,7 +294,7 @@ def _fold(C, bias, mb, x, S, Ct):
         x[j] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _copy33(src, dst):
     """dst[:, :] = src for 3 x 3 (explicit loops: no broadcasting machinery to compile)."""
     for i in range(3):
@@ -302,7 +302,7 @@ def _copy33(src, dst):
             dst[i, j] = src[i, j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _quad3(J, P):
     """J P[0:3,0:3] J^T for a (3,) row."""
     s = 0.0
@@ -312,7 +312,7 @@ def _quad3(J, P):
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _predict(P, C_dummy, w, dt, prm, gap, Phi_a, Phi_b, M):
     """P <- Phi P Phi^T + Q for the error dynamics dx_att/dt = -[w]x x_att + x_bias + noise.
 
@@ -376,7 +376,7 @@ def _predict(P, C_dummy, w, dt, prm, gap, Phi_a, Phi_b, M):
                 P[I_AIR_BIAS + i, I_AIR_BIAS + i] += prm[P_AB_SIGMA + i] ** 2 * dt / prm[P_AB_TIME]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _level_heading(roll, pitch, b, f):
     """Heading that rotates the levelled body field b onto the horizontal IGRF field f."""
     cf, sf = math.cos(roll), math.sin(roll)
@@ -387,7 +387,7 @@ def _level_heading(roll, pitch, b, f):
     return wrap_angle(math.atan2(f[1], f[0]) - math.atan2(be, bn))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _dcm(roll, pitch, heading, C):
     cf, sf = math.cos(roll), math.sin(roll)
     ct, st = math.cos(pitch), math.sin(pitch)
@@ -403,7 +403,7 @@ def _dcm(roll, pitch, heading, C):
     C[2, 2] = cf * ct
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _inv3(A, out):
     det = (
         A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])
@@ -424,7 +424,7 @@ def _inv3(A, out):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _set_attitude_cov(C, P, var_e, Mb, prm, J, Jinv, T):
     """P_att from Euler-error covariance ``var_e`` (3,) and its bias sensitivity ``Mb`` (3, 3).
 
@@ -464,7 +464,7 @@ def _set_attitude_cov(C, P, var_e, Mb, prm, J, Jinv, T):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _scale_rows(P, f):
     """Scale the attitude and gyro-bias rows/columns of P by sqrt(f) (gate re-opening)."""
     r = math.sqrt(f)
@@ -475,7 +475,7 @@ def _scale_rows(P, f):
             P[i, j] *= a * b
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sensor_fd_var(kind, tas, alpha, beta, hdot, ny, nz, p, q, r, roll, prm, drate):
     """Variance of a block measurement from the sensors' systematic errors (central differences)."""
     var = 0.0
@@ -524,7 +524,7 @@ def _sensor_fd_var(kind, tas, alpha, beta, hdot, ny, nz, p, q, r, roll, prm, dra
     return var
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _mag_R(prm, cal, bcal, infl, R3):
     """Magnetic measurement noise (NED, isotropic): detector noise, reference-field error
     and calibration-matrix uncertainty (sum_j var(M_ij) b_j^2), the slowly varying parts
@@ -539,7 +539,7 @@ def _mag_R(prm, cal, bcal, infl, R3):
             R3[i, j] = v if i == j else 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _align_about_field(C, b, f, phi_m, theta_m, tas, alpha, beta, hdot, drate, prm, Ct, b_sig2, nf, hdd):
     """Global search of the provisional attitude: all attitudes that map the measured field
     direction onto the IGRF direction form a one-parameter family (rotation by lambda about
@@ -599,7 +599,7 @@ def _align_about_field(C, b, f, phi_m, theta_m, tas, alpha, beta, hdot, drate, p
     _matmul3(R, C0, C)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _axis_rotation(x, y, z, angle, R):
     """Rotation matrix by ``angle`` about the unit axis (x, y, z) (Rodrigues)."""
     c = math.cos(angle)
@@ -616,14 +616,14 @@ def _axis_rotation(x, y, z, angle, R):
     R[2, 2] = c + z * z * v
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _matmul3(A, B, out):
     for i in range(3):
         for j in range(3):
             out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _prealign(S, inp, k, t, g_ok, mag_ok, omag, prm):
     """Accumulate the pre-alignment least squares; True when its window is complete.
 
@@ -694,7 +694,7 @@ def _prealign(S, inp, k, t, g_ok, mag_ok, omag, prm):
     return t - S[b + PRE_T0] >= prm[P_PREALIGN]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _prealign_solution(S, prm, bias, Pb):
     """Bias estimate and covariance of the pre-alignment (prior N(0, sigma_b^2 I))."""
     b = S_PRE
@@ -719,7 +719,7 @@ def _prealign_solution(S, prm, bias, Pb):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _is_aligned(S, t):
     """Aligned: the first pitch and roll block updates applied (roll and pitch are then
     known; the heading too once the magnetic vector has set it: without a magnetic
@@ -730,7 +730,7 @@ def _is_aligned(S, t):
     return S[S_HEADING_SET] == 1.0 and S[S_FALLBACK] == 1.0 and S[S_NUSED + G_MAG] > 0 and t - S[S_T_INIT] >= 10.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _air_bias_prior(S, P, prm):
     """Prior of the air-data measurement-bias states (zero estimate; 0 sigma: not used)."""
     for j in range(N_AIR):
@@ -738,7 +738,7 @@ def _air_bias_prior(S, P, prm):
         P[I_AIR_BIAS + j, I_AIR_BIAS + j] = prm[P_AB_SIGMA + j] ** 2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _initialize_tilt(inp, k, S, prm, cal, C, P, bias, mb, fvec, field_ok, t, J, Jinv, T33, Mb, var_e):
     """Fallback initialization without air data: tilt from the load factor taken as the
     gravity direction (``n = C_nb (0, 0, 1)`` when unaccelerated), heading by levelling the
@@ -781,7 +781,7 @@ def _initialize_tilt(inp, k, S, prm, cal, C, P, bias, mb, fvec, field_ok, t, J, 
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _initialize(
     inp, k, S, prm, cal, C, P, bias, mb, x, fvec, field_ok, t, dt, Ct, y3, H3, R3, y1, H1, R1,
     PHt3, S3, L3, K3, w3, PHt1, S1, L1, K1, w1, drate, J, Jinv, T33, Mb, var_e, Jr, Jp, Jh, hdot,
@@ -922,7 +922,7 @@ def _initialize(
 # ----------------------------------------------------------------------------- the kernel
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
     """Run the EKF over ``inp`` (N, N_IN) from state ``S`` (updated in place).
 
@@ -1378,7 +1378,7 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
             S[S_P + NX * i + j] = P[i, j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _accumulate(S, b, t, d, tas, alpha, beta, hdot, ny, nz, p, q, r):
     if S[b + B_T0] != S[b + B_T0]:
         S[b + B_T0] = t
@@ -1404,7 +1404,7 @@ def _accumulate(S, b, t, d, tas, alpha, beta, hdot, ny, nz, p, q, r):
     S[b + B_W2 + 2] += r * r
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _gated_update(x, P, y, H, R, gate, t, S, g, prm, nis, k, PHt, Sm, L, K, wv, dof):
     """Chi-square-gated update with re-opening after a sustained run of rejections."""
     val, used = correct_work(x, P, y, H, R, gate, PHt, Sm, L, K, wv)
@@ -1435,7 +1435,7 @@ def _gated_update(x, P, y, H, R, gate, t, S, g, prm, nis, k, PHt, Sm, L, K, wv, 
     return ST_CHI2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _finish_block(blk, S, b, C, t, prm, x, P, y1, H1, R1, nis, k, aligned, drate, Jr, Jp, Jh, PHt, Sm, L, K, wv):
     """Turn an averaging block into one scalar update. Returns a status (or -1: none)."""
     sens = np.empty(6)

@@ -64,13 +64,13 @@ I_MAG_BIAS = 6
 I_AIR_BIAS = 9
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def wrap_angle(a):
     """Wrap one angle to [-pi, pi)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def euler_jacobians(C, Jr, Jp, Jh):
     """d(roll, pitch, heading)/d x_att at x = 0, for ``C(x) = C (I - [x]x)``.
 
@@ -101,7 +101,7 @@ def euler_jacobians(C, Jr, Jp, Jh):
     Jh[2] = -(c11 * C[1, 1] - c21 * C[0, 1]) / e
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def mag_innovation(C, b_cal, mag_bias, field_n, y, H):
     """Innovation ``y = f_n - C (b_cal - m)`` (3,) and Jacobian H (3, 9) of the magnetic vector."""
     b0 = b_cal[0] - mag_bias[0]
@@ -120,7 +120,7 @@ def mag_innovation(C, b_cal, mag_bias, field_n, y, H):
             H[i, j] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def pitch_from_air_data(tas, alpha, beta, hdot, roll):
     """Air-data pitch theta_m (rad) and d theta_m / d roll; NaN if not formable.
 
@@ -148,7 +148,7 @@ def pitch_from_air_data(tas, alpha, beta, hdot, roll):
     return theta, dtheta
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def roll_from_load_factor(tas, alpha, beta, ny, nz, p, q, r, drate):
     """Load-factor roll phi_m (rad); writes d phi_m / d(p, q, r) into ``drate`` (3,).
 
@@ -180,7 +180,7 @@ def roll_from_load_factor(tas, alpha, beta, ny, nz, p, q, r, drate):
     return math.atan2(Y, Z)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def air_data_sensitivities(tas, alpha, beta, hdot, roll, ny, nz, p, q, r, out):
     """Sensitivities of the two air-data measurements to the slowly varying sensor errors.
 
@@ -242,7 +242,7 @@ def air_data_sensitivities(tas, alpha, beta, hdot, roll, ny, nz, p, q, r, out):
         out[5] = Y * Z / D
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def pitch_jacobian(C, dtheta_droll, H, dtheta_dalpha=0.0, dtheta_dbeta=0.0):
     """H (N_STATES,) of ``g(x) = theta(x) - theta_m(phi(x), alpha - x_a, beta - x_b)`` at x = 0.
 
@@ -262,7 +262,7 @@ def pitch_jacobian(C, dtheta_droll, H, dtheta_dalpha=0.0, dtheta_dbeta=0.0):
         H[I_AIR_BIAS + 1] = dtheta_dbeta
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def roll_jacobian(C, dphi_drate, H, sens=None):
     """H (N_STATES,) of ``g(x) = phi(x) + b_phi(x) - phi_m(omega_m - b - x_b)`` at x = 0.
 
