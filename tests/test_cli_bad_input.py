@@ -340,13 +340,10 @@ SAME_AS_INPUT = {
     "compare --report": lambda g, c: ["compare", c, "--skip", "0", "--peers", "vqf", "--no-progress", "--report", c],
     "simulate --sensors": lambda g, c: ["simulate", "--scenario", "level", "--seed", "1", "--sensors", g / "s.json",
                                         "--out", g / "s.json"],
-    "igrf --points": pytest.param(
-        lambda g, c: ["igrf", "--points", g / "points.csv", "--out", g / "points.csv"], marks=pytest.mark.xfail(
-            reason="cli/igrf.py (IGRF helper) does not check --out against --points: it replaces the input")),
+    "igrf --points": lambda g, c: ["igrf", "--points", g / "points.csv", "--out", g / "points.csv"],
     "run --out": pytest.param(lambda g, c: ["run", c, "--out", c, "--quiet"], marks=pytest.mark.xfail(
         reason="cli/run.py (estimator helper) does not check --out against the record: it overwrites the input")),
-    "monitor --out": pytest.param(lambda g, c: ["monitor", c, "--out", c, "--quiet"], marks=pytest.mark.xfail(
-        reason="cli/monitor.py (monitor helper) does not check --out against the record: it overwrites the input")),
+    "monitor --out": lambda g, c: ["monitor", c, "--out", c, "--quiet"],
 }
 
 
@@ -474,8 +471,7 @@ def test_conflicting_igrf_options_are_one_line(capsys):
 # --------------------------------------------------------------------------- --help stays light
 
 CLI_MODULES = ["info", "igrf", "simulate", "run", "calibrate", "evaluate", "report", "compare", "campaign",
-               pytest.param("monitor", marks=pytest.mark.xfail(
-                   reason="cli/monitor.py (monitor helper) imports numpy at module level")),
+               "monitor",
                "replay", "demo"]
 
 

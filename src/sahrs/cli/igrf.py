@@ -56,6 +56,9 @@ def handler(args) -> int:
             raise InputError("--points takes positions and dates from the file: drop --lat-deg/--lon-deg/--date/--year")
         if not args.out:
             raise InputError("--points needs --out (the output CSV)")
+        from sahrs.io.atomic import check_output
+
+        check_output(args.out, inputs=(args.points,))
         return _batch(args.points, args.out, args.allow_extrapolation)
     if args.out:
         raise InputError("--out is for a batch: give --points as well")
@@ -96,6 +99,10 @@ def _point(args) -> int:
         when = f"{args.date} (decimal year {year:.4f})"
     else:
         year = args.year
+        if not math.isfinite(year):
+            from sahrs.errors import InputError
+
+            raise InputError(f"--year must be a finite decimal year; got {year:g}")
         when = f"decimal year {year:.4f}"
     hi = igrf.EXTRAPOLATION_LIMIT if args.allow_extrapolation else igrf.VALID_SPAN[1]
     if not (igrf.VALID_SPAN[0] <= year <= hi):

@@ -7,11 +7,10 @@ per-frame status table (columns in ``docs/monitor.md``).
 
 from __future__ import annotations
 
+import math
 import sys
 
-import numpy as np
-
-_DEG = np.pi / 180.0
+_DEG = math.pi / 180.0
 
 
 def register(subparsers) -> None:
@@ -42,6 +41,8 @@ def monitor_table(result, time_s, fault=None) -> tuple[dict, dict]:
     Returns ``(columns, decimals)`` for :func:`sahrs.io.table.write_table`; the columns
     are documented in ``docs/monitor.md``. ``fault``: per-frame fault labels or None.
     """
+    import numpy as np
+
     from sahrs.monitor import SENSORS, Distrust, MonitorStatus, Reason, Source
 
     n = len(time_s)
@@ -100,11 +101,15 @@ def monitor_table(result, time_s, fault=None) -> tuple[dict, dict]:
 
 
 def handler(args) -> int:
+    import numpy as np
+
+    from sahrs.io.atomic import check_output
     from sahrs.errors import InputError
     from sahrs.io.record import read_record
     from sahrs.io.table import write_table
     from sahrs.monitor import MonitorSettings, run_monitoring
 
+    check_output(args.out, inputs=(args.flight, args.estimates, args.calibration, args.faults))
     record = read_record(args.flight, date=args.date)
     fault = record.meta.get("fault")  # a simulated record's injected-fault labels, for the timeline
     if args.faults:
