@@ -61,7 +61,7 @@ def main(argv=None) -> int:
         print(f"replay_all: no flight logs at {args.logs}", file=sys.stderr)
         return 2
 
-    from sahrs.cli.replay import _plot, replay
+    from sahrs.evaluation.replay import plot_replay as _plot, replay
     from sahrs.io.logs import read_log
 
     results = {}

@@ -490,10 +490,11 @@ def test_registering_a_subcommand_imports_no_heavy_module(name):
 
 
 def test_replay_log_formats_match_the_readers():
-    from sahrs.cli.replay import LOG_FORMATS
+    from sahrs.cli.replay import LOG_FORMATS, MAG_FITS
+    from sahrs.evaluation import replay
     from sahrs.io.logs import FORMATS
 
-    assert LOG_FORMATS == FORMATS
+    assert LOG_FORMATS == FORMATS == replay.LOG_FORMATS and MAG_FITS == replay.MAG_FITS
 
 
 def test_campaign_where_every_run_fails_the_same_way_is_a_user_error(tmp_path, capsys):

@@ -287,3 +287,29 @@ def test_paper_nine_states_option(tour):
                tour.sensors.lon[i], tour.sensors.decimal_year[i])  # fmt: skip
     P = e._state[ekf.S_P : ekf.S_P + N_STATES**2].reshape(N_STATES, N_STATES)
     assert np.all(P[AIR_BIAS, :] == 0.0) and np.all(e._state[ekf.S_AB : ekf.S_AB + 4] == 0.0)
+
+
+def test_magnetic_R_uses_the_full_calibration_covariance(rng):
+    """R's calibration part is C J cov(M) J^T C^T, J from finite differences of Calibration.apply."""
+    from sahrs.calibration.model import Calibration
+    from sahrs.estimator import driver, ekf
+    from sahrs.rotation import dcm_from_euler
+
+    A = rng.normal(size=(12, 12)) * 1e-3
+    cov = A @ A.T + np.diag(np.r_[np.full(3, 30.0**2), np.full(9, 1e-6)])
+    params = rng.normal(size=12) * np.r_[np.full(3, 100.0), np.full(9, 1e-3)]
+    cal = Calibration(params, cov)
+    b = np.array([15000.0, -3000.0, 48000.0])
+    C = dcm_from_euler(0.3, -0.2, 2.0)
+    J = np.zeros((3, 12))
+    for q in range(12):
+        e = np.zeros(12)
+        e[q] = 1e-6
+        J[:, q] = (Calibration(params + e, cov).apply(b) - Calibration(params - e, cov).apply(b)) / 2e-6
+    s = Settings()
+    infl = 7.0
+    expect = (s.mag_noise_nT**2 + s.field_error_nT**2 * infl) * np.eye(3)
+    expect += C @ J[:, 3:] @ cov[3:, 3:] @ J[:, 3:].T @ C.T * infl
+    R = np.zeros((3, 3))
+    ekf._mag_R(s.to_params(), driver._cal_vector(cal), b, C, infl, R)
+    assert np.allclose(R, expect, rtol=1e-6, atol=1e-3)

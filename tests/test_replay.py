@@ -83,7 +83,7 @@ SUBSTITUTES = dict(assume_beta_zero=True, assume_alpha_zero=True, tas_min_m_s=8.
 
 @functools.lru_cache(maxsize=None)
 def _replay(path: str, substitutes: bool = False, mag_fit: str = "sphere", start_s: float = 0.0):
-    from sahrs.cli.replay import replay
+    from sahrs.evaluation.replay import replay
 
     kw = dict(SUBSTITUTES) if substitutes else {}
     return replay(logs.read_log(path), mag_fit=mag_fit, start_s=start_s, **kw)

@@ -47,9 +47,7 @@ Random draws (spike times and directions, gyro noise) are seeded per fault.
 from __future__ import annotations
 
 import dataclasses
-import json
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -161,29 +159,13 @@ class Fault:
                 if v is not None and not (k in ("channel", "rate_hz", "seed") and v == Fault.__dataclass_fields__[k].default)}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Fault":
-        if not isinstance(d, dict):
-            raise InputError(f"a fault must be a JSON object, got {type(d).__name__}")
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise InputError(f"fault {d.get('kind', '?')}: unknown key(s) {', '.join(unknown)}")
-        if "kind" not in d or "start_s" not in d:
-            raise InputError("a fault needs at least 'kind' and 'start_s'")
-        try:
-            kw = dict(d)
-            kw["start_s"] = float(kw["start_s"])
-            for k in ("duration_s", "size"):
-                if kw.get(k) is not None:
-                    kw[k] = float(kw[k])
-            for k in ("channel", "seed"):
-                if k in kw:
-                    kw[k] = int(kw[k])
-            if "rate_hz" in kw:
-                kw["rate_hz"] = float(kw["rate_hz"])
-        except (TypeError, ValueError) as exc:
-            raise InputError(f"fault {d.get('kind', '?')}: {exc}") from None
-        return cls(**kw)
+    def from_dict(cls, d: dict, source: str = "fault") -> "Fault":
+        """A fault from a JSON object; unknown keys, missing ``kind``/``start_s`` and wrong types refused."""
+        from sahrs.io.jsonconfig import dataclass_from_dict
+
+        if isinstance(d, dict) and "kind" in d:
+            source = f"{source} {d['kind']}"
+        return dataclass_from_dict(cls, d, source)
 
 
 def faults_from_json(obj) -> tuple:
@@ -199,15 +181,9 @@ def faults_from_json(obj) -> tuple:
 
 def load_faults(path) -> tuple:
     """Read a fault configuration file (JSON)."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"fault configuration {path}: {exc.strerror or exc}") from None
-    try:
-        obj = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"fault configuration {path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    from sahrs.io.jsonconfig import read_json
+
+    obj = read_json(path, "fault configuration")
     try:
         return faults_from_json(obj)
     except InputError as exc:

@@ -210,13 +210,19 @@ def _cal_vector(calibration: Calibration | None) -> np.ndarray:
     cov = np.asarray(calibration.covariance, float)
     cal[ekf.CAL_BIAS : ekf.CAL_BIAS + 3] = p[0:3]
     cal[ekf.CAL_M : ekf.CAL_M + 9] = calibration.M.ravel()
-    # variances of M's entries, in M's row-major order (paper order x4..x12 -> (i, j))
+    # covariance of M's entries in M's row-major order (paper order x4..x12 -> (i, j)),
+    # symmetrized, negative variances (round-off) clipped
     from sahrs.calibration.model import _M_INDEX
 
-    mvar = np.zeros((3, 3))
+    mcov = np.zeros((9, 9))
     for q, (i, j) in enumerate(_M_INDEX):
-        mvar[i, j] = max(cov[3 + q, 3 + q], 0.0)
-    cal[ekf.CAL_MVAR : ekf.CAL_MVAR + 9] = mvar.ravel()
+        for r, (k, m) in enumerate(_M_INDEX):
+            mcov[3 * i + j, 3 * k + m] = 0.5 * (cov[3 + q, 3 + r] + cov[3 + r, 3 + q])
+    d = np.diag(mcov).copy()
+    bad = d < 0.0
+    mcov[bad, :] = 0.0
+    mcov[:, bad] = 0.0
+    cal[ekf.CAL_MCOV : ekf.CAL_MCOV + 81] = mcov.ravel()
     cal[ekf.CAL_BVAR : ekf.CAL_BVAR + 3] = np.clip(np.diag(cov)[0:3], 0.0, None)
     return cal
 

@@ -83,12 +83,12 @@ ST_DISTURBANCE = 4
 ST_INVALID = 5
 ST_ALIGNING = 6
 
-# calibration vector: bias (3), M row-major (9), var(M) (9), var(bias) (3)
+# calibration vector: bias (3), M row-major (9), cov(M) (81), var(bias) (3)
 CAL_BIAS = 0
 CAL_M = 3
-CAL_MVAR = 12
-CAL_BVAR = 21
-N_CAL = 24
+CAL_MCOV = 12  # 81: covariance of M's entries (row-major index 3 i + j), 9 x 9
+CAL_BVAR = 93
+N_CAL = 96
 
 # filter state
 S_C = 0  # 9
@@ -525,18 +525,43 @@ def _sensor_fd_var(kind, tas, alpha, beta, hdot, ny, nz, p, q, r, roll, prm, dra
 
 
 @njit(cache=True, error_model="numpy")
-def _mag_R(prm, cal, bcal, infl, R3):
-    """Magnetic measurement noise (NED, isotropic): detector noise, reference-field error
-    and calibration-matrix uncertainty (sum_j var(M_ij) b_j^2), the slowly varying parts
-    inflated by ``infl`` (correlation time over sample interval)."""
-    vc = 0.0
+def _mag_R(prm, cal, bcal, C, infl, R3):
+    """Magnetic measurement noise (NED): detector noise, reference-field error and the
+    calibration-matrix uncertainty, the slowly varying parts inflated by ``infl``
+    (correlation time over sample interval).
+
+    The calibration part is ``C J cov(M) J^T C^T`` with ``J = d b_m / d M = -[b^T, 0, 0;
+    0, b^T, 0; 0, 0, b^T]`` (``b_m = b_r - bias - M b_r``, b taken as the calibrated reading,
+    the same to first order): the full covariance of the stored calibration's matrix entries,
+    correlations included, rotated to NED. Its bias part is the prior of the residual
+    magnetic-bias states instead (not counted twice).
+    """
     for i in range(3):
-        for j in range(3):
-            vc += cal[CAL_MVAR + 3 * i + j] * bcal[j] * bcal[j]
-    v = prm[P_MAG_VAR] + (prm[P_FIELD_VAR] + vc / 3.0) * infl
+        for k in range(3):
+            s = 0.0
+            for j in range(3):
+                for m in range(3):
+                    s += cal[CAL_MCOV + 9 * (3 * i + j) + 3 * k + m] * bcal[j] * bcal[m]
+            R3[i, k] = s  # body axes
+    # rotate to NED: C R_b C^T (R_b symmetric), using the calibration covariance rows
+    r00, r01, r02 = R3[0, 0], R3[0, 1], R3[0, 2]
+    r11, r12, r22 = R3[1, 1], R3[1, 2], R3[2, 2]
+    v = prm[P_MAG_VAR] + prm[P_FIELD_VAR] * infl
     for i in range(3):
-        for j in range(3):
-            R3[i, j] = v if i == j else 0.0
+        # row i of C R_b
+        t0 = C[i, 0] * r00 + C[i, 1] * r01 + C[i, 2] * r02
+        t1 = C[i, 0] * r01 + C[i, 1] * r11 + C[i, 2] * r12
+        t2 = C[i, 0] * r02 + C[i, 1] * r12 + C[i, 2] * r22
+        for k in range(3):
+            s = (t0 * C[k, 0] + t1 * C[k, 1] + t2 * C[k, 2]) * infl
+            if i == k:
+                s += v
+            R3[i, k] = s  # rows < i are rewritten below from symmetric values
+    for i in range(3):
+        for k in range(i + 1, 3):
+            a = 0.5 * (R3[i, k] + R3[k, i])
+            R3[i, k] = a
+            R3[k, i] = a
 
 
 @njit(cache=True, error_model="numpy")
@@ -867,7 +892,7 @@ def _initialize(
             return False
         if hm_ok:
             mag_innovation(C, bh, mb, fvec, y3, H3)
-            _mag_R(prm, cal, bh, 1.0, R3)
+            _mag_R(prm, cal, bh, C, 1.0, R3)
             _, used = correct_work(x, P, y3, H3, R3, np.inf, PHt3, S3, L3, K3, w3)
             if used:
                 _fold(C, bias, mb, x, S, Ct)
@@ -1256,7 +1281,7 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
                     infl = prm[P_FIELD_TIME] / dtm
                     if infl < 1.0:
                         infl = 1.0
-                    _mag_R(prm, cal, bcal, infl, R3)
+                    _mag_R(prm, cal, bcal, C, infl, R3)
                     gate = prm[P_CHI2_MAG] if aligned_now else np.inf
                     st_mag = _gated_update(
                         x, P, y3, H3, R3, gate, t, S, G_MAG, prm, nis, k, PHt3, S3, L3, K3, w3, 3.0

@@ -1,0 +1,459 @@
+"""Replay of real flight logs through the estimator: errors against the autopilot (``sahrs replay``).
+
+Reads an ArduPlane ``.mat``, a PX4 2014 text folder or an OnSpeed ``.csv``
+(:mod:`sahrs.io.logs`), runs :func:`sahrs.estimator.run_batch` on the sensors only
+(never the reference), and prints the roll, pitch and heading errors against the
+autopilot's own attitude (rms, max, percentiles of the absolute error), leaving out
+frames where ``|reference pitch| > 60 deg`` (Euler roll and heading ill-defined) and
+frames before the estimator reports itself aligned, plus how often each measurement
+group was used or rejected and why.
+
+The magnetometer of these UAVs has its own errors. By default the replay first
+calibrates it with an **attitude-free** robust sphere fit of the log's own raw readings
+(hard-iron bias and one scale, scaled to the IGRF strength; :func:`sahrs.io.logs.fit_mag_sphere`),
+the counterpart of the paper's 4-DOF ground calibration that needs no INS; ``--mag-fit none``
+replays the raw readings (robustness case), ``--calibration FILE`` uses a stored calibration.
+Details and measured figures: ``docs/real-flights.md``.
+
+:func:`replay` does the work; :mod:`sahrs.cli.replay` parses the command line, calls it
+and prints the result.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+__all__ = ["AxisErrors", "ReplayResult", "replay", "attitude_errors", "plot_replay", "MAG_FITS", "LOG_FORMATS"]
+
+MAG_FITS = ("sphere", "ellipsoid", "none")
+from sahrs.io.logs import FORMATS as LOG_FORMATS  # noqa: E402  (one list of log kinds)
+_DEG = math.pi / 180.0
+PERCENTILES = (50, 95, 99)
+
+
+@dataclass(frozen=True)
+class AxisErrors:
+    """Statistics of one axis' error (degrees): of e and of |e|."""
+
+    n: int
+    mean_deg: float
+    rms_deg: float
+    max_deg: float
+    p50_deg: float
+    p95_deg: float
+    p99_deg: float
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def _axis_errors(err_rad) -> AxisErrors | None:
+    import numpy as np
+    e = np.asarray(err_rad, dtype=float)
+    if e.size == 0:
+        return None
+    if not np.all(np.isfinite(e)):
+        inf = float("inf")
+        return AxisErrors(int(e.size), float("nan"), inf, inf, inf, inf, inf)
+    a = np.abs(e) / _DEG
+    p = np.percentile(a, PERCENTILES)
+    return AxisErrors(
+        n=int(e.size),
+        mean_deg=float(np.mean(e) / _DEG),
+        rms_deg=float(np.sqrt(np.mean(a**2))),
+        max_deg=float(np.max(a)),
+        p50_deg=float(p[0]),
+        p95_deg=float(p[1]),
+        p99_deg=float(p[2]),
+    )
+
+
+def attitude_errors(est, ins, mask):
+    """Per-frame errors (rad) ``wrap_pi(estimate - reference)``, shape (N, 3), and stats.
+
+    Parameters
+    ----------
+    est : sahrs.estimator.Estimates
+    ins : sahrs.data.InsData
+        Reference on the same frames.
+    mask : ndarray (N,) bool
+        Frames counted.
+
+    Returns
+    -------
+    (errors (N, 3) rad, {"roll": AxisErrors | None, "pitch": ..., "heading": ...})
+    """
+    import numpy as np
+    from sahrs.rotation import wrap_pi
+
+    e = np.column_stack(
+        [
+            wrap_pi(np.asarray(est.roll) - ins.roll),
+            np.asarray(est.pitch) - ins.pitch,
+            wrap_pi(np.asarray(est.heading) - ins.heading),
+        ]
+    )
+    stats = {axis: _axis_errors(e[mask, i]) for i, axis in enumerate(("roll", "pitch", "heading"))}
+    return e, stats
+
+
+@dataclass(frozen=True)
+class ReplayResult:
+    """Outcome of :func:`replay` (errors in degrees at the edges of this object)."""
+
+    source: str
+    format: str
+    record: object  # FlightRecord
+    estimates: object  # Estimates
+    calibration: object | None  # Calibration used, or None (raw readings)
+    mag_fit: str
+    errors: dict  # axis -> AxisErrors | None
+    error_series: object  # ndarray (N, 3), rad
+    counted: object  # ndarray (N,), bool
+    frames: int
+    excluded: dict  # reason -> frames
+    usage: dict  # group -> {status name: frames}
+    notes: tuple = field(default_factory=tuple)
+
+    def to_dict(self) -> dict:
+        import numpy as np
+        cal = None
+        if self.calibration is not None:
+            cal = {"kind": self.calibration.kind, "provenance": self.calibration.provenance}
+        return {
+            "source": self.source,
+            "format": self.format,
+            "frames": self.frames,
+            "duration_s": float(self.record.sensors.time_s[-1] - self.record.sensors.time_s[0]),
+            "counted_frames": int(np.count_nonzero(self.counted)),
+            "excluded": self.excluded,
+            "mag_fit": self.mag_fit,
+            "calibration": cal,
+            "errors_deg": {k: (v.to_dict() if v is not None else None) for k, v in self.errors.items()},
+            "usage": self.usage,
+            "reference": self.record.meta.get("reference", ""),
+            "date": self.record.meta.get("date", ""),
+            "notes": list(self.notes),
+        }
+
+    def format_table(self) -> str:
+        d = self.to_dict()
+        lines = [
+            f"sahrs replay: {self.source} ({self.format}), {self.frames} frames, "
+            f"{d['duration_s']:.1f} s, date {d['date']}",
+            f"reference: {d['reference']}",
+            f"magnetometer: {self._cal_text()}",
+            f"errors vs reference over {d['counted_frames']} frames"
+            + "".join(f"; {v} {k}" for k, v in self.excluded.items() if v)
+            + " (deg)",
+            f"  {'':8s} {'rms':>7s} {'max':>7s} {'p50':>7s} {'p95':>7s} {'p99':>7s} {'mean':>7s}",
+        ]
+        for axis in ("roll", "pitch", "heading"):
+            s = self.errors[axis]
+            if s is None:
+                lines.append(f"  {axis:8s} {'n/a':>7s}")
+                continue
+            lines.append(
+                f"  {axis:8s} {s.rms_deg:7.2f} {s.max_deg:7.2f} {s.p50_deg:7.2f} {s.p95_deg:7.2f} "
+                f"{s.p99_deg:7.2f} {s.mean_deg:+7.2f}"
+            )
+        names = sorted({k for u in self.usage.values() for k in u}, key=_status_order)
+        lines.append("measurements (frames per status):")
+        lines.append(f"  {'':6s} " + " ".join(f"{n:>11s}" for n in names))
+        for group, u in self.usage.items():
+            lines.append(f"  {group:6s} " + " ".join(f"{u.get(n, 0):11d}" for n in names))
+        lines.extend(f"note: {n}" for n in self.notes)
+        return "\n".join(lines)
+
+    def _cal_text(self) -> str:
+        if self.calibration is None:
+            return "raw readings (no calibration)"
+        prov = self.calibration.provenance or {}
+        if "residual_rms_nT" in prov:
+            return (
+                f"{prov.get('method', self.calibration.kind)}: {prov.get('samples_used', '?')} of "
+                f"{prov.get('samples', '?')} samples, strength residual {prov['residual_rms_nT']:.0f} nT rms"
+            )
+        return f"calibration file ({self.calibration.kind})"
+
+
+def _status_order(name: str) -> int:
+    from sahrs.estimator import Status
+
+    try:
+        return int(Status[name.upper()])
+    except KeyError:
+        return 99
+
+
+def _field_strength(sensors) -> float:
+    import numpy as np
+    from sahrs.igrf import field_ned
+
+    alt = float(np.nanmedian(sensors.baro_alt_m)) if np.any(np.isfinite(sensors.baro_alt_m)) else 0.0
+    lat = float(np.nanmedian(sensors.lat))
+    lon = float(np.nanmedian(sensors.lon))
+    return float(np.linalg.norm(field_ned(lat, lon, alt, float(sensors.decimal_year[0]))))
+
+
+def replay(
+    record,
+    *,
+    mag_fit: str = "sphere",
+    calibration=None,
+    settings=None,
+    max_pitch_deg: float = 60.0,
+    skip_s: float = 0.0,
+    assume_beta_zero: bool = False,
+    assume_alpha_zero: bool = False,
+    tas_min_m_s: float | None = None,
+    hold_air_data: bool = False,
+    start_s: float = 0.0,
+) -> ReplayResult:
+    """Replay one flight record (from :mod:`sahrs.io.logs`) through the estimator.
+
+    Parameters
+    ----------
+    record : FlightRecord
+        Sensors and the reference attitude (``ins``); the estimator sees only
+        ``record.sensors``.
+    mag_fit : {"sphere", "ellipsoid", "none"}
+        Attitude-free calibration of the raw magnetometer from this log's readings
+        (ignored when ``calibration`` is given or the log has no magnetometer).
+    calibration : Calibration, optional
+        A stored calibration to use instead.
+    settings : sahrs.estimator.Settings, optional
+        Estimator settings (defaults: the fighter-tuned ones; not tuned to these logs).
+    max_pitch_deg : float
+        Frames with ``|reference pitch|`` above this are not counted.
+    assume_beta_zero, assume_alpha_zero : bool
+        Substitute 0 for a sideslip / angle of attack the log does not record, at the
+        air-data samples (coordinated flight; alpha 0 puts the real alpha into the pitch
+        error). Off by default: the faithful replay runs with what the log has.
+    tas_min_m_s : float, optional
+        Override of ``Settings.tas_min_m_s`` (the fighter's 30 m/s air-data validity
+        bound) for the aircraft's own flight envelope.
+    hold_air_data : bool
+        Deliver the latest airspeed and baro altitude every frame (what a 30 Hz avionics
+        bus carries) instead of only at the air-data instants. The estimator's averaging
+        blocks need a sample in at least ``block_min_fraction`` of their frames, which
+        10 Hz air data (ArduPlane) never reaches at 30 Hz frames.
+    start_s : float
+        Switch the estimator on this many seconds after the log start (an in-flight
+        start): earlier frames are not given to it at all (unlike ``skip_s``, which only
+        leaves them out of the statistics).
+    skip_s : float
+        Frames in the first ``skip_s`` seconds are not counted (start-up).
+
+    Returns
+    -------
+    ReplayResult
+    """
+    import numpy as np
+    from sahrs.errors import InputError
+    from sahrs.estimator import MEASUREMENTS, Status, run_batch
+
+    if mag_fit not in MAG_FITS:
+        raise InputError(f"--mag-fit must be one of {', '.join(MAG_FITS)}, got {mag_fit!r}")
+    if record.ins is None:
+        raise InputError("the record has no reference attitude (ins columns) to compare against")
+    notes = []
+    if start_s:
+        if not (math.isfinite(start_s) and start_s > 0):
+            raise InputError(f"--start-s must be >= 0, got {start_s}")
+        record = _from_time(record, start_s)
+        notes.append(f"estimator switched on {start_s:g} s after the log start")
+    s = record.sensors
+    have_mag = bool(np.any(np.all(np.isfinite(s.mag_b_nT), axis=1)))
+    if hold_air_data:
+        s = _hold_air_data(s)
+        notes.append("air data held between samples (latest value every frame, as a 30 Hz bus delivers it)")
+    s, assumed = _substitute_air_data(s, assume_beta_zero, assume_alpha_zero)
+    notes.extend(assumed)
+    if tas_min_m_s is not None:
+        from sahrs.estimator import Settings
+
+        if not (math.isfinite(tas_min_m_s) and tas_min_m_s > 0):
+            raise InputError(f"--tas-min-m-s must be > 0, got {tas_min_m_s}")
+        settings = (settings or Settings()).replace(tas_min_m_s=float(tas_min_m_s))
+        notes.append(f"air data valid above {tas_min_m_s:g} m/s (Settings.tas_min_m_s overridden)")
+    cal_label = "file" if calibration is not None else (mag_fit if have_mag else "none")
+    if calibration is None and have_mag and mag_fit != "none":
+        from sahrs.io.logs import fit_mag_sphere
+
+        calibration = fit_mag_sphere(s.mag_b_nT, _field_strength(s), kind=mag_fit)
+    if not have_mag:
+        notes.append("no magnetometer in this log: heading is not observable (heading errors are gyro drift)")
+    if np.all(np.isnan(s.alpha)):
+        notes.append("no angle of attack: air-data pitch and load-factor roll cannot be formed")
+    elif np.all(np.isnan(s.beta)):
+        notes.append("no sideslip: air-data pitch and load-factor roll cannot be formed")
+
+    est = run_batch(s, calibration=calibration, settings=settings)
+
+    n = len(s)
+    ins = record.ins
+    aligned = np.asarray(est.aligned, dtype=bool)
+    # Counted from the estimator's initialization (first finite estimate), not from its
+    # "aligned" flag: stricter (the convergence is included), and it still counts where
+    # the estimator never declares alignment (no magnetometer: heading never set).
+    started = np.isfinite(np.asarray(est.roll)) & np.isfinite(np.asarray(est.pitch))
+    steep = np.abs(ins.pitch) > max_pitch_deg * _DEG
+    early = s.time_s < s.time_s[0] + skip_s
+    invalid = ~np.asarray(ins.valid, dtype=bool)
+    counted = started & ~steep & ~early & ~invalid
+    errors, stats = attitude_errors(est, ins, counted)
+    if not have_mag:
+        stats["heading"] = None  # not observable: the figure would be gyro drift from an arbitrary start
+    excluded = {
+        f"|pitch|>{max_pitch_deg:g}deg": int(np.count_nonzero(steep)),
+        "before initialization": int(np.count_nonzero(~started)),
+        "reference invalid": int(np.count_nonzero(invalid)),
+        f"first {skip_s:g}s": int(np.count_nonzero(early)),
+    }
+    if not np.any(started):
+        notes.append(
+            "the estimator never initialized (it needs the air-data pitch and load-factor roll); "
+            "substitutes: --assume-alpha-zero --assume-beta-zero --tas-min-m-s 8 --hold-air-data "
+            "(docs/real-flights.md)"
+        )
+    if np.any(started):
+        t_init = float(s.time_s[np.argmax(started)] - s.time_s[0])
+        notes.append(f"estimator initialized {t_init:.1f} s after it was switched on")
+    if np.any(aligned):
+        t_al = float(s.time_s[np.argmax(aligned)] - s.time_s[0])
+        notes.append(
+            f"aligned (pitch, roll and magnetic measurements all used) from {t_al:.1f} s; "
+            f"in {np.count_nonzero(aligned)} frames"
+        )
+    else:
+        notes.append("the estimator never declared itself aligned")
+    status = np.asarray(est.status)
+    usage = {}
+    for j, group in enumerate(MEASUREMENTS):
+        values, counts = np.unique(status[:, j], return_counts=True)
+        usage[group] = {Status(int(v)).name.lower(): int(c) for v, c in zip(values, counts)}
+    return ReplayResult(
+        source=str(record.meta.get("source", "")),
+        format=str(record.meta.get("format", "")),
+        record=record,
+        estimates=est,
+        calibration=calibration,
+        mag_fit=cal_label,
+        errors=stats,
+        error_series=errors,
+        counted=counted,
+        frames=n,
+        excluded=excluded,
+        usage=usage,
+        notes=tuple(notes),
+    )
+
+
+def _from_time(record, start_s: float):
+    """The record without its first ``start_s`` seconds (sensors and reference)."""
+    import numpy as np
+    import dataclasses
+
+    from sahrs.errors import InputError
+
+    s = record.sensors
+    keep = s.time_s >= s.time_s[0] + start_s
+    if np.count_nonzero(keep) < 2:
+        raise InputError(f"--start-s {start_s:g} is beyond the end of the log ({s.time_s[-1] - s.time_s[0]:.1f} s)")
+
+    def cut(obj):
+        return dataclasses.replace(
+            obj,
+            **{
+                f.name: getattr(obj, f.name)[keep]
+                for f in dataclasses.fields(obj)
+                if isinstance(getattr(obj, f.name), np.ndarray) and getattr(obj, f.name).shape[:1] == keep.shape
+            },
+        )
+
+    return dataclasses.replace(record, sensors=cut(s), ins=cut(record.ins))
+
+
+def _hold_air_data(s):
+    """Sensors with airspeed, baro altitude and the air-data angles held between samples."""
+    import numpy as np
+    import dataclasses
+
+    from sahrs.io.logs import hold_samples
+
+    changes = {}
+    for name in ("tas_m_s", "baro_alt_m", "alpha", "beta"):
+        v = getattr(s, name)
+        ok = np.isfinite(v)
+        if np.any(ok):
+            held = hold_samples(s.time_s[ok], v[ok], s.time_s)
+            held[s.time_s < s.time_s[ok][0]] = np.nan  # nothing before the first sample
+            changes[name] = held
+    return dataclasses.replace(s, **changes)
+
+
+def _substitute_air_data(s, beta_zero: bool, alpha_zero: bool):
+    """Sensors with 0 in place of unrecorded alpha/beta at the air-data samples."""
+    import numpy as np
+    import dataclasses
+
+    notes = []
+    changes = {}
+    air = np.isfinite(s.tas_m_s)
+    if alpha_zero and np.all(np.isnan(s.alpha)):
+        changes["alpha"] = np.where(air, 0.0, np.nan)
+        notes.append("ASSUMED alpha = 0 (not recorded): the pitch error contains the real angle of attack")
+    alpha = changes.get("alpha", s.alpha)
+    if beta_zero and np.all(np.isnan(s.beta)):
+        changes["beta"] = np.where(air | np.isfinite(alpha), 0.0, np.nan)
+        notes.append("ASSUMED beta = 0 (not recorded): coordinated flight, as the roll gate's |ny| test checks")
+    return (dataclasses.replace(s, **changes) if changes else s), notes
+
+
+# --------------------------------------------------------------------------- CLI
+
+
+def plot_replay(result: ReplayResult, path) -> None:
+    import numpy as np
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from sahrs.io.atomic import atomic_write
+
+    s, ins, est = result.record.sensors, result.record.ins, result.estimates
+    t = s.time_s - s.time_s[0]
+    fig, axes = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
+    def wrapped(y_deg, period):
+        # headings in [0, 360) and roll in [-180, 180): break the line at the wraps
+        lo = 0.0 if period == "heading" else -180.0
+        y = (np.asarray(y_deg, dtype=float) - lo) % 360.0 + lo
+        jump = np.r_[False, np.abs(np.diff(y)) > 180.0]
+        return np.where(jump, np.nan, y)
+
+    for ax, name, ref, val in zip(
+        axes[:3], ("roll", "pitch", "heading"), (ins.roll, ins.pitch, ins.heading), (est.roll, est.pitch, est.heading)
+    ):
+        ax.plot(t, wrapped(np.degrees(ref), name), "k--", lw=0.8, label="autopilot (reference)")
+        ax.plot(t, wrapped(np.degrees(np.asarray(val)), name), "C0", lw=0.8, label="sahrs")
+        ax.set_ylabel(f"{name} (deg)")
+    axes[0].legend(loc="upper right", fontsize=8)
+    e = np.where(result.counted[:, None], np.degrees(result.error_series), np.nan)
+    for i, name in enumerate(("roll", "pitch", "heading")):
+        if result.errors[name] is not None:  # heading: not observable without a magnetometer
+            axes[3].plot(t, e[:, i], lw=0.8, label=name)
+    axes[3].set_ylabel("error (deg)")
+    axes[3].set_xlabel("time since log start (s)")
+    if not result.counted.any():
+        axes[3].text(0.5, 0.5, "no estimate (the estimator did not initialize)", transform=axes[3].transAxes,
+                     ha="center", va="center")
+    else:
+        axes[3].legend(loc="upper right", fontsize=8)
+    fig.suptitle(f"sahrs replay: {result.source}", fontsize=10)
+    fig.tight_layout()
+    with atomic_write(path, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=110)
+    plt.close(fig)
