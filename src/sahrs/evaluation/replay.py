@@ -24,10 +24,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from sahrs.io.logs import FORMATS as LOG_FORMATS
+
 __all__ = ["AxisErrors", "ReplayResult", "replay", "attitude_errors", "plot_replay", "MAG_FITS", "LOG_FORMATS"]
 
 MAG_FITS = ("sphere", "ellipsoid", "none")
-from sahrs.io.logs import FORMATS as LOG_FORMATS  # noqa: E402  (one list of log kinds)
 _DEG = math.pi / 180.0
 PERCENTILES = (50, 95, 99)
 
