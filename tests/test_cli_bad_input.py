@@ -341,8 +341,7 @@ SAME_AS_INPUT = {
     "simulate --sensors": lambda g, c: ["simulate", "--scenario", "level", "--seed", "1", "--sensors", g / "s.json",
                                         "--out", g / "s.json"],
     "igrf --points": lambda g, c: ["igrf", "--points", g / "points.csv", "--out", g / "points.csv"],
-    "run --out": pytest.param(lambda g, c: ["run", c, "--out", c, "--quiet"], marks=pytest.mark.xfail(
-        reason="cli/run.py (estimator helper) does not check --out against the record: it overwrites the input")),
+    "run --out": lambda g, c: ["run", c, "--out", c, "--quiet"],
     "monitor --out": lambda g, c: ["monitor", c, "--out", c, "--quiet"],
 }
 

@@ -16,7 +16,7 @@ import time
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "run",
-        help="run the SAHRS estimator (9-state EKF) over a flight record",
+        help="run the SAHRS estimator (EKF of the paper, section 3) over a flight record",
         description=(
             "Run the SAHRS estimator over a flight record CSV and write the estimates CSV: "
             "roll, pitch, true and magnetic heading, their 1-sigma, bias estimates and, for each "
@@ -36,7 +36,11 @@ def register(subparsers) -> None:
 def handler(args) -> int:
     from sahrs.errors import InputError
 
+    from sahrs.io.atomic import check_output
+
     t0 = time.perf_counter()
+    # before any work: the output must be writable and must not be one of the inputs
+    check_output(args.out, inputs=(args.record, args.calibration, args.settings))
     settings = None
     if args.settings:
         from sahrs.io.settings import load_settings
