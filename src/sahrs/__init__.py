@@ -9,7 +9,7 @@ paper                      sahrs                                       section
 geomagnetic model (IGRF)   :mod:`sahrs.igrf`                           4
 detector calibration       :mod:`sahrs.calibration`                    5
 rate propagation           :mod:`sahrs.propagation`                    3.1
-9-state EKF                :mod:`sahrs.estimator`                      3.2-3.3
+EKF (9 + 4 states)         :mod:`sahrs.estimator`                      3.2-3.3
 =========================  ==========================================  ==========
 
 Beside the core: :mod:`sahrs.monitor` (INS cross-monitoring, gyro voting),

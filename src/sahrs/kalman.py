@@ -1,7 +1,7 @@
 """A tiny, pure Kalman-filter core shared by every filter in sahrs.
 
 Two functions, compiled with numba so that they run equally from Python and from
-inside other compiled kernels (the 9-state EKF, the 12-state calibration filter):
+inside other compiled kernels (the SAHRS EKF, the in-flight calibration filter):
 
 * :func:`predict` -- covariance time update ``P <- F P F^T + Q``;
 * :func:`correct` -- measurement update with a chi-square gate, the gain from a
