@@ -26,7 +26,8 @@ from sahrs.bench.sensors import SensorConfig
 from sahrs.calibration import Calibration, GroundSettings, calibrate_inflight, ellipsoid_fit, ground_calibrate
 from sahrs.errors import CalibrationError
 from sahrs.estimator import run_batch
-from sahrs.rotation import wrap_pi
+from sahrs.calibration.reference import reference_field_n
+from sahrs.rotation import dcm_from_euler, wrap_pi
 
 
 def config(seed):
@@ -49,9 +50,10 @@ def main():
     ap.add_argument("--seeds", type=int, default=10)
     args = ap.parse_args()
     t0 = time.time()
-    print("seed | before  cal-err  vs-true  max|z|  stored | ellipsoid(sphere/full) vs-true | "
+    print("seed | before  cal-err  vs-true  noise  floor  max|z| rms-z  stored | ellipsoid(sphere/full) vs-true | "
           "next-flight hdg (true cal) | ground 4dof: after  1st-flight hdg | 9dof: after  1st-flight hdg | uncal hdg")
     rows = []
+    Z = []
     for seed in range(args.seeds):
         a = simulate("calm", seed, duration_s=1200.0, sensors=config(seed))
         b = simulate("calm", seed + 500, duration_s=1200.0, sensors=config(seed))
@@ -65,7 +67,17 @@ def main():
         before = rms_norm(mag[ok] - tb)
         cal_err = rms_norm(cal_b - Calibration(p, np.eye(12)).apply(mag[ok]))
         total = rms_norm(cal_b - tb)
-        z = np.abs((r.calibration.params - p) / np.sqrt(np.diag(r.calibration.covariance))).max()
+        zz = (r.calibration.params - p) / np.sqrt(np.diag(r.calibration.covariance))
+        Z.append(zz)
+        z = np.abs(zz).max()
+        perfect = Calibration(p, np.eye(12)).apply(mag[ok])
+        noise = rms_norm(perfect - tb)  # detector white noise: no calibration removes it
+        # mean anomaly along the main field: exactly an isotropic scale error (C_nb alpha f = alpha b)
+        C_bn = dcm_from_euler(a.truth.roll[ok], a.truth.pitch[ok], a.truth.heading[ok])
+        f_igrf = reference_field_n(a.sensors)[ok]
+        an = np.einsum("nij,nj->ni", C_bn, tb) - f_igrf
+        a_par = float(np.mean(np.sum(an * f_igrf, axis=1) / np.linalg.norm(f_igrf, axis=1)))
+        floor = float(np.hypot(a_par, noise))
         fmag = float(np.median(np.linalg.norm(r.calibration.apply(mag[ok]), axis=1)))
         ell = []
         for shape in ("sphere", "full"):
@@ -80,13 +92,17 @@ def main():
         h4 = heading_rms_deg(b, g4.calibration)
         h9 = heading_rms_deg(b, g9.calibration)
         h0 = heading_rms_deg(b, None)
-        rows.append((before, cal_err, total, z, nxt, h4, h9, h0, nxt_true))
-        print(f"{seed:4d} | {before:6.0f} {cal_err:7.0f} {total:8.0f} {z:7.2f}  {str(r.stored):6} | "
+        rows.append((before, cal_err, total, z, nxt, h4, h9, h0, nxt_true, noise, floor))
+        print(f"{seed:4d} | {before:6.0f} {cal_err:7.0f} {total:8.0f} {noise:6.0f} {floor:6.0f} {z:7.2f} "
+              f"{np.sqrt(np.mean(zz**2)):5.2f}  {str(r.stored):6} | "
               f"{ell[0]} / {ell[1]}                  | {nxt:5.2f} ({nxt_true:4.2f}) | "
               f"{g4.residuals_after.rms_norm_nT:6.0f} {h4:10.2f}        | {g9.residuals_after.rms_norm_nT:6.0f} {h9:10.2f}"
               f"        | {h0:6.2f}", flush=True)
     R = np.array(rows)
-    print(f"max over seeds: cal-err {R[:, 1].max():.0f} nT, vs-true {R[:, 2].max():.0f} nT, |z| {R[:, 3].max():.2f}, "
+    Z = np.array(Z)
+    print(f"max over seeds: cal-err {R[:, 1].max():.0f} nT, vs-true {R[:, 2].max():.0f} nT "
+          f"(<= 100 on {int(np.sum(R[:, 2] <= 100))}/{len(R)}; floor > 100 on {int(np.sum(R[:, 10] > 100))}), "
+          f"|z| {R[:, 3].max():.2f}, rms z over all parameters {np.sqrt(np.mean(Z**2)):.2f}, "
           f"next-flight heading {R[:, 4].max():.2f} deg (<= 1.0 on {int(np.sum(R[:, 4] <= 1.0))}/{len(R)}; "
           f"stored minus true-calibration heading rms at most {np.max(R[:, 4] - R[:, 8]):+.2f} deg), ground-4dof first flight {R[:, 5].max():.2f} deg "
           f"(median {np.median(R[:, 5]):.2f}, <= 3 on {int(np.sum(R[:, 5] <= 3.0))}/{len(R)}), ground-9dof {R[:, 6].max():.2f} deg (median {np.median(R[:, 6]):.2f})")

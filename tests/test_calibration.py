@@ -25,7 +25,7 @@ from sahrs.calibration import (
 )
 from sahrs.calibration import filter as kf
 from sahrs.data import FlightRecord, InsData, SensorData, TruthData
-from sahrs.errors import CalibrationError
+from sahrs.errors import CalibrationError, InputError
 from sahrs.rotation import dcm_from_euler
 
 # A reference field close to IGRF at 58.4 N, 15.6 E (nT, NED)
@@ -357,9 +357,11 @@ def test_previous_calibration_is_the_prior():
     assert r2.stored, r2.reasons
     assert r2.residuals_previous is not None
     assert r2.residuals_previous.rms_norm_nT < 0.1 * r2.residuals_raw.rms_norm_nT
-    s1 = np.sqrt(np.diag(r1.calibration.covariance))
+    # the same flight without the previous calibration: the prior must have added information
+    # (compare on one flight: the anomaly sigma is adapted per flight, so flights differ)
+    s_alone = np.sqrt(np.diag(calibrate_inflight(rec2, field_n_nT=F_N).calibration.covariance))
     s2 = np.sqrt(np.diag(r2.calibration.covariance))
-    assert np.all(s2 < s1)
+    assert np.all(s2 < s_alone)
     assert r2.calibration.provenance["previous"] == "synth-16"
 
 
@@ -422,7 +424,13 @@ def test_real_logs_are_refused_for_their_reasons(flightlogs):
     assert not res.stored
     assert any(r.startswith("flight too short: 150 s") for r in res.reasons), res.reasons
     assert any("insufficient heading coverage" in r for r in res.reasons), res.reasons
-    assert res.residuals_after.rms_norm_nT < res.residuals_raw.rms_norm_nT
+    assert any("repeated innovation failures" in r for r in res.reasons), res.reasons
+    # The data do not fit the 12-parameter model (84-94% of the samples fail the gate):
+    # with the gate re-opening (default) the refused calibration chases them; with the
+    # gate locked it improves the residual on the few samples it used. Neither is stored.
+    locked = calibrate_inflight(read_log(px4), settings=CalibrationSettings(gate_reopen_s=np.inf))
+    assert not locked.stored
+    assert locked.residuals_after.rms_norm_nT < locked.residuals_raw.rms_norm_nT
 
 
 def test_long_rejection_run_refused_with_slow_detector():
@@ -434,3 +442,40 @@ def test_long_rejection_run_refused_with_slow_detector():
     res = calibrate_inflight(replace_sensors(rec, mag_b_nT=mag), field_n_nT=F_N)
     assert not res.stored
     assert any("rejected for 20.1 s in a row from t=400 s" in r for r in res.reasons), res.reasons
+
+
+def test_gate_reopens_after_a_sustained_run_of_rejections():
+    """A filter locked out by its gate (here: an over-confident, wrong previous calibration)
+    re-opens after ``gate_reopen_s`` of rejections and re-converges; the flight is still
+    refused (the rejection run exceeds ``max_rejection_run_s``), the previous one stays."""
+    from sahrs.calibration import CalibrationSettings
+    from sahrs.calibration.filter import CHI2, REOPENED
+
+    rec, p = synth_flight(22)
+    wrong = p.copy()
+    wrong[:3] += 2000.0  # hard iron changed by 2000 nT per axis since the previous flight
+    prev = Calibration(params=wrong, covariance=np.diag(np.r_[np.full(3, 1.0), np.full(9, 1e-8)]), kind="inflight")
+    tight = dict(drift_bias_sigma_nT=1.0, drift_matrix_sigma=1e-5)
+    locked = calibrate_inflight(rec, prev, CalibrationSettings(gate_reopen_s=np.inf, **tight), field_n_nT=F_N)
+    res = calibrate_inflight(rec, prev, CalibrationSettings(**tight), field_n_nT=F_N)
+    # without re-opening: nearly everything rejected, the parameters stay wrong
+    assert locked.checks["rejected_fraction"] > 0.9
+    assert np.all(np.abs(locked.calibration.params[:3] - p[:3]) > 1500 * nT)
+    # with it: re-opened after 30 s, then converged: the bias is recovered
+    st = res.trace.status
+    assert np.count_nonzero(st == REOPENED) > 0
+    t_first = res.trace.time_s[np.flatnonzero((st == CHI2) | (st == REOPENED))[0]]
+    t_reopen = res.trace.time_s[np.flatnonzero(st == REOPENED)[0]]
+    assert 30.0 <= t_reopen - t_first <= 31.0
+    assert res.checks["rejected_fraction"] < 0.1
+    assert np.all(np.abs(res.calibration.params[:3] - p[:3]) < 300 * nT), res.calibration.params[:3] - p[:3]
+    assert not res.stored
+    assert any("repeated innovation failures: rejected for 3" in r for r in res.reasons), res.reasons
+    assert res.trace.counts()["reopened"] == np.count_nonzero(st == REOPENED)
+
+
+def test_gate_reopen_must_exceed_the_storage_rule_run():
+    from sahrs.calibration import CalibrationSettings
+
+    with pytest.raises(InputError, match="gate_reopen_s"):
+        CalibrationSettings(gate_reopen_s=5.0)

@@ -17,7 +17,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import deg, nT
+from conftest import deg, nT, simulated_flight
 
 pytest.importorskip("jsbsim")
 
@@ -40,20 +40,18 @@ def _config(seed):
 
 @pytest.fixture(scope="module")
 def flights():
-    from sahrs.bench import simulate
-
     out = {}
     for seed in SEEDS:
-        rec = simulate("calm", seed, duration_s=DURATION_S, sensors=_config(seed))
+        rec = simulated_flight("calm", seed, duration_s=DURATION_S, sensors=_config(seed))
         out[seed] = (rec, calibrate_inflight(rec))
     return out
 
 
 @pytest.fixture(scope="module")
 def next_flights():
-    from sahrs.bench import simulate
-
-    return {seed: simulate("calm", seed + 500, duration_s=DURATION_S, sensors=_config(seed)) for seed in SEEDS[:N_NEXT]}
+    return {
+        seed: simulated_flight("calm", seed + 500, duration_s=DURATION_S, sensors=_config(seed)) for seed in SEEDS[:N_NEXT]
+    }
 
 
 def _rms(x):
@@ -68,27 +66,69 @@ def _heading_rms_deg(record, calibration, start_s=120.0):
     return _rms(wrap_pi(est.heading - record.truth.heading)[m]) / deg
 
 
+def _reading_figures(rec, res):
+    """(raw, calibration error, reading vs true field, white-noise part, floor), nT rms length.
+
+    * calibration error: calibrated minus perfectly calibrated reading (the calibration's
+      own error);
+    * reading vs true field: calibrated reading minus the true local field (IGRF + crustal
+      anomaly) in body axes, the issue's figure;
+    * white-noise part: the perfectly calibrated reading minus the true field, i.e. the
+      detector's noise (30 nT per axis): no calibration removes it;
+    * floor: ``hypot(mean anomaly along the main field, white-noise part)``. A constant
+      anomaly parallel to the field, ``a = alpha f``, reads in body axes as
+      ``C_nb a = alpha b``: exactly an isotropic scale error, whatever the attitudes. So
+      no calibration against IGRF can remove the flight's mean anomaly along the field.
+    """
+    from sahrs.calibration.reference import reference_field_n
+    from sahrs.rotation import dcm_from_euler
+
+    mag = rec.sensors.mag_b_nT
+    ok = np.all(np.isfinite(mag), axis=1)
+    true_b = rec.truth.field_b_nT[ok]
+    perfect = Calibration(np.array(rec.meta["true_calibration"]), np.eye(12)).apply(mag[ok])
+    calib = res.calibration.apply(mag[ok])
+
+    def rms(e):
+        return float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
+
+    C_bn = dcm_from_euler(rec.truth.roll[ok], rec.truth.pitch[ok], rec.truth.heading[ok])
+    igrf_n = reference_field_n(rec.sensors)[ok]
+    anomaly_n = np.einsum("nij,nj->ni", C_bn, true_b) - igrf_n
+    a_par = float(np.mean(np.sum(anomaly_n * igrf_n, axis=1) / np.linalg.norm(igrf_n, axis=1)))
+    noise = rms(perfect - true_b)
+    return rms(mag[ok] - true_b), rms(calib - perfect), rms(calib - true_b), noise, float(np.hypot(a_par, noise))
+
+
 def test_calibrated_reading_within_100_nT_of_true_field(flights):
+    """Issue: the calibrated reading within 100 nT rms of the true local field.
+
+    What is asserted, on every seed: the calibration's own error (calibrated minus
+    perfectly calibrated reading) <= 100 nT, and the reading against the true field
+    <= hypot(100 nT, white-noise part) (the same bound with the detector noise that
+    no calibration removes added in quadrature). The literal figure (reading vs true
+    field <= 100 nT) is met on 8 of the 10 seeds (asserted: at least 8); of the two
+    that miss, seed 6 cannot meet it with any calibration against IGRF: its floor
+    (mean anomaly along the field, which is exactly an isotropic scale error, plus the
+    noise, see :func:`_reading_figures`) is 104 nT; seed 5 (109 nT) is limited by the
+    strongest vertical anomaly of the ten (106 nT rms) competing with the z-column of
+    M, its parameters within 3 sigma. docs/calibration.md section 9 has the table.
+    """
     rows = []
     for seed, (rec, res) in flights.items():
         assert res.stored, (seed, res.reasons)
-        mag = rec.sensors.mag_b_nT
-        ok = np.all(np.isfinite(mag), axis=1)
-        true_b = rec.truth.field_b_nT[ok]
-        p_true = np.array(rec.meta["true_calibration"])
-        before = np.sqrt(np.mean(np.sum((mag[ok] - true_b) ** 2, axis=1)))
-        calib = res.calibration.apply(mag[ok])
-        # the calibration's own error: calibrated minus perfectly calibrated reading
-        cal_err = np.sqrt(np.mean(np.sum((calib - Calibration(p_true, np.eye(12)).apply(mag[ok])) ** 2, axis=1)))
-        # the calibrated reading against the true field (includes 30 nT/axis detector noise)
-        total = np.sqrt(np.mean(np.sum((calib - true_b) ** 2, axis=1)))
-        rows.append((seed, before, cal_err, total))
+        before, cal_err, total, noise, floor = _reading_figures(rec, res)
+        rows.append((seed, before, cal_err, total, noise, floor))
         assert before > 1000 * nT
+        assert floor <= total + 5 * nT, rows[-1]  # the floor is a floor (up to luck in the split)
         assert cal_err <= 100 * nT, rows[-1]
-        assert total <= 100 * nT + 30 * nT, rows[-1]  # noise floor: 30 nT per axis = 52 nT
-    print("\nseed  before  calibration-error  reading-vs-true (nT)")
+        assert total <= np.hypot(100 * nT, noise), rows[-1]
+    literal = sum(r[3] <= 100 * nT for r in rows)
+    print("\nseed  before  calibration-error  reading-vs-true  white-noise  floor (nT)")
     for r in rows:
-        print(f"{r[0]:4d} {r[1]:7.0f} {r[2]:10.0f} {r[3]:10.0f}")
+        print(f"{r[0]:4d} {r[1]:7.0f} {r[2]:10.0f} {r[3]:14.0f} {r[4]:12.0f} {r[5]:7.0f}")
+    print(f"reading vs true field <= 100 nT on {literal}/{len(rows)}")
+    assert literal >= 8, rows
 
 
 def test_each_parameter_within_three_sigma(flights):
@@ -99,14 +139,17 @@ def test_each_parameter_within_three_sigma(flights):
         z.append((res.calibration.params - p_true) / sig)
     z = np.array(z)
     assert np.all(np.abs(z) <= 3.0), np.abs(z).max(axis=0)
-    assert np.sqrt(np.mean(z**2)) > 0.2  # sigmas honest, not absurdly large
+    # honest, not grossly conservative: normalized errors' rms near 1 (0.77 measured over
+    # the 120; with sigmas 3x too large it would be ~0.3)
+    assert np.sqrt(np.mean(z**2)) > 0.6, np.sqrt(np.mean(z**2))
 
 
 def test_next_flight_with_stored_calibration_meets_calm_heading(flights, next_flights):
-    """Target: heading rms <= 1.0 deg from 120 s. The estimator's own floor on a flight
-    is its heading error with the *true* calibration; where that floor is above the
-    target no calibration can meet it, and the stored one must then be as good as the
-    truth (within 0.25 deg)."""
+    """Issue: the next flight, with the stored calibration, meets the calm heading target
+    (rms <= 1.0 deg from 120 s), asserted literally. Also asserted: the stored
+    calibration costs at most 0.25 deg against the true calibration on the same flight
+    (the estimator's own floor). Measured (scripts/calibration_acceptance.py, 10 seeds):
+    0.36-0.87 deg with the stored calibration, within 0.04 deg of the true one."""
     rows = []
     for seed, rec2 in next_flights.items():
         stored = flights[seed][1].next_calibration
@@ -115,7 +158,8 @@ def test_next_flight_with_stored_calibration_meets_calm_heading(flights, next_fl
         truth = Calibration(np.array(rec2.meta["true_calibration"]), stored.covariance)
         h_true = _heading_rms_deg(rec2, truth)
         rows.append((seed, h, h_true))
-        assert h <= max(1.0, h_true + 0.25), rows[-1]
+        assert h <= 1.0, rows[-1]
+        assert h <= h_true + 0.25, rows[-1]
     print("\nseed  heading rms with stored calibration / with the true one (deg)")
     for r in rows:
         print(f"{r[0]:4d} {r[1]:6.2f} {r[2]:6.2f}")
@@ -202,3 +246,21 @@ def test_ground_calibration_then_first_flight(next_flights):
     print("\nseed  first-flight heading rms after ground calibration, 4 DOF / 9 DOF (deg)")
     for r in rows:
         print(f"{r[0]:4d} {r[1]:6.2f} {r[2]:6.2f}")
+
+
+def test_maneuvering_flight_accepted_on_field_direction_coverage():
+    """A 10-minute hard-maneuvering flight flies only 6 of 12 heading sectors, but its rolls
+    and loops turn the field through 10 of 12 azimuth sectors in body axes (what the
+    twelve parameters see): stored on that coverage, with a small, honest error."""
+    seed = 0
+    rec = simulated_flight("hard", seed, duration_s=600.0, sensors=_config(seed))
+    res = calibrate_inflight(rec)
+    assert res.excitation.heading_sectors < 8 <= res.excitation.field_sectors, res.excitation
+    assert res.stored, res.reasons
+    mag = rec.sensors.mag_b_nT
+    ok = np.all(np.isfinite(mag), axis=1)
+    p_true = np.array(rec.meta["true_calibration"])
+    err = res.calibration.apply(mag[ok]) - Calibration(p_true, np.eye(12)).apply(mag[ok])
+    assert np.sqrt(np.mean(np.sum(err**2, axis=1))) <= 50 * nT
+    sig = np.sqrt(np.diag(res.calibration.covariance))
+    assert np.all(np.abs(res.calibration.params - p_true) <= 3.0 * sig)

@@ -313,3 +313,43 @@ def test_magnetic_R_uses_the_full_calibration_covariance(rng):
     R = np.zeros((3, 3))
     ekf._mag_R(s.to_params(), driver._cal_vector(cal), b, C, infl, R)
     assert np.allclose(R, expect, rtol=1e-6, atol=1e-3)
+
+
+
+def _block_R(settings, hdd2, adot2, blk=0):
+    """R of one averaging block (``ekf._finish_block``) in level flight at 200 m/s with the
+    mean squares ``hdd2`` of the vertical acceleration and ``adot2`` of the alpha rate."""
+    from sahrs.estimator import N_STATES, ekf
+
+    nx, n, t = N_STATES, 30.0, 100.0
+    S = ekf.new_state()
+    b = ekf.S_BLOCK + blk * ekf.B_SIZE
+    S[b + ekf.B_T0], S[b + ekf.B_FRAMES], S[b + ekf.B_N], S[b + ekf.B_ST] = t - 2.0, 60.0, n, n * (t - 1.0)
+    for j, v in enumerate((200.0, 0.05, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)):  # tas alpha beta hdot ny nz p q r
+        S[b + ekf.B_IN + j] = v * n
+    S[b + ekf.B_HDD2], S[b + ekf.B_AD2] = hdd2 * n, adot2 * n
+    S[ekf.S_AIR_DT] = 1.0 / 15.0
+    P = np.diag(np.full(nx, 1e-4))
+    R1 = np.zeros((1, 1))
+    ekf._finish_block(blk, S, b, np.eye(3), t, settings.to_params(), np.zeros(nx), P, np.zeros(1), np.zeros((1, nx)),
+                      R1, np.full((1, 3), np.nan), 0, True, np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3),
+                      np.zeros((nx, 1)), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((nx, 1)), np.zeros(1))  # fmt: skip
+    return R1[0, 0]
+
+
+def test_maneuver_lag_terms_of_the_block_noise():
+    """Optional block-noise terms (off by default; docs/estimator.md section 3): the pitch
+    block gets ``(hdot_lag * hddot / |V|)^2`` and both blocks ``(vane_lag * alpha rate *
+    d h/d alpha)^2``, inflated by ``air_data_error_time_s / block_s`` like the systematic
+    part; nothing when the settings are 0 or the flight is steady."""
+    off, on = Settings(), Settings(hdot_lag_s=0.5, vane_lag_s=0.05)
+    infl = on.air_data_error_time_s / on.block_s
+    base = _block_R(off, 0.0, 0.0)
+    assert base > 0 and _block_R(off, 25.0, 0.01) == base and _block_R(on, 0.0, 0.0) == base
+    # pitch: 5 m/s^2 rms vertical acceleration at 200 m/s, level: + (0.5 * 5 / 200)^2 * infl
+    assert _block_R(on, 25.0, 0.0) - base == pytest.approx((0.5 * 5.0 / 200.0) ** 2 * infl, rel=1e-9)
+    # vane lag: 0.1 rad/s alpha rate, d theta_m / d alpha ~ 1 at wings level (alpha 0.05 rad)
+    d = _block_R(on, 0.0, 0.01) - base
+    assert d == pytest.approx((0.05 * 0.1) ** 2 * infl, rel=0.01)
+    # the roll block has no altitude-rate term
+    assert _block_R(on, 25.0, 0.0, blk=1) == _block_R(off, 25.0, 0.0, blk=1)

@@ -77,15 +77,16 @@ def test_unrecognized_file_and_bad_options(capsys, tmp_path, flightlogs):
 
 # The substitutes that let the estimator form the air-data pitch and load-factor roll on
 # these logs (docs/real-flights.md, "Replay configurations"): beta = 0, alpha = 0 where
-# not recorded, air data valid above 8 m/s (UAV envelope), latest air data every frame.
+# not recorded, air data valid above 8 m/s (UAV envelope), latest air data every frame
+# (optional since the blocks count samples against the air-data rate: tested without).
 SUBSTITUTES = dict(assume_beta_zero=True, assume_alpha_zero=True, tas_min_m_s=8.0, hold_air_data=True)
 
 
 @functools.lru_cache(maxsize=None)
-def _replay(path: str, substitutes: bool = False, mag_fit: str = "sphere", start_s: float = 0.0):
+def _replay(path: str, substitutes: bool = False, mag_fit: str = "sphere", start_s: float = 0.0, hold: bool = True):
     from sahrs.evaluation.replay import replay
 
-    kw = dict(SUBSTITUTES) if substitutes else {}
+    kw = dict(SUBSTITUTES, hold_air_data=hold) if substitutes else {}
     return replay(logs.read_log(path), mag_fit=mag_fit, start_s=start_s, **kw)
 
 
@@ -107,15 +108,15 @@ def test_replay_as_recorded_forms_no_air_data_measurement_without_alpha_beta(fli
 def test_replay_arduplane_with_substitutes(flightlogs):
     """ArduPlane, 320 s of flight with aerobatics, sphere-fitted magnetometer.
 
-    Measured (docs/real-flights.md): rms roll 6.3, pitch 5.2, heading 19.5 deg. Bounds
-    ~1.5x: the reference is ArduPilot's DCM (a few deg), alpha = 0 biases the air-data
+    Measured (docs/real-flights.md, estimator of 2026-12-12): rms roll 6.7, pitch 4.7,
+    heading 19.3 deg; p95 14.7 / 11.0. Bounds ~1.5x (p95 ~1.2x): the reference is ArduPilot's DCM (a few deg), alpha = 0 biases the air-data
     pitch by the real alpha (several deg in pull-ups), and at the dip of -69 deg every
     degree of tilt error moves the magnetic heading by up to tan(69) = 2.6 deg.
     """
     _estimator()
     res = _replay(str(flightlogs / LOGS["ardupilot-mat"]), True)
     e = res.errors
-    assert res.counted.sum() > 9000  # the whole flight, from the take-off (~255 s)
+    assert res.counted.sum() > 17000  # counted from the initialization at 20 s (17,728 measured)
     assert e["roll"].rms_deg < 10 and e["pitch"].rms_deg < 8 and e["heading"].rms_deg < 30
     assert e["roll"].p95_deg < 18 and e["pitch"].p95_deg < 16
     # all three measurement groups were used
@@ -126,16 +127,36 @@ def test_replay_arduplane_with_substitutes(flightlogs):
     assert ref_rms > 4 * e["roll"].rms_deg
 
 
+def test_replay_arduplane_air_data_at_its_own_instants(flightlogs):
+    """ArduPlane without --hold-air-data: its 10 Hz air data now form averaging blocks (they
+    count samples against the sensor's own rate), so the estimator aligns (measured at
+    30 s) and uses the pitch and roll blocks (1,453 / 837 frames used). Measured rms roll
+    8.3, pitch 6.5, heading 26.8 deg: a little worse than held, where each sample enters
+    a block three times (smaller spread term, more weight on the air data). Bounds ~1.5x.
+    """
+    _estimator()
+    res = _replay(str(flightlogs / LOGS["ardupilot-mat"]), True, hold=False)
+    e = res.errors
+    assert res.estimates.aligned.sum() > 17000
+    assert any(n.startswith("roll/pitch aligned and heading known") for n in res.notes)
+    assert res.usage["pitch"].get("used", 0) > 1000 and res.usage["roll"].get("used", 0) > 500
+    assert e["roll"].rms_deg < 12.5 and e["pitch"].rms_deg < 10 and e["heading"].rms_deg < 40
+
+
 def test_replay_onspeed_with_substitutes(flightlogs):
     """OnSpeed stall run: measured alpha, beta = 0, no magnetometer; VN-300 reference.
 
-    Measured: rms roll 2.0, pitch 3.8 deg (max 10 deg at the stall break, where the
-    coordinated-flight and constant-alpha assumptions fail). Heading not observable.
+    Measured: rms roll 2.8, pitch 3.5 deg (max 7.6 / 9.4 deg at the stall break, where the
+    coordinated-flight and constant-alpha assumptions fail). Heading unknown: the
+    estimator aligns roll and pitch (at 4 s) and reports heading_sigma = inf.
     """
     _estimator()
     res = _replay(str(flightlogs / LOGS["onspeed-csv"]), True)
     e = res.errors
     assert e["heading"] is None and any("not observable" in n for n in res.notes)
+    assert np.all(np.isinf(res.estimates.heading_sigma[np.isfinite(res.estimates.roll)]))
+    assert any("roll/pitch aligned from" in n and "heading unknown" in n for n in res.notes)
+    assert res.usage["pitch"].get("used", 0) > 500 and res.usage["roll"].get("used", 0) > 300
     assert res.counted.sum() > 800
     assert e["roll"].rms_deg < 4 and e["pitch"].rms_deg < 6
     assert e["roll"].max_deg < 12 and e["pitch"].max_deg < 16
@@ -173,16 +194,16 @@ def test_replay_px4_accuracy(flightlogs):
 def test_replay_px4_in_flight_start_after_the_launch(flightlogs):
     """PX4 with the estimator switched on at 40 s, after the magnetically disturbed launch.
 
-    Measured: rms roll 4.6, pitch 7.4 (mean -5.6: alpha = 0 puts the real angle of
-    attack into the pitch), heading 13.9 deg against a reference whose own heading
+    Measured: rms roll 5.9, pitch 7.3 (mean -5.9: alpha = 0 puts the real angle of
+    attack into the pitch), heading 16.0 deg against a reference whose own heading
     drifts by several deg/s from its gyros. Bounds ~1.5x. The raw magnetometer
     (no sphere fit) is worse: the fit is what makes the magnetic vector usable here.
     """
     _estimator()
     res = _replay(str(flightlogs / LOGS["px4-text"]), True, "sphere", 40.0)
     e = res.errors
-    # counted from the initialization: the 4 s pre-alignment (gyro bias from the rotating
-    # magnetic vector) and the first 2 s averaging blocks come first; 2537 frames measured
+    # counted from the initialization (25.5 s after the switch-on: the 4 s pre-alignment
+    # needs a steady window with magnetic samples first); 2,537 frames measured
     assert res.counted.sum() > 2400
     assert e["roll"].rms_deg < 7 and e["pitch"].rms_deg < 11 and e["heading"].rms_deg < 21
     assert res.usage["mag"]["used"] > 2000

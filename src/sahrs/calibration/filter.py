@@ -30,7 +30,7 @@ from numba import njit
 
 from sahrs.kalman import cholesky_lower, correct, nis_from_cholesky, predict
 
-__all__ = ["run_filter", "USED", "NO_SAMPLE", "INS_INVALID", "FAULT", "CHI2", "STATUS_NAMES"]
+__all__ = ["run_filter", "USED", "NO_SAMPLE", "INS_INVALID", "FAULT", "CHI2", "REOPENED", "STATUS_NAMES"]
 
 # Per-sample status codes of the calibration filter.
 USED = 0
@@ -38,12 +38,13 @@ NO_SAMPLE = 1  # no detector reading (NaN) or no reference
 INS_INVALID = 2  # INS flagged invalid (or NaN attitude): sample skipped
 FAULT = 3  # detector fault detected on this sample (out of range, stuck)
 CHI2 = 4  # rejected by the chi-square gate
-STATUS_NAMES = ("used", "no_sample", "ins_invalid", "fault", "chi2")
+REOPENED = 5  # failed the gate, but used: the gate re-opened after a sustained run of rejections
+STATUS_NAMES = ("used", "no_sample", "ins_invalid", "fault", "chi2", "reopened")
 
 
 @njit(cache=True)
 def run_filter(x, P, y, H, dt, status, r_white, r_corr_gate, r_corr_update, q_diag, gate, x_hist, sigma_hist, nis_out,
-               decay, q_aug):
+               decay, q_aug, reopen_s=np.inf, reopen_var=np.zeros(12)):
     """Run the calibration filter over a flight, in place.
 
     Parameters
@@ -78,6 +79,16 @@ def run_filter(x, P, y, H, dt, status, r_white, r_corr_gate, r_corr_update, q_di
         For states beyond the twelve parameters (the crustal-anomaly states, first-order
         Gauss-Markov along the track): transition factor ``exp(-d/L)`` and discrete
         process-noise variance per step. Unused when ``x`` has 12 states.
+    reopen_s : float
+        Gate re-opening: once consecutive processed samples have failed the gate for
+        ``reopen_s`` seconds, ``reopen_var`` is added to the twelve parameters'
+        variances (once per run: the filter's belief was wrong, so it re-acquires
+        from a broad prior around its current estimate) and failing samples are used (status
+        REOPENED) until one passes the gate on its own, which ends the run. A filter
+        that converged to a wrong solution is thus not locked out for the rest of the
+        flight. ``inf`` (default): never re-open.
+    reopen_var : ndarray, shape (12,)
+        Variances added to the parameters at re-opening (unit^2).
     """
     n = x.shape[0]
     n_par = 12
@@ -90,7 +101,12 @@ def run_filter(x, P, y, H, dt, status, r_white, r_corr_gate, r_corr_update, q_di
     S = np.empty((3, 3))
     L = np.zeros((3, 3))
     PHt = np.empty((n, 3))
+    run_t = 0.0  # duration of the current run of gate failures (s)
+    in_run = False
+    reopened = False
     for k in range(N):
+        if in_run and k > 0 and dt[k] > 0.0:
+            run_t += dt[k]
         if k > 0 and dt[k] > 0.0:
             for i in range(n_par):
                 Qd[i, i] = q_diag[i] * dt[k]
@@ -134,7 +150,22 @@ def run_filter(x, P, y, H, dt, status, r_white, r_corr_gate, r_corr_update, q_di
             else:
                 nis = np.nan
             nis_out[k] = nis
-            if not (nis <= gate):
+            force = False
+            if nis <= gate:
+                in_run = False
+                reopened = False
+                run_t = 0.0
+            else:
+                if not in_run:
+                    in_run = True
+                    run_t = 0.0
+                if run_t >= reopen_s and np.isfinite(nis):
+                    if not reopened:
+                        for i in range(n_par):
+                            P[i, i] += reopen_var[i]
+                        reopened = True
+                    force = True
+            if not (nis <= gate) and not force:
                 status[k] = CHI2
             else:
                 for i in range(3):
@@ -145,6 +176,8 @@ def run_filter(x, P, y, H, dt, status, r_white, r_corr_gate, r_corr_update, q_di
                 if used:
                     for i in range(n):
                         x[i] += dx[i]
+                    if force:
+                        status[k] = REOPENED
                 else:
                     status[k] = CHI2
         else:

@@ -62,9 +62,20 @@ class CalibrationSettings:
         ``sensor_noise_nT`` (white, per axis), ``anomaly_sigma_nT`` (crustal anomaly that
         IGRF lacks, per axis), ``anomaly_correlation_m`` (its correlation length along
         the track), ``ins_attitude_sigma_deg`` (INS attitude error), ``gate_chi2``
-        (3-dof gate). ``anomaly_states`` (default True): the anomaly is estimated as
+        (3-dof gate); ``gate_reopen_s``: after that long a run of rejections the gate
+        re-opens (``reopen_bias_sigma_nT``, ``reopen_matrix_sigma`` are added in
+        quadrature to the parameters' sigmas: a hard-iron change of that order, as after
+        maintenance), so that a filter gone wrong is not locked out; it must exceed
+        ``max_rejection_run_s``, so a flight on which the gate re-opened is never
+        stored. ``anomaly_states`` (default True): the anomaly is estimated as
         three NED Gauss-Markov states beside the twelve parameters; the INS part of R
         is inflated by ``ins_inflation`` (slowly varying error). With
+        ``adapt_anomaly_sigma`` (default) ``anomaly_sigma_nT`` is only the first pass's
+        value: the anomaly's sigma is then re-estimated from this flight's residual
+        against the reference field (largest per-axis rms after pass 1, times
+        ``anomaly_sigma_factor``, within ``min_anomaly_sigma_nT`` .. ``max_anomaly_sigma_nT``:
+        a residual beyond that is not an anomaly but a failure) and the filter run
+        again, so that the covariance describes the area actually flown. With
         ``anomaly_states=False`` the anomaly goes into R instead, inflated by
         ``2 tau / dt`` (``tau = L / max(v, min_speed_m_s)``) and, with
         ``adaptive_noise``, re-estimated from the flight's residual by batch means over
@@ -95,6 +106,9 @@ class CalibrationSettings:
     ins_attitude_sigma_deg: float = 0.1
     min_speed_m_s: float = 20.0
     gate_chi2: float = 21.11  # chi-square, 3 dof, p = 1e-4
+    gate_reopen_s: float = 30.0
+    reopen_bias_sigma_nT: float = 2000.0
+    reopen_matrix_sigma: float = 0.02
     # storage rule
     min_duration_s: float = 600.0
     max_ins_invalid_fraction: float = 0.2
@@ -118,7 +132,11 @@ class CalibrationSettings:
     max_abs_misalign: float = 0.2
     adaptive_noise: bool = True
     anomaly_states: bool = True
-    ins_inflation: float = 100.0
+    ins_inflation: float = 30.0
+    adapt_anomaly_sigma: bool = True
+    anomaly_sigma_factor: float = 1.5
+    min_anomaly_sigma_nT: float = 50.0
+    max_anomaly_sigma_nT: float = 500.0
     lrv_blocks_s: tuple = (20.0, 40.0, 80.0)
     lrv_safety: float = 1.5
 
@@ -126,9 +144,15 @@ class CalibrationSettings:
         lo, hi = self.field_range_nT
         if not (0 < lo < hi):
             raise InputError(f"field_range_nT must be (low, high) with 0 < low < high, got {self.field_range_nT}")
-        for name in ("sensor_noise_nT", "anomaly_sigma_nT", "anomaly_correlation_m", "min_speed_m_s", "gate_chi2"):
+        for name in ("sensor_noise_nT", "anomaly_sigma_nT", "anomaly_correlation_m", "min_speed_m_s", "gate_chi2",
+                     "anomaly_sigma_factor", "min_anomaly_sigma_nT", "max_anomaly_sigma_nT"):
             if not (getattr(self, name) > 0):
                 raise InputError(f"calibration setting {name} must be > 0, got {getattr(self, name)}")
+        if not (self.gate_reopen_s > self.max_rejection_run_s):
+            raise InputError(
+                f"gate_reopen_s ({self.gate_reopen_s:g} s) must exceed max_rejection_run_s "
+                f"({self.max_rejection_run_s:g} s): a flight on which the gate re-opened must be refused"
+            )
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -143,13 +167,17 @@ class Excitation:
 
     ``heading_sectors``: number of 360/n-degree heading sectors with at least the
     minimum dwell of used samples; ``roll_span_deg`` / ``pitch_span_deg``: the 2nd-98th
-    percentile spread of the INS roll / pitch over the used samples.
+    percentile spread of the INS roll / pitch over the used samples;
+    ``field_sectors``: the same count for the azimuth of the reference field *in body
+    axes* (``atan2(b_y, b_x)``), what the twelve parameters actually see (in level
+    flight it is the heading; rolls and loops turn it too). None where not computed.
     """
 
     heading_sectors: int
     heading_sectors_total: int
     roll_span_deg: float
     pitch_span_deg: float
+    field_sectors: int | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -263,7 +291,8 @@ def _filter_pass(x0, P0, y, H, dt, status_in, r_white, r_gate, r_update, q, s, a
         x, P, np.ascontiguousarray(y), np.ascontiguousarray(Hf), dt, status, float(r_white),
         np.ascontiguousarray(r_gate, dtype=float), np.ascontiguousarray(r_update, dtype=float), q,
         float(s.gate_chi2), x_hist, sig_hist, nis, np.ascontiguousarray(decay, dtype=float),
-        np.ascontiguousarray(q_aug, dtype=float),
+        np.ascontiguousarray(q_aug, dtype=float), float(s.gate_reopen_s),
+        np.r_[np.full(3, s.reopen_bias_sigma_nT**2), np.full(9, s.reopen_matrix_sigma**2)],
     )
     return x[:N_PARAMS].copy(), P[:N_PARAMS, :N_PARAMS].copy(), x_hist, sig_hist, nis, status
 
@@ -415,14 +444,19 @@ def _correlation_variance(sensors, C_bn, field_n, s: CalibrationSettings, dt):
     return var, var * inflate
 
 
-def _excitation(C_bn, used, t, s: CalibrationSettings) -> Excitation:
+def _sectors(angle, used, dt, s: CalibrationSettings) -> int:
+    sector = np.floor((np.mod(angle, 2 * np.pi)) / (2 * np.pi / s.heading_sectors)).astype(int) % s.heading_sectors
+    dwell = np.bincount(sector[used], weights=dt[used], minlength=s.heading_sectors)
+    return int(np.count_nonzero(dwell >= s.min_sector_dwell_s))
+
+
+def _excitation(C_bn, used, t, s: CalibrationSettings, ref_b=None) -> Excitation:
     roll, pitch, heading = euler_from_dcm(C_bn)
     dt = np.r_[0.0, np.diff(t)]
     if not np.any(used):
-        return Excitation(0, s.heading_sectors, 0.0, 0.0)
-    sector = np.floor((np.mod(heading, 2 * np.pi)) / (2 * np.pi / s.heading_sectors)).astype(int) % s.heading_sectors
-    dwell = np.bincount(sector[used], weights=dt[used], minlength=s.heading_sectors)
-    n_sec = int(np.count_nonzero(dwell >= s.min_sector_dwell_s))
+        return Excitation(0, s.heading_sectors, 0.0, 0.0, 0 if ref_b is not None else None)
+    n_sec = _sectors(heading, used, dt, s)
+    n_field = _sectors(np.arctan2(ref_b[:, 1], ref_b[:, 0]), used, dt, s) if ref_b is not None else None
     r = roll[used] / _DEG
     p = pitch[used] / _DEG
     return Excitation(
@@ -430,6 +464,7 @@ def _excitation(C_bn, used, t, s: CalibrationSettings) -> Excitation:
         s.heading_sectors,
         float(np.percentile(r, 98) - np.percentile(r, 2)),
         float(np.percentile(p, 98) - np.percentile(p, 2)),
+        n_field,
     )
 
 
@@ -531,7 +566,31 @@ def calibrate_inflight(
         x, P, x_hist, sig_hist, nis, status_run = _filter_pass(
             x0, P0, y, H, dt, status, r_white, r_corr + s.anomaly_sigma_nT**2, r_corr * s.ins_inflation, q, s, aug
         )
-        noise_model = {"pass": 1, "anomaly_states": True}
+        noise_model = {"pass": 1, "anomaly_states": True, "anomaly_sigma_nT": s.anomaly_sigma_nT}
+        if s.adapt_anomaly_sigma:
+            used1 = status_run == _kf.USED
+            failed1 = (status_run == _kf.CHI2) | (status_run == _kf.REOPENED)
+            rej1 = np.count_nonzero(failed1) / max(np.count_nonzero(used1 | failed1), 1)
+            if np.count_nonzero(used1) >= 100:
+                # residual of the calibrated reading against the reference (y - H x):
+                # the anomaly plus noise, minus what the twelve parameters absorbed
+                resid = y[used1] - np.einsum("nij,j->ni", H[used1], x)
+                rms_axis = float(np.max(np.sqrt(np.mean(resid**2, axis=0))))
+                sig2 = max(s.min_anomaly_sigma_nT, s.anomaly_sigma_factor * rms_axis)
+                noise_model["residual_rms_axis_nT"] = rms_axis
+                # adapt only on a healthy first pass: a residual too large for an anomaly, or
+                # many rejections, is a failure for the storage rule, not a noise level
+                if sig2 <= s.max_anomaly_sigma_nT and rej1 <= s.max_rejected_fraction:
+                    q_aug2 = sig2**2 * (1.0 - decay**2)
+                    aug2 = (aug[0], decay, q_aug2, sig2)
+                    x, P, x_hist, sig_hist, nis, status_run = _filter_pass(
+                        x0, P0, y, H, dt, status, r_white, r_corr + sig2**2, r_corr * s.ins_inflation, q, s, aug2
+                    )
+                    noise_model.update({"pass": 2, "anomaly_sigma_nT": sig2})
+                else:
+                    noise_model["not_adapted"] = (
+                        f"first pass rejected {100 * rej1:.1f}%, residual {rms_axis:.0f} nT per axis: sigma kept"
+                    )
     else:
         x, P, x_hist, sig_hist, nis, status_run = _filter_pass(x0, P0, y, H, dt, status, r_white, r_gate, r_update, q, s)
         noise_model = {"pass": 1, "anomaly_sigma_nT": s.anomaly_sigma_nT, "anomaly_correlation_m": s.anomaly_correlation_m}
@@ -557,7 +616,8 @@ def calibrate_inflight(
     status = status_run
     x_prev = np.vstack([x0[None, :], x_hist[:-1]])
     innov = y - np.einsum("nij,nj->ni", H, x_prev)
-    processed = (status == _kf.USED) | (status == _kf.CHI2)
+    failed = (status == _kf.CHI2) | (status == _kf.REOPENED)  # failed the gate (REOPENED: used anyway)
+    processed = (status == _kf.USED) | failed
     innov[~processed] = np.nan
 
     cal_new = Calibration(params=x.copy(), covariance=0.5 * (P + P.T), kind="inflight", provenance={})
@@ -565,7 +625,7 @@ def calibrate_inflight(
     res_raw = residual_stats(mag - ref_b, used)
     res_prev = residual_stats(previous.apply(mag) - ref_b, used) if previous is not None else None
     res_after = residual_stats(cal_new.apply(mag) - ref_b, used)
-    exc = _excitation(C_bn, used, t, s)
+    exc = _excitation(C_bn, used, t, s, ref_b)
 
     # ---- storage rule -------------------------------------------------------------
     reasons: list[str] = []
@@ -586,11 +646,11 @@ def calibrate_inflight(
     reasons.extend(fault_problems)
     checks["detector_fault"] = bool(fault_problems)
     n_proc = int(np.count_nonzero(processed))
-    n_rej = int(np.count_nonzero(status == _kf.CHI2))
+    n_rej = int(np.count_nonzero(failed))
     frac_rej = n_rej / max(n_proc, 1)
     # runs of consecutive rejected readings (the detector may be slower than the frame)
     idx_proc = np.flatnonzero(processed)
-    run_rej, at_rej = _longest_run_s(status[idx_proc] == _kf.CHI2, t[idx_proc]) if idx_proc.size else (0.0, None)
+    run_rej, at_rej = _longest_run_s(failed[idx_proc], t[idx_proc]) if idx_proc.size else (0.0, None)
     checks.update(rejected_fraction=frac_rej, longest_rejection_s=run_rej)
     if frac_rej > s.max_rejected_fraction:
         reasons.append(
@@ -603,10 +663,14 @@ def calibrate_inflight(
             f"(max {s.max_rejection_run_s:g} s)"
         )
     checks.update(exc.to_dict())
-    if exc.heading_sectors < s.min_heading_sectors:
+    # Coverage: headings, or else the field's direction in body axes (what separates the
+    # twelve parameters; a maneuvering flight turns it by rolling and looping as much as a
+    # calm one by turning). The sigma bounds below apply in every case.
+    if exc.heading_sectors < s.min_heading_sectors and exc.field_sectors < s.min_heading_sectors:
         reasons.append(
             f"insufficient heading coverage: {exc.heading_sectors} of {exc.heading_sectors_total} heading sectors "
-            f"flown for >= {s.min_sector_dwell_s:g} s (need {s.min_heading_sectors})"
+            f"flown for >= {s.min_sector_dwell_s:g} s, and {exc.field_sectors} of the field's azimuth in body "
+            f"axes (need {s.min_heading_sectors} of either)"
         )
     if exc.roll_span_deg < s.min_roll_span_deg:
         reasons.append(f"insufficient attitude excitation: roll span {exc.roll_span_deg:.1f} deg < {s.min_roll_span_deg:g} deg")

@@ -152,8 +152,13 @@ def handler(args) -> int:
         w(_fmt_res("with previous", result.residuals_previous) + "\n")
     w(_fmt_res("after", result.residuals_after) + "\n")
     exc = result.excitation
-    w(f"excitation: {exc.heading_sectors}/{exc.heading_sectors_total} heading sectors, "
+    field_sec = f" ({exc.field_sectors} of the field's azimuth in body axes)" if exc.field_sectors is not None else ""
+    w(f"excitation: {exc.heading_sectors}/{exc.heading_sectors_total} heading sectors{field_sec}, "
       f"roll span {exc.roll_span_deg:.0f} deg, pitch span {exc.pitch_span_deg:.0f} deg\n")
+    nm = result.calibration.provenance.get("noise_model") or {}
+    if nm.get("anomaly_states") and nm.get("anomaly_sigma_nT") is not None:
+        how = "adapted to this flight's residual" if nm.get("pass") == 2 else "configured"
+        w(f"noise model: crustal anomaly sigma {nm['anomaly_sigma_nT']:.0f} nT ({how})\n")
     if args.plot:
         _write_plot(args.plot, record, result, field)
         w(f"figure written to {args.plot}\n")

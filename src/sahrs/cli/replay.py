@@ -49,7 +49,7 @@ def register(subparsers) -> None:
     p.add_argument("--tas-min-m-s", type=float, default=None,
                    help="air-data validity bound for this aircraft (default: the settings' 30 m/s)")
     p.add_argument("--hold-air-data", action="store_true",
-                   help="deliver the latest air-data value every frame (as a 30 Hz bus does)")
+                   help="deliver the latest air-data value every frame (as a 30 Hz bus does; optional)")
     p.add_argument("--plot", default=None, help="save a figure (PNG) of estimate, reference and errors")
     p.set_defaults(func=handler)
 

@@ -124,7 +124,9 @@ B_ST = 5
 B_IN = 6  # 9 input sums: tas, alpha, beta, hdot, ny, nz, p, q, r
 B_X = 15  # 6 sums of XCUM
 B_W2 = 21  # 3 sums of p^2, q^2, r^2 (rate spread: unsteady flight)
-B_SIZE = 24
+B_HDD2 = 24  # sum of hddot^2 (vertical acceleration from the hdot filter; 0 if none)
+B_AD2 = 25  # sum of (d alpha/dt)^2 (smoothed)
+B_SIZE = 26
 S_PRE = S_BLOCK + 2 * B_SIZE  # pre-alignment gyro-bias estimation from the magnetic vector
 PRE_T0 = 0  # window start (NaN: not running)
 PRE_N = 1  # 9: normal matrix sum A^T A (3 x 3)
@@ -197,6 +199,8 @@ P_INIT_FALLBACK = _PI["init_fallback"]
 P_AB_SIGMA = _PI["alpha_bias_sigma"]  # then beta, ny, roll scale
 P_AB_TIME = _PI["air_bias_time"]
 P_AIR_LAG = _PI["air_data_lag"]
+P_VANE_LAG = _PI["vane_lag"]
+P_HDOT_LAG = _PI["hdot_lag"]
 assert (_PI["beta_bias_sigma"], _PI["ny_bias_sigma"], _PI["roll_scale_sigma"]) == tuple(P_AB_SIGMA + i for i in (1, 2, 3))
 
 
@@ -1299,6 +1303,10 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
         if S[S_INIT] == 1.0:
             ro, pi_, he = euler_from_dcm_scalar(C)
             omag = math.sqrt(p_ * p_ + q_ * q_ + r_ * r_)
+            # maneuver indicators for the block noise (sensor lags): vertical acceleration
+            # from the hdot filter, smoothed alpha rate
+            hdd_now = S[S_HDD + 1] if S[S_HDD + 2] >= 3.0 else 0.0
+            adot_now = S[S_ALPHA_F + 1] if S[S_ALPHA_F + 2] >= 3.0 else 0.0
             # -- pitch sample -> block
             if pitch_state == ST_USED:
                 if abs(pi_) > prm[P_PITCH_MAX] or omag > prm[P_PITCH_RATE_MAX]:
@@ -1306,7 +1314,8 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
                 else:
                     th, dth = pitch_from_air_data(tas, alpha, beta, hdot, ro)
                     if math.isfinite(th):
-                        _accumulate(S, S_BLOCK, t, wrap_angle(th - pi_), tas, alpha, beta, hdot, ny, nz, p_, q_, r_)
+                        _accumulate(S, S_BLOCK, t, wrap_angle(th - pi_), tas, alpha, beta, hdot, ny, nz, p_, q_, r_,
+                                    hdd_now, adot_now)
                     else:
                         st_pitch = ST_INVALID
             if roll_state == ST_USED:
@@ -1315,7 +1324,8 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
                 else:
                     ph = roll_from_load_factor(tas, alpha, beta, ny, nz, p_, q_, r_, drate)
                     if math.isfinite(ph):
-                        _accumulate(S, S_BLOCK + B_SIZE, t, wrap_angle(ph - ro), tas, alpha, beta, hdot, ny, nz, p_, q_, r_)
+                        _accumulate(S, S_BLOCK + B_SIZE, t, wrap_angle(ph - ro), tas, alpha, beta, hdot, ny, nz, p_, q_, r_,
+                                    hdd_now, adot_now)
                     else:
                         st_roll = ST_INVALID
             # -- block completion
@@ -1404,7 +1414,7 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
 
 
 @njit(cache=True, error_model="numpy")
-def _accumulate(S, b, t, d, tas, alpha, beta, hdot, ny, nz, p, q, r):
+def _accumulate(S, b, t, d, tas, alpha, beta, hdot, ny, nz, p, q, r, hdd, adot):
     if S[b + B_T0] != S[b + B_T0]:
         S[b + B_T0] = t
         for j in range(1, B_SIZE):
@@ -1427,6 +1437,8 @@ def _accumulate(S, b, t, d, tas, alpha, beta, hdot, ny, nz, p, q, r):
     S[b + B_W2] += p * p
     S[b + B_W2 + 1] += q * q
     S[b + B_W2 + 2] += r * r
+    S[b + B_HDD2] += hdd * hdd if hdd == hdd else 0.0
+    S[b + B_AD2] += adot * adot if adot == adot else 0.0
 
 
 @njit(cache=True, error_model="numpy")
@@ -1539,6 +1551,16 @@ def _finish_block(blk, S, b, C, t, prm, x, P, y1, H1, R1, nis, k, aligned, drate
         if vw > 0.0:
             var_w += vw
     lag_var = prm[P_AIR_LAG] ** 2 * var_w
+    # sensor lags in maneuvers (settings vane_lag_s, hdot_lag_s; 0 by default): vane lag
+    # times the alpha rate; for the pitch also the altitude-rate lag times the vertical
+    # acceleration (d theta_m / d hdot = 1/(|V| cos theta))
+    sa = sens[0] if blk == 0 else sens[2]
+    lag_var += prm[P_VANE_LAG] ** 2 * (S[b + B_AD2] / nb) * sa * sa
+    if blk == 0:
+        ct = math.cos(pi_)
+        if ct < 0.3:
+            ct = 0.3
+        lag_var += prm[P_HDOT_LAG] ** 2 * (S[b + B_HDD2] / nb) / (tas * ct) ** 2
     R1[0, 0] = prm[P_SPREAD_GAIN] * var_d / nb + (spec + floor * floor + lag_var) * infl
     gate = prm[P_CHI2_ANGLE] if aligned else np.inf
     g = G_PITCH if blk == 0 else G_ROLL

@@ -5,7 +5,8 @@ Reads an ArduPlane ``.mat``, a PX4 2014 text folder or an OnSpeed ``.csv``
 (never the reference), and prints the roll, pitch and heading errors against the
 autopilot's own attitude (rms, max, percentiles of the absolute error), leaving out
 frames where ``|reference pitch| > 60 deg`` (Euler roll and heading ill-defined) and
-frames before the estimator reports itself aligned, plus how often each measurement
+frames before the estimator's initialization (heading only where it is known: finite
+``heading_sigma``), plus how often each measurement
 group was used or rejected and why.
 
 The magnetometer of these UAVs has its own errors. By default the replay first
@@ -237,9 +238,10 @@ def replay(
         bound) for the aircraft's own flight envelope.
     hold_air_data : bool
         Deliver the latest airspeed and baro altitude every frame (what a 30 Hz avionics
-        bus carries) instead of only at the air-data instants. The estimator's averaging
-        blocks need a sample in at least ``block_min_fraction`` of their frames, which
-        10 Hz air data (ArduPlane) never reaches at 30 Hz frames.
+        bus carries) instead of only at the air-data instants. Optional: the averaging
+        blocks count their samples against the air-data sensor's own rate, so 10 Hz air
+        data (ArduPlane) form blocks without it; held, each sample enters a block several
+        times and the air data weigh more (docs/real-flights.md).
     start_s : float
         Switch the estimator on this many seconds after the log start (an in-flight
         start): earlier frames are not given to it at all (unlike ``skip_s``, which only
@@ -305,8 +307,13 @@ def replay(
     invalid = ~np.asarray(ins.valid, dtype=bool)
     counted = started & ~steep & ~early & ~invalid
     errors, stats = attitude_errors(est, ins, counted)
-    if not have_mag:
+    # heading unknown (the estimator's heading_sigma is inf: no magnetic detector, or not
+    # set yet): those frames carry gyro drift from an arbitrary start, not a heading error
+    heading_known = np.isfinite(np.asarray(est.heading_sigma, dtype=float))
+    if not have_mag or not np.any(counted & heading_known):
         stats["heading"] = None  # not observable: the figure would be gyro drift from an arbitrary start
+    elif not np.all(heading_known[counted]):
+        stats["heading"] = _axis_errors(errors[counted & heading_known, 2])
     excluded = {
         f"|pitch|>{max_pitch_deg:g}deg": int(np.count_nonzero(steep)),
         "before initialization": int(np.count_nonzero(~started)),
@@ -316,7 +323,7 @@ def replay(
     if not np.any(started):
         notes.append(
             "the estimator never initialized (it needs the air-data pitch and load-factor roll); "
-            "substitutes: --assume-alpha-zero --assume-beta-zero --tas-min-m-s 8 --hold-air-data "
+            "substitutes: --assume-alpha-zero --assume-beta-zero --tas-min-m-s 8 "
             "(docs/real-flights.md)"
         )
     if np.any(started):
@@ -324,10 +331,14 @@ def replay(
         notes.append(f"estimator initialized {t_init:.1f} s after it was switched on")
     if np.any(aligned):
         t_al = float(s.time_s[np.argmax(aligned)] - s.time_s[0])
-        notes.append(
-            f"aligned (pitch, roll and magnetic measurements all used) from {t_al:.1f} s; "
-            f"in {np.count_nonzero(aligned)} frames"
-        )
+        known = aligned & heading_known
+        if np.any(known):
+            t_h = float(s.time_s[np.argmax(known)] - s.time_s[0])
+            what = "roll/pitch aligned" + (f" from {t_al:.1f} s, heading known from {t_h:.1f} s" if t_h > t_al
+                                           else f" and heading known from {t_al:.1f} s")
+        else:
+            what = f"roll/pitch aligned from {t_al:.1f} s; heading unknown (heading_sigma = inf: no magnetic vector)"
+        notes.append(f"{what}; aligned in {np.count_nonzero(aligned)} frames")
     else:
         notes.append("the estimator never declared itself aligned")
     status = np.asarray(est.status)
