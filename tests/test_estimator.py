@@ -338,11 +338,11 @@ def _block_R(settings, hdd2, adot2, blk=0):
 
 
 def test_maneuver_lag_terms_of_the_block_noise():
-    """Optional block-noise terms (off by default; docs/estimator.md section 3): the pitch
+    """Maneuver block-noise terms (docs/estimator.md section 3; switched off and on here): the pitch
     block gets ``(hdot_lag * hddot / |V|)^2`` and both blocks ``(vane_lag * alpha rate *
     d h/d alpha)^2``, inflated by ``air_data_error_time_s / block_s`` like the systematic
     part; nothing when the settings are 0 or the flight is steady."""
-    off, on = Settings(), Settings(hdot_lag_s=0.5, vane_lag_s=0.05)
+    off, on = Settings(hdot_lag_s=0.0, vane_lag_s=0.0), Settings(hdot_lag_s=0.5, vane_lag_s=0.05)
     infl = on.air_data_error_time_s / on.block_s
     base = _block_R(off, 0.0, 0.0)
     assert base > 0 and _block_R(off, 25.0, 0.01) == base and _block_R(on, 0.0, 0.0) == base

@@ -158,7 +158,7 @@ def test_alignment(results):
 
 @pytest.mark.acceptance
 def test_hard_maneuvers(results):
-    """Issue 4 hard-maneuver maxima (worst seed measured: roll 1.1, pitch 1.3, rotation 4.3)."""
+    """Issue 4 hard-maneuver maxima (worst seed measured: roll 1.2, pitch 0.8, rotation 2.9)."""
     hard = results["hard"]
     assert _worst(hard, "hard_max_roll") <= 6.0
     assert _worst(hard, "hard_max_pitch") <= 3.0
@@ -246,3 +246,23 @@ def test_issue_targets_hard_recovery(results):
     """Back inside the calm maxima within 60 s after the hard maneuvers (measured: at once)."""
     assert _worst(results["hard"], "recovery_s") <= 60.0
     assert _worst(results["mixed"], "recovery_s") <= 60.0
+
+
+@pytest.mark.acceptance
+def test_loop_with_a_lagging_altitude_rate_does_not_reopen_into_a_bad_pitch():
+    """Regression: hard seed 2028 (the demo's hard flight). At the top of its loop the
+    air-data pitch is ~10 deg off (5 g of vertical acceleration through the rate sensor's
+    0.5 s lag); before the altitude-rate lag term its blocks were rejected for 10 s, the
+    chi-square gate re-opened into one of them and the attitude error jumped to 24 deg.
+    Measured with the term (docs/estimator.md section 3): 1.9 deg."""
+    from conftest import simulated_flight
+
+    from sahrs.estimator import run_batch
+    from sahrs.rotation import dcm_from_euler, rotation_angle
+
+    rec = simulated_flight("hard", 2028)
+    est = run_batch(rec.sensors)
+    tr = rec.truth
+    ang = np.degrees(rotation_angle(est.C_bn, dcm_from_euler(tr.roll, tr.pitch, tr.heading)))
+    counted = est.time_s - est.time_s[0] >= 120.0
+    assert np.max(ang[counted]) < 6.0  # the hard-maneuver target (rotation angle)

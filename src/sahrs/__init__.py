@@ -63,4 +63,7 @@ Data columns
 
 __version__ = "0.1.0"
 
-__all__ = ["__version__"]
+#: Standard gravity (m/s^2): the load factor is specific force / G0.
+G0 = 9.80665
+
+__all__ = ["__version__", "G0"]

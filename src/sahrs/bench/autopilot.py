@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from sahrs import G0
 
 __all__ = [
     "State",
@@ -48,7 +49,6 @@ __all__ = [
     "HighAlphaPull",
 ]
 
-G0 = 9.80665
 TWO_PI = 2.0 * math.pi
 #: F-16 FCS roll channel: aileron-cmd-norm = ROLL_RATE_GAIN * p (rad/s).
 ROLL_RATE_GAIN = 0.31821

@@ -61,6 +61,7 @@ from sahrs.bench import autopilot as ap_mod
 from sahrs.bench.trajectory import Trajectory
 from sahrs.errors import InputError
 from sahrs.rotation import dcm_from_euler, wrap_pi
+from sahrs import G0
 
 __all__ = ["fly", "achieved_ranges", "transport_rate_n", "SCENARIOS", "DEFAULT_DURATION_S", "FLAPERON_FIX"]
 
@@ -70,7 +71,6 @@ DEFAULT_DURATION_S = {"calm": 600.0, "hard": None, "mixed": 1200.0, "long": 3600
 _HARD_TYPICAL_S = 660.0
 
 FT = 0.3048
-G0 = 9.80665
 G0_FPS2 = G0 / FT
 KTS = 1852.0 / 3600.0
 PSF = 47.880259  # Pa per lbf/ft^2

@@ -48,6 +48,7 @@ import numpy as np
 from sahrs.bench.trajectory import Trajectory
 from sahrs.errors import InputError
 from sahrs.rotation import euler_from_dcm, wrap_2pi
+from sahrs import G0
 
 __all__ = [
     "Channel",
@@ -65,7 +66,6 @@ __all__ = [
     "EARTH_RATE_RAD_S",
 ]
 
-G0 = 9.80665
 EARTH_RATE_RAD_S = 7.292115e-5  # WGS84
 _DEG = math.pi / 180.0
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(4)

@@ -201,6 +201,7 @@ P_AB_TIME = _PI["air_bias_time"]
 P_AIR_LAG = _PI["air_data_lag"]
 P_VANE_LAG = _PI["vane_lag"]
 P_HDOT_LAG = _PI["hdot_lag"]
+P_HDD_DEAD = _PI["hdot_lag_dead_zone"]
 assert (_PI["beta_bias_sigma"], _PI["ny_bias_sigma"], _PI["roll_scale_sigma"]) == tuple(P_AB_SIGMA + i for i in (1, 2, 3))
 
 
@@ -1306,6 +1307,11 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
             # maneuver indicators for the block noise (sensor lags): vertical acceleration
             # from the hdot filter, smoothed alpha rate
             hdd_now = S[S_HDD + 1] if S[S_HDD + 2] >= 3.0 else 0.0
+            # only the vertical acceleration beyond a dead zone counts (calm climbs,
+            # descents and turns keep the air-data pitch's full weight)
+            hdd_now = abs(hdd_now) - prm[P_HDD_DEAD]
+            if hdd_now < 0.0:
+                hdd_now = 0.0
             adot_now = S[S_ALPHA_F + 1] if S[S_ALPHA_F + 2] >= 3.0 else 0.0
             # -- pitch sample -> block
             if pitch_state == ST_USED:
@@ -1551,7 +1557,7 @@ def _finish_block(blk, S, b, C, t, prm, x, P, y1, H1, R1, nis, k, aligned, drate
         if vw > 0.0:
             var_w += vw
     lag_var = prm[P_AIR_LAG] ** 2 * var_w
-    # sensor lags in maneuvers (settings vane_lag_s, hdot_lag_s; 0 by default): vane lag
+    # sensor lags in maneuvers (settings vane_lag_s, hdot_lag_s): vane lag
     # times the alpha rate; for the pitch also the altitude-rate lag times the vertical
     # acceleration (d theta_m / d hdot = 1/(|V| cos theta))
     sa = sens[0] if blk == 0 else sens[2]

@@ -42,6 +42,7 @@ import math
 
 import numpy as np
 from numba import njit
+from sahrs import G0
 
 __all__ = [
     "N_STATES", "N_PAPER_STATES", "ATT", "GYRO_BIAS", "MAG_BIAS", "AIR_BIAS", "G0", "air_data_sensitivities",
@@ -55,7 +56,6 @@ GYRO_BIAS = slice(3, 6)
 MAG_BIAS = slice(6, 9)
 AIR_BIAS = slice(9, 13)
 N_PAPER_STATES = 9
-G0 = 9.80665
 
 # Start indices of the slices for the compiled code (numba reads module constants).
 I_ATT = 0

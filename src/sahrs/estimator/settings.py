@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sahrs import G0
+
 __all__ = ["Settings", "PARAM_NAMES", "N_PARAMS", "GYRO_SAMPLING"]
 
 GYRO_SAMPLING = ("average", "instantaneous")
@@ -124,13 +126,16 @@ class Settings:
         block; its noise gets ``(air_data_lag_s * rate spread)^2`` (inflated like the
         systematic part). Zero in steady turns and level flight.
     vane_lag_s, hdot_lag_s : float
-        Maneuver terms of the block noise (off by default, see docs/estimator.md section 3:
-        they improve the hard-maneuver maxima but were not adopted as defaults). Vane lag:
+        Maneuver terms of the block noise (docs/estimator.md section 3; the altitude-rate
+        term is on by default, the vane-lag term off). Vane lag:
         ``(vane_lag_s * d alpha/dt * d h/d alpha)^2`` on both blocks (smoothed alpha
         rate); altitude-rate lag (rate sensor or the alpha-beta filter of the baro
         altitude): ``(hdot_lag_s * hddot / (|V| cos theta))^2`` on the pitch block (rms
         over the block of the vertical acceleration from the hdot filter). Both inflated
         like the systematic part; zero in level flight and steady turns.
+    hdot_lag_dead_zone_g : float
+        Only the vertical acceleration beyond this (g) enters the altitude-rate lag term,
+        so that calm climbs, descents and turns keep the air-data pitch at full weight.
     pitch_floor_deg, roll_floor_deg : float
         Further model-error floors (wind, approximations) added to the block noise.
     baro_rate_time_s : float
@@ -280,7 +285,8 @@ class Settings:
     air_bias_time_s: float = 3000.0
     air_data_lag_s: float = 0.1
     vane_lag_s: float = 0.0
-    hdot_lag_s: float = 0.0
+    hdot_lag_s: float = 0.5
+    hdot_lag_dead_zone_g: float = 0.5
 
     def __post_init__(self):
         if self.gyro_sampling not in GYRO_SAMPLING:
@@ -364,6 +370,7 @@ class Settings:
             "air_data_lag": self.air_data_lag_s,
             "vane_lag": self.vane_lag_s,
             "hdot_lag": self.hdot_lag_s,
+            "hdot_lag_dead_zone": self.hdot_lag_dead_zone_g * G0,
         }
         assert tuple(v) == PARAM_NAMES
         return np.array([float(v[k]) for k in PARAM_NAMES])
@@ -382,7 +389,7 @@ PARAM_NAMES = (
     "chi2_mag", "chi2_angle", "reopen_after",
     "init_tilt_sigma", "init_heading_sigma", "init_rate_max", "init_iterations", "prealign", "init_fallback",
     "alpha_bias_sigma", "beta_bias_sigma", "ny_bias_sigma", "roll_scale_sigma", "air_bias_time", "air_data_lag",
-    "vane_lag", "hdot_lag",
+    "vane_lag", "hdot_lag", "hdot_lag_dead_zone",
 )  # fmt: skip
 """Order of :meth:`Settings.to_params`; the kernel's P_* indices follow it (tested)."""
 

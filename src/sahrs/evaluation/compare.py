@@ -37,10 +37,10 @@ import numpy as np
 
 from sahrs.errors import InputError
 from sahrs.rotation import euler_from_dcm
+from sahrs import G0
 
 __all__ = ["PEERS", "PeerEstimate", "Comparison", "run_peer", "compare", "compare_estimates", "skipped_note", "peer_available", "quat_to_dcm", "accelerometer_from_load_factor"]
 
-G0 = 9.80665
 
 #: Peer name -> (python module it needs, description).
 PEERS = {

@@ -31,7 +31,7 @@ import numpy as np
 
 from sahrs.calibration.inflight import CalibrationSettings, plausibility_problems
 from sahrs.calibration.model import N_PARAMS, PARAM_NAMES, PARAM_UNITS, Calibration
-from sahrs.errors import CalibrationError, InputError
+from sahrs.errors import CalibrationError
 from sahrs.io.atomic import atomic_write
 
 __all__ = ["save_calibration", "load_calibration", "calibration_to_dict", "calibration_from_dict",

@@ -40,6 +40,7 @@ import numpy as np
 from sahrs.data import FlightRecord, InsData, SensorData
 from sahrs.errors import InputError
 from sahrs.rotation import dcm_from_euler, euler_from_dcm, wrap_2pi
+from sahrs import G0
 
 __all__ = [
     "FORMATS",
@@ -61,7 +62,6 @@ __all__ = [
 FORMATS = ("ardupilot-mat", "px4-text", "onspeed-csv")
 """Log kinds understood by :func:`read_log` (the ``--format`` choices of ``sahrs replay``)."""
 
-G0 = 9.80665
 """Standard gravity (m/s^2): load factor n = -(specific force) / G0."""
 
 NT_PER_MILLIGAUSS = 100.0
