@@ -353,3 +353,20 @@ def test_maneuver_lag_terms_of_the_block_noise():
     assert d == pytest.approx((0.05 * 0.1) ** 2 * infl, rel=0.01)
     # the roll block has no altitude-rate term
     assert _block_R(on, 25.0, 0.0, blk=1) == _block_R(off, 25.0, 0.0, blk=1)
+
+
+def test_calibration_matrix_noise_is_conditional_on_the_bias():
+    """The matrix error aliased with the bias (the bias states absorb it) is not counted
+    again as reading noise: with bias_z and M_zz perfectly anti-correlated the M_zz
+    variance left for the noise is zero, an uncorrelated entry keeps its variance."""
+    from sahrs.calibration import Calibration
+    from sahrs.estimator import driver, ekf
+
+    cov = np.diag(np.r_[np.full(3, 100.0**2), np.full(9, 0.002**2)])
+    zz = 3 + 2  # x6 = M[2, 2]
+    cov[2, zz] = cov[zz, 2] = -100.0 * 0.002  # correlation -1
+    cal = driver._cal_vector(Calibration(np.zeros(12), cov))
+    mcov = cal[ekf.CAL_MCOV : ekf.CAL_MCOV + 81].reshape(9, 9)
+    assert abs(mcov[8, 8]) < 1e-12  # M[2, 2], row-major index 8
+    assert mcov[0, 0] == pytest.approx(0.002**2)  # M[0, 0] untouched
+    assert np.allclose(cal[ekf.CAL_BVAR : ekf.CAL_BVAR + 3], 100.0**2)  # the bias prior keeps it

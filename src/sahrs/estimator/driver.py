@@ -211,13 +211,27 @@ def _cal_vector(calibration: Calibration | None) -> np.ndarray:
     cal[ekf.CAL_BIAS : ekf.CAL_BIAS + 3] = p[0:3]
     cal[ekf.CAL_M : ekf.CAL_M + 9] = calibration.M.ravel()
     # covariance of M's entries in M's row-major order (paper order x4..x12 -> (i, j)),
-    # symmetrized, negative variances (round-off) clipped
+    # symmetrized, negative variances (round-off) clipped. It is the covariance of M
+    # *given the bias*: the part of the matrix error that is aliased with the bias (in
+    # level flight the z-column times the vertical field reads like a bias; the in-flight
+    # filter's bias and z-column errors are strongly anti-correlated) is absorbed by the
+    # residual magnetic-bias states, whose prior carries the bias variance; counting it
+    # again as white reading noise made the heading sigma several times too large.
     from sahrs.calibration.model import _M_INDEX
 
+    c_mm = 0.5 * (cov[3:, 3:] + cov[3:, 3:].T)
+    c_mb = 0.5 * (cov[3:, :3] + cov[:3, 3:].T)
+    c_bb = 0.5 * (cov[:3, :3] + cov[:3, :3].T)
+    try:
+        L = np.linalg.cholesky(c_bb)
+        w = np.linalg.solve(L, c_mb.T)  # L^-1 C_bM
+        c_mm = c_mm - w.T @ w
+    except np.linalg.LinAlgError:
+        pass  # no usable bias covariance: keep the marginal matrix covariance
     mcov = np.zeros((9, 9))
     for q, (i, j) in enumerate(_M_INDEX):
         for r, (k, m) in enumerate(_M_INDEX):
-            mcov[3 * i + j, 3 * k + m] = 0.5 * (cov[3 + q, 3 + r] + cov[3 + r, 3 + q])
+            mcov[3 * i + j, 3 * k + m] = 0.5 * (c_mm[q, r] + c_mm[r, q])
     d = np.diag(mcov).copy()
     bad = d < 0.0
     mcov[bad, :] = 0.0
