@@ -39,11 +39,11 @@ from sahrs.calibration.inflight import (
     CalibrationSettings,
     Excitation,
     _date_str,
-    detector_faults,
+    calibration_inputs,
     plausibility_problems,
 )
 from sahrs.calibration.model import N_PARAMS, PARAM_NAMES, Calibration, measurement_jacobian
-from sahrs.calibration.reference import ins_attitude, reference_field_n, residual_stats
+from sahrs.calibration.reference import residual_stats
 from sahrs.errors import InputError
 from sahrs.rotation import dcm_from_euler, euler_from_dcm
 
@@ -168,14 +168,9 @@ def ground_calibrate(
     s = settings or GroundSettings()
     sensors = record.sensors
     n = len(sensors)
-    if n < 10:
-        raise InputError(f"swing record has {n} samples: too few to calibrate")
-    t = np.asarray(sensors.time_s, float)
-    mag = np.asarray(sensors.mag_b_nT, float)
-    C_bn, ins_valid = ins_attitude(record.ins, n)
-    field_n = reference_field_n(sensors, field_n_nT)
-    have = np.all(np.isfinite(mag), axis=1)
-    fault, fault_problems = detector_faults(t, mag, plausibility)
+    t, mag, C_bn, ins_valid, field_n, have, fault, fault_problems = calibration_inputs(
+        record, field_n_nT, plausibility, min_samples=10, what="swing record"
+    )
     ok = have & ~fault & ins_valid
     ref_b = _reference_b(C_bn, field_n)
     y = mag - ref_b

@@ -368,6 +368,28 @@ def _longest_run_s(mask, t):
     return best, where
 
 
+def calibration_inputs(record, field_n_nT, fault_settings, *, min_samples: int, what: str):
+    """What both calibrations start from (in flight and on the ground).
+
+    Returns
+    -------
+    t (N,), mag (N, 3) raw nT, C_bn (N, 3, 3) from the INS, ins_valid (N,), field_n (N, 3)
+    reference field nT, have (N,) complete magnetic samples, fault (N,) detector-fault
+    flags, fault_problems (list of str).
+    """
+    sensors = record.sensors
+    n = len(sensors)
+    if n < min_samples:
+        raise InputError(f"{what} has {n} samples: too few to calibrate")
+    t = np.asarray(sensors.time_s, float)
+    mag = np.asarray(sensors.mag_b_nT, float)
+    C_bn, ins_valid = ins_attitude(record.ins, n)
+    field_n = reference_field_n(sensors, field_n_nT)
+    have = np.all(np.isfinite(mag), axis=1)
+    fault, fault_problems = detector_faults(t, mag, fault_settings)
+    return t, mag, C_bn, ins_valid, field_n, have, fault, fault_problems
+
+
 def detector_faults(time_s, mag_raw_nT, settings: CalibrationSettings | None = None):
     """Detect detector faults in a raw reading.
 
@@ -529,14 +551,9 @@ def calibrate_inflight(
     s = settings or CalibrationSettings()
     sensors = record.sensors
     n = len(sensors)
-    if n < 2:
-        raise InputError(f"flight record has {n} samples: too few to calibrate")
-    t = np.asarray(sensors.time_s, float)
-    mag = np.asarray(sensors.mag_b_nT, float)
-    C_bn, ins_valid = ins_attitude(record.ins, n)
-    field_n = reference_field_n(sensors, field_n_nT)
-    have_mag = np.all(np.isfinite(mag), axis=1)
-    fault, fault_problems = detector_faults(t, mag, s)
+    t, mag, C_bn, ins_valid, field_n, have_mag, fault, fault_problems = calibration_inputs(
+        record, field_n_nT, s, min_samples=2, what="flight record"
+    )
 
     status = np.full(n, _kf.USED, np.int8)
     status[~have_mag] = _kf.NO_SAMPLE
