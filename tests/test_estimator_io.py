@@ -50,7 +50,7 @@ def test_settings_file(tmp_path):
     save_settings(tmp_path / "all.json", s)
     assert load_settings(tmp_path / "all.json") == s
     for doc, msg in [
-        ({"chi2_magg": 3}, "unknown setting 'chi2_magg'"),
+        ({"chi2_magg": 3}, "unknown key 'chi2_magg'"),
         ({"block_s": "1"}, "must be a number"),
         ({"block_s": -1}, "block_s"),
         ({"init_iterations": 2.5}, "integer"),
@@ -62,7 +62,7 @@ def test_settings_file(tmp_path):
     p.write_text("{not json")
     with pytest.raises(InputError, match="not valid JSON"):
         load_settings(p)
-    with pytest.raises(InputError, match="not found"):
+    with pytest.raises(InputError, match="no such file"):
         load_settings(tmp_path / "missing.json")
 
 

@@ -71,6 +71,31 @@ def read_estimates(path) -> Estimates:
     t = read_table(path, required=COLUMNS, name="estimates file")
     rad = np.radians
     n = t["time_s"].shape[0]
+    if n == 0:
+        raise InputError(f"estimates file {path}: no data rows (header only)")
+    time_s = t["time_s"]
+    bad = np.flatnonzero(~np.isfinite(time_s))
+    if bad.size:
+        raise InputError(f"estimates file {path}: {t.where(int(bad[0]), 'time_s')}: empty or not a number")
+    back = np.flatnonzero(np.diff(time_s) <= 0.0)
+    if back.size:
+        k = int(back[0]) + 1
+        raise InputError(
+            f"estimates file {path}: {t.where(k, 'time_s')}: time {time_s[k]:g} s does not increase "
+            f"(previous row: {time_s[k - 1]:g} s)"
+        )
+    # physical ranges of the angles (NaN allowed: no estimate yet); sigmas >= 0
+    for name, lo, hi in (("roll_deg", -180.0, 180.0), ("pitch_deg", -90.0, 90.0), ("heading_deg", -360.0, 360.0),
+                         ("mag_heading_deg", -360.0, 360.0), ("roll_sigma_deg", 0.0, np.inf),
+                         ("pitch_sigma_deg", 0.0, np.inf), ("heading_sigma_deg", 0.0, np.inf)):
+        v = t[name]
+        with np.errstate(invalid="ignore"):
+            out = np.flatnonzero(np.isfinite(v) & ((v < lo) | (v > hi)) | (v == -np.inf))
+        if out.size:
+            row = int(out[0])
+            raise InputError(
+                f"estimates file {path}: {t.where(row, name)}: {v[row]:g} is outside {lo:g}..{hi:g}"
+            )
     for name in ("aligned", "mag_status", "pitch_status", "roll_status"):
         v = t[name]
         if np.any(~np.isfinite(v)):

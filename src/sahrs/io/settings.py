@@ -18,11 +18,10 @@ from __future__ import annotations
 
 import dataclasses
 import json
-from pathlib import Path
 
-from sahrs.errors import InputError
 from sahrs.estimator import Settings
 from sahrs.io.atomic import atomic_write
+from sahrs.io.jsonconfig import dataclass_from_dict, read_json
 
 __all__ = ["load_settings", "save_settings", "settings_from_dict", "settings_to_dict"]
 
@@ -34,49 +33,12 @@ def settings_to_dict(settings: Settings) -> dict:
 
 def settings_from_dict(data, source: str = "settings") -> Settings:
     """Settings from a dict of field values (missing fields: defaults)."""
-    if not isinstance(data, dict):
-        raise InputError(f"{source}: must be a JSON object of setting names and values")
-    fields = {f.name: f for f in dataclasses.fields(Settings)}
-    values = {}
-    for key, value in data.items():
-        if key.startswith("_"):
-            continue
-        if key not in fields:
-            close = [n for n in fields if n.split("_")[0] == key.split("_")[0]]
-            hint = f" (did you mean {', '.join(close[:3])}?)" if close else ""
-            raise InputError(f"{source}: unknown setting {key!r}{hint}")
-        default = getattr(Settings(), key)
-        if isinstance(default, str):
-            if not isinstance(value, str):
-                raise InputError(f"{source}: setting {key!r} must be text, got {value!r}")
-        elif isinstance(default, int) and not isinstance(default, bool) and fields[key].type in ("int", int):
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise InputError(f"{source}: setting {key!r} must be an integer, got {value!r}")
-        elif isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise InputError(f"{source}: setting {key!r} must be a number, got {value!r}")
-        else:
-            value = float(value)
-        values[key] = value
-    try:
-        return Settings(**values)
-    except ValueError as exc:
-        raise InputError(f"{source}: {exc}") from None
+    return dataclass_from_dict(Settings, data, source)
 
 
 def load_settings(path) -> Settings:
     """Read a settings JSON file (see the module docstring)."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"settings file not found: {path}") from None
-    except OSError as exc:
-        raise InputError(f"cannot read settings file {path}: {exc.strerror}") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"settings file {path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
-    return settings_from_dict(data, source=f"settings file {path}")
+    return settings_from_dict(read_json(path, "settings file"), source=f"settings file {path}")
 
 
 def save_settings(path, settings: Settings) -> None:

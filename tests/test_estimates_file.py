@@ -1,0 +1,59 @@
+"""The estimates file: round trip, and bad files refused with file, line and column."""
+
+import numpy as np
+import pytest
+
+from sahrs.errors import InputError
+from sahrs.io.estimates import read_estimates, write_estimates
+
+
+@pytest.fixture(scope="module")
+def good(tmp_path_factory):
+    from sahrs.bench import simulate
+    from sahrs.estimator import run_batch
+
+    rec = simulate("level", 1, duration_s=20.0)
+    est = run_batch(rec.sensors)
+    path = tmp_path_factory.mktemp("est") / "est.csv"
+    write_estimates(path, est)
+    return path, est
+
+
+def test_round_trip(good):
+    path, est = good
+    back = read_estimates(path)
+    ok = np.isfinite(est.roll)
+    assert np.max(np.abs(back.roll[ok] - est.roll[ok])) < 1e-6
+    assert np.array_equal(back.status, est.status)
+
+
+def _edit(path, tmp_path, row, column, value):
+    lines = path.read_text().splitlines()
+    header = lines[0].split(",")
+    cells = lines[row].split(",")
+    cells[header.index(column)] = value
+    lines[row] = ",".join(cells)
+    out = tmp_path / "bad.csv"
+    out.write_text("\n".join(lines) + "\n")
+    return out
+
+
+@pytest.mark.parametrize(
+    "row,column,value,message",
+    [
+        (5, "time_s", "", r"line 6 \(data row 5\), column 'time_s': empty"),
+        (5, "time_s", "0.0", r"column 'time_s': time 0 s does not increase"),
+        (50, "roll_deg", "720", r"line 51 \(data row 50\), column 'roll_deg': 720 is outside -180..180"),
+        (50, "pitch_sigma_deg", "-1", r"column 'pitch_sigma_deg': -1 is outside 0..inf"),
+    ],
+)
+def test_bad_cells_are_named(good, tmp_path, row, column, value, message):
+    with pytest.raises(InputError, match=message):
+        read_estimates(_edit(good[0], tmp_path, row, column, value))
+
+
+def test_header_only(good, tmp_path):
+    out = tmp_path / "h.csv"
+    out.write_text(good[0].read_text().splitlines()[0] + "\n")
+    with pytest.raises(InputError, match="no data rows"):
+        read_estimates(out)
