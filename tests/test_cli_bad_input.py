@@ -102,7 +102,10 @@ def bad(good, tmp_path_factory):
         "est_no_roll": _drop(est, d / "est_no_roll.csv", "roll_deg"),
         "est_nan_time": _edit(est, d / "est_nan_time.csv", 5, "time_s", ""),
         "est_backwards": _edit(est, d / "est_backwards.csv", 5, "time_s", "0"),
+        "est_roll_720": _edit(est, d / "est_roll_720.csv", 5, "roll_deg", "720"),
     }
+    (d / "est_header_only.csv").write_text(est.read_text().splitlines()[0] + "\n")
+    files["est_header_only"] = d / "est_header_only.csv"
     (d / "cal_corrupt.json").write_text('{"format": "sahrs-calibration", "schema_')
     (d / "cal_list.json").write_text("[1, 2]")
     (d / "sensors_unknown.json").write_text('{"gyro": {"bias_sigma": 1.0}}')
@@ -191,7 +194,9 @@ ESTIMATES_PROBLEMS = [
     ("est_text", "line 7, column 'roll_deg': not a number: 'x'"),
     ("est_no_roll", "missing required column 'roll_deg'"),
     ("est_nan_time", "time_s"),
-    ("est_backwards", "time_s not strictly increasing"),
+    ("est_backwards", "column 'time_s': time 0 s does not increase"),
+    ("est_roll_720", "column 'roll_deg': 720 is outside -180..180"),
+    ("est_header_only", "no data rows (header only)"),
 ]
 
 
