@@ -195,7 +195,7 @@ ESTIMATES_PROBLEMS = [
     ("est_no_roll", "missing required column 'roll_deg'"),
     ("est_nan_time", "time_s"),
     ("est_backwards", "column 'time_s': time 0 s does not increase"),
-    ("est_roll_720", "column 'roll_deg': 720 is outside -180..180"),
+    ("est_roll_720", "column 'roll_deg': 720 is outside -360..360"),
     ("est_header_only", "no data rows (header only)"),
 ]
 

@@ -43,7 +43,7 @@ def _edit(path, tmp_path, row, column, value):
     [
         (5, "time_s", "", r"line 6 \(data row 5\), column 'time_s': empty"),
         (5, "time_s", "0.0", r"column 'time_s': time 0 s does not increase"),
-        (50, "roll_deg", "720", r"line 51 \(data row 50\), column 'roll_deg': 720 is outside -180..180"),
+        (50, "roll_deg", "720", r"line 51 \(data row 50\), column 'roll_deg': 720 is outside -360..360"),
         (50, "pitch_sigma_deg", "-1", r"column 'pitch_sigma_deg': -1 is outside 0..inf"),
     ],
 )

@@ -85,7 +85,7 @@ def read_estimates(path) -> Estimates:
             f"(previous row: {time_s[k - 1]:g} s)"
         )
     # physical ranges of the angles (NaN allowed: no estimate yet); sigmas >= 0
-    for name, lo, hi in (("roll_deg", -180.0, 180.0), ("pitch_deg", -90.0, 90.0), ("heading_deg", -360.0, 360.0),
+    for name, lo, hi in (("roll_deg", -360.0, 360.0), ("pitch_deg", -90.0, 90.0), ("heading_deg", -360.0, 360.0),
                          ("mag_heading_deg", -360.0, 360.0), ("roll_sigma_deg", 0.0, np.inf),
                          ("pitch_sigma_deg", 0.0, np.inf), ("heading_sigma_deg", 0.0, np.inf)):
         v = t[name]
@@ -104,7 +104,7 @@ def read_estimates(path) -> Estimates:
     status = np.stack([t[f"{m}_status"] for m in MEASUREMENTS], axis=1)
     if np.any((status < 0) | (status > 6) | (status != np.round(status))):
         raise InputError(f"estimates file {path}: a status column holds a code outside 0..6")
-    roll, pitch = rad(t["roll_deg"]), rad(t["pitch_deg"])
+    roll, pitch = (rad(t["roll_deg"]) + np.pi) % (2 * np.pi) - np.pi, rad(t["pitch_deg"])
     heading = (rad(t["heading_deg"]) + np.pi) % (2 * np.pi) - np.pi
     return Estimates(
         time_s=np.asarray(t["time_s"], float),
