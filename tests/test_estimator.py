@@ -355,6 +355,85 @@ def test_maneuver_lag_terms_of_the_block_noise():
     assert _block_R(on, 25.0, 0.0, blk=1) == _block_R(off, 25.0, 0.0, blk=1)
 
 
+def _roll_block(beta_mean, beta_spread, n=30.0, t=100.0):
+    """A finished-looking roll block in a steady 30 deg turn at 200 m/s (block sums)."""
+    from sahrs.estimator import ekf
+
+    S = ekf.new_state()
+    b = ekf.S_BLOCK + ekf.B_SIZE
+    S[b + ekf.B_T0], S[b + ekf.B_FRAMES], S[b + ekf.B_N], S[b + ekf.B_ST] = t - 2.0, 60.0, n, n * (t - 1.0)
+    r = 9.80665 * np.tan(np.radians(30.0)) / 200.0 * np.cos(np.radians(30.0))
+    for j, v in enumerate((200.0, 0.05, beta_mean, 0.0, 0.0, 1.0 / np.cos(np.radians(30.0)), 0.0, r * np.tan(np.radians(30.0)), r)):
+        S[b + ekf.B_IN + j] = v * n  # tas alpha beta hdot ny nz p q r
+    S[b + ekf.B_BETA2] = n * (beta_mean**2 + beta_spread**2)
+    S[b + ekf.B_SD] = n * np.radians(0.3)  # roll innovation 0.3 deg
+    S[b + ekf.B_SD2] = n * np.radians(0.3) ** 2
+    S[ekf.S_AIR_DT] = 1.0 / 15.0
+    S[ekf.S_AB + 1] = np.radians(0.1)  # current beta-bias estimate
+    return S, b
+
+
+def _finish_roll_block(settings, S, b, x, P):
+    from sahrs.estimator import N_STATES, ekf
+    from sahrs.rotation import dcm_from_euler
+
+    nx = N_STATES
+    C = dcm_from_euler(np.radians(30.0), np.radians(2.0), 1.0)
+    return ekf._finish_block(1, S, b, C, 100.0, settings.to_params(), x, P, np.zeros(1), np.zeros((1, nx)),
+                             np.zeros((1, 1)), np.full((1, 3), np.nan), 0, True, np.zeros(3), np.zeros(3), np.zeros(3),
+                             np.zeros(3), np.zeros((nx, 1)), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((nx, 1)),
+                             np.zeros(1))  # fmt: skip
+
+
+def test_coordinated_sideslip_measures_the_vane_bias():
+    """docs/estimator.md section 3a: after a roll block's update, the block's mean vane reading
+    updates the beta-bias state (true sideslip ~0 in coordinated flight): exactly the
+    Kalman update with ``H = e(AIR_BIAS[1])``, ``y = beta_mean - b_hat - x``, ``R =
+    sigma_c^2 infl + spread_gain var / n``; nothing with ``coordinated_beta_sigma_deg=0``."""
+    from sahrs.estimator import AIR_BIAS, N_STATES
+    from sahrs.kalman import correct
+
+    on = Settings(coordinated_beta_sigma_deg=0.2)
+    off = on.replace(coordinated_beta_sigma_deg=0.0)
+    beta, spread, n = np.radians(0.6), np.radians(0.3), 30.0
+    P0 = np.diag(np.full(N_STATES, 1e-4))
+    S_off, b = _roll_block(beta, spread, n)
+    x_off, P_off = np.zeros(N_STATES), P0.copy()
+    assert _finish_roll_block(off, S_off, b, x_off, P_off) == 0  # roll block used
+    S_on, _ = _roll_block(beta, spread, n)
+    x_on, P_on = np.zeros(N_STATES), P0.copy()
+    assert _finish_roll_block(on, S_on, b, x_on, P_on) == 0
+    # expected: the roll update (as with the option off), then the sideslip update
+    H = np.zeros((1, N_STATES))
+    H[0, AIR_BIAS.start + 1] = 1.0
+    infl = on.air_data_error_time_s / on.block_s
+    var_b = (n * (beta**2 + spread**2) - n * beta**2) / (n - 1.0)
+    R = np.array([[np.radians(on.coordinated_beta_sigma_deg) ** 2 * infl + on.block_spread_gain * var_b / n]])
+    y = np.array([beta - np.radians(0.1) - x_off[AIR_BIAS.start + 1]])
+    x_exp, P_exp = x_off.copy(), P_off.copy()
+    correct(x_exp, P_exp, y, H, R, np.inf)
+    assert np.allclose(x_on, x_exp, atol=1e-12) and np.allclose(P_on, P_exp, atol=1e-15)
+    assert x_on[AIR_BIAS.start + 1] > x_off[AIR_BIAS.start + 1] + np.radians(0.05)  # towards the 0.6 deg reading
+
+
+def test_vane_bias_learned_in_flight(tour):
+    """On a flight (kinematic tour: zero true sideslip) the beta-bias state converges to the
+    simulated vane bias with the coordinated-flight measurement, much better than without."""
+    from sahrs.estimator import ekf
+
+    true_b = np.radians(tour.meta["drawn"]["beta_bias_deg"])
+    s = tour.sensors
+    err = {}
+    for sig in (0.2, 0.0):
+        e = Estimator(Settings(coordinated_beta_sigma_deg=sig))
+        for i in range(s.time_s.size):
+            e.step(s.time_s[i], s.gyro_b[i], s.mag_b_nT[i], s.tas_m_s[i], s.alpha[i], s.beta[i], s.baro_alt_m[i],
+                   s.baro_alt_rate_m_s[i], s.load_factor_b[i], s.lat[i], s.lon[i], s.decimal_year[i])  # fmt: skip
+        err[sig] = abs(e._state[ekf.S_AB + 1] - true_b)
+    assert err[0.2] < np.radians(0.05), np.degrees(err[0.2])
+    assert err[0.2] < 0.5 * err[0.0], (np.degrees(err[0.2]), np.degrees(err[0.0]))
+
+
 def test_calibration_matrix_noise_is_conditional_on_the_bias():
     """The matrix error aliased with the bias (the bias states absorb it) is not counted
     again as reading noise: with bias_z and M_zz perfectly anti-correlated the M_zz

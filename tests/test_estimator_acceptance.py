@@ -169,8 +169,8 @@ def test_hard_maneuvers(results):
 @pytest.mark.acceptance
 def test_issue_targets_calm_met(results):
     """The calm targets met on every seed: pitch rms and the three maxima (worst seed measured:
-    pitch rms 0.24; max roll 0.85, pitch 0.44, heading 2.48 deg scaled), and on average the
-    roll and heading rms (0.23, 0.65)."""
+    pitch rms 0.18; max roll 0.60, pitch 0.39, heading 1.56 deg scaled), and on average the
+    roll and heading rms (0.20, 0.51)."""
     calm = results["calm"]
     assert _mean(calm, "calm_rms_roll") <= 0.4 and _mean(calm, "calm_rms_heading") <= 1.0
     assert _worst(calm, "calm_rms_pitch") <= 0.5
@@ -179,13 +179,10 @@ def test_issue_targets_calm_met(results):
 
 
 @pytest.mark.acceptance
-@pytest.mark.xfail(reason="calm roll rms / heading rms on the worst seeds (0.44 deg / 1.23 deg scaled, seeds 8 "
-                          "and 10): on a straight northbound leg a rotation about the field (roll + 3x heading "
-                          "at 72 deg dip) with a yaw-rate bias error along the field is invisible to every "
-                          "measurement and grows with a ~60 s time constant (the load-factor roll ties roll to "
-                          "the yaw-rate bias); only the bias random-walk prior bounds it; docs/estimator.md "
-                          "section 9", strict=False)
 def test_issue_targets_calm_rms_every_seed(results):
+    """Calm roll and heading rms on every seed (worst measured: 0.32 deg, 0.78 deg scaled; were
+    0.44 / 1.23 before the beta-vane bias was measured in coordinated flight, docs/estimator.md
+    section 3a)."""
     calm = results["calm"]
     assert _worst(calm, "calm_rms_roll") <= 0.4 and _worst(calm, "calm_rms_heading") <= 1.0
 
@@ -223,17 +220,14 @@ def test_consistency_pooled_every_scenario(results):
 
 
 @pytest.mark.acceptance
-@pytest.mark.xfail(reason="one calm flight is below its interval: seed 3 pitch 0.38 < 0.40 (N_eff 7.9); the calm "
-                          "pitch and heading sigmas are conservative (pooled 0.76 / 0.72) while the hard-maneuver "
-                          "ones are slightly optimistic (1.25 / 1.35): one block-noise model for both; "
-                          "docs/estimator.md section 9", strict=False)
 def test_consistency_per_flight(results):
     """Per flight: the normalized error rms inside 0.5-2, or inside the 99 % interval of the
     rms that a correctly reported sigma gives with the flight's number of independent
     errors (``effective_samples``: a 6-minute calm flight holds only 1-5, its errors being
     correlated over minutes, so one realization of the per-flight sensor biases decides it;
-    docs/estimator.md section 8). Measured calm 0.33-2.02 with N_eff 1.1-9.2 (intervals
-    as wide as 0-2.7); hard and mixed flights 0.81-1.61, inside 0.5-2."""
+    docs/estimator.md section 8). Measured calm 0.26-2.04 with N_eff 1.1-9.2 (intervals
+    as wide as 0-2.7), every flight inside its interval; hard and mixed flights 0.68-1.45,
+    inside 0.5-2."""
     for name, rows in results.items():
         for r in rows:
             for axis in ("roll", "pitch", "heading"):

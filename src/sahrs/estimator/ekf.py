@@ -126,7 +126,8 @@ B_X = 15  # 6 sums of XCUM
 B_W2 = 21  # 3 sums of p^2, q^2, r^2 (rate spread: unsteady flight)
 B_HDD2 = 24  # sum of hddot^2 (vertical acceleration from the hdot filter; 0 if none)
 B_AD2 = 25  # sum of (d alpha/dt)^2 (smoothed)
-B_SIZE = 26
+B_BETA2 = 26  # sum of beta^2 (spread of the sideslip inside the block)
+B_SIZE = 27
 S_PRE = S_BLOCK + 2 * B_SIZE  # pre-alignment gyro-bias estimation from the magnetic vector
 PRE_T0 = 0  # window start (NaN: not running)
 PRE_N = 1  # 9: normal matrix sum A^T A (3 x 3)
@@ -198,6 +199,7 @@ P_PREALIGN = _PI["prealign"]
 P_INIT_FALLBACK = _PI["init_fallback"]
 P_AB_SIGMA = _PI["alpha_bias_sigma"]  # then beta, ny, roll scale
 P_AB_TIME = _PI["air_bias_time"]
+P_COORD_BETA = _PI["coordinated_beta_sigma"]
 P_AIR_LAG = _PI["air_data_lag"]
 P_VANE_LAG = _PI["vane_lag"]
 P_HDOT_LAG = _PI["hdot_lag"]
@@ -1445,6 +1447,7 @@ def _accumulate(S, b, t, d, tas, alpha, beta, hdot, ny, nz, p, q, r, hdd, adot):
     S[b + B_W2 + 2] += r * r
     S[b + B_HDD2] += hdd * hdd if hdd == hdd else 0.0
     S[b + B_AD2] += adot * adot if adot == adot else 0.0
+    S[b + B_BETA2] += beta * beta
 
 
 @njit(cache=True, error_model="numpy")
@@ -1570,4 +1573,21 @@ def _finish_block(blk, S, b, C, t, prm, x, P, y1, H1, R1, nis, k, aligned, drate
     R1[0, 0] = prm[P_SPREAD_GAIN] * var_d / nb + (spec + floor * floor + lag_var) * infl
     gate = prm[P_CHI2_ANGLE] if aligned else np.inf
     g = G_PITCH if blk == 0 else G_ROLL
-    return _gated_update(x, P, y1, H1, R1, gate, t, S, g, prm, nis, k, PHt, Sm, L, K, wv, 1.0)
+    res = _gated_update(x, P, y1, H1, R1, gate, t, S, g, prm, nis, k, PHt, Sm, L, K, wv, 1.0)
+    if blk == 1 and prm[P_COORD_BETA] > 0.0 and P[I_AIR_BIAS + 1, I_AIR_BIAS + 1] > 0.0:
+        # coordinated flight (the roll block's conditions): the true sideslip is ~0, so the
+        # block's mean vane reading measures the vane bias (docs/estimator.md section 3a)
+        # (own small buffers: y1, H1, R1 keep the roll block's update for the caller)
+        H2 = np.zeros((1, NX))
+        H2[0, I_AIR_BIAS + 1] = 1.0
+        y2 = np.empty(1)
+        y2[0] = beta - S[S_AB + 1] - x[I_AIR_BIAS + 1]
+        var_b = (S[b + B_BETA2] - nb * beta * beta) / (nb - 1.0)
+        if var_b < 0.0:
+            var_b = 0.0
+        R2 = np.empty((1, 1))
+        R2[0, 0] = prm[P_COORD_BETA] ** 2 * infl + prm[P_SPREAD_GAIN] * var_b / nb
+        _, used = correct_work(x, P, y2, H2, R2, gate, PHt, Sm, L, K, wv)
+        if used and res != ST_USED:
+            res = ST_USED
+    return res

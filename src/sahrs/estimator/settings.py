@@ -217,6 +217,16 @@ class Settings:
         Prior 1-sigma of the relative error of the load-factor roll's numerator
         ``g ny + r u - p w`` against its denominator (yaw-rate scale factor, airspeed
         bias; state ``AIR_BIAS[3]``): its effect ~sin(phi) cos(phi) is odd in the bank.
+    coordinated_beta_sigma_deg : float
+        1-sigma of the true sideslip in coordinated flight. The load-factor roll assumes
+        it negligible (paper §3.2, assumption 2: "the flight control system auto-trims
+        sideslip to zero"); under the same assumption the mean vane reading over a roll
+        block (whose conditions are those of coordinated flight) is the vane's bias, and
+        each roll block also updates the state ``AIR_BIAS[1]`` with it (inflated like the
+        systematic errors). Without it, the beta bias is seen only through the air-data
+        pitch at different bank angles (``beta sin(phi)``), so after a turn one way it is
+        confused with the alpha bias. 0 disables it (an aircraft that is not trimmed to
+        zero sideslip, or whose trim uses the same vane).
     air_bias_time_s : float
         The air-data error states are random walks whose variance grows by their prior
         over this time (slow changes of the errors with the flight condition).
@@ -282,6 +292,7 @@ class Settings:
     beta_bias_sigma_deg: float = 0.3
     ny_bias_sigma_g: float = 0.0075
     roll_scale_sigma: float = 0.015
+    coordinated_beta_sigma_deg: float = 0.2
     air_bias_time_s: float = 3000.0
     air_data_lag_s: float = 0.1
     vane_lag_s: float = 0.0
@@ -366,6 +377,7 @@ class Settings:
             "beta_bias_sigma": self.beta_bias_sigma_deg * d,
             "ny_bias_sigma": self.ny_bias_sigma_g,
             "roll_scale_sigma": self.roll_scale_sigma,
+            "coordinated_beta_sigma": self.coordinated_beta_sigma_deg * d,
             "air_bias_time": self.air_bias_time_s,
             "air_data_lag": self.air_data_lag_s,
             "vane_lag": self.vane_lag_s,
@@ -388,7 +400,7 @@ PARAM_NAMES = (
     "vertical_pitch", "pitch_meas_max", "pitch_rate_max", "smooth_time",
     "chi2_mag", "chi2_angle", "reopen_after",
     "init_tilt_sigma", "init_heading_sigma", "init_rate_max", "init_iterations", "prealign", "init_fallback",
-    "alpha_bias_sigma", "beta_bias_sigma", "ny_bias_sigma", "roll_scale_sigma", "air_bias_time", "air_data_lag",
+    "alpha_bias_sigma", "beta_bias_sigma", "ny_bias_sigma", "roll_scale_sigma", "coordinated_beta_sigma", "air_bias_time", "air_data_lag",
     "vane_lag", "hdot_lag", "hdot_lag_dead_zone",
 )  # fmt: skip
 """Order of :meth:`Settings.to_params`; the kernel's P_* indices follow it (tested)."""
