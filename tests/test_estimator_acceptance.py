@@ -50,10 +50,9 @@ def flight_metrics(est, record, start_s: float = 120.0) -> dict:
                nees_heading=f["consistency.heading"])  # fmt: skip
     for axis in ("roll", "pitch", "heading"):
         z = normalized_errors(res, axis)
-        n_eff = effective_samples(z)
-        lo, hi = rms_band(n_eff)
-        out.update({f"z2sum_{axis}": float(np.sum(z**2)), f"zn_{axis}": int(z.size), f"neff_{axis}": n_eff,
-                    f"nees_lo_{axis}": lo, f"nees_hi_{axis}": hi})
+        band = res.consistency_bands[axis]  # the evaluation's judgement of this flight
+        out.update({f"z2sum_{axis}": float(np.sum(z**2)), f"zn_{axis}": int(z.size), f"neff_{axis}": band.n_eff,
+                    f"nees_lo_{axis}": band.lo, f"nees_hi_{axis}": band.hi})
     return out
 
 
@@ -67,30 +66,6 @@ def normalized_errors(res, axis: str) -> np.ndarray:
     if axis != "pitch":
         m &= ~np.asarray(s.vertical, bool)
     return err[m] / sig[m]
-
-
-def effective_samples(z: np.ndarray) -> float:
-    """Number of independent samples in the normalized-error series ``z``:
-    ``N / (1 + 2 sum rho_k)`` with the autocorrelation ``rho_k`` about zero (a bias counts
-    as correlation), summed up to its first drop below 0.05 (FFT)."""
-    n = z.size
-    if n < 2:
-        return float(n)
-    f = np.fft.rfft(z, 2 * n)
-    ac = np.fft.irfft(f * np.conj(f))[:n]
-    rho = ac / ac[0]
-    stop = np.argmax(rho < 0.05) if np.any(rho < 0.05) else n
-    tau = 1.0 + 2.0 * float(np.sum(rho[1:stop]))
-    return float(max(1.0, n / tau))
-
-
-def rms_band(n_eff: float, z_p: float = 2.576) -> tuple[float, float]:
-    """Two-sided 99 % interval of the rms of ``n_eff`` independent N(0, 1) samples
-    (Wilson-Hilferty approximation of the chi-square quantiles, lower end clamped at 0):
-    what a correctly reported sigma gives on a flight with that many independent errors."""
-    k = max(float(n_eff), 1.0)
-    a, b = 1.0 - 2.0 / (9.0 * k), z_p * np.sqrt(2.0 / (9.0 * k))
-    return float(np.sqrt(max(a - b, 0.0) ** 3)), float(np.sqrt((a + b) ** 3))
 
 
 SEEDS = tuple(range(1, 11))
@@ -223,7 +198,7 @@ def test_consistency_pooled_every_scenario(results):
 def test_consistency_per_flight(results):
     """Per flight: the normalized error rms inside 0.5-2, or inside the 99 % interval of the
     rms that a correctly reported sigma gives with the flight's number of independent
-    errors (``effective_samples``: a 6-minute calm flight holds only 1-5, its errors being
+    errors (``sahrs.evaluation.consistency``: a 6-minute calm flight holds only 1-5, its errors being
     correlated over minutes, so one realization of the per-flight sensor biases decides it;
     docs/estimator.md section 8). Measured calm 0.26-2.04 with N_eff 1.1-9.2 (intervals
     as wide as 0-2.7), every flight inside its interval; hard and mixed flights 0.68-1.45,

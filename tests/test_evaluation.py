@@ -350,3 +350,47 @@ def test_empty_segment_labels_are_classified():
     res = evaluate(estimates_with(rec), rec, heading_scale=1.0)
     assert res.segment_source == "record+classified"
     assert res.segments["hard"].duration_s == pytest.approx(44.0, abs=1.0)
+
+
+def test_consistency_effective_samples_and_band():
+    """sahrs.evaluation.consistency: N_eff of white noise ~ N, of an AR(1) ~ N (1-a)/(1+a);
+    the interval covers 99 % of the rms of N_eff independent N(0, 1) samples (Monte Carlo)."""
+    from sahrs.evaluation.consistency import consistency_band, effective_samples, rms_band
+
+    rng = np.random.default_rng(7)
+    z = rng.standard_normal(20000)
+    assert 0.8 * z.size < effective_samples(z) <= 1.25 * z.size
+    a = 0.9
+    ar = np.empty(20000)
+    ar[0] = 0.0
+    e = rng.standard_normal(ar.size) * np.sqrt(1 - a * a)
+    for i in range(1, ar.size):
+        ar[i] = a * ar[i - 1] + e[i]
+    assert effective_samples(ar) == pytest.approx(ar.size * (1 - a) / (1 + a), rel=0.25)
+    for k in (3, 10, 40):
+        lo, hi = rms_band(k)
+        r = np.sqrt(np.mean(rng.standard_normal((40000, k)) ** 2, axis=1))
+        assert np.mean((r >= lo) & (r <= hi)) == pytest.approx(0.99, abs=0.006), k
+    # a constant error of 0.3 sigma is one independent error: inside a wide interval
+    b = consistency_band(np.full(5000, 0.3))
+    assert b.n_eff == pytest.approx(1.0, abs=0.01) and b.passed and b.lower < 0.3
+    # the same rms from 5000 independent errors: the sigma is 3x too large
+    w = consistency_band(0.3 * rng.standard_normal(5000))
+    assert w.n_eff > 3000 and not w.passed and (w.lower, w.upper) == (0.5, 2.0)
+
+
+def test_consistency_check_widened_with_a_note():
+    """The requirement row of a short flight carries the widened limits and says why."""
+    from conftest import simulated_flight
+
+    from sahrs.estimator import run_batch
+
+    rec = simulated_flight("calm", 3, duration_s=360.0)
+    est = run_batch(rec.sensors)
+    res = evaluate(est, rec, skip_s=120.0)
+    for c in res.checks:
+        if c.requirement.figure.startswith("consistency."):
+            band = res.consistency_bands[c.requirement.figure.split(".")[1]]
+            assert c.limit == max(2.0, band.hi) and c.lower == min(0.5, band.lo)
+            assert c.passed == band.passed
+            assert ("N_eff" in c.note) == ((c.limit, c.lower) != (2.0, 0.5))

@@ -96,9 +96,11 @@ class CampaignResult:
             vals = [r.figures.get(f, math.nan) for r in ok]
             t = target.get(f)
             if t is not None:
-                lim_t = [t.limit_for(r.figures.get("heading_scale", 1.0)) for r in ok]
+                # consistency: the limits widened per run (sahrs.evaluation.consistency)
+                lim_t = [r.figures.get(f + ".upper", t.limit_for(r.figures.get("heading_scale", 1.0))) for r in ok]
+                low_t = [r.figures.get(f + ".lower", t.lower) for r in ok]
                 within = sum(
-                    1 for v, lt in zip(vals, lim_t) if not math.isnan(v) and v <= lt and (t.lower is None or v >= t.lower)
+                    1 for v, lt, lo in zip(vals, lim_t, low_t) if not math.isnan(v) and v <= lt and (lo is None or v >= lo)
                 )
                 n_formed = sum(1 for v in vals if not math.isnan(v))
                 tgt = f"{t.lower:g}-{t.limit:g}" if t.lower is not None else f"{t.limit:g}"

@@ -22,7 +22,9 @@ edges, radians inside):
   *recovery time*, from the end of the segment to the last sample (before the next hard
   segment) outside the targets' calm maxima; ``inf`` when the errors never get back.
 * **Consistency**: the rms of ``error / reported sigma`` per axis (1 when the reported
-  1-sigma means what it says).
+  1-sigma means what it says), judged against 0.5-2 widened to the interval a correct
+  sigma gives with the flight's number of independent errors
+  (:mod:`sahrs.evaluation.consistency`).
 * A sample after start-up without an estimate (NaN) counts as an unbounded error: the
   rms and max of its segment are ``inf`` (and the count is reported as ``missing``).
 """
@@ -35,6 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sahrs.data import FlightRecord
+from sahrs.evaluation.consistency import consistency_band
 from sahrs.errors import InputError
 from sahrs.evaluation.requirements import (
     HEADING_FIELD_REF_NT,
@@ -114,6 +117,7 @@ class Check:
     limit: float
     passed: bool | None
     note: str = ""
+    lower: float | None = None  # the lower limit applied (two-sided figures), else None
 
 
 @dataclass(frozen=True)
@@ -148,6 +152,7 @@ class EvaluationResult:
     consistency: dict
     checks: tuple
     series: ErrorSeries = field(repr=False, compare=False)
+    consistency_bands: dict = field(default_factory=dict)  # axis -> ConsistencyBand
 
     # -- summaries -------------------------------------------------------------------------
     def figures(self) -> dict[str, float]:
@@ -165,6 +170,10 @@ class EvaluationResult:
             out[f"recovery.max.{key}"] = max(vals) if vals else math.nan
         for axis, v in self.consistency.items():
             out[f"consistency.{axis}"] = v
+        for axis, b in self.consistency_bands.items():
+            out[f"consistency.{axis}.n_eff"] = b.n_eff
+            out[f"consistency.{axis}.lower"] = b.lower
+            out[f"consistency.{axis}.upper"] = b.upper
         return out
 
     def passed(self, source: str = "paper") -> bool:
@@ -228,7 +237,7 @@ class EvaluationResult:
                     "source": c.requirement.source,
                     "value": num(c.value),
                     "limit": c.limit,
-                    "lower": c.requirement.lower,
+                    "lower": c.lower,
                     "unit": c.requirement.unit,
                     "result": {True: "PASS", False: "FAIL", None: "N/A"}[c.passed],
                     "note": c.note,
@@ -520,11 +529,16 @@ def evaluate(
     }
 
     consistency = {}
+    bands = {}
     for a in AXES:
         m = evaluated & ~missing & np.isfinite(sig[a]) & (sig[a] > 0)
         if a != "pitch":
             m &= ~vertical
-        consistency[a] = float(np.sqrt(np.mean((err[a][m] / sig[a][m]) ** 2))) if m.any() else math.nan
+        if m.any():
+            bands[a] = consistency_band(err[a][m] / sig[a][m])
+            consistency[a] = bands[a].value
+        else:
+            consistency[a] = math.nan
 
     result = EvaluationResult(
         name=name,
@@ -538,6 +552,7 @@ def evaluate(
         segments=segments,
         recoveries=tuple(recoveries),
         consistency=consistency,
+        consistency_bands=bands,
         checks=(),
         series=ErrorSeries(
             time_s=t,
@@ -556,15 +571,21 @@ def evaluate(
     for req in requirements:
         value = figures.get(req.figure, math.nan)
         limit = req.limit_for(heading_scale)
+        lower = req.lower
         note = ""
+        band = bands.get(req.figure.split(".")[1]) if req.figure.startswith("consistency.") else None
+        if band is not None:  # widened to what a correct sigma gives on this flight
+            limit, lower = max(limit, band.upper), min(lower, band.lower)
+            if (limit, lower) != (req.limit, req.lower):
+                note = f"N_eff {band.n_eff:.1f}: a correct sigma gives {band.lo:.2f}-{band.hi:.2f} (99 %)"
         if math.isnan(value):
             passed = None
             note = _why_na(req.figure, segments)
         else:
-            passed = bool(value <= limit and (req.lower is None or value >= req.lower))
+            passed = bool(value <= limit and (lower is None or value >= lower))
             if math.isinf(value):
                 note = "no estimate for some samples" if not req.figure.startswith("recovery") else "never back"
-        checks.append(Check(req, float(value), float(limit), passed, note))
+        checks.append(Check(req, float(value), float(limit), passed, note, lower))
     return _replace_checks(result, tuple(checks))
 
 

@@ -115,7 +115,7 @@ def requirement_table_html(result) -> str:
             if c is None:
                 cells.append("<td></td><td></td>")
                 continue
-            lim = f"{c.requirement.lower:g}–{c.limit:g}" if c.requirement.lower is not None else f"≤ {c.limit:.3g}"
+            lim = f"{c.lower:.2g}–{c.limit:.2g}" if c.lower is not None else f"≤ {c.limit:.3g}"
             cells.append(f"<td>{lim}</td>{_cell(c.passed)}")
             if c.note:
                 notes.append(c.note)

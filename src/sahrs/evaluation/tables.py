@@ -33,8 +33,8 @@ def verdict(passed) -> str:
 def _limit_text(check) -> str:
     req = check.requirement
     unit = {"deg": "", "s": " s", "": ""}[req.unit]
-    if req.lower is not None:
-        return f"{req.lower:g}-{check.limit:g}{unit}"
+    if check.lower is not None:
+        return f"{check.lower:.2g}-{check.limit:.2g}{unit}"
     return f"<= {check.limit:.3g}{unit}"
 
 
@@ -63,7 +63,8 @@ def format_requirement_table(result) -> str:
         lines.append(f"{r['text'] + unit:<46} {fmt(r['value']):>8}   {cells[0]} {cells[1]}".rstrip())
     by_note: dict[str, list[str]] = {}
     for c in result.checks:
-        if c.note and c.passed is not True and c.requirement.text not in by_note.setdefault(c.note, []):
+        shown = c.passed is not True or c.requirement.figure.startswith("consistency.")  # widened limits
+        if c.note and shown and c.requirement.text not in by_note.setdefault(c.note, []):
             by_note[c.note].append(c.requirement.text)
     for note, texts in by_note.items():
         lines.append(f"  {'N/A' if note.startswith('no ') and 'estimate' not in note else 'note'}: {note} ({', '.join(texts)})")
