@@ -27,6 +27,31 @@ def test_correct_matches_textbook(rng):
     assert np.allclose(Pc, Pc.T)
 
 
+def test_three_measurement_path_equals_the_general_loop(rng):
+    """correct_work's unrolled path for m = 3 (the magnetic vector) gives the general
+    loop's result (taken from m = 3 split into an equivalent m = 4 problem with a
+    decoupled dummy row) and the textbook Joseph form, also for a sub-optimal R."""
+    from sahrs.kalman import correct_work
+
+    for n in (3, 9, 13, 15):
+        P, H, R, y = _random_problem(rng, n=n, m=3)
+        R[0, 1] = R[1, 0] = 0.1
+        x3, P3 = np.zeros(n), P.copy()
+        w = (np.empty((n, 3)), np.empty((3, 3)), np.zeros((3, 3)), np.empty((n, 3)), np.empty(3))
+        nis3, used3 = correct_work(x3, P3, y, H, R, np.inf, *w)
+        # the same update by the general loop: m = 4 with a 4th measurement of zero weight
+        H4, R4, y4 = np.vstack([H, np.zeros(n)]), np.eye(4), np.r_[y, 0.0]
+        R4[:3, :3] = R
+        x4, P4 = np.zeros(n), P.copy()
+        w4 = (np.empty((n, 4)), np.empty((4, 4)), np.zeros((4, 4)), np.empty((n, 4)), np.empty(4))
+        nis4, used4 = correct_work(x4, P4, y4, H4, R4, np.inf, *w4)
+        assert used3 and used4 and np.isclose(nis3, nis4)
+        assert np.allclose(x3, x4, rtol=1e-12, atol=1e-12) and np.allclose(P3, P4, rtol=1e-12, atol=1e-12)
+        K = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)
+        joseph = (np.eye(n) - K @ H) @ P @ (np.eye(n) - K @ H).T + K @ R @ K.T
+        assert np.allclose(P3, joseph, atol=1e-10) and np.array_equal(P3, P3.T)
+
+
 def test_gate_rejects_without_touching_state(rng):
     P, H, R, y = _random_problem(rng)
     x, Pc = np.zeros(9), P.copy()
