@@ -108,9 +108,11 @@ def test_calibrated_reading_within_100_nT_of_true_field(flights):
     <= hypot(100 nT, white-noise part) (the same bound with the detector noise that
     no calibration removes added in quadrature). The literal figure (reading vs true
     field <= 100 nT) is met on 8 of the 10 seeds (asserted: at least 8); of the two
-    that miss, seed 6 cannot meet it with any calibration against IGRF: its floor
-    (mean anomaly along the field, which is exactly an isotropic scale error, plus the
-    noise, see :func:`_reading_figures`) is 104 nT; seed 5 (109 nT) is limited by the
+    that miss, seed 6 has a floor of 104 nT for this anomaly model (mean anomaly along
+    the field, which is exactly an isotropic scale error and which the default model
+    puts into the scale, plus the noise, see :func:`_reading_figures`; a 60 km anomaly
+    correlation keeps part of it in the anomaly states and gets 92 nT there, but loses
+    seed 5); seed 5 (109 nT) is limited by the
     strongest vertical anomaly of the ten (106 nT rms) competing with the z-column of
     M, its parameters within 3 sigma. docs/calibration.md section 9 has the table.
     """
@@ -120,7 +122,7 @@ def test_calibrated_reading_within_100_nT_of_true_field(flights):
         before, cal_err, total, noise, floor = _reading_figures(rec, res)
         rows.append((seed, before, cal_err, total, noise, floor))
         assert before > 1000 * nT
-        assert floor <= total + 5 * nT, rows[-1]  # the floor is a floor (up to luck in the split)
+        assert floor <= total + 5 * nT, rows[-1]  # the default model puts the mean anomaly into the scale
         assert cal_err <= 100 * nT, rows[-1]
         assert total <= np.hypot(100 * nT, noise), rows[-1]
     literal = sum(r[3] <= 100 * nT for r in rows)
