@@ -16,7 +16,7 @@ mean and worst over seeds; heading figures divided by its heading scale max(1, 1
 so that they compare with the unscaled targets 1.0 / 2.5 deg)::
 
     python benchmarks/bench_estimator.py --accuracy --seeds 1-10 --scenarios calm,hard
-    python benchmarks/bench_estimator.py --accuracy --seeds 1-4 --scenarios mixed
+    python benchmarks/bench_estimator.py --accuracy --seeds 1-10 --scenarios mixed
 
 Targets (issue 4): batch <= 1 us/frame, streaming <= 10 us/call, ``sahrs run`` on a
 60-minute record <= 1.5 s wall.

@@ -25,6 +25,23 @@ def test_round_trip(good):
     ok = np.isfinite(est.roll)
     assert np.max(np.abs(back.roll[ok] - est.roll[ok])) < 1e-6
     assert np.array_equal(back.status, est.status)
+    ok = np.isfinite(est.air_data_bias[:, 0])
+    assert ok.any() and np.max(np.abs(back.air_data_bias[ok] - est.air_data_bias[ok])) < 1e-4
+
+
+def test_file_without_the_air_data_columns_reads_them_as_nan(good, tmp_path):
+    """Estimates files written before the air-data error columns existed still read."""
+    from sahrs.io.estimates import AIR_BIAS_COLUMNS
+
+    path, est = good
+    lines = path.read_text().splitlines()
+    header = lines[0].split(",")
+    keep = [i for i, h in enumerate(header) if h not in AIR_BIAS_COLUMNS]
+    old = tmp_path / "old.csv"
+    old.write_text("\n".join(",".join(line.split(",")[i] for i in keep) for line in lines) + "\n")
+    back = read_estimates(old)
+    assert back.air_data_bias.shape == (len(est), 4) and np.all(np.isnan(back.air_data_bias))
+    assert np.array_equal(back.status, est.status)
 
 
 def _edit(path, tmp_path, row, column, value):

@@ -111,6 +111,7 @@ def test_streaming_identical_to_batch(tour):
         assert np.array_equal(fe.gyro_bias_b, batch.gyro_bias_b[i], equal_nan=True)
         assert np.array_equal(fe.C_bn, batch.C_bn[i], equal_nan=True)
         assert np.array_equal(fe.nis, batch.nis[i], equal_nan=True)
+        assert np.array_equal(fe.air_data_bias, batch.air_data_bias[i], equal_nan=True)
         assert fe.aligned == batch.aligned[i]
     with pytest.raises(Exception, match="does not increase"):
         est.step(short.time_s[k - 1], short.gyro_b[k - 1])
@@ -431,6 +432,8 @@ def test_vane_bias_learned_in_flight(tour):
                    s.baro_alt_rate_m_s[i], s.load_factor_b[i], s.lat[i], s.lon[i], s.decimal_year[i])  # fmt: skip
         err[sig] = abs(e._state[ekf.S_AB + 1] - true_b)
     assert err[0.2] < np.radians(0.05), np.degrees(err[0.2])
+    # the output reports the same state (Estimates.air_data_bias[:, 1], rad)
+    assert run_batch(s).air_data_bias[-1, 1] == pytest.approx(true_b, abs=np.radians(0.05))
     assert err[0.2] < 0.5 * err[0.0], (np.degrees(err[0.2]), np.degrees(err[0.0]))
 
 

@@ -67,6 +67,11 @@ class Estimates:
         Gyro-bias estimate (rad/s).
     mag_bias_b_nT : (N, 3)
         Residual magnetic-bias estimate (nT).
+    air_data_bias : (N, 4)
+        Estimates of the air-data error states ``AIR_BIAS``: alpha-vane bias (rad),
+        beta-vane bias (rad), lateral load-factor bias (g), relative error of the
+        load-factor roll's numerator (docs/estimator.md section 3a); 0 for a state with
+        zero prior sigma. NaN in files that do not have them.
     aligned : (N,) bool
     status : (N, 3) int8
         :class:`Status` per group of :data:`MEASUREMENTS`.
@@ -88,6 +93,7 @@ class Estimates:
     aligned: np.ndarray
     status: np.ndarray
     nis: np.ndarray
+    air_data_bias: np.ndarray
 
     def __len__(self) -> int:
         return int(self.time_s.shape[0])
@@ -110,6 +116,7 @@ class FrameEstimate(NamedTuple):
     aligned: bool
     status: np.ndarray
     nis: np.ndarray
+    air_data_bias: np.ndarray
 
 
 # ------------------------------------------------------------------ reference field (IGRF)
@@ -298,6 +305,7 @@ def _estimates(time_s, out, C_out, status, nis) -> Estimates:
         aligned=out[ekf.O_ALIGNED] == 1.0,
         status=status,
         nis=nis,
+        air_data_bias=np.ascontiguousarray(out[ekf.O_AIR_BIAS : ekf.O_AIR_BIAS + ekf.N_AIR].T),
     )
 
 
@@ -458,5 +466,5 @@ class Estimator:
         v = o.tolist()
         return FrameEstimate(
             t, v[0], v[1], v[2], v[3], v[4], v[5], v[6], C.reshape(3, 3), o[7:10], o[10:13], v[13] == 1.0,
-            status[0], nis[0],
+            status[0], nis[0], o[ekf.O_AIR_BIAS : ekf.O_AIR_BIAS + ekf.N_AIR],
         )  # fmt: skip

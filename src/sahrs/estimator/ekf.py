@@ -67,7 +67,8 @@ O_HEADING_SIGMA = 6
 O_GYRO_BIAS = 7  # 3
 O_MAG_BIAS = 10  # 3
 O_ALIGNED = 13
-N_OUT = 14
+O_AIR_BIAS = 14  # N_AIR: air-data error estimates (alpha, beta bias rad; ny bias g; roll scale)
+N_OUT = 18
 
 # measurement groups
 G_MAG = 0
@@ -148,6 +149,8 @@ S_T_INIT = S_HDD + 6  # time of the initialization
 S_AIR_DT = S_HDD + 7  # mean interval between air-data samples (NaN: unknown)
 S_AIR_LAST = S_HDD + 8  # time of the last air-data sample
 N_STATE = S_HDD + 9
+
+assert O_AIR_BIAS + N_AIR == N_OUT
 
 # parameters
 _PI = {name: i for i, name in enumerate(PARAM_NAMES)}
@@ -1400,6 +1403,8 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
             for j in range(3):
                 out[O_GYRO_BIAS + j, k] = bias[j]
                 out[O_MAG_BIAS + j, k] = mb[j]
+            for j in range(N_AIR):
+                out[O_AIR_BIAS + j, k] = S[S_AB + j]
             for i in range(3):
                 for j in range(3):
                     C_out[k, 3 * i + j] = C[i, j]

@@ -7,7 +7,9 @@ Columns (degrees at the edge, as every sahrs file)::
     gyro_bias_x_deg_s, gyro_bias_y_deg_s, gyro_bias_z_deg_s,
     mag_bias_x_nT, mag_bias_y_nT, mag_bias_z_nT,
     aligned (1/0), mag_status, pitch_status, roll_status (sahrs.estimator.Status codes),
-    mag_nis, pitch_nis, roll_nis (empty when no update was formed)
+    mag_nis, pitch_nis, roll_nis (empty when no update was formed),
+    alpha_bias_deg, beta_bias_deg, ny_bias_g, roll_scale (the air-data error states;
+    optional when reading: files written before them read as NaN)
 
 Empty cells mean NaN (before the first attitude exists). The direction cosine matrix is
 not written; :func:`read_estimates` rebuilds it from the Euler angles.
@@ -22,7 +24,7 @@ from sahrs.estimator import MEASUREMENTS, Estimates
 from sahrs.io.table import read_table, write_table
 from sahrs.rotation import dcm_from_euler
 
-__all__ = ["write_estimates", "read_estimates", "COLUMNS"]
+__all__ = ["write_estimates", "read_estimates", "COLUMNS", "AIR_BIAS_COLUMNS"]
 
 COLUMNS = (
     "time_s", "roll_deg", "pitch_deg", "heading_deg", "mag_heading_deg",
@@ -32,12 +34,16 @@ COLUMNS = (
     "aligned", "mag_status", "pitch_status", "roll_status", "mag_nis", "pitch_nis", "roll_nis",
 )  # fmt: skip
 
+AIR_BIAS_COLUMNS = ("alpha_bias_deg", "beta_bias_deg", "ny_bias_g", "roll_scale")
+"""Written after COLUMNS; optional when reading."""
+
 _DECIMALS = {
     "time_s": 4, "roll_deg": 4, "pitch_deg": 4, "heading_deg": 4, "mag_heading_deg": 4,
     "roll_sigma_deg": 4, "pitch_sigma_deg": 4, "heading_sigma_deg": 4,
     "gyro_bias_x_deg_s": 5, "gyro_bias_y_deg_s": 5, "gyro_bias_z_deg_s": 5,
     "mag_bias_x_nT": 2, "mag_bias_y_nT": 2, "mag_bias_z_nT": 2,
     "mag_nis": 4, "pitch_nis": 4, "roll_nis": 4,
+    "alpha_bias_deg": 4, "beta_bias_deg": 4, "ny_bias_g": 5, "roll_scale": 5,
 }  # fmt: skip
 
 
@@ -63,6 +69,11 @@ def write_estimates(path, est: Estimates) -> None:
         cols[f"{name}_status"] = np.asarray(est.status[:, g], dtype=np.int64)
     for g, name in enumerate(MEASUREMENTS):
         cols[f"{name}_nis"] = np.asarray(est.nis[:, g], float)
+    ab = np.asarray(est.air_data_bias, float)
+    cols["alpha_bias_deg"] = deg(ab[:, 0])
+    cols["beta_bias_deg"] = deg(ab[:, 1])
+    cols["ny_bias_g"] = ab[:, 2]
+    cols["roll_scale"] = ab[:, 3]
     write_table(path, cols, decimals=_DECIMALS)
 
 
@@ -105,6 +116,9 @@ def read_estimates(path) -> Estimates:
     if np.any((status < 0) | (status > 6) | (status != np.round(status))):
         raise InputError(f"estimates file {path}: a status column holds a code outside 0..6")
     roll, pitch = (rad(t["roll_deg"]) + np.pi) % (2 * np.pi) - np.pi, rad(t["pitch_deg"])
+    nan = np.full(n, np.nan)
+    air = np.stack([t.get(c, nan) for c in AIR_BIAS_COLUMNS], axis=1)
+    air[:, :2] = rad(air[:, :2])
     heading = (rad(t["heading_deg"]) + np.pi) % (2 * np.pi) - np.pi
     return Estimates(
         time_s=np.asarray(t["time_s"], float),
@@ -121,4 +135,5 @@ def read_estimates(path) -> Estimates:
         aligned=t["aligned"] == 1.0,
         status=status.astype(np.int8),
         nis=np.stack([t[f"{m}_nis"] for m in MEASUREMENTS], axis=1),
+        air_data_bias=air,
     )
