@@ -117,23 +117,16 @@ def test_paper_requirements_met(results):
 @pytest.mark.acceptance
 def test_mixed_twice_better_than_paper(results):
     """20-minute flights with wind and turbulence, seeds 1-10: half the paper's requirements
-    for roll and pitch (worst measured: calm rms 0.90 / 0.38, max 2.63 / 1.58; hard max
-    4.87 / 2.42 deg) and for the heading on average (mean rms 0.90, max 2.56 deg)."""
+    on every seed (worst measured: calm rms 0.31 / 0.24 / 1.01 deg roll / pitch / heading,
+    max 1.01 / 0.68 / 3.02; hard max 3.15 / 1.48). Before the start-up waited for a typical
+    load-factor roll sample (docs/estimator.md section 5), seed 6 had 2.71 / 6.73 deg of
+    heading."""
     mixed = results["mixed"]
     assert _worst(mixed, "calm_rms_roll") <= 1.0 and _worst(mixed, "calm_rms_pitch") <= 1.0
+    assert _worst(mixed, "calm_rms_heading") <= 2.5
     assert _worst(mixed, "calm_max_roll") <= 5.0 and _worst(mixed, "calm_max_pitch") <= 2.5
+    assert _worst(mixed, "calm_max_heading") <= 5.0
     assert _worst(mixed, "hard_max_roll") <= 15.0 and _worst(mixed, "hard_max_pitch") <= 10.0
-    assert _mean(mixed, "calm_rms_heading") <= 2.5 and _mean(mixed, "calm_max_heading") <= 5.0
-
-
-@pytest.mark.acceptance
-@pytest.mark.xfail(reason="mixed seed 6: calm heading rms 2.71 deg and max 6.73 deg (targets 2.5 / 5): its in-flight "
-                          "start in a turn in turbulence leaves the heading 7 deg off at 120 s, and its first "
-                          "northbound leg (280-640 s) reaches 3-7 deg (the north-leg mode); docs/estimator.md "
-                          "section 9", strict=False)
-def test_mixed_heading_twice_better_every_seed(results):
-    mixed = results["mixed"]
-    assert _worst(mixed, "calm_rms_heading") <= 2.5 and _worst(mixed, "calm_max_heading") <= 5.0
 
 
 @pytest.mark.acceptance
@@ -224,15 +217,17 @@ def test_consistency_per_flight(results):
 @pytest.mark.acceptance
 def test_issue_targets_hard_recovery(results):
     """Back inside the calm maxima within 60 s after the hard maneuvers (measured: at once on
-    every hard flight; on mixed flights at once on 7 of 10, and 14 s on seed 10)."""
+    every hard flight; on mixed flights within 15 s on 8 of 10)."""
     assert _worst(results["hard"], "recovery_s") <= 60.0
     assert sum(r["recovery_s"] <= 60.0 for r in results["mixed"]) >= 8
 
 
 @pytest.mark.acceptance
-@pytest.mark.xfail(reason="mixed seeds 6 and 9 are back inside the calm maxima only 95 s after a hard segment "
-                          "(its heading: the north-leg mode after the maneuvers in turbulence); docs/estimator.md "
-                          "section 9", strict=False)
+@pytest.mark.xfail(reason="beyond the issue (its mixed-flight requirement is twice better than the paper, "
+                          "which has no recovery figure): on mixed seeds 6 and 9 the heading leaves the "
+                          "calm-flight target band (2.85 deg at this field) 91-95 s after a hard segment, in "
+                          "turbulence (max 3.0 deg, inside the mixed maximum of 5); docs/estimator.md section 9",
+                   strict=False)
 def test_mixed_recovery_every_seed(results):
     assert _worst(results["mixed"], "recovery_s") <= 60.0
 

@@ -148,7 +148,9 @@ S_FALLBACK = S_HDD + 5  # initialized by the load-factor tilt (no air data)
 S_T_INIT = S_HDD + 6  # time of the initialization
 S_AIR_DT = S_HDD + 7  # mean interval between air-data samples (NaN: unknown)
 S_AIR_LAST = S_HDD + 8  # time of the last air-data sample
-N_STATE = S_HDD + 9
+S_INITSTAT = S_HDD + 9  # 4: before initialization, fading mean and mean square of the single-sample
+# load-factor roll (raw rates), their count, the time of the last sample
+N_STATE = S_HDD + 13
 
 assert O_AIR_BIAS + N_AIR == N_OUT
 
@@ -730,6 +732,31 @@ def _prealign(S, inp, k, t, g_ok, mag_ok, omag, prm):
 
 
 @njit(cache=True, error_model="numpy")
+def _init_roll_typical(S, t, tas, alpha, beta, ny, nz, gx, gy, gz, prm, drate):
+    """Before the initialization: is this frame's single-sample load-factor roll (raw rates)
+    within one standard deviation (at least 0.5 deg) of its fading mean over the last
+    ``block_s``? The initial update uses one sample; in turbulence an atypical one puts a
+    wrong yaw-rate bias into the start for minutes. Updates the fading statistics."""
+    ph = roll_from_load_factor(tas, alpha, beta, ny, nz, gx, gy, gz, drate)
+    if not math.isfinite(ph):
+        return True
+    i = S_INITSTAT
+    if S[i + 2] == 0.0:
+        S[i] = ph
+        S[i + 1] = ph * ph
+    else:
+        a = 1.0 - math.exp(-max(t - S[i + 3], 0.0) / prm[P_BLOCK])
+        S[i] += a * (ph - S[i])
+        S[i + 1] += a * (ph * ph - S[i + 1])
+    S[i + 2] += 1.0
+    S[i + 3] = t
+    if S[i + 2] < 10.0:
+        return False
+    sd = math.sqrt(max(S[i + 1] - S[i] * S[i], 0.0))
+    return abs(ph - S[i]) <= max(sd, 0.5 * math.pi / 180.0)
+
+
+@njit(cache=True, error_model="numpy")
 def _prealign_solution(S, prm, bias, Pb):
     """Bias estimate and covariance of the pre-alignment (prior N(0, sigma_b^2 I))."""
     b = S_PRE
@@ -1175,6 +1202,13 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
                     or abs(S[S_ALPHA_F + 1]) > prm[P_ADOT_MAX]
                 ):
                     roll_state = ST_CONDITIONS
+        typical = True  # this frame's load-factor roll is typical of the last seconds
+        if S[S_INIT] == 0.0:
+            if not g_ok or math.sqrt(p_ * p_ + q_ * q_ + r_ * r_) > 2.0 * prm[P_INIT_RATE_MAX]:
+                S[S_INITSTAT + 2] = 0.0  # maneuvering: start the statistics again (as the pre-alignment)
+            elif pitch_state == ST_USED and roll_state == ST_USED:
+                typical = _init_roll_typical(S, t, tas, alpha, beta, ny, nz, inp[k, IN_GYRO],
+                                             inp[k, IN_GYRO + 1], inp[k, IN_GYRO + 2], prm, drate)
 
         # ---------------------------------------------------------- 4. initialization
         mag_ok = True
@@ -1202,7 +1236,9 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
             pre_ready = _prealign(S, inp, k, t, g_ok, mag_ok, omag0, prm)
             if not (S[S_MAGHOLD_T] == S[S_MAGHOLD_T] and t - S[S_MAGHOLD_T] <= 1.0):
                 pre_ready = True  # no magnetic detector (now): initialize without it
-        if S[S_INIT] == 0.0 and pitch_state == ST_USED and roll_state == ST_USED and omag0 < prm[P_INIT_RATE_MAX] and pre_ready:
+                typical = True  # nor a pre-alignment bias for an atypical roll sample to spoil
+        if (S[S_INIT] == 0.0 and pitch_state == ST_USED and roll_state == ST_USED and omag0 < prm[P_INIT_RATE_MAX]
+                and pre_ready and typical):
             init_frame = _initialize(
                 inp, k, S, prm, cal, C, P, bias, mb, x, fvec, field_ok, t, dt, Ct, y3, H3, R3, y1, H1, R1,
                 PHt3, S3, L3, K3, w3, PHt1, S1, L1, K1, w1, drate, J, Jinv, T33, Mb, var_e, Jr, Jp, Jh, hdot,
