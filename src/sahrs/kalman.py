@@ -153,9 +153,19 @@ def correct_work(x, P, y, H, R, gate, PHt, S, L, K, w):
             for k in range(n):
                 s += P[i, k] * H[j, k]
             PHt[i, j] = s
-    nis = _innovation_nis(H, R, PHt, S, L, y, w)
-    if not (nis == nis):
+    for i in range(m):
+        for j in range(i + 1):
+            s = 0.5 * (R[i, j] + R[j, i])
+            for k in range(n):
+                s += 0.5 * (H[i, k] * PHt[k, j] + H[j, k] * PHt[k, i])
+            S[i, j] = s
+            S[j, i] = s
+    if not cholesky_lower(S, L):
         return np.nan, False
+    _forward(L, y, w)
+    nis = 0.0
+    for j in range(m):
+        nis += w[j] * w[j]
     if not (nis <= gate):
         return nis, False
     # K = PHt S^-1, row by row: solve L L^T k = PHt[i]
@@ -189,28 +199,6 @@ def correct_work(x, P, y, H, R, gate, PHt, S, L, K, w):
             P[i, j] = s
             P[j, i] = s
     return nis, True
-
-
-@njit(cache=True)
-def _innovation_nis(H, R, PHt, S, L, y, w):
-    """``S = H P H^T + R`` (symmetrized, from ``PHt = P H^T``), its Cholesky factor ``L``,
-    ``w = L^-1 y`` and the normalized innovation squared ``w^T w``; NaN if S is not PD."""
-    n = PHt.shape[0]
-    m = y.shape[0]
-    for i in range(m):
-        for j in range(i + 1):
-            s = 0.5 * (R[i, j] + R[j, i])
-            for k in range(n):
-                s += 0.5 * (H[i, k] * PHt[k, j] + H[j, k] * PHt[k, i])
-            S[i, j] = s
-            S[j, i] = s
-    if not cholesky_lower(S, L):
-        return np.nan
-    _forward(L, y, w)
-    nis = 0.0
-    for j in range(m):
-        nis += w[j] * w[j]
-    return nis
 
 
 @njit(cache=True, error_model="numpy")  # divisions by L's diagonal, > 0 once factored

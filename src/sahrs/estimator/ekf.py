@@ -1523,6 +1523,13 @@ def _gated_update(x, P, y, H, R, gate, t, S, g, prm, nis, k, PHt, Sm, L, K, wv, 
 
 
 @njit(cache=True, error_model="numpy")
+def _sample_var(sum_sq, mean, n):
+    """Sample variance from the sum of squares and the mean of n > 1 values (>= 0)."""
+    v = (sum_sq - n * mean * mean) / (n - 1.0)
+    return v if v > 0.0 else 0.0
+
+
+@njit(cache=True, error_model="numpy")
 def _finish_block(blk, S, b, C, t, prm, x, P, y1, H1, R1, nis, k, aligned, drate, Jr, Jp, Jh, PHt, Sm, L, K, wv):
     """Turn an averaging block into one scalar update. Returns a status (or -1: none)."""
     sens = np.empty(6)
@@ -1538,9 +1545,7 @@ def _finish_block(blk, S, b, C, t, prm, x, P, y1, H1, R1, nis, k, aligned, drate
     if nb < 2.0 or nb < prm[P_BLOCK_MIN] * expected:
         return ST_CONDITIONS
     mean_d = S[b + B_SD] / nb
-    var_d = (S[b + B_SD2] - nb * mean_d * mean_d) / (nb - 1.0)
-    if var_d < 0.0:
-        var_d = 0.0
+    var_d = _sample_var(S[b + B_SD2], mean_d, nb)
     tbar = S[b + B_ST] / nb
     tas = S[b + B_IN + 0] / nb
     alpha = S[b + B_IN + 1] / nb
@@ -1623,11 +1628,8 @@ def _finish_block(blk, S, b, C, t, prm, x, P, y1, H1, R1, nis, k, aligned, drate
         H2[0, I_AIR_BIAS + 1] = 1.0
         y2 = np.empty(1)
         y2[0] = beta - S[S_AB + 1] - x[I_AIR_BIAS + 1]
-        var_b = (S[b + B_BETA2] - nb * beta * beta) / (nb - 1.0)
-        if var_b < 0.0:
-            var_b = 0.0
         R2 = np.empty((1, 1))
-        R2[0, 0] = prm[P_COORD_BETA] ** 2 * infl + prm[P_SPREAD_GAIN] * var_b / nb
+        R2[0, 0] = prm[P_COORD_BETA] ** 2 * infl + prm[P_SPREAD_GAIN] * _sample_var(S[b + B_BETA2], beta, nb) / nb
         _, used = correct_work(x, P, y2, H2, R2, gate, PHt, Sm, L, K, wv)
         if used and res != ST_USED:
             res = ST_USED
