@@ -23,11 +23,17 @@ import numpy as np
 from sahrs.bench import simulate
 from sahrs.bench.faults import apply_faults
 from sahrs.bench.sensors import SensorConfig
-from sahrs.calibration import Calibration, GroundSettings, calibrate_inflight, ellipsoid_fit, ground_calibrate
+from sahrs.calibration import (
+    Calibration,
+    CalibrationSettings,
+    GroundSettings,
+    calibrate_inflight,
+    ellipsoid_fit,
+    ground_calibrate,
+)
 from sahrs.errors import CalibrationError
 from sahrs.estimator import run_batch
-from sahrs.calibration.reference import reference_field_n
-from sahrs.rotation import dcm_from_euler, wrap_pi
+from sahrs.rotation import wrap_pi
 
 
 def config(seed):
@@ -50,7 +56,8 @@ def main():
     ap.add_argument("--seeds", type=int, default=10)
     args = ap.parse_args()
     t0 = time.time()
-    print("seed | before  cal-err  vs-true  noise  floor  max|z| rms-z  stored | ellipsoid(sphere/full) vs-true | "
+    print("seed | before  cal-err  vs-true  noise  max|z| rms-z  stored | sequential only: cal-err vs-true | "
+          "ellipsoid(sphere/full) vs-true | "
           "next-flight hdg (true cal) | ground 4dof: after  1st-flight hdg | 9dof: after  1st-flight hdg | uncal hdg")
     rows = []
     Z = []
@@ -72,12 +79,9 @@ def main():
         z = np.abs(zz).max()
         perfect = Calibration(p, np.eye(12)).apply(mag[ok])
         noise = rms_norm(perfect - tb)  # detector white noise: no calibration removes it
-        # mean anomaly along the main field: exactly an isotropic scale error (C_nb alpha f = alpha b)
-        C_bn = dcm_from_euler(a.truth.roll[ok], a.truth.pitch[ok], a.truth.heading[ok])
-        f_igrf = reference_field_n(a.sensors)[ok]
-        an = np.einsum("nij,nj->ni", C_bn, tb) - f_igrf
-        a_par = float(np.mean(np.sum(an * f_igrf, axis=1) / np.linalg.norm(f_igrf, axis=1)))
-        floor = float(np.hypot(a_par, noise))
+        # the sequential filter alone (Gauss-Markov anomaly states, no potential-field solve)
+        seq = calibrate_inflight(a, settings=CalibrationSettings(potential_field=False)).calibration.apply(mag[ok])
+        seq_err, seq_total = rms_norm(seq - perfect), rms_norm(seq - tb)
         fmag = float(np.median(np.linalg.norm(r.calibration.apply(mag[ok]), axis=1)))
         ell = []
         for shape in ("sphere", "full"):
@@ -92,16 +96,17 @@ def main():
         h4 = heading_rms_deg(b, g4.calibration)
         h9 = heading_rms_deg(b, g9.calibration)
         h0 = heading_rms_deg(b, None)
-        rows.append((before, cal_err, total, z, nxt, h4, h9, h0, nxt_true, noise, floor))
-        print(f"{seed:4d} | {before:6.0f} {cal_err:7.0f} {total:8.0f} {noise:6.0f} {floor:6.0f} {z:7.2f} "
-              f"{np.sqrt(np.mean(zz**2)):5.2f}  {str(r.stored):6} | "
+        rows.append((before, cal_err, total, z, nxt, h4, h9, h0, nxt_true, noise, seq_err, seq_total))
+        print(f"{seed:4d} | {before:6.0f} {cal_err:7.0f} {total:8.0f} {noise:6.0f} {z:7.2f} "
+              f"{np.sqrt(np.mean(zz**2)):5.2f}  {str(r.stored):6} | {seq_err:7.0f} {seq_total:7.0f} | "
               f"{ell[0]} / {ell[1]}                  | {nxt:5.2f} ({nxt_true:4.2f}) | "
               f"{g4.residuals_after.rms_norm_nT:6.0f} {h4:10.2f}        | {g9.residuals_after.rms_norm_nT:6.0f} {h9:10.2f}"
               f"        | {h0:6.2f}", flush=True)
     R = np.array(rows)
     Z = np.array(Z)
     print(f"max over seeds: cal-err {R[:, 1].max():.0f} nT, vs-true {R[:, 2].max():.0f} nT "
-          f"(<= 100 on {int(np.sum(R[:, 2] <= 100))}/{len(R)}; floor > 100 on {int(np.sum(R[:, 10] > 100))}), "
+          f"(<= 100 on {int(np.sum(R[:, 2] <= 100))}/{len(R)}; sequential filter alone: cal-err {R[:, 10].max():.0f}, "
+          f"vs-true {R[:, 11].max():.0f}, <= 100 on {int(np.sum(R[:, 11] <= 100))}), "
           f"|z| {R[:, 3].max():.2f}, rms z over all parameters {np.sqrt(np.mean(Z**2)):.2f}, "
           f"next-flight heading {R[:, 4].max():.2f} deg (<= 1.0 on {int(np.sum(R[:, 4] <= 1.0))}/{len(R)}; "
           f"stored minus true-calibration heading rms at most {np.max(R[:, 4] - R[:, 8]):+.2f} deg), ground-4dof first flight {R[:, 5].max():.2f} deg "

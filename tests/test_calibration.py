@@ -206,7 +206,14 @@ def test_trace_shapes_and_convergence(good_flights):
     n = len(rec)
     assert tr.params.shape == (n, 12) and tr.sigma.shape == (n, 12) and tr.innovation_nT.shape == (n, 3)
     assert np.all(tr.sigma[-1] < tr.sigma[100])
-    np.testing.assert_allclose(tr.params[-1], res.calibration.params)
+    # the trace is the sequential filter's; the stored estimate is the potential-field
+    # solve over the samples that filter used (docs/calibration.md section 2), which
+    # must agree with it within the sequential filter's own sigmas
+    assert "vertical_sigma_nT" in res.calibration.provenance["noise_model"]["potential_field"]
+    assert np.all(np.abs(tr.params[-1] - res.calibration.params) < 3.0 * tr.sigma[-1])
+    # without the potential-field solve, the trace ends on the stored estimate exactly
+    seq = calibrate_inflight(rec, settings=CalibrationSettings(potential_field=False))
+    np.testing.assert_allclose(seq.trace.params[-1], seq.calibration.params)
 
 
 def test_inputs_not_modified():

@@ -67,22 +67,15 @@ def _heading_rms_deg(record, calibration, start_s=120.0):
 
 
 def _reading_figures(rec, res):
-    """(raw, calibration error, reading vs true field, white-noise part, floor), nT rms length.
+    """(raw, calibration error, reading vs true field, white-noise part), nT rms length.
 
     * calibration error: calibrated minus perfectly calibrated reading (the calibration's
       own error);
     * reading vs true field: calibrated reading minus the true local field (IGRF + crustal
       anomaly) in body axes, the issue's figure;
     * white-noise part: the perfectly calibrated reading minus the true field, i.e. the
-      detector's noise (30 nT per axis): no calibration removes it;
-    * floor: ``hypot(mean anomaly along the main field, white-noise part)``. A constant
-      anomaly parallel to the field, ``a = alpha f``, reads in body axes as
-      ``C_nb a = alpha b``: exactly an isotropic scale error, whatever the attitudes. So
-      no calibration against IGRF can remove the flight's mean anomaly along the field.
+      detector's noise (30 nT per axis): no calibration removes it.
     """
-    from sahrs.calibration.reference import reference_field_n
-    from sahrs.rotation import dcm_from_euler
-
     mag = rec.sensors.mag_b_nT
     ok = np.all(np.isfinite(mag), axis=1)
     true_b = rec.truth.field_b_nT[ok]
@@ -92,45 +85,26 @@ def _reading_figures(rec, res):
     def rms(e):
         return float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
 
-    C_bn = dcm_from_euler(rec.truth.roll[ok], rec.truth.pitch[ok], rec.truth.heading[ok])
-    igrf_n = reference_field_n(rec.sensors)[ok]
-    anomaly_n = np.einsum("nij,nj->ni", C_bn, true_b) - igrf_n
-    a_par = float(np.mean(np.sum(anomaly_n * igrf_n, axis=1) / np.linalg.norm(igrf_n, axis=1)))
-    noise = rms(perfect - true_b)
-    return rms(mag[ok] - true_b), rms(calib - perfect), rms(calib - true_b), noise, float(np.hypot(a_par, noise))
+    return rms(mag[ok] - true_b), rms(calib - perfect), rms(calib - true_b), rms(perfect - true_b)
 
 
 def test_calibrated_reading_within_100_nT_of_true_field(flights):
-    """Issue: the calibrated reading within 100 nT rms of the true local field.
-
-    What is asserted, on every seed: the calibration's own error (calibrated minus
-    perfectly calibrated reading) <= 100 nT, and the reading against the true field
-    <= hypot(100 nT, white-noise part) (the same bound with the detector noise that
-    no calibration removes added in quadrature). The literal figure (reading vs true
-    field <= 100 nT) is met on 8 of the 10 seeds (asserted: at least 8); of the two
-    that miss, seed 6 has a floor of 104 nT for this anomaly model (mean anomaly along
-    the field, which is exactly an isotropic scale error and which the default model
-    puts into the scale, plus the noise, see :func:`_reading_figures`; a 60 km anomaly
-    correlation keeps part of it in the anomaly states and gets 92 nT there, but loses
-    seed 5); seed 5 (109 nT) is limited by the
-    strongest vertical anomaly of the ten (106 nT rms) competing with the z-column of
-    M, its parameters within 3 sigma. docs/calibration.md section 9 has the table.
-    """
+    """Issue: the calibrated reading within 100 nT rms of the true local field (IGRF +
+    crustal anomaly, body axes), from thousands before; asserted literally on every seed.
+    Measured: 52-77 nT (calibration's own error 9-55 nT; the detector's white noise,
+    52 nT, is the rest). docs/calibration.md section 9 has the table."""
     rows = []
     for seed, (rec, res) in flights.items():
         assert res.stored, (seed, res.reasons)
-        before, cal_err, total, noise, floor = _reading_figures(rec, res)
-        rows.append((seed, before, cal_err, total, noise, floor))
-        assert before > 1000 * nT
-        assert floor <= total + 5 * nT, rows[-1]  # the default model puts the mean anomaly into the scale
-        assert cal_err <= 100 * nT, rows[-1]
-        assert total <= np.hypot(100 * nT, noise), rows[-1]
-    literal = sum(r[3] <= 100 * nT for r in rows)
-    print("\nseed  before  calibration-error  reading-vs-true  white-noise  floor (nT)")
+        before, cal_err, total, noise = _reading_figures(rec, res)
+        rows.append((seed, before, cal_err, total, noise))
+    print("\nseed  before  calibration-error  reading-vs-true  white-noise (nT)")
     for r in rows:
-        print(f"{r[0]:4d} {r[1]:7.0f} {r[2]:10.0f} {r[3]:14.0f} {r[4]:12.0f} {r[5]:7.0f}")
-    print(f"reading vs true field <= 100 nT on {literal}/{len(rows)}")
-    assert literal >= 8, rows
+        print(f"{r[0]:4d} {r[1]:7.0f} {r[2]:10.0f} {r[3]:14.0f} {r[4]:12.0f}")
+    for r in rows:
+        assert r[1] > 1000 * nT, r
+        assert r[2] <= 100 * nT, r
+        assert r[3] <= 100 * nT, r
 
 
 def test_each_parameter_within_three_sigma(flights):
@@ -141,7 +115,7 @@ def test_each_parameter_within_three_sigma(flights):
         z.append((res.calibration.params - p_true) / sig)
     z = np.array(z)
     assert np.all(np.abs(z) <= 3.0), np.abs(z).max(axis=0)
-    # honest, not grossly conservative: normalized errors' rms near 1 (0.77 measured over
+    # honest, not grossly conservative: normalized errors' rms near 1 (0.65 measured over
     # the 120; with sigmas 3x too large it would be ~0.3)
     assert np.sqrt(np.mean(z**2)) > 0.6, np.sqrt(np.mean(z**2))
 

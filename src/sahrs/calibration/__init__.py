@@ -3,10 +3,11 @@
 :class:`Calibration` holds the 12 parameters of the paper's error model. Built by
 
 * :func:`calibrate_inflight` -- the 12-state in-flight Kalman filter against the INS
-  attitude and IGRF, with the storage rule (store only after a good flight; use it
-  from the next one);
+  attitude and IGRF, with the crustal anomaly as a potential field in its final solve
+  (:mod:`sahrs.calibration.potential`), and the storage rule (store only after a good
+  flight; use it from the next one);
 * :func:`ground_calibrate` -- the 4-DOF ground calibration from a compass swing
-  (hard iron x1-x3 and the heading misalignment), before first flight;
+  (hard iron x1-x3 and the horizontal scale), before first flight;
 * :func:`ellipsoid_fit` -- a standard ellipsoid fit, for comparison only.
 
 Files: :mod:`sahrs.io.calfile`. Derivations and choices: docs/calibration.md.

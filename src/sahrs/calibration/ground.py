@@ -43,9 +43,9 @@ from sahrs.calibration.inflight import (
     plausibility_problems,
 )
 from sahrs.calibration.model import N_PARAMS, PARAM_NAMES, Calibration, measurement_jacobian
-from sahrs.calibration.reference import residual_stats
+from sahrs.calibration.reference import attitude_sensitivity, residual_stats
 from sahrs.errors import InputError
-from sahrs.rotation import dcm_from_euler, euler_from_dcm
+from sahrs.rotation import euler_from_dcm
 
 __all__ = ["GroundSettings", "ground_calibrate", "ground_transform", "GROUND_DOF", "GROUND_DOF_9"]
 
@@ -214,14 +214,9 @@ def ground_calibrate(
         Ga = G @ Ca
         cov_theta += sa**2 * Ga @ Ga.T
         # constant INS attitude errors: e_k = -d(C_nb f)/d(angle) * err
-        roll, pitch, heading = euler_from_dcm(C_bn[use])
-        f_u = field_n[use]
-        eps = 1e-6
+        D = attitude_sensitivity(C_bn[use], field_n[use])
         for which, sig in ((0, s.ins_tilt_sigma_deg), (1, s.ins_tilt_sigma_deg), (2, s.ins_heading_sigma_deg)):
-            ang = [roll.copy(), pitch.copy(), heading.copy()]
-            ang[which] = ang[which] + eps
-            d = (_reference_b(dcm_from_euler(*ang), f_u) - ref_b[use]) / eps
-            g = G @ (-d.reshape(-1))
+            g = G @ (-D[:, :, which].reshape(-1))
             cov_theta += (sig * _DEG) ** 2 * np.outer(g, g)
         U, Sc = _complement(dof, s)
         HU = (H[use] @ U).reshape(-1, U.shape[1])

@@ -20,9 +20,12 @@ import numpy as np
 
 from sahrs.calibration import filter as _kf
 from sahrs.calibration.model import N_PARAMS, PARAM_NAMES, Calibration, measurement_jacobian
+from sahrs.calibration import potential as _pf
 from sahrs.calibration.reference import (
     ResidualStats,
+    attitude_sensitivity,
     ground_speed_m_s,
+    local_position_m,
     ins_attitude,
     reference_field_n,
     residual_stats,
@@ -80,6 +83,15 @@ class CalibrationSettings:
         ``2 tau / dt`` (``tau = L / max(v, min_speed_m_s)``) and, with
         ``adaptive_noise``, re-estimated from the flight's residual by batch means over
         ``lrv_blocks_s`` (times ``lrv_safety``). docs/calibration.md compares both.
+    Potential-field solve
+        ``potential_field`` (default True, with ``anomaly_states``): the stored estimate
+        is a final information-form solve of the twelve parameters with the anomaly as a
+        potential field (:mod:`sahrs.calibration.potential`): ``potential_waves`` plane
+        waves over ``potential_wavelength_km``, vertical prior sigma
+        ``potential_sigma_factor`` times the first pass's largest per-axis residual,
+        white noise of density ``potential_noise_nT_sqrt_s`` on one sample every
+        ``potential_step_s`` of those the sequential filter used, and a constant INS
+        error of ``ins_bias_tilt_sigma_deg`` / ``ins_bias_heading_sigma_deg``.
     Storage rule
         ``min_duration_s``; INS: ``max_ins_invalid_fraction``, ``max_ins_gap_s``;
         innovation failures: ``max_rejected_fraction``, ``max_rejection_run_s``;
@@ -139,15 +151,30 @@ class CalibrationSettings:
     max_anomaly_sigma_nT: float = 500.0
     lrv_blocks_s: tuple = (20.0, 40.0, 80.0)
     lrv_safety: float = 1.5
+    potential_field: bool = True
+    potential_waves: int = 400
+    potential_wavelength_km: tuple = (5.0, 300.0)
+    potential_sigma_factor: float = 2.0
+    potential_noise_nT_sqrt_s: float = 57.0
+    potential_step_s: float = 0.3
+    ins_bias_tilt_sigma_deg: float = 0.05
+    ins_bias_heading_sigma_deg: float = 0.1
 
     def __post_init__(self):
         lo, hi = self.field_range_nT
         if not (0 < lo < hi):
             raise InputError(f"field_range_nT must be (low, high) with 0 < low < high, got {self.field_range_nT}")
         for name in ("sensor_noise_nT", "anomaly_sigma_nT", "anomaly_correlation_m", "min_speed_m_s", "gate_chi2",
-                     "anomaly_sigma_factor", "min_anomaly_sigma_nT", "max_anomaly_sigma_nT"):
+                     "anomaly_sigma_factor", "min_anomaly_sigma_nT", "max_anomaly_sigma_nT", "potential_waves",
+                     "potential_sigma_factor", "potential_noise_nT_sqrt_s", "potential_step_s",
+                     "ins_bias_tilt_sigma_deg", "ins_bias_heading_sigma_deg"):
             if not (getattr(self, name) > 0):
                 raise InputError(f"calibration setting {name} must be > 0, got {getattr(self, name)}")
+        if isinstance(self.potential_waves, bool) or int(self.potential_waves) != self.potential_waves:
+            raise InputError(f"calibration setting potential_waves must be a whole number, got {self.potential_waves}")
+        lam = self.potential_wavelength_km
+        if not (len(lam) == 2 and 0 < lam[0] <= lam[1]):
+            raise InputError(f"potential_wavelength_km must be (min, max) with 0 < min <= max, got {lam}")
         if not (self.gate_reopen_s > self.max_rejection_run_s):
             raise InputError(
                 f"gate_reopen_s ({self.gate_reopen_s:g} s) must exceed max_rejection_run_s "
@@ -158,6 +185,7 @@ class CalibrationSettings:
         d = asdict(self)
         d["field_range_nT"] = list(self.field_range_nT)
         d["lrv_blocks_s"] = list(self.lrv_blocks_s)
+        d["potential_wavelength_km"] = list(self.potential_wavelength_km)
         return d
 
 
@@ -514,6 +542,58 @@ def _prior(previous: Calibration | None, s: CalibrationSettings):
     return x0, P0
 
 
+def _potential_solve(sensors, t, y, H, C_bn, field_n, x0, P0, status, noise_model, s: CalibrationSettings):
+    """The final estimate with the anomaly as a potential field (docs/calibration.md §2).
+
+    Uses the samples the sequential filter used (its gate decided), one every
+    ``potential_step_s``. The vertical anomaly's prior sigma is
+    ``potential_sigma_factor`` times the first pass's largest per-axis residual (within
+    the anomaly-sigma bounds), or ``anomaly_sigma_nT`` when the first pass did not
+    adapt. Returns the sequential estimate unchanged (and says why in ``noise_model``)
+    when there is no position or too few samples.
+    """
+    used = (status == _kf.USED) | (status == _kf.REOPENED)
+    pos = local_position_m(sensors)
+    idx = np.flatnonzero(used)
+    if pos is None or len(idx) < 100:
+        noise_model["potential_field"] = "not used: " + ("no position" if pos is None else "fewer than 100 samples")
+        return None
+    # one sample per step: the first sample of every potential_step_s bin
+    tb = np.floor((t[idx] - t[idx[0]]) / s.potential_step_s).astype(np.int64)
+    idx = idx[np.r_[True, np.diff(tb) > 0]]
+    dt_sel = float(np.median(np.diff(t[idx]))) if len(idx) > 1 else s.potential_step_s
+    rms_axis = noise_model.get("residual_rms_axis_nT")
+    if noise_model.get("pass") == 2 and rms_axis is not None:
+        sig_v = float(np.clip(s.potential_sigma_factor * rms_axis, s.min_anomaly_sigma_nT, s.max_anomaly_sigma_nT))
+    else:
+        sig_v = s.anomaly_sigma_nT
+    north, east, alt = pos
+    if np.any(status == _kf.REOPENED):
+        # the sequential filter found its prior wrong and re-opened the gate with broader
+        # sigmas: the solve starts from the same broadened prior
+        P0 = P0 + np.diag(np.r_[np.full(3, s.reopen_bias_sigma_nT**2), np.full(9, s.reopen_matrix_sigma**2)])
+    waves = _pf.wave_set(s.potential_waves, 1e3 * s.potential_wavelength_km[0], 1e3 * s.potential_wavelength_km[1])
+    sol = _pf.solve_potential(
+        y[idx], H[idx], C_bn[idx], attitude_sensitivity(C_bn[idx], field_n[idx]),
+        north[idx], east[idx], alt[idx], x0, P0,
+        waves=waves,
+        vertical_sigma_nT=sig_v,
+        noise_var_nT2=s.potential_noise_nT_sqrt_s**2 / dt_sel,
+        ins_sigma_rad=np.array([s.ins_bias_tilt_sigma_deg, s.ins_bias_tilt_sigma_deg, s.ins_bias_heading_sigma_deg])
+        * _DEG,
+    )
+    noise_model["potential_field"] = {
+        "vertical_sigma_nT": sig_v,
+        "waves": s.potential_waves,
+        "wavelength_km": list(s.potential_wavelength_km),
+        "samples": int(len(idx)),
+        "noise_per_sample_nT": float(s.potential_noise_nT_sqrt_s / np.sqrt(dt_sel)),
+        "anomaly_rms_nT": [float(v) for v in np.sqrt(np.mean(sol.anomaly_n_nT**2, axis=0))],
+        "ins_error_deg": [float(v) for v in np.degrees(sol.ins_error_rad)],
+    }
+    return sol.params, sol.covariance
+
+
 def calibrate_inflight(
     record,
     previous: Calibration | None = None,
@@ -630,6 +710,10 @@ def calibrate_inflight(
                 "long_run_sigma_nT_sqrt_s": float(np.sqrt(lrv)),
                 "correlation_time_s": float(lrv / (2.0 * var_inst)) if var_inst > 0 else None,
             }
+    if s.anomaly_states and s.potential_field:
+        solved = _potential_solve(sensors, t, y, H, C_bn, field_n, x0, P0, status_run, noise_model, s)
+        if solved is not None:
+            x, P = solved
     status = status_run
     x_prev = np.vstack([x0[None, :], x_hist[:-1]])
     innov = y - np.einsum("nij,nj->ni", H, x_prev)

@@ -12,9 +12,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from sahrs.errors import CalibrationError, InputError
-from sahrs.rotation import dcm_from_euler
+from sahrs.rotation import dcm_from_euler, euler_from_dcm
 
-__all__ = ["reference_field_n", "ins_attitude", "ResidualStats", "residual_stats", "ground_speed_m_s"]
+__all__ = [
+    "reference_field_n",
+    "ins_attitude",
+    "ResidualStats",
+    "residual_stats",
+    "ground_speed_m_s",
+    "local_position_m",
+    "attitude_sensitivity",
+]
 
 _EARTH_RADIUS_M = 6_371_000.0
 
@@ -95,23 +103,42 @@ def ins_attitude(ins, n: int):
     return C_bn, valid
 
 
+def local_position_m(sensors):
+    """Horizontal position (m) north and east of the first fix, and altitude (m).
+
+    Flat-earth local coordinates from the coarse position, NaN positions bridged
+    linearly; altitude from ``baro_alt_m`` (bridged; zeros when absent). Returns
+    ``(north, east, alt)``, each shape (N,), or None when fewer than two positions
+    are known.
+    """
+    t = np.asarray(sensors.time_s, float)
+    lat = np.asarray(sensors.lat, float)
+    lon = np.asarray(sensors.lon, float)
+    ok = np.isfinite(lat) & np.isfinite(lon)
+    if np.count_nonzero(ok) < 2:
+        return None
+    la = np.interp(t, t[ok], lat[ok])
+    lo = np.interp(t, t[ok], np.unwrap(lon[ok]))
+    north = (la - la[0]) * _EARTH_RADIUS_M
+    east = (lo - lo[0]) * _EARTH_RADIUS_M * np.cos(np.mean(la))
+    alt = np.asarray(sensors.baro_alt_m, float)
+    fa = np.isfinite(alt)
+    alt = np.interp(t, t[fa], alt[fa]) if np.count_nonzero(fa) >= 2 else np.zeros_like(t)
+    return north, east, alt
+
+
 def ground_speed_m_s(sensors) -> np.ndarray:
     """Ground speed (m/s, shape (N,)) from the coarse position, smoothed over ~2 s.
 
     NaN positions are bridged; with no usable position the true airspeed is used.
     """
     t = np.asarray(sensors.time_s, float)
-    lat = np.asarray(sensors.lat, float)
-    lon = np.asarray(sensors.lon, float)
-    ok = np.isfinite(lat) & np.isfinite(lon)
     n = len(t)
-    if np.count_nonzero(ok) < 2:
+    pos = local_position_m(sensors)
+    if pos is None:
         tas = np.asarray(sensors.tas_m_s, float)
         return np.where(np.isfinite(tas), tas, 0.0)
-    la = np.interp(t, t[ok], lat[ok])
-    lo = np.interp(t, t[ok], lon[ok])
-    north = la * _EARTH_RADIUS_M
-    east = np.unwrap(lo) * _EARTH_RADIUS_M * np.cos(np.nanmean(la))
+    north, east, _ = pos
     # central differences over a window of ~2 s
     dt_med = float(np.median(np.diff(t))) if n > 1 else 1.0
     w = max(1, int(round(1.0 / max(dt_med, 1e-6))))
@@ -120,6 +147,32 @@ def ground_speed_m_s(sensors) -> np.ndarray:
     span = np.maximum(t[i1] - t[i0], 1e-9)
     v = np.hypot(north[i1] - north[i0], east[i1] - east[i0]) / span
     return v
+
+
+def attitude_sensitivity(C_bn, field_n_nT) -> np.ndarray:
+    """Derivative of the reference field in body axes, ``C_nb f``, with respect to the
+    Euler angles (roll, pitch, heading) of ``C_bn``.
+
+    Parameters
+    ----------
+    C_bn : ndarray, shape (N, 3, 3)
+    field_n_nT : ndarray, shape (N, 3)
+
+    Returns
+    -------
+    ndarray, shape (N, 3, 3), nT/rad: column j is d(C_nb f)/d(angle j). A constant INS
+    attitude error ``e`` (rad) changes the reference by about ``D @ e``.
+    """
+    roll, pitch, heading = euler_from_dcm(C_bn)
+    f = np.asarray(field_n_nT, float)
+    base = np.einsum("nji,nj->ni", C_bn, f)
+    eps = 1e-6
+    out = np.empty(base.shape + (3,))
+    for j in range(3):
+        ang = [roll.copy(), pitch.copy(), heading.copy()]
+        ang[j] = ang[j] + eps
+        out[:, :, j] = (np.einsum("nji,nj->ni", dcm_from_euler(*ang), f) - base) / eps
+    return out
 
 
 @dataclass(frozen=True)

@@ -159,6 +159,13 @@ def handler(args) -> int:
     if nm.get("anomaly_states") and nm.get("anomaly_sigma_nT") is not None:
         how = "adapted to this flight's residual" if nm.get("pass") == 2 else "configured"
         w(f"noise model: crustal anomaly sigma {nm['anomaly_sigma_nT']:.0f} nT ({how})\n")
+        pf = nm.get("potential_field")
+        if isinstance(pf, dict):
+            w(f"final solve: anomaly as a potential field ({pf['waves']} waves, "
+              f"{pf['wavelength_km'][0]:g}-{pf['wavelength_km'][1]:g} km, vertical sigma {pf['vertical_sigma_nT']:.0f} nT; "
+              f"{pf['samples']} samples)\n")
+        elif isinstance(pf, str):
+            w(f"final solve: {pf}; the sequential filter's estimate is kept\n")
     if args.plot:
         _write_plot(args.plot, record, result, field)
         w(f"figure written to {args.plot}\n")
