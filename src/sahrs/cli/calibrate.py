@@ -222,14 +222,24 @@ def _write_plot(path, record, result, field) -> None:
     ax1.legend(loc="upper right")
     if result.trace is not None:
         tr = result.trace
+        lines = []
         for k in range(3):
-            ax2.plot(tr.time_s, tr.sigma[:, k], lw=1.0, label=f"{PARAM_NAMES[k]} (nT)")
+            lines += ax2.plot(tr.time_s, tr.sigma[:, k], lw=1.0, label=f"{PARAM_NAMES[k]} (nT)")
         for k in range(3, 12):
-            ax2.plot(tr.time_s, tr.sigma[:, k] * 1e4, lw=0.7, ls="--", label=f"{PARAM_NAMES[k]} (1e-4)")
+            lines += ax2.plot(tr.time_s, tr.sigma[:, k] * 1e4, lw=0.7, ls="--", label=f"{PARAM_NAMES[k]} (1e-4)")
+        title = "convergence of the twelve parameters (sequential filter)"
+        if isinstance((result.calibration.provenance.get("noise_model") or {}).get("potential_field"), dict):
+            # the stored sigmas come from the final potential-field solve: one marker each
+            # at the end, in the colour of its parameter's line
+            sig = np.sqrt(np.diag(result.calibration.covariance)) * np.r_[np.ones(3), np.full(9, 1e4)]
+            t_end = tr.time_s[-1] + 0.02 * (tr.time_s[-1] - tr.time_s[0])
+            for k, line in enumerate(lines):
+                ax2.plot([t_end], [sig[k]], "o", ms=4, color=line.get_color())
+            title += "; dots: the stored sigmas (potential-field solve)"
         ax2.set_yscale("log")
         ax2.set_xlabel("time (s)")
         ax2.set_ylabel("1-sigma")
-        ax2.set_title("convergence of the twelve parameters")
+        ax2.set_title(title, fontsize=9)
         ax2.legend(ncol=4, fontsize=7, loc="upper right")
     else:
         heading = np.degrees(np.mod(euler_from_dcm(C_bn[ok])[2], 2 * np.pi))
