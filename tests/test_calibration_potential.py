@@ -167,3 +167,24 @@ def test_without_position_the_sequential_estimate_is_kept():
     res = calibrate_inflight(blind, field_n_nT=F_N)
     assert res.calibration.provenance["noise_model"]["potential_field"] == "not used: no position"
     np.testing.assert_allclose(res.trace.params[-1], res.calibration.params)
+
+
+def test_solve_does_not_depend_on_its_chunking(monkeypatch):
+    """The normal equations are accumulated in blocks (bounded memory on long flights):
+    the result must not depend on the block size."""
+    import sahrs.calibration.potential as pot
+
+    rng = np.random.default_rng(5)
+    waves = wave_set(30, 5e3, 300e3)
+    c = _draw_case(rng, waves, n=300)
+
+    def solve():
+        return solve_potential(c["y"], c["H"], c["C_bn"], c["D"], c["north"], c["east"], c["alt"], c["x0"], c["P0"],
+                               waves=waves, vertical_sigma_nT=100.0, noise_var_nT2=1600.0, ins_sigma_rad=c["ins_sig"])
+
+    whole = solve()  # 300 samples: one block
+    monkeypatch.setattr(pot, "_CHUNK", 7)
+    blocks = solve()
+    np.testing.assert_allclose(blocks.params, whole.params, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(blocks.covariance, whole.covariance, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(blocks.anomaly_n_nT, whole.anomaly_n_nT, rtol=1e-9, atol=1e-6 * nT)

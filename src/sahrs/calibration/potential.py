@@ -46,6 +46,7 @@ from sahrs.errors import CalibrationError
 __all__ = ["WaveSet", "wave_set", "anomaly_design", "solve_potential", "PotentialSolution"]
 
 _GOLDEN_ANGLE = np.pi * (3.0 - np.sqrt(5.0))
+_CHUNK = 1000  # samples per block of the normal equations (3000 rows x n_x)
 
 
 @dataclass(frozen=True)
@@ -184,18 +185,28 @@ def solve_potential(
     y = np.asarray(y, float)
     n = y.shape[0]
     J = waves.k.shape[0]
+    north = np.asarray(north_m, float)
+    east = np.asarray(east_m, float)
     alt = np.asarray(alt_m, float)
     alt_ref = float(np.mean(alt)) if n else 0.0
-    Phi = anomaly_design(north_m, east_m, alt, waves, alt_ref)
-    C_nb = np.swapaxes(np.asarray(C_bn, float), 1, 2)
-    G = np.einsum("nij,njk->nik", C_nb, Phi)
-    n_x = N_PARAMS + 2 * J + 3
-    A = np.concatenate([np.asarray(H, float), G, -np.asarray(D_ins, float)], axis=2)
+    H = np.asarray(H, float)
+    C_bn = np.asarray(C_bn, float)
+    D_ins = np.asarray(D_ins, float)
     w = 1.0 / np.sqrt(np.broadcast_to(np.asarray(noise_var_nT2, float), (n,)))
-    Aw = (A * w[:, None, None]).reshape(-1, n_x)
-    yw = (y * w[:, None]).reshape(-1)
-    N = Aw.T @ Aw
-    b = Aw.T @ yw
+    n_x = N_PARAMS + 2 * J + 3
+    N = np.zeros((n_x, n_x))
+    b = np.zeros(n_x)
+
+    # accumulate the normal equations in chunks: memory stays ~ chunk x n_x, whatever
+    # the flight's length (a 10-hour record has 120 000 samples)
+    for i0 in range(0, n, _CHUNK):
+        i1 = min(n, i0 + _CHUNK)
+        Phi = anomaly_design(north[i0:i1], east[i0:i1], alt[i0:i1], waves, alt_ref)
+        G = np.einsum("nji,njk->nik", C_bn[i0:i1], Phi)  # C_nb Phi
+        A = np.concatenate([H[i0:i1], G, -D_ins[i0:i1]], axis=2)
+        Aw = (A * w[i0:i1, None, None]).reshape(-1, n_x)
+        N += Aw.T @ Aw
+        b += Aw.T @ (y[i0:i1] * w[i0:i1, None]).reshape(-1)
     # priors: parameters (full matrix), wave coefficients, INS error
     P0 = np.asarray(P0, float)
     x0 = np.asarray(x0, float)
@@ -219,9 +230,14 @@ def solve_potential(
     # 12 x 12 block of N^-1 = (L^-1 E)^T (L^-1 E) with E the first 12 unit columns
     Li = np.linalg.solve(L, np.eye(n_x)[:, :N_PARAMS])
     cov = Li.T @ Li
+    coef = theta[N_PARAMS:N_PARAMS + 2 * J]
+    anomaly = np.empty((n, 3))
+    for i0 in range(0, n, _CHUNK):
+        i1 = min(n, i0 + _CHUNK)
+        anomaly[i0:i1] = anomaly_design(north[i0:i1], east[i0:i1], alt[i0:i1], waves, alt_ref) @ coef
     return PotentialSolution(
         params=theta[:N_PARAMS].copy(),
         covariance=0.5 * (cov + cov.T),
-        anomaly_n_nT=Phi @ theta[N_PARAMS:N_PARAMS + 2 * J],
+        anomaly_n_nT=anomaly,
         ins_error_rad=theta[N_PARAMS + 2 * J:].copy(),
     )
