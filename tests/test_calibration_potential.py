@@ -54,7 +54,8 @@ def test_anomaly_field_is_curl_and_divergence_free():
     def a(dn=0.0, de=0.0, dd=0.0):  # NED offsets; altitude = -down
         return anomaly_design([p[0] + dn], [p[1] + de], [p[2] - dd], waves, 3000.0)[0] @ w
 
-    J = np.column_stack([(a(h) - a(-h)) / (2 * h), (a(0, h) - a(0, -h)) / (2 * h), (a(0, 0, h) - a(0, 0, -h)) / (2 * h)])
+    J = np.column_stack([(a(h) - a(-h)) / (2 * h), (a(0, h) - a(0, -h)) / (2 * h),
+                         (a(0, 0, h) - a(0, 0, -h)) / (2 * h)])
     scale = np.abs(J).max()
     assert scale > 1e-3  # nT/m: a real gradient
     assert abs(np.trace(J)) < 1e-6 * scale * 1e3  # divergence
@@ -132,9 +133,9 @@ def test_solve_does_not_modify_its_inputs_and_validates_the_prior():
 
 
 def test_settings_of_the_solve_are_validated():
-    for bad in (dict(potential_waves=0), dict(potential_waves=2.5), dict(potential_noise_nT_sqrt_s=-1.0), dict(potential_step_s=0.0),
-                dict(potential_sigma_factor=float("nan")), dict(potential_wavelength_km=(300.0, 5.0)),
-                dict(ins_bias_heading_sigma_deg=0.0)):
+    for bad in (dict(potential_waves=0), dict(potential_waves=2.5), dict(potential_noise_nT_sqrt_s=-1.0),
+                dict(potential_step_s=0.0), dict(potential_sigma_factor=float("nan")),
+                dict(potential_wavelength_km=(300.0, 5.0)), dict(ins_bias_heading_sigma_deg=0.0)):
         with pytest.raises(InputError):
             CalibrationSettings(**bad)
 

@@ -19,14 +19,14 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from sahrs.calibration import filter as _kf
-from sahrs.calibration.model import N_PARAMS, PARAM_NAMES, Calibration, measurement_jacobian
 from sahrs.calibration import potential as _pf
+from sahrs.calibration.model import N_PARAMS, PARAM_NAMES, Calibration, measurement_jacobian
 from sahrs.calibration.reference import (
     ResidualStats,
     attitude_sensitivity,
     ground_speed_m_s,
-    local_position_m,
     ins_attitude,
+    local_position_m,
     reference_field_n,
     residual_stats,
 )
