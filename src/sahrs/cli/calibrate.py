@@ -151,6 +151,9 @@ def handler(args) -> int:
     if result.residuals_previous is not None:
         w(_fmt_res("with previous", result.residuals_previous) + "\n")
     w(_fmt_res("after", result.residuals_after) + "\n")
+    fs = result.checks.get("field_sigma_nT")
+    if fs is not None and np.isfinite(fs):
+        w(f"predicted error of the calibrated reading (1 sigma, this flight's attitudes): {fs:.0f} nT\n")
     exc = result.excitation
     field_sec = f" ({exc.field_sectors} of the field's azimuth in body axes)" if exc.field_sectors is not None else ""
     w(f"excitation: {exc.heading_sectors}/{exc.heading_sectors_total} heading sectors{field_sec}, "
