@@ -212,13 +212,15 @@ def gyro_fault(seed: int, kind: str) -> dict:
 
 # ------------------------------------------------------------------------ sensor faults
 def sensor_fault(seed: int, kind: str) -> dict:
-    """Magnetic detector stuck/spiking, or air data lost (pitot blocked, vane stuck), 60 s."""
+    """Magnetic detector stuck/spiking/disturbed (3000 nT along body x), or air data lost
+    (pitot blocked, vane stuck), 60 s."""
     rec = flight("calm", seed, CALM_S)
     t_f = 180.0 + 3.0 * seed
     t_e = t_f + 60.0
     fault = {
         "mag_stuck": Fault("mag_stuck", t_f, 60.0),
         "mag_spikes": Fault("mag_spikes", t_f, 60.0, size=10000.0, rate_hz=2.0, seed=seed),
+        "mag_disturbance": Fault("mag_disturbance", t_f, 60.0, axis="x", size=3000.0),
         "pitot_blocked": Fault("pitot_blocked", t_f, 60.0),
         "alpha_stuck": Fault("alpha_stuck", t_f, 60.0),
     }[kind]
@@ -232,7 +234,8 @@ def sensor_fault(seed: int, kind: str) -> dict:
     after = t >= t_e + 60.0
     h = res.health
     out = {"seed": seed, "kind": kind}
-    sensor = {"mag_stuck": "mag", "mag_spikes": "mag", "pitot_blocked": "tas", "alpha_stuck": "alpha"}[kind]
+    sensor = {"mag_stuck": "mag", "mag_spikes": "mag", "mag_disturbance": "mag", "pitot_blocked": "tas",
+              "alpha_stuck": "alpha"}[kind]
     raw = {"mag": faulty.sensors.mag_b_nT, "tas": faulty.sensors.tas_m_s, "alpha": faulty.sensors.alpha}[sensor]
     has = np.isfinite(raw).all(axis=1) if raw.ndim == 2 else np.isfinite(raw)
     mag_status = res.estimates.status[:, 0]
@@ -241,6 +244,13 @@ def sensor_fault(seed: int, kind: str) -> dict:
         rejected = h.flagged("mag") | np.isin(mag_status, (3, 4, 5))
         out["flagged_fraction"] = float(rejected[hit].mean()) if hit.any() else math.nan
         out["detected_s"] = float(t[hit & rejected][0] - t_f) if (hit & rejected).any() else math.inf
+    elif kind == "mag_disturbance":
+        # the health layer's jump test, then the estimator's gate (a step of the
+        # innovation: coasted through on the gyros)
+        k = during & has
+        rejected = h.flagged("mag") | np.isin(mag_status, (3, 4, 5))
+        out["flagged_fraction"] = float(rejected[k].mean()) if k.any() else math.nan
+        out["detected_s"] = float(t[k & rejected][0] - t_f) if (k & rejected).any() else math.inf
     else:
         flag = h.flagged(sensor, HealthFlag.STUCK)
         k = during & has
@@ -269,9 +279,10 @@ def sensor_fault(seed: int, kind: str) -> dict:
 
 
 def slow_sensor_fault(seed: int, kind: str) -> dict:
-    """Sensor faults the chi-square gates do not catch (drifting pitot 1 m/s per s,
-    3000 nT magnetic disturbance, 60 s): the SAHRS is pulled off; the monitor must not
-    take the healthy INS for the failed source."""
+    """Sensor faults that can pull the SAHRS off (drifting pitot 1 m/s per s, which no gate
+    catches; 3000 nT magnetic disturbance, which the magnetic gate now holds out, see
+    ``sensor_fault``), 60 s: the monitor must never take the healthy INS for the failed
+    source."""
     rec = flight("calm", seed, CALM_S)
     t_f = 180.0 + 3.0 * seed
     fault = {"pitot_drift": Fault("pitot_blocked", t_f, 60.0, size=-1.0),
@@ -337,13 +348,23 @@ def main(argv=None) -> int:
                        ("hard.max.pitch", 3.0)):
             clean_worst = max(r["clean." + k] for r in rows)
             line(f"  gyro {kind}: {k} deg", rows, k, lim, f"(fault-free worst {clean_worst:.2f})")
-    for kind in ("mag_stuck", "mag_spikes", "pitot_blocked", "alpha_stuck"):
-        rows = [sensor_fault(s, kind) for s in calm_seeds]
+    by_kind = {}
+    for kind in ("mag_stuck", "mag_spikes", "mag_disturbance", "pitot_blocked", "alpha_stuck"):
+        rows = by_kind[kind] = [sensor_fault(s, kind) for s in calm_seeds]
         line(f"{kind}: detected after s", rows, "detected_s", 2.0 if kind != "mag_spikes" else 60.0,
              f"[all {len(rows)} seeds]", judged_only=False)
         print(f"{'  ' + kind + ': flagged fraction':38s} {np.mean([r['flagged_fraction'] for r in rows]):8.3f} "
               f"{min(r['flagged_fraction'] for r in rows):8.3f} (min)")
-        if kind.startswith("mag"):
+        if kind == "mag_disturbance":
+            # held out, the heading coasts on the gyros: judged against the same minute
+            # with the detector lost (stuck), which is the best any estimator can do
+            for r, r_stuck in zip(rows, by_kind["mag_stuck"]):
+                r["excess_over_stuck"] = r["during.max.heading"] - max(3.0 - 0.25, r_stuck["during.max.heading"])
+            line(f"  {kind}: heading error during deg", rows, "during.max.heading", math.inf,
+                 f"(fault-free worst {max(r['clean.during.max.heading'] for r in rows if r['sahrs_ok']):.2f}; "
+                 "judged on the next line)")
+            line(f"  {kind}: minus max(2.75, detector stuck)", rows, "excess_over_stuck", 0.25)
+        elif kind.startswith("mag"):
             line(f"  {kind}: heading error during deg", rows, "during.max.heading", 3.0,
                  f"(fault-free worst {max(r['clean.during.max.heading'] for r in rows if r['sahrs_ok']):.2f})")
             judged = [r for r in rows if r["sahrs_ok"]]
@@ -358,7 +379,8 @@ def main(argv=None) -> int:
         rows = [slow_sensor_fault(s, kind) for s in seeds]
         n_decl = sum(r["ins_declared"] for r in rows)
         ok &= n_decl == 0
-        print(f"{kind + ' (undetected by gates)':38s} SAHRS error up to {max(r['max_rotation_error_deg'] for r in rows):.1f} deg; "
+        what = " (undetected by gates)" if kind == "pitot_drift" else ""
+        print(f"{kind + what:38s} SAHRS error up to {max(r['max_rotation_error_deg'] for r in rows):.1f} deg; "
               f"alarms {sum(r['alarms'] for r in rows)} (SAHRS blamed {sum(r['sahrs_blamed'] for r in rows)}), "
               f"healthy INS declared failed on {n_decl}/{len(rows)} seeds {'PASS' if n_decl == 0 else 'FAIL'}")
 

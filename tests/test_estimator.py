@@ -454,3 +454,32 @@ def test_calibration_matrix_noise_is_conditional_on_the_bias():
     assert abs(mcov[8, 8]) < 1e-12  # M[2, 2], row-major index 8
     assert mcov[0, 0] == pytest.approx(0.002**2)  # M[0, 0] untouched
     assert np.allclose(cal[ekf.CAL_BVAR : ekf.CAL_BVAR + 3], 100.0**2)  # the bias prior keeps it
+
+
+@pytest.mark.parametrize("scenario", ["tour", "turn"])
+def test_magnetic_step_is_coasted_through(scenario):
+    """A 3000 nT step along body x for 60 s (kinematic flights): the magnetic gate, on
+    the per-sample variance, holds the stepped samples out until the innovation steps
+    back; the heading coasts on the gyros. Switched off (``mag_step_nT = 0``: the run of
+    rejections re-opens after 10 s like any other), the SAHRS is pulled ~10 deg off."""
+    from conftest import simulated_flight
+
+    from sahrs.bench.faults import Fault, apply_faults
+    from sahrs.estimator import Settings, ekf
+
+    rec = simulated_flight(scenario, 3, duration_s=400.0)
+    faulty = apply_faults(rec, [Fault("mag_disturbance", 250.0, 60.0, axis="x", size=3000.0)])
+    t = rec.sensors.time_s
+    w = (t >= 250.0) & (t <= 370.0)
+
+    def worst(sensors, settings=None):
+        est = run_batch(sensors, settings=settings)
+        return np.nanmax(np.abs(wrap_pi(est.heading - rec.truth.heading))[w]), est
+
+    clean, _ = worst(rec.sensors)
+    held, est = worst(faulty.sensors)
+    pulled, _ = worst(faulty.sensors, Settings(mag_step_nT=0.0))
+    during = w & (t < 310.0) & np.isfinite(faulty.sensors.mag_b_nT[:, 0])
+    assert np.all(est.status[during, 0] == ekf.ST_CHI2)  # held out, every stepped sample
+    assert held <= clean + 1.5 * deg, (held / deg, clean / deg)
+    assert pulled >= 5.0 * deg, pulled / deg

@@ -91,3 +91,33 @@ def test_nis_is_chi_square_distributed(rng):
         v, _ = correct(np.zeros(4), P.copy(), y, H, R, np.inf)
         nis.append(v)
     assert abs(np.mean(nis) - 2.0) < 0.15
+
+
+def test_gate_and_gain_with_different_noise(rng):
+    """correct3_gated_by: the gate sees H P H^T + R_gate (one sample's variance), the gain
+    R (slow errors inflated). Accepted: the update is exactly correct()'s with R; gated
+    out: nothing changes; the NIS reported is the gate's."""
+    from sahrs.kalman import correct3_gated_by
+
+    n = 13
+    for _ in range(5):
+        P, H, R_gate, y = _random_problem(rng, n=n, m=3)
+        R = 50.0 * R_gate  # the gain's noise, inflated
+        work = (np.empty((n, 3)), np.empty((3, 3)), np.zeros((3, 3)), np.empty((n, 3)), np.empty(3))
+        S_gate = H @ P @ H.T + R_gate
+        nis_gate = y @ np.linalg.solve(S_gate, y)
+        # accepted: same as the textbook update with R
+        x1, P1 = np.zeros(n), P.copy()
+        nis1, nis1_gain, used1 = correct3_gated_by(x1, P1, y, H, R, R_gate, np.inf, *work)
+        x2, P2 = np.zeros(n), P.copy()
+        nis2, _ = correct(x2, P2, y, H, R, np.inf)
+        assert used1 and np.isclose(nis1, nis_gate) and np.isclose(nis1_gain, nis2)
+        assert np.allclose(x1, x2, rtol=1e-12, atol=1e-12) and np.allclose(P1, P2, rtol=1e-12, atol=1e-12)
+        # an innovation that passes against R but not against R_gate is gated out
+        scale = np.sqrt(30.0 / nis_gate)  # NIS 30 against the gate covariance
+        ys = scale * y
+        x3, P3 = np.zeros(n), P.copy()
+        nis3, nis3_gain, used3 = correct3_gated_by(x3, P3, ys, H, R, R_gate, 21.1, *work)
+        assert not used3 and np.isclose(nis3, 30.0)
+        assert np.isclose(nis3_gain, ys @ np.linalg.solve(H @ P @ H.T + R, ys))
+        assert np.all(x3 == 0) and np.array_equal(P3, P)

@@ -89,12 +89,26 @@ def test_gyro_channel_failure_isolated_and_estimate_inside_targets(acc, kind):
             assert r[key] <= _limit(target, clean), (r["seed"], key, r[key], clean)
 
 
-@pytest.mark.parametrize("kind", ["mag_stuck", "mag_spikes"])
+@pytest.mark.parametrize("kind", ["mag_stuck", "mag_spikes", "mag_disturbance"])
 def test_magnetic_detector_fault_rejected_and_flagged(acc, kind):
     rows = [acc.sensor_fault(s, kind) for s in CALM_SEEDS]
     for r in rows:  # on every seed: the faulty samples are flagged and never used
         assert r["flagged_fraction"] >= 0.9, r
-        assert r["detected_s"] <= (2.0 if kind == "mag_stuck" else 5.0), r
+        assert r["detected_s"] <= {"mag_stuck": 2.0, "mag_spikes": 5.0, "mag_disturbance": 0.5}[kind], r
+
+
+def test_magnetic_disturbance_coasted_through(acc):
+    """A 3000 nT disturbance along body x for 60 s (an electrical load switched on, say):
+    the innovation steps, the magnetic gate (per-sample variance) holds the samples out
+    until it steps back, the heading coasts on the gyros. It used to pull the SAHRS
+    10-17 deg off (docs/monitor.md). Measured: 0.25-3.03 deg on 14 seeds, against 0.28-2.87
+    with the detector stuck for the same minute."""
+    stuck = {r["seed"]: r for r in (acc.sensor_fault(s, "mag_stuck") for s in CALM_SEEDS)}
+    for r in _healthy([acc.sensor_fault(s, "mag_disturbance") for s in CALM_SEEDS]):
+        # as good as losing the detector for the same minute (the best any estimator can
+        # do without it): within 3 deg, or within 0.25 deg of the stuck detector's figure
+        assert r["during.max.heading"] <= _limit(3.0, stuck[r["seed"]]["during.max.heading"]), r
+        assert r["after.inside_calm"], r
 
 
 def test_magnetic_spikes_heading_kept(acc):
@@ -123,8 +137,8 @@ def test_air_data_lost_detected_and_pitch_kept(acc, kind):
 
 @pytest.mark.parametrize("kind", ["pitot_drift", "mag_disturbance"])
 def test_slow_sensor_fault_never_fails_the_healthy_ins(acc, kind):
-    """A drifting pitot or a magnetic disturbance pulls the SAHRS off without tripping the
-    estimator's gates; the monitor must then blame the SAHRS, not the INS."""
+    """A drifting pitot pulls the SAHRS off without tripping the estimator's gates (and a
+    magnetic disturbance used to): the monitor must never blame the healthy INS."""
     rows = [acc.slow_sensor_fault(s, kind) for s in SEEDS]
     assert sum(r["ins_declared"] for r in rows) == 0, [r for r in rows if r["ins_declared"]]
 

@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["predict", "correct", "correct_work", "cholesky_lower", "nis_from_cholesky"]
+__all__ = ["predict", "correct", "correct_work", "correct3_gated_by", "cholesky_lower", "nis_from_cholesky"]
 
 
 @njit(cache=True)
@@ -201,12 +201,9 @@ def correct_work(x, P, y, H, R, gate, PHt, S, L, K, w):
     return nis, True
 
 
-@njit(cache=True, error_model="numpy")  # divisions by L's diagonal, > 0 once factored
-def _correct3(x, P, y, H, R, gate, PHt, S, L, K, w):
-    """:func:`correct_work` for three measurements (the magnetic vector, every tenth of a
-    second): the same operations with the loops over the measurements written out, so
-    that the three sums run side by side instead of one after the other (twice as fast;
-    equal to the general loop to rounding, tested)."""
+@njit(cache=True)
+def _innovation3(P, H, R, PHt, S):
+    """``PHt = P H^T`` and ``S = H P H^T + R`` (symmetrized) for three measurements."""
     n = P.shape[0]
     for i in range(n):
         s0 = 0.0
@@ -237,12 +234,12 @@ def _correct3(x, P, y, H, R, gate, PHt, S, L, K, w):
     S[0, 1] = S[1, 0] = 0.5 * (R[0, 1] + R[1, 0]) + a01
     S[0, 2] = S[2, 0] = 0.5 * (R[0, 2] + R[2, 0]) + a02
     S[1, 2] = S[2, 1] = 0.5 * (R[1, 2] + R[2, 1]) + a12
-    if not cholesky_lower(S, L):
-        return np.nan, False
-    _forward(L, y, w)
-    nis = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
-    if not (nis <= gate):
-        return nis, False
+
+
+@njit(cache=True, error_model="numpy")  # divisions by L's diagonal, > 0 once factored
+def _update3(x, P, y, PHt, S, L, K):
+    """The update of three measurements given ``PHt``, ``S`` and its Cholesky factor."""
+    n = P.shape[0]
     # K = PHt S^-1 (row i: forward then back substitution with L), x += K y
     l00, l10, l11, l20, l21, l22 = L[0, 0], L[1, 0], L[1, 1], L[2, 0], L[2, 1], L[2, 2]
     for i in range(n):
@@ -268,4 +265,56 @@ def _correct3(x, P, y, H, R, gate, PHt, S, L, K, w):
             v -= d0 * K[j, 0] + d1 * K[j, 1] + d2 * K[j, 2]
             P[i, j] = v
             P[j, i] = v
+
+
+@njit(cache=True)
+def _correct3(x, P, y, H, R, gate, PHt, S, L, K, w):
+    """:func:`correct_work` for three measurements (the magnetic vector, every tenth of a
+    second): the same operations with the loops over the measurements written out, so
+    that the three sums run side by side instead of one after the other (twice as fast;
+    equal to the general loop to rounding, tested)."""
+    _innovation3(P, H, R, PHt, S)
+    if not cholesky_lower(S, L):
+        return np.nan, False
+    _forward(L, y, w)
+    nis = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    if not (nis <= gate):
+        return nis, False
+    _update3(x, P, y, PHt, S, L, K)
     return nis, True
+
+
+@njit(cache=True)
+def correct3_gated_by(x, P, y, H, R, R_gate, gate, PHt, S, L, K, w):
+    """Three-measurement update whose gate and gain see different noise.
+
+    The chi-square gate compares ``y`` with ``H P H^T + R_gate``, the innovation's
+    per-sample covariance; the gain uses ``R``. They differ for a slowly varying error
+    (a crustal anomaly, a calibration error): its per-sample variance is what one
+    innovation can show, but the gain must count it inflated (the correlation time over
+    the sample interval), because many samples of one error are one sample's worth of
+    information. Gating on the inflated ``R`` would let a sudden offset of several
+    per-sample sigmas through.
+
+    Same work arrays as :func:`correct_work` (``K`` and ``w`` overwritten). Returns
+    ``(nis_gate, nis, used)``: the normalized innovation squared against the gate's
+    covariance and against the gain's ``H P H^T + R`` (NaN if that covariance is not
+    positive definite), and whether the update was applied.
+    """
+    _innovation3(P, H, R_gate, PHt, S)
+    if not cholesky_lower(S, L):
+        return np.nan, np.nan, False
+    _forward(L, y, w)
+    nis_gate = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    # S for the gain: H P H^T + R = (H P H^T + R_gate) + (R - R_gate)
+    for i in range(3):
+        for j in range(3):
+            S[i, j] += 0.5 * ((R[i, j] - R_gate[i, j]) + (R[j, i] - R_gate[j, i]))
+    if not cholesky_lower(S, L):
+        return nis_gate, np.nan, False
+    _forward(L, y, w)
+    nis = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    if not (nis_gate <= gate):
+        return nis_gate, nis, False
+    _update3(x, P, y, PHt, S, L, K)
+    return nis_gate, nis, True

@@ -39,7 +39,7 @@ from sahrs.estimator.measurements import (
     wrap_angle,
 )
 from sahrs.estimator.settings import PARAM_NAMES
-from sahrs.kalman import correct_work
+from sahrs.kalman import correct3_gated_by, correct_work
 from sahrs.propagation import euler_from_dcm_scalar, orthonormalize_inplace, rk2_step
 
 # ----------------------------------------------------------------------------- layouts
@@ -150,7 +150,12 @@ S_AIR_DT = S_HDD + 7  # mean interval between air-data samples (NaN: unknown)
 S_AIR_LAST = S_HDD + 8  # time of the last air-data sample
 S_INITSTAT = S_HDD + 9  # 4: before initialization, fading mean and mean square of the single-sample
 # load-factor roll (raw rates), their count, the time of the last sample
-N_STATE = S_HDD + 13
+S_MAG_YPREV = S_HDD + 13  # 3: the last accepted magnetic innovation (nT, NED)
+S_MAG_T0 = S_HDD + 16  # time of the first magnetic update of the current run of use (NaN: none)
+S_MAG_STEP = S_HDD + 17  # 1: the current run of magnetic rejections began with a step
+S_MAG_CONS = S_HDD + 18  # fading mean of the magnetic NIS per dof against one sample's variance
+N_STATE = S_HDD + 19
+STEP_MAX_CONS = 1.0  # a magnetic step is recognized only while the gate needs no widening
 
 assert O_AIR_BIAS + N_AIR == N_OUT
 
@@ -196,6 +201,9 @@ P_SMOOTH_TIME = _PI["smooth_time"]
 P_CHI2_MAG = _PI["chi2_mag"]
 P_CHI2_ANGLE = _PI["chi2_angle"]
 P_REOPEN = _PI["reopen_after"]
+P_MAG_STEP = _PI["mag_step"]
+P_REOPEN_STEP = _PI["reopen_step"]
+P_GATE_ADAPT = _PI["mag_gate_adapt_time"]
 P_INIT_TILT = _PI["init_tilt_sigma"]
 P_INIT_HEADING = _PI["init_heading_sigma"]
 P_INIT_RATE_MAX = _PI["init_rate_max"]
@@ -212,7 +220,7 @@ P_HDD_DEAD = _PI["hdot_lag_dead_zone"]
 assert (_PI["beta_bias_sigma"], _PI["ny_bias_sigma"], _PI["roll_scale_sigma"]) == tuple(P_AB_SIGMA + i for i in (1, 2, 3))
 
 
-N_WORK = 377 + 16 * (N_STATES - 9) + N_STATES * N_STATES - 81
+N_WORK = 386 + 16 * (N_STATES - 9) + N_STATES * N_STATES - 81
 
 
 def new_work() -> np.ndarray:
@@ -233,6 +241,9 @@ def new_state() -> np.ndarray:
     S[S_PRE + PRE_T0] = np.nan
     S[S_AIR_DT] = np.nan
     S[S_AIR_LAST] = np.nan
+    S[S_MAG_YPREV : S_MAG_YPREV + 3] = np.nan
+    S[S_MAG_T0] = np.nan
+    S[S_MAG_CONS] = 1.0
     return S
 
 
@@ -1073,6 +1084,8 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
     o += 3
     Mcal = W[o : o + 9].reshape((3, 3))
     o += 9
+    R3g = W[o : o + 9].reshape((3, 3))
+    o += 9
     for i in range(NX):
         x[i] = 0.0
     for i in range(3):
@@ -1327,10 +1340,11 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
                     infl = prm[P_FIELD_TIME] / dtm
                     if infl < 1.0:
                         infl = 1.0
-                    _mag_R(prm, cal, bcal, C, infl, R3)
+                    _mag_R(prm, cal, bcal, C, infl, R3)  # the gain's: slow errors inflated
+                    _mag_R(prm, cal, bcal, C, 1.0, R3g)  # the gate's: one sample's variance
                     gate = prm[P_CHI2_MAG] if aligned_now else np.inf
                     st_mag = _gated_update(
-                        x, P, y3, H3, R3, gate, t, S, G_MAG, prm, nis, k, PHt3, S3, L3, K3, w3, 3.0
+                        x, P, y3, H3, R3, R3g, gate, t, S, G_MAG, prm, nis, k, PHt3, S3, L3, K3, w3, 3.0
                     )
                     if st_mag == ST_USED:
                         _fold(C, bias, mb, x, S, Ct)
@@ -1492,21 +1506,84 @@ def _accumulate(S, b, t, d, tas, alpha, beta, hdot, ny, nz, p, q, r, hdd, adot):
 
 
 @njit(cache=True, error_model="numpy")
-def _gated_update(x, P, y, H, R, gate, t, S, g, prm, nis, k, PHt, Sm, L, K, wv, dof):
-    """Chi-square-gated update with re-opening after a sustained run of rejections."""
-    val, used = correct_work(x, P, y, H, R, gate, PHt, Sm, L, K, wv)
+def _gated_update(x, P, y, H, R, Rg, gate, t, S, g, prm, nis, k, PHt, Sm, L, K, wv, dof):
+    """Chi-square-gated update with re-opening after a sustained run of rejections.
+
+    Three measurements (the magnetic vector) are gated against ``Rg``, one sample's
+    variance, and updated with ``R`` (slow errors inflated; :func:`correct3_gated_by`);
+    one measurement uses ``R`` for both. The NIS stored and used to scale the covariance
+    at a re-opening is the one against the gain's covariance, as before the split. A magnetic rejection run that begins with a
+    step of the innovation (more than ``mag_step_nT`` from the last accepted one, the
+    magnetic vector in use for ``reopen_step_s``) is the sensor's, not the state's: its
+    samples are held out until the innovation is back within the step of the last
+    accepted one (and passes the gate), and it re-opens after ``reopen_step_s`` instead
+    of ``reopen_after_s``.
+    """
+    if y.shape[0] == 3:
+        hold = False
+        if g == G_MAG and S[S_MAG_STEP] == 1.0:
+            # during a step's run the sample must also be back within the step of the
+            # last accepted innovation: the state's own growing uncertainty would let the
+            # offset through after a while (then the step's end would look like a step)
+            jump = 0.0
+            for j in range(3):
+                jump += (y[j] - S[S_MAG_YPREV + j]) ** 2
+            hold = jump > prm[P_MAG_STEP] ** 2
+        # the per-sample model can be too optimistic (a poorly calibrated detector): the
+        # gate's variance is scaled by the fading mean of the NIS per dof (never below 1),
+        # which held-out samples of a step do not feed
+        f_cons = S[S_MAG_CONS] if S[S_MAG_CONS] > 1.0 else 1.0
+        for i in range(3):
+            for j in range(3):
+                Rg[i, j] *= f_cons
+        val_gate, val, used = correct3_gated_by(x, P, y, H, R, Rg, -np.inf if hold else gate, PHt, Sm, L, K, wv)
+        if val_gate != val_gate:
+            val = np.nan
+    else:
+        val, used = correct_work(x, P, y, H, R, gate, PHt, Sm, L, K, wv)
+        val_gate = val
+        f_cons = 1.0
+    # reported: the NIS against the gain's covariance (the monitor's health rules are
+    # tuned on it); the magnetic gate decided on the per-sample one
     nis[k, g] = val
     if used:
         S[S_REJ_START + g] = np.nan
         S[S_NUSED + g] += 1.0
+        if g == G_MAG:
+            for j in range(3):
+                S[S_MAG_YPREV + j] = y[j]
+            if S[S_MAG_T0] != S[S_MAG_T0]:
+                S[S_MAG_T0] = t
+            S[S_MAG_STEP] = 0.0
+            _feed_consistency(S, t, prm, val_gate * f_cons / 3.0)
         return ST_USED
     if not (val == val):
         return ST_INVALID
     r0 = S[S_REJ_START + g]
     if r0 != r0:
         S[S_REJ_START + g] = t
+        if g == G_MAG:
+            S[S_MAG_STEP] = 0.0
+            t0 = S[S_MAG_T0]
+            # a step is the sensor's only if the sensor matched its model before it (a poorly
+            # calibrated detector, whose gate had to widen, jumps all the time)
+            if (prm[P_MAG_STEP] > 0.0 and t0 == t0 and t - t0 >= prm[P_REOPEN_STEP]
+                    and S[S_MAG_CONS] <= STEP_MAX_CONS):
+                jump = 0.0
+                for j in range(3):
+                    jump += (y[j] - S[S_MAG_YPREV + j]) ** 2
+                if jump > prm[P_MAG_STEP] ** 2:
+                    S[S_MAG_STEP] = 1.0
+            if S[S_MAG_STEP] == 0.0:
+                _feed_consistency(S, t, prm, val_gate * f_cons / 3.0)
         return ST_CHI2
-    if t - r0 >= prm[P_REOPEN]:
+    wait = prm[P_REOPEN]
+    if g == G_MAG:
+        if S[S_MAG_STEP] == 1.0:
+            wait = prm[P_REOPEN_STEP]
+        else:
+            _feed_consistency(S, t, prm, val_gate * f_cons / 3.0)
+    if t - r0 >= wait:
         # re-open: make the rejected innovation plausible by scaling up the attitude and
         # gyro-bias covariance, then apply it without the gate.
         f = val / dof
@@ -1515,11 +1592,31 @@ def _gated_update(x, P, y, H, R, gate, t, S, g, prm, nis, k, PHt, Sm, L, K, wv, 
         _scale_rows(P, f)
         val2, used2 = correct_work(x, P, y, H, R, np.inf, PHt, Sm, L, K, wv)
         S[S_REJ_START + g] = np.nan
+        if g == G_MAG:
+            S[S_MAG_STEP] = 0.0
+            S[S_MAG_T0] = np.nan  # a new run of use begins
         if used2:
             S[S_NUSED + g] += 1.0
             return ST_USED
         return ST_INVALID
     return ST_CHI2
+
+
+@njit(cache=True, error_model="numpy")
+def _feed_consistency(S, t, prm, e):
+    """Fading mean (``mag_gate_adapt_time_s``) of the magnetic NIS per dof against one
+    sample's modelled variance, each sample counted at most 100; fed by the samples that
+    are used or rejected as the state's (never by a step's held-out samples)."""
+    if not (prm[P_GATE_ADAPT] > 0.0) or e != e:
+        return
+    if e > 100.0:
+        e = 100.0
+    dtm = t - S[S_LAST_MAG_T] if S[S_LAST_MAG_T] == S[S_LAST_MAG_T] else 0.1
+    a = dtm / prm[P_GATE_ADAPT]
+    if a > 1.0:
+        a = 1.0
+    if a > 0.0:
+        S[S_MAG_CONS] += a * (e - S[S_MAG_CONS])
 
 
 @njit(cache=True, error_model="numpy")
@@ -1619,7 +1716,7 @@ def _finish_block(blk, S, b, C, t, prm, x, P, y1, H1, R1, nis, k, aligned, drate
     R1[0, 0] = prm[P_SPREAD_GAIN] * var_d / nb + (spec + floor * floor + lag_var) * infl
     gate = prm[P_CHI2_ANGLE] if aligned else np.inf
     g = G_PITCH if blk == 0 else G_ROLL
-    res = _gated_update(x, P, y1, H1, R1, gate, t, S, g, prm, nis, k, PHt, Sm, L, K, wv, 1.0)
+    res = _gated_update(x, P, y1, H1, R1, R1, gate, t, S, g, prm, nis, k, PHt, Sm, L, K, wv, 1.0)
     if blk == 1 and prm[P_COORD_BETA] > 0.0 and P[I_AIR_BIAS + 1, I_AIR_BIAS + 1] > 0.0:
         # coordinated flight (the roll block's conditions): the true sideslip is ~0, so the
         # block's mean vane reading measures the vane bias (docs/estimator.md section 3a)

@@ -178,6 +178,18 @@ class Settings:
         After rejections by the gate lasting this long without one accepted update, the
         gate re-opens: the attitude and bias covariance is scaled up so that the
         rejected innovation becomes plausible, and the update is applied.
+    mag_step_nT, reopen_step_s : float
+        A run of magnetic rejections that starts with the innovation jumping by more
+        than ``mag_step_nT`` from the last accepted one, once the filter has used the
+        magnetic vector for ``reopen_step_s``, is a sensor step (the state cannot jump):
+        it re-opens only after ``reopen_step_s`` instead of ``reopen_after_s``, so that
+        a magnetic disturbance is coasted through on the gyros (docs/estimator.md
+        section 4). ``mag_step_nT = 0`` switches this off.
+    mag_gate_adapt_time_s : float
+        The magnetic gate compares the innovation with one sample's modelled variance;
+        when the detector is worse than modelled (a poorly calibrated magnetometer) that
+        variance is scaled by the fading mean (this time constant) of the NIS per degree
+        of freedom, never below 1. 0 switches the adaptation off.
 
     Initialization (no INS)
     -----------------------
@@ -280,6 +292,9 @@ class Settings:
     chi2_mag: float = 21.1
     chi2_angle: float = 15.1
     reopen_after_s: float = 10.0
+    mag_step_nT: float = 600.0
+    reopen_step_s: float = 120.0
+    mag_gate_adapt_time_s: float = 30.0
 
     init_tilt_sigma_deg: float = 10.0
     init_heading_sigma_deg: float = 30.0
@@ -367,6 +382,9 @@ class Settings:
             "chi2_mag": self.chi2_mag,
             "chi2_angle": self.chi2_angle,
             "reopen_after": self.reopen_after_s,
+            "mag_step": self.mag_step_nT,
+            "reopen_step": self.reopen_step_s,
+            "mag_gate_adapt_time": self.mag_gate_adapt_time_s,
             "init_tilt_sigma": self.init_tilt_sigma_deg * d,
             "init_heading_sigma": self.init_heading_sigma_deg * d,
             "init_rate_max": self.init_rate_max_deg_s * d,
@@ -398,7 +416,7 @@ PARAM_NAMES = (
     "baro_rate_time", "tas_min", "alpha_max",
     "roll_ny_max", "roll_beta_max", "roll_vdot_max", "roll_alphadot_max", "roll_p_max",
     "vertical_pitch", "pitch_meas_max", "pitch_rate_max", "smooth_time",
-    "chi2_mag", "chi2_angle", "reopen_after",
+    "chi2_mag", "chi2_angle", "reopen_after", "mag_step", "reopen_step", "mag_gate_adapt_time",
     "init_tilt_sigma", "init_heading_sigma", "init_rate_max", "init_iterations", "prealign", "init_fallback",
     "alpha_bias_sigma", "beta_bias_sigma", "ny_bias_sigma", "roll_scale_sigma", "coordinated_beta_sigma", "air_bias_time", "air_data_lag",
     "vane_lag", "hdot_lag", "hdot_lag_dead_zone",
