@@ -26,6 +26,7 @@ import time
 import numpy as np
 
 from sahrs.bench.faults import Fault, apply_faults
+from sahrs.estimator import Settings
 from sahrs.evaluation.evaluate import evaluate
 from sahrs.evaluation.requirements import calm_maxima_deg
 from sahrs.monitor import Distrust, HealthFlag, run_monitoring
@@ -225,7 +226,10 @@ def sensor_fault(seed: int, kind: str) -> dict:
         "alpha_stuck": Fault("alpha_stuck", t_f, 60.0),
     }[kind]
     faulty = apply_faults(rec, [fault])
-    res = run_monitoring(faulty.sensors, faulty.ins)
+    # the disturbance is judged with the per-sample magnetic gate (docs/estimator.md
+    # section 4); the default gate lets it through (slow_sensor_fault)
+    est_settings = Settings(mag_gate="per-sample") if kind == "mag_disturbance" else None
+    res = run_monitoring(faulty.sensors, faulty.ins, estimator_settings=est_settings)
     ev = _errors(res.estimates, rec)
     s = ev.series
     sc = _errors(clean_run("calm", seed, CALM_S).estimates, rec).series
@@ -279,10 +283,10 @@ def sensor_fault(seed: int, kind: str) -> dict:
 
 
 def slow_sensor_fault(seed: int, kind: str) -> dict:
-    """Sensor faults that can pull the SAHRS off (drifting pitot 1 m/s per s, which no gate
-    catches; 3000 nT magnetic disturbance, which the magnetic gate now holds out, see
-    ``sensor_fault``), 60 s: the monitor must never take the healthy INS for the failed
-    source."""
+    """Sensor faults the default chi-square gates do not catch (drifting pitot 1 m/s per s,
+    3000 nT magnetic disturbance, 60 s): the SAHRS is pulled off; the monitor must not
+    take the healthy INS for the failed source. (The per-sample magnetic gate holds the
+    disturbance out: ``sensor_fault``.)"""
     rec = flight("calm", seed, CALM_S)
     t_f = 180.0 + 3.0 * seed
     fault = {"pitot_drift": Fault("pitot_blocked", t_f, 60.0, size=-1.0),
@@ -379,8 +383,7 @@ def main(argv=None) -> int:
         rows = [slow_sensor_fault(s, kind) for s in seeds]
         n_decl = sum(r["ins_declared"] for r in rows)
         ok &= n_decl == 0
-        what = " (undetected by gates)" if kind == "pitot_drift" else ""
-        print(f"{kind + what:38s} SAHRS error up to {max(r['max_rotation_error_deg'] for r in rows):.1f} deg; "
+        print(f"{kind + ' (default gates)':38s} SAHRS error up to {max(r['max_rotation_error_deg'] for r in rows):.1f} deg; "
               f"alarms {sum(r['alarms'] for r in rows)} (SAHRS blamed {sum(r['sahrs_blamed'] for r in rows)}), "
               f"healthy INS declared failed on {n_decl}/{len(rows)} seeds {'PASS' if n_decl == 0 else 'FAIL'}")
 

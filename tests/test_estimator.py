@@ -458,10 +458,11 @@ def test_calibration_matrix_noise_is_conditional_on_the_bias():
 
 @pytest.mark.parametrize("scenario", ["tour", "turn"])
 def test_magnetic_step_is_coasted_through(scenario):
-    """A 3000 nT step along body x for 60 s (kinematic flights): the magnetic gate, on
-    the per-sample variance, holds the stepped samples out until the innovation steps
-    back; the heading coasts on the gyros. Switched off (``mag_step_nT = 0``: the run of
-    rejections re-opens after 10 s like any other), the SAHRS is pulled ~10 deg off."""
+    """A 3000 nT step along body x for 60 s (kinematic flights). With the per-sample
+    magnetic gate the stepped samples are held out until the innovation steps back and
+    the heading coasts on the gyros; with the default gate (the gain's inflated R) the
+    step passes and pulls the SAHRS ~10 deg off; with the per-sample gate but no step
+    hold (``mag_step_nT = 0``) the run re-opens after 10 s and is pulled off too."""
     from conftest import simulated_flight
 
     from sahrs.bench.faults import Fault, apply_faults
@@ -477,9 +478,21 @@ def test_magnetic_step_is_coasted_through(scenario):
         return np.nanmax(np.abs(wrap_pi(est.heading - rec.truth.heading))[w]), est
 
     clean, _ = worst(rec.sensors)
-    held, est = worst(faulty.sensors)
-    pulled, _ = worst(faulty.sensors, Settings(mag_step_nT=0.0))
+    held, est = worst(faulty.sensors, Settings(mag_gate="per-sample"))
+    pulled, est_default = worst(faulty.sensors)
+    no_hold, _ = worst(faulty.sensors, Settings(mag_gate="per-sample", mag_step_nT=0.0))
     during = w & (t < 310.0) & np.isfinite(faulty.sensors.mag_b_nT[:, 0])
     assert np.all(est.status[during, 0] == ekf.ST_CHI2)  # held out, every stepped sample
     assert held <= clean + 1.5 * deg, (held / deg, clean / deg)
-    assert pulled >= 5.0 * deg, pulled / deg
+    assert np.all(est_default.status[during, 0] == ekf.ST_USED)  # the default gate lets it through
+    assert pulled >= 5.0 * deg and no_hold >= 5.0 * deg, (pulled / deg, no_hold / deg)
+
+
+def test_default_magnetic_gate_is_the_gains_covariance():
+    """mag_gate "inflated" (default) gates on the gain's R: the per-sample machinery
+    (step hold, widening) stays out of it, so every figure is the one before it existed."""
+    from sahrs.estimator import Settings
+
+    assert Settings().mag_gate == "inflated"
+    with pytest.raises(ValueError, match="mag_gate"):
+        Settings(mag_gate="bogus")

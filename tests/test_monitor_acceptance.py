@@ -98,11 +98,12 @@ def test_magnetic_detector_fault_rejected_and_flagged(acc, kind):
 
 
 def test_magnetic_disturbance_coasted_through(acc):
-    """A 3000 nT disturbance along body x for 60 s (an electrical load switched on, say):
-    the innovation steps, the magnetic gate (per-sample variance) holds the samples out
-    until it steps back, the heading coasts on the gyros. It used to pull the SAHRS
-    10-17 deg off (docs/monitor.md). Measured: 0.25-3.03 deg on 14 seeds, against 0.28-2.87
-    with the detector stuck for the same minute."""
+    """A 3000 nT disturbance along body x for 60 s (an electrical load switched on, say),
+    with the per-sample magnetic gate (``Settings(mag_gate="per-sample")``): the innovation
+    steps, the gate holds the samples out until it steps back, the heading coasts on the
+    gyros. The default gate lets it pull the SAHRS 10-22 deg off (docs/monitor.md).
+    Measured: 0.25-3.03 deg on 14 seeds, against 0.28-2.87 with the detector stuck for the
+    same minute."""
     stuck = {r["seed"]: r for r in (acc.sensor_fault(s, "mag_stuck") for s in CALM_SEEDS)}
     for r in _healthy([acc.sensor_fault(s, "mag_disturbance") for s in CALM_SEEDS]):
         # as good as losing the detector for the same minute (the best any estimator can
@@ -137,8 +138,8 @@ def test_air_data_lost_detected_and_pitch_kept(acc, kind):
 
 @pytest.mark.parametrize("kind", ["pitot_drift", "mag_disturbance"])
 def test_slow_sensor_fault_never_fails_the_healthy_ins(acc, kind):
-    """A drifting pitot pulls the SAHRS off without tripping the estimator's gates (and a
-    magnetic disturbance used to): the monitor must never blame the healthy INS."""
+    """A drifting pitot or a magnetic disturbance pulls the SAHRS off without tripping the
+    estimator's default gates; the monitor must then blame the SAHRS, not the INS."""
     rows = [acc.slow_sensor_fault(s, kind) for s in SEEDS]
     assert sum(r["ins_declared"] for r in rows) == 0, [r for r in rows if r["ins_declared"]]
 

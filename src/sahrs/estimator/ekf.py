@@ -201,6 +201,7 @@ P_SMOOTH_TIME = _PI["smooth_time"]
 P_CHI2_MAG = _PI["chi2_mag"]
 P_CHI2_ANGLE = _PI["chi2_angle"]
 P_REOPEN = _PI["reopen_after"]
+P_MAG_GATE = _PI["mag_gate"]  # 0: gate on the gain's inflated R; 1: on one sample's variance
 P_MAG_STEP = _PI["mag_step"]
 P_REOPEN_STEP = _PI["reopen_step"]
 P_GATE_ADAPT = _PI["mag_gate_adapt_time"]
@@ -1341,7 +1342,8 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
                     if infl < 1.0:
                         infl = 1.0
                     _mag_R(prm, cal, bcal, C, infl, R3)  # the gain's: slow errors inflated
-                    _mag_R(prm, cal, bcal, C, 1.0, R3g)  # the gate's: one sample's variance
+                    # the gate's: one sample's variance ("per-sample"), or the gain's
+                    _mag_R(prm, cal, bcal, C, 1.0 if prm[P_MAG_GATE] == 1.0 else infl, R3g)
                     gate = prm[P_CHI2_MAG] if aligned_now else np.inf
                     st_mag = _gated_update(
                         x, P, y3, H3, R3, R3g, gate, t, S, G_MAG, prm, nis, k, PHt3, S3, L3, K3, w3, 3.0
@@ -1519,9 +1521,10 @@ def _gated_update(x, P, y, H, R, Rg, gate, t, S, g, prm, nis, k, PHt, Sm, L, K, 
     accepted one (and passes the gate), and it re-opens after ``reopen_step_s`` instead
     of ``reopen_after_s``.
     """
+    per_sample = g == G_MAG and prm[P_MAG_GATE] == 1.0
     if y.shape[0] == 3:
         hold = False
-        if g == G_MAG and S[S_MAG_STEP] == 1.0:
+        if per_sample and S[S_MAG_STEP] == 1.0:
             # during a step's run the sample must also be back within the step of the
             # last accepted innovation: the state's own growing uncertainty would let the
             # offset through after a while (then the step's end would look like a step)
@@ -1532,7 +1535,7 @@ def _gated_update(x, P, y, H, R, Rg, gate, t, S, g, prm, nis, k, PHt, Sm, L, K, 
         # the per-sample model can be too optimistic (a poorly calibrated detector): the
         # gate's variance is scaled by the fading mean of the NIS per dof (never below 1),
         # which held-out samples of a step do not feed
-        f_cons = S[S_MAG_CONS] if S[S_MAG_CONS] > 1.0 else 1.0
+        f_cons = S[S_MAG_CONS] if (per_sample and S[S_MAG_CONS] > 1.0) else 1.0
         for i in range(3):
             for j in range(3):
                 Rg[i, j] *= f_cons
@@ -1555,14 +1558,15 @@ def _gated_update(x, P, y, H, R, Rg, gate, t, S, g, prm, nis, k, PHt, Sm, L, K, 
             if S[S_MAG_T0] != S[S_MAG_T0]:
                 S[S_MAG_T0] = t
             S[S_MAG_STEP] = 0.0
-            _feed_consistency(S, t, prm, val_gate * f_cons / 3.0)
+            if per_sample:
+                _feed_consistency(S, t, prm, val_gate * f_cons / 3.0)
         return ST_USED
     if not (val == val):
         return ST_INVALID
     r0 = S[S_REJ_START + g]
     if r0 != r0:
         S[S_REJ_START + g] = t
-        if g == G_MAG:
+        if per_sample:
             S[S_MAG_STEP] = 0.0
             t0 = S[S_MAG_T0]
             # a step is the sensor's only if the sensor matched its model before it (a poorly
@@ -1578,7 +1582,7 @@ def _gated_update(x, P, y, H, R, Rg, gate, t, S, g, prm, nis, k, PHt, Sm, L, K, 
                 _feed_consistency(S, t, prm, val_gate * f_cons / 3.0)
         return ST_CHI2
     wait = prm[P_REOPEN]
-    if g == G_MAG:
+    if per_sample:
         if S[S_MAG_STEP] == 1.0:
             wait = prm[P_REOPEN_STEP]
         else:

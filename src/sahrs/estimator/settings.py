@@ -28,6 +28,7 @@ from sahrs import G0
 __all__ = ["Settings", "PARAM_NAMES", "N_PARAMS", "GYRO_SAMPLING"]
 
 GYRO_SAMPLING = ("average", "instantaneous")
+MAG_GATES = ("inflated", "per-sample")
 """How gyro samples relate to the frame interval: ``average`` (integrating sensor:
 sample k is the mean rate over (t[k-1], t[k]]) or ``instantaneous`` (rate at t[k])."""
 
@@ -178,15 +179,23 @@ class Settings:
         After rejections by the gate lasting this long without one accepted update, the
         gate re-opens: the attitude and bias covariance is scaled up so that the
         rejected innovation becomes plausible, and the update is applied.
+    mag_gate : str
+        ``"inflated"`` (default): the magnetic chi-square gate uses the gain's R, whose
+        slowly varying part is inflated by its correlation time over the sample interval.
+        ``"per-sample"``: the gate uses one sample's variance, with the step hold and the
+        widening below (docs/estimator.md section 4): a magnetic disturbance is coasted
+        through on the gyros; not the default because on the real ArduPlane log it made
+        the monitor declare the healthy autopilot attitude failed during aerobatics.
     mag_step_nT, reopen_step_s : float
-        A run of magnetic rejections that starts with the innovation jumping by more
+        With ``mag_gate = "per-sample"``: a run of magnetic rejections that starts with the innovation jumping by more
         than ``mag_step_nT`` from the last accepted one, once the filter has used the
         magnetic vector for ``reopen_step_s``, is a sensor step (the state cannot jump):
         it re-opens only after ``reopen_step_s`` instead of ``reopen_after_s``, so that
         a magnetic disturbance is coasted through on the gyros (docs/estimator.md
         section 4). ``mag_step_nT = 0`` switches this off.
     mag_gate_adapt_time_s : float
-        The magnetic gate compares the innovation with one sample's modelled variance;
+        With ``mag_gate = "per-sample"`` the gate compares the innovation with one sample's
+        modelled variance;
         when the detector is worse than modelled (a poorly calibrated magnetometer) that
         variance is scaled by the fading mean (this time constant) of the NIS per degree
         of freedom, never below 1. 0 switches the adaptation off.
@@ -292,6 +301,7 @@ class Settings:
     chi2_mag: float = 21.1
     chi2_angle: float = 15.1
     reopen_after_s: float = 10.0
+    mag_gate: str = "inflated"
     mag_step_nT: float = 600.0
     reopen_step_s: float = 120.0
     mag_gate_adapt_time_s: float = 30.0
@@ -317,8 +327,10 @@ class Settings:
     def __post_init__(self):
         if self.gyro_sampling not in GYRO_SAMPLING:
             raise ValueError(f"gyro_sampling must be one of {GYRO_SAMPLING}, not {self.gyro_sampling!r}")
+        if self.mag_gate not in MAG_GATES:
+            raise ValueError(f"mag_gate must be one of {MAG_GATES}, not {self.mag_gate!r}")
         for f in dataclasses.fields(self):
-            if f.name == "gyro_sampling":
+            if f.name in ("gyro_sampling", "mag_gate"):
                 continue
             value = getattr(self, f.name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -382,6 +394,7 @@ class Settings:
             "chi2_mag": self.chi2_mag,
             "chi2_angle": self.chi2_angle,
             "reopen_after": self.reopen_after_s,
+            "mag_gate": float(MAG_GATES.index(self.mag_gate)),
             "mag_step": self.mag_step_nT,
             "reopen_step": self.reopen_step_s,
             "mag_gate_adapt_time": self.mag_gate_adapt_time_s,
@@ -416,7 +429,7 @@ PARAM_NAMES = (
     "baro_rate_time", "tas_min", "alpha_max",
     "roll_ny_max", "roll_beta_max", "roll_vdot_max", "roll_alphadot_max", "roll_p_max",
     "vertical_pitch", "pitch_meas_max", "pitch_rate_max", "smooth_time",
-    "chi2_mag", "chi2_angle", "reopen_after", "mag_step", "reopen_step", "mag_gate_adapt_time",
+    "chi2_mag", "chi2_angle", "reopen_after", "mag_gate", "mag_step", "reopen_step", "mag_gate_adapt_time",
     "init_tilt_sigma", "init_heading_sigma", "init_rate_max", "init_iterations", "prealign", "init_fallback",
     "alpha_bias_sigma", "beta_bias_sigma", "ny_bias_sigma", "roll_scale_sigma", "coordinated_beta_sigma", "air_bias_time", "air_data_lag",
     "vane_lag", "hdot_lag", "hdot_lag_dead_zone",
