@@ -1342,8 +1342,8 @@ def run_frames(inp, prm, cal, S, out, C_out, status, nis, W):
                     if infl < 1.0:
                         infl = 1.0
                     _mag_R(prm, cal, bcal, C, infl, R3)  # the gain's: slow errors inflated
-                    # the gate's: one sample's variance ("per-sample"), or the gain's
-                    _mag_R(prm, cal, bcal, C, 1.0 if prm[P_MAG_GATE] == 1.0 else infl, R3g)
+                    if prm[P_MAG_GATE] == 1.0:  # the per-sample gate's: one sample's variance
+                        _mag_R(prm, cal, bcal, C, 1.0, R3g)
                     gate = prm[P_CHI2_MAG] if aligned_now else np.inf
                     st_mag = _gated_update(
                         x, P, y3, H3, R3, R3g, gate, t, S, G_MAG, prm, nis, k, PHt3, S3, L3, K3, w3, 3.0
@@ -1522,9 +1522,9 @@ def _gated_update(x, P, y, H, R, Rg, gate, t, S, g, prm, nis, k, PHt, Sm, L, K, 
     of ``reopen_after_s``.
     """
     per_sample = g == G_MAG and prm[P_MAG_GATE] == 1.0
-    if y.shape[0] == 3:
+    if per_sample:
         hold = False
-        if per_sample and S[S_MAG_STEP] == 1.0:
+        if S[S_MAG_STEP] == 1.0:
             # during a step's run the sample must also be back within the step of the
             # last accepted innovation: the state's own growing uncertainty would let the
             # offset through after a while (then the step's end would look like a step)
@@ -1535,7 +1535,7 @@ def _gated_update(x, P, y, H, R, Rg, gate, t, S, g, prm, nis, k, PHt, Sm, L, K, 
         # the per-sample model can be too optimistic (a poorly calibrated detector): the
         # gate's variance is scaled by the fading mean of the NIS per dof (never below 1),
         # which held-out samples of a step do not feed
-        f_cons = S[S_MAG_CONS] if (per_sample and S[S_MAG_CONS] > 1.0) else 1.0
+        f_cons = S[S_MAG_CONS] if S[S_MAG_CONS] > 1.0 else 1.0
         for i in range(3):
             for j in range(3):
                 Rg[i, j] *= f_cons
