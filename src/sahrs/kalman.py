@@ -273,7 +273,12 @@ def _correct3(x, P, y, H, R, gate, PHt, S, L, K, w):
 
 @njit(cache=True, inline="always")
 def _innovation3(P, H, R, PHt, S):
-    """``PHt = P H^T`` and ``S = H P H^T + R`` (symmetrized) for three measurements."""
+    """``PHt = P H^T`` and ``S = H P H^T + R`` (symmetrized) for three measurements.
+
+    The same loops as :func:`_correct3`'s, which keeps its own copy: built from these two
+    helpers it made the EKF kernel 25 % slower (measured 12 Dec; numba did not keep the
+    monolithic function's code), while :func:`correct3_gated_by`, an option, can afford it.
+    """
     n = P.shape[0]
     for i in range(n):
         s0 = 0.0
