@@ -271,78 +271,7 @@ def _correct3(x, P, y, H, R, gate, PHt, S, L, K, w):
     return nis, True
 
 
-@njit(cache=True, inline="always")
-def _innovation3(P, H, R, PHt, S):
-    """``PHt = P H^T`` and ``S = H P H^T + R`` (symmetrized) for three measurements.
-
-    The same loops as :func:`_correct3`'s, which keeps its own copy: built from these two
-    helpers it made the EKF kernel 25 % slower (measured 12 Dec; numba did not keep the
-    monolithic function's code), while :func:`correct3_gated_by`, an option, can afford it.
-    """
-    n = P.shape[0]
-    for i in range(n):
-        s0 = 0.0
-        s1 = 0.0
-        s2 = 0.0
-        for k in range(n):
-            p = P[i, k]
-            s0 += p * H[0, k]
-            s1 += p * H[1, k]
-            s2 += p * H[2, k]
-        PHt[i, 0] = s0
-        PHt[i, 1] = s1
-        PHt[i, 2] = s2
-    # S = H PHt + R, its six entries in one pass (symmetrized like the general path)
-    a00 = a01 = a02 = a11 = a12 = a22 = 0.0
-    for k in range(n):
-        h0, h1, h2 = H[0, k], H[1, k], H[2, k]
-        p0, p1, p2 = PHt[k, 0], PHt[k, 1], PHt[k, 2]
-        a00 += h0 * p0
-        a11 += h1 * p1
-        a22 += h2 * p2
-        a01 += 0.5 * (h0 * p1 + h1 * p0)
-        a02 += 0.5 * (h0 * p2 + h2 * p0)
-        a12 += 0.5 * (h1 * p2 + h2 * p1)
-    S[0, 0] = R[0, 0] + a00
-    S[1, 1] = R[1, 1] + a11
-    S[2, 2] = R[2, 2] + a22
-    S[0, 1] = S[1, 0] = 0.5 * (R[0, 1] + R[1, 0]) + a01
-    S[0, 2] = S[2, 0] = 0.5 * (R[0, 2] + R[2, 0]) + a02
-    S[1, 2] = S[2, 1] = 0.5 * (R[1, 2] + R[2, 1]) + a12
-
-
-@njit(cache=True, error_model="numpy", inline="always")  # divisions by L's diagonal, > 0 once factored
-def _update3(x, P, y, PHt, S, L, K):
-    """The update of three measurements given ``PHt``, ``S`` and its Cholesky factor."""
-    n = P.shape[0]
-    # K = PHt S^-1 (row i: forward then back substitution with L), x += K y
-    l00, l10, l11, l20, l21, l22 = L[0, 0], L[1, 0], L[1, 1], L[2, 0], L[2, 1], L[2, 2]
-    for i in range(n):
-        a0 = PHt[i, 0] / l00
-        a1 = (PHt[i, 1] - l10 * a0) / l11
-        a2 = (PHt[i, 2] - l20 * a0 - l21 * a1) / l22
-        k2 = a2 / l22
-        k1 = (a1 - l21 * k2) / l11
-        k0 = (a0 - l10 * k1 - l20 * k2) / l00
-        K[i, 0] = k0
-        K[i, 1] = k1
-        K[i, 2] = k2
-        x[i] += k0 * y[0] + k1 * y[1] + k2 * y[2]
-    # P <- P - K PHt^T - D K^T, D = PHt - K S (the Joseph form's identity, any K)
-    s00, s01, s02, s11, s12, s22 = S[0, 0], S[0, 1], S[0, 2], S[1, 1], S[1, 2], S[2, 2]
-    for i in range(n):
-        k0, k1, k2 = K[i, 0], K[i, 1], K[i, 2]
-        d0 = PHt[i, 0] - (k0 * s00 + k1 * s01 + k2 * s02)
-        d1 = PHt[i, 1] - (k0 * s01 + k1 * s11 + k2 * s12)
-        d2 = PHt[i, 2] - (k0 * s02 + k1 * s12 + k2 * s22)
-        for j in range(i, n):
-            v = P[i, j] - (k0 * PHt[j, 0] + k1 * PHt[j, 1] + k2 * PHt[j, 2])
-            v -= d0 * K[j, 0] + d1 * K[j, 1] + d2 * K[j, 2]
-            P[i, j] = v
-            P[j, i] = v
-
-
-@njit(cache=True, error_model="numpy")
+@njit(cache=True)
 def correct3_gated_by(x, P, y, H, R, R_gate, gate, PHt, S, L, K, w):
     """Three-measurement update whose gate and gain see different noise.
 
@@ -357,22 +286,11 @@ def correct3_gated_by(x, P, y, H, R, R_gate, gate, PHt, S, L, K, w):
     Same work arrays as :func:`correct_work` (``K`` and ``w`` overwritten). Returns
     ``(nis_gate, nis, used)``: the normalized innovation squared against the gate's
     covariance and against the gain's ``H P H^T + R`` (NaN if that covariance is not
-    positive definite), and whether the update was applied.
+    positive definite), and whether the update was applied. Built from two calls of the
+    ordinary update (the first, with a gate that rejects everything, only measures).
     """
-    _innovation3(P, H, R_gate, PHt, S)
-    if not cholesky_lower(S, L):
+    nis_gate, _ = _correct3(x, P, y, H, R_gate, -np.inf, PHt, S, L, K, w)
+    if nis_gate != nis_gate:
         return np.nan, np.nan, False
-    _forward(L, y, w)
-    nis_gate = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
-    # S for the gain: H P H^T + R = (H P H^T + R_gate) + (R - R_gate)
-    for i in range(3):
-        for j in range(3):
-            S[i, j] += 0.5 * ((R[i, j] - R_gate[i, j]) + (R[j, i] - R_gate[j, i]))
-    if not cholesky_lower(S, L):
-        return nis_gate, np.nan, False
-    _forward(L, y, w)
-    nis = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
-    if not (nis_gate <= gate):
-        return nis_gate, nis, False
-    _update3(x, P, y, PHt, S, L, K)
-    return nis_gate, nis, True
+    nis, used = _correct3(x, P, y, H, R, np.inf if nis_gate <= gate else -np.inf, PHt, S, L, K, w)
+    return nis_gate, nis, used
