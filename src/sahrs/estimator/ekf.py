@@ -1552,14 +1552,13 @@ def _gated_update(x, P, y, H, R, Rg, gate, t, S, g, prm, nis, k, PHt, Sm, L, K, 
     if used:
         S[S_REJ_START + g] = np.nan
         S[S_NUSED + g] += 1.0
-        if g == G_MAG:
+        if per_sample:
             for j in range(3):
                 S[S_MAG_YPREV + j] = y[j]
             if S[S_MAG_T0] != S[S_MAG_T0]:
                 S[S_MAG_T0] = t
             S[S_MAG_STEP] = 0.0
-            if per_sample:
-                _feed_consistency(S, t, prm, val_gate * f_cons / 3.0)
+            _feed_consistency(S, t, prm, val_gate * f_cons / 3.0)
         return ST_USED
     if not (val == val):
         return ST_INVALID
@@ -1596,7 +1595,7 @@ def _gated_update(x, P, y, H, R, Rg, gate, t, S, g, prm, nis, k, PHt, Sm, L, K, 
         _scale_rows(P, f)
         val2, used2 = correct_work(x, P, y, H, R, np.inf, PHt, Sm, L, K, wv)
         S[S_REJ_START + g] = np.nan
-        if g == G_MAG:
+        if per_sample:
             S[S_MAG_STEP] = 0.0
             S[S_MAG_T0] = np.nan  # a new run of use begins
         if used2:
