@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from test_calibration import synth_flight, synth_swing
+from unit.test_calibration import synth_flight, synth_swing
 
 from sahrs.cli.main import main
 from sahrs.io.calfile import load_calibration, save_calibration

@@ -107,7 +107,7 @@ def test_batch_writes_every_row(capsys, tmp_path):
 
 def test_batch_matches_official_values(capsys, tmp_path):
     """The NOAA geodetic check values through the CLI (official Fortran within 0.001 nT)."""
-    from test_igrf_accuracy import OFFICIAL
+    from unit.test_igrf_accuracy import OFFICIAL
 
     rows = [r for r in OFFICIAL if r["coords"] == "geodetic"]
     src, dst = tmp_path / "in.csv", tmp_path / "out.csv"

@@ -21,7 +21,7 @@ from sahrs.estimator import (
 )
 from sahrs.rotation import wrap_pi
 
-SRC = Path(__file__).resolve().parents[1] / "src" / "sahrs"
+SRC = Path(__file__).resolve().parents[2] / "src" / "sahrs"
 
 
 @pytest.fixture(scope="module")

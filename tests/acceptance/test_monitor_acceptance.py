@@ -23,7 +23,7 @@ pytestmark = pytest.mark.acceptance
 
 SEEDS = range(10)
 CALM_SEEDS = range(14)  # four spare: the INS faults are judged where the fault-free SAHRS is healthy
-_SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "monitor_acceptance.py"
+_SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "monitor_acceptance.py"
 
 
 @pytest.fixture(scope="module")

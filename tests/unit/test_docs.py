@@ -10,7 +10,7 @@ import pytest
 
 import sahrs
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def _all_modules():

@@ -209,7 +209,7 @@ def test_docs_example_runs(capsys):
     import re
     from pathlib import Path
 
-    doc = Path(__file__).resolve().parents[1] / "docs" / "igrf.md"
+    doc = Path(__file__).resolve().parents[2] / "docs" / "igrf.md"
     if not doc.exists():
         pytest.skip("docs/igrf.md not found")
     blocks = re.findall(r"```python\n(.*?)```", doc.read_text(), flags=re.S)

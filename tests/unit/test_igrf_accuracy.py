@@ -13,7 +13,7 @@ from conftest import deg, nT
 
 from sahrs import igrf
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 
 
 def _rows(name):
