@@ -69,7 +69,7 @@ def test_unrecognized_file_and_bad_options(capsys, tmp_path, flightlogs):
     assert code == 2 and "output folder does not exist" in err
     assert not (tmp_path / "no").exists()
     with pytest.raises(SystemExit) as exc:
-        main(["replay", log, "--format", "ulog"])
+        main(["replay", log, "--format", "matlab"])
     assert exc.value.code == 2
 
 
@@ -87,7 +87,7 @@ def _replay(path: str, substitutes: bool = False, mag_fit: str = "sphere", start
     from sahrs.evaluation.replay import replay
 
     kw = dict(SUBSTITUTES, hold_air_data=hold) if substitutes else {}
-    return replay(logs.read_log(path), mag_fit=mag_fit, start_s=start_s, **kw)
+    return replay(logs.read_log(path), mag_fit=mag_fit, start_s=start_s, profile="fighter", **kw)
 
 
 @pytest.mark.parametrize("fmt", list(LOGS))
@@ -236,7 +236,7 @@ def test_cli_outputs_and_json(capsys, tmp_path, flightlogs):
     log = str(flightlogs / LOGS["onspeed-csv"])
     est_path, rec_path, png = tmp_path / "est.csv", tmp_path / "flight.csv", tmp_path / "replay.png"
     code, out, err = run_cli(
-        capsys, "replay", log, "--assume-beta-zero", "--tas-min-m-s", "8", "--hold-air-data",
+        capsys, "replay", log, "--profile", "fighter", "--assume-beta-zero", "--tas-min-m-s", "8", "--hold-air-data",
         "--out", str(est_path), "--record-out", str(rec_path), "--json", "--plot", str(png),
     )  # fmt: skip
     assert code == 0, err

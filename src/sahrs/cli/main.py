@@ -28,6 +28,7 @@ SUBCOMMANDS = (
     "campaign",
     "monitor",
     "replay",
+    "import_data",
     "demo",
 )
 

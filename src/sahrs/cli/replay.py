@@ -11,8 +11,10 @@ import math
 
 #: :data:`sahrs.io.logs.FORMATS` and :data:`sahrs.evaluation.replay.MAG_FITS`, repeated so that
 #: ``sahrs --help`` imports no numpy (kept equal by a test).
-LOG_FORMATS = ("ardupilot-mat", "px4-text", "onspeed-csv")
+LOG_FORMATS = ("ardupilot-mat", "px4-text", "onspeed-csv", "ulog", "dataflash", "tlog")
 MAG_FITS = ("sphere", "ellipsoid", "none")
+#: :data:`sahrs.evaluation.profiles.PROFILE_NAMES`, repeated for the same reason (kept equal by a test).
+PROFILE_NAMES = ("fighter", "transport", "light", "small-uav")
 
 __all__ = ["register", "handler"]
 
@@ -22,15 +24,21 @@ def register(subparsers) -> None:
         "replay",
         help="replay a real flight log through the estimator; errors vs the autopilot attitude",
         description=(
-            "Replay an ArduPlane .mat, a PX4 2014 text folder or an OnSpeed .csv through the SAHRS "
-            "estimator (sensors only) and print the roll, pitch and heading errors against the "
-            "autopilot's own attitude (|pitch| > 60 deg left out), and how often each measurement "
-            "was used or rejected. See docs/real-flights.md."
+            "Replay a PX4 ULog, an ArduPilot DataFlash .bin, a MAVLink .tlog, an ArduPlane .mat, a PX4 "
+            "2014 text folder, an OnSpeed .csv or any table through a column map (--map) through the "
+            "SAHRS estimator (sensors only) under an airframe profile chosen from the data, and print "
+            "the profile, the assumptions, the roll, pitch and heading errors against the log's own "
+            "attitude (|pitch| > 60 deg left out), and how often each measurement was used or "
+            "rejected. See docs/real-flights.md."
         ),
     )
-    p.add_argument("log", help="log file or PX4 folder")
+    p.add_argument("log", help="log file, PX4 text folder, or the data (file or folder) of a column map")
     p.add_argument("--format", dest="fmt", choices=LOG_FORMATS, default=None,
-                   help="log kind (auto-detected by default)")
+                   help="log kind (detected from the content by default)")
+    p.add_argument("--map", dest="colmap", default=None,
+                   help="column map JSON naming the table columns of each quantity (docs/real-flights.md)")
+    p.add_argument("--profile", choices=PROFILE_NAMES, default=None,
+                   help="airframe profile (default: chosen from the data; the reason is printed)")
     p.add_argument("--out", default=None, help="write the estimates CSV here")
     p.add_argument("--record-out", default=None, help="write the converted sahrs flight record CSV here")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -43,13 +51,15 @@ def register(subparsers) -> None:
     p.add_argument("--start-s", type=float, default=0.0,
                    help="switch the estimator on this many seconds after the log start (in-flight start)")
     p.add_argument("--assume-beta-zero", action="store_true",
-                   help="substitute beta = 0 where the log records no sideslip (coordinated flight)")
+                   help="also substitute beta = 0 where the log records no sideslip (beyond the profile)")
     p.add_argument("--assume-alpha-zero", action="store_true",
-                   help="substitute alpha = 0 where the log records no angle of attack (biases pitch by alpha)")
+                   help="also substitute alpha = 0 where the log records no angle of attack (beyond the profile)")
     p.add_argument("--tas-min-m-s", type=float, default=None,
-                   help="air-data validity bound for this aircraft (default: the settings' 30 m/s)")
+                   help="air-data validity bound (default: the profile's)")
     p.add_argument("--hold-air-data", action="store_true",
-                   help="deliver the latest air-data value every frame (as a 30 Hz bus does; optional)")
+                   help="also deliver the latest air-data value every frame (beyond the profile)")
+    p.add_argument("--no-motor-model", action="store_true",
+                   help="do not regress out magnetic interference following the logged motor current")
     p.add_argument("--plot", default=None, help="save a figure (PNG) of estimate, reference and errors")
     p.set_defaults(func=handler)
 
@@ -68,7 +78,7 @@ def handler(args) -> int:
         path = getattr(args, name)
         if path is not None:
             option = "--" + name.replace("_", "-")
-            check_output(path, inputs=(args.log, args.calibration, args.settings), option=option)
+            check_output(path, inputs=(args.log, args.calibration, args.settings, args.colmap), option=option)
             for other, other_path in written.items():
                 if Path(path).resolve() == Path(other_path).resolve():
                     raise InputError(f"{option} and {other} name the same file {path}")
@@ -79,17 +89,20 @@ def handler(args) -> int:
         raise InputError(f"--skip-s must be >= 0, got {args.skip_s}")
     if args.calibration and args.mag_fit is not None:
         raise InputError("--mag-fit and --calibration exclude each other: a stored calibration replaces the fit")
-    record = read_log(args.log, args.fmt)
+    if args.colmap and args.fmt:
+        raise InputError("--map and --format exclude each other: a column map reads any table")
+    record = read_log(args.log, args.fmt, column_map=args.colmap)
+    from sahrs.evaluation.profiles import PROFILES, choose_profile, settings_from_file
+
+    profile = PROFILES[args.profile] if args.profile else None
     calibration = None
     if args.calibration:
         from sahrs.io.calfile import load_calibration
 
         calibration = load_calibration(args.calibration)
     settings = None
-    if args.settings:
-        from sahrs.io.settings import load_settings
-
-        settings = load_settings(args.settings)
+    if args.settings:  # read on top of the profile's settings: the file's keys win
+        settings = settings_from_file(args.settings, profile or choose_profile(record.sensors, record.meta)[0])
     result = replay(
         record,
         mag_fit=args.mag_fit or "sphere",
@@ -102,6 +115,8 @@ def handler(args) -> int:
         tas_min_m_s=args.tas_min_m_s,
         hold_air_data=args.hold_air_data,
         start_s=args.start_s,
+        profile=profile,
+        motor_model=not args.no_motor_model,
     )
     if args.record_out:
         from sahrs.io.record import write_record

@@ -117,6 +117,9 @@ class ReplayResult:
     excluded: dict  # reason -> frames
     usage: dict  # group -> {status name: frames}
     notes: tuple = field(default_factory=tuple)
+    profile: str = "fighter"
+    profile_summary: str = ""
+    settings: object = None  # Settings used
 
     def to_dict(self) -> dict:
         import numpy as np
@@ -130,6 +133,8 @@ class ReplayResult:
             "duration_s": float(self.record.sensors.time_s[-1] - self.record.sensors.time_s[0]),
             "counted_frames": int(np.count_nonzero(self.counted)),
             "excluded": self.excluded,
+            "profile": self.profile,
+            "profile_settings": self.profile_summary,
             "mag_fit": self.mag_fit,
             "calibration": cal,
             "errors_deg": {k: (v.to_dict() if v is not None else None) for k, v in self.errors.items()},
@@ -145,6 +150,7 @@ class ReplayResult:
             f"sahrs replay: {self.source} ({self.format}), {self.frames} frames, "
             f"{d['duration_s']:.1f} s, date {d['date']}",
             f"reference: {d['reference']}",
+            f"profile: {self.profile_summary}",
             f"magnetometer: {self._cal_text()}",
             f"errors vs reference over {d['counted_frames']} frames"
             + "".join(f"; {v} {k}" for k, v in self.excluded.items() if v)
@@ -212,6 +218,8 @@ def replay(
     tas_min_m_s: float | None = None,
     hold_air_data: bool = False,
     start_s: float = 0.0,
+    profile=None,
+    motor_model: bool = True,
 ) -> ReplayResult:
     """Replay one flight record (from :mod:`sahrs.io.logs`) through the estimator.
 
@@ -226,13 +234,21 @@ def replay(
     calibration : Calibration, optional
         A stored calibration to use instead.
     settings : sahrs.estimator.Settings, optional
-        Estimator settings (defaults: the fighter-tuned ones; not tuned to these logs).
+        Estimator settings, replacing the profile's (build them on the profile with
+        :func:`sahrs.evaluation.profiles.settings_from_file`).
+    profile : str or sahrs.evaluation.profiles.Profile, optional
+        Airframe profile (:mod:`sahrs.evaluation.profiles`); chosen from the data when None
+        (:func:`sahrs.evaluation.profiles.choose_profile`, its reason is in the notes).
+    motor_model : bool
+        Regress out magnetic interference that follows the logged motor current or
+        throttle (``record.meta["motor"]``), kept only where it lowers the strength
+        residual by 10 % or more.
     max_pitch_deg : float
         Frames with ``|reference pitch|`` above this are not counted.
     assume_beta_zero, assume_alpha_zero : bool
         Substitute 0 for a sideslip / angle of attack the log does not record, at the
         air-data samples (coordinated flight; alpha 0 puts the real alpha into the pitch
-        error). Off by default: the faithful replay runs with what the log has.
+        error), on top of what the profile assumes.
     tas_min_m_s : float, optional
         Override of ``Settings.tas_min_m_s`` (the fighter's 30 m/s air-data validity
         bound) for the aircraft's own flight envelope.
@@ -261,32 +277,70 @@ def replay(
         raise InputError(f"--mag-fit must be one of {', '.join(MAG_FITS)}, got {mag_fit!r}")
     if record.ins is None:
         raise InputError("the record has no reference attitude (ins columns) to compare against")
+    from sahrs.evaluation.profiles import PROFILES, apply_profile, choose_profile, substitute_air_data
+    from sahrs.evaluation.profiles import hold_air_data as _hold
+
     notes = []
+    if profile is None:
+        profile, why = choose_profile(record.sensors, record.meta)
+        notes.append(f"profile {profile.name} chosen from the data: {why}")
+    else:
+        if isinstance(profile, str):
+            if profile not in PROFILES:
+                raise InputError(f"--profile must be one of {', '.join(PROFILES)}, got {profile!r}")
+            profile = PROFILES[profile]
+        notes.append(f"profile {profile.name} given")
     if start_s:
         if not (math.isfinite(start_s) and start_s > 0):
             raise InputError(f"--start-s must be >= 0, got {start_s}")
         record = _from_time(record, start_s)
         notes.append(f"estimator switched on {start_s:g} s after the log start")
+    elif profile.start_in_air:
+        from sahrs.evaluation.profiles import profile_settings, takeoff_time
+
+        tas_min = tas_min_m_s if tas_min_m_s is not None else (settings or profile_settings(profile)).tas_min_m_s
+        t_air = takeoff_time(record.sensors, tas_min)
+        t0 = float(record.sensors.time_s[0])
+        if t_air is None:
+            notes.append(f"airspeed never above {tas_min:g} m/s for 5 s: estimator switched on at the log start")
+        elif t_air - t0 > 1.0:
+            record = _from_time(record, t_air - t0)
+            start_s = t_air - t0
+            notes.append(f"ASSUMED in-flight start: estimator switched on {t_air - t0:.1f} s after the log start, "
+                         f"where the airspeed stays above {tas_min:g} m/s (profile {profile.name})")  # fmt: skip
     s = record.sensors
-    have_mag = bool(np.any(np.all(np.isfinite(s.mag_b_nT), axis=1)))
-    if hold_air_data:
-        s = _hold_air_data(s)
-        notes.append("air data held between samples (latest value every frame, as a 30 Hz bus delivers it)")
-    s, assumed = _substitute_air_data(s, assume_beta_zero, assume_alpha_zero)
+    s, settings, assumed = apply_profile(s, profile, settings)
+    notes.extend(assumed)
+    if hold_air_data and not profile.hold_air_data:
+        s = _hold(s)
+        notes.append("ASSUMED air data held between samples (latest value every frame, as a 30 Hz bus delivers it)")
+    s, assumed = substitute_air_data(s, assume_beta_zero, assume_alpha_zero)
     notes.extend(assumed)
     if tas_min_m_s is not None:
-        from sahrs.estimator import Settings
-
         if not (math.isfinite(tas_min_m_s) and tas_min_m_s > 0):
             raise InputError(f"--tas-min-m-s must be > 0, got {tas_min_m_s}")
-        settings = (settings or Settings()).replace(tas_min_m_s=float(tas_min_m_s))
+        settings = settings.replace(tas_min_m_s=float(tas_min_m_s))
         notes.append(f"air data valid above {tas_min_m_s:g} m/s (Settings.tas_min_m_s overridden)")
+    have_mag = bool(np.any(np.all(np.isfinite(s.mag_b_nT), axis=1)))
     cal_label = "file" if calibration is not None else (mag_fit if have_mag else "none")
+    motor = record.meta.get("motor")
+    if calibration is None and have_mag and motor is not None and motor_model and mag_fit != "none":
+        s, motor_note = _motor_interference(s, motor, record, start_s)
+        notes.append(motor_note)
     if calibration is None and have_mag and mag_fit != "none":
+        from sahrs.calibration import plausibility_problems
         from sahrs.io.logs import fit_mag_sphere
 
         calibration = fit_mag_sphere(s.mag_b_nT, _field_strength(s), kind=mag_fit)
-    if not have_mag:
+        problems = plausibility_problems(calibration.params)
+        if problems:
+            import dataclasses
+
+            notes.append(f"magnetometer fit REFUSED ({problems[0]}): the readings are not a magnetometer in the "
+                         "Earth's field; magnetometer not used (heading unknown)")  # fmt: skip
+            s = dataclasses.replace(s, mag_b_nT=np.full_like(s.mag_b_nT, np.nan))
+            calibration, have_mag, cal_label = None, False, "refused"
+    if not have_mag and cal_label != "refused":
         notes.append("no magnetometer in this log: heading is not observable (heading errors are gyro drift)")
     if np.all(np.isnan(s.alpha)):
         notes.append("no angle of attack: air-data pitch and load-factor roll cannot be formed")
@@ -322,10 +376,16 @@ def replay(
     }
     if not np.any(started):
         notes.append(
-            "the estimator never initialized (it needs the air-data pitch and load-factor roll); "
-            "substitutes: --assume-alpha-zero --assume-beta-zero --tas-min-m-s 8 "
-            "(docs/real-flights.md)"
+            "the estimator never initialized (it needs the air-data pitch and load-factor roll, or the "
+            "magnetic vector and load factor for its fallback); another --profile may assume what the log "
+            "lacks (docs/real-flights.md)"
         )
+    if np.any(started):
+        after = np.arange(n) >= int(np.argmax(started))
+        nan_after = int(np.count_nonzero(after & ~(np.isfinite(np.asarray(est.roll))
+                                                   & np.isfinite(np.asarray(est.pitch)))))  # fmt: skip
+        if nan_after:
+            notes.append(f"WARNING: {nan_after} frames without a roll/pitch estimate after the initialization")
     if np.any(started):
         t_init = float(s.time_s[np.argmax(started)] - s.time_s[0])
         notes.append(f"estimator initialized {t_init:.1f} s after it was switched on")
@@ -360,6 +420,9 @@ def replay(
         excluded=excluded,
         usage=usage,
         notes=tuple(notes),
+        profile=profile.name,
+        profile_summary=profile.summary(),
+        settings=settings,
     )
 
 
@@ -388,40 +451,29 @@ def _from_time(record, start_s: float):
     return dataclasses.replace(record, sensors=cut(s), ins=cut(record.ins))
 
 
-def _hold_air_data(s):
-    """Sensors with airspeed, baro altitude and the air-data angles held between samples."""
-    import numpy as np
+def _motor_interference(s, motor, record, start_s):
+    """Sensors with the motor-following magnetic interference regressed out, and a note."""
     import dataclasses
 
-    from sahrs.io.logs import hold_samples
-
-    changes = {}
-    for name in ("tas_m_s", "baro_alt_m", "alpha", "beta"):
-        v = getattr(s, name)
-        ok = np.isfinite(v)
-        if np.any(ok):
-            held = hold_samples(s.time_s[ok], v[ok], s.time_s)
-            held[s.time_s < s.time_s[ok][0]] = np.nan  # nothing before the first sample
-            changes[name] = held
-    return dataclasses.replace(s, **changes)
-
-
-def _substitute_air_data(s, beta_zero: bool, alpha_zero: bool):
-    """Sensors with 0 in place of unrecorded alpha/beta at the air-data samples."""
     import numpy as np
-    import dataclasses
 
-    notes = []
-    changes = {}
-    air = np.isfinite(s.tas_m_s)
-    if alpha_zero and np.all(np.isnan(s.alpha)):
-        changes["alpha"] = np.where(air, 0.0, np.nan)
-        notes.append("ASSUMED alpha = 0 (not recorded): the pitch error contains the real angle of attack")
-    alpha = changes.get("alpha", s.alpha)
-    if beta_zero and np.all(np.isnan(s.beta)):
-        changes["beta"] = np.where(air | np.isfinite(alpha), 0.0, np.nan)
-        notes.append("ASSUMED beta = 0 (not recorded): coordinated flight, as the roll gate's |ny| test checks")
-    return (dataclasses.replace(s, **changes) if changes else s), notes
+    from sahrs.io.logs import fit_mag_interference
+
+    values = np.asarray(motor["values"], dtype=float)
+    if values.shape[0] != len(s):  # the record was cut (--start-s)
+        t_all = record.sensors.time_s
+        values = np.interp(s.time_s, t_all, values) if values.shape[0] == len(t_all) else values[-len(s):]
+    ok = np.all(np.isfinite(s.mag_b_nT), axis=1) & np.isfinite(values)
+    spread = np.ptp(values[ok]) if np.any(ok) else 0.0
+    if np.count_nonzero(ok) < 20 or spread <= 0:
+        return s, f"motor signal {motor['label']} does not vary: no magnetic interference model"
+    k, corrected, before, after = fit_mag_interference(s.mag_b_nT, values, _field_strength(s))
+    if after > 0.9 * before:
+        return s, (f"magnetic interference from {motor['label']}: not modelled (strength residual "
+                   f"{before:.0f} -> {after:.0f} nT rms, under 10 % better)")  # fmt: skip
+    s = dataclasses.replace(s, mag_b_nT=np.where(ok[:, None], corrected, s.mag_b_nT))
+    return s, (f"magnetic interference from {motor['label']} regressed out: {np.linalg.norm(k):.0f} nT per unit, "
+               f"strength residual {before:.0f} -> {after:.0f} nT rms")  # fmt: skip
 
 
 # --------------------------------------------------------------------------- CLI

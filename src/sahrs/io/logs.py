@@ -24,7 +24,9 @@ conversion and the reasons behind it):
   few degrees of reference error.
 
 Public functions: :func:`read_log` (with :func:`detect_format`), one reader per kind
-(:func:`read_ardupilot_mat`, :func:`read_px4_text`, :func:`read_onspeed_csv`), and the
+(:func:`read_ardupilot_mat`, :func:`read_px4_text`, :func:`read_onspeed_csv`; PX4 ULog in
+:mod:`sahrs.io.ulog`, ArduPilot DataFlash and MAVLink telemetry in :mod:`sahrs.io.ardupilot`,
+column-mapped tables in :mod:`sahrs.io.colmap`, all resampled by :func:`build_record`), and the
 attitude-free magnetometer fit :func:`fit_mag_sphere` used by ``sahrs replay``.
 Every user error (missing or corrupt file, missing message or column, time running
 backwards) raises :class:`sahrs.errors.InputError` with a one-line message.
@@ -59,7 +61,7 @@ __all__ = [
     "fit_mag_sphere",
 ]
 
-FORMATS = ("ardupilot-mat", "px4-text", "onspeed-csv")
+FORMATS = ("ardupilot-mat", "px4-text", "onspeed-csv", "ulog", "dataflash", "tlog")
 """Log kinds understood by :func:`read_log` (the ``--format`` choices of ``sahrs replay``)."""
 
 """Standard gravity (m/s^2): load factor n = -(specific force) / G0."""
@@ -250,6 +252,112 @@ def _sensor_data(t_frame, gyro_b, mag_b_nT, tas, baro_alt, load_factor_b, lat, l
         lon=lon,
         decimal_year=np.full(n, float(year)),
     )
+
+
+def pressure_altitude_m(pressure_pa):
+    """ISA pressure altitude (m) of a static pressure (Pa), below 11 km."""
+    return 44330.77 * (1.0 - (np.asarray(pressure_pa, dtype=float) / 101325.0) ** 0.190263)
+
+
+def gps_date(week, ms_of_week):
+    """Calendar date of a GPS week and milliseconds into it (leap seconds ignored)."""
+    gps_epoch = _dt.datetime(1980, 1, 6)
+    return (gps_epoch + _dt.timedelta(weeks=float(week), milliseconds=float(ms_of_week))).date()
+
+
+def build_record(
+    source: str,
+    fmt: str,
+    imu,
+    *,
+    mag=None,
+    tas=None,
+    baro=None,
+    alpha=None,
+    beta=None,
+    position=None,
+    date=None,
+    attitude=None,
+    motor=None,
+    meta=None,
+    frame_rate_hz: float = 30.0,
+) -> FlightRecord:
+    """A flight record on the IMU-driven frame grid from time-stamped samples.
+
+    The readers of autopilot logs (:mod:`sahrs.io.ulog`, :mod:`sahrs.io.ardupilot`) and of
+    column-mapped tables (:mod:`sahrs.io.colmap`) all end here, so that every format is
+    resampled the same way (module docstring).
+
+    Parameters
+    ----------
+    source, fmt : str
+        File and kind, for messages and ``meta``.
+    imu : (t_s (M,), gyro_b (M, 3) rad/s, specific_force_b (M, 3) m/s^2 or None, load_factor_b (M, 3) g or None)
+        Exactly one of specific force and load factor is given.
+    mag : (t_s, field_b_nT (K, 3)), optional
+    tas, baro, alpha, beta : (t_s, values), optional
+        m/s, m, rad, rad; placed at their instants.
+    position : (t_s, lat_rad, lon_rad), optional
+        NaN where there is no fix; held between fixes. Required by the estimator: a log
+        without it is refused (the geomagnetic model needs a position).
+    date : datetime.date or 'YYYY-MM-DD'
+        Required (the geomagnetic model).
+    attitude : (t_s, roll, pitch, heading) rad, optional
+        The log's own attitude (reference); slerp to the frames.
+    motor : (t_s, values, label), optional
+        A signal that follows the motor current (battery current in A, or throttle),
+        held to the frames and kept in ``meta["motor"]`` for the magnetometer's
+        interference model (``sahrs replay``).
+    """
+    t_imu = _check_time(imu[0], f"{source}: IMU")
+    if t_imu.size < 2:
+        raise InputError(f"{source}: IMU has {t_imu.size} sample(s); at least 2 are needed")
+    t = frame_times(t_imu, frame_rate_hz)
+    gyro = interval_average(t_imu, imu[1], t)
+    if imu[2] is not None:
+        n_b = -interval_average(t_imu, imu[2], t) / G0
+    else:
+        n_b = interval_average(t_imu, imu[3], t)
+    nan = np.full(t.size, np.nan)
+
+    def placed(sample):
+        if sample is None:
+            return nan.copy()
+        ts = np.asarray(sample[0], dtype=float)
+        order = np.argsort(ts, kind="stable")
+        return place_samples(ts[order], np.asarray(sample[1], dtype=float)[order], t)
+
+    mag_b = np.full((t.size, 3), np.nan) if mag is None else placed(mag)
+    if position is None:
+        raise InputError(f"{source}: no GPS position with a 3-D fix (the geomagnetic model needs one)")
+    t_pos, lat, lon = (np.asarray(v, dtype=float) for v in position)
+    fix = np.isfinite(lat) & np.isfinite(lon)
+    if not np.any(fix):
+        raise InputError(f"{source}: no GPS position with a 3-D fix (the geomagnetic model needs one)")
+    if t_pos.size and np.all(np.isfinite(t_pos)):
+        latlon = hold_samples(t_pos[fix], np.column_stack([lat[fix], lon[fix]]), t)
+    else:  # fixes without a boot-time stamp: the median position (coarse, for IGRF only)
+        latlon = np.tile([np.median(lat[fix]), np.median(lon[fix])], (t.size, 1))
+    if date is None:
+        raise InputError(f"{source}: no date (GPS time) in the log; the geomagnetic model needs one")
+    sensors = _sensor_data(
+        t, gyro, mag_b, placed(tas), placed(baro), n_b, latlon[:, 0], latlon[:, 1], _decimal_year(date),
+        alpha=None if alpha is None else placed(alpha),
+    )
+    if beta is not None:
+        import dataclasses
+
+        sensors = dataclasses.replace(sensors, beta=placed(beta))
+    ins = None
+    if attitude is not None and np.asarray(attitude[0]).size >= 2:
+        t_att = _check_time(attitude[0], f"{source}: attitude")
+        ins = InsData(*interpolate_attitude(t_att, attitude[1], attitude[2], attitude[3], t))
+    meta = {"source": str(source), "format": fmt, "date": str(date),
+            "imu_rate_hz": float((t_imu.size - 1) / max(t_imu[-1] - t_imu[0], 1e-9)), **(meta or {})}  # fmt: skip
+    if motor is not None and np.asarray(motor[0]).size:
+        held = hold_samples(np.asarray(motor[0], dtype=float), np.asarray(motor[1], dtype=float), t)
+        meta["motor"] = {"label": motor[2], "values": held}
+    return FlightRecord(sensors=sensors, ins=ins, meta=meta)
 
 
 def _changed(x):
@@ -540,16 +648,32 @@ def detect_format(path) -> str:
         raise InputError(f"{path}: folder is not a PX4 text log (no IMU.txt/ATT.txt); use --format")
     with open(path, "rb") as fh:
         head = fh.read(512)
+    from sahrs.io.ardupilot import DATAFLASH_MAGIC, looks_like_tlog
+    from sahrs.io.ulog import ULOG_MAGIC
+
+    if head.startswith(ULOG_MAGIC):
+        return "ulog"
+    if head.startswith(DATAFLASH_MAGIC):
+        return "dataflash"
+    if looks_like_tlog(head):
+        return "tlog"
     if head.startswith(b"MATLAB"):
         return "ardupilot-mat"
     first_line = head.split(b"\n", 1)[0]
     if b"timeStamp" in first_line and b"AngleofAttack" in first_line:
         return "onspeed-csv"
-    raise InputError(f"{path}: unrecognized log format; use --format ({', '.join(FORMATS)})")
+    raise InputError(
+        f"{path}: unrecognized log format; use --format ({', '.join(FORMATS)}) or a column map (--map, docs/real-flights.md)"
+    )
 
 
-def read_log(path, fmt: str | None = None, *, frame_rate_hz: float = 30.0) -> FlightRecord:
-    """Read any supported log (``fmt`` one of :data:`FORMATS`, auto-detected when None)."""
+def read_log(path, fmt: str | None = None, *, frame_rate_hz: float = 30.0, column_map=None) -> FlightRecord:
+    """Read any supported log (``fmt`` one of :data:`FORMATS`, auto-detected from the content
+    when None), or any table through a column map (:mod:`sahrs.io.colmap`)."""
+    if column_map is not None:
+        from sahrs.io.colmap import read_mapped
+
+        return read_mapped(path, column_map, frame_rate_hz=frame_rate_hz)
     fmt = detect_format(path) if fmt is None else fmt
     if fmt == "ardupilot-mat":
         return read_ardupilot_mat(path, frame_rate_hz=frame_rate_hz)
@@ -557,6 +681,18 @@ def read_log(path, fmt: str | None = None, *, frame_rate_hz: float = 30.0) -> Fl
         return read_px4_text(path, frame_rate_hz=frame_rate_hz)
     if fmt == "onspeed-csv":
         return read_onspeed_csv(path, frame_rate_hz=frame_rate_hz)
+    if fmt == "ulog":
+        from sahrs.io.ulog import read_ulog
+
+        return read_ulog(path, frame_rate_hz=frame_rate_hz)
+    if fmt == "dataflash":
+        from sahrs.io.ardupilot import read_dataflash
+
+        return read_dataflash(path, frame_rate_hz=frame_rate_hz)
+    if fmt == "tlog":
+        from sahrs.io.ardupilot import read_tlog
+
+        return read_tlog(path, frame_rate_hz=frame_rate_hz)
     raise InputError(f"unknown log format {fmt!r}; expected one of {', '.join(FORMATS)}")
 
 
@@ -652,3 +788,46 @@ def _fit_once(b, field_strength_nT, kind):
             )
         W = V @ np.diag(np.sqrt(w) * field_strength_nT) @ V.T
     return c, W
+
+
+def fit_mag_interference(mag_b_nT, motor, field_strength_nT: float, *, iterations: int = 4):
+    """Magnetic interference that follows the motor current, regressed out attitude-free.
+
+    Model: ``b_raw = b_earth + c + k (I - mean I)`` with ``I`` the logged motor signal
+    (battery current in A, or throttle) and ``k`` (3,) nT per unit. Without attitude the
+    Earth field's direction in body axes is unknown, but its strength is not: each
+    sample's deviation from the fitted sphere (centre ``c``, radius scaled to
+    ``field_strength_nT``), taken along its radial direction, is regressed on the
+    centred motor signal; the readings are corrected and the sphere refitted, a few
+    times.
+
+    Returns
+    -------
+    (k (3,), corrected readings (N, 3), residual rms before, after) in nT
+    """
+    b = np.asarray(mag_b_nT, dtype=float)
+    m = np.asarray(motor, dtype=float)
+    ok = np.all(np.isfinite(b), axis=1) & np.isfinite(m)
+    if np.count_nonzero(ok) < 20:
+        raise InputError("magnetometer interference fit needs at least 20 samples with the motor signal")
+    mc = m - np.mean(m[ok])
+    k = np.zeros(3)
+
+    def residual(bb):
+        c, W = _fit_once(bb[ok], field_strength_nT, "sphere")
+        d = bb[ok] - c
+        radius = field_strength_nT / W[0, 0]
+        norm = np.linalg.norm(d, axis=1)
+        return c, radius, d, norm
+
+    c, radius, d, norm = residual(b)
+    before = float(np.sqrt(np.mean((norm - radius) ** 2)) * field_strength_nT / radius)
+    corrected = b
+    for _ in range(iterations):
+        # radial deviation vectors of the current readings from the sphere
+        r = (norm - radius)[:, None] * d / norm[:, None]
+        k = k + (r.T @ mc[ok]) / float(mc[ok] @ mc[ok])
+        corrected = b - np.outer(np.where(np.isfinite(mc), mc, 0.0), k)
+        c, radius, d, norm = residual(corrected)
+    after = float(np.sqrt(np.mean((norm - radius) ** 2)) * field_strength_nT / radius)
+    return k, corrected, before, after
