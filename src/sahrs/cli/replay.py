@@ -11,7 +11,7 @@ import math
 
 #: :data:`sahrs.io.logs.FORMATS` and :data:`sahrs.evaluation.replay.MAG_FITS`, repeated so that
 #: ``sahrs --help`` imports no numpy (kept equal by a test).
-LOG_FORMATS = ("ardupilot-mat", "px4-text", "onspeed-csv", "ulog", "dataflash", "tlog")
+LOG_FORMATS = ("ardupilot-mat", "px4-text", "onspeed-csv", "ulog", "dataflash", "tlog", "record")
 MAG_FITS = ("sphere", "ellipsoid", "none")
 #: :data:`sahrs.evaluation.profiles.PROFILE_NAMES`, repeated for the same reason (kept equal by a test).
 PROFILE_NAMES = ("fighter", "transport", "light", "small-uav")

@@ -29,6 +29,8 @@ def register(subparsers) -> None:
     p.add_argument("--calibration", help="stored magnetic calibration JSON (sahrs calibrate); default: none")
     p.add_argument("--date", help="flight date YYYY-MM-DD when the record has no decimal_year column")
     p.add_argument("--settings", help="estimator settings JSON (docs/estimator.md); default: built-in")
+    p.add_argument("--profile", choices=("fighter", "transport", "light", "small-uav"), default=None,
+                   help="airframe profile (default: chosen from the record; docs/real-flights.md)")
     p.add_argument("--quiet", action="store_true", help="no summary on stderr")
     p.set_defaults(func=handler)
 
@@ -59,7 +61,12 @@ def handler(args) -> int:
     from sahrs.estimator import MEASUREMENTS, Status, run_batch
     from sahrs.io.estimates import write_estimates
 
-    est = run_batch(record.sensors, calibration, settings)
+    from sahrs.evaluation.profiles import profile_for_record
+
+    sensors, settings, profile_note = profile_for_record(record, args.profile, args.settings)
+    if not args.quiet:
+        print(f"sahrs run: {profile_note}", file=sys.stderr)
+    est = run_batch(sensors, calibration, settings)
     write_estimates(args.out, est)
     if not args.quiet:
         import numpy as np

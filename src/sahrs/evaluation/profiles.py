@@ -96,6 +96,9 @@ PROFILES = {
             mag_bias_walk_nT_rts=10.0,
             mag_strength_tol=0.15,
             mag_dip_tol_deg=10.0,
+            alpha_bias_sigma_deg=3.0,
+            alpha_sigma_deg=2.0,
+            roll_ny_max_g=0.1,
         ),
         assume_alpha_zero=True,
         assume_beta_zero=True,
@@ -232,3 +235,26 @@ def settings_from_file(path, profile: Profile):
 
     return dataclass_from_dict(Settings, read_json(path, "settings file"), f"settings file {path}",
                                base=profile_settings(profile))  # fmt: skip
+
+
+def profile_for_record(record, name: str | None = None, settings_path=None):
+    """``(sensors, settings, note)`` for ``sahrs run``: the profile ``name`` or the one chosen
+    from the record, its assumptions applied to the sensors, a settings file (optional) read
+    on top of its settings, and one line saying which profile and why.
+
+    The in-flight start of a profile is not applied here (``sahrs run`` writes one
+    estimate per record row from the first row on); ``sahrs replay`` applies it.
+    """
+    from sahrs.errors import InputError
+
+    if name is None:
+        profile, why = choose_profile(record.sensors, record.meta)
+        why = f"chosen from the data: {why}"
+    elif name in PROFILES:
+        profile, why = PROFILES[name], "given"
+    else:
+        raise InputError(f"--profile must be one of {', '.join(PROFILES)}, got {name!r}")
+    settings = settings_from_file(settings_path, profile) if settings_path else None
+    sensors, settings, notes = apply_profile(record.sensors, profile, settings)
+    note = f"profile {profile.summary()}, {why}" + "".join(f"; {n}" for n in notes)
+    return sensors, settings, note

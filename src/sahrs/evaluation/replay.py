@@ -331,8 +331,14 @@ def replay(
         from sahrs.calibration import plausibility_problems
         from sahrs.io.logs import fit_mag_sphere
 
-        calibration = fit_mag_sphere(s.mag_b_nT, _field_strength(s), kind=mag_fit)
-        problems = plausibility_problems(calibration.params)
+        n_mag = int(np.count_nonzero(np.all(np.isfinite(s.mag_b_nT), axis=1)))
+        if n_mag < 20:
+            notes.append(f"magnetometer fit impossible ({n_mag} samples, at least 20 needed): raw readings used")
+            calibration, cal_label = None, "none"
+            problems = []
+        else:
+            calibration = fit_mag_sphere(s.mag_b_nT, _field_strength(s), kind=mag_fit)
+            problems = plausibility_problems(calibration.params)
         if problems:
             import dataclasses
 
@@ -340,6 +346,12 @@ def replay(
                          "Earth's field; magnetometer not used (heading unknown)")  # fmt: skip
             s = dataclasses.replace(s, mag_b_nT=np.full_like(s.mag_b_nT, np.nan))
             calibration, have_mag, cal_label = None, False, "refused"
+    if not have_mag and not np.any(np.isfinite(s.tas_m_s)):
+        why = "its magnetometer fit is implausible" if cal_label == "refused" else "it has no magnetometer"
+        raise InputError(
+            f"{record.meta.get('source', 'log')}: nothing bounds the attitude: {why} and it has no airspeed "
+            "(the estimator needs the magnetic vector or the air data)"
+        )
     if not have_mag and cal_label != "refused":
         notes.append("no magnetometer in this log: heading is not observable (heading errors are gyro drift)")
     if np.all(np.isnan(s.alpha)):

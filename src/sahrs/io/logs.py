@@ -34,6 +34,7 @@ backwards) raises :class:`sahrs.errors.InputError` with a one-line message.
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
 from pathlib import Path
 
@@ -61,7 +62,7 @@ __all__ = [
     "fit_mag_sphere",
 ]
 
-FORMATS = ("ardupilot-mat", "px4-text", "onspeed-csv", "ulog", "dataflash", "tlog")
+FORMATS = ("ardupilot-mat", "px4-text", "onspeed-csv", "ulog", "dataflash", "tlog", "record")
 """Log kinds understood by :func:`read_log` (the ``--format`` choices of ``sahrs replay``)."""
 
 """Standard gravity (m/s^2): load factor n = -(specific force) / G0."""
@@ -340,8 +341,11 @@ def build_record(
         latlon = np.tile([np.median(lat[fix]), np.median(lon[fix])], (t.size, 1))
     if date is None:
         raise InputError(f"{source}: no date (GPS time) in the log; the geomagnetic model needs one")
+    tas_f = placed(tas)
+    # a pitot at rest reads its noise, of either sign; airspeed is >= 0 (the flight record's range)
+    tas_f = np.where(tas_f < 0, 0.0, tas_f)
     sensors = _sensor_data(
-        t, gyro, mag_b, placed(tas), placed(baro), n_b, latlon[:, 0], latlon[:, 1], _decimal_year(date),
+        t, gyro, mag_b, tas_f, placed(baro), n_b, latlon[:, 0], latlon[:, 1], _decimal_year(date),
         alpha=None if alpha is None else placed(alpha),
     )
     if beta is not None:
@@ -662,6 +666,8 @@ def detect_format(path) -> str:
     first_line = head.split(b"\n", 1)[0]
     if b"timeStamp" in first_line and b"AngleofAttack" in first_line:
         return "onspeed-csv"
+    if b"time_s" in first_line and b"gyro_x_deg_s" in first_line:
+        return "record"
     raise InputError(
         f"{path}: unrecognized log format; use --format ({', '.join(FORMATS)}) or a column map (--map, docs/real-flights.md)"
     )
@@ -681,6 +687,11 @@ def read_log(path, fmt: str | None = None, *, frame_rate_hz: float = 30.0, colum
         return read_px4_text(path, frame_rate_hz=frame_rate_hz)
     if fmt == "onspeed-csv":
         return read_onspeed_csv(path, frame_rate_hz=frame_rate_hz)
+    if fmt == "record":
+        from sahrs.io.record import read_record
+
+        record = read_record(path)
+        return dataclasses.replace(record, meta={**record.meta, "format": "record", "source": str(path)})
     if fmt == "ulog":
         from sahrs.io.ulog import read_ulog
 
