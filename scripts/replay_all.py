@@ -6,7 +6,9 @@ Usage::
 
 For each log it runs the configurations documented in docs/real-flights.md:
 
-* ``as recorded``: the sensors as the log has them (no substitutions), default settings;
+* ``profile chosen from the data``: what ``sahrs replay LOG`` does with no options (the
+  airframe profile of :mod:`sahrs.evaluation.profiles`, its assumptions and settings);
+* ``as recorded``: the fighter profile (the estimator's defaults), no substitutions;
 * ``substitutes``: beta = 0 and (UAVs) alpha = 0 where the log records none, air data
   valid above 8 m/s (the UAVs' envelope; the fighter default is 30 m/s), with the air
   data at its own instants or held to every frame (as a 30 Hz bus delivers it);
@@ -29,16 +31,22 @@ from pathlib import Path
 
 DEFAULT_LOGS = Path(os.environ.get("SAHRS_SHARED", Path(__file__).resolve().parents[2] / "shared")) / "flightlogs"
 
+REPO = Path(__file__).resolve().parents[1]
 LOGS = (
-    ("arduplane-testlog2.mat", "ArduPlane TestLog2"),
-    ("px4-fixedwing-2014", "PX4 fixed-wing 2014"),
-    ("onspeed-vac-decel-run.csv", "OnSpeed decel run"),
+    ("arduplane-testlog2.mat", "ArduPlane TestLog2", None),
+    ("px4-fixedwing-2014", "PX4 fixed-wing 2014", None),
+    ("onspeed-vac-decel-run.csv", "OnSpeed decel run", None),
+    ("mit-seaway-flight3", "MIT seaplane (column map)", REPO / "docs" / "maps" / "mit-seaway-flight3.json"),
+    ("dlr-attas/fAttasAil1.mat", "ATTAS aileron (column map)", REPO / "docs" / "maps" / "dlr-attas.json"),
+    ("dlr-attas/fAttasElv1.mat", "ATTAS elevator (column map)", REPO / "docs" / "maps" / "dlr-attas.json"),
+    ("dlr-attas/fAttasRud1.mat", "ATTAS rudder (column map)", REPO / "docs" / "maps" / "dlr-attas.json"),
 )
 
-SUBSTITUTES = dict(assume_beta_zero=True, assume_alpha_zero=True, tas_min_m_s=8.0)
+SUBSTITUTES = dict(assume_beta_zero=True, assume_alpha_zero=True, tas_min_m_s=8.0, profile="fighter")
 
 CONFIGS = (
-    ("as recorded", {}),
+    ("profile chosen from the data (no options)", dict(profile=None)),
+    ("as recorded", dict(profile="fighter")),
     ("substitutes, air data at its own instants", dict(SUBSTITUTES)),
     ("substitutes, air data held (default substitute configuration)", dict(SUBSTITUTES, hold_air_data=True)),
     ("substitutes, air data held, raw magnetometer", dict(SUBSTITUTES, hold_air_data=True, mag_fit="none")),
@@ -70,10 +78,12 @@ def main(argv=None) -> int:
         print("| log | frames counted | roll rms | roll max | roll p95 | pitch rms | pitch max | pitch p95 "
               "| heading rms | heading max | heading p95 | mag used | pitch used | roll used | run s |")
         print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-        for fname, label in LOGS:
+        for fname, label, colmap in LOGS:
             if only and fname not in only[0]:
                 continue
-            record = read_log(args.logs / fname)
+            if colmap is not None and config.get("profile", 0) is not None:
+                continue  # the mapped tables: only the default configuration
+            record = read_log(args.logs / fname, column_map=colmap)
             has_mag = record.meta.get("magnetometer") != "none"
             if config.get("mag_fit") == "none" and not has_mag:
                 continue
@@ -83,7 +93,7 @@ def main(argv=None) -> int:
             d = res.to_dict()
             results[f"{fname} | {name}"] = d
             e = res.errors
-            cells = [label, f"{d['counted_frames']} / {d['frames']}"]
+            cells = [f"{label} [{res.profile}]", f"{d['counted_frames']} / {d['frames']}"]
             for axis in ("roll", "pitch", "heading"):
                 s = e[axis]
                 cells += [_fmt(s.rms_deg if s else None), _fmt(s.max_deg if s else None), _fmt(s.p95_deg if s else None)]

@@ -125,7 +125,7 @@ def _rate_hz(t, values) -> float:
 def choose_profile(sensors, meta: dict | None = None) -> tuple[Profile, str]:
     """The profile for these sensors and why (one line).
 
-    Rules, in order: the airspeed of the frames in the air (above 5 m/s, 50th and 95th
+    Rules, in order, on the airspeed samples in the air (above 5 m/s: 50th and 95th
     percentiles), whether alpha/beta are recorded, the load factor's 99th percentile and
     the IMU and magnetometer rates:
 
@@ -134,8 +134,8 @@ def choose_profile(sensors, meta: dict | None = None) -> tuple[Profile, str]:
       ``fighter`` (nothing tells the class: the defaults are kept);
     * median airspeed below 25 m/s: ``small-uav``;
     * median below 60 m/s: ``light``;
-    * vanes recorded, median below 260 m/s and |nz| below 2.5 g (99 %): ``transport``;
-    * else ``fighter``.
+    * else ``fighter``: a transport in calm flight looks like a fighter in calm flight
+      (speed, vanes and load factor alike), so ``transport`` is only chosen by name.
     """
     meta = meta or {}
     t = np.asarray(sensors.time_s, dtype=float)
@@ -159,9 +159,8 @@ def choose_profile(sensors, meta: dict | None = None) -> tuple[Profile, str]:
         return PROFILES["small-uav"], f"{speed}; {vane_text}; {rates}"
     if p50 < 60.0:
         return PROFILES["light"], f"{speed}; {vane_text}; {rates}"
-    if vanes and p95 < 260.0 and nz99 < 2.5:
-        return PROFILES["transport"], f"{speed}; {vane_text}; |nz| p99 {nz99:.1f} g"
-    return PROFILES["fighter"], f"{speed}; {vane_text}; |nz| p99 {nz99:.1f} g"
+    return PROFILES["fighter"], (f"{speed}; {vane_text}; |nz| p99 {nz99:.1f} g: the defaults "
+                                 "(a transport is not told from a fighter in calm flight: --profile transport)")
 
 
 def takeoff_time(sensors, tas_min_m_s: float, hold_s: float = 5.0) -> float | None:

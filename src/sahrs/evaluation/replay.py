@@ -1,8 +1,10 @@
 """Replay of real flight logs through the estimator: errors against the autopilot (``sahrs replay``).
 
-Reads an ArduPlane ``.mat``, a PX4 2014 text folder or an OnSpeed ``.csv``
-(:mod:`sahrs.io.logs`), runs :func:`sahrs.estimator.run_batch` on the sensors only
-(never the reference), and prints the roll, pitch and heading errors against the
+Reads any log :func:`sahrs.io.logs.read_log` reads (PX4 ULog, ArduPilot DataFlash,
+MAVLink tlog, the ArduPlane ``.mat``, the PX4 2014 text folder, OnSpeed ``.csv``, a flight
+record, any table through a column map), chooses an airframe profile from the data
+(:mod:`sahrs.evaluation.profiles`: settings and stated assumptions), runs
+:func:`sahrs.estimator.run_batch` on the sensors only (never the reference), and prints the roll, pitch and heading errors against the
 autopilot's own attitude (rms, max, percentiles of the absolute error), leaving out
 frames where ``|reference pitch| > 60 deg`` (Euler roll and heading ill-defined) and
 frames before the estimator's initialization (heading only where it is known: finite
