@@ -305,7 +305,7 @@ def test_default_replay_px4_small_uav_profile(flightlogs):
 def test_default_replay_seaplane_through_its_column_map(flightlogs):
     """The MIT seaplane's CSVs through docs/maps/mit-seaway-flight3.json, no options.
 
-    Measured rms roll 2.7, pitch 1.9, heading 5.9 deg (target 3 / 3 / 8); the battery
+    Measured rms roll 2.6, pitch 1.9, heading 5.9 deg (target 3 / 3 / 8); the battery
     current's interference is regressed out of the magnetometer."""
     _estimator()
     res = _replay_default(str(flightlogs / "mit-seaway-flight3"), str(REPO_MAPS / "mit-seaway-flight3.json"))

@@ -371,3 +371,20 @@ def test_attas_map_against_its_ins(flightlogs):
         errs.append(max(abs(r - ins.roll[k + 30]), abs(p - ins.pitch[k + 30])))
         moves.append(abs(ins.roll[k + 30] - ins.roll[k]))
     assert np.degrees(np.median(errs)) < 0.5 and np.degrees(np.max(moves)) > 5.0
+
+
+def test_motor_interference_regressed_out():
+    """Readings = Earth field (random attitudes) + hard iron + k * current: k recovered."""
+    rng = np.random.default_rng(3)
+    n = 4000
+    u = rng.normal(size=(n, 3))
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    current = rng.uniform(0, 20, n)
+    k = np.array([150.0, -80.0, 60.0])  # nT per A
+    b = 50_000 * u + [3000, -1000, 500] + np.outer(current - current.mean(), k) + rng.normal(0, 50, (n, 3))
+    k_fit, corrected, before, after = logs.fit_mag_interference(b, current, 50_000.0)
+    assert np.allclose(k_fit, k, atol=3.0)  # nT/A
+    assert before > 500 and after < 80  # strength residual, nT rms (sensor noise 50 nT per axis)
+    # the corrected readings fit a sphere whose centre is the hard iron
+    cal = logs.fit_mag_sphere(corrected, 50_000.0)
+    assert np.allclose(cal.provenance["center_nT"], [3000, -1000, 500], atol=30)

@@ -349,8 +349,6 @@ def build_record(
         alpha=None if alpha is None else placed(alpha),
     )
     if beta is not None:
-        import dataclasses
-
         sensors = dataclasses.replace(sensors, beta=placed(beta))
     ins = None
     if attitude is not None and np.asarray(attitude[0]).size >= 2:
@@ -691,7 +689,10 @@ def read_log(path, fmt: str | None = None, *, frame_rate_hz: float = 30.0, colum
         from sahrs.io.record import read_record
 
         record = read_record(path)
-        return dataclasses.replace(record, meta={**record.meta, "format": "record", "source": str(path)})
+        year = float(record.sensors.decimal_year[0])
+        meta = {"reference": "the record's ins_* columns", **record.meta, "format": "record", "source": str(path),
+                "date": record.meta.get("date") or f"decimal year {year:.3f}"}  # fmt: skip
+        return dataclasses.replace(record, meta=meta)
     if fmt == "ulog":
         from sahrs.io.ulog import read_ulog
 
@@ -801,7 +802,7 @@ def _fit_once(b, field_strength_nT, kind):
     return c, W
 
 
-def fit_mag_interference(mag_b_nT, motor, field_strength_nT: float, *, iterations: int = 4):
+def fit_mag_interference(mag_b_nT, motor, field_strength_nT: float, *, iterations: int = 30):
     """Magnetic interference that follows the motor current, regressed out attitude-free.
 
     Model: ``b_raw = b_earth + c + k (I - mean I)`` with ``I`` the logged motor signal
@@ -810,7 +811,7 @@ def fit_mag_interference(mag_b_nT, motor, field_strength_nT: float, *, iteration
     sample's deviation from the fitted sphere (centre ``c``, radius scaled to
     ``field_strength_nT``), taken along its radial direction, is regressed on the
     centred motor signal; the readings are corrected and the sphere refitted, a few
-    times.
+    times (at most ``iterations``, until ``k`` changes by less than 0.1 %).
 
     Returns
     -------
@@ -837,8 +838,11 @@ def fit_mag_interference(mag_b_nT, motor, field_strength_nT: float, *, iteration
     for _ in range(iterations):
         # radial deviation vectors of the current readings from the sphere
         r = (norm - radius)[:, None] * d / norm[:, None]
-        k = k + (r.T @ mc[ok]) / float(mc[ok] @ mc[ok])
+        step = (r.T @ mc[ok]) / float(mc[ok] @ mc[ok])
+        k = k + step
         corrected = b - np.outer(np.where(np.isfinite(mc), mc, 0.0), k)
         c, radius, d, norm = residual(corrected)
+        if np.linalg.norm(step) <= 1e-3 * np.linalg.norm(k):
+            break
     after = float(np.sqrt(np.mean((norm - radius) ** 2)) * field_strength_nT / radius)
     return k, corrected, before, after
