@@ -276,24 +276,22 @@ def _no_nan_after_init(res):
 
 
 def test_default_replay_arduplane_small_uav_profile(flightlogs):
-    """No options: the small-UAV profile, chosen from the airspeed (17 m/s median).
-
-    Measured (docs/real-flights.md): rms roll 3.8, pitch 3.7, heading 7.6 deg; the issue's
-    target is 5 / 5 / 10."""
+    """No options: the small-UAV profile, chosen from the airspeed; the issue's target
+    (rms 5 / 5 / 10 deg; measured figures in docs/real-flights.md)."""
     _estimator()
     res = _replay_default(str(flightlogs / LOGS["ardupilot-mat"]))
     assert res.profile == "small-uav" and any("chosen from the data: airspeed" in n for n in res.notes)
     assert any(n.startswith("ASSUMED in-flight start") for n in res.notes)
     e = res.errors
     assert e["roll"].rms_deg <= 5 and e["pitch"].rms_deg <= 5 and e["heading"].rms_deg <= 10
-    assert res.counted.sum() > 9000  # from the initialization, 24 s after the take-off
+    assert res.counted.sum() > 9000  # from the initialization after the take-off
     _no_nan_after_init(res)
 
 
 def test_default_replay_px4_small_uav_profile(flightlogs):
-    """No options on the PX4 2014 log. Measured rms roll 6.6, pitch 7.2 (mean: the real
-    angle of attack), heading 17.6 deg: short of the issue's 5 / 5 / 15, with a reference
-    whose own heading follows its magnetometer by several deg/s. Bounds ~1.15x."""
+    """No options on the PX4 2014 log: short of the issue's 5 / 5 / 15 (the pitch error is
+    the real angle of attack, the reference heading follows its own magnetometer); bounds
+    ~1.15x the figures measured in docs/real-flights.md."""
     _estimator()
     res = _replay_default(str(flightlogs / LOGS["px4-text"]))
     assert res.profile == "small-uav"
@@ -303,10 +301,9 @@ def test_default_replay_px4_small_uav_profile(flightlogs):
 
 
 def test_default_replay_seaplane_through_its_column_map(flightlogs):
-    """The MIT seaplane's CSVs through docs/maps/mit-seaway-flight3.json, no options.
-
-    Measured rms roll 2.6, pitch 1.9, heading 5.9 deg (target 3 / 3 / 8); the battery
-    current's interference is regressed out of the magnetometer."""
+    """The MIT seaplane's CSVs through docs/maps/mit-seaway-flight3.json, no options: the
+    issue's target (3 / 3 / 8 deg rms); the battery current's interference is regressed
+    out of the magnetometer."""
     _estimator()
     res = _replay_default(str(flightlogs / "mit-seaway-flight3"), str(REPO_MAPS / "mit-seaway-flight3.json"))
     assert res.profile == "small-uav"

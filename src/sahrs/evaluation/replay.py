@@ -311,6 +311,16 @@ def replay(
             notes.append(f"ASSUMED in-flight start: estimator switched on {t_air - t0:.1f} s after the log start, "
                          f"where the airspeed stays above {tas_min:g} m/s (profile {profile.name})")  # fmt: skip
     s = record.sensors
+    if settings is not None:
+        import dataclasses
+
+        from sahrs.evaluation.profiles import profile_settings
+
+        base = profile_settings(profile)
+        changed = [f"{f.name}={getattr(settings, f.name)}" for f in dataclasses.fields(settings)
+                   if getattr(settings, f.name) != getattr(base, f.name)]  # fmt: skip
+        if changed:
+            notes.append(f"settings differ from the profile's: {', '.join(changed)}")
     s, settings, assumed = apply_profile(s, profile, settings)
     notes.extend(assumed)
     if hold_air_data and not profile.hold_air_data:
