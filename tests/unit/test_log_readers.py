@@ -187,15 +187,17 @@ def test_dataflash_old_format_gps_time_of_week_is_not_boot_time(tmp_path):
 # --------------------------------------------------------------------------- tlog
 
 
-def test_tlog_reader(tmp_path):
+@pytest.mark.parametrize("imu", ["SCALED_IMU", "RAW_IMU"])
+def test_tlog_reader(tmp_path, imu):
     path = tmp_path / "flight.tlog"
     t0 = 1_700_000_000.0
     msgs = []
     for k in range(300):  # 10 s at 30 Hz
         boot_ms = 60_000 + 33 * k
         t = t0 + boot_ms * 1e-3 + 0.05
-        msgs.append((t, "SCALED_IMU", dict(time_boot_ms=boot_ms, xacc=0, yacc=0, zacc=-1000, xgyro=0, ygyro=0,
-                                           zgyro=100, xmag=200, ymag=0, zmag=400)))  # fmt: skip
+        stamp = dict(time_boot_ms=boot_ms) if imu == "SCALED_IMU" else dict(time_usec=boot_ms * 1000)
+        msgs.append((t, imu, dict(**stamp, xacc=0, yacc=0, zacc=-1000, xgyro=0, ygyro=0,
+                                  zgyro=100, xmag=200, ymag=0, zmag=400)))  # fmt: skip
         msgs.append((t, "ATTITUDE", dict(time_boot_ms=boot_ms, roll=0.1, pitch=-0.05, yaw=1.0, rollspeed=0,
                                          pitchspeed=0, yawspeed=0.1)))  # fmt: skip
         if k % 6 == 0:
