@@ -35,7 +35,15 @@ mag_disturbance    field offset along ``axis``: body ``x|y|z`` or NED ``n|e|d`` 
 pitot_blocked      airspeed frozen (size 0) or drifting from its last value     m/s per s [0]
 alpha_stuck        angle-of-attack vane stuck at its last sample                --
 airdata_dropout    no air data (tas, alpha, beta, altitude and its rate)        --
+record_hole        rows removed from the record (``duration_s`` required)       --
+clock_jump         ``time_s`` from ``start_s`` on shifted forward, no row lost  s [300]
 =================  ==========================================================  ==============
+
+The two record faults change the time axis and are applied after the others, in the
+order given (a later fault's ``start_s`` is on the time axis the earlier ones left).
+``meta["record_events"]`` lists what they did on the final time axis: ``{"kind",
+"before_s", "after_s", "rows_removed"}`` (the last row before and the first row after
+the discontinuity). The first row after each is labelled in ``meta["fault"]``.
 
 ``duration_s`` omitted (or null): the fault lasts to the end of the flight. Gyro faults
 need a record with the three redundant channels (``SensorConfig`` option of the sensor
@@ -55,7 +63,7 @@ from sahrs.data import FlightRecord
 from sahrs.errors import InputError
 from sahrs.rotation import dcm_from_euler, wrap_2pi, wrap_pi
 
-__all__ = ["Fault", "FAULT_KINDS", "apply_faults", "faults_from_json", "load_faults", "fault_labels"]
+__all__ = ["Fault", "FAULT_KINDS", "RECORD_KINDS", "apply_faults", "faults_from_json", "load_faults", "fault_labels"]
 
 _DEG = np.pi / 180.0
 
@@ -75,8 +83,13 @@ FAULT_KINDS = {
     "pitot_blocked": 0.0,
     "alpha_stuck": None,
     "airdata_dropout": None,
+    "record_hole": None,
+    "clock_jump": 300.0,
 }
 """Fault kinds and their default ``size``."""
+
+RECORD_KINDS = ("record_hole", "clock_jump")
+"""Faults of the record's time axis (rows removed, time shifted), applied last."""
 
 _AXES = {
     "ins": ("roll", "pitch", "heading"),
@@ -134,6 +147,10 @@ class Fault:
             raise InputError(f"fault {self.kind}: channel must be 1, 2 or 3, got {self.channel}")
         if self.kind == "mag_spikes" and not self.rate_hz > 0:
             raise InputError("fault mag_spikes: rate_hz must be > 0")
+        if self.kind == "record_hole" and self.duration_s is None:
+            raise InputError("fault record_hole: duration_s (the length of the hole) is required")
+        if self.kind == "clock_jump" and not self.magnitude > 0:
+            raise InputError(f"fault clock_jump: size (the jump, s) must be > 0 (time only runs forward), got {self.size}")
 
     @property
     def magnitude(self) -> float:
@@ -195,6 +212,8 @@ def fault_labels(time_s, faults) -> np.ndarray:
     t = np.asarray(time_s, dtype=float)
     out = np.full(t.shape[0], "", dtype=object)
     for f in faults:
+        if f.kind in RECORD_KINDS:  # labelled on the row after the discontinuity (apply_faults)
+            continue
         a = f.active(t)
         lab = f.label()
         out[a] = [(s + "+" + lab) if s else lab for s in out[a]]
@@ -253,6 +272,8 @@ def apply_faults(record: FlightRecord, faults, seed: int = 0) -> FlightRecord:
         ins_valid = np.array(ins.valid, dtype=bool)
     gyro_touched = False
     for f in faults:
+        if f.kind in RECORD_KINDS:
+            continue
         a = f.active(t)
         if not a.any():
             continue
@@ -343,4 +364,62 @@ def apply_faults(record: FlightRecord, faults, seed: int = 0) -> FlightRecord:
         old = np.asarray(meta["fault"], dtype=object)
         labels = np.array([(o + "+" + n) if (o and n) else (o or n) for o, n in zip(old, labels)], dtype=object)
     meta["fault"] = labels
-    return FlightRecord(sensors=new_s, ins=new_ins, truth=record.truth, meta=meta)
+    out = FlightRecord(sensors=new_s, ins=new_ins, truth=record.truth, meta=meta)
+    record_faults = [f for f in faults if f.kind in RECORD_KINDS]
+    return _apply_record_faults(out, record_faults) if record_faults else out
+
+
+def _take_rows(obj, keep):
+    """A copy of a data class with every per-row array cut to the rows ``keep``."""
+    if obj is None:
+        return None
+    n = keep.shape[0]
+    return dataclasses.replace(obj, **{
+        f.name: np.asarray(getattr(obj, f.name))[keep]
+        for f in dataclasses.fields(obj)
+        if isinstance(getattr(obj, f.name), np.ndarray) and getattr(obj, f.name).shape[:1] == (n,)
+    })
+
+
+def _apply_record_faults(record: FlightRecord, faults) -> FlightRecord:
+    """Holes and clock jumps (module docstring), in order, on the time axis left by the previous."""
+    meta = dict(record.meta)
+    labels = np.asarray(meta["fault"], dtype=object).copy()
+    sensors, ins, truth = record.sensors, record.ins, record.truth
+    events = list(meta.get("record_events", []))
+    for f in faults:
+        t = np.asarray(sensors.time_s, dtype=float)
+        if f.kind == "record_hole":
+            keep = ~f.active(t)
+            removed = int((~keep).sum())
+            if removed == 0:
+                continue
+            first_out = int(np.argmax(~keep))
+            after = first_out + removed  # the hole is contiguous: t is increasing
+            if first_out == 0 or after >= t.shape[0]:
+                raise InputError(
+                    f"fault record_hole {f.start_s:g}-{f.end_s:g} s: the hole must lie inside the record "
+                    f"({t[0]:.1f}-{t[-1]:.1f} s) with rows on both sides")
+            events.append({"kind": "record_hole", "before_s": float(t[first_out - 1]), "after_s": float(t[after]),
+                           "rows_removed": removed})
+            labels[after] = (labels[after] + "+" if labels[after] else "") + f.label()
+            sensors, ins, truth, labels = (_take_rows(sensors, keep), _take_rows(ins, keep), _take_rows(truth, keep),
+                                           labels[keep])
+        else:  # clock_jump
+            jumped = t >= f.start_s
+            if not jumped.any() or jumped.all():
+                raise InputError(f"fault clock_jump at {f.start_s:g} s: outside the record ({t[0]:.1f}-{t[-1]:.1f} s)")
+            k = int(np.argmax(jumped))
+            size = f.magnitude
+            new_t = t + np.where(jumped, size, 0.0)
+            for e in events:
+                for key in ("before_s", "after_s"):
+                    if e[key] >= f.start_s:
+                        e[key] += size
+            events.append({"kind": "clock_jump", "before_s": float(new_t[k - 1]), "after_s": float(new_t[k]),
+                           "rows_removed": 0})
+            labels[k] = (labels[k] + "+" if labels[k] else "") + f.label()
+            sensors = dataclasses.replace(sensors, time_s=new_t)
+    meta["fault"] = labels
+    meta["record_events"] = events
+    return FlightRecord(sensors=sensors, ins=ins, truth=truth, meta=meta)

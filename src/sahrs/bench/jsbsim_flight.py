@@ -65,10 +65,16 @@ from sahrs import G0
 
 __all__ = ["fly", "achieved_ranges", "transport_rate_n", "SCENARIOS", "DEFAULT_DURATION_S", "FLAPERON_FIX"]
 
-#: Scenario names and their default durations (s); ``hard`` ends when its plan does.
-SCENARIOS = ("calm", "hard", "mixed", "long")
-DEFAULT_DURATION_S = {"calm": 600.0, "hard": None, "mixed": 1200.0, "long": 3600.0}
+#: Scenario names and their default durations (s); ``hard`` and ``hard-start`` end when
+#: their plan does. (Append new names: the index seeds the scenario's draws.)
+SCENARIOS = ("calm", "hard", "mixed", "long", "hard-start")
+DEFAULT_DURATION_S = {"calm": 600.0, "hard": None, "mixed": 1200.0, "long": 3600.0, "hard-start": None}
 _HARD_TYPICAL_S = 660.0
+#: Fuel (lbs) at which consumption stops: the bundled F-16 starts with 3000 lbs, which
+#: lasts about 80 minutes of calm flight (0.6-0.7 lbs/s at 200 m/s, 5 km; more with
+#: afterburner); below this reserve the tanks are frozen (JSBSim ``propulsion/fuel_freeze``),
+#: so that the mass stays constant and flights of hours stay in the envelope.
+FUEL_RESERVE_LBS = 300.0
 
 FT = 0.3048
 G0_FPS2 = G0 / FT
@@ -364,6 +370,13 @@ def _build_plan(scenario, rng, duration_s, alt_m, tas):
             t += 150.0
         tail, _, _ = _calm_plan(rng, duration_s, h, tas, sweep=False)
         return plan + tail
+    if scenario == "hard-start":
+        # maneuvering from about 7 s: the flight starts at the entry conditions of the
+        # first hard maneuver (its Setup is dropped; :func:`fly` trims there)
+        block, calm_alt, tas = _hard_block(rng)
+        lead = float(rng.uniform(6.0, 8.0))
+        tail, _, _ = _calm_plan(rng, float(rng.uniform(150.0, 180.0)), calm_alt, tas, sweep=False)
+        return [ap_mod.Cruise(lead, None, block[0].alt_m, block[0].tas)] + block[1:] + tail
     raise InputError(f"unknown scenario {scenario!r}; choose one of {', '.join(SCENARIOS)}")
 
 
@@ -441,12 +454,14 @@ def fly(
 
     Parameters
     ----------
-    scenario : {"calm", "hard", "mixed", "long"}
+    scenario : {"calm", "hard", "mixed", "long", "hard-start"}
         ``calm`` (default 10 min): level legs, coordinated turns up to 30 deg bank
         sweeping all headings, climbs and descents. ``hard``: 4-7 g level turns,
         aileron rolls, a loop, a split-S, a high-alpha pull, then >= 2 min calm
         (default: until the plan ends, about 11-15 min). ``mixed`` (20 min): calm and hard
         alternating, with wind and turbulence. ``long`` (60 min): calm with turns.
+        ``hard-start``: the maneuvers of ``hard`` from 6-8 s after the start (trimmed at
+        the first one's entry conditions), then 150-180 s calm.
     seed : int
         Draws the start heading and the timing and size of every maneuver (and the
         wind/turbulence of ``mixed``).
@@ -504,6 +519,9 @@ def fly(
         weather = _Weather(weather.wind_n_m_s, weather.wind_e_m_s, True,
                            float(rng.uniform(8.0, 15.0)), int(rng.integers(2, 4)))
     plan = _build_plan(scenario, rng, duration if duration is not None else 0.0, alt0, tas0)
+    if scenario == "hard-start":  # trimmed at the first maneuver's entry altitude and speed
+        alt0 = float(alt_m) if alt_m is not None else plan[0].alt_m
+        tas0 = plan[0].tas
     update_progress, close_progress = _progress_callback(progress)
     try:
         with _SilentLogger(jsbsim) as log:
@@ -547,6 +565,8 @@ def _run(jsbsim, scenario, seed, plan, duration, dt, substeps, frame_rate_hz,
     current = None
     hold = ap_mod.Cruise(1e9, None, alt0, tas0)  # after the plan: level flight
     last_report = -1.0
+    fuel_check = int(round(frame_rate_hz)) * substeps  # once per simulated second
+    fuel_frozen_s = None
 
     i_roll, i_pitch, i_heading = _IDX["roll"], _IDX["pitch"], _IDX["heading"]
     i_p, i_q, i_r = _IDX["p"], _IDX["q"], _IDX["r"]
@@ -609,6 +629,9 @@ def _run(jsbsim, scenario, seed, plan, duration, dt, substeps, frame_rate_hz,
                 )
             if total_steps is not None and step >= total_steps:
                 break
+            if fuel_frozen_s is None and step % fuel_check == 0 and fdm["propulsion/total-fuel-lbs"] < FUEL_RESERVE_LBS:
+                fdm["propulsion/fuel_freeze"] = 1
+                fuel_frozen_s = t
             if update_progress is not None:
                 # hard ends with its plan: progress against its typical length
                 frac = step / total_steps if total_steps else min(0.99, t / _HARD_TYPICAL_S)
@@ -672,6 +695,7 @@ def _run(jsbsim, scenario, seed, plan, duration, dt, substeps, frame_rate_hz,
         wind_n_m_s=weather.wind_n_m_s, wind_e_m_s=weather.wind_e_m_s,
         turbulence=weather.turbulence, turb_wind_20ft_m_s=weather.turb_wind_20ft_m_s,
         turb_severity=weather.turb_severity,
+        fuel_frozen_s=None if fuel_frozen_s is None else round(fuel_frozen_s, 3),
         maneuvers=[dict(name=n, segment=lab, start_s=round(a, 3), end_s=round(b, 3)) for n, lab, a, b in events],
     ))
 

@@ -19,7 +19,15 @@ Each sensor of the paper has a typed, documented error model with seeded draws:
   drawn per flight, updated at a slow rate and held in between.
 
 Sample rates are per sensor; a sensor slower than the frame gives NaN between its
-samples (not the gyros: they define the frame). The defaults and the presets
+samples (not the gyros: they define the frame). By default a sensor's samples fall on
+frame instants; with ``SensorConfig.own_clock`` each sensor samples the truth at its own
+instants (``t0 + phase + k / rate``, the phase drawn per flight) and each frame carries
+the latest sample taken since the previous frame, as a bus delivers it: up to one frame
+old, and above the frame rate the samples in between are dropped.
+
+Each error that is drawn per flight (gyro bias, scale and misalignment, air-data
+biases) can instead be given as a fixed value (``GyroConfig.bias_deg_s`` ...): the
+sensor family of :mod:`sahrs.bench.family` draws them from its own ranges. The defaults and the presets
 (``sahrs/bench/presets/*.json``: ``default``, ``uncalibrated``, ``ideal``) are
 explained with their physical reasoning in ``docs/flight-record.md``.
 
@@ -71,7 +79,8 @@ PRESETS = ("default", "uncalibrated", "triplex", "ideal")
 """Preset names (files ``<name>.json`` in :data:`PRESET_DIR`)."""
 
 # Seed streams, one per sensor (never renumber: flights must stay reproducible).
-_STREAM = {"gyro": 1, "mag": 2, "anomaly": 3, "air": 4, "load": 5, "ins": 6, "position": 7, "unit": 102}
+_STREAM = {"gyro": 1, "mag": 2, "anomaly": 3, "air": 4, "load": 5, "ins": 6, "position": 7, "clock": 8,
+           "rrw": 9, "unit": 102}
 
 
 def _nonneg(obj, *names):
@@ -79,6 +88,27 @@ def _nonneg(obj, *names):
         value = getattr(obj, name)
         if value is not None and not value >= 0:
             raise ValueError(f"{type(obj).__name__}.{name} must be >= 0, got {value}")
+
+
+def _fixed(obj, name, size):
+    """A fixed-value field: None, or ``size`` finite numbers (stored as a tuple)."""
+    value = getattr(obj, name)
+    if value is None:
+        return
+    try:
+        vals = tuple(float(v) for v in value)
+    except TypeError:
+        raise ValueError(f"{type(obj).__name__}.{name} must be a list of {size} numbers or null, got {value!r}") from None
+    if len(vals) != size or not all(math.isfinite(v) for v in vals):
+        raise ValueError(f"{type(obj).__name__}.{name} must be {size} finite numbers or null, got {value!r}")
+    object.__setattr__(obj, name, vals)
+
+
+def _finite_or_none(obj, *names):
+    for name in names:
+        value = getattr(obj, name)
+        if value is not None and not math.isfinite(value):
+            raise ValueError(f"{type(obj).__name__}.{name} must be a finite number or null, got {value}")
 
 
 def _rate(obj, name="rate_hz"):
@@ -109,6 +139,17 @@ class GyroConfig:
         1, or 3 redundant channels with independent errors (voted by mid-value).
     range_deg_s : float or None
         Saturation of the output (None: none).
+    random_walk_deg_s_sqrt_s : float
+        Rate random walk of the bias (deg/s per sqrt(s)): a Wiener process starting at 0,
+        on top of the Gauss-Markov drift (0: none).
+    bias_deg_s : 3 floats or None
+        Fixed turn-on bias per axis (deg/s) instead of the N(0, sigma) draw.
+    scale : 3 floats or None
+        Fixed scale-factor error per axis (0.01 = 1 %) instead of the draw.
+    misalign_deg : 6 floats or None
+        Fixed off-diagonal terms (deg, order (0,1), (0,2), (1,2), (1,0), (2,0), (2,1)).
+    The fixed values need one channel (three channels with one error would not be
+    independent).
     """
 
     bias_sigma_deg_s: float = 1.0
@@ -119,9 +160,19 @@ class GyroConfig:
     noise_deg_s: float = 0.05
     channels: int = 1
     range_deg_s: float | None = None
+    random_walk_deg_s_sqrt_s: float = 0.0
+    bias_deg_s: tuple | None = None
+    scale: tuple | None = None
+    misalign_deg: tuple | None = None
 
     def __post_init__(self):
-        _nonneg(self, "bias_sigma_deg_s", "drift_sigma_deg_s", "scale_sigma", "misalign_sigma_deg", "noise_deg_s")
+        _nonneg(self, "bias_sigma_deg_s", "drift_sigma_deg_s", "scale_sigma", "misalign_sigma_deg", "noise_deg_s",
+                "random_walk_deg_s_sqrt_s")
+        _fixed(self, "bias_deg_s", 3)
+        _fixed(self, "scale", 3)
+        _fixed(self, "misalign_deg", 6)
+        if self.channels != 1 and (self.bias_deg_s, self.scale, self.misalign_deg) != (None, None, None):
+            raise ValueError("GyroConfig: fixed bias_deg_s / scale / misalign_deg need channels = 1")
         if not self.drift_tau_s > 0:
             raise ValueError("GyroConfig.drift_tau_s must be > 0")
         if self.channels not in (1, 3):
@@ -169,8 +220,11 @@ class MagConfig:
 class AirDataConfig:
     """Air data computer: true airspeed, alpha/beta vanes, barometric altitude and rate.
 
-    Biases are drawn N(0, sigma) per flight; noise is white per sample; each output
-    passes a first-order lag (time constant ``*_lag_s``, 0: none) before sampling.
+    Biases are drawn N(0, sigma) per flight (or fixed: ``tas_bias_m_s``,
+    ``alpha_bias_deg``, ``beta_bias_deg``, ``baro_alt_bias_m``, null: drawn); noise is
+    white per sample; each output passes a first-order lag (time constant ``*_lag_s``,
+    0: none) before sampling. ``tas_scale`` is the pitot's scale error (0.02 = the
+    airspeed reads 2 % high).
     """
 
     rate_hz: float | None = 15.0
@@ -188,10 +242,20 @@ class AirDataConfig:
     baro_rate_noise_m_s: float = 0.3
     baro_rate_lag_s: float = 0.5
     baro_rate: bool = True
+    tas_scale: float = 0.0
+    tas_bias_m_s: float | None = None
+    alpha_bias_deg: float | None = None
+    beta_bias_deg: float | None = None
+    baro_alt_bias_m: float | None = None
+
+    _SIGNED = ("tas_scale", "tas_bias_m_s", "alpha_bias_deg", "beta_bias_deg", "baro_alt_bias_m")
 
     def __post_init__(self):
         _rate(self)
-        _nonneg(self, *[f.name for f in dataclasses.fields(self) if f.name not in ("rate_hz", "baro_rate")])
+        _nonneg(self, *[f.name for f in dataclasses.fields(self) if f.name not in ("rate_hz", "baro_rate") + self._SIGNED])
+        _finite_or_none(self, *self._SIGNED)
+        if not -0.5 < self.tas_scale < 0.5:
+            raise ValueError(f"AirDataConfig.tas_scale must be in (-0.5, 0.5), got {self.tas_scale}")
 
 
 @dataclass(frozen=True)
@@ -256,7 +320,13 @@ class PositionConfig:
 
 @dataclass(frozen=True)
 class SensorConfig:
-    """All sensor error models of one simulated aircraft."""
+    """All sensor error models of one simulated aircraft.
+
+    ``own_clock``: the magnetic detector, the air data and the load factor sample the
+    truth at their own instants (``t0 + phase + k / rate_hz``, phase uniform in one
+    sample period, drawn per flight and sensor) instead of at frame instants; each frame
+    carries the latest sample since the previous frame (module docstring).
+    """
 
     name: str = "custom"
     description: str = ""
@@ -267,6 +337,7 @@ class SensorConfig:
     load_factor: LoadFactorConfig = field(default_factory=LoadFactorConfig)
     ins: InsConfig = field(default_factory=InsConfig)
     position: PositionConfig = field(default_factory=PositionConfig)
+    own_clock: bool = False
 
     @classmethod
     def preset(cls, name: str) -> "SensorConfig":
@@ -367,6 +438,22 @@ def _sample_mask(time_s: np.ndarray, rate_hz: float | None) -> np.ndarray:
     return mask
 
 
+def _own_clock(time_s: np.ndarray, rate_hz: float, phase_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """A sensor on its own clock: (frames, instants) of the samples the frames carry.
+
+    The sensor samples at ``t0 + phase_s + k / rate_hz``; each frame carries the latest
+    sample taken in ``(t[j-1], t[j]]`` (frame 0: at ``t0`` only). Above the frame rate the
+    earlier samples of a frame interval are dropped.
+    """
+    t0, t1 = float(time_s[0]), float(time_s[-1])
+    k = np.arange(int(math.floor((t1 - t0 - phase_s) * rate_hz + 1e-9)) + 1)
+    instants = t0 + phase_s + k / rate_hz
+    instants = instants[instants <= t1]
+    frames = np.searchsorted(time_s, instants - 1e-9, side="left")
+    last = np.r_[frames[1:] != frames[:-1], True] if frames.size else np.zeros(0, dtype=bool)
+    return frames[last], instants[last]
+
+
 def _small_matrix(diag: np.ndarray, off: np.ndarray) -> np.ndarray:
     """3x3 matrix with ``diag`` on the diagonal and the six ``off`` terms elsewhere
     (order (0,1), (0,2), (1,2), (1,0), (2,0), (2,1) as the paper's x7..x12)."""
@@ -451,10 +538,23 @@ def simulate_sensors(
     n_ch = g.channels
     outputs, biases, info = [], [], []
     for _ in range(n_ch):
+        # drawn even when fixed values replace them: the later draws stay the same
         bias = rng.standard_normal(3) * g.bias_sigma_deg_s * _DEG
-        S = _small_matrix(rng.standard_normal(3) * g.scale_sigma, rng.standard_normal(6) * g.misalign_sigma_deg * _DEG)
+        scale = rng.standard_normal(3) * g.scale_sigma
+        off = rng.standard_normal(6) * g.misalign_sigma_deg * _DEG
+        if g.bias_deg_s is not None:
+            bias = np.asarray(g.bias_deg_s, dtype=float) * _DEG
+        if g.scale is not None:
+            scale = np.asarray(g.scale, dtype=float)
+        if g.misalign_deg is not None:
+            off = np.asarray(g.misalign_deg, dtype=float) * _DEG
+        S = _small_matrix(scale, off)
         drift = _gauss_markov(rng, n, g.drift_sigma_deg_s * _DEG, g.drift_tau_s, dt)
         noise = rng.standard_normal((n, 3)) * g.noise_deg_s * _DEG
+        if g.random_walk_deg_s_sqrt_s > 0:  # its own stream: the other draws stay the same
+            steps = _rng(seed, "rrw").standard_normal((n, 3)) * (g.random_walk_deg_s_sqrt_s * _DEG * math.sqrt(dt))
+            steps[0] = 0.0
+            drift = drift + np.cumsum(steps, axis=0)
         out = traj.omega_ib_b @ (np.eye(3) + S).T + bias + drift + noise
         if g.range_deg_s is not None:
             out = np.clip(out, -g.range_deg_s * _DEG, g.range_deg_s * _DEG)
@@ -471,11 +571,11 @@ def simulate_sensors(
     # --- position for the geomagnetic model (held between updates)
     p = cfg.position
     rng = _rng(seed, "position")
-    off = rng.standard_normal(2) * p.error_sigma_m
+    pos_off = rng.standard_normal(2) * p.error_sigma_m
     upd = _sample_mask(t, p.rate_hz)
     idx = np.maximum.accumulate(np.where(upd, np.arange(n), 0))
-    lat_meas = (traj.lat + off[0] / 6371000.0)[idx]
-    lon_meas = (traj.lon + off[1] / (6371000.0 * np.cos(traj.lat)))[idx]
+    lat_meas = (traj.lat + pos_off[0] / 6371000.0)[idx]
+    lon_meas = (traj.lon + pos_off[1] / (6371000.0 * np.cos(traj.lat)))[idx]
 
     # --- true field: IGRF (at <= 1 Hz, interpolated: it varies over kilometres) + anomaly
     step = max(1, int(round(1.0 / dt)))
@@ -490,29 +590,53 @@ def simulate_sensors(
     field_n = igrf_n + np.column_stack([np.interp(t, t[fine], anom_c[:, j]) for j in range(3)])
     field_b = np.einsum("nij,nj->ni", C_nb, field_n)
 
+    # --- sample instants of the slower sensors (module docstring)
+    clock_rng = _rng(seed, "clock")
+    clocks, phases = {}, {}
+    for name, rate in (("mag", cfg.mag.rate_hz), ("air", cfg.air.rate_hz), ("load", cfg.load_factor.rate_hz)):
+        use = cfg.own_clock and rate is not None
+        phases[name] = float(clock_rng.uniform(0.0, 1.0)) / rate if use else None
+        clocks[name] = _own_clock(t, rate, phases[name]) if use else None
+
+    def place(x, name, rate_hz, noise):
+        """Clean signal (frame rate) -> sensor output with NaN where no sample."""
+        if clocks[name] is None:
+            y = x + noise
+            y[~_sample_mask(t, rate_hz)] = np.nan
+            return y
+        frames, instants = clocks[name]
+        y = np.full(x.shape, np.nan)
+        if x.ndim == 1:
+            y[frames] = np.interp(instants, t, x)
+        else:
+            y[frames] = np.column_stack([np.interp(instants, t, x[:, j]) for j in range(x.shape[1])])
+        return y + noise
+
     # --- magnetic detector
     m = cfg.mag
     hard, D = detector_errors(m, seed)
     rng = _rng(seed, "mag")
-    mag = field_b @ (np.eye(3) + D).T + hard + rng.standard_normal((n, 3)) * m.noise_nT
-    mag[~_sample_mask(t, m.rate_hz)] = np.nan
+    mag = place(field_b @ (np.eye(3) + D).T + hard, "mag", m.rate_hz, rng.standard_normal((n, 3)) * m.noise_nT)
 
     # --- air data
     a = cfg.air
     rng = _rng(seed, "air")
-    mask_air = _sample_mask(t, a.rate_hz)
 
-    def air(x, bias_sigma, noise, lag):
+    def air(x, bias_sigma, noise, lag, fixed_bias=None, scale=1.0):
         bias = rng.standard_normal() * bias_sigma
-        y = _lag(np.asarray(x, dtype=float), lag, dt) + bias + rng.standard_normal(n) * noise
-        y[~mask_air] = np.nan
-        return y, bias
+        if fixed_bias is not None:
+            bias = fixed_bias
+        clean = _lag(np.asarray(x, dtype=float) * scale, lag, dt) + bias
+        return place(clean, "air", a.rate_hz, rng.standard_normal(n) * noise), bias
 
-    tas, tas_bias = air(traj.tas_m_s, a.tas_bias_sigma_m_s, a.tas_noise_m_s, a.tas_lag_s)
+    tas, tas_bias = air(traj.tas_m_s, a.tas_bias_sigma_m_s, a.tas_noise_m_s, a.tas_lag_s, a.tas_bias_m_s,
+                        1.0 + a.tas_scale)
     tas = np.where(np.isnan(tas), np.nan, np.maximum(tas, 0.0))
-    alpha, alpha_bias = air(traj.alpha, a.alpha_bias_sigma_deg * _DEG, a.alpha_noise_deg * _DEG, a.vane_lag_s)
-    beta, beta_bias = air(traj.beta, a.beta_bias_sigma_deg * _DEG, a.beta_noise_deg * _DEG, a.vane_lag_s)
-    baro, baro_bias = air(traj.alt_m, a.baro_alt_bias_sigma_m, a.baro_alt_noise_m, a.baro_alt_lag_s)
+    alpha, alpha_bias = air(traj.alpha, a.alpha_bias_sigma_deg * _DEG, a.alpha_noise_deg * _DEG, a.vane_lag_s,
+                            None if a.alpha_bias_deg is None else a.alpha_bias_deg * _DEG)
+    beta, beta_bias = air(traj.beta, a.beta_bias_sigma_deg * _DEG, a.beta_noise_deg * _DEG, a.vane_lag_s,
+                          None if a.beta_bias_deg is None else a.beta_bias_deg * _DEG)
+    baro, baro_bias = air(traj.alt_m, a.baro_alt_bias_sigma_m, a.baro_alt_noise_m, a.baro_alt_lag_s, a.baro_alt_bias_m)
     rate_draw = air(traj.alt_rate_m_s, 0.0, a.baro_rate_noise_m_s, a.baro_rate_lag_s)[0]
     baro_rate = rate_draw if a.baro_rate else np.full(n, np.nan)
     alpha = np.clip(alpha, -0.5 * np.pi, 0.5 * np.pi)
@@ -522,8 +646,7 @@ def simulate_sensors(
     lf = cfg.load_factor
     rng = _rng(seed, "load")
     lf_bias = rng.standard_normal(3) * lf.bias_sigma_g
-    load = traj.load_factor_b + lf_bias + rng.standard_normal((n, 3)) * lf.noise_g
-    load[~_sample_mask(t, lf.rate_hz)] = np.nan
+    load = place(traj.load_factor_b + lf_bias, "load", lf.rate_hz, rng.standard_normal((n, 3)) * lf.noise_g)
 
     # --- INS
     ic = cfg.ins
@@ -584,7 +707,8 @@ def simulate_sensors(
             "load_factor_bias_g": lf_bias.tolist(),
             "ins_bias_deg": (ins_bias / _DEG).tolist(),
             "ins_dropouts_s": drop_intervals,
-            "position_offset_m": off.tolist(),
+            "position_offset_m": pos_off.tolist(),
+            "sample_phase_s": phases,
         },
         "true_calibration": true_calibration_params(hard, D).tolist(),
     }

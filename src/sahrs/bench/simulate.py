@@ -5,6 +5,8 @@
 ``level``, ``turn``, ``climb``, ``roll``, ``ground-swing``, ``tour``), then applies the
 sensor error models of :mod:`sahrs.bench.sensors`. The seed drives every random draw:
 the trajectory's (start heading, maneuvers, wind) and each sensor's errors.
+``sensors="random"`` draws the whole sensor set and the place from the seed instead
+(:mod:`sahrs.bench.family`).
 """
 
 from __future__ import annotations
@@ -17,7 +19,9 @@ from sahrs.errors import InputError
 
 __all__ = ["simulate", "fly", "JSBSIM_SCENARIOS", "KINEMATIC_SCENARIOS", "SCENARIOS"]
 
-JSBSIM_SCENARIOS = ("calm", "hard", "mixed", "long")
+JSBSIM_SCENARIOS = ("calm", "hard", "mixed", "long", "hard-start")
+DEFAULT_LAT_DEG, DEFAULT_LON_DEG = 58.4, 15.6
+"""Start position when none is given (Linkoping)."""
 KINEMATIC_SCENARIOS = tuple(kinematic.SCENARIOS)
 SCENARIOS = JSBSIM_SCENARIOS + KINEMATIC_SCENARIOS
 MAX_DURATION_S = 86_400.0
@@ -77,8 +81,8 @@ def simulate(
     seed: int,
     *,
     duration_s: float | None = None,
-    lat_deg: float = 58.4,
-    lon_deg: float = 15.6,
+    lat_deg: float | None = None,
+    lon_deg: float | None = None,
     date="2026-06-01",
     sensors: SensorConfig | str = "default",
     faults=None,
@@ -89,19 +93,21 @@ def simulate(
     Parameters
     ----------
     scenario : str
-        JSBSim: ``calm``, ``hard``, ``mixed``, ``long``; kinematic: ``level``, ``turn``,
-        ``climb``, ``roll``, ``ground-swing``, ``tour``.
+        JSBSim: ``calm``, ``hard``, ``mixed``, ``long``, ``hard-start``; kinematic:
+        ``level``, ``turn``, ``climb``, ``roll``, ``ground-swing``, ``tour``.
     seed : int
         Drives every random draw (trajectory and sensors).
     duration_s : float, optional
         Default: the scenario's own length.
-    lat_deg, lon_deg : float
-        Start position (deg).
+    lat_deg, lon_deg : float, optional
+        Start position (deg). Default: the family member's place for a family, else
+        58.4 N, 15.6 E.
     date : str 'YYYY-MM-DD' or datetime.date
         Flight date (geomagnetic model).
     sensors : SensorConfig or str
-        A preset (``default``, ``uncalibrated``, ``triplex``, ``ideal``), a JSON file, or a
-        configuration.
+        A preset (``default``, ``uncalibrated``, ``triplex``, ``ideal``), a JSON file, a
+        configuration, or a sensor family (``random``: the errors, rates and place drawn
+        from ``seed``, :mod:`sahrs.bench.family`; recorded in ``meta["family"]``).
     faults : sequence of sahrs.bench.faults.Fault (or their dicts), optional
         Faults to inject after the sensor simulation (INS, gyro channels, magnetic
         detector, air data; docs/monitor.md). Their labels per frame go to
@@ -122,7 +128,17 @@ def simulate(
     """
     _check_scenario(scenario)
     _check_seed(seed)
-    config = load_sensor_config(sensors)  # fail fast, before a long flight
+    from sahrs.bench.family import draw_member, is_family
+
+    member = draw_member(seed, sensors) if is_family(sensors) else None
+    if member is not None:
+        config = member.config
+        lat_deg = member.lat_deg if lat_deg is None else lat_deg
+        lon_deg = member.lon_deg if lon_deg is None else lon_deg
+    else:
+        config = load_sensor_config(sensors)  # fail fast, before a long flight
+    lat_deg = DEFAULT_LAT_DEG if lat_deg is None else lat_deg
+    lon_deg = DEFAULT_LON_DEG if lon_deg is None else lon_deg
     if faults is not None:
         from sahrs.bench.faults import faults_from_json
 
@@ -140,6 +156,9 @@ def simulate(
     traj = fly(scenario, seed, duration_s=duration_s, lat_deg=lat_deg, lon_deg=lon_deg, progress=progress)
     record = simulate_sensors(traj, config, seed, date=date)
     record.meta["scenario"] = scenario
+    record.meta["start_lat_deg"], record.meta["start_lon_deg"] = float(lat_deg), float(lon_deg)
+    if member is not None:
+        record.meta["family"] = member.to_dict()
     if faults:
         from sahrs.bench.faults import apply_faults
 

@@ -18,22 +18,30 @@ def register(subparsers) -> None:
         "simulate",
         help="simulate a flight (JSBSim or kinematic truth + sensor error models) into a flight record",
         description=(
-            "Fly a scenario (JSBSim F-16: calm, hard, mixed, long; kinematic: level, turn, climb, "
-            "roll, ground-swing, tour), apply the sensor error models and write a flight record "
-            "CSV with INS and truth columns, plus <name>.meta.json."
+            "Fly a scenario (JSBSim F-16: calm, hard, mixed, long, hard-start; kinematic: level, turn, "
+            "climb, roll, ground-swing, tour), apply the sensor error models and write a flight record "
+            "CSV with INS and truth columns, plus <name>.meta.json. --sensors random draws the sensor "
+            "errors, rates and place from the seed (the randomized sensor family, docs/flight-record.md)."
         ),
     )
-    p.add_argument("--scenario", required=True, help="calm, hard, mixed, long, level, turn, climb, roll, ground-swing, tour")
+    p.add_argument(
+        "--scenario", required=True,
+        help="calm, hard, mixed, long, hard-start, level, turn, climb, roll, ground-swing, tour",
+    )
     p.add_argument("--seed", type=int, required=True, help="seed of every random draw (trajectory and sensors)")
     p.add_argument("--out", required=True, help="flight record CSV to write")
     p.add_argument("--duration-s", type=float, help="flight length in s (default: the scenario's)")
-    p.add_argument("--lat-deg", type=float, default=58.4, help="start latitude, deg (default 58.4, Linkoping)")
-    p.add_argument("--lon-deg", type=float, default=15.6, help="start longitude, deg (default 15.6)")
+    p.add_argument(
+        "--lat-deg", type=float, default=None,
+        help="start latitude, deg (default 58.4, Linkoping; with --sensors random: the member's place)",
+    )
+    p.add_argument("--lon-deg", type=float, default=None, help="start longitude, deg (default 15.6, or the member's)")
     p.add_argument("--date", default="2026-06-01", help="flight date YYYY-MM-DD for IGRF (default 2026-06-01)")
     p.add_argument(
         "--sensors",
         default="default",
-        help="sensor preset (default, uncalibrated, triplex, ideal) or a JSON file (docs/flight-record.md)",
+        help="sensor preset (default, uncalibrated, triplex, ideal), a JSON file, or the sensor family "
+        "'random' (errors, rates and place drawn from --seed; docs/flight-record.md)",
     )
     p.add_argument(
         "--faults",
@@ -79,16 +87,18 @@ def summary(record) -> list[str]:
 
 
 def handler(args) -> int:
+    from sahrs.bench.family import is_family
     from sahrs.bench.sensors import load_sensor_config
     from sahrs.bench.simulate import simulate
     from sahrs.io.atomic import atomic_write, check_output
     from sahrs.io.record import write_record
 
-    sensors_file = args.sensors if Path(args.sensors).is_file() else None
+    family = is_family(args.sensors) and not Path(args.sensors).is_file()
+    sensors_file = args.sensors if not family and Path(args.sensors).is_file() else None
     out = check_output(args.out, inputs=(sensors_file,))
     if not args.no_meta:
         check_output(meta_path(out), inputs=(sensors_file,), option="--out's metadata file")
-    config = load_sensor_config(args.sensors)
+    config = args.sensors if family else load_sensor_config(args.sensors)
     faults = None
     if args.faults:
         from sahrs.bench.faults import load_faults

@@ -222,7 +222,9 @@ def run_campaign(
         raise InputError(f"--skip must be a finite number of seconds >= 0, not {skip_s:g}")
     if duration_s is not None and skip_s >= duration_s:
         raise InputError(f"--skip {skip_s:g} s leaves nothing of the {duration_s:g} s flights to evaluate")
-    if isinstance(sensors, str):
+    from sahrs.bench.family import is_family
+
+    if isinstance(sensors, str) and not is_family(sensors):  # a family is drawn per seed
         from sahrs.bench.sensors import load_sensor_config
 
         load_sensor_config(sensors)  # a bad preset or file is a user error, not a failure of every run
