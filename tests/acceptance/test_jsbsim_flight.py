@@ -410,3 +410,31 @@ def test_long_scenario():
     assert set(tr.segment) == {"calm"}
     assert tr.meta["ranges"]["all"]["bank_deg"] <= 31.0
     assert attitude_drift(tr, tr.omega_nb_b).max() < 4e-4 * deg  # measured ~1e-4 deg
+
+
+def test_fuel_reserve_stops_consumption(monkeypatch):
+    # the F-16 starts with 3000 lbs: a reserve just below it is reached within seconds
+    monkeypatch.setattr(jf, "FUEL_RESERVE_LBS", 2998.0)
+    tr = jf.fly("calm", 1, duration_s=30.0)
+    assert tr.meta["fuel_frozen_s"] is not None and 0.0 < tr.meta["fuel_frozen_s"] < 20.0
+    monkeypatch.undo()
+    assert jf.fly("calm", 1, duration_s=10.0).meta["fuel_frozen_s"] is None  # default reserve: far away
+
+
+def test_hard_start_maneuvers_from_seven_seconds():
+    tr = jf.fly("hard-start", 0, duration_s=60.0)
+    first = tr.meta["maneuvers"][1]
+    assert first["name"].startswith("HardTurn") and 5.0 < first["start_s"] < 9.0
+    hard = tr.segment == "hard"
+    assert tr.time_s[np.argmax(hard)] < 9.0
+    assert tr.load_factor_b[tr.time_s < 25.0, 2].max() > 4.0  # a hard turn within 25 s
+
+
+@pytest.mark.acceptance
+def test_long_flight_beyond_the_fuel_of_the_model():
+    # 100 minutes: the model's 3000 lbs of fuel ran out at about 85 minutes before the reserve
+    tr = jf.fly("long", 1, duration_s=6000.0)
+    assert tr.time_s[-1] >= 6000.0
+    assert tr.meta["fuel_frozen_s"] is not None
+    assert tr.meta["ranges"]["all"]["alt_m"][0] > 2500.0
+    assert tr.meta["ranges"]["all"]["bank_deg"] <= 31.0

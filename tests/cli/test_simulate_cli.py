@@ -102,8 +102,31 @@ def test_cli_bad_sensor_key(tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.json"]
 
 
+def test_cli_random_sensor_family(tmp_path, capsys):
+    from sahrs.bench.family import draw_member
+
+    out = tmp_path / "fam.csv"
+    rc = main(["simulate", "--scenario", "turn", "--seed", "5", "--out", str(out), "--duration-s", "20",
+               "--sensors", "random"])
+    assert rc == 0
+    assert "turn, seed 5, sensors random:5: 20.0 s" in capsys.readouterr().out
+    member = draw_member(5)
+    rec = read_record(out)
+    assert np.allclose(rec.sensors.lat[0], member.lat_deg * deg, atol=0.01 * deg)  # the member's place
+    meta = json.loads((tmp_path / "fam.meta.json").read_text())
+    assert meta["family"]["gyro_bias_deg_s"] == list(member.config.gyro.bias_deg_s)
+    assert meta["sensors"]["own_clock"] is True
+    assert meta["drawn"]["gyro"][0]["bias_deg_s"] == pytest.approx(member.config.gyro.bias_deg_s, rel=1e-12)
+    # the same seed writes the same file
+    again = tmp_path / "again.csv"
+    assert main(["simulate", "--scenario", "turn", "--seed", "5", "--out", str(again), "--duration-s", "20",
+                 "--sensors", "random", "--quiet", "--no-meta"]) == 0
+    assert again.read_bytes() == out.read_bytes()
+
+
 def test_scenario_list():
     assert SCENARIOS[:4] == ("calm", "hard", "mixed", "long")
+    assert "hard-start" in SCENARIOS
     assert {"level", "turn", "climb", "roll", "ground-swing", "tour"} <= set(SCENARIOS)
 
 
