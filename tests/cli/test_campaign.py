@@ -78,3 +78,10 @@ def test_unreachable_scheduler_is_a_user_error():
     pytest.importorskip("dask.distributed")
     with pytest.raises(InputError, match="cannot connect"):
         run_campaign("tour", 1, scheduler="tcp://127.0.0.1:1", progress=False, connect_timeout_s=1.0)
+
+
+def test_campaign_over_the_random_sensor_family():
+    res = run_campaign("level", 2, workers=1, duration_s=150.0, skip_s=60.0, sensors="random", progress=False)
+    assert not res.failed_runs
+    a, b = (r.figures["heading_scale"] for r in res.runs)
+    assert a != b  # each seed its own member and place
