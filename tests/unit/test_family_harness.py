@@ -92,6 +92,13 @@ def test_flight_figures_of_a_known_error(holed):
     assert any(m.startswith("gap 1 heading 3.0 deg 60 s after") for m in misses) == (3.0 > 2.5 * scale)
 
 
+def test_mixed_flights_must_halve_the_papers_limits():
+    fig = {"calm.max.heading": 6.0, "calm.rms.roll": 0.3, "heading_scale": 1.0}
+    assert target_misses(fig) == ["calm.max.heading 6.00 > 2.50"]
+    assert target_misses(fig, mixed=True) == ["calm.max.heading 6.00 > 2.50",
+                                              "calm.max.heading 6.00 > 5 (half the paper's)"]
+
+
 def test_nan_after_the_first_estimate_is_counted_and_missed(holed):
     est = _estimate(holed, (0.1, 0.1, 0.1), (1.0, 1.0, 1.0))
     est.roll[:50] = np.nan  # before the first estimate: not counted

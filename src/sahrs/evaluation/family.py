@@ -21,9 +21,11 @@ sensors, :func:`sahrs.evaluation.evaluate` against the truth (errors from ``skip
   maxima.
 
 Flights miss targets (:func:`target_misses`): the calm and hard targets of
-:data:`sahrs.evaluation.requirements.TARGETS` (heading scaled by 18,000 nT / H), the
-3-sigma share (>= 99 % of frames per axis), no NaN after the first estimate, and after
-each discontinuity ``z <= 3`` at once and the calm maxima 60 s later.
+:data:`sahrs.evaluation.requirements.TARGETS` (heading scaled by 18,000 nT / H), on
+``mixed`` flights also half the paper's limits (:data:`sahrs.evaluation.requirements.PAPER`:
+"twice better than the paper"), the 3-sigma share (>= 99 % of frames per axis), no NaN
+after the first estimate, and after each discontinuity ``z <= 3`` at once and the calm
+maxima 60 s later.
 
 Real logs (:func:`run_real_logs`): every log under a folder that :func:`sahrs.io.logs.read_log`
 reads, replayed as recorded (:func:`sahrs.evaluation.replay.replay`, no options), with the
@@ -208,9 +210,12 @@ def flight_figures(est, result) -> dict:
     return fig
 
 
-def target_misses(fig: dict, share_target: float = SHARE_TARGET_SIM) -> list[str]:
-    """The targets a flight's figures miss, one short text each (empty: none missed)."""
-    from sahrs.evaluation.requirements import TARGETS
+def target_misses(fig: dict, share_target: float = SHARE_TARGET_SIM, *, mixed: bool = False) -> list[str]:
+    """The targets a flight's figures miss, one short text each (empty: none missed).
+
+    ``mixed``: also half the paper's limits (the mixed-flight target).
+    """
+    from sahrs.evaluation.requirements import PAPER, TARGETS
 
     misses = []
     scale = fig.get("heading_scale", 1.0)
@@ -221,6 +226,11 @@ def target_misses(fig: dict, share_target: float = SHARE_TARGET_SIM) -> list[str
         lim = req.limit_for(scale)
         if not math.isnan(v) and v > lim:
             misses.append(f"{req.figure} {v:.2f} > {lim:.2f}")
+    if mixed:
+        for req in PAPER:
+            v = fig.get(req.figure, math.nan)
+            if not math.isnan(v) and v > 0.5 * req.limit:
+                misses.append(f"{req.figure} {v:.2f} > {0.5 * req.limit:g} (half the paper's)")
     for a in AXES:
         v = fig.get(f"share3.{a}", math.nan)
         if not math.isnan(v) and v < share_target:
@@ -272,8 +282,9 @@ def run_flight(seed: int, spec: FlightSpec, *, skip_s: float = 120.0, settings=N
         fig = flight_figures(est, res)
         t = record.sensors.time_s
         place = (float(record.meta["start_lat_deg"]), float(record.meta["start_lon_deg"]))
+        misses = target_misses(fig, mixed=spec.scenario == "mixed")
         return FlightOutcome(seed, spec.kind, spec.scenario, label, place, float(t[-1] - t[0]), fig,
-                             tuple(target_misses(fig)), time.process_time() - t0)
+                             tuple(misses), time.process_time() - t0)
     except Exception as exc:  # noqa: BLE001 - a family records a broken flight and goes on
         msg = f"{type(exc).__name__}: {exc}".splitlines()[0]
         tb = traceback.extract_tb(exc.__traceback__)
@@ -369,6 +380,7 @@ _SUMMARY_ROWS = tuple(
     + [(f"mixed: calm rms {a}", f"calm.rms.{a}", "mixed", False) for a in AXES]
     + [(f"mixed: calm max {a}", f"calm.max.{a}", "mixed", False) for a in AXES]
     + [(f"mixed: hard max {a}", f"hard.max.{a}", "mixed", False) for a in ("roll", "pitch")]
+    + [(f"hard-start: hard max {a}", f"hard.max.{a}", "hard-start", False) for a in ("roll", "pitch")]
     + [(f"frames within 3 sigma, {a}", f"share3.{a}", None, True) for a in AXES]
     + [("NaN estimates after the first", "nan_after_first", None, False)]
 )
