@@ -127,7 +127,7 @@ _SMOKE = (
 PLANS = {"baseline": _BASELINE, "smoke": _SMOKE}
 """``baseline``: 12 JSBSim flights of every kind (calm, hard, hard-start, mixed, 90-minute
 long, 3- and 5-minute holes, a 300 s clock jump, a 60-minute flight with a hole), about
-7.5 flight hours; ``smoke``: three short kinematic flights (a hole, a jump) for tests."""
+5 flight hours; ``smoke``: three short kinematic flights (a hole, a jump) for tests."""
 
 
 def family_plan(plan: str = "baseline", split: str = "acceptance", n: int | None = None):
