@@ -438,3 +438,19 @@ def test_long_flight_beyond_the_fuel_of_the_model():
     assert tr.meta["fuel_frozen_s"] is not None
     assert tr.meta["ranges"]["all"]["alt_m"][0] > 2500.0
     assert tr.meta["ranges"]["all"]["bank_deg"] <= 31.0
+
+
+@pytest.mark.acceptance
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_hard_start_scenario(seed):
+    tr = jf.fly("hard-start", seed)
+    h = tr.meta["ranges"]["hard"]
+    names = [m["name"] for m in tr.meta["maneuvers"]]
+    for needed in ("HardTurn", "AileronRoll", "Loop", "SplitS", "HighAlphaPull"):
+        assert needed in names
+    assert names[1].startswith("HardTurn") and tr.meta["maneuvers"][1]["start_s"] < 9.0
+    assert 6.0 < h["nz_g"][1] < 7.6 and h["bank_deg"] > 170.0
+    assert tr.meta["ranges"]["all"]["alt_m"][0] > 2000.0
+    last_hard = np.nonzero(tr.segment == "hard")[0][-1]
+    assert tr.time_s[-1] - tr.time_s[last_hard] >= 120.0  # ends calm
+    assert attitude_drift(tr, tr.omega_nb_b).max() < 0.01 * deg
