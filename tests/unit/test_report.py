@@ -14,7 +14,7 @@ from test_evaluation import noisy_estimates, synthetic_record
 
 from sahrs.calibration import Calibration
 from sahrs.evaluation import evaluate
-from sahrs.evaluation.report import Section, build_report, table_section, write_report
+from sahrs.evaluation.report import Section, build_report, calibration_section, page_figures, table_section, write_report
 
 pytest.importorskip("matplotlib", reason="the report needs matplotlib (sahrs[plot])")
 
@@ -57,6 +57,15 @@ def full_estimates(record, seed=3):
 def report_dir(tmp_path_factory):
     rec = synthetic_record()
     est = full_estimates(rec)
+    rec.meta["trajectory"] = {"maneuvers": [
+        {"name": "Cruise", "segment": "calm", "start_s": 0.0, "end_s": 120.0},
+        {"name": "Turn", "segment": "calm", "start_s": 120.0, "end_s": 290.0},
+        {"name": "Setup", "segment": "hard", "start_s": 290.0, "end_s": 300.0},
+        {"name": "HardTurn", "segment": "hard", "start_s": 300.0, "end_s": 340.0},
+        {"name": "Cruise", "segment": "calm", "start_s": 340.0, "end_s": 600.0},
+    ]}
+    rec.meta["sensors"] = {"name": "synthetic", "gyro": {"bias_sigma_deg_s": 1.0, "rate_hz": None},
+                           "mag": {"noise_nT": 30.0, "scale_max": 0.05}}
     res = evaluate(est, rec, name="synthetic")
     peer = evaluate(noisy_estimates(rec, std=(0.5 * np.pi / 180 * 30, 0.01, 0.1)), rec, name="peer")
     cal = Calibration(np.r_[120.0, -40.0, 300.0, 0.01, -0.02, 0.005, np.zeros(6)], np.eye(12) * 1e-4, kind="inflight",
@@ -76,12 +85,86 @@ def test_report_is_self_contained(report_dir):
     assert not re.search(r'(src|href)="(https?:|//)', html)
     assert "<script" not in html
     imgs = re.findall(r'<img alt="[^"]*" src="data:image/png;base64,', html)
-    assert len(imgs) >= 6  # Figures 1-3, errors, biases, measurements
-    for text in ("Figure 1. Roll", "Figure 2. Pitch", "Figure 3. Heading", "calm rms roll", "±1σ",
+    assert len(imgs) >= 8  # comparison, profile, Figures 1-3 analogues, errors, biases, measurements
+    for text in ("Flight profile and maneuvers", "Roll: sahrs estimate", "Pitch: sahrs estimate",
+                 "Heading: sahrs estimate", "calm rms roll", "±1σ", "sensor error budget", "deg/s",
                  "magnetic detector calibration", "comparison with common AHRS filters", "peer &lt;x&gt;",
                  "monitor alarms and faults", "INS roll disagrees", "not installed", "measurements used and rejected"):
         assert text in html, text
     assert (report_dir.parent / "evaluation.json").exists()
+
+
+def check_figures(html: str, *, at_least: int = 1) -> list:
+    """Every figure numbered in page order, titled, with a caption that does not repeat its title."""
+    figs = page_figures(html)
+    assert len(figs) >= at_least
+    assert [n for n, _, _ in figs] == [f"Figure {k}." for k in range(1, len(figs) + 1)]
+    for number, title, caption in figs:
+        assert title and caption, (number, title, caption)
+        t, c = title.lower(), caption.lower()
+        assert t not in c and c not in t, f"{number} caption repeats its title {title!r}: {caption!r}"
+        assert not c.startswith(t[: max(12, len(t) // 2)]), f"{number} caption starts like its title"
+    return figs
+
+
+def test_captions_do_not_repeat_titles(report_dir):
+    html = report_dir.read_text(encoding="utf-8")
+    figs = check_figures(html, at_least=8)
+    titles = [t for _, t, _ in figs]
+    assert titles[0] == "Rotation-angle and roll error of each filter"  # the comparison, inserted after the summary
+    assert "Flight profile and maneuvers" in titles
+    assert "hard turn" not in titles  # maneuver labels are in the figure, not its title
+
+
+def test_page_figures_reads_number_title_and_caption():
+    page = ('<figure><img alt="T one" src="x"><figcaption><span class="fignum">Figure 1.</span> how to '
+            "read <b>it</b></figcaption></figure>")
+    assert page_figures(page) == [("Figure 1.", "T one", "how to read it")]
+
+
+def test_consistency_shows_the_band_it_is_judged_by(report_dir):
+    html = report_dir.read_text(encoding="utf-8")
+    assert "0.5–2 required" not in html
+    table = html[html.index('class="consistency"'):]
+    table = table[: table.index("</table>")]
+    assert "accepted" in table and "N<sub>eff</sub>" in table
+    rows = re.findall(r"<tr><td class=\"l\">(roll|pitch|heading)</td><td>([\d.]+)</td><td>([\d.]+)</td>"
+                      r"<td>([\d.]+)–([\d.]+)</td><td>([\d.]+)–([\d.]+)", table)
+    assert len(rows) == 3
+    for axis, value, n_eff, lo, hi, lower, upper in rows:
+        assert float(lower) <= min(0.5, float(lo)) + 0.01 and float(upper) >= max(2.0, float(hi)) - 0.01
+
+
+def test_calibration_section_is_an_engineering_table():
+    cal = Calibration(np.r_[123.456789012345, -40.0, 300.0, 0.0123456789, -0.02, 0.005, np.radians(0.5), np.zeros(5)],
+                      np.eye(12) * 1e-6, kind="inflight",
+                      provenance={"flight": "f1", "previous": None, "noise_model": {"anomaly_sigma_nT": 54.1234567891},
+                                  "settings": {"field_range_nT": [5000.0, 150000.0]}})
+    body = calibration_section(cal).body
+    text = re.sub(r"<[^>]+>", " ", body)
+    assert "None" not in text and "{" not in text and "..." not in text
+    assert not re.search(r"\d\.\d{7,}", text)  # no 15-digit floats
+    assert "123.5" in text and "12.35" in text and "10⁻³" in text and "nT" in text
+    assert "0.500" in text  # the misalignment x7 as an angle (deg)
+    assert "noise_model.anomaly_sigma_nT" in text and "54.12" in text and "5000, 150000" in text
+
+
+def test_continuous_angles_show_the_counted_error_without_false_jumps():
+    from sahrs.evaluation.plots import continuous_angles
+
+    t = np.linspace(0.0, 20.0, 2001)
+    truth = np.radians(179.5 + 2.0 * np.sin(t))  # roll around +-180: wraps many times
+    est = truth + np.radians(0.3)
+    wrapped = lambda a: np.angle(np.exp(1j * a))  # noqa: E731
+    ref_d, est_d = continuous_angles(wrapped(truth), wrapped(est - np.radians(360.0)), low_deg=-180.0)
+    ok = np.isfinite(ref_d) & np.isfinite(est_d)
+    assert ok.mean() > 0.98  # the lines break only where the reference crosses +-180
+    assert np.allclose(est_d[ok] - ref_d[ok], 0.3, atol=1e-9)
+    assert np.all(np.abs(np.diff(ref_d[ok])) < 1.0) or np.nanmax(np.abs(np.diff(ref_d))) < 1.0
+    assert np.all((ref_d[ok] >= -180.0) & (ref_d[ok] < 180.0))
+    # heading on 0-360: 359.9 against 0.1 is 0.2 apart
+    ref_h, est_h = continuous_angles(np.radians([359.9, 359.9]), np.radians([0.1, 0.1]), low_deg=0.0)
+    assert np.allclose(est_h - ref_h, 0.2)
 
 
 def test_report_folder_is_written_atomically(tmp_path):
@@ -104,9 +187,13 @@ def test_report_renders_in_headless_chromium(report_dir, tmp_path):
     dom = subprocess.run(flags + ["--dump-dom", url], capture_output=True, text=True, timeout=120)
     assert dom.returncode == 0, dom.stderr[-2000:]
     assert 'class="requirements"' in dom.stdout and "calm rms roll" in dom.stdout
-    shot = tmp_path / "shot.png"
+    shot = tmp_path / "shot.png"  # kept in the pytest tmp dir as the test's artefact
     run = subprocess.run(flags + ["--window-size=1200,2400", f"--screenshot={shot}", url],
                          capture_output=True, text=True, timeout=120)
+    full = tmp_path / "full-page.png"
+    subprocess.run(flags + ["--window-size=1200,16000", f"--screenshot={full}", url],
+                   capture_output=True, text=True, timeout=120)
+    print(f"screenshots: {shot} {full}")
     assert run.returncode == 0 and shot.exists(), run.stderr[-2000:]
     from matplotlib.image import imread
 
@@ -144,5 +231,10 @@ def test_monitor_section_lists_ins_alarms():
     assert sec is not None and "INS declared FAILED" in sec.body and "300." in sec.body
     text = re.sub(r"<img[^>]*>", "", sec.body)  # the timeline figure is base64 data
     assert "t=" not in text  # event descriptions without their "t= ... s" prefix
-    assert 'alt="INS monitor timeline"' in sec.body
+    assert 'alt="INS − SAHRS differences against the monitor&#x27;s thresholds (alarms dashed, INS declared failed' \
+        in sec.body
+    quiet = monitor_section(est, rec)  # the INS agrees: no alarm, and the title names only what is drawn
+    assert "No alarm: wherever an axis was compared" in quiet.body and "% of the" in quiet.body
+    title = re.search(r'<img alt="([^"]*)"', quiet.body).group(1)
+    assert "alarm" not in title and "fault" not in title and "failed" not in title
     assert monitor_section(est, FlightRecord(rec.sensors, truth=None)) is None

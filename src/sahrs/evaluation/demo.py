@@ -1,4 +1,8 @@
-"""``sahrs demo``: the whole system on simulated flights, in under a minute.
+"""``sahrs demo``: the whole system on simulated flights, in one command.
+
+It takes about half a minute of CPU with the numba kernels compiled and cached, and
+a minute or two more on the first run after an install, which compiles them
+(docs/evaluation.md has the measured figures).
 
 What it does (the paper's cycle of use, §5-§6):
 
@@ -13,9 +17,11 @@ What it does (the paper's cycle of use, §5-§6):
    after the hard maneuvers, the paper's requirements and our targets.
 4. **Comparison** with the AHRS filters people use (imufusion, vqf, ahrs Madgwick and
    Mahony) on both flights, when installed.
-5. **Report**: ``OUT/index.html`` (self-contained), the flight records, estimates,
-   calibration file and ``evaluation.json``, so that every step can be re-run with the
-   ordinary commands (printed at the end).
+5. **Report**: ``OUT/index.html`` (self-contained), the flight records (with their
+   ``.meta.json``), estimates, calibration file, ``sensors.json`` (the exact sensor
+   configuration, installation seed included) and ``evaluation.json``, so that every step
+   can be re-run with the ordinary commands (in the report's reproduction block, and
+   printed at the end).
 
 Exit status 0 when both flights meet the paper's requirements, 1 otherwise.
 """
@@ -29,7 +35,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["DemoSettings", "DemoResult", "run_demo"]
+__all__ = ["DemoSettings", "DemoResult", "run_demo", "reproduction_commands"]
 
 
 @dataclass(frozen=True)
@@ -196,7 +202,7 @@ def run_demo(out="sahrs-demo", settings: DemoSettings | None = None, *, progress
         plan = (("calm", "calm", s.seed + 1, s.calm_s), ("hard", "hard", s.seed + 2, s.hard_s))
         warm = pool.submit(_warm_estimator_task, cfg)
         futures = {key: pool.submit(_simulate_task, sc, seed, dur, cfg) for key, sc, seed, dur in plan}
-        cal_rec = simulate("calm", s.seed, duration_s=s.calibration_s, sensors=cfg)
+        cal_rec = _as_written(simulate("calm", s.seed, duration_s=s.calibration_s, sensors=cfg), "calibration")
         timings["simulate calibration flight"] = time.perf_counter() - t0
         steps.done("calibration flight simulated")
         t1 = time.perf_counter()
@@ -213,7 +219,7 @@ def run_demo(out="sahrs-demo", settings: DemoSettings | None = None, *, progress
         timings["estimator warm-up (in parallel)"] = warm.result()
         flights = {}
         for key, *_ in plan:
-            rec = futures[key].result()
+            rec = _as_written(futures[key].result(), key)
             steps.done(f"{key} flight simulated")
             timings[f"simulate {key} flight (in parallel)"] = time.perf_counter() - t0
             t1 = time.perf_counter()
@@ -227,7 +233,7 @@ def run_demo(out="sahrs-demo", settings: DemoSettings | None = None, *, progress
         t1 = time.perf_counter()
         peer_futures = {(key, p): pool.submit(_peer_task, p, flights[key][0].sensors, calibration)
                         for key in flights for p in peers}
-        sections = _sections(flights, cal_res, s)
+        sections = _sections(flights, cal_res, s, cal_rec, cfg, out)
         timings["report plots"] = time.perf_counter() - t1
         steps.done("plots drawn")
         comparisons = {}
@@ -251,7 +257,7 @@ def run_demo(out="sahrs-demo", settings: DemoSettings | None = None, *, progress
         idx = next(i for i, sec in enumerate(sections) if sec.id == f"{key}-summary") + 1
         sections.insert(idx, comparison_section(c.results, notes=c.notes, key=f"{key}-comparison",
                                                 title=f"{key} flight: comparison with common AHRS filters"))
-    files = _artifacts(cal_rec, cal_res, flights)
+    files = _artifacts(cal_rec, cal_res, flights, cfg)
     files["evaluation.json"] = json.dumps(
         {
             "calibration": {"stored": cal_res.stored, "reasons": list(cal_res.reasons)},
@@ -297,16 +303,53 @@ def run_demo(out="sahrs-demo", settings: DemoSettings | None = None, *, progress
     echo(f"paper requirements: {'PASS' if result.paper_pass else 'FAIL'} on both flights"
          if result.paper_pass else "paper requirements: FAIL on " + ", ".join(k for k, r in result.results.items() if not r.paper_pass))
     echo(f"report: {out / 'index.html'}   ({seconds:.0f} s)")
-    echo("re-run any step yourself, e.g.:")
-    echo(f"  sahrs run {out}/hard-flight.csv --calibration {out}/calibration.json --out hard-estimates.csv")
+    echo("re-run any step yourself, e.g. (every command: the report's reproduction block):")
+    cal_opt = f" --calibration {out}/calibration.json" if calibration is not None else ""
+    echo(f"  sahrs run {out}/hard-flight.csv{cal_opt} --out {out}/hard-estimates.csv")
     echo(f"  sahrs evaluate {out}/hard-estimates.csv --reference {out}/hard-flight.csv")
-    echo(f"  sahrs compare {out}/calm-flight.csv --calibration {out}/calibration.json")
+    echo(f"  sahrs compare {out}/calm-flight.csv{cal_opt}")
     return result
 
 
-def _sections(flights, cal_res, s):
+def reproduction_commands(out, s: DemoSettings, calibration_stored: bool) -> list[str]:
+    """The ordinary ``sahrs`` commands that rebuild the demo's files, in an empty folder.
+
+    ``OUT/sensors.json`` holds the sensor configuration with the detector's installation
+    seed, so the simulated flights are the demo's to the last digit.
+    """
+    sensors = f"{out}/sensors.json"
+    hard_len = "" if s.hard_s is None else f" --duration-s {s.hard_s:g}"
+    cal = " --calibration calibration.json" if calibration_stored else ""
+    lines = [
+        "# in an empty folder:",
+        f"# {sensors} is the preset {s.sensors!r} with the detector installation seed {s.unit_seed}",
+        f"sahrs simulate --scenario calm --seed {s.seed} --duration-s {s.calibration_s:g} --sensors {sensors} "
+        "--out calibration-flight.csv",
+        f"sahrs simulate --scenario calm --seed {s.seed + 1} --duration-s {s.calm_s:g} --sensors {sensors} "
+        "--out calm-flight.csv",
+        f"sahrs simulate --scenario hard --seed {s.seed + 2}{hard_len} --sensors {sensors} --out hard-flight.csv",
+        "sahrs calibrate calibration-flight.csv --out calibration.json --name 'demo calibration flight'",
+    ]
+    if not calibration_stored:
+        lines.append("# (refused by the storage rule: exit status 3, no calibration.json; the flights run without)")
+    for key in ("calm", "hard"):
+        lines.append(f"sahrs run {key}-flight.csv{cal} --out {key}-estimates.csv")
+        lines.append(f"sahrs evaluate {key}-estimates.csv --reference {key}-flight.csv --skip-s {s.skip_s:g}")
+    lines.append(f"sahrs report hard-estimates.csv --reference hard-flight.csv{cal} --compare --out hard-report")
+    return lines
+
+
+def _sections(flights, cal_res, s, cal_rec=None, cfg=None, out="sahrs-demo"):
     """The report's sections (without the comparisons)."""
-    from sahrs.evaluation.report import Section, calibration_section, flight_sections, monitor_section
+    from sahrs.evaluation.report import (
+        Section,
+        calibration_section,
+        flight_sections,
+        monitor_section,
+        reproduction_section,
+        sensor_budget_section,
+    )
+    from sahrs.evaluation.tables import fmt
 
     overview = [
         "<p>One simulated aircraft (JSBSim F-16, Gripen-like sensors), its magnetic detector "
@@ -314,25 +357,48 @@ def _sections(flights, cal_res, s):
         "(paper §5), which is stored and used on the next two flights: a calm one and one with "
         "hard maneuvering (4-7 g turns, aileron rolls, a loop, a split-S, a high-alpha pull). "
         "The estimator never sees the INS; the simulation truth is the reference.</p>",
-        "<table><tr><th class=\"l\">flight</th><th>length (s)</th><th>paper requirements</th><th>targets</th></tr>",
+        "<table><tr><th class=\"l\">flight</th><th>length (s)</th><th>calm rms roll / pitch / heading (deg)</th>"
+        "<th>hard max roll / pitch (deg)</th><th>hard max rotation (deg)</th><th>paper requirements</th>"
+        "<th>targets</th></tr>",
     ]
     for key, (rec, _est, res) in flights.items():
         p = "PASS" if res.paper_pass else "FAIL"
         t = "PASS" if res.target_pass else "FAIL"
         length = rec.sensors.time_s[-1] - rec.sensors.time_s[0]
+        c, h = res.segments["calm"], res.segments["hard"]
+        calm = " / ".join(fmt(getattr(c, a).rms_deg) for a in ("roll", "pitch", "heading")) if c.n else "-"
+        hard = " / ".join(fmt(getattr(h, a).max_deg) for a in ("roll", "pitch")) if h.n else "-"
         overview.append(f"<tr><td class=\"l\"><a href=\"#{key}-summary\">{key} flight</a></td><td>{length:.0f}</td>"
+                        f"<td>{calm}</td><td>{hard}</td><td>{fmt(h.rotation.max_deg) if h.n else '-'}</td>"
                         f"<td class=\"{p}\">{p}</td><td class=\"{t}\">{t}</td></tr>")
     overview.append("</table>")
-    sections = [Section("overview", "".join(overview), "overview")]
-    fig_no = 1
+    overview.append(
+        f"<p>Calibration: <b>{'stored' if cal_res.stored else 'not stored'}</b>"
+        + ("" if cal_res.stored else f" ({'; '.join(cal_res.reasons)})")
+        + '. Details: <a href="#calibration">calibration section</a>; every command that rebuilds these files: '
+        '<a href="#reproduce">reproduction block</a>.</p>')
+    sections = [Section("overview: summary and verdicts", "".join(overview), "overview")]
+    sections.append(reproduction_section(
+        reproduction_commands(out, s, cal_res.stored),
+        seeds={"calibration flight": s.seed, "calm flight": s.seed + 1, "hard flight": s.seed + 2,
+               "detector installation (sensors.json mag.unit_seed)": s.unit_seed},
+        preset=f"{s.sensors} (installation seed {s.unit_seed})",
+        notes=(f"The demo itself: sahrs demo --seed {s.seed} --calm-s {s.calm_s:g}"
+               + ("" if s.compare else " --no-compare") + f" --out {out}",
+               "The peers (sahrs report --compare) need the optional extra sahrs[peers]."),
+    ))
     for key, (rec, est, res) in flights.items():
-        sections.extend(flight_sections(est, rec, res, label=f"{key} flight", key=key, figure_start=fig_no))
+        sections.extend(flight_sections(est, rec, res, label=f"{key} flight", key=key))
         mon = monitor_section(est, rec, key=f"{key}-monitor", label=f"{key} flight")
         if mon is not None:
             sections.append(mon)
-        fig_no += 3
-    sections.append(calibration_section(cal_res.calibration, outcome=cal_res,
+    sections.append(calibration_section(cal_res.calibration, outcome=cal_res, record=cal_rec,
+                                        true_params=(cal_rec.meta or {}).get("true_calibration") if cal_rec else None,
                                         title="calibration flight: magnetic detector calibration"))
+    if cfg is not None:
+        sections.append(sensor_budget_section(
+            cfg, intro="The same configuration on the three flights (one aircraft); the detector's installation "
+                       f"errors are drawn once from seed {s.unit_seed}. File: sensors.json."))
     return sections
 
 
@@ -354,18 +420,42 @@ def _segment_lines(res) -> str:
     return "\n".join(lines)
 
 
-def _artifacts(cal_rec, cal_res, flights) -> dict:
-    """Flight records, estimates and the calibration file, as file name -> text."""
+def _as_written(record, key: str):
+    """The record as its CSV file holds it (written and read back, the simulation's meta
+    kept): the demo then calibrates, estimates and evaluates exactly what ``sahrs
+    calibrate``, ``sahrs run`` and ``sahrs evaluate`` read from the files it writes, so the
+    reproduction block's commands give the same numbers to the last digit."""
     import tempfile
+
+    from sahrs.io.record import read_record, write_record
+
+    with tempfile.TemporaryDirectory(prefix="sahrs-demo-") as d:
+        path = Path(d) / f"{key}-flight.csv"
+        write_record(path, record)
+        back = read_record(path)
+    return dataclasses.replace(back, meta={**(record.meta or {}), **(back.meta or {})})
+
+
+def _artifacts(cal_rec, cal_res, flights, cfg=None) -> dict:
+    """Flight records (and their ``.meta.json``, as ``sahrs simulate`` writes them),
+    estimates, the calibration file and ``sensors.json``, as file name -> text."""
+    import tempfile
+
+    def _json_default(obj):  # numpy scalars and arrays in the meta
+        if hasattr(obj, "tolist"):
+            return obj.tolist()
+        raise TypeError(f"not JSON-able: {type(obj).__name__}")
 
     files = {}
     with tempfile.TemporaryDirectory(prefix="sahrs-demo-") as d:
         d = Path(d)
         from sahrs.io.record import write_record
 
-        write_record(d / "calibration-flight.csv", cal_rec)
-        for key, (rec, est, _res) in flights.items():
+        records = {"calibration": cal_rec, **{k: v[0] for k, v in flights.items()}}
+        for key, rec in records.items():
             write_record(d / f"{key}-flight.csv", rec)
+            (d / f"{key}-flight.meta.json").write_text(json.dumps(rec.meta, indent=1, default=_json_default) + "\n")
+        for key, (rec, est, _res) in flights.items():
             try:
                 from sahrs.io.estimates import write_estimates
             except ImportError:
@@ -376,6 +466,10 @@ def _artifacts(cal_rec, cal_res, flights) -> dict:
 
         if cal_res.next_calibration is not None:
             save_calibration(d / "calibration.json", cal_res.next_calibration, keep_previous=False)
+        if cfg is not None:
+            from sahrs.bench.sensors import sensor_config_to_dict
+
+            (d / "sensors.json").write_text(json.dumps(sensor_config_to_dict(cfg), indent=1) + "\n")
         for p in sorted(d.iterdir()):
             if p.is_file():
                 files[p.name] = p.read_bytes()
