@@ -52,8 +52,8 @@ def test_bad_arguments():
 def test_local_pool_two_runs(capsys, tmp_path):
     import json
 
-    code = main(["campaign", "--scenario", "tour", "--runs", "2", "--workers", "2", "--duration", "200", "--seed0", "5",
-                 "--no-progress", "--json", str(tmp_path / "c.json")])
+    code = main(["campaign", "--scenario", "tour", "--runs", "2", "--workers", "2", "--duration-s", "200", "--seed0", "5",
+                 "--quiet", "--json-out", str(tmp_path / "c.json")])
     out = capsys.readouterr().out
     assert "campaign: scenario tour, 2 runs (0 failed to run)" in out
     assert "calm.rms.roll" in out and "ran on 2 local processes" in out

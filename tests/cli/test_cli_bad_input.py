@@ -170,7 +170,7 @@ def _record_commands(flight, out):
         "calibrate": ["calibrate", flight, "--out", out / "c.json"],
         "evaluate": ["evaluate", "EST", "--reference", flight],
         "report": ["report", "EST", "--reference", flight, "--out", out / "report"],
-        "compare": ["compare", flight, "--peers", "vqf", "--no-progress"],
+        "compare": ["compare", flight, "--peers", "vqf", "--quiet"],
         "monitor": ["monitor", flight, "--out", out / "m.csv"],
     }
 
@@ -205,9 +205,9 @@ ESTIMATES_PROBLEMS = [
 def test_bad_estimates(good, bad, tmp_path, capsys, command, problem, message):
     est, flight = bad[problem], good / "flight.csv"
     argv = {
-        "evaluate": ["evaluate", est, "--reference", flight, "--skip", "0"],
-        "report": ["report", est, "--reference", flight, "--skip", "0", "--out", tmp_path / "r"],
-        "compare": ["compare", flight, "--estimates", est, "--skip", "0", "--peers", "vqf", "--no-progress"],
+        "evaluate": ["evaluate", est, "--reference", flight, "--skip-s", "0"],
+        "report": ["report", est, "--reference", flight, "--skip-s", "0", "--out", tmp_path / "r"],
+        "compare": ["compare", flight, "--estimates", est, "--skip-s", "0", "--peers", "vqf", "--quiet"],
     }[command]
     user_error(argv, capsys, tmp_path, good, expect=message)
 
@@ -234,8 +234,8 @@ def test_bad_calibration_file(good, bad, tmp_path, capsys, command, problem, mes
         "run": ["run", flight, "--out", tmp_path / "e.csv", "--calibration", cal],
         "calibrate-previous": ["calibrate", flight, "--out", tmp_path / "c.json", "--previous", cal],
         "report": ["report", est, "--reference", flight, "--out", tmp_path / "r", "--calibration", cal],
-        "compare": ["compare", flight, "--calibration", cal, "--no-progress"],
-        "campaign": ["campaign", "--scenario", "level", "--runs", "1", "--calibration", cal, "--no-progress"],
+        "compare": ["compare", flight, "--calibration", cal, "--quiet"],
+        "campaign": ["campaign", "--scenario", "level", "--runs", "1", "--calibration", cal, "--quiet"],
         "monitor": ["monitor", flight, "--out", tmp_path / "m.csv", "--calibration", cal],
     }[command]
     user_error(argv, capsys, tmp_path, good, bad["folder"].parent, expect=message)
@@ -257,13 +257,13 @@ def _writers(good, out):
         "run": ["run", flight, "--out", out, "--quiet"],
         "calibrate": ["calibrate", flight, "--out", out],
         "calibrate-plot": ["calibrate", flight, "--out", good.parent / "unused-cal.json", "--plot", out],
-        "report": ["report", est, "--reference", flight, "--skip", "0", "--out", out],
-        "compare-report": ["compare", flight, "--skip", "0", "--peers", "vqf", "--no-progress", "--report", out],
-        "campaign-json": ["campaign", "--scenario", "level", "--runs", "1", "--duration", "30", "--skip", "0",
-                          "--no-progress", "--json", out],
+        "report": ["report", est, "--reference", flight, "--skip-s", "0", "--out", out],
+        "compare-report": ["compare", flight, "--skip-s", "0", "--peers", "vqf", "--quiet", "--report", out],
+        "campaign-json": ["campaign", "--scenario", "level", "--runs", "1", "--duration-s", "30", "--skip-s", "0",
+                          "--quiet", "--json-out", out],
         "monitor": ["monitor", flight, "--out", out, "--quiet"],
         "igrf": ["igrf", "--points", "POINTS", "--out", out],
-        "demo": ["demo", "--out", out, "--no-progress", "--calm-s", "180", "--no-compare"],
+        "demo": ["demo", "--out", out, "--quiet", "--calm-s", "180", "--no-compare"],
     }
 
 
@@ -317,7 +317,7 @@ def test_report_folder_never_replaces_a_file_or_a_users_folder(good, tmp_path, c
 def test_report_replaces_its_own_folder(good, tmp_path, capsys):
     out = tmp_path / "r"
     for _ in range(2):  # the second run replaces the first report
-        assert main(["report", str(good / "est.csv"), "--reference", str(good / "flight.csv"), "--skip", "0",
+        assert main(["report", str(good / "est.csv"), "--reference", str(good / "flight.csv"), "--skip-s", "0",
                      "--out", str(out)]) == 0
     assert {p.name for p in out.iterdir()} == {"index.html", "evaluation.json", ".sahrs-output"}
     capsys.readouterr()
@@ -332,7 +332,7 @@ def test_report_refuses_to_replace_the_folder_holding_its_inputs(good, tmp_path,
     (folder / MARKER).write_text("")
     for name in ("est.csv", "flight.csv"):
         (folder / name).write_bytes((good / name).read_bytes())
-    user_error(["report", folder / "est.csv", "--reference", folder / "flight.csv", "--skip", "0", "--out", folder],
+    user_error(["report", folder / "est.csv", "--reference", folder / "flight.csv", "--skip-s", "0", "--out", folder],
                capsys, tmp_path, expect="an input of this command")
 
 
@@ -341,8 +341,8 @@ def test_report_refuses_to_replace_the_folder_holding_its_inputs(good, tmp_path,
 SAME_AS_INPUT = {
     "calibrate --out": lambda g, c: ["calibrate", c, "--out", c],
     "calibrate --plot": lambda g, c: ["calibrate", c, "--out", g / "x.json", "--plot", c],
-    "report --out": lambda g, c: ["report", g / "est.csv", "--reference", c, "--skip", "0", "--out", c],
-    "compare --report": lambda g, c: ["compare", c, "--skip", "0", "--peers", "vqf", "--no-progress", "--report", c],
+    "report --out": lambda g, c: ["report", g / "est.csv", "--reference", c, "--skip-s", "0", "--out", c],
+    "compare --report": lambda g, c: ["compare", c, "--skip-s", "0", "--peers", "vqf", "--quiet", "--report", c],
     "simulate --sensors": lambda g, c: ["simulate", "--scenario", "level", "--seed", "1", "--sensors", g / "s.json",
                                         "--out", g / "s.json"],
     "igrf --points": lambda g, c: ["igrf", "--points", g / "points.csv", "--out", g / "points.csv"],
@@ -392,13 +392,13 @@ OPTION_PROBLEMS = [
     (["run", "FLIGHT", "--date", "2026-13-01"], "not a date"),
     (["run", "FLIGHT", "--date", "1800-01-01"], "outside the span of the geomagnetic model"),
     (["calibrate", "FLIGHT", "--dof", "9"], "--dof is for the ground calibration"),
-    (["calibrate", "FLIGHT", "--field-ned", "0", "0", "0"], "not a plausible geomagnetic field"),
-    (["calibrate", "FLIGHT", "--field-ned", "15.5", "0.9", "48.5"], "it looks like microtesla"),
-    (["calibrate", "FLIGHT", "--field-ned", "nan", "0", "0"], "--field-ned must be three finite numbers"),
+    (["calibrate", "FLIGHT", "--field-ned-nt", "0", "0", "0"], "not a plausible geomagnetic field"),
+    (["calibrate", "FLIGHT", "--field-ned-nt", "15.5", "0.9", "48.5"], "it looks like microtesla"),
+    (["calibrate", "FLIGHT", "--field-ned-nt", "nan", "0", "0"], "--field-ned-nt must be three finite numbers"),
     (["calibrate", "FLIGHT", "--date", "1800-01-01"], "outside the span"),
-    (["evaluate", "EST", "--reference", "FLIGHT", "--skip", "-5"], "--skip must be a finite number"),
-    (["evaluate", "EST", "--reference", "FLIGHT", "--skip", "nan"], "--skip must be a finite number"),
-    (["evaluate", "EST", "--reference", "FLIGHT", "--skip", "1e6"], "nothing to evaluate"),
+    (["evaluate", "EST", "--reference", "FLIGHT", "--skip-s", "-5"], "--skip-s must be a finite number"),
+    (["evaluate", "EST", "--reference", "FLIGHT", "--skip-s", "nan"], "--skip-s must be a finite number"),
+    (["evaluate", "EST", "--reference", "FLIGHT", "--skip-s", "1e6"], "nothing to evaluate"),
     (["evaluate", "EST", "--reference", "FLIGHT", "--vertical-deg", "100"], "--vertical-deg must be in (0, 90]"),
     (["evaluate", "EST", "--reference", "FLIGHT", "--vertical-deg", "-1"], "--vertical-deg must be in (0, 90]"),
     (["evaluate", "EST", "--reference", "FLIGHT", "--date", "1800-01-01"], "outside the span"),
@@ -406,13 +406,13 @@ OPTION_PROBLEMS = [
     (["report", "EST", "--reference", "FLIGHT", "--compare", "--peers", "nosuch"], "unknown peer 'nosuch'"),
     (["compare", "FLIGHT", "--peers", "nosuch"], "unknown peer 'nosuch'"),
     (["compare", "FLIGHT", "--peers", ","], "names no peer"),
-    (["compare", "FLIGHT", "--skip", "-1"], "--skip must be a finite number"),
+    (["compare", "FLIGHT", "--skip-s", "-1"], "--skip-s must be a finite number"),
     (["campaign", "--scenario", "level", "--runs", "0"], "--runs must be at least 1, not 0"),
     (["campaign", "--scenario", "level", "--runs", "-3"], "--runs must be at least 1"),
-    (["campaign", "--scenario", "level", "--runs", "1", "--duration", "-30"], "--duration must be a finite number"),
-    (["campaign", "--scenario", "level", "--runs", "1", "--duration", "nan"], "--duration must be a finite number"),
-    (["campaign", "--scenario", "level", "--runs", "1", "--skip", "-1"], "--skip must be a finite number"),
-    (["campaign", "--scenario", "level", "--runs", "1", "--duration", "30", "--skip", "100"], "leaves nothing"),
+    (["campaign", "--scenario", "level", "--runs", "1", "--duration-s", "-30"], "--duration-s must be a finite number"),
+    (["campaign", "--scenario", "level", "--runs", "1", "--duration-s", "nan"], "--duration-s must be a finite number"),
+    (["campaign", "--scenario", "level", "--runs", "1", "--skip-s", "-1"], "--skip-s must be a finite number"),
+    (["campaign", "--scenario", "level", "--runs", "1", "--duration-s", "30", "--skip-s", "100"], "leaves nothing"),
     (["campaign", "--scenario", "level", "--runs", "1", "--workers", "0"], "--workers must be at least 1"),
     (["campaign", "--scenario", "level", "--runs", "1", "--seed0", "-1"], "--seed0 must be >= 0"),
     (["campaign", "--scenario", "level", "--runs", "1", "--sensors", "fancy"], "unknown sensor preset 'fancy'"),
@@ -432,7 +432,7 @@ OPTION_PROBLEMS = [
     (["replay", "BAD:folder"], "folder is not a PX4 text log"),
     (["replay", "BAD:empty", "--format", "ardupilot-mat"], "not a readable MATLAB .mat file"),
     (["replay", "BAD:empty", "--format", "onspeed-csv"], "missing column 'timeStamp'"),
-    (["replay", "BAD:empty", "--max-pitch-deg", "100"], "--max-pitch-deg"),
+    (["replay", "BAD:empty", "--vertical-deg", "100"], "must be in (0, 90]"),
     (["replay", "BAD:empty", "--skip-s", "-1"], "--skip-s must be >= 0"),
     (["replay", "BAD:empty", "--mag-fit", "none", "--calibration", "BAD:cal_list"], "exclude each other"),
     (["monitor", "FLIGHT", "--out", "OUT:m.csv", "--faults", "BAD:cal_list"], "fault"),
@@ -457,9 +457,9 @@ def test_bad_options(good, bad, tmp_path, capsys, argv, message):
     if argv[0] in ("simulate", "calibrate", "run") and "--out" not in argv:
         argv += ["--out", tmp_path / ("out.json" if argv[0] == "calibrate" else "out.csv")]
     if argv[0] == "demo":
-        argv += ["--out", tmp_path / "demo", "--no-progress"]
+        argv += ["--out", tmp_path / "demo", "--quiet"]
     if argv[0] == "campaign":
-        argv += ["--no-progress"]
+        argv += ["--quiet"]
     user_error(argv, capsys, tmp_path, good, expect=message)
 
 
@@ -503,8 +503,8 @@ def test_replay_log_formats_match_the_readers():
 
 def test_campaign_where_every_run_fails_the_same_way_is_a_user_error(tmp_path, capsys):
     """JSBSim flights are at least 1 s long: each run would fail; that is the arguments' fault."""
-    user_error(["campaign", "--scenario", "hard", "--runs", "2", "--duration", "0.5", "--skip", "0", "--workers", "1",
-                "--no-progress"], capsys, tmp_path, expect="every run failed: duration_s = 0.5 s is outside")
+    user_error(["campaign", "--scenario", "hard", "--runs", "2", "--duration-s", "0.5", "--skip-s", "0", "--workers", "1",
+                "--quiet"], capsys, tmp_path, expect="every run failed: duration_s = 0.5 s is outside")
 
 
 @pytest.mark.parametrize("ground", [False, True])
@@ -522,7 +522,7 @@ def test_report_on_a_reference_with_other_frames(good, tmp_path, capsys):
     lines = (good / "flight.csv").read_text().splitlines()
     ref = tmp_path / "cut.csv"
     ref.write_text("\n".join(lines[:1] + lines[1::2]) + "\n")  # every other frame
-    code = main(["report", str(good / "est.csv"), "--reference", str(ref), "--skip", "0", "--out", str(tmp_path / "r")])
+    code = main(["report", str(good / "est.csv"), "--reference", str(ref), "--skip-s", "0", "--out", str(tmp_path / "r")])
     assert code == 0, capsys.readouterr().err
     assert (tmp_path / "r" / "index.html").is_file()
 

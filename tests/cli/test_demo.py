@@ -59,7 +59,7 @@ def check_page(html: str) -> None:
 
 
 def test_demo_output_folder_must_exist(tmp_path, capsys):
-    assert main(["demo", "--out", str(tmp_path / "no" / "such"), "--no-progress"]) == 2
+    assert main(["demo", "--out", str(tmp_path / "no" / "such"), "--quiet"]) == 2
     assert "output folder does not exist" in capsys.readouterr().err
 
 
@@ -69,7 +69,7 @@ def test_demo_end_to_end(tmp_path, capsys):
 
     out = tmp_path / "sahrs-demo"
     t0 = time.perf_counter()
-    code = main(["demo", "--out", str(out), "--no-progress"])
+    code = main(["demo", "--out", str(out), "--quiet"])
     seconds = time.perf_counter() - t0
     text = capsys.readouterr().out
     print(f"sahrs demo: {seconds:.1f} s wall")

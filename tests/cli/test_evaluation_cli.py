@@ -56,7 +56,7 @@ def test_evaluate_user_errors_exit_2_without_traceback(files, capsys, tmp_path):
     code = main(["evaluate", str(tmp_path / "nope.csv"), "--reference", str(files / "flight.csv")])
     err = capsys.readouterr().err
     assert code == 2 and err.startswith("sahrs: error:") and "Traceback" not in err and len(err.strip().splitlines()) == 1
-    code = main(["evaluate", str(files / "est.csv"), "--reference", str(files / "flight.csv"), "--skip", "1e6"])
+    code = main(["evaluate", str(files / "est.csv"), "--reference", str(files / "flight.csv"), "--skip-s", "1e6"])
     err = capsys.readouterr().err
     assert code == 2 and "nothing to evaluate" in err
 
@@ -74,8 +74,8 @@ def test_report_command(files, capsys, tmp_path):
     out = capsys.readouterr().out
     assert code == 0 and "report written" in out
     html = (out_dir / "index.html").read_text()
-    assert "magnetic detector calibration" in html and "imufusion" in html and "Figure 3. Heading" in html
-    assert "INS monitor alarms and faults" in html  # the simulated record has INS columns
+    assert "magnetic detector calibration" in html and "imufusion" in html and "Heading: sahrs estimate" in html
+    assert "INS cross-monitoring" in html  # the simulated record has INS columns
     assert json.loads((out_dir / "evaluation.json").read_text())["reference_kind"] == "truth"
 
 

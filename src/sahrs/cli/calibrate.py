@@ -22,6 +22,8 @@ EXIT_REFUSED = 3
 
 
 def register(subparsers) -> None:
+    from sahrs.cli.options import add_deprecated
+
     p = subparsers.add_parser(
         "calibrate",
         help="calibrate the magnetic detector from a flight (12 states) or a ground swing (4 DOF)",
@@ -33,22 +35,24 @@ def register(subparsers) -> None:
             "Exit status 0 stored, 3 refused (the existing file stays), 2 user error."
         ),
     )
-    p.add_argument("record", help="flight record CSV (docs/flight-record.md) with ins_* columns")
-    p.add_argument("--out", required=True, help="calibration file to write (JSON); an existing one is kept as <out>.prev")
-    p.add_argument("--previous", help="calibration in use (default: --out if it exists)")
+    p.add_argument("record", metavar="RECORD.csv", help="flight record CSV (docs/flight-record.md) with ins_* columns")
+    p.add_argument("--out", required=True, metavar="CAL.json",
+                   help="calibration file to write (JSON); an existing one is kept as <out>.prev")
+    p.add_argument("--previous", metavar="CAL.json", help="calibration in use (default: --out if it exists)")
     p.add_argument("--ground", action="store_true", help="the record is a ground swing: 4-DOF ground calibration")
     p.add_argument(
         "--dof", type=int, choices=(4, 9), default=4,
         help="ground calibration degrees of freedom: 4 (paper: x1-x3 and horizontal scale) or 9 "
         "(all a level swing identifies)",
     )
-    p.add_argument("--date", help="flight date YYYY-MM-DD when the record has no decimal_year column")
+    p.add_argument("--date", metavar="YYYY-MM-DD", help="flight date YYYY-MM-DD when the record has no decimal_year column")
     p.add_argument(
-        "--field-ned", nargs=3, type=float, metavar=("N_NT", "E_NT", "D_NT"),
+        "--field-ned-nt", dest="field_ned", nargs=3, type=float, metavar=("N", "E", "D"),
         help="surveyed local field (nT, NED) instead of IGRF (compass rose)",
     )
-    p.add_argument("--name", help="flight/swing name for the provenance (default: the file name)")
-    p.add_argument("--plot", metavar="PNG", help="also write a figure: residuals before/after, sigma convergence")
+    add_deprecated(p, "--field-ned", "--field-ned-nt", dest="field_ned", nargs=3, type=float, metavar=("N", "E", "D"))
+    p.add_argument("--name", metavar="NAME", help="flight/swing name for the provenance (default: the file name)")
+    p.add_argument("--plot", metavar="FIGURE.png", help="also write a figure: residuals before/after, sigma convergence")
     p.set_defaults(func=handler)
 
 
@@ -81,7 +85,7 @@ def _field_option(values):
         return None
     field = np.asarray(values, float)
     if not np.all(np.isfinite(field)):
-        raise InputError(f"--field-ned must be three finite numbers (nT), got {' '.join(f'{v:g}' for v in values)}")
+        raise InputError(f"--field-ned-nt must be three finite numbers (nT), got {' '.join(f'{v:g}' for v in values)}")
     strength = float(np.linalg.norm(field))
     lo, hi = FIELD_STRENGTH_NT
     if not lo <= strength <= hi:

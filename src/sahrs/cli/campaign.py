@@ -8,6 +8,8 @@ from __future__ import annotations
 
 
 def register(subparsers) -> None:
+    from sahrs.cli.options import add_deprecated
+
     p = subparsers.add_parser(
         "campaign",
         help="Monte Carlo: simulate, run and evaluate many seeds; percentiles of each error figure",
@@ -19,18 +21,26 @@ def register(subparsers) -> None:
             "every run meets the paper's requirements, 1 if not, 2 on a user error."
         ),
     )
-    p.add_argument("--scenario", default="hard",
+    p.add_argument("--scenario", default="hard", metavar="SCENARIO",
                    help="JSBSim: calm, hard, mixed, long; kinematic: level, turn, climb, roll, tour ... (default hard)")
-    p.add_argument("--runs", type=int, default=10, help="number of seeds (default 10)")
-    p.add_argument("--seed0", type=int, default=0, help="first seed (default 0)")
-    p.add_argument("--workers", type=int, default=None, help="local processes (default: number of CPUs)")
+    p.add_argument("--runs", type=int, default=10, metavar="N", help="number of seeds (default 10)")
+    p.add_argument("--seed0", type=int, default=0, metavar="N", help="first seed (default 0)")
+    p.add_argument("--workers", type=int, default=None, metavar="N", help="local processes (default: number of CPUs)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler address, e.g. tcp://10.0.0.5:8786")
-    p.add_argument("--duration", type=float, default=None, metavar="S", help="flight length (default: the scenario's)")
+    p.add_argument("--duration-s", dest="duration", type=float, default=None, metavar="S",
+                   help="flight length (default: the scenario's)")
+    add_deprecated(p, "--duration", "--duration-s", dest="duration", type=float, metavar="S")
     p.add_argument("--calibration", default=None, metavar="CAL.json", help="magnetic calibration used by every run")
-    p.add_argument("--sensors", default="default", help="sensor preset of the simulation (default: default)")
-    p.add_argument("--skip", type=float, default=120.0, metavar="S", help="start-up not counted (default 120 s)")
-    p.add_argument("--json", default=None, metavar="FILE", help="also write every run's figures and the percentiles as JSON")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--sensors", default="default", metavar="PRESET",
+                   help="sensor preset of the simulation, or a JSON file (default: default)")
+    p.add_argument("--skip-s", dest="skip", type=float, default=120.0, metavar="S",
+                   help="start-up not counted (default 120 s)")
+    add_deprecated(p, "--skip", "--skip-s", dest="skip", type=float, metavar="S")
+    p.add_argument("--json-out", dest="json", default=None, metavar="CAMPAIGN.json",
+                   help="also write every run's figures and the percentiles as JSON")
+    add_deprecated(p, "--json", "--json-out", dest="json", metavar="CAMPAIGN.json")
+    p.add_argument("--quiet", dest="no_progress", action="store_true", help="no progress bar")
+    add_deprecated(p, "--no-progress", "--quiet", dest="no_progress", flag=True)
     p.set_defaults(func=handler)
 
 
@@ -47,7 +57,7 @@ def handler(args) -> int:
     if args.json:
         from sahrs.io.atomic import check_output
 
-        check_output(args.json, inputs=(args.calibration,), option="--json")
+        check_output(args.json, inputs=(args.calibration,), option="--json-out")
     cal = None
     if args.calibration:
         from sahrs.io.calfile import load_calibration

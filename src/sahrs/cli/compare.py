@@ -26,26 +26,29 @@ def parse_peers(text):
 def register(subparsers) -> None:
     from sahrs.cli.evaluate import add_reference_options
 
+    from sahrs.cli.options import add_deprecated
+
     PEERS = PEER_NAMES  # noqa: N806 - no heavy import for `sahrs --help`
     p = subparsers.add_parser(
         "compare",
         help="run sahrs and peer AHRS filters (imufusion, vqf, ahrs Madgwick/Mahony) on one record",
         description=(
-            "Run sahrs and each peer on FLIGHT.csv (gyros, load factor as accelerometer, magnetometer "
+            "Run sahrs and each peer on RECORD.csv (gyros, load factor as accelerometer, magnetometer "
             "calibrated like sahrs' when --calibration is given) and print the same error table for "
             f"each, judged against the record's truth or INS attitude. Peers: {', '.join(PEERS)} "
             "(optional extra sahrs[peers]; a peer not installed is skipped with a note). "
             "Exit status 0 when done, 2 on a user error."
         ),
     )
-    p.add_argument("flight", metavar="FLIGHT.csv", help="flight record with sensors and truth or INS columns")
+    p.add_argument("flight", metavar="RECORD.csv", help="flight record with sensors and truth or INS columns")
     add_reference_options(p, reference_required=False)
     p.add_argument("--calibration", default=None, metavar="CAL.json", help="magnetic calibration for sahrs and the peers")
     p.add_argument("--estimates", default=None, metavar="ESTIMATES.csv", help="sahrs estimates of this flight (else computed)")
     p.add_argument("--peers", default=None, metavar="LIST", help=f"comma-separated subset of {','.join(PEERS)}")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--report", default=None, metavar="DIR", help="also write an HTML report with the comparison")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", dest="no_progress", action="store_true", help="no progress bar")
+    add_deprecated(p, "--no-progress", "--quiet", dest="no_progress", flag=True)
     p.set_defaults(func=handler)
 
 

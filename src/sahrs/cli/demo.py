@@ -4,6 +4,8 @@ from __future__ import annotations
 
 
 def register(subparsers) -> None:
+    from sahrs.cli.options import add_deprecated
+
     p = subparsers.add_parser(
         "demo",
         help="the whole system on simulated flights in under a minute: calibrate, run, evaluate, report",
@@ -16,10 +18,11 @@ def register(subparsers) -> None:
         ),
     )
     p.add_argument("--out", default="sahrs-demo", metavar="DIR", help="output folder (default: sahrs-demo/)")
-    p.add_argument("--seed", type=int, default=2026, help="seed of the flights (default 2026)")
+    p.add_argument("--seed", type=int, default=2026, metavar="N", help="seed of the flights (default 2026)")
     p.add_argument("--calm-s", type=float, default=420.0, metavar="S", help="length of the calm flight (default 420 s)")
     p.add_argument("--no-compare", action="store_true", help="skip the peer AHRS filters")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--quiet", dest="no_progress", action="store_true", help="no progress bars")
+    add_deprecated(p, "--no-progress", "--quiet", dest="no_progress", flag=True)
     p.set_defaults(func=handler)
 
 

@@ -12,13 +12,16 @@ EXIT_FAIL = 1
 
 def add_reference_options(p, *, reference_required: bool = True) -> None:
     """Options shared by evaluate, report and compare."""
+    from sahrs.cli.options import add_deprecated
+
     if reference_required:
-        p.add_argument("--reference", required=True, metavar="FLIGHT.csv",
+        p.add_argument("--reference", required=True, metavar="RECORD.csv",
                        help="flight record with truth (true_roll_deg ...) or INS (ins_roll_deg ...) columns")
     p.add_argument("--reference-kind", choices=("auto", "truth", "ins"), default="auto",
                    help="which attitude of the reference to judge against (default: truth if present, else INS)")
-    p.add_argument("--skip", type=float, default=120.0, metavar="S",
+    p.add_argument("--skip-s", dest="skip", type=float, default=120.0, metavar="S",
                    help="start-up not counted, seconds after the first sample (default 120)")
+    add_deprecated(p, "--skip", "--skip-s", dest="skip", type=float, metavar="S")
     p.add_argument("--vertical-deg", type=float, default=60.0, metavar="DEG",
                    help="|pitch| above which roll and heading are replaced by the rotation angle (default 60)")
     p.add_argument("--date", default=None, metavar="YYYY-MM-DD",
@@ -32,7 +35,7 @@ def check_reference_options(args) -> None:
     from sahrs.errors import InputError
 
     if not (math.isfinite(args.skip) and args.skip >= 0):
-        raise InputError(f"--skip must be a finite number of seconds >= 0, not {args.skip:g}")
+        raise InputError(f"--skip-s must be a finite number of seconds >= 0, not {args.skip:g}")
     if not (0 < args.vertical_deg <= 90):
         raise InputError(f"--vertical-deg must be in (0, 90] deg, not {args.vertical_deg:g}")
 

@@ -32,14 +32,15 @@ def register(subparsers) -> None:
             "--points/--out, for every row of a CSV file. Valid 1900.0-2030.0."
         ),
     )
-    p.add_argument("--lat-deg", type=float, help="geodetic latitude, degrees (-90..90)")
-    p.add_argument("--lon-deg", type=float, help="longitude, degrees east")
-    p.add_argument("--alt-m", type=float, default=0.0, help="height above the WGS84 ellipsoid, metres (default 0)")
+    p.add_argument("--lat-deg", type=float, metavar="DEG", help="geodetic latitude, degrees (-90..90)")
+    p.add_argument("--lon-deg", type=float, metavar="DEG", help="longitude, degrees east")
+    p.add_argument("--alt-m", type=float, default=0.0, metavar="M",
+                   help="height above the WGS84 ellipsoid, metres (default 0)")
     when = p.add_mutually_exclusive_group()
-    when.add_argument("--date", help="date YYYY-MM-DD (or YYYY-MM-DDTHH:MM:SS)")
-    when.add_argument("--year", type=float, help="decimal year, e.g. 2026.95")
-    p.add_argument("--points", help="input CSV with columns decimal_year, lat_deg, lon_deg, alt_m")
-    p.add_argument("--out", help="output CSV for --points (written only when every row is valid)")
+    when.add_argument("--date", metavar="YYYY-MM-DD", help="date YYYY-MM-DD (or YYYY-MM-DDTHH:MM:SS)")
+    when.add_argument("--year", type=float, metavar="YEAR", help="decimal year, e.g. 2026.95")
+    p.add_argument("--points", metavar="POINTS.csv", help="input CSV with columns decimal_year, lat_deg, lon_deg, alt_m")
+    p.add_argument("--out", metavar="FIELD.csv", help="output CSV for --points (written only when every row is valid)")
     p.add_argument(
         "--allow-extrapolation",
         action="store_true",

@@ -24,12 +24,14 @@ def register(subparsers) -> None:
             "per-frame status."
         ),
     )
-    p.add_argument("flight", help="flight record CSV (docs/flight-record.md)")
-    p.add_argument("--out", required=True, help="per-frame monitor status CSV to write")
-    p.add_argument("--estimates", help="existing estimates CSV of this flight (sahrs run): skip the estimator")
-    p.add_argument("--calibration", help="magnetic detector calibration JSON for the estimator")
-    p.add_argument("--date", help="flight date YYYY-MM-DD when the record has no decimal_year column")
-    p.add_argument("--faults", help="fault configuration JSON to inject first (simulation bench; docs/monitor.md)")
+    p.add_argument("flight", metavar="RECORD.csv", help="flight record CSV (docs/flight-record.md)")
+    p.add_argument("--out", required=True, metavar="MONITOR.csv", help="per-frame monitor status CSV to write")
+    p.add_argument("--estimates", metavar="ESTIMATES.csv",
+                   help="existing estimates CSV of this flight (sahrs run): skip the estimator")
+    p.add_argument("--calibration", metavar="CAL.json", help="magnetic detector calibration JSON for the estimator")
+    p.add_argument("--date", metavar="YYYY-MM-DD", help="flight date YYYY-MM-DD when the record has no decimal_year column")
+    p.add_argument("--faults", metavar="FAULTS.json",
+                   help="fault configuration JSON to inject first (simulation bench; docs/monitor.md)")
     p.add_argument("--no-health", action="store_true", help="do not run the sensor-health layer")
     p.add_argument("--quiet", action="store_true", help="print only the summary")
     p.set_defaults(func=handler)

@@ -18,6 +18,8 @@ __all__ = ["register", "handler"]
 
 
 def register(subparsers) -> None:
+    from sahrs.cli.options import add_deprecated
+
     p = subparsers.add_parser(
         "replay",
         help="replay a real flight log through the estimator; errors vs the autopilot attitude",
@@ -28,29 +30,31 @@ def register(subparsers) -> None:
             "was used or rejected. See docs/real-flights.md."
         ),
     )
-    p.add_argument("log", help="log file or PX4 folder")
+    p.add_argument("log", metavar="LOG", help="log file or PX4 folder")
     p.add_argument("--format", dest="fmt", choices=LOG_FORMATS, default=None,
                    help="log kind (auto-detected by default)")
-    p.add_argument("--out", default=None, help="write the estimates CSV here")
-    p.add_argument("--record-out", default=None, help="write the converted sahrs flight record CSV here")
+    p.add_argument("--out", default=None, metavar="ESTIMATES.csv", help="write the estimates CSV here")
+    p.add_argument("--record-out", default=None, metavar="RECORD.csv", help="write the converted sahrs flight record CSV here")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--mag-fit", choices=MAG_FITS, default=None,
                    help="attitude-free calibration of the raw magnetometer from the log itself (default sphere)")
-    p.add_argument("--calibration", default=None, help="use this stored calibration file instead of a fit")
-    p.add_argument("--settings", default=None, help="estimator settings file (JSON); defaults otherwise")
-    p.add_argument("--max-pitch-deg", type=float, default=60.0, help="leave out |reference pitch| above this")
-    p.add_argument("--skip-s", type=float, default=0.0, help="leave out the first seconds from the statistics")
-    p.add_argument("--start-s", type=float, default=0.0,
+    p.add_argument("--calibration", default=None, metavar="CAL.json", help="use this stored calibration file instead of a fit")
+    p.add_argument("--settings", default=None, metavar="SETTINGS.json", help="estimator settings file (JSON); defaults otherwise")
+    p.add_argument("--vertical-deg", dest="max_pitch_deg", type=float, default=60.0, metavar="DEG",
+                   help="leave out |reference pitch| above this")
+    add_deprecated(p, "--max-pitch-deg", "--vertical-deg", dest="max_pitch_deg", type=float, metavar="DEG")
+    p.add_argument("--skip-s", type=float, default=0.0, metavar="S", help="leave out the first seconds from the statistics")
+    p.add_argument("--start-s", type=float, default=0.0, metavar="S",
                    help="switch the estimator on this many seconds after the log start (in-flight start)")
     p.add_argument("--assume-beta-zero", action="store_true",
                    help="substitute beta = 0 where the log records no sideslip (coordinated flight)")
     p.add_argument("--assume-alpha-zero", action="store_true",
                    help="substitute alpha = 0 where the log records no angle of attack (biases pitch by alpha)")
-    p.add_argument("--tas-min-m-s", type=float, default=None,
+    p.add_argument("--tas-min-m-s", type=float, default=None, metavar="M/S",
                    help="air-data validity bound for this aircraft (default: the settings' 30 m/s)")
     p.add_argument("--hold-air-data", action="store_true",
                    help="deliver the latest air-data value every frame (as a 30 Hz bus does; optional)")
-    p.add_argument("--plot", default=None, help="save a figure (PNG) of estimate, reference and errors")
+    p.add_argument("--plot", default=None, metavar="FIGURE.png", help="save a figure (PNG) of estimate, reference and errors")
     p.set_defaults(func=handler)
 
 

@@ -24,11 +24,11 @@ def register(subparsers) -> None:
             "are never read."
         ),
     )
-    p.add_argument("record", help="flight record CSV (docs/flight-record.md)")
-    p.add_argument("--out", required=True, help="estimates CSV to write")
-    p.add_argument("--calibration", help="stored magnetic calibration JSON (sahrs calibrate); default: none")
-    p.add_argument("--date", help="flight date YYYY-MM-DD when the record has no decimal_year column")
-    p.add_argument("--settings", help="estimator settings JSON (docs/estimator.md); default: built-in")
+    p.add_argument("record", metavar="RECORD.csv", help="flight record CSV (docs/flight-record.md)")
+    p.add_argument("--out", required=True, metavar="ESTIMATES.csv", help="estimates CSV to write")
+    p.add_argument("--calibration", metavar="CAL.json", help="stored magnetic calibration JSON (sahrs calibrate); default: none")
+    p.add_argument("--date", metavar="YYYY-MM-DD", help="flight date YYYY-MM-DD when the record has no decimal_year column")
+    p.add_argument("--settings", metavar="SETTINGS.json", help="estimator settings JSON (docs/estimator.md); default: built-in")
     p.add_argument("--quiet", action="store_true", help="no summary on stderr")
     p.set_defaults(func=handler)
 

@@ -23,21 +23,24 @@ def register(subparsers) -> None:
             "CSV with INS and truth columns, plus <name>.meta.json."
         ),
     )
-    p.add_argument("--scenario", required=True, help="calm, hard, mixed, long, level, turn, climb, roll, ground-swing, tour")
-    p.add_argument("--seed", type=int, required=True, help="seed of every random draw (trajectory and sensors)")
-    p.add_argument("--out", required=True, help="flight record CSV to write")
-    p.add_argument("--duration-s", type=float, help="flight length in s (default: the scenario's)")
-    p.add_argument("--lat-deg", type=float, default=58.4, help="start latitude, deg (default 58.4, Linkoping)")
-    p.add_argument("--lon-deg", type=float, default=15.6, help="start longitude, deg (default 15.6)")
-    p.add_argument("--date", default="2026-06-01", help="flight date YYYY-MM-DD for IGRF (default 2026-06-01)")
+    p.add_argument("--scenario", required=True, metavar="SCENARIO",
+                   help="calm, hard, mixed, long, level, turn, climb, roll, ground-swing, tour")
+    p.add_argument("--seed", type=int, required=True, metavar="N", help="seed of every random draw (trajectory and sensors)")
+    p.add_argument("--out", required=True, metavar="RECORD.csv", help="flight record CSV to write")
+    p.add_argument("--duration-s", type=float, metavar="S", help="flight length in s (default: the scenario's)")
+    p.add_argument("--lat-deg", type=float, default=58.4, metavar="DEG", help="start latitude, deg (default 58.4, Linkoping)")
+    p.add_argument("--lon-deg", type=float, default=15.6, metavar="DEG", help="start longitude, deg (default 15.6)")
+    p.add_argument("--date", default="2026-06-01", metavar="YYYY-MM-DD",
+                   help="flight date YYYY-MM-DD for IGRF (default 2026-06-01)")
     p.add_argument(
         "--sensors",
         default="default",
+        metavar="PRESET",
         help="sensor preset (default, uncalibrated, triplex, ideal) or a JSON file (docs/flight-record.md)",
     )
     p.add_argument(
         "--faults",
-        metavar="FILE",
+        metavar="FAULTS.json",
         help="fault configuration JSON to inject (INS, gyro channels, detector, air data; docs/monitor.md)",
     )
     p.add_argument("--no-meta", action="store_true", help="do not write <name>.meta.json")

@@ -217,11 +217,11 @@ def run_campaign(
     if seed0 < 0:
         raise InputError(f"--seed0 must be >= 0, not {seed0}")
     if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0):
-        raise InputError(f"--duration must be a finite number of seconds > 0, not {duration_s:g}")
+        raise InputError(f"--duration-s must be a finite number of seconds > 0, not {duration_s:g}")
     if not (math.isfinite(skip_s) and skip_s >= 0):
-        raise InputError(f"--skip must be a finite number of seconds >= 0, not {skip_s:g}")
+        raise InputError(f"--skip-s must be a finite number of seconds >= 0, not {skip_s:g}")
     if duration_s is not None and skip_s >= duration_s:
-        raise InputError(f"--skip {skip_s:g} s leaves nothing of the {duration_s:g} s flights to evaluate")
+        raise InputError(f"--skip-s {skip_s:g} s leaves nothing of the {duration_s:g} s flights to evaluate")
     if isinstance(sensors, str):
         from sahrs.bench.sensors import load_sensor_config
 
