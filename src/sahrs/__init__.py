@@ -66,4 +66,63 @@ __version__ = "0.1.0"
 #: Standard gravity (m/s^2): the load factor is specific force / G0.
 G0 = 9.80665
 
-__all__ = ["__version__", "G0"]
+# The main entry points, importable from ``sahrs`` and loaded on first use (PEP 562), so
+# that ``import sahrs`` stays cheap (no numpy, numba or matplotlib until one is used).
+_LAZY = {
+    # estimator (paper §3)
+    "run_batch": "sahrs.estimator",
+    "Estimator": "sahrs.estimator",
+    "Estimates": "sahrs.estimator",
+    "FrameEstimate": "sahrs.estimator",
+    "Settings": "sahrs.estimator",
+    "Status": "sahrs.estimator",
+    # geomagnetic model (paper §4)
+    "field_ned": "sahrs.igrf",
+    "field_ned_point": "sahrs.igrf",
+    # detector calibration (paper §5)
+    "Calibration": "sahrs.calibration",
+    "calibrate_inflight": "sahrs.calibration",
+    "ground_calibrate": "sahrs.calibration",
+    # INS cross-monitoring (paper §1)
+    "monitor_ins": "sahrs.monitor",
+    "run_monitoring": "sahrs.monitor",
+    # data and files
+    "FlightRecord": "sahrs.data",
+    "SensorData": "sahrs.data",
+    "read_record": "sahrs.io.record",
+    "write_record": "sahrs.io.record",
+    "read_estimates": "sahrs.io.estimates",
+    "write_estimates": "sahrs.io.estimates",
+    "load_calibration": "sahrs.io.calfile",
+    "save_calibration": "sahrs.io.calfile",
+    # rotations
+    "dcm_from_euler": "sahrs.rotation",
+    "euler_from_dcm": "sahrs.rotation",
+    # simulation, evaluation, reports
+    "simulate": "sahrs.bench",
+    "evaluate": "sahrs.evaluation",
+    "compare": "sahrs.evaluation.compare",
+    "build_report": "sahrs.evaluation.report",
+    "write_report": "sahrs.evaluation.report",
+    "run_demo": "sahrs.evaluation.demo",
+    # errors
+    "SahrsError": "sahrs.errors",
+    "InputError": "sahrs.errors",
+}
+
+__all__ = ["__version__", "G0", *_LAZY]
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'sahrs' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # the next access is an ordinary attribute
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

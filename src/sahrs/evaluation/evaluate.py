@@ -377,7 +377,7 @@ def evaluate(
     segment_rule: SegmentRule | None = None,
     heading_scale: float | None = None,
     name: str = "",
-    requirements: tuple[Requirement, ...] = REQUIREMENTS,
+    requirements: tuple[Requirement, ...] | None = None,
 ) -> EvaluationResult:
     """Errors of ``est`` against ``reference``, per segment, judged against the requirements.
 
@@ -401,7 +401,11 @@ def evaluate(
         Override of ``max(1, 18000 nT / H)`` (otherwise from IGRF or the true field).
     name : str
         Label for tables (e.g. the file name or the filter's name).
-    requirements : tuple of Requirement
+    requirements : tuple of Requirement, optional
+        What to judge; default :data:`sahrs.evaluation.requirements.REQUIREMENTS`: the
+        paper's §6 limits (calm rms and max roll, pitch, heading; hard max roll, pitch and
+        rotation angle near vertical) and our targets (the same, tighter, plus the recovery
+        after hard segments and the consistency of the reported sigmas).
 
     Returns
     -------
@@ -568,7 +572,7 @@ def evaluate(
     )
     figures = result.figures()
     checks = []
-    for req in requirements:
+    for req in REQUIREMENTS if requirements is None else requirements:
         value = figures.get(req.figure, math.nan)
         limit = req.limit_for(heading_scale)
         lower = req.lower
