@@ -49,3 +49,38 @@ def test_docs_links_resolve():
         text = md.read_text(encoding="utf-8")
         for target in re.findall(r"\]\(([^)#]+?\.md)\)", text):
             assert (md.parent / target).exists(), f"{md.name} links to missing {target}"
+
+
+def test_docs_name_only_files_that_exist():
+    """Every ``name.md`` a document mentions exists (links or plain mentions)."""
+    elsewhere = {"SOURCES.md"}  # in the shared flight-log folder, not in this repository
+    for md in [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]:
+        text = md.read_text(encoding="utf-8")
+        for name in set(re.findall(r"(?<![\w/.-])((?:[\w.-]+/)*[\w-]+\.md)\b", text)) - elsewhere:
+            assert any(p.exists() for p in (md.parent / name, REPO / name, REPO / "docs" / name)), \
+                f"{md.name} mentions missing {name}"
+
+
+def test_readme_python_quick_start_runs(tmp_path, monkeypatch):
+    readme = (REPO / "README.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```python\n(.*?)```", readme, flags=re.S)
+    assert len(blocks) == 1, "one Python quick start"
+    monkeypatch.chdir(tmp_path)
+    exec(compile(blocks[0], "README.md quick start", "exec"), {"__name__": "__readme__"})
+    assert (tmp_path / "turn.csv").exists()
+
+
+def test_readme_names_what_the_demo_writes():
+    readme = (REPO / "README.md").read_text(encoding="utf-8")
+    assert "sahrs-demo/index.html" in readme and "report.html" not in readme
+    from sahrs.evaluation import demo
+
+    assert "index.html" in (demo.__doc__ or "")
+    import argparse
+
+    from sahrs.cli import demo as demo_cli
+
+    sub = argparse.ArgumentParser().add_subparsers()
+    demo_cli.register(sub)
+    assert "under a minute" not in sub.choices["demo"].format_help()
+    assert "under a minute" not in (demo.__doc__ or "")
