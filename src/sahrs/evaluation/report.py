@@ -557,7 +557,9 @@ def calibration_section(calibration, *, title: str = "magnetic detector calibrat
         body.append("<h3>Storage-rule checks (measured)</h3>" + _kv_table(_flatten(outcome.checks), ("check", "value")))
     prov = [(k, v) for k, v in _flatten(getattr(calibration, "provenance", {}) or {})]
     if prov:
-        body.append(f"<details><summary>Provenance ({len(prov)} items: method, flight, filter settings)</summary>"
+        groups = list(dict.fromkeys(k.split(".")[0] for k, _ in prov))
+        shown = ", ".join(groups[:6]) + (", ..." if len(groups) > 6 else "")
+        body.append(f"<details><summary>Provenance ({len(prov)} items: {_e(shown)})</summary>"
                     + _kv_table(prov) + "</details>")
     return Section(title, "".join(body), key)
 
