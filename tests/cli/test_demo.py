@@ -53,7 +53,7 @@ def check_page(html: str) -> None:
     assert len(figs) >= 8
     assert [n for n, _, _ in figs] == [f"Figure {k}." for k in range(1, len(figs) + 1)]
     titles = [t for _, t, _ in figs]
-    assert titles.count("Flight profile and maneuvers") == 2  # calm and hard flight
+    assert {"Flight profile and maneuvers — calm flight", "Flight profile and maneuvers — hard flight"} <= set(titles)
     for number, title, caption in figs:
         assert title.lower() not in caption.lower(), f"{number}: caption repeats the title {title!r}"
 

@@ -111,8 +111,8 @@ def test_captions_do_not_repeat_titles(report_dir):
     html = report_dir.read_text(encoding="utf-8")
     figs = check_figures(html, at_least=8)
     titles = [t for _, t, _ in figs]
-    assert titles[0] == "Rotation-angle and roll error of each filter"  # the comparison, inserted after the summary
-    assert "Flight profile and maneuvers" in titles
+    assert titles[0] == "Flight profile and maneuvers"  # right after the summary
+    assert "Rotation-angle and roll error of each filter" in titles  # the comparison, after the errors per segment
     assert "hard turn" not in titles  # maneuver labels are in the figure, not its title
 
 

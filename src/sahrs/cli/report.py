@@ -53,7 +53,6 @@ def _add_simulation_meta(record, reference) -> None:
 def handler(args) -> int:
     import json
     import shlex
-    import sys
     from pathlib import Path
 
     from sahrs.cli.compare import parse_peers
@@ -86,9 +85,16 @@ def handler(args) -> int:
                       reference_kind=args.reference_kind, skip_s=args.skip, progress=True)
         comparison, notes = cmp.results, cmp.notes
     sections = build_report(est, record, result, calibration=cal, comparison=comparison, comparison_notes=notes)
+    command = ["sahrs", "report", args.estimates, "--reference", args.reference, "--reference-kind", args.reference_kind,
+               "--skip-s", f"{args.skip:g}", "--vertical-deg", f"{args.vertical_deg:g}", "--out", args.out]
+    if args.date:
+        command += ["--date", args.date]
+    if args.calibration:
+        command += ["--calibration", args.calibration]
+    if args.compare:
+        command += ["--compare"] + (["--peers", args.peers] if args.peers else [])
     sections.append(reproduction_section(
-        [f"sahrs report {' '.join(shlex.quote(a) for a in sys.argv[2:])}" if sys.argv[1:2] == ["report"]
-         else "sahrs report " + shlex.quote(args.estimates) + " --reference " + shlex.quote(args.reference)],
+        [" ".join(shlex.quote(str(c)) for c in command)],
         seeds={"simulated flight": record.meta["seed"]} if "seed" in (record.meta or {}) else None,
         preset=str((record.meta or {}).get("sensors", {}).get("name", "")),
         title="how this report was made"))

@@ -254,9 +254,10 @@ def run_demo(out="sahrs-demo", settings: DemoSettings | None = None, *, progress
     # -- report ----------------------------------------------------------------------
     t0 = time.perf_counter()
     for key, c in comparisons.items():
-        idx = next(i for i, sec in enumerate(sections) if sec.id == f"{key}-summary") + 1
+        idx = next(i for i, sec in enumerate(sections) if sec.id == f"{key}-segments") + 1
         sections.insert(idx, comparison_section(c.results, notes=c.notes, key=f"{key}-comparison",
-                                                title=f"{key} flight: comparison with common AHRS filters"))
+                                                title=f"{key} flight: comparison with common AHRS filters",
+                                                label=f"{key} flight"))
     files = _artifacts(cal_rec, cal_res, flights, cfg)
     files["evaluation.json"] = json.dumps(
         {

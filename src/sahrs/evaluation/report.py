@@ -172,6 +172,11 @@ def page_figures(page: str) -> list[tuple[str, str, str]]:
     return parser.out
 
 
+def _titled(title: str, label: str) -> str:
+    """A figure title naming its flight when the page holds several."""
+    return f"{title} — {label}" if label else title
+
+
 def _number_figures(page: str) -> str:
     count = iter(range(1, 10_000))
     return re.sub(re.escape(_FIGNUM), lambda _m: f'<span class="fignum">Figure {next(count)}.</span>', page)
@@ -298,7 +303,7 @@ def profile_section(record, result=None, *, label: str = "", key: str = "flight"
     caption = (f"Top strip: {how}. Barometric altitude, true airspeed, angle of attack and normal load factor are the "
                f"measured air data and load factor the estimator used (1 s moving average); bank is the {_e(ref)} roll.")
     prefix = f"{label}: " if label else ""
-    return Section(f"{prefix}flight profile", figure_html(fig, "Flight profile and maneuvers", caption), f"{key}-profile")
+    return Section(f"{prefix}flight profile", figure_html(fig, _titled("Flight profile and maneuvers", label), caption), f"{key}-profile")
 
 
 def flight_sections(est, record, result, *, label: str = "", key: str = "flight") -> list[Section]:
@@ -334,7 +339,8 @@ def flight_sections(est, record, result, *, label: str = "", key: str = "flight"
     figs = []
     for axis in ("roll", "pitch", "heading"):
         fig = plots.attitude_figure(series, axis, reference_label=ref_label, vertical_deg=vd)
-        figs.append(figure_html(fig, f"{axis.capitalize()}: sahrs estimate and {ref_label} (dashed)", captions[axis]))
+        figs.append(figure_html(fig, _titled(f"{axis.capitalize()}: sahrs estimate and {ref_label} (dashed)", label),
+                                captions[axis]))
     sections.append(
         Section(
             f"{prefix}attitude and heading against {ref_label} (paper Figures 1–3)",
@@ -347,7 +353,8 @@ def flight_sections(est, record, result, *, label: str = "", key: str = "flight"
             f"{prefix}errors and reported uncertainty",
             figure_html(
                 plots.error_figure(series, vertical_deg=vd),
-                "Attitude error: rotation angle, and roll, pitch, heading inside the reported ±1σ / ±3σ",
+                _titled("Attitude error: rotation angle, and roll, pitch, heading inside the reported ±1σ / ±3σ",
+                        label),
                 "Top: the whole attitude error as one rotation angle, defined in every attitude. Below: the wrapped "
                 "error of each angle (black) against the estimator's own ±1σ (dark) and ±3σ (light); about 68 % and "
                 "99.7 % of it should fall inside. Roll and heading errors are not drawn where they are not counted "
@@ -366,7 +373,7 @@ def flight_sections(est, record, result, *, label: str = "", key: str = "flight"
                 f"{prefix}bias estimates",
                 figure_html(
                     plots.bias_figure(est.time_s, gb, mb, true_gyro_bias_b=true_gb, true_time_s=record.sensors.time_s),
-                    "Gyro-bias and residual magnetic-bias estimates",
+                    _titled("Gyro-bias and residual magnetic-bias estimates", label),
                     "Top: states x4–x6 in deg/s" + (", the simulated true bias dashed in the same colour" if true_gb
                                                     is not None else "") +
                     ". Bottom: x7–x9, the magnetic bias left after the stored calibration, in nT.",
@@ -398,7 +405,7 @@ def flight_sections(est, record, result, *, label: str = "", key: str = "flight"
                     plots.status_figure(
                         est.time_s, st, getattr(est, "nis", None), groups, fault_spans=_fault_spans(est, record)
                     ),
-                    "Measurement status and normalized innovations",
+                    _titled("Measurement status and normalized innovations", label),
                     "Each column of the strip is a short time bin coloured by its most frequent status other than "
                     "“no sample” (a sensor slower than the 30 Hz frame is not missing). Below: the normalized "
                     "innovation squared of each update formed (χ² with one degree of freedom when the model holds).",
@@ -662,7 +669,7 @@ def reproduction_section(commands, *, seeds: dict | None = None, preset: str = "
 
 
 def comparison_section(results: dict, *, notes=(), title: str = "comparison with common AHRS filters",
-                       key: str = "comparison", plot: bool = True) -> Section:
+                       key: str = "comparison", plot: bool = True, label: str = "") -> Section:
     """Error statistics of sahrs and each peer filter (``label -> EvaluationResult``), with a
     readable figure (one panel per filter, common logarithmic scale)."""
     head = (
@@ -671,14 +678,14 @@ def comparison_section(results: dict, *, notes=(), title: str = "comparison with
         "<th>rotation max</th><th>paper</th><th>target</th></tr>"
     )
     rows = []
-    for label, res in results.items():
+    for name, res in results.items():
         for seg in ("calm", "hard"):
             st = res.segments[seg]
             if st.n == 0:
                 continue
-            own = ' class="own"' if label == "sahrs" else ""
+            own = ' class="own"' if name == "sahrs" else ""
             rows.append(
-                f"<tr{own}><td class=\"l\">{_e(label)}</td><td class=\"l\">{seg}</td>"
+                f"<tr{own}><td class=\"l\">{_e(name)}</td><td class=\"l\">{seg}</td>"
                 f"<td>{fmt(st.roll.rms_deg)}</td><td>{fmt(st.roll.max_deg)}</td>"
                 f"<td>{fmt(st.pitch.rms_deg)}</td><td>{fmt(st.pitch.max_deg)}</td>"
                 f"<td>{fmt(st.heading.rms_deg)}</td><td>{fmt(st.heading.max_deg)}</td>"
@@ -692,7 +699,7 @@ def comparison_section(results: dict, *, notes=(), title: str = "comparison with
         from sahrs.evaluation import plots
 
         body += figure_html(
-            plots.comparison_figure(results), "Rotation-angle and roll error of each filter",
+            plots.comparison_figure(results), _titled("Rotation-angle and roll error of each filter", label),
             "One panel per filter on the same logarithmic scale (0.1°–180°); orange: hard maneuvering. The peers take "
             "the load factor (the accelerometer) as the direction of gravity: in a sustained coordinated turn it "
             "points along the body z axis and they show wings level; their heading errors follow from that tilt.")
@@ -762,7 +769,7 @@ def monitor_section(est, record, *, key: str = "monitor", label: str = "") -> Se
                 fig_title = "INS − SAHRS differences against the monitor's thresholds" + (
                     f" ({', '.join(marks)})" if marks else "")
                 figure = figure_html(
-                    plots.monitor_figure(res, fault_spans=spans), fig_title,
+                    plots.monitor_figure(res, fault_spans=spans), _titled(fig_title, label),
                     "Each axis is drawn only where the monitor compares it (threshold solid). Near vertical flight "
                     "(hatched) Euler roll and heading are ill-conditioned and not compared, so their differences "
                     "are not drawn there; the attitude difference as one rotation angle (bottom) is compared "
@@ -866,7 +873,8 @@ def build_report(
     """
     sections = flight_sections(est, record, result, label=label)
     if comparison:
-        sections.insert(1, comparison_section(comparison, notes=comparison_notes))
+        at = next((i + 1 for i, sec in enumerate(sections) if sec.id.endswith("-segments")), len(sections))
+        sections.insert(at, comparison_section(comparison, notes=comparison_notes, label=label))
     if monitor:
         sec = monitor_section(est, record, label=label)
         if sec is not None:
