@@ -589,7 +589,7 @@ def profile_figure(record, series=None, *, maneuvers=(), reference_label: str = 
     return fig
 
 
-def comparison_figure(results: dict, *, vertical_deg: float = 60.0):
+def comparison_figure(results: dict):
     """One panel per filter: the rotation-angle error and the wrapped roll error over time.
 
     A common logarithmic scale from 0.1° to 180° so that errors two orders of magnitude

@@ -93,7 +93,7 @@ figure{margin:0 0 8px}
 .note{font-size:12px;color:#555}
 figcaption{font-size:12px;color:#444;margin:0 0 14px}
 .fignum{font-weight:600;color:#1d3557}
-pre.repro{background:#f4f6f9;border:1px solid #dde3ea;padding:8px 10px;font-size:12px;overflow-x:auto;white-space:pre}
+pre.repro{background:#f4f6f9;border:1px solid #dde3ea;padding:8px 10px;font-size:12px;white-space:pre-wrap;overflow-wrap:anywhere}
 td.num{font-variant-numeric:tabular-nums}
 tr.own td{background:#eef5ff;font-weight:600}
 """
