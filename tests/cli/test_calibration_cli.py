@@ -27,11 +27,11 @@ def records(tmp_path_factory):
 
 
 # the synthetic flights use a constant reference field, not IGRF along the track
-FIELD = ["--field-ned", 15500, 900, 48500]
+FIELD = ["--field-ned-nt", 15500, 900, 48500]
 
 
 def run(args, capsys):
-    if args[0] == "calibrate" and "--ground" not in args and "--field-ned" not in args:
+    if args[0] == "calibrate" and "--ground" not in args and "--field-ned-nt" not in args:
         args = list(args) + FIELD
     capsys.readouterr()
     code = main([str(a) for a in args])
@@ -129,7 +129,7 @@ def test_ground_with_surveyed_field(records, tmp_path, capsys):
     paths, p = records
     out = tmp_path / "ground.json"
     code, text, err = run(
-        ["calibrate", "--ground", paths["swing"], "--out", out, "--field-ned", 15500, 900, 48500], capsys
+        ["calibrate", "--ground", paths["swing"], "--out", out, "--field-ned-nt", 15500, 900, 48500], capsys
     )
     assert code == 0 and "against surveyed field" in text
     assert load_calibration(out).provenance["reference"] == "surveyed field"

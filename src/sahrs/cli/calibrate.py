@@ -6,7 +6,7 @@ In flight (needs the ``ins_*`` columns)::
 
 Ground swing, before first flight::
 
-    sahrs calibrate --ground swing.csv --out cal.json [--field-ned N E D]
+    sahrs calibrate --ground swing.csv --out cal.json [--field-ned-nt N E D]
 
 Prints the parameters with sigma, the residuals before and after, and the decision.
 Exit status: 0 stored, 3 refused by the storage rule (reasons printed, the existing
@@ -76,7 +76,7 @@ FIELD_STRENGTH_NT = (15_000.0, 80_000.0)
 
 
 def _field_option(values):
-    """``--field-ned`` as a (3,) array in nT, or None; InputError if not a plausible field."""
+    """``--field-ned-nt`` as a (3,) array in nT, or None; InputError if not a plausible field."""
     import numpy as np
 
     from sahrs.errors import InputError
@@ -94,7 +94,7 @@ def _field_option(values):
             if lo <= strength * factor <= hi:
                 hint = f" (it looks like {unit}: give nT, i.e. multiply by {factor:g})"
         raise InputError(
-            f"--field-ned strength {strength:.6g} nT is not a plausible geomagnetic field "
+            f"--field-ned-nt strength {strength:.6g} nT is not a plausible geomagnetic field "
             f"({lo:.0f}-{hi:.0f} nT){hint}"
         )
     return field
