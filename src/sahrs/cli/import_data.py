@@ -27,11 +27,11 @@ def register(subparsers) -> None:
             "through a column map, and write it as a sahrs flight record (docs/flight-record.md)."
         ),
     )
-    p.add_argument("data", help="log file, PX4 text folder, or the data (file or folder) of a column map")
-    p.add_argument("--map", dest="colmap", default=None, help="column map JSON (docs/real-flights.md)")
+    p.add_argument("data", metavar="LOG", help="log file, PX4 text folder, or the data (file or folder) of a column map")
+    p.add_argument("--map", dest="colmap", default=None, metavar="MAP.json", help="column map JSON (docs/real-flights.md)")
     p.add_argument("--format", dest="fmt", choices=LOG_FORMATS, default=None,
                    help="log kind (detected from the content by default)")
-    p.add_argument("--out", required=True, help="flight record CSV to write")
+    p.add_argument("--out", required=True, metavar="RECORD.csv", help="flight record CSV to write")
     p.add_argument("--quiet", action="store_true", help="no summary on stderr")
     p.set_defaults(func=handler)
 

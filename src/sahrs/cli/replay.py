@@ -20,6 +20,8 @@ __all__ = ["register", "handler"]
 
 
 def register(subparsers) -> None:
+    from sahrs.cli.options import add_deprecated
+
     p = subparsers.add_parser(
         "replay",
         help="replay a real flight log through the estimator; errors vs the autopilot attitude",
@@ -32,35 +34,37 @@ def register(subparsers) -> None:
             "rejected. See docs/real-flights.md."
         ),
     )
-    p.add_argument("log", help="log file, PX4 text folder, or the data (file or folder) of a column map")
+    p.add_argument("log", metavar="LOG", help="log file, PX4 text folder, or the data (file or folder) of a column map")
     p.add_argument("--format", dest="fmt", choices=LOG_FORMATS, default=None,
                    help="log kind (detected from the content by default)")
-    p.add_argument("--map", dest="colmap", default=None,
+    p.add_argument("--map", dest="colmap", default=None, metavar="MAP.json",
                    help="column map JSON naming the table columns of each quantity (docs/real-flights.md)")
     p.add_argument("--profile", choices=PROFILE_NAMES, default=None,
                    help="airframe profile (default: chosen from the data; the reason is printed)")
-    p.add_argument("--out", default=None, help="write the estimates CSV here")
-    p.add_argument("--record-out", default=None, help="write the converted sahrs flight record CSV here")
+    p.add_argument("--out", default=None, metavar="ESTIMATES.csv", help="write the estimates CSV here")
+    p.add_argument("--record-out", default=None, metavar="RECORD.csv", help="write the converted sahrs flight record CSV here")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--mag-fit", choices=MAG_FITS, default=None,
                    help="attitude-free calibration of the raw magnetometer from the log itself (default sphere)")
-    p.add_argument("--calibration", default=None, help="use this stored calibration file instead of a fit")
-    p.add_argument("--settings", default=None, help="estimator settings file (JSON); defaults otherwise")
-    p.add_argument("--max-pitch-deg", type=float, default=60.0, help="leave out |reference pitch| above this")
-    p.add_argument("--skip-s", type=float, default=0.0, help="leave out the first seconds from the statistics")
-    p.add_argument("--start-s", type=float, default=0.0,
+    p.add_argument("--calibration", default=None, metavar="CAL.json", help="use this stored calibration file instead of a fit")
+    p.add_argument("--settings", default=None, metavar="SETTINGS.json", help="estimator settings file (JSON); defaults otherwise")
+    p.add_argument("--vertical-deg", dest="max_pitch_deg", type=float, default=60.0, metavar="DEG",
+                   help="leave out |reference pitch| above this")
+    add_deprecated(p, "--max-pitch-deg", "--vertical-deg", dest="max_pitch_deg", type=float, metavar="DEG")
+    p.add_argument("--skip-s", type=float, default=0.0, metavar="S", help="leave out the first seconds from the statistics")
+    p.add_argument("--start-s", type=float, default=0.0, metavar="S",
                    help="switch the estimator on this many seconds after the log start (in-flight start)")
     p.add_argument("--assume-beta-zero", action="store_true",
                    help="also substitute beta = 0 where the log records no sideslip (beyond the profile)")
     p.add_argument("--assume-alpha-zero", action="store_true",
                    help="also substitute alpha = 0 where the log records no angle of attack (beyond the profile)")
-    p.add_argument("--tas-min-m-s", type=float, default=None,
+    p.add_argument("--tas-min-m-s", type=float, default=None, metavar="M/S",
                    help="air-data validity bound (default: the profile's)")
     p.add_argument("--hold-air-data", action="store_true",
                    help="also deliver the latest air-data value every frame (beyond the profile)")
     p.add_argument("--no-motor-model", action="store_true",
                    help="do not regress out magnetic interference following the logged motor current")
-    p.add_argument("--plot", default=None, help="save a figure (PNG) of estimate, reference and errors")
+    p.add_argument("--plot", default=None, metavar="FIGURE.png", help="save a figure (PNG) of estimate, reference and errors")
     p.set_defaults(func=handler)
 
 
@@ -84,7 +88,7 @@ def handler(args) -> int:
                     raise InputError(f"{option} and {other} name the same file {path}")
             written[option] = path
     if not (math.isfinite(args.max_pitch_deg) and 0 < args.max_pitch_deg <= 90):
-        raise InputError(f"--max-pitch-deg must be in (0, 90], got {args.max_pitch_deg}")
+        raise InputError(f"--vertical-deg must be in (0, 90], got {args.max_pitch_deg}")
     if not (math.isfinite(args.skip_s) and args.skip_s >= 0):
         raise InputError(f"--skip-s must be >= 0, got {args.skip_s}")
     if args.calibration and args.mag_fit is not None:
