@@ -496,3 +496,11 @@ def test_default_magnetic_gate_is_the_gains_covariance():
     assert Settings().mag_gate == "inflated"
     with pytest.raises(ValueError, match="mag_gate"):
         Settings(mag_gate="bogus")
+
+
+def test_docs_settings_list_is_the_table():
+    from sahrs.estimator.settings import settings_markdown
+
+    text = (SRC.parents[1] / "docs" / "estimator.md").read_text(encoding="utf-8")
+    listed = text.split("<!-- settings:begin -->\n")[1].split("<!-- settings:end -->")[0]
+    assert listed == settings_markdown(), "regenerate with python -m sahrs.estimator.settings"
