@@ -106,7 +106,7 @@ def main(argv=None) -> int:
 
     from sahrs.bench.simulate import simulate
     from sahrs.estimator import Estimator, Settings, run_batch
-    from sahrs.estimator import driver, ekf
+    from sahrs.estimator import driver, ekf, state
 
     print(f"simulating a {args.minutes:g}-minute kinematic tour (30 Hz, default sensors) ...", flush=True)
     rec = simulate("tour", 1, duration_s=args.minutes * 60.0)
@@ -116,17 +116,14 @@ def main(argv=None) -> int:
 
     # --- batch kernel only
     field = driver.reference_field(s)
-    inp = driver._inputs(s, field)
-    prm = Settings().to_params()
-    cal = driver._cal_vector(None)
-    out = np.empty((ekf.N_OUT, n))
-    C_out = np.empty((n, 9))
-    status = np.empty((n, 3), np.int8)
-    nis = np.empty((n, 3))
-    work = ekf.new_work()
+    inp = driver._inputs(s, field, None)
+    prm = driver._params(Settings())
+    cal = driver._cal_record(None)
+    out = np.empty(n, state.OUTPUT)
+    work = state.new_work()
 
     def kernel():
-        ekf.run_frames(inp, prm, cal, ekf.new_state(), out, C_out, status, nis, work)
+        ekf.run_frames(inp, prm, cal, state.new_state(), out, work)
 
     t_kernel = _best(kernel, args.repeat)
     t_batch = _best(lambda: run_batch(s), max(2, args.repeat // 2))

@@ -1,15 +1,22 @@
 """A tiny, pure Kalman-filter core shared by every filter in sahrs.
 
-Two functions, compiled with numba so that they run equally from Python and from
-inside other compiled kernels (the SAHRS EKF, the in-flight calibration filter):
+Compiled with numba so that it runs equally from Python and from inside other compiled
+kernels (the SAHRS EKF, the in-flight calibration filter):
 
 * :func:`predict` -- covariance time update ``P <- F P F^T + Q``;
 * :func:`correct` -- measurement update with a chi-square gate, the gain from a
   Cholesky solve of the innovation covariance (never ``inv(S)``) and the Joseph
   form ``P <- (I - K H) P (I - K H)^T + K R K^T``, which keeps ``P`` symmetric
-  positive definite under rounding and sub-optimal gains.
+  positive definite under rounding and sub-optimal gains; it allocates its work arrays
+  (the calibration filter's use);
+* :func:`correct_work` -- the same with caller-owned work arrays (the EKF, every frame);
+* :func:`correct3_gated_by` -- three measurements gated against one covariance and
+  updated with another (the EKF's per-sample magnetic gate);
+* :func:`cholesky_lower`, :func:`nis_from_cholesky` -- the factorization and the
+  normalized innovation squared behind the gates;
+* :func:`reopen_due` -- the gate re-opening rule after a sustained run of rejections.
 
-Both work in place on caller-owned state (``x``, ``P``) because that is what a
+The updates work in place on caller-owned state (``x``, ``P``) because that is what a
 filter does every frame; they never touch other arguments. Error-state filters pass
 the error state ``x`` (normally zero before the update) and fold it into their
 nominal state afterwards.
@@ -23,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["predict", "correct", "correct_work", "correct3_gated_by", "cholesky_lower", "nis_from_cholesky"]
+__all__ = ["predict", "correct", "correct_work", "correct3_gated_by", "cholesky_lower", "nis_from_cholesky", "reopen_due"]
 
 
 @njit(cache=True)
@@ -294,3 +301,11 @@ def correct3_gated_by(x, P, y, H, R, R_gate, gate, PHt, S, L, K, w):
         return np.nan, np.nan, False
     nis, used = _correct3(x, P, y, H, R, np.inf if nis_gate <= gate else -np.inf, PHt, S, L, K, w)
     return nis_gate, nis, used
+
+
+@njit(cache=True)
+def reopen_due(run_start, now, wait):
+    """The gate re-opening rule every filter of sahrs follows: a run of chi-square
+    rejections that began at ``run_start`` (s) re-opens the gate once it has lasted
+    ``wait`` (s), so that a filter whose belief went wrong is not locked out."""
+    return now - run_start >= wait

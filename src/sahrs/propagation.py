@@ -24,7 +24,11 @@ in the propagation depends on them, so there is no gimbal limit (loops, vertical
 
 The compiled scalar kernels (``rk2_step``, ``orthonormalize_inplace``,
 ``euler_from_dcm_scalar``) are what the estimator kernel calls every frame; the numpy
-function :func:`propagate` runs them over a whole record.
+function :func:`propagate` runs them over a whole record. Beside them, the compiled 3x3
+helpers every kernel shares (no allocation; the outputs are caller-owned):
+:func:`copy33`, :func:`matmul3`, :func:`inv3`, :func:`dcm_from_euler_into`,
+:func:`rotation_about_axis` and :func:`correction_rotation` (the two Rodrigues forms: a
+unit axis and an angle, and the error-state rotation vector with its small-angle series).
 """
 
 from __future__ import annotations
@@ -34,7 +38,10 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["propagate", "rk2_step", "orthonormalize_inplace", "euler_from_dcm_scalar"]
+__all__ = [
+    "propagate", "rk2_step", "orthonormalize_inplace", "euler_from_dcm_scalar", "copy33", "matmul3", "inv3",
+    "dcm_from_euler_into", "rotation_about_axis", "correction_rotation",
+]  # fmt: skip
 
 
 @njit(cache=True, error_model="numpy")
@@ -158,3 +165,107 @@ def propagate(C0, omega_b, time_s, sampling: str = "average") -> np.ndarray:
     if t.shape[0]:
         _propagate_kernel(C0, omega, t, sampling == "instantaneous", out)
     return out
+
+
+# ------------------------------------------------------------------ compiled 3x3 helpers
+
+
+@njit(cache=True, error_model="numpy")
+def copy33(src, dst):
+    """dst[:, :] = src for 3 x 3 (explicit loops: no broadcasting machinery to compile)."""
+    for i in range(3):
+        for j in range(3):
+            dst[i, j] = src[i, j]
+
+
+@njit(cache=True, error_model="numpy")
+def matmul3(A, B, out):
+    """out = A B for 3 x 3 (out must not alias A or B)."""
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+
+
+@njit(cache=True, error_model="numpy")
+def inv3(A, out):
+    """out = A^-1 by the adjugate; False (out untouched) when |det A| < 1e-14."""
+    det = (
+        A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])
+        - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
+        + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0])
+    )
+    if abs(det) < 1e-14:
+        return False
+    out[0, 0] = (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1]) / det
+    out[0, 1] = (A[0, 2] * A[2, 1] - A[0, 1] * A[2, 2]) / det
+    out[0, 2] = (A[0, 1] * A[1, 2] - A[0, 2] * A[1, 1]) / det
+    out[1, 0] = (A[1, 2] * A[2, 0] - A[1, 0] * A[2, 2]) / det
+    out[1, 1] = (A[0, 0] * A[2, 2] - A[0, 2] * A[2, 0]) / det
+    out[1, 2] = (A[0, 2] * A[1, 0] - A[0, 0] * A[1, 2]) / det
+    out[2, 0] = (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]) / det
+    out[2, 1] = (A[0, 1] * A[2, 0] - A[0, 0] * A[2, 1]) / det
+    out[2, 2] = (A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]) / det
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def dcm_from_euler_into(roll, pitch, heading, C):
+    """C_bn of ZYX Euler angles (:func:`sahrs.rotation.dcm_from_euler`), written into C."""
+    cf, sf = math.cos(roll), math.sin(roll)
+    ct, st = math.cos(pitch), math.sin(pitch)
+    cp, sp = math.cos(heading), math.sin(heading)
+    C[0, 0] = ct * cp
+    C[0, 1] = sf * st * cp - cf * sp
+    C[0, 2] = cf * st * cp + sf * sp
+    C[1, 0] = ct * sp
+    C[1, 1] = sf * st * sp + cf * cp
+    C[1, 2] = cf * st * sp - sf * cp
+    C[2, 0] = -st
+    C[2, 1] = sf * ct
+    C[2, 2] = cf * ct
+
+
+@njit(cache=True, error_model="numpy")
+def rotation_about_axis(x, y, z, angle, R):
+    """Rotation matrix by ``angle`` about the unit axis (x, y, z) (Rodrigues), into R."""
+    c = math.cos(angle)
+    s = math.sin(angle)
+    v = 1.0 - c
+    R[0, 0] = c + x * x * v
+    R[0, 1] = x * y * v - z * s
+    R[0, 2] = x * z * v + y * s
+    R[1, 0] = y * x * v + z * s
+    R[1, 1] = c + y * y * v
+    R[1, 2] = y * z * v - x * s
+    R[2, 0] = z * x * v - y * s
+    R[2, 1] = z * y * v + x * s
+    R[2, 2] = c + z * z * v
+
+
+@njit(cache=True, error_model="numpy")
+def correction_rotation(x0, x1, x2, R):
+    """R = exp(-[x]x) for the attitude error state x (Rodrigues, series below 1e-4 rad).
+
+    Its first-order form is the paper's correction matrix ``I - [x]x``
+    (:func:`sahrs.rotation.small_rotation_paper`); the exact rotation keeps C orthonormal
+    also for the large corrections of the initialization (the difference is second
+    order: below 1e-6 rad for |x| < 1e-3).
+    """
+    th2 = x0 * x0 + x1 * x1 + x2 * x2
+    if th2 < 1e-8:
+        a = 1.0 - th2 / 6.0
+        b = 0.5 - th2 / 24.0
+    else:
+        th = math.sqrt(th2)
+        a = math.sin(th) / th
+        b = (1.0 - math.cos(th)) / th2
+    # R = I - a K + b K^2, K = [x]x ; K^2 = x x^T - th2 I
+    R[0, 0] = 1.0 + b * (x0 * x0 - th2)
+    R[1, 1] = 1.0 + b * (x1 * x1 - th2)
+    R[2, 2] = 1.0 + b * (x2 * x2 - th2)
+    R[0, 1] = a * x2 + b * x0 * x1
+    R[1, 0] = -a * x2 + b * x0 * x1
+    R[0, 2] = -a * x1 + b * x0 * x2
+    R[2, 0] = a * x1 + b * x0 * x2
+    R[1, 2] = a * x0 + b * x1 * x2
+    R[2, 1] = -a * x0 + b * x1 * x2

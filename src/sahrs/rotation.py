@@ -8,10 +8,14 @@ are never modified.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 __all__ = [
     "wrap_pi",
+    "wrap_angle",
     "wrap_2pi",
     "skew",
     "dcm_from_euler",
@@ -32,6 +36,12 @@ def wrap_pi(angle):
     """
     angle = np.asarray(angle, dtype=float)
     return (angle + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@njit(cache=True, error_model="numpy")
+def wrap_angle(a):
+    """Wrap one angle to [-pi, pi): :func:`wrap_pi` for a scalar, compiled (kernels)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def wrap_2pi(angle):

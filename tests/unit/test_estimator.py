@@ -49,13 +49,14 @@ def test_interface_constants():
 
 
 def test_settings_param_layout_and_validation():
-    from sahrs.estimator import ekf
-    from sahrs.estimator.settings import PARAM_NAMES
+    from sahrs.estimator.settings import PARAM_DTYPE, PARAM_NAMES
 
     p = Settings().to_params()
     assert p.shape == (len(PARAM_NAMES),)
-    assert p[ekf.P_CHI2_MAG] == Settings().chi2_mag
-    assert p[ekf.P_INIT_ITER] == Settings().init_iterations
+    prm = p.view(PARAM_DTYPE)[0]
+    assert prm["chi2_mag"] == Settings().chi2_mag
+    assert prm["init_iterations"] == Settings().init_iterations
+    assert prm["alpha_max"] == np.radians(Settings().alpha_max_deg)
     with pytest.raises(ValueError, match="block_s"):
         Settings(block_s=0.0)
     with pytest.raises(ValueError, match="gyro_sampling"):
@@ -279,7 +280,7 @@ def test_paper_nine_states_option(tour):
     est = run_batch(tour.sensors, settings=nine)
     er, ep, eh = errors(est, tour.truth)
     assert est.aligned[-1] and np.sqrt(np.mean(er**2)) < 1.5 and np.sqrt(np.mean(ep**2)) < 1.0
-    from sahrs.estimator import AIR_BIAS, N_PAPER_STATES, N_STATES, ekf
+    from sahrs.estimator import AIR_BIAS, N_PAPER_STATES, N_STATES
 
     assert (AIR_BIAS.start, AIR_BIAS.stop, N_PAPER_STATES) == (9, N_STATES, 9)
     e = Estimator(nine)
@@ -288,14 +289,14 @@ def test_paper_nine_states_option(tour):
                tour.sensors.alpha[i], tour.sensors.beta[i], tour.sensors.baro_alt_m[i],
                tour.sensors.baro_alt_rate_m_s[i], tour.sensors.load_factor_b[i], tour.sensors.lat[i],
                tour.sensors.lon[i], tour.sensors.decimal_year[i])  # fmt: skip
-    P = e._state[ekf.S_P : ekf.S_P + N_STATES**2].reshape(N_STATES, N_STATES)
-    assert np.all(P[AIR_BIAS, :] == 0.0) and np.all(e._state[ekf.S_AB : ekf.S_AB + 4] == 0.0)
+    P = e._state[0]["P"]
+    assert np.all(P[AIR_BIAS, :] == 0.0) and np.all(e._state[0]["air_bias"] == 0.0)
 
 
 def test_magnetic_R_uses_the_full_calibration_covariance(rng):
     """R's calibration part is C J cov(M) J^T C^T, J from finite differences of Calibration.apply."""
     from sahrs.calibration.model import Calibration
-    from sahrs.estimator import driver, ekf
+    from sahrs.estimator import driver, magnetic
     from sahrs.rotation import dcm_from_euler
 
     A = rng.normal(size=(12, 12)) * 1e-3
@@ -314,30 +315,45 @@ def test_magnetic_R_uses_the_full_calibration_covariance(rng):
     expect = (s.mag_noise_nT**2 + s.field_error_nT**2 * infl) * np.eye(3)
     expect += C @ J[:, 3:] @ cov[3:, 3:] @ J[:, 3:].T @ C.T * infl
     R = np.zeros((3, 3))
-    ekf._mag_R(s.to_params(), driver._cal_vector(cal), b, C, infl, R)
+    magnetic.mag_R(driver._params(s)[0], driver._cal_record(cal)[0], b, C, infl, R)
     assert np.allclose(R, expect, rtol=1e-6, atol=1e-3)
 
 
 
-def _block_R(settings, hdd2, adot2, blk=0):
-    """R of one averaging block (``ekf._finish_block``) in level flight at 200 m/s with the
-    mean squares ``hdd2`` of the vertical acceleration and ``adot2`` of the alpha rate."""
-    from sahrs.estimator import N_STATES, ekf
+def _block_state(blk, inputs, n=30.0, t=100.0):
+    """A state whose block ``blk`` looks finished: ``n`` samples over 2 s of the mean
+    ``inputs`` (tas alpha beta hdot ny nz p q r), 15 Hz air data."""
+    from sahrs.estimator import state
 
-    nx, n, t = N_STATES, 30.0, 100.0
-    S = ekf.new_state()
-    b = ekf.S_BLOCK + blk * ekf.B_SIZE
-    S[b + ekf.B_T0], S[b + ekf.B_FRAMES], S[b + ekf.B_N], S[b + ekf.B_ST] = t - 2.0, 60.0, n, n * (t - 1.0)
-    for j, v in enumerate((200.0, 0.05, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)):  # tas alpha beta hdot ny nz p q r
-        S[b + ekf.B_IN + j] = v * n
-    S[b + ekf.B_HDD2], S[b + ekf.B_AD2] = hdd2 * n, adot2 * n
-    S[ekf.S_AIR_DT] = 1.0 / 15.0
-    P = np.diag(np.full(nx, 1e-4))
-    R1 = np.zeros((1, 1))
-    ekf._finish_block(blk, S, b, np.eye(3), t, settings.to_params(), np.zeros(nx), P, np.zeros(1), np.zeros((1, nx)),
-                      R1, np.full((1, 3), np.nan), 0, True, np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3),
-                      np.zeros((nx, 1)), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((nx, 1)), np.zeros(1))  # fmt: skip
-    return R1[0, 0]
+    S = state.new_state()
+    st = S[0]
+    st["blk_t0"][blk], st["blk_frames"][blk], st["blk_n"][blk], st["blk_st"][blk] = t - 2.0, 60.0, n, n * (t - 1.0)
+    st["blk_in"][blk] = np.asarray(inputs) * n
+    st["air_dt"] = 1.0 / 15.0
+    return S
+
+
+def _finish(settings, blk, S, C, P, t=100.0):
+    """``blocks.finish_block`` on state S with attitude C and covariance P; (status, work)."""
+    from sahrs.estimator import blocks, driver, state
+
+    S[0]["C"] = C
+    S[0]["P"] = P
+    W = state.new_work()
+    res, _ = blocks.finish_block(blk, S[0], W[0], driver._params(settings)[0], t, True)
+    return res, W[0]
+
+
+def _block_R(settings, hdd2, adot2, blk=0):
+    """R of one averaging block (``blocks.finish_block``) in level flight at 200 m/s with the
+    mean squares ``hdd2`` of the vertical acceleration and ``adot2`` of the alpha rate."""
+    from sahrs.estimator import N_STATES
+
+    n = 30.0
+    S = _block_state(blk, (200.0, 0.05, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0), n)
+    S[0]["blk_hdd2"][blk], S[0]["blk_ad2"][blk] = hdd2 * n, adot2 * n
+    _, wk = _finish(settings, blk, S, np.eye(3), np.diag(np.full(N_STATES, 1e-4)))
+    return wk["R1"][0, 0]
 
 
 def test_maneuver_lag_terms_of_the_block_noise():
@@ -360,32 +376,23 @@ def test_maneuver_lag_terms_of_the_block_noise():
 
 def _roll_block(beta_mean, beta_spread, n=30.0, t=100.0):
     """A finished-looking roll block in a steady 30 deg turn at 200 m/s (block sums)."""
-    from sahrs.estimator import ekf
-
-    S = ekf.new_state()
-    b = ekf.S_BLOCK + ekf.B_SIZE
-    S[b + ekf.B_T0], S[b + ekf.B_FRAMES], S[b + ekf.B_N], S[b + ekf.B_ST] = t - 2.0, 60.0, n, n * (t - 1.0)
     r = 9.80665 * np.tan(np.radians(30.0)) / 200.0 * np.cos(np.radians(30.0))
-    for j, v in enumerate((200.0, 0.05, beta_mean, 0.0, 0.0, 1.0 / np.cos(np.radians(30.0)), 0.0, r * np.tan(np.radians(30.0)), r)):
-        S[b + ekf.B_IN + j] = v * n  # tas alpha beta hdot ny nz p q r
-    S[b + ekf.B_BETA2] = n * (beta_mean**2 + beta_spread**2)
-    S[b + ekf.B_SD] = n * np.radians(0.3)  # roll innovation 0.3 deg
-    S[b + ekf.B_SD2] = n * np.radians(0.3) ** 2
-    S[ekf.S_AIR_DT] = 1.0 / 15.0
-    S[ekf.S_AB + 1] = np.radians(0.1)  # current beta-bias estimate
-    return S, b
+    inputs = (200.0, 0.05, beta_mean, 0.0, 0.0, 1.0 / np.cos(np.radians(30.0)), 0.0, r * np.tan(np.radians(30.0)), r)
+    S = _block_state(1, inputs, n, t)
+    st = S[0]
+    st["blk_beta2"][1] = n * (beta_mean**2 + beta_spread**2)
+    st["blk_sd"][1] = n * np.radians(0.3)  # roll innovation 0.3 deg
+    st["blk_sd2"][1] = n * np.radians(0.3) ** 2
+    st["air_bias"][1] = np.radians(0.1)  # current beta-bias estimate
+    return S
 
 
-def _finish_roll_block(settings, S, b, x, P):
-    from sahrs.estimator import N_STATES, ekf
+def _finish_roll_block(settings, S, P):
+    """The roll block's update: (status, error state x, covariance P after it)."""
     from sahrs.rotation import dcm_from_euler
 
-    nx = N_STATES
-    C = dcm_from_euler(np.radians(30.0), np.radians(2.0), 1.0)
-    return ekf._finish_block(1, S, b, C, 100.0, settings.to_params(), x, P, np.zeros(1), np.zeros((1, nx)),
-                             np.zeros((1, 1)), np.full((1, 3), np.nan), 0, True, np.zeros(3), np.zeros(3), np.zeros(3),
-                             np.zeros(3), np.zeros((nx, 1)), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((nx, 1)),
-                             np.zeros(1))  # fmt: skip
+    res, wk = _finish(settings, 1, S, dcm_from_euler(np.radians(30.0), np.radians(2.0), 1.0), P)
+    return res, wk["x"].copy(), S[0]["P"].copy()
 
 
 def test_coordinated_sideslip_measures_the_vane_bias():
@@ -400,12 +407,10 @@ def test_coordinated_sideslip_measures_the_vane_bias():
     off = on.replace(coordinated_beta_sigma_deg=0.0)
     beta, spread, n = np.radians(0.6), np.radians(0.3), 30.0
     P0 = np.diag(np.full(N_STATES, 1e-4))
-    S_off, b = _roll_block(beta, spread, n)
-    x_off, P_off = np.zeros(N_STATES), P0.copy()
-    assert _finish_roll_block(off, S_off, b, x_off, P_off) == 0  # roll block used
-    S_on, _ = _roll_block(beta, spread, n)
-    x_on, P_on = np.zeros(N_STATES), P0.copy()
-    assert _finish_roll_block(on, S_on, b, x_on, P_on) == 0
+    res, x_off, P_off = _finish_roll_block(off, _roll_block(beta, spread, n), P0)
+    assert res == Status.USED  # roll block used
+    res, x_on, P_on = _finish_roll_block(on, _roll_block(beta, spread, n), P0)
+    assert res == Status.USED
     # expected: the roll update (as with the option off), then the sideslip update
     H = np.zeros((1, N_STATES))
     H[0, AIR_BIAS.start + 1] = 1.0
@@ -422,8 +427,6 @@ def test_coordinated_sideslip_measures_the_vane_bias():
 def test_vane_bias_learned_in_flight(tour):
     """On a flight (kinematic tour: zero true sideslip) the beta-bias state converges to the
     simulated vane bias with the coordinated-flight measurement, much better than without."""
-    from sahrs.estimator import ekf
-
     true_b = np.radians(tour.meta["drawn"]["beta_bias_deg"])
     s = tour.sensors
     err = {}
@@ -432,7 +435,7 @@ def test_vane_bias_learned_in_flight(tour):
         for i in range(s.time_s.size):
             e.step(s.time_s[i], s.gyro_b[i], s.mag_b_nT[i], s.tas_m_s[i], s.alpha[i], s.beta[i], s.baro_alt_m[i],
                    s.baro_alt_rate_m_s[i], s.load_factor_b[i], s.lat[i], s.lon[i], s.decimal_year[i])  # fmt: skip
-        err[sig] = abs(e._state[ekf.S_AB + 1] - true_b)
+        err[sig] = abs(e._state[0]["air_bias"][1] - true_b)
     assert err[0.2] < np.radians(0.05), np.degrees(err[0.2])
     # the output reports the same state (Estimates.air_data_bias[:, 1], rad)
     assert run_batch(s).air_data_bias[-1, 1] == pytest.approx(true_b, abs=np.radians(0.05))
@@ -444,16 +447,13 @@ def test_calibration_matrix_noise_is_conditional_on_the_bias():
     again as reading noise: with bias_z and M_zz perfectly anti-correlated the M_zz
     variance left for the noise is zero, an uncorrelated entry keeps its variance."""
     from sahrs.calibration import Calibration
-    from sahrs.estimator import driver, ekf
-
     cov = np.diag(np.r_[np.full(3, 100.0**2), np.full(9, 0.002**2)])
     zz = 3 + 2  # x6 = M[2, 2]
     cov[2, zz] = cov[zz, 2] = -100.0 * 0.002  # correlation -1
-    cal = driver._cal_vector(Calibration(np.zeros(12), cov))
-    mcov = cal[ekf.CAL_MCOV : ekf.CAL_MCOV + 81].reshape(9, 9)
+    mcov, bias_var = Calibration(np.zeros(12), cov).matrix_covariance_given_bias()
     assert abs(mcov[8, 8]) < 1e-12  # M[2, 2], row-major index 8
     assert mcov[0, 0] == pytest.approx(0.002**2)  # M[0, 0] untouched
-    assert np.allclose(cal[ekf.CAL_BVAR : ekf.CAL_BVAR + 3], 100.0**2)  # the bias prior keeps it
+    assert np.allclose(bias_var, 100.0**2)  # the bias prior keeps it
 
 
 @pytest.mark.parametrize("scenario", ["tour", "turn"])
@@ -466,7 +466,7 @@ def test_magnetic_step_is_coasted_through(scenario):
     from conftest import simulated_flight
 
     from sahrs.bench.faults import Fault, apply_faults
-    from sahrs.estimator import Settings, ekf
+    from sahrs.estimator import Settings
 
     rec = simulated_flight(scenario, 3, duration_s=400.0)
     faulty = apply_faults(rec, [Fault("mag_disturbance", 250.0, 60.0, axis="x", size=3000.0)])
@@ -482,15 +482,15 @@ def test_magnetic_step_is_coasted_through(scenario):
     pulled, est_default = worst(faulty.sensors)
     no_hold, _ = worst(faulty.sensors, Settings(mag_gate="per-sample", mag_step_nT=0.0))
     during = w & (t < 310.0) & np.isfinite(faulty.sensors.mag_b_nT[:, 0])
-    assert np.all(est.status[during, 0] == ekf.ST_CHI2)  # held out, every stepped sample
+    assert np.all(est.status[during, 0] == Status.CHI2)  # held out, every stepped sample
     assert held <= clean + 1.5 * deg, (held / deg, clean / deg)
-    assert np.all(est_default.status[during, 0] == ekf.ST_USED)  # the default gate lets it through
+    assert np.all(est_default.status[during, 0] == Status.USED)  # the default gate lets it through
     assert pulled >= 5.0 * deg and no_hold >= 5.0 * deg, (pulled / deg, no_hold / deg)
 
 
 def test_default_magnetic_gate_is_the_gains_covariance():
     """mag_gate "inflated" (default) gates on the gain's R: the per-sample machinery
-    (step hold, widening) stays out of it, so every figure is the one before it existed."""
+    (step hold, widening) stays out of it."""
     from sahrs.estimator import Settings
 
     assert Settings().mag_gate == "inflated"

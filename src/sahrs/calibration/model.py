@@ -14,6 +14,7 @@ exactly as the paper's x1..x12.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -111,13 +112,63 @@ class Calibration:
     def M(self) -> np.ndarray:
         return matrix_from_params(self.params)
 
+    @cached_property
+    def _terms(self):
+        """Bias and M as Python floats (the arithmetic of :meth:`apply`)."""
+        return tuple(float(v) for v in self.bias_nT), tuple(tuple(float(v) for v in row) for row in self.M)
+
     def apply(self, mag_raw_nT) -> np.ndarray:
         """Calibrated reading ``b_m = b_r - bias - M b_r``; shape (3,) or (N, 3) kept.
 
-        NaN rows (no sample) stay NaN. The input is not modified.
+        NaN rows (no sample) stay NaN. The input is not modified. Each component is
+        ``b_i - bias_i - (M_i0 b_0 + M_i1 b_1 + M_i2 b_2)`` in this order, the same
+        numbers for one reading (the streaming estimator) as for a whole record.
         """
         b_r = np.asarray(mag_raw_nT, dtype=float)
-        return b_r - self.bias_nT - b_r @ self.M.T
+        if b_r.shape == (3,):
+            return np.array(_calibrated(*b_r.tolist(), *self._terms))
+        return np.stack(_calibrated(b_r[..., 0], b_r[..., 1], b_r[..., 2], *self._terms), axis=-1)
+
+    def matrix_covariance_given_bias(self) -> tuple[np.ndarray, np.ndarray]:
+        """Covariance of M's entries given the bias, and the bias variances.
+
+        Returns ``(mcov, bias_var)``: ``mcov`` (9, 9) in M's row-major order (index
+        ``3 i + j``), symmetrized, rows and columns of negative variances (round-off)
+        zeroed; ``bias_var`` (3,) clipped at zero. It is the covariance of M *given the
+        bias*: the part of the matrix error that is aliased with the bias (in level flight
+        the z-column times the vertical field reads like a bias; the in-flight filter's
+        bias and z-column errors are strongly anti-correlated) belongs to the bias, whose
+        variance the estimator's residual magnetic-bias prior carries; counting it again as
+        white reading noise would make the heading sigma several times too large. Without
+        a usable bias covariance (not positive definite) the marginal matrix covariance.
+        """
+        cov = np.asarray(self.covariance, float)
+        c_mm = 0.5 * (cov[3:, 3:] + cov[3:, 3:].T)
+        c_mb = 0.5 * (cov[3:, :3] + cov[:3, 3:].T)
+        c_bb = 0.5 * (cov[:3, :3] + cov[:3, :3].T)
+        try:
+            L = np.linalg.cholesky(c_bb)
+            w = np.linalg.solve(L, c_mb.T)  # L^-1 C_bM
+            c_mm = c_mm - w.T @ w
+        except np.linalg.LinAlgError:
+            pass
+        mcov = np.zeros((9, 9))
+        for q, (i, j) in enumerate(_M_INDEX):
+            for r, (k, m) in enumerate(_M_INDEX):
+                mcov[3 * i + j, 3 * k + m] = 0.5 * (c_mm[q, r] + c_mm[r, q])
+        bad = np.diag(mcov) < 0.0
+        mcov[bad, :] = 0.0
+        mcov[:, bad] = 0.0
+        return mcov, np.clip(np.diag(cov)[0:3], 0.0, None)
+
+
+def _calibrated(b0, b1, b2, bias, M):
+    """The calibration arithmetic on floats or arrays of the three components."""
+    return (
+        b0 - bias[0] - (M[0][0] * b0 + M[0][1] * b1 + M[0][2] * b2),
+        b1 - bias[1] - (M[1][0] * b0 + M[1][1] * b1 + M[1][2] * b2),
+        b2 - bias[2] - (M[2][0] * b0 + M[2][1] * b1 + M[2][2] * b2),
+    )
 
 
 def measurement_jacobian(mag_raw_nT) -> np.ndarray:

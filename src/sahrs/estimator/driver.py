@@ -18,8 +18,8 @@ from numba import njit
 from sahrs.calibration.model import Calibration
 from sahrs.data import SensorData
 from sahrs.errors import InputError
-from sahrs.estimator import ekf
-from sahrs.estimator.settings import Settings
+from sahrs.estimator import ekf, state
+from sahrs.estimator.settings import PARAM_DTYPE, Settings
 
 __all__ = ["Status", "MEASUREMENTS", "Estimates", "FrameEstimate", "Estimator", "run_batch", "reference_field"]
 
@@ -121,46 +121,49 @@ class FrameEstimate(NamedTuple):
 
 # ------------------------------------------------------------------ reference field (IGRF)
 
-_EARTH_RADIUS_M = 6371000.0
+
+def _schedule_frame(sched, t, lat, lon, alt, year, interval, distance):
+    """Is an IGRF evaluation due at this frame? One schedule for batch (compiled, below)
+    and streaming (this function in Python: no dispatch per frame).
+
+    ``sched`` holds (t, lat, lon, alt, year) of the last evaluation (NaN: none) and the
+    last valid alt and year; when due, ``sched[1:5]`` is the evaluation point (lat, lon,
+    alt, year). Position gaps hold the last position; evaluation happens at the first
+    frame with a position and date, then when ``interval`` has passed or the position has
+    moved ``distance`` (or the date changed by more than a day).
+    """
+    if alt == alt:
+        sched[5] = alt
+    if year == year:
+        sched[6] = year
+    if not (lat == lat and lon == lon and sched[6] == sched[6]):
+        return False
+    a = sched[5] if sched[5] == sched[5] else 0.0
+    if sched[0] == sched[0]:
+        dlat = lat - sched[1]
+        dlon = (lon - sched[2] + math.pi) % (2.0 * math.pi) - math.pi
+        d = 6371000.0 * math.sqrt(dlat * dlat + (math.cos(lat) * dlon) ** 2)
+        if not (t - sched[0] >= interval or d >= distance or abs(sched[6] - sched[4]) > 1.0 / 365.0):
+            return False
+    sched[0] = t
+    sched[1] = lat
+    sched[2] = lon
+    sched[3] = a
+    sched[4] = sched[6]
+    return True
+
+
+_schedule_frame_compiled = njit(cache=True)(_schedule_frame)
 
 
 @njit(cache=True)
 def _igrf_schedule(t, lat, lon, alt, year, sched, interval, distance, due, points):
-    """Which frames need a new IGRF evaluation; ``sched`` holds (t, lat, lon, alt, year) of
-    the last one (NaN: none) and the last valid alt and year; outputs ``due`` (N,) bool and
-    the evaluation ``points`` (N, 4): lat, lon, alt, year where due.
-
-    Position gaps hold the last position; evaluation happens at the first frame with a
-    position and date, then when ``interval`` has passed or the position has moved
-    ``distance`` (or the date changed by more than a day).
-    """
+    """:func:`_schedule_frame` over a record: ``due`` (N,) and the evaluation ``points`` (N, 4)."""
     for k in range(t.shape[0]):
-        if alt[k] == alt[k]:
-            sched[5] = alt[k]
-        if year[k] == year[k]:
-            sched[6] = year[k]
-        due[k] = False
-        if not (lat[k] == lat[k] and lon[k] == lon[k] and sched[6] == sched[6]):
-            continue
-        a = sched[5] if sched[5] == sched[5] else 0.0
-        if sched[0] != sched[0]:
-            due[k] = True
-        else:
-            dlat = lat[k] - sched[1]
-            dlon = (lon[k] - sched[2] + math.pi) % (2.0 * math.pi) - math.pi
-            d = 6371000.0 * math.sqrt(dlat * dlat + (math.cos(lat[k]) * dlon) ** 2)
-            if t[k] - sched[0] >= interval or d >= distance or abs(sched[6] - sched[4]) > 1.0 / 365.0:
-                due[k] = True
+        due[k] = _schedule_frame_compiled(sched, t[k], lat[k], lon[k], alt[k], year[k], interval, distance)
         if due[k]:
-            sched[0] = t[k]
-            sched[1] = lat[k]
-            sched[2] = lon[k]
-            sched[3] = a
-            sched[4] = sched[6]
-            points[k, 0] = lat[k]
-            points[k, 1] = lon[k]
-            points[k, 2] = a
-            points[k, 3] = sched[6]
+            for j in range(4):
+                points[k, j] = sched[1 + j]
 
 
 def _new_schedule() -> np.ndarray:
@@ -207,45 +210,14 @@ def reference_field(sensors: SensorData, settings: Settings | None = None) -> np
 # ------------------------------------------------------------------------------- batch
 
 
-def _cal_vector(calibration: Calibration | None) -> np.ndarray:
-    cal = np.zeros(ekf.N_CAL)
+def _cal_record(calibration: Calibration | None) -> np.ndarray:
+    """The kernel's calibration record: the covariance of M given the bias and the bias
+    variances (:meth:`Calibration.matrix_covariance_given_bias`); zeros without one."""
     if calibration is None:
-        return cal
+        return state.new_cal()
     if not isinstance(calibration, Calibration):
         raise TypeError(f"calibration must be a sahrs Calibration or None, not {type(calibration).__name__}")
-    p = np.asarray(calibration.params, float)
-    cov = np.asarray(calibration.covariance, float)
-    cal[ekf.CAL_BIAS : ekf.CAL_BIAS + 3] = p[0:3]
-    cal[ekf.CAL_M : ekf.CAL_M + 9] = calibration.M.ravel()
-    # covariance of M's entries in M's row-major order (paper order x4..x12 -> (i, j)),
-    # symmetrized, negative variances (round-off) clipped. It is the covariance of M
-    # *given the bias*: the part of the matrix error that is aliased with the bias (in
-    # level flight the z-column times the vertical field reads like a bias; the in-flight
-    # filter's bias and z-column errors are strongly anti-correlated) is absorbed by the
-    # residual magnetic-bias states, whose prior carries the bias variance; counting it
-    # again as white reading noise made the heading sigma several times too large.
-    from sahrs.calibration.model import _M_INDEX
-
-    c_mm = 0.5 * (cov[3:, 3:] + cov[3:, 3:].T)
-    c_mb = 0.5 * (cov[3:, :3] + cov[:3, 3:].T)
-    c_bb = 0.5 * (cov[:3, :3] + cov[:3, :3].T)
-    try:
-        L = np.linalg.cholesky(c_bb)
-        w = np.linalg.solve(L, c_mb.T)  # L^-1 C_bM
-        c_mm = c_mm - w.T @ w
-    except np.linalg.LinAlgError:
-        pass  # no usable bias covariance: keep the marginal matrix covariance
-    mcov = np.zeros((9, 9))
-    for q, (i, j) in enumerate(_M_INDEX):
-        for r, (k, m) in enumerate(_M_INDEX):
-            mcov[3 * i + j, 3 * k + m] = 0.5 * (c_mm[q, r] + c_mm[r, q])
-    d = np.diag(mcov).copy()
-    bad = d < 0.0
-    mcov[bad, :] = 0.0
-    mcov[:, bad] = 0.0
-    cal[ekf.CAL_MCOV : ekf.CAL_MCOV + 81] = mcov.ravel()
-    cal[ekf.CAL_BVAR : ekf.CAL_BVAR + 3] = np.clip(np.diag(cov)[0:3], 0.0, None)
-    return cal
+    return state.new_cal(*calibration.matrix_covariance_given_bias())
 
 
 def _check_sensors(sensors) -> int:
@@ -272,41 +244,37 @@ def _check_sensors(sensors) -> int:
     return n
 
 
-def _inputs(sensors: SensorData, field: np.ndarray) -> np.ndarray:
-    n = len(sensors)
-    inp = np.empty((n, ekf.N_IN))
-    inp[:, ekf.IN_T] = sensors.time_s
-    inp[:, ekf.IN_GYRO : ekf.IN_GYRO + 3] = sensors.gyro_b
-    inp[:, ekf.IN_MAG : ekf.IN_MAG + 3] = sensors.mag_b_nT
-    inp[:, ekf.IN_TAS] = sensors.tas_m_s
-    inp[:, ekf.IN_ALPHA] = sensors.alpha
-    inp[:, ekf.IN_BETA] = sensors.beta
-    inp[:, ekf.IN_ALT] = sensors.baro_alt_m
-    inp[:, ekf.IN_ALT_RATE] = sensors.baro_alt_rate_m_s
-    inp[:, ekf.IN_NF : ekf.IN_NF + 3] = sensors.load_factor_b
-    inp[:, ekf.IN_FIELD : ekf.IN_FIELD + 3] = field
+def _inputs(sensors: SensorData, field: np.ndarray, calibration: Calibration | None) -> np.ndarray:
+    """The kernel's input records, the magnetic reading calibrated."""
+    inp = np.empty(len(sensors), state.INPUT)
+    inp["t"] = sensors.time_s
+    inp["gyro"] = sensors.gyro_b
+    inp["mag"] = sensors.mag_b_nT if calibration is None else calibration.apply(sensors.mag_b_nT)
+    inp["tas"] = sensors.tas_m_s
+    inp["alpha"] = sensors.alpha
+    inp["beta"] = sensors.beta
+    inp["alt"] = sensors.baro_alt_m
+    inp["alt_rate"] = sensors.baro_alt_rate_m_s
+    inp["nf"] = sensors.load_factor_b
+    inp["field"] = field
     return inp
 
 
-def _estimates(time_s, out, C_out, status, nis) -> Estimates:
-    n = time_s.shape[0]
+def _estimates(time_s, out) -> Estimates:
+    def col(name):
+        return np.ascontiguousarray(out[name])
+
     return Estimates(
-        time_s=np.array(time_s, dtype=float),
-        roll=out[ekf.O_ROLL],
-        pitch=out[ekf.O_PITCH],
-        heading=out[ekf.O_HEADING],
-        mag_heading=out[ekf.O_MAG_HEADING],
-        roll_sigma=out[ekf.O_ROLL_SIGMA],
-        pitch_sigma=out[ekf.O_PITCH_SIGMA],
-        heading_sigma=out[ekf.O_HEADING_SIGMA],
-        C_bn=C_out.reshape(n, 3, 3),
-        gyro_bias_b=np.ascontiguousarray(out[ekf.O_GYRO_BIAS : ekf.O_GYRO_BIAS + 3].T),
-        mag_bias_b_nT=np.ascontiguousarray(out[ekf.O_MAG_BIAS : ekf.O_MAG_BIAS + 3].T),
-        aligned=out[ekf.O_ALIGNED] == 1.0,
-        status=status,
-        nis=nis,
-        air_data_bias=np.ascontiguousarray(out[ekf.O_AIR_BIAS : ekf.O_AIR_BIAS + ekf.N_AIR].T),
-    )
+        time_s=np.array(time_s, dtype=float), roll=col("roll"), pitch=col("pitch"), heading=col("heading"),
+        mag_heading=col("mag_heading"), roll_sigma=col("roll_sigma"), pitch_sigma=col("pitch_sigma"),
+        heading_sigma=col("heading_sigma"), C_bn=col("C_bn"), gyro_bias_b=col("gyro_bias"),
+        mag_bias_b_nT=col("mag_bias"), aligned=col("aligned"), status=col("status"), nis=col("nis"),
+        air_data_bias=col("air_bias"),
+    )  # fmt: skip
+
+
+def _params(settings: Settings) -> np.ndarray:
+    return settings.to_params().view(PARAM_DTYPE)
 
 
 def run_batch(
@@ -344,14 +312,11 @@ def run_batch(
         field = reference_field(sensors, settings)
     else:
         field = np.broadcast_to(np.asarray(field_n_nT, dtype=float), (n, 3))
-    inp = _inputs(sensors, field)
-    out = np.empty((ekf.N_OUT, n))
-    C_out = np.empty((n, 9))
-    status = np.empty((n, 3), dtype=np.int8)
-    nis = np.empty((n, 3))
-    state = ekf.new_state()
-    ekf.run_frames(inp, settings.to_params(), _cal_vector(calibration), state, out, C_out, status, nis, ekf.new_work())
-    return _estimates(inp[:, ekf.IN_T], out, C_out, status, nis)
+    inp = _inputs(sensors, field, calibration)
+    cal = _cal_record(calibration)
+    out = np.empty(n, state.OUTPUT)
+    ekf.run_frames(inp, _params(settings), cal, state.new_state(), out, state.new_work())
+    return _estimates(inp["t"], out)
 
 
 # --------------------------------------------------------------------------- streaming
@@ -373,54 +338,19 @@ class Estimator:
         self.settings = settings or Settings()
         if not isinstance(self.settings, Settings):
             raise TypeError(f"settings must be Settings or None, not {type(self.settings).__name__}")
-        self._prm = self.settings.to_params()
-        self._cal = _cal_vector(calibration)
-        self._state = ekf.new_state()
+        self._prm = _params(self.settings)
+        self._cal = _cal_record(calibration)
+        self._calibration = calibration
+        self._state = state.new_state()
+        self._work = state.new_work()
         self._sched = [math.nan] * 7
-        self._interval = float(self.settings.igrf_interval_s)
-        self._distance = float(self.settings.igrf_distance_m)
-        self._field = np.full(3, np.nan)
-        self._fixed_field = None if field_n_nT is None else np.asarray(field_n_nT, dtype=float).reshape(3)
-        self._inp = np.full((1, ekf.N_IN), np.nan)
-        self._out = np.empty((ekf.N_OUT, 1))
-        self._C = np.empty((1, 9))
-        self._status = np.empty((1, 3), dtype=np.int8)
-        self._nis = np.empty((1, 3))
-        self._due = np.zeros(1, dtype=np.bool_)
-        self._points = np.full((1, 4), np.nan)
-        self._row = self._inp[0]
-        if self._fixed_field is not None:
-            self._row[ekf.IN_FIELD : ekf.IN_FIELD + 3] = self._fixed_field
-        self._work = ekf.new_work()
-        self._t_view = self._inp[0, ekf.IN_T : ekf.IN_T + 1]
-        self._alt_view = self._inp[0, ekf.IN_ALT : ekf.IN_ALT + 1]
-        self._pos = np.full((3, 1), np.nan)
-        assert (ekf.IN_GYRO, ekf.IN_MAG, ekf.IN_TAS, ekf.IN_NF, ekf.IN_FIELD, ekf.O_GYRO_BIAS, ekf.O_MAG_BIAS,
-                ekf.O_ALIGNED) == (1, 4, 7, 12, 15, 7, 10, 13)  # the literal indices of step()
+        self._inp = np.full(1, np.nan, state.INPUT)
+        self._out = np.empty(1, state.OUTPUT)
+        self._in = {name: self._inp[name][0] for name in ("gyro", "mag", "nf", "field")}
+        self._fixed = field_n_nT is not None
+        if self._fixed:
+            self._in["field"][:] = np.asarray(field_n_nT, dtype=float).reshape(3)
         self._last_t = -np.inf
-
-    def _schedule_step(self, t, lat, lon, alt, year):
-        """:func:`_igrf_schedule` for one frame in plain Python (same arithmetic, no dispatch)."""
-        sc = self._sched
-        if alt == alt:
-            sc[5] = alt
-        if year == year:
-            sc[6] = year
-        if not (lat == lat and lon == lon and sc[6] == sc[6]):
-            return None
-        a = sc[5] if sc[5] == sc[5] else 0.0
-        if sc[0] == sc[0]:
-            dlat = lat - sc[1]
-            dlon = (lon - sc[2] + math.pi) % (2.0 * math.pi) - math.pi
-            d = 6371000.0 * math.sqrt(dlat * dlat + (math.cos(lat) * dlon) ** 2)
-            if not (t - sc[0] >= self._interval or d >= self._distance or abs(sc[6] - sc[4]) > 1.0 / 365.0):
-                return None
-        sc[0] = t
-        sc[1] = lat
-        sc[2] = lon
-        sc[3] = a
-        sc[4] = sc[6]
-        return (lat, lon, a, sc[6])
 
     def step(
         self,
@@ -441,30 +371,36 @@ class Estimator:
         t = float(time_s)
         if not (t > self._last_t):
             raise InputError(f"time {t} s does not increase (last frame at {self._last_t} s)")
-        row = self._row
-        row[0] = t
-        row[1:4] = gyro_b
-        row[4:7] = np.nan if mag_b_nT is None else mag_b_nT
-        row[7] = tas_m_s
-        row[8] = alpha
-        row[9] = beta
-        row[10] = baro_alt_m
-        row[11] = baro_alt_rate_m_s
-        row[12:15] = np.nan if load_factor_b is None else load_factor_b
-        if self._fixed_field is None:
-            point = self._schedule_step(t, float(lat), float(lon), float(baro_alt_m), float(decimal_year))
-            if point is not None:  # the row keeps the field between evaluations
-                self._field = _field_at(point)
-                row[15:18] = self._field
-        out = np.empty((ekf.N_OUT, 1))
-        C = np.empty((1, 9))
-        status = np.empty((1, 3), dtype=np.int8)
-        nis = np.empty((1, 3))
-        ekf.run_frames(self._inp, self._prm, self._cal, self._state, out, C, status, nis, self._work)
+        self._load(t, gyro_b, mag_b_nT, tas_m_s, alpha, beta, baro_alt_m, baro_alt_rate_m_s, load_factor_b)
+        if not self._fixed and _schedule_frame(self._sched, t, float(lat), float(lon), float(baro_alt_m),
+                                               float(decimal_year), self.settings.igrf_interval_s,
+                                               self.settings.igrf_distance_m):  # fmt: skip
+            self._in["field"][:] = _field_at(self._sched[1:5])  # held between evaluations
+        ekf.run_frames(self._inp, self._prm, self._cal, self._state, self._out, self._work)
         self._last_t = t
-        o = out[:, 0]
-        v = o.tolist()
-        return FrameEstimate(
-            t, v[0], v[1], v[2], v[3], v[4], v[5], v[6], C.reshape(3, 3), o[7:10], o[10:13], v[13] == 1.0,
-            status[0], nis[0], o[ekf.O_AIR_BIAS : ekf.O_AIR_BIAS + ekf.N_AIR],
-        )  # fmt: skip
+        return _frame_estimate(t, self._out[0])
+
+    def _load(self, t, gyro_b, mag_b_nT, tas_m_s, alpha, beta, baro_alt_m, baro_alt_rate_m_s, load_factor_b):
+        """One frame into the input record (the magnetic reading calibrated)."""
+        row = self._inp[0]
+        row["t"] = t
+        self._in["gyro"][:] = gyro_b
+        if mag_b_nT is None:
+            self._in["mag"][:] = np.nan
+        else:
+            self._in["mag"][:] = mag_b_nT if self._calibration is None else self._calibration.apply(mag_b_nT)
+        row["tas"] = tas_m_s
+        row["alpha"] = alpha
+        row["beta"] = beta
+        row["alt"] = baro_alt_m
+        row["alt_rate"] = baro_alt_rate_m_s
+        self._in["nf"][:] = np.nan if load_factor_b is None else load_factor_b
+
+
+def _frame_estimate(t, o) -> FrameEstimate:
+    """One output record as a FrameEstimate (arrays copied: the record is reused)."""
+    return FrameEstimate(
+        t, float(o["roll"]), float(o["pitch"]), float(o["heading"]), float(o["mag_heading"]), float(o["roll_sigma"]),
+        float(o["pitch_sigma"]), float(o["heading_sigma"]), o["C_bn"].copy(), o["gyro_bias"].copy(),
+        o["mag_bias"].copy(), bool(o["aligned"]), o["status"].copy(), o["nis"].copy(), o["air_bias"].copy(),
+    )  # fmt: skip

@@ -43,11 +43,12 @@ import math
 import numpy as np
 from numba import njit
 from sahrs import G0
+from sahrs.rotation import wrap_angle
 
 __all__ = [
     "N_STATES", "N_PAPER_STATES", "ATT", "GYRO_BIAS", "MAG_BIAS", "AIR_BIAS", "G0", "air_data_sensitivities",
     "euler_jacobians", "mag_innovation", "pitch_from_air_data", "roll_from_load_factor",
-    "pitch_jacobian", "roll_jacobian", "wrap_angle",
+    "pitch_jacobian", "roll_jacobian", "pitch_row", "roll_row", "wrap_angle",
 ]  # fmt: skip
 
 N_STATES = 13
@@ -62,12 +63,6 @@ I_ATT = 0
 I_GYRO_BIAS = 3
 I_MAG_BIAS = 6
 I_AIR_BIAS = 9
-
-
-@njit(cache=True, error_model="numpy")
-def wrap_angle(a):
-    """Wrap one angle to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @njit(cache=True, error_model="numpy")
@@ -243,23 +238,49 @@ def air_data_sensitivities(tas, alpha, beta, hdot, roll, ny, nz, p, q, r, out):
 
 
 @njit(cache=True, error_model="numpy")
-def pitch_jacobian(C, dtheta_droll, H, dtheta_dalpha=0.0, dtheta_dbeta=0.0):
-    """H (N_STATES,) of ``g(x) = theta(x) - theta_m(phi(x), alpha - x_a, beta - x_b)`` at x = 0.
-
-    ``x_a, x_b`` (states ``AIR_BIAS[0:2]``) are the vane biases; their columns are the
-    sensitivities of :func:`air_data_sensitivities`. A 9-element H (the paper's states)
-    omits them."""
-    Jr = np.empty(3)
-    Jp = np.empty(3)
-    Jh = np.empty(3)
-    euler_jacobians(C, Jr, Jp, Jh)
+def pitch_row(Jr, Jp, dtheta_droll, sens, H):
+    """H (N_STATES,) of the air-data pitch from the Euler Jacobians (:func:`euler_jacobians`)
+    and the sensitivities ``sens`` (:func:`air_data_sensitivities`; its first two entries,
+    the vane biases). A 9-element H (the paper's states) omits the air-data columns."""
     for i in range(H.shape[0]):
         H[i] = 0.0
     for i in range(3):
         H[i] = Jp[i] - dtheta_droll * Jr[i]
     if H.shape[0] > I_AIR_BIAS + 1:
-        H[I_AIR_BIAS] = dtheta_dalpha
-        H[I_AIR_BIAS + 1] = dtheta_dbeta
+        H[I_AIR_BIAS] = sens[0]
+        H[I_AIR_BIAS + 1] = sens[1]
+
+
+@njit(cache=True, error_model="numpy")
+def roll_row(Jr, dphi_drate, sens, H):
+    """H (N_STATES,) of the load-factor roll from the roll's Euler Jacobian, the rate
+    sensitivity (:func:`roll_from_load_factor`) and ``sens[2:6]`` of
+    :func:`air_data_sensitivities`. A 9-element H omits the air-data columns."""
+    for i in range(H.shape[0]):
+        H[i] = 0.0
+    for i in range(3):
+        H[i] = Jr[i]
+        H[3 + i] = dphi_drate[i]
+    if H.shape[0] > I_AIR_BIAS + 3:
+        for i in range(4):
+            H[I_AIR_BIAS + i] = sens[2 + i]
+
+
+@njit(cache=True, error_model="numpy")
+def pitch_jacobian(C, dtheta_droll, H, dtheta_dalpha=0.0, dtheta_dbeta=0.0):
+    """H (N_STATES,) of ``g(x) = theta(x) - theta_m(phi(x), alpha - x_a, beta - x_b)`` at x = 0.
+
+    ``x_a, x_b`` (states ``AIR_BIAS[0:2]``) are the vane biases; their columns are the
+    sensitivities of :func:`air_data_sensitivities`. A 9-element H (the paper's states)
+    omits them. The kernel's row, :func:`pitch_row`."""
+    Jr = np.empty(3)
+    Jp = np.empty(3)
+    Jh = np.empty(3)
+    euler_jacobians(C, Jr, Jp, Jh)
+    sens = np.zeros(6)
+    sens[0] = dtheta_dalpha
+    sens[1] = dtheta_dbeta
+    pitch_row(Jr, Jp, dtheta_droll, sens, H)
 
 
 @njit(cache=True, error_model="numpy")
@@ -269,16 +290,14 @@ def roll_jacobian(C, dphi_drate, H, sens=None):
     The load-factor roll's slowly varying errors are the states ``AIR_BIAS``: vane
     biases, lateral load-factor bias (g), relative error of the numerator Y (yaw-rate
     scale factor, airspeed bias) against the denominator Z; their columns are
-    ``sens[2:6]`` of :func:`air_data_sensitivities`. A 9-element H omits them."""
+    ``sens[2:6]`` of :func:`air_data_sensitivities` (None: zero). A 9-element H omits
+    them. The kernel's row, :func:`roll_row`."""
     Jr = np.empty(3)
     Jp = np.empty(3)
     Jh = np.empty(3)
     euler_jacobians(C, Jr, Jp, Jh)
-    for i in range(H.shape[0]):
-        H[i] = 0.0
-    for i in range(3):
-        H[i] = Jr[i]
-        H[3 + i] = dphi_drate[i]
-    if H.shape[0] > I_AIR_BIAS + 3 and sens is not None:
-        for i in range(4):
-            H[I_AIR_BIAS + i] = sens[2 + i]
+    s6 = np.zeros(6)
+    if sens is not None:
+        for i in range(6):
+            s6[i] = sens[i]
+    roll_row(Jr, dphi_drate, s6, H)
