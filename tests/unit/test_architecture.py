@@ -77,3 +77,87 @@ def test_core_list_is_complete():
     known = set(CORE) | {"io", "cli", "bench", "evaluation"}
     unknown = {n for n in top_level if n not in known and not n.endswith(".typed")}
     assert not unknown, f"classify these modules as core or edge in this test: {unknown}"
+
+
+# ------------------------------------------------------------------ size of the code (AST)
+
+MAX_ESTIMATOR_FUNCTION_LINES = 80
+MAX_PARAMETERS = 12  # not counting self / cls
+MAX_FILE_LINES = 800
+MAX_LONG_FUNCTIONS = 3  # functions over LONG_FUNCTION_LINES in the package
+LONG_FUNCTION_LINES = 100
+MAX_ESTIMATOR_OFFSET_CONSTANTS = 10
+# Known exceptions outside the estimator kernel, named so that the list can only shrink:
+# a new function or file over a limit fails, and so does an entry that no longer needs to be here.
+KNOWN_MANY_PARAMETERS = {
+    "bench/jsbsim_flight.py:_run", "calibration/filter.py:run_filter", "calibration/potential.py:solve_potential",
+    "igrf/_kernels.py:_ned_years_range", "monitor/health.py:_health_kernel",
+}  # fmt: skip
+KNOWN_LONG_FILES = {"calibration/inflight.py", "monitor/ins_monitor.py"}
+KNOWN_LONG_FUNCTIONS = {
+    "io/table.py:_parse_kernel", "calibration/potential.py:solve_potential", "evaluation/campaign.py:run_campaign",
+    "monitor/health.py:_health_kernel", "bench/kinematic.py:sample", "bench/faults.py:apply_faults",
+    "io/table.py:read_table", "calibration/filter.py:run_filter", "monitor/gyro_vote.py:_vote_kernel",
+    "evaluation/demo.py:run_demo", "bench/jsbsim_flight.py:_run", "evaluation/replay.py:replay",
+    "bench/sensors.py:simulate_sensors", "io/record.py:read_record", "calibration/ground.py:ground_calibrate",
+    "evaluation/evaluate.py:evaluate", "calibration/inflight.py:calibrate_inflight", "monitor/ins_monitor.py:monitor_ins",
+}  # fmt: skip
+
+
+def _functions():
+    """(where, lines, parameters) of every function of the package, ``where`` = path:name."""
+    for path in sorted(SRC.rglob("*.py")):
+        rel = path.relative_to(SRC).as_posix()
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                a = node.args
+                names = [x.arg for x in a.posonlyargs + a.args + a.kwonlyargs]
+                n = len(names) - (names[:1] in (["self"], ["cls"])) + (a.vararg is not None) + (a.kwarg is not None)
+                yield f"{rel}:{node.name}", node.end_lineno - node.lineno + 1, n
+
+
+def test_estimator_functions_are_short():
+    long = {w: n for w, n, _ in _functions() if w.startswith("estimator/") and n > MAX_ESTIMATOR_FUNCTION_LINES}
+    assert not long, f"functions over {MAX_ESTIMATOR_FUNCTION_LINES} lines under estimator/: {long}"
+
+
+def test_parameter_count():
+    many = {w: p for w, _, p in _functions() if p > MAX_PARAMETERS}
+    assert set(many) <= KNOWN_MANY_PARAMETERS, f"over {MAX_PARAMETERS} parameters: {set(many) - KNOWN_MANY_PARAMETERS}"
+    assert set(many) == KNOWN_MANY_PARAMETERS, f"fixed, remove from the list: {KNOWN_MANY_PARAMETERS - set(many)}"
+    assert not any(w.startswith(("estimator/", "kalman", "rotation", "propagation")) for w in many)
+
+
+def test_file_length():
+    long = {p.relative_to(SRC).as_posix() for p in SRC.rglob("*.py")
+            if len(p.read_text(encoding="utf-8").splitlines()) > MAX_FILE_LINES}  # fmt: skip
+    assert long <= KNOWN_LONG_FILES, f"files over {MAX_FILE_LINES} lines: {long - KNOWN_LONG_FILES}"
+    assert long == KNOWN_LONG_FILES, f"fixed, remove from the list: {KNOWN_LONG_FILES - long}"
+    assert not any(p.startswith("estimator/") for p in long)
+
+
+def test_long_functions():
+    long = {w for w, n, _ in _functions() if n > LONG_FUNCTION_LINES}
+    assert long <= KNOWN_LONG_FUNCTIONS, f"functions over {LONG_FUNCTION_LINES} lines: {long - KNOWN_LONG_FUNCTIONS}"
+    assert long == KNOWN_LONG_FUNCTIONS, f"fixed, remove from the list: {KNOWN_LONG_FUNCTIONS - long}"
+    # the goal the list shrinks towards
+    assert len(long) - len(KNOWN_LONG_FUNCTIONS) <= MAX_LONG_FUNCTIONS
+
+
+def test_estimator_has_no_integer_offset_constants():
+    """The kernel's memory is named records (sahrs.estimator.state), not offsets into flat
+    vectors: the module-level integer constants under estimator/ that index something
+    (every one but the status codes ``ST_*``, values of ``Status``, and the sizes ``N_*``)
+    are few: the error-state slices' starts and the measurement-group columns."""
+    found = []
+    for path in sorted((SRC / "estimator").rglob("*.py")):
+        for node in ast.parse(path.read_text(encoding="utf-8")).body:
+            if isinstance(node, ast.Assign) and isinstance(node.value, (ast.Constant, ast.BinOp)):
+                try:
+                    value = ast.literal_eval(node.value)
+                except ValueError:
+                    continue
+                if isinstance(value, int) and not isinstance(value, bool):
+                    found += [f"{path.name}:{t.id}" for t in node.targets
+                              if isinstance(t, ast.Name) and not t.id.startswith(("ST_", "N_"))]  # fmt: skip
+    assert len(found) <= MAX_ESTIMATOR_OFFSET_CONSTANTS, found

@@ -268,7 +268,7 @@ def _estimates(time_s, out) -> Estimates:
         time_s=np.array(time_s, dtype=float), roll=col("roll"), pitch=col("pitch"), heading=col("heading"),
         mag_heading=col("mag_heading"), roll_sigma=col("roll_sigma"), pitch_sigma=col("pitch_sigma"),
         heading_sigma=col("heading_sigma"), C_bn=col("C_bn"), gyro_bias_b=col("gyro_bias"),
-        mag_bias_b_nT=col("mag_bias"), aligned=col("aligned"), status=col("status"), nis=col("nis"),
+        mag_bias_b_nT=col("mag_bias"), aligned=out["aligned"] == 1.0, status=out["status"].astype(np.int8), nis=col("nis"),
         air_data_bias=col("air_bias"),
     )  # fmt: skip
 
@@ -346,7 +346,10 @@ class Estimator:
         self._sched = [math.nan] * 7
         self._inp = np.full(1, np.nan, state.INPUT)
         self._out = np.empty(1, state.OUTPUT)
-        self._in = {name: self._inp[name][0] for name in ("gyro", "mag", "nf", "field")}
+        self._out_flat = self._out.view(np.float64)
+        # views of the input record's fields (scalars as (1,) arrays), bound once
+        self._in = {name: (self._inp[name][0] if self._inp[name].ndim > 1 else self._inp[name])
+                    for name in state.INPUT.names}  # fmt: skip
         self._fixed = field_n_nT is not None
         if self._fixed:
             self._in["field"][:] = np.asarray(field_n_nT, dtype=float).reshape(3)
@@ -378,29 +381,39 @@ class Estimator:
             self._in["field"][:] = _field_at(self._sched[1:5])  # held between evaluations
         ekf.run_frames(self._inp, self._prm, self._cal, self._state, self._out, self._work)
         self._last_t = t
-        return _frame_estimate(t, self._out[0])
+        return _frame_estimate(t, self._out_flat)
 
     def _load(self, t, gyro_b, mag_b_nT, tas_m_s, alpha, beta, baro_alt_m, baro_alt_rate_m_s, load_factor_b):
         """One frame into the input record (the magnetic reading calibrated)."""
-        row = self._inp[0]
-        row["t"] = t
-        self._in["gyro"][:] = gyro_b
+        v = self._in
+        v["t"][0] = t
+        v["gyro"][:] = gyro_b
         if mag_b_nT is None:
-            self._in["mag"][:] = np.nan
+            v["mag"][:] = np.nan
         else:
-            self._in["mag"][:] = mag_b_nT if self._calibration is None else self._calibration.apply(mag_b_nT)
-        row["tas"] = tas_m_s
-        row["alpha"] = alpha
-        row["beta"] = beta
-        row["alt"] = baro_alt_m
-        row["alt_rate"] = baro_alt_rate_m_s
-        self._in["nf"][:] = np.nan if load_factor_b is None else load_factor_b
+            v["mag"][:] = mag_b_nT if self._calibration is None else self._calibration.apply(mag_b_nT)
+        v["tas"][0] = tas_m_s
+        v["alpha"][0] = alpha
+        v["beta"][0] = beta
+        v["alt"][0] = baro_alt_m
+        v["alt_rate"][0] = baro_alt_rate_m_s
+        v["nf"][:] = np.nan if load_factor_b is None else load_factor_b
 
 
-def _frame_estimate(t, o) -> FrameEstimate:
-    """One output record as a FrameEstimate (arrays copied: the record is reused)."""
+def _views(dtype):
+    """Slices of each field of an all-float record in its float vector."""
+    return {name: slice(off // 8, off // 8 + max(1, int(np.prod(dt.shape)))) for name, (dt, off) in dtype.fields.items()}
+
+
+_OUT = _views(state.OUTPUT)
+
+
+def _frame_estimate(t, flat) -> FrameEstimate:
+    """The output record of one frame (as its float vector) as a FrameEstimate."""
+    v = flat.tolist()
+    o = _OUT
     return FrameEstimate(
-        t, float(o["roll"]), float(o["pitch"]), float(o["heading"]), float(o["mag_heading"]), float(o["roll_sigma"]),
-        float(o["pitch_sigma"]), float(o["heading_sigma"]), o["C_bn"].copy(), o["gyro_bias"].copy(),
-        o["mag_bias"].copy(), bool(o["aligned"]), o["status"].copy(), o["nis"].copy(), o["air_bias"].copy(),
+        t, v[0], v[1], v[2], v[3], v[4], v[5], v[6], flat[o["C_bn"]].reshape(3, 3).copy(), flat[o["gyro_bias"]].copy(),
+        flat[o["mag_bias"]].copy(), v[7] == 1.0, flat[o["status"]].astype(np.int8), flat[o["nis"]].copy(),
+        flat[o["air_bias"]].copy(),
     )  # fmt: skip

@@ -338,7 +338,7 @@ def output_stage(st, wk, fr, o, aligned, field_ok):
         aligned = False
         for g in range(3):
             o.status[g] = ST_ALIGNING
-    o.aligned = aligned
+    o.aligned = 1.0 if aligned else 0.0
     if st.init != 1.0:
         _nan_outputs(o)
         return

@@ -48,10 +48,11 @@ factor (g), reference field in NED (nT; NaN: none)."""
 
 OUTPUT = np.dtype([
     ("roll", F8), ("pitch", F8), ("heading", F8), ("mag_heading", F8), ("roll_sigma", F8), ("pitch_sigma", F8),
-    ("heading_sigma", F8), ("gyro_bias", F8, 3), ("mag_bias", F8, 3), ("aligned", np.bool_), ("air_bias", F8, N_AIR),
-    ("C_bn", F8, (3, 3)), ("status", np.int8, 3), ("nis", F8, 3),
+    ("heading_sigma", F8), ("aligned", F8), ("gyro_bias", F8, 3), ("mag_bias", F8, 3), ("air_bias", F8, N_AIR),
+    ("C_bn", F8, (3, 3)), ("status", F8, 3), ("nis", F8, 3),
 ])  # fmt: skip
-"""One frame of estimates (the fields of :class:`sahrs.estimator.Estimates`)."""
+"""One frame of estimates (the fields of :class:`sahrs.estimator.Estimates`; aligned 1/0
+and the status codes as floats, so that one frame reads as one float vector)."""
 
 STATE = np.dtype([
     # nominal state and covariance
