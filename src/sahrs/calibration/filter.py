@@ -25,12 +25,17 @@ first-order Gauss-Markov process along the track (``decay``, ``q_aug`` per step)
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
-from sahrs.kalman import cholesky_lower, correct, nis_from_cholesky, predict
+from sahrs.kalman import cholesky_lower, correct, nis_from_cholesky, predict, reopen_due
 
-__all__ = ["run_filter", "USED", "NO_SAMPLE", "INS_INVALID", "FAULT", "CHI2", "REOPENED", "STATUS_NAMES"]
+__all__ = [
+    "filter_flight", "FilterNoise", "FilterGate", "FilterHistory", "FilterAugment", "run_filter", "USED", "NO_SAMPLE",
+    "INS_INVALID", "FAULT", "CHI2", "REOPENED", "STATUS_NAMES",
+]  # fmt: skip
 
 # Per-sample status codes of the calibration filter.
 USED = 0
@@ -42,57 +47,108 @@ REOPENED = 5  # failed the gate, but used: the gate re-opened after a sustained 
 STATUS_NAMES = ("used", "no_sample", "ins_invalid", "fault", "chi2", "reopened")
 
 
+class FilterNoise(NamedTuple):
+    """Noise of the calibration filter: ``r_white`` (float, per axis, nT^2), the correlated
+    part for the gate (``r_corr_gate``, the true per-sample variance) and for the gain
+    (``r_corr_update``, inflated by 2 tau / dt), (N,) nT^2, and the random-walk intensity
+    ``q_diag`` (12,) per parameter (unit^2 / s)."""
+
+    r_white: float
+    r_corr_gate: np.ndarray
+    r_corr_update: np.ndarray
+    q_diag: np.ndarray
+
+
+class FilterGate(NamedTuple):
+    """Chi-square bound (3 dof) on the NIS, and the re-opening: once consecutive processed
+    samples have failed the gate for ``reopen_s`` seconds (:func:`sahrs.kalman.reopen_due`),
+    ``reopen_var`` (12,) is added to the twelve parameters' variances (once per run: the
+    filter's belief was wrong, so it re-acquires from a broad prior around its current
+    estimate) and failing samples are used (status REOPENED) until one passes the gate on
+    its own, which ends the run. ``reopen_s = inf``: never re-open."""
+
+    chi2: float
+    reopen_s: float
+    reopen_var: np.ndarray
+
+
+class FilterHistory(NamedTuple):
+    """Outputs per sample: estimate and one-sigma (N, 12) after each sample, and the NIS
+    against the gate's covariance (N,) (NaN when skipped)."""
+
+    x: np.ndarray
+    sigma: np.ndarray
+    nis: np.ndarray
+
+
+class FilterAugment(NamedTuple):
+    """States beyond the twelve parameters (the crustal anomaly, first-order Gauss-Markov
+    along the track): transition factor ``exp(-d/L)`` and process-noise variance per step
+    (N,). Unused when ``x`` has 12 states."""
+
+    decay: np.ndarray
+    q_aug: np.ndarray
+
+
 @njit(cache=True)
-def run_filter(x, P, y, H, dt, status, r_white, r_corr_gate, r_corr_update, q_diag, gate, x_hist, sigma_hist, nis_out,
-               decay, q_aug, reopen_s=np.inf, reopen_var=np.zeros(12)):
+def _predict_step(x, P, F, Qd, q_diag, dt, decay, q_aug):
+    """Time update over dt: random walk of the parameters, decay of the augmented states."""
+    n_par = 12
+    for i in range(n_par):
+        Qd[i, i] = q_diag[i] * dt
+    for i in range(n_par, x.shape[0]):
+        F[i, i] = decay
+        Qd[i, i] = q_aug
+        x[i] *= decay
+    predict(P, F, Qd)
+
+
+@njit(cache=True)
+def _innovation_nis(x, P, yk, Hk, r, PHt, S, L):
+    """Innovation ``yk <- yk - Hk x`` (in place) and its NIS against ``Hk P Hk^T + r I``."""
+    n = x.shape[0]
+    for i in range(3):
+        s = yk[i]
+        for j in range(n):
+            s -= Hk[i, j] * x[j]
+        yk[i] = s
+    for i in range(n):
+        for j in range(3):
+            s = 0.0
+            for m in range(n):
+                s += P[i, m] * Hk[j, m]
+            PHt[i, j] = s
+    for i in range(3):
+        for j in range(3):
+            s = 0.0
+            for m in range(n):
+                s += Hk[i, m] * PHt[m, j]
+            S[i, j] = s
+        S[i, i] += r
+    for i in range(3):
+        for j in range(i):
+            a = 0.5 * (S[i, j] + S[j, i])
+            S[i, j] = a
+            S[j, i] = a
+    if cholesky_lower(S, L):
+        return nis_from_cholesky(L, yk)
+    return np.nan
+
+
+@njit(cache=True)
+def filter_flight(x, P, y, H, dt, status, noise, gate, hist, aug):
     """Run the calibration filter over a flight, in place.
 
-    Parameters
-    ----------
-    x : ndarray, shape (12,)
-        Parameter estimate x1..x12, updated in place (start: prior mean).
-    P : ndarray, shape (12, 12)
-        Covariance, updated in place (start: prior covariance).
-    y : ndarray, shape (N, 3)
-        Pseudo-measurement ``b_r - C_nb b_ref`` (nT).
-    H : ndarray, shape (N, 3, 12)
-        Measurement Jacobian per sample.
-    dt : ndarray, shape (N,)
-        Time since the previous sample (s); ``dt[0]`` is ignored.
-    status : ndarray, shape (N,), int8
-        In: USED for samples to process, another code for samples to skip.
-        Out: CHI2 where the gate rejected the sample.
-    r_white : float
-        Variance of the white part of the residual per axis (nT^2).
-    r_corr_gate, r_corr_update : ndarray, shape (N,)
-        Variance of the correlated part per axis, for the gate (true per-sample
-        variance) and for the gain (inflated by 2 tau / dt), nT^2.
-    q_diag : ndarray, shape (12,)
-        Random-walk intensity per parameter (unit^2 / s).
-    gate : float
-        Chi-square bound (3 degrees of freedom) on the NIS.
-    x_hist, sigma_hist : ndarray, shape (N, 12)
-        Out: estimate and one-sigma after each sample.
-    nis_out : ndarray, shape (N,)
-        Out: normalized innovation squared against ``S_gate`` (NaN when skipped).
-    decay, q_aug : ndarray, shape (N,)
-        For states beyond the twelve parameters (the crustal-anomaly states, first-order
-        Gauss-Markov along the track): transition factor ``exp(-d/L)`` and discrete
-        process-noise variance per step. Unused when ``x`` has 12 states.
-    reopen_s : float
-        Gate re-opening: once consecutive processed samples have failed the gate for
-        ``reopen_s`` seconds, ``reopen_var`` is added to the twelve parameters'
-        variances (once per run: the filter's belief was wrong, so it re-acquires
-        from a broad prior around its current estimate) and failing samples are used (status
-        REOPENED) until one passes the gate on its own, which ends the run. A filter
-        that converged to a wrong solution is thus not locked out for the rest of the
-        flight. ``inf`` (default): never re-open.
-    reopen_var : ndarray, shape (12,)
-        Variances added to the parameters at re-opening (unit^2).
+    ``x`` (12,) or (15,) estimate and ``P`` covariance (start: the prior), updated in place;
+    ``y`` (N, 3) pseudo-measurement ``b_r - C_nb b_ref`` (nT); ``H`` (N, 3, n) Jacobian;
+    ``dt`` (N,) time since the previous sample (``dt[0]`` ignored); ``status`` (N,) int8:
+    in, USED for samples to process, another code for samples to skip; out, CHI2 where
+    the gate rejected the sample, REOPENED where a failing sample was used. ``noise``
+    :class:`FilterNoise`, ``gate`` :class:`FilterGate`, ``hist`` :class:`FilterHistory`
+    (outputs), ``aug`` :class:`FilterAugment`. Returns ``status``.
     """
     n = x.shape[0]
     n_par = 12
-    N = y.shape[0]
     F = np.eye(n)
     Qd = np.zeros((n, n))
     Hk = np.empty((3, n))
@@ -104,54 +160,22 @@ def run_filter(x, P, y, H, dt, status, r_white, r_corr_gate, r_corr_update, q_di
     run_t = 0.0  # duration of the current run of gate failures (s)
     in_run = False
     reopened = False
-    for k in range(N):
+    for k in range(y.shape[0]):
         if in_run and k > 0 and dt[k] > 0.0:
             run_t += dt[k]
         if k > 0 and dt[k] > 0.0:
-            for i in range(n_par):
-                Qd[i, i] = q_diag[i] * dt[k]
-            for i in range(n_par, n):
-                F[i, i] = decay[k]
-                Qd[i, i] = q_aug[k]
-                x[i] *= decay[k]
-            predict(P, F, Qd)
+            _predict_step(x, P, F, Qd, noise.q_diag, dt[k], aug.decay[k], aug.q_aug[k])
+        hist.nis[k] = np.nan
         if status[k] == USED:
             for i in range(3):
                 yk[i] = y[k, i]
                 for j in range(n):
                     Hk[i, j] = H[k, i, j]
-            # innovation z = y - H x
-            for i in range(3):
-                s = yk[i]
-                for j in range(n):
-                    s -= Hk[i, j] * x[j]
-                yk[i] = s
             # gate against the true per-sample residual variance
-            for i in range(n):
-                for j in range(3):
-                    s = 0.0
-                    for m in range(n):
-                        s += P[i, m] * Hk[j, m]
-                    PHt[i, j] = s
-            for i in range(3):
-                for j in range(3):
-                    s = 0.0
-                    for m in range(n):
-                        s += Hk[i, m] * PHt[m, j]
-                    S[i, j] = s
-                S[i, i] += r_white + r_corr_gate[k]
-            for i in range(3):
-                for j in range(i):
-                    a = 0.5 * (S[i, j] + S[j, i])
-                    S[i, j] = a
-                    S[j, i] = a
-            if cholesky_lower(S, L):
-                nis = nis_from_cholesky(L, yk)
-            else:
-                nis = np.nan
-            nis_out[k] = nis
+            nis = _innovation_nis(x, P, yk, Hk, noise.r_white + noise.r_corr_gate[k], PHt, S, L)
+            hist.nis[k] = nis
             force = False
-            if nis <= gate:
+            if nis <= gate.chi2:
                 in_run = False
                 reopened = False
                 run_t = 0.0
@@ -159,20 +183,20 @@ def run_filter(x, P, y, H, dt, status, r_white, r_corr_gate, r_corr_update, q_di
                 if not in_run:
                     in_run = True
                     run_t = 0.0
-                if run_t >= reopen_s and np.isfinite(nis):
+                if reopen_due(0.0, run_t, gate.reopen_s) and np.isfinite(nis):
                     if not reopened:
                         for i in range(n_par):
-                            P[i, i] += reopen_var[i]
+                            P[i, i] += gate.reopen_var[i]
                         reopened = True
                     force = True
-            if not (nis <= gate) and not force:
+            if not (nis <= gate.chi2) and not force:
                 status[k] = CHI2
             else:
                 for i in range(3):
-                    Ru[i, i] = r_white + r_corr_update[k]
+                    Ru[i, i] = noise.r_white + noise.r_corr_update[k]
                 # the gate was applied above with the per-sample variance
                 dx = np.zeros(n)
-                nis_u, used = correct(dx, P, yk, Hk, Ru, np.inf)
+                _, used = correct(dx, P, yk, Hk, Ru, np.inf)
                 if used:
                     for i in range(n):
                         x[i] += dx[i]
@@ -180,9 +204,27 @@ def run_filter(x, P, y, H, dt, status, r_white, r_corr_gate, r_corr_update, q_di
                         status[k] = REOPENED
                 else:
                     status[k] = CHI2
-        else:
-            nis_out[k] = np.nan
-        for i in range(x_hist.shape[1]):
-            x_hist[k, i] = x[i]
-            sigma_hist[k, i] = np.sqrt(max(P[i, i], 0.0))
+        for i in range(hist.x.shape[1]):
+            hist.x[k, i] = x[i]
+            hist.sigma[k, i] = np.sqrt(max(P[i, i], 0.0))
     return status
+
+
+def run_filter(x, P, y, H, dt, status, *args, **kwargs):
+    """Deprecated: :func:`filter_flight` with the noise, gate, history and augmented-state
+    arguments grouped. Old order after ``status``: r_white, r_corr_gate, r_corr_update,
+    q_diag, gate, x_hist, sigma_hist, nis_out, decay, q_aug, reopen_s=inf, reopen_var=0."""
+    import warnings
+
+    warnings.warn("sahrs.calibration.filter.run_filter is deprecated; use filter_flight", DeprecationWarning, 2)
+    names = ("r_white", "r_corr_gate", "r_corr_update", "q_diag", "gate", "x_hist", "sigma_hist", "nis_out", "decay",
+             "q_aug", "reopen_s", "reopen_var")  # fmt: skip
+    a = dict(zip(names, args), **kwargs)
+    a.setdefault("reopen_s", np.inf)
+    a.setdefault("reopen_var", np.zeros(12))
+    return filter_flight(
+        x, P, y, H, dt, status,
+        FilterNoise(float(a["r_white"]), a["r_corr_gate"], a["r_corr_update"], a["q_diag"]),
+        FilterGate(float(a["gate"]), float(a["reopen_s"]), np.asarray(a["reopen_var"], float)),
+        FilterHistory(a["x_hist"], a["sigma_hist"], a["nis_out"]), FilterAugment(a["decay"], a["q_aug"]),
+    )  # fmt: skip

@@ -20,7 +20,14 @@ import numpy as np
 
 from sahrs.calibration import filter as _kf
 from sahrs.calibration import potential as _pf
-from sahrs.calibration.model import N_PARAMS, PARAM_NAMES, Calibration, measurement_jacobian
+from sahrs.calibration.model import (
+    N_PARAMS,
+    Calibration,
+    PlausibleRange,
+    measurement_jacobian,
+    plausibility_problems,
+)
+from sahrs.calibration.storage import _runs, predicted_field_sigma, storage_rule
 from sahrs.calibration.reference import (
     ResidualStats,
     attitude_sensitivity,
@@ -139,9 +146,9 @@ class CalibrationSettings:
     max_bias_sigma_nT: float = 1500.0
     max_matrix_sigma: float = 0.03
     max_field_sigma_nT: float = 200.0
-    max_abs_bias_nT: float = 30000.0
-    max_abs_scale: float = 0.3
-    max_abs_misalign: float = 0.2
+    max_abs_bias_nT: float = PlausibleRange.max_abs_bias_nT
+    max_abs_scale: float = PlausibleRange.max_abs_scale
+    max_abs_misalign: float = PlausibleRange.max_abs_misalign
     adaptive_noise: bool = True
     anomaly_states: bool = True
     ins_inflation: float = 30.0
@@ -275,25 +282,6 @@ class CalibrationResult:
         return self.calibration if self.stored else self.previous
 
 
-def plausibility_problems(params, settings: CalibrationSettings | None = None) -> list[str]:
-    """Messages for parameters outside the plausible ranges (empty if all plausible)."""
-    s = settings or CalibrationSettings()
-    p = np.asarray(params, float)
-    out = []
-    if p.shape != (N_PARAMS,) or not np.all(np.isfinite(p)):
-        return [f"parameters must be 12 finite numbers, got {p.shape} {p}"]
-    for k in range(N_PARAMS):
-        if k < 3:
-            bound, unit, v = s.max_abs_bias_nT, " nT", p[k]
-        elif k < 6:
-            bound, unit, v = s.max_abs_scale, "", p[k]
-        else:
-            bound, unit, v = s.max_abs_misalign, "", p[k]
-        if abs(v) > bound:
-            out.append(f"implausible {PARAM_NAMES[k]} = {v:.6g}{unit} (|value| must be <= {bound:g}{unit})")
-    return out
-
-
 def _filter_pass(x0, P0, y, H, dt, status_in, r_white, r_gate, r_update, q, s, aug=None):
     """One pass of the filter; ``aug`` = (C_nb (N,3,3), decay (N,), q_aug (N,), sigma0)
     augments the state with a 3-state NED crustal anomaly (Gauss-Markov along track)."""
@@ -315,13 +303,14 @@ def _filter_pass(x0, P0, y, H, dt, status_in, r_white, r_gate, r_update, q, s, a
     sig_hist = np.empty((n, N_PARAMS))
     nis = np.full(n, np.nan)
     status = status_in.copy()
-    _kf.run_filter(
-        x, P, np.ascontiguousarray(y), np.ascontiguousarray(Hf), dt, status, float(r_white),
-        np.ascontiguousarray(r_gate, dtype=float), np.ascontiguousarray(r_update, dtype=float), q,
-        float(s.gate_chi2), x_hist, sig_hist, nis, np.ascontiguousarray(decay, dtype=float),
-        np.ascontiguousarray(q_aug, dtype=float), float(s.gate_reopen_s),
-        np.r_[np.full(3, s.reopen_bias_sigma_nT**2), np.full(9, s.reopen_matrix_sigma**2)],
-    )
+    c = np.ascontiguousarray
+    _kf.filter_flight(
+        x, P, c(y), c(Hf), dt, status,
+        _kf.FilterNoise(float(r_white), c(r_gate, dtype=float), c(r_update, dtype=float), q),
+        _kf.FilterGate(float(s.gate_chi2), float(s.gate_reopen_s),
+                       np.r_[np.full(3, s.reopen_bias_sigma_nT**2), np.full(9, s.reopen_matrix_sigma**2)]),
+        _kf.FilterHistory(x_hist, sig_hist, nis), _kf.FilterAugment(c(decay, dtype=float), c(q_aug, dtype=float)),
+    )  # fmt: skip
     return x[:N_PARAMS].copy(), P[:N_PARAMS, :N_PARAMS].copy(), x_hist, sig_hist, nis, status
 
 
@@ -358,42 +347,6 @@ def _long_run_variance(t, resid, used, s):
     if best is None:
         return None
     return var_inst, best
-
-
-def predicted_field_sigma(covariance, H) -> float:
-    """Predicted rms length (nT) of the calibrated-reading error ``H dx`` over samples.
-
-    ``sqrt(mean_k trace(H_k P H_k^T))`` for Jacobians ``H`` (K, 3, 12).
-    """
-    H = np.asarray(H, float)
-    if H.ndim == 2:
-        H = H[None]
-    P = np.asarray(covariance, float)
-    # trace(H P H^T) = sum_ij (H P)_ij H_ij
-    tr = np.einsum("kij,jl,kil->k", H, P, H)
-    return float(np.sqrt(np.mean(np.clip(tr, 0, None))))
-
-
-def _runs(mask, t):
-    """(start, stop) index pairs of True runs in mask, stop exclusive."""
-    m = np.asarray(mask, bool)
-    if not np.any(m):
-        return []
-    d = np.diff(np.r_[0, m.astype(np.int8), 0])
-    starts = np.flatnonzero(d == 1)
-    stops = np.flatnonzero(d == -1)
-    return list(zip(starts, stops))
-
-
-def _longest_run_s(mask, t):
-    best, where = 0.0, None
-    n = len(t)
-    for a, b in _runs(mask, t):
-        t0 = t[a - 1] if a > 0 else t[a]
-        t1 = t[b] if b < n else t[b - 1]
-        if t1 - t0 > best:
-            best, where = float(t1 - t0), float(t[a])
-    return best, where
 
 
 def calibration_inputs(record, field_n_nT, fault_settings, *, min_samples: int, what: str):
@@ -594,6 +547,125 @@ def _potential_solve(sensors, t, y, H, C_bn, field_n, x0, P0, status, noise_mode
     return sol.params, sol.covariance
 
 
+def _anomaly_state_passes(sensors, y, H, dt, status, C_bn, field_n, x0, P0, r_white, q, s):
+    """The filter with the crustal anomaly as three NED Gauss-Markov states (pass 1); with
+    ``adapt_anomaly_sigma`` again with the anomaly's sigma from pass 1's residual (pass 2)."""
+    v = np.where(np.isfinite(ground_speed_m_s(sensors)), ground_speed_m_s(sensors), 0.0)
+    dist = np.maximum(v, 1.0) * dt
+    decay = np.exp(-dist / s.anomaly_correlation_m)
+    q_aug = s.anomaly_sigma_nT**2 * (1.0 - decay**2)
+    aug = (np.ascontiguousarray(np.swapaxes(C_bn, 1, 2)), decay, q_aug, s.anomaly_sigma_nT)
+    r_corr = (np.linalg.norm(field_n, axis=1) * s.ins_attitude_sigma_deg * _DEG) ** 2
+    x, P, x_hist, sig_hist, nis, status_run = _filter_pass(
+        x0, P0, y, H, dt, status, r_white, r_corr + s.anomaly_sigma_nT**2, r_corr * s.ins_inflation, q, s, aug
+    )
+    noise_model = {"pass": 1, "anomaly_states": True, "anomaly_sigma_nT": s.anomaly_sigma_nT}
+    if s.adapt_anomaly_sigma:
+        used1 = status_run == _kf.USED
+        failed1 = (status_run == _kf.CHI2) | (status_run == _kf.REOPENED)
+        rej1 = np.count_nonzero(failed1) / max(np.count_nonzero(used1 | failed1), 1)
+        if np.count_nonzero(used1) >= 100:
+            # residual of the calibrated reading against the reference (y - H x):
+            # the anomaly plus noise, minus what the twelve parameters absorbed
+            resid = y[used1] - np.einsum("nij,j->ni", H[used1], x)
+            rms_axis = float(np.max(np.sqrt(np.mean(resid**2, axis=0))))
+            sig2 = max(s.min_anomaly_sigma_nT, s.anomaly_sigma_factor * rms_axis)
+            noise_model["residual_rms_axis_nT"] = rms_axis
+            # adapt only on a healthy first pass: a residual too large for an anomaly, or
+            # many rejections, is a failure for the storage rule, not a noise level
+            if sig2 <= s.max_anomaly_sigma_nT and rej1 <= s.max_rejected_fraction:
+                q_aug2 = sig2**2 * (1.0 - decay**2)
+                aug2 = (aug[0], decay, q_aug2, sig2)
+                x, P, x_hist, sig_hist, nis, status_run = _filter_pass(
+                    x0, P0, y, H, dt, status, r_white, r_corr + sig2**2, r_corr * s.ins_inflation, q, s, aug2
+                )
+                noise_model.update({"pass": 2, "anomaly_sigma_nT": sig2})
+            else:
+                noise_model["not_adapted"] = (
+                    f"first pass rejected {100 * rej1:.1f}%, residual {rms_axis:.0f} nT per axis: sigma kept"
+                )
+    return x, P, x_hist, sig_hist, nis, status_run, noise_model
+
+
+def _filter_passes(sensors, t, y, H, dt, status, C_bn, field_n, previous, s):
+    """The estimate: the filter passes over the flight, their noise model, and (default)
+    the final potential-field solve. Returns (x, P, x0, x_hist, sig_hist, nis, status, noise_model)."""
+    r_white = s.sensor_noise_nT**2
+    r_gate, r_update = _correlation_variance(sensors, C_bn, field_n, s, dt)
+    q = np.r_[np.full(3, s.q_bias_nT2_s), np.full(9, s.q_matrix_1_s)]
+
+    x0, P0 = _prior(previous, s)
+    # Default: the crustal anomaly as three NED Gauss-Markov states beside the twelve
+    # parameters. Alternative: the anomaly in R, inflated by 2 tau / dt (pass 1), then
+    # re-estimated from this flight's residual by batch means (pass 2), so that the
+    # covariance stays an honest bound whatever the anomaly's correlation.
+    if s.anomaly_states:
+        x, P, x_hist, sig_hist, nis, status_run, noise_model = _anomaly_state_passes(
+            sensors, y, H, dt, status, C_bn, field_n, x0, P0, r_white, q, s
+        )
+    else:
+        x, P, x_hist, sig_hist, nis, status_run = _filter_pass(x0, P0, y, H, dt, status, r_white, r_gate, r_update, q, s)
+        noise_model = {"pass": 1, "anomaly_sigma_nT": s.anomaly_sigma_nT, "anomaly_correlation_m": s.anomaly_correlation_m}
+    if s.adaptive_noise and not s.anomaly_states:
+        used1 = status_run == _kf.USED
+        resid = np.where(used1[:, None], y - np.einsum("nij,j->ni", H, x), np.nan)
+        est = _long_run_variance(t, resid, used1, s)
+        if est is not None:
+            var_inst, lrv = est
+            dtp = np.where(dt > 0, dt, np.median(dt[dt > 0]))
+            r_gate2 = np.maximum(r_gate, var_inst - r_white)
+            # correlated part of the gain variance: long-run variance / dt, never below the white part
+            r_update2 = np.maximum(s.lrv_safety * lrv / dtp - r_white, 0.0)
+            x, P, x_hist, sig_hist, nis, status_run = _filter_pass(
+                x0, P0, y, H, dt, status, r_white, r_gate2, r_update2, q, s
+            )
+            noise_model = {
+                "pass": 2,
+                "residual_sigma_nT": float(np.sqrt(var_inst)),
+                "long_run_sigma_nT_sqrt_s": float(np.sqrt(lrv)),
+                "correlation_time_s": float(lrv / (2.0 * var_inst)) if var_inst > 0 else None,
+            }
+    if s.anomaly_states and s.potential_field:
+        solved = _potential_solve(sensors, t, y, H, C_bn, field_n, x0, P0, status_run, noise_model, s)
+        if solved is not None:
+            x, P = solved
+    return x, P, x0, x_hist, sig_hist, nis, status_run, noise_model
+
+
+def _provenance(record, flight, s, status, nis, noise_model, exc, residuals, previous) -> dict:
+    """Where an in-flight calibration came from (JSON-able)."""
+    sensors = record.sensors
+    n = len(sensors)
+    t = np.asarray(sensors.time_s, float)
+    duration = float(t[-1] - t[0])
+    used = status == _kf.USED
+    res_raw, res_prev, res_after = residuals
+    name = flight or record.meta.get("name") or record.meta.get("source") or "unnamed flight"
+    provenance = {
+        "method": (
+            "inflight 12-state Kalman filter"
+            + (" (+3 crustal-anomaly states)" if s.anomaly_states else "")
+            + " against INS attitude and IGRF (paper section 5)"
+        ),
+        "flight": str(name),
+        "flight_date": _date_str(sensors),
+        "duration_s": duration,
+        "samples": int(n),
+        "samples_used": int(np.count_nonzero(used)),
+        "status_counts": {nm: int(np.count_nonzero(status == c)) for c, nm in enumerate(_kf.STATUS_NAMES)},
+        "previous": (previous.provenance.get("flight") if previous is not None else None),
+        "residuals_raw": res_raw.to_dict(),
+        "residuals_after": res_after.to_dict(),
+        "noise_model": noise_model,
+        "mean_nis": float(np.nanmean(nis[used])) if np.any(used) else None,
+        "excitation": exc.to_dict(),
+        "settings": s.to_dict(),
+    }
+    if res_prev is not None:
+        provenance["residuals_previous"] = res_prev.to_dict()
+    return provenance
+
+
 def calibrate_inflight(
     record,
     previous: Calibration | None = None,
@@ -644,76 +716,9 @@ def calibrate_inflight(
     y = np.where((status == _kf.USED)[:, None], mag - ref_b, 0.0)
     H = measurement_jacobian(np.where(have_mag[:, None], mag, 0.0))
     dt = np.r_[0.0, np.diff(t)]
-    r_white = s.sensor_noise_nT**2
-    r_gate, r_update = _correlation_variance(sensors, C_bn, field_n, s, dt)
-    q = np.r_[np.full(3, s.q_bias_nT2_s), np.full(9, s.q_matrix_1_s)]
-
-    x0, P0 = _prior(previous, s)
-    # Default: the crustal anomaly as three NED Gauss-Markov states beside the twelve
-    # parameters. Alternative: the anomaly in R, inflated by 2 tau / dt (pass 1), then
-    # re-estimated from this flight's residual by batch means (pass 2), so that the
-    # covariance stays an honest bound whatever the anomaly's correlation.
-    if s.anomaly_states:
-        v = np.where(np.isfinite(ground_speed_m_s(sensors)), ground_speed_m_s(sensors), 0.0)
-        dist = np.maximum(v, 1.0) * dt
-        decay = np.exp(-dist / s.anomaly_correlation_m)
-        q_aug = s.anomaly_sigma_nT**2 * (1.0 - decay**2)
-        aug = (np.ascontiguousarray(np.swapaxes(C_bn, 1, 2)), decay, q_aug, s.anomaly_sigma_nT)
-        r_corr = (np.linalg.norm(field_n, axis=1) * s.ins_attitude_sigma_deg * _DEG) ** 2
-        x, P, x_hist, sig_hist, nis, status_run = _filter_pass(
-            x0, P0, y, H, dt, status, r_white, r_corr + s.anomaly_sigma_nT**2, r_corr * s.ins_inflation, q, s, aug
-        )
-        noise_model = {"pass": 1, "anomaly_states": True, "anomaly_sigma_nT": s.anomaly_sigma_nT}
-        if s.adapt_anomaly_sigma:
-            used1 = status_run == _kf.USED
-            failed1 = (status_run == _kf.CHI2) | (status_run == _kf.REOPENED)
-            rej1 = np.count_nonzero(failed1) / max(np.count_nonzero(used1 | failed1), 1)
-            if np.count_nonzero(used1) >= 100:
-                # residual of the calibrated reading against the reference (y - H x):
-                # the anomaly plus noise, minus what the twelve parameters absorbed
-                resid = y[used1] - np.einsum("nij,j->ni", H[used1], x)
-                rms_axis = float(np.max(np.sqrt(np.mean(resid**2, axis=0))))
-                sig2 = max(s.min_anomaly_sigma_nT, s.anomaly_sigma_factor * rms_axis)
-                noise_model["residual_rms_axis_nT"] = rms_axis
-                # adapt only on a healthy first pass: a residual too large for an anomaly, or
-                # many rejections, is a failure for the storage rule, not a noise level
-                if sig2 <= s.max_anomaly_sigma_nT and rej1 <= s.max_rejected_fraction:
-                    q_aug2 = sig2**2 * (1.0 - decay**2)
-                    aug2 = (aug[0], decay, q_aug2, sig2)
-                    x, P, x_hist, sig_hist, nis, status_run = _filter_pass(
-                        x0, P0, y, H, dt, status, r_white, r_corr + sig2**2, r_corr * s.ins_inflation, q, s, aug2
-                    )
-                    noise_model.update({"pass": 2, "anomaly_sigma_nT": sig2})
-                else:
-                    noise_model["not_adapted"] = (
-                        f"first pass rejected {100 * rej1:.1f}%, residual {rms_axis:.0f} nT per axis: sigma kept"
-                    )
-    else:
-        x, P, x_hist, sig_hist, nis, status_run = _filter_pass(x0, P0, y, H, dt, status, r_white, r_gate, r_update, q, s)
-        noise_model = {"pass": 1, "anomaly_sigma_nT": s.anomaly_sigma_nT, "anomaly_correlation_m": s.anomaly_correlation_m}
-    if s.adaptive_noise and not s.anomaly_states:
-        used1 = status_run == _kf.USED
-        resid = np.where(used1[:, None], y - np.einsum("nij,j->ni", H, x), np.nan)
-        est = _long_run_variance(t, resid, used1, s)
-        if est is not None:
-            var_inst, lrv = est
-            dtp = np.where(dt > 0, dt, np.median(dt[dt > 0]))
-            r_gate2 = np.maximum(r_gate, var_inst - r_white)
-            # correlated part of the gain variance: long-run variance / dt, never below the white part
-            r_update2 = np.maximum(s.lrv_safety * lrv / dtp - r_white, 0.0)
-            x, P, x_hist, sig_hist, nis, status_run = _filter_pass(
-                x0, P0, y, H, dt, status, r_white, r_gate2, r_update2, q, s
-            )
-            noise_model = {
-                "pass": 2,
-                "residual_sigma_nT": float(np.sqrt(var_inst)),
-                "long_run_sigma_nT_sqrt_s": float(np.sqrt(lrv)),
-                "correlation_time_s": float(lrv / (2.0 * var_inst)) if var_inst > 0 else None,
-            }
-    if s.anomaly_states and s.potential_field:
-        solved = _potential_solve(sensors, t, y, H, C_bn, field_n, x0, P0, status_run, noise_model, s)
-        if solved is not None:
-            x, P = solved
+    x, P, x0, x_hist, sig_hist, nis, status_run, noise_model = _filter_passes(
+        sensors, t, y, H, dt, status, C_bn, field_n, previous, s
+    )
     status = status_run
     x_prev = np.vstack([x0[None, :], x_hist[:-1]])
     innov = y - np.einsum("nij,nj->ni", H, x_prev)
@@ -728,99 +733,10 @@ def calibrate_inflight(
     res_after = residual_stats(cal_new.apply(mag) - ref_b, used)
     exc = _excitation(C_bn, used, t, s, ref_b)
 
-    # ---- storage rule -------------------------------------------------------------
-    reasons: list[str] = []
-    duration = float(t[-1] - t[0])
-    checks: dict = {"duration_s": duration}
-    if duration < s.min_duration_s:
-        reasons.append(f"flight too short: {duration:.0f} s < {s.min_duration_s:.0f} s required")
-    ins_bad = ~ins_valid
-    frac_ins = float(np.count_nonzero(ins_bad) / n)
-    gap_ins, at_ins = _longest_run_s(ins_bad, t)
-    checks.update(ins_invalid_fraction=frac_ins, ins_longest_gap_s=gap_ins)
-    if frac_ins > s.max_ins_invalid_fraction:
-        reasons.append(
-            f"INS invalid {100 * frac_ins:.0f}% of the flight (max {100 * s.max_ins_invalid_fraction:.0f}%)"
-        )
-    elif gap_ins > s.max_ins_gap_s:
-        reasons.append(f"INS invalid for {gap_ins:.0f} s in a row from t={at_ins:.0f} s (max {s.max_ins_gap_s:g} s)")
-    reasons.extend(fault_problems)
-    checks["detector_fault"] = bool(fault_problems)
-    n_proc = int(np.count_nonzero(processed))
-    n_rej = int(np.count_nonzero(failed))
-    frac_rej = n_rej / max(n_proc, 1)
-    # runs of consecutive rejected readings (the detector may be slower than the frame)
-    idx_proc = np.flatnonzero(processed)
-    run_rej, at_rej = _longest_run_s(failed[idx_proc], t[idx_proc]) if idx_proc.size else (0.0, None)
-    checks.update(rejected_fraction=frac_rej, longest_rejection_s=run_rej)
-    if frac_rej > s.max_rejected_fraction:
-        reasons.append(
-            f"repeated innovation failures: {100 * frac_rej:.1f}% of the samples rejected by the chi-square gate "
-            f"(max {100 * s.max_rejected_fraction:.0f}%)"
-        )
-    elif run_rej > s.max_rejection_run_s:
-        reasons.append(
-            f"repeated innovation failures: rejected for {run_rej:.1f} s in a row from t={at_rej:.0f} s "
-            f"(max {s.max_rejection_run_s:g} s)"
-        )
-    checks.update(exc.to_dict())
-    # Coverage: headings, or else the field's direction in body axes (what separates the
-    # twelve parameters; a maneuvering flight turns it by rolling and looping as much as a
-    # calm one by turning). The sigma bounds below apply in every case.
-    if exc.heading_sectors < s.min_heading_sectors and exc.field_sectors < s.min_heading_sectors:
-        reasons.append(
-            f"insufficient heading coverage: {exc.heading_sectors} of {exc.heading_sectors_total} heading sectors "
-            f"flown for >= {s.min_sector_dwell_s:g} s, and {exc.field_sectors} of the field's azimuth in body "
-            f"axes (need {s.min_heading_sectors} of either)"
-        )
-    if exc.roll_span_deg < s.min_roll_span_deg:
-        reasons.append(f"insufficient attitude excitation: roll span {exc.roll_span_deg:.1f} deg < {s.min_roll_span_deg:g} deg")
-    if exc.pitch_span_deg < s.min_pitch_span_deg:
-        reasons.append(
-            f"insufficient attitude excitation: pitch span {exc.pitch_span_deg:.1f} deg < {s.min_pitch_span_deg:g} deg"
-        )
-    sig = np.sqrt(np.clip(np.diag(cal_new.covariance), 0, None))
-    checks["sigma"] = sig.tolist()
-    loose = []
-    for k in range(N_PARAMS):
-        bound = s.max_bias_sigma_nT if k < 3 else s.max_matrix_sigma
-        if sig[k] > bound:
-            loose.append(f"{PARAM_NAMES[k]} {sig[k]:.3g} > {bound:g}")
-    if loose:
-        reasons.append("parameters not determined well enough (sigma above bound): " + ", ".join(loose))
-    field_sigma = predicted_field_sigma(cal_new.covariance, H[used]) if np.any(used) else float("inf")
-    checks["field_sigma_nT"] = field_sigma
-    if not field_sigma <= s.max_field_sigma_nT:
-        reasons.append(
-            f"calibrated field not determined well enough: predicted rms error {field_sigma:.0f} nT "
-            f"> {s.max_field_sigma_nT:g} nT"
-        )
-    reasons.extend(plausibility_problems(x, s))
+    reasons, checks = storage_rule(s, t, ins_valid, fault_problems, status, exc, cal_new, H[used])
     stored = not reasons
 
-    name = flight or record.meta.get("name") or record.meta.get("source") or "unnamed flight"
-    provenance = {
-        "method": (
-            "inflight 12-state Kalman filter"
-            + (" (+3 crustal-anomaly states)" if s.anomaly_states else "")
-            + " against INS attitude and IGRF (paper section 5)"
-        ),
-        "flight": str(name),
-        "flight_date": _date_str(sensors),
-        "duration_s": duration,
-        "samples": int(n),
-        "samples_used": int(np.count_nonzero(used)),
-        "status_counts": {nm: int(np.count_nonzero(status == c)) for c, nm in enumerate(_kf.STATUS_NAMES)},
-        "previous": (previous.provenance.get("flight") if previous is not None else None),
-        "residuals_raw": res_raw.to_dict(),
-        "residuals_after": res_after.to_dict(),
-        "noise_model": noise_model,
-        "mean_nis": float(np.nanmean(nis[used])) if np.any(used) else None,
-        "excitation": exc.to_dict(),
-        "settings": s.to_dict(),
-    }
-    if res_prev is not None:
-        provenance["residuals_previous"] = res_prev.to_dict()
+    provenance = _provenance(record, flight, s, status, nis, noise_model, exc, (res_raw, res_prev, res_after), previous)
     cal_new = Calibration(params=cal_new.params, covariance=cal_new.covariance, kind="inflight", provenance=provenance)
     trace = FilterTrace(t.copy(), x_hist, sig_hist, innov, nis, status)
     return CalibrationResult(

@@ -29,6 +29,8 @@ __all__ = [
     "MISALIGN",
     "PARAM_NAMES",
     "PARAM_UNITS",
+    "PlausibleRange",
+    "plausibility_problems",
 ]
 
 N_PARAMS = 12
@@ -208,3 +210,35 @@ def measurement_jacobian(mag_raw_nT) -> np.ndarray:
     for k, (i, j) in enumerate(_M_INDEX):
         H[..., i, 3 + k] = b[..., j]
     return H
+
+
+@dataclass(frozen=True)
+class PlausibleRange:
+    """Bounds on plausible parameters: |bias| (nT), |scale error| and |misalignment|
+    (dimensionless). :class:`sahrs.calibration.CalibrationSettings` carries the same names."""
+
+    max_abs_bias_nT: float = 30000.0
+    max_abs_scale: float = 0.3
+    max_abs_misalign: float = 0.2
+
+
+def plausibility_problems(params, settings=None) -> list[str]:
+    """Messages for parameters outside the plausible ranges (empty if all plausible).
+
+    ``settings``: anything with the fields of :class:`PlausibleRange` (e.g.
+    :class:`sahrs.calibration.CalibrationSettings`); None: the defaults."""
+    s = settings or PlausibleRange()
+    p = np.asarray(params, float)
+    out = []
+    if p.shape != (N_PARAMS,) or not np.all(np.isfinite(p)):
+        return [f"parameters must be 12 finite numbers, got {p.shape} {p}"]
+    for k in range(N_PARAMS):
+        if k < 3:
+            bound, unit, v = s.max_abs_bias_nT, " nT", p[k]
+        elif k < 6:
+            bound, unit, v = s.max_abs_scale, "", p[k]
+        else:
+            bound, unit, v = s.max_abs_misalign, "", p[k]
+        if abs(v) > bound:
+            out.append(f"implausible {PARAM_NAMES[k]} = {v:.6g}{unit} (|value| must be <= {bound:g}{unit})")
+    return out

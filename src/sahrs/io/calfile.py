@@ -26,13 +26,16 @@ import datetime as _dt
 import json
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sahrs.calibration.inflight import CalibrationSettings, plausibility_problems
-from sahrs.calibration.model import N_PARAMS, PARAM_NAMES, PARAM_UNITS, Calibration
+from sahrs.calibration.model import N_PARAMS, PARAM_NAMES, PARAM_UNITS, Calibration, plausibility_problems
 from sahrs.errors import CalibrationError
 from sahrs.io.atomic import atomic_write
+
+if TYPE_CHECKING:  # the bounds' fields; validating a file needs no calibration algorithm
+    from sahrs.calibration.inflight import CalibrationSettings
 
 __all__ = ["save_calibration", "load_calibration", "calibration_to_dict", "calibration_from_dict",
            "FORMAT", "SCHEMA_VERSION", "MODEL", "previous_path"]
