@@ -2,13 +2,51 @@
 
 from __future__ import annotations
 
+import ast
+import hashlib
 import os
 from pathlib import Path
 
-import numpy as np
-import pytest
-
 REPO = Path(__file__).resolve().parents[1]
+
+
+def numba_cache_dir(src: Path = REPO / "src" / "sahrs") -> Path:
+    """A numba cache folder keyed by the source of every compiled module and of every
+    package module they import (transitively).
+
+    numba checks a cached kernel only against its own file: after an edit in a module it
+    imports (a compiled callee, a record dtype, a constant) the cache is stale and the old
+    machine code runs. With the key, any such edit selects a new, empty folder.
+    """
+    files = {p.relative_to(src.parent).with_suffix("").as_posix().replace("/", "."): p for p in src.rglob("*.py")}
+    files = {k.removesuffix(".__init__"): v for k, v in files.items()}
+
+    def deps(name):
+        for node in ast.walk(ast.parse(files[name].read_text(encoding="utf-8"))):
+            mods = [a.name for a in node.names] if isinstance(node, ast.Import) else []
+            if isinstance(node, ast.ImportFrom) and node.module and not node.level:
+                mods = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+            yield from (m for m in mods if m in files)
+
+    todo = [n for n, p in files.items() if "numba" in p.read_text(encoding="utf-8")]
+    seen = set()
+    while todo:
+        n = todo.pop()
+        if n not in seen:
+            seen.add(n)
+            todo.extend(deps(n))
+    h = hashlib.sha256()
+    for n in sorted(seen):
+        h.update(n.encode() + b"\0" + files[n].read_bytes())
+    return REPO / ".numba_cache" / h.hexdigest()[:16]
+
+
+# Before numba is imported: compiled kernels are cached under the source's key (set
+# NUMBA_CACHE_DIR yourself to choose another folder).
+os.environ.setdefault("NUMBA_CACHE_DIR", str(numba_cache_dir()))
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 SHARED = Path(os.environ.get("SAHRS_SHARED", REPO.parent / "shared"))
 FLIGHTLOGS = SHARED / "flightlogs"
 
@@ -47,3 +85,7 @@ def simulated_flight(scenario: str, seed: int, **options):
 
         _FLIGHTS[key] = simulate(scenario, seed, **options)
     return _FLIGHTS[key]
+
+
+if __name__ == "__main__":  # NUMBA_CACHE_DIR=$(python tests/conftest.py) python -m sahrs ...
+    print(numba_cache_dir())

@@ -1,7 +1,7 @@
 """Acceptance of the monitoring chain (issue 7) on simulated JSBSim flights, 10 seeds each.
 
-The scenario code lives in ``scripts/monitor_acceptance.py`` (which prints the figures
-for the notes); the flights are simulated once per session there (memoized) and
+The scenario code is :mod:`sahrs.evaluation.monitor_acceptance` (whose table
+``scripts/monitor_acceptance.py`` prints); the flights are simulated once per session there (memoized) and
 shared by every test below. Where the fault-free estimate already misses a target on
 some seed (an estimator matter, not the monitor's), the faulted run is held to "no
 worse than fault-free" on that seed instead; the INS faults are judged on the seeds
@@ -11,9 +11,7 @@ the fault time, since against a SAHRS that misses them no monitor can tell which
 source is wrong.
 """
 
-import importlib.util
 import math
-from pathlib import Path
 
 import pytest
 
@@ -23,15 +21,13 @@ pytestmark = pytest.mark.acceptance
 
 SEEDS = range(10)
 CALM_SEEDS = range(14)  # four spare: the INS faults are judged where the fault-free SAHRS is healthy
-_SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "monitor_acceptance.py"
 
 
 @pytest.fixture(scope="module")
 def acc():
-    spec = importlib.util.spec_from_file_location("monitor_acceptance", _SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    from sahrs.evaluation import monitor_acceptance
+
+    return monitor_acceptance
 
 
 def _limit(target, clean, margin=0.25):
