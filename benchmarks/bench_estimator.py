@@ -208,14 +208,14 @@ def main(argv=None) -> int:
     for name, t in peers.items():
         print(f"peer {name:34s}: {t * us:7.3f} us/sample; sahrs batch kernel is {t / (t_kernel / n):.2f}x its speed")
     print(f"sahrs run (CLI, 60-min file read+estimate+write, subprocess): {t_cli:.2f} s wall (target <= 1.5 s)")
-    # The issue's targets came with anchors measured on its writer's machine, per sample from
+    # The targets came with anchors measured on another machine, per sample from
     # Python: vqf 0.95 us, imufusion 1.75 us. Scaled by this machine's speed on the same
     # measurement, the 1 us / 10 us targets become:
     anchors = {"vqf (C++, per sample from Python)": 0.95e-6, "imufusion (C, per sample from Python)": 1.75e-6}
     for name, ref in anchors.items():
         if name in peers:
             f = peers[name] / ref
-            print(f"targets scaled by {name.split(' ')[0]} ({peers[name] * us:.2f} us here, {ref * us:.2f} us in the issue): "
+            print(f"targets scaled by {name.split(' ')[0]} ({peers[name] * us:.2f} us here, {ref * us:.2f} us at the anchor): "
                   f"batch <= {f:.2f} us (sahrs {t_kernel / n * us:.3f}), streaming <= {10 * f:.1f} us "
                   f"(sahrs {t_stream / m * us:.1f}), sahrs run <= {1.5 * f:.2f} s (sahrs {t_cli:.2f})")
     return 0

@@ -72,7 +72,7 @@ def _reading_figures(rec, res):
     * calibration error: calibrated minus perfectly calibrated reading (the calibration's
       own error);
     * reading vs true field: calibrated reading minus the true local field (IGRF + crustal
-      anomaly) in body axes, the issue's figure;
+      anomaly) in body axes, the figure the requirement bounds;
     * white-noise part: the perfectly calibrated reading minus the true field, i.e. the
       detector's noise (30 nT per axis): no calibration removes it.
     """
@@ -115,8 +115,8 @@ def test_each_parameter_within_three_sigma(flights):
         z.append((res.calibration.params - p_true) / sig)
     z = np.array(z)
     assert np.all(np.abs(z) <= 3.0), np.abs(z).max(axis=0)
-    # honest, not grossly conservative: normalized errors' rms near 1 (0.65 measured over
-    # the 120; with sigmas 3x too large it would be ~0.3)
+    # honest, not grossly conservative: normalized errors' rms near 1 (with sigmas 3x too
+    # large it would be ~0.3)
     assert np.sqrt(np.mean(z**2)) > 0.6, np.sqrt(np.mean(z**2))
 
 

@@ -117,10 +117,8 @@ def test_paper_requirements_met(results):
 @pytest.mark.acceptance
 def test_mixed_twice_better_than_paper(results):
     """20-minute flights with wind and turbulence, seeds 1-10: half the paper's requirements
-    on every seed (worst measured: calm rms 0.31 / 0.24 / 1.01 deg roll / pitch / heading,
-    max 1.01 / 0.68 / 3.02; hard max 3.15 / 1.48). Before the start-up waited for a typical
-    load-factor roll sample (docs/estimator.md section 5), seed 6 had 2.71 / 6.73 deg of
-    heading."""
+    on every seed (figures: ``python benchmarks/bench_estimator.py --accuracy --scenarios mixed``;
+    the start-up waits for a typical load-factor roll sample, docs/estimator.md section 5)."""
     mixed = results["mixed"]
     assert _worst(mixed, "calm_rms_roll") <= 1.0 and _worst(mixed, "calm_rms_pitch") <= 1.0
     assert _worst(mixed, "calm_rms_heading") <= 2.5
@@ -137,7 +135,7 @@ def test_alignment(results):
 
 @pytest.mark.acceptance
 def test_hard_maneuvers(results):
-    """Issue 4 hard-maneuver maxima (worst seed measured: roll 1.2, pitch 0.8, rotation 2.9)."""
+    """Hard-maneuver maxima on every seed: roll 6, pitch 3, rotation 6 deg."""
     hard = results["hard"]
     assert _worst(hard, "hard_max_roll") <= 6.0
     assert _worst(hard, "hard_max_pitch") <= 3.0
@@ -147,9 +145,8 @@ def test_hard_maneuvers(results):
 
 @pytest.mark.acceptance
 def test_issue_targets_calm_met(results):
-    """The calm targets met on every seed: pitch rms and the three maxima (worst seed measured:
-    pitch rms 0.18; max roll 0.60, pitch 0.39, heading 1.56 deg scaled), and on average the
-    roll and heading rms (0.20, 0.51)."""
+    """The calm targets met on every seed: pitch rms and the three maxima (heading scaled),
+    and on average the roll and heading rms."""
     calm = results["calm"]
     assert _mean(calm, "calm_rms_roll") <= 0.4 and _mean(calm, "calm_rms_heading") <= 1.0
     assert _worst(calm, "calm_rms_pitch") <= 0.5
@@ -159,16 +156,15 @@ def test_issue_targets_calm_met(results):
 
 @pytest.mark.acceptance
 def test_issue_targets_calm_rms_every_seed(results):
-    """Calm roll and heading rms on every seed (worst measured: 0.32 deg, 0.78 deg scaled; were
-    0.44 / 1.23 before the beta-vane bias was measured in coordinated flight, docs/estimator.md
-    section 3a)."""
+    """Calm roll and heading rms on every seed (heading scaled; the beta-vane bias measured in
+    coordinated flight, docs/estimator.md section 3a, is what keeps the roll inside)."""
     calm = results["calm"]
     assert _worst(calm, "calm_rms_roll") <= 0.4 and _worst(calm, "calm_rms_heading") <= 1.0
 
 
 @pytest.mark.acceptance
 def test_consistency_hard_and_mixed(results):
-    """Normalized error rms within 0.5-2 on every hard and mixed flight (measured 0.81-1.61)."""
+    """Normalized error rms within 0.5-2 on every hard and mixed flight."""
     for name in ("hard", "mixed"):
         for r in results[name]:
             for axis in ("roll", "pitch", "heading"):
@@ -177,7 +173,7 @@ def test_consistency_hard_and_mixed(results):
 
 @pytest.mark.acceptance
 def test_consistency_calm_mean(results):
-    """Calm: the mean over seeds within 0.5-2 (measured roll 0.92, pitch 0.70, heading 0.67)."""
+    """Calm: the mean over seeds within 0.5-2."""
     for axis in ("roll", "pitch", "heading"):
         assert 0.5 <= _mean(results["calm"], f"nees_{axis}") <= 2.0
 
@@ -190,9 +186,7 @@ def _pooled(rows, axis):
 @pytest.mark.acceptance
 def test_consistency_pooled_every_scenario(results):
     """"The reported 1-sigma means what it says", over all flights of each scenario: the rms
-    of error/sigma over every counted frame of every seed within 0.5-2 (measured calm
-    roll 1.01, pitch 0.76, heading 0.72; hard 1.13, 1.25, 1.35; mixed seeds 1-2 0.98,
-    1.10, 1.06)."""
+    of error/sigma over every counted frame of every seed within 0.5-2."""
     for name, rows in results.items():
         for axis in ("roll", "pitch", "heading"):
             assert 0.5 <= _pooled(rows, axis) <= 2.0, (name, axis, _pooled(rows, axis))
@@ -216,14 +210,14 @@ def test_consistency_per_flight(results):
 
 @pytest.mark.acceptance
 def test_issue_targets_hard_recovery(results):
-    """Back inside the calm maxima within 60 s after the hard maneuvers (measured: at once on
-    every hard flight; on mixed flights within 15 s on 8 of 10)."""
+    """Back inside the calm maxima within 60 s after the hard maneuvers (every hard flight; 8
+    of 10 mixed flights)."""
     assert _worst(results["hard"], "recovery_s") <= 60.0
     assert sum(r["recovery_s"] <= 60.0 for r in results["mixed"]) >= 8
 
 
 @pytest.mark.acceptance
-@pytest.mark.xfail(reason="beyond the issue (its mixed-flight requirement is twice better than the paper, "
+@pytest.mark.xfail(reason="beyond the requirements (the mixed-flight one is twice better than the paper, "
                           "which has no recovery figure): on mixed seeds 6 and 9 the heading leaves the "
                           "calm-flight target band (2.85 deg at this field) 91-95 s after a hard segment, in "
                           "turbulence (max 3.0 deg, inside the mixed maximum of 5); docs/estimator.md section 9",

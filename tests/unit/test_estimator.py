@@ -150,7 +150,7 @@ def test_gaps_nan_and_missing_sensors_never_crash(tour):
     assert np.mean(est2.status[k2:, 1] == Status.USED) > 0.2 and np.mean(est2.status[k2:, 2] == Status.USED) > 0.2
     assert np.all(np.isinf(est2.heading_sigma[k2:])) and np.all(np.isfinite(est2.roll_sigma[k2:]))
     er2, ep2, _ = errors(est2, tour.truth)
-    # measured 2.9 / 0.6 deg: without the magnetic vector the yaw-rate bias (which the
+    # without the magnetic vector the yaw-rate bias (which the
     # load-factor roll needs) is observable only through the turns, and the tour's 360 deg
     # aileron roll (1 % scale factor) leaves a roll error the air data remove slowly
     assert np.sqrt(np.mean(er2**2)) < 4.0 and np.sqrt(np.mean(ep2**2)) < 1.0
@@ -192,8 +192,8 @@ def test_magnetic_disturbance_rejected(tour):
         assert np.mean(est.status[a:b, 0][has] == Status.DISTURBANCE) > 0.9, (a, b)
     er, ep, eh = errors(est, tour.truth)
     ref = errors(run_batch(s), tour.truth)
-    # the 15 s without the magnetic vector cost a little heading on this maneuvering flight
-    # (measured +0.20 and +0.23 deg on 3.0 deg rms in two estimator versions), not degrees
+    # the 15 s without the magnetic vector cost a little heading on this maneuvering flight,
+    # not degrees
     assert np.sqrt(np.mean(eh**2)) < np.sqrt(np.mean(ref[2] ** 2)) + 0.3
 
 
@@ -270,7 +270,7 @@ def test_slow_air_data_fills_blocks(tour):
     a = est.aligned
     closed = np.isfinite(est.nis[:, 1:]) & a[:, None]
     assert closed[:, 0].sum() > 100 and closed[:, 1].sum() > 50  # block updates formed (2 s each)
-    er, ep, eh = errors(est, tour.truth)  # measured 1.15 / 0.3 deg (the tour has a 360 deg roll)
+    er, ep, eh = errors(est, tour.truth)  # the tour has a 360 deg roll
     assert np.sqrt(np.mean(er**2)) < 2.0 and np.sqrt(np.mean(ep**2)) < 1.0
 
 
