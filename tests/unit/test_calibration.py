@@ -486,3 +486,42 @@ def test_gate_reopen_must_exceed_the_storage_rule_run():
 
     with pytest.raises(InputError, match="gate_reopen_s"):
         CalibrationSettings(gate_reopen_s=5.0)
+
+
+def test_apply_gives_the_same_numbers_for_one_reading_and_a_record(rng):
+    """The streaming estimator calibrates one reading at a time, the batch a record: the
+    same arithmetic (b - bias - M b, summed in the same order), the same bits."""
+    from sahrs.calibration.model import Calibration
+
+    cal = Calibration(rng.normal(size=12) * np.r_[np.full(3, 300.0), np.full(9, 0.02)], np.eye(12))
+    b = rng.normal(size=(500, 3)) * 30000.0
+    many = cal.apply(b)
+    one = np.array([cal.apply(v) for v in b])
+    assert np.array_equal(many, one)
+    assert np.allclose(many, b - cal.bias_nT - b @ cal.M.T, rtol=0, atol=1e-9)
+    assert np.all(np.isnan(cal.apply([np.nan, 1.0, 2.0])[0]))
+
+
+def test_run_filter_is_a_deprecated_alias_of_filter_flight(rng):
+    """The old flat signature still runs the same filter, with a DeprecationWarning."""
+    n = 50
+    H = np.zeros((n, 3, 12))
+    H[:, :, :3] = np.eye(3)
+    y = rng.normal(size=(n, 3)) * 10.0 + 100.0
+    dt = np.full(n, 0.1)
+
+    def args():
+        return (np.zeros(12), np.eye(12) * 1e4, y, H, dt, np.zeros(n, np.int8))
+
+    x1, P1, *rest1 = args()
+    out1 = (np.empty((n, 12)), np.empty((n, 12)), np.empty(n))
+    kf.filter_flight(x1, P1, *rest1, kf.FilterNoise(25.0, np.zeros(n), np.zeros(n), np.zeros(12)),
+                     kf.FilterGate(21.1, np.inf, np.zeros(12)), kf.FilterHistory(*out1),
+                     kf.FilterAugment(np.ones(n), np.zeros(n)))  # fmt: skip
+    x2, P2, *rest2 = args()
+    out2 = (np.empty((n, 12)), np.empty((n, 12)), np.empty(n))
+    with pytest.warns(DeprecationWarning, match="filter_flight"):
+        kf.run_filter(x2, P2, *rest2, 25.0, np.zeros(n), np.zeros(n), np.zeros(12), 21.1, *out2, np.ones(n),
+                      np.zeros(n))  # fmt: skip
+    assert np.array_equal(x1, x2) and np.array_equal(P1, P2) and np.array_equal(out1[2], out2[2], equal_nan=True)
+    assert np.allclose(x1[:3], y.mean(axis=0), atol=5.0)
