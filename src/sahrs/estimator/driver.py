@@ -121,6 +121,8 @@ class FrameEstimate(NamedTuple):
 
 # ------------------------------------------------------------------ reference field (IGRF)
 
+_EARTH_RADIUS_M = 6371000.0  # distance moved since the last evaluation, spherical Earth
+
 
 def _schedule_frame(sched, t, lat, lon, alt, year, interval, distance):
     """Is an IGRF evaluation due at this frame? One schedule for batch (compiled, below)
@@ -142,7 +144,7 @@ def _schedule_frame(sched, t, lat, lon, alt, year, interval, distance):
     if sched[0] == sched[0]:
         dlat = lat - sched[1]
         dlon = (lon - sched[2] + math.pi) % (2.0 * math.pi) - math.pi
-        d = 6371000.0 * math.sqrt(dlat * dlat + (math.cos(lat) * dlon) ** 2)
+        d = _EARTH_RADIUS_M * math.sqrt(dlat * dlat + (math.cos(lat) * dlon) ** 2)
         if not (t - sched[0] >= interval or d >= distance or abs(sched[6] - sched[4]) > 1.0 / 365.0):
             return False
     sched[0] = t
