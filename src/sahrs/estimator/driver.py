@@ -349,12 +349,11 @@ class Estimator:
         self._inp = np.full(1, np.nan, state.INPUT)
         self._out = np.empty(1, state.OUTPUT)
         self._out_flat = self._out.view(np.float64)
-        # views of the input record's fields (scalars as (1,) arrays), bound once
-        self._in = {name: (self._inp[name][0] if self._inp[name].ndim > 1 else self._inp[name])
-                    for name in state.INPUT.names}  # fmt: skip
+        self._row = self._inp.view(np.float64)  # the frame's record as one float vector
+        self._igrf = (self.settings.igrf_interval_s, self.settings.igrf_distance_m)
         self._fixed = field_n_nT is not None
         if self._fixed:
-            self._in["field"][:] = np.asarray(field_n_nT, dtype=float).reshape(3)
+            self._row[_IN_FIELD] = np.asarray(field_n_nT, dtype=float).reshape(3)
         self._last_t = -np.inf
 
     def step(
@@ -378,28 +377,23 @@ class Estimator:
             raise InputError(f"time {t} s does not increase (last frame at {self._last_t} s)")
         self._load(t, gyro_b, mag_b_nT, tas_m_s, alpha, beta, baro_alt_m, baro_alt_rate_m_s, load_factor_b)
         if not self._fixed and _schedule_frame(self._sched, t, float(lat), float(lon), float(baro_alt_m),
-                                               float(decimal_year), self.settings.igrf_interval_s,
-                                               self.settings.igrf_distance_m):  # fmt: skip
-            self._in["field"][:] = _field_at(self._sched[1:5])  # held between evaluations
+                                               float(decimal_year), *self._igrf):  # fmt: skip
+            self._row[_IN_FIELD] = _field_at(self._sched[1:5])  # held between evaluations
         ekf.run_frames(self._inp, self._prm, self._cal, self._state, self._out, self._work)
         self._last_t = t
         return _frame_estimate(t, self._out_flat)
 
     def _load(self, t, gyro_b, mag_b_nT, tas_m_s, alpha, beta, baro_alt_m, baro_alt_rate_m_s, load_factor_b):
         """One frame into the input record (the magnetic reading calibrated)."""
-        v = self._in
-        v["t"][0] = t
-        v["gyro"][:] = gyro_b
+        row = self._row
+        row[_IN_T] = t
+        row[_IN_GYRO] = gyro_b
         if mag_b_nT is None:
-            v["mag"][:] = np.nan
+            row[_IN_MAG] = np.nan
         else:
-            v["mag"][:] = mag_b_nT if self._calibration is None else self._calibration.apply(mag_b_nT)
-        v["tas"][0] = tas_m_s
-        v["alpha"][0] = alpha
-        v["beta"][0] = beta
-        v["alt"][0] = baro_alt_m
-        v["alt_rate"][0] = baro_alt_rate_m_s
-        v["nf"][:] = np.nan if load_factor_b is None else load_factor_b
+            row[_IN_MAG] = mag_b_nT if self._calibration is None else self._calibration.apply(mag_b_nT)
+        row[_IN_AIR] = (tas_m_s, alpha, beta, baro_alt_m, baro_alt_rate_m_s)
+        row[_IN_NF] = np.nan if load_factor_b is None else load_factor_b
 
 
 def _views(dtype):
@@ -407,15 +401,22 @@ def _views(dtype):
     return {name: slice(off // 8, off // 8 + max(1, int(np.prod(dt.shape)))) for name, (dt, off) in dtype.fields.items()}
 
 
+_IN = _views(state.INPUT)
+_IN_T, _IN_GYRO, _IN_MAG, _IN_NF, _IN_FIELD = _IN["t"].start, _IN["gyro"], _IN["mag"], _IN["nf"], _IN["field"]
+_IN_AIR = slice(_IN["tas"].start, _IN["alt_rate"].stop)  # tas, alpha, beta, alt, alt_rate: adjacent
+assert [_IN[k].start for k in ("tas", "alpha", "beta", "alt", "alt_rate")] == list(range(_IN_AIR.start, _IN_AIR.stop))
 _OUT = _views(state.OUTPUT)
+_OUT_C, _OUT_GB, _OUT_MB, _OUT_ST, _OUT_NIS, _OUT_AB = (
+    _OUT["C_bn"], _OUT["gyro_bias"], _OUT["mag_bias"], _OUT["status"], _OUT["nis"], _OUT["air_bias"],
+)  # fmt: skip
+assert [_OUT[k].start for k in state.OUTPUT.names[:8]] == list(range(8))  # the scalars lead
 
 
 def _frame_estimate(t, flat) -> FrameEstimate:
     """The output record of one frame (as its float vector) as a FrameEstimate."""
-    v = flat.tolist()
-    o = _OUT
+    v = flat[:8].tolist()
     return FrameEstimate(
-        t, v[0], v[1], v[2], v[3], v[4], v[5], v[6], flat[o["C_bn"]].reshape(3, 3).copy(), flat[o["gyro_bias"]].copy(),
-        flat[o["mag_bias"]].copy(), v[7] == 1.0, flat[o["status"]].astype(np.int8), flat[o["nis"]].copy(),
-        flat[o["air_bias"]].copy(),
+        t, v[0], v[1], v[2], v[3], v[4], v[5], v[6], flat[_OUT_C].reshape(3, 3).copy(), flat[_OUT_GB].copy(),
+        flat[_OUT_MB].copy(), v[7] == 1.0, flat[_OUT_ST].astype(np.int8), flat[_OUT_NIS].copy(),
+        flat[_OUT_AB].copy(),
     )  # fmt: skip
