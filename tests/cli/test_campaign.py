@@ -10,7 +10,6 @@ from sahrs.cli.main import main
 from sahrs.errors import InputError
 from sahrs.evaluation.campaign import RunOutcome, run_campaign
 
-pytest.importorskip("sahrs.bench.simulate", reason="simulation bench not built")
 
 
 def fake_run(scenario, seed, duration_s=None, calibration=None, skip_s=120.0, sensors="default"):

@@ -22,7 +22,6 @@ import pytest
 
 from sahrs.cli.main import main
 
-pytest.importorskip("sahrs.bench.simulate", reason="simulation bench not built")
 
 UNWRITABLE = "/proc/sahrs-cannot-write-here"  # a folder nobody (not even root) can create files in
 

@@ -9,7 +9,6 @@ import pytest
 
 from sahrs.cli.main import main
 
-pytest.importorskip("sahrs.bench.simulate", reason="simulation bench not built")
 pytest.importorskip("matplotlib", reason="the report needs matplotlib (sahrs[plot])")
 
 

@@ -10,7 +10,6 @@ import pytest
 
 from sahrs.cli.main import main
 
-pytest.importorskip("sahrs.bench.simulate", reason="simulation bench not built")
 
 
 @pytest.fixture(scope="module")

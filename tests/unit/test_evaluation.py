@@ -247,7 +247,6 @@ def test_heading_targets_scale_with_weak_horizontal_field():
 
 
 def test_heading_scale_from_igrf():
-    pytest.importorskip("sahrs.igrf", reason="IGRF not built")
     from sahrs.igrf import magnetic_elements
 
     for lat in (58.4, 70.0):

@@ -133,15 +133,6 @@ def test_position_and_date_hold_last_value(tmp_path):
     assert np.allclose(s.decimal_year, 2026.5)
 
 
-def _has_date_helper():
-    try:
-        from sahrs.igrf import decimal_year_from_date  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
-@pytest.mark.skipif(not _has_date_helper(), reason="sahrs.igrf.decimal_year_from_date not built yet")
 def test_date_argument(tmp_path):
     p = tmp_path / "d.csv"
     p.write_text("time_s,gyro_x_deg_s,gyro_y_deg_s,gyro_z_deg_s\n0,0,0,0\n1,0,0,0\n")

@@ -218,7 +218,6 @@ def test_status_bins_show_rejections_over_no_sample():
 
 
 def test_monitor_section_lists_ins_alarms():
-    pytest.importorskip("sahrs.monitor.ins_monitor", reason="INS monitor not built")
     from sahrs.data import FlightRecord, InsData
     from sahrs.evaluation.report import monitor_section
 

@@ -1,7 +1,7 @@
 """Does the reported 1-sigma mean what it says? The normalized errors of one flight, judged.
 
 The figure is the rms of ``z = error / reported sigma``: 1 when the sigma is right. The
-issue's band for it is 0.5-2. On one flight that band alone misjudges: the errors of an
+project's band for it is 0.5-2. On one flight that band alone misjudges: the errors of an
 attitude estimator are correlated over minutes (one realization of the sensor biases per
 flight), so a 6-minute calm flight holds only a few independent errors and a correct
 sigma can give an rms of 0.3 or 2.5 there. The judgement therefore also accepts the
@@ -13,7 +13,7 @@ sigma can give an rms of 0.3 or 2.5 there. The judgement therefore also accepts 
   quantiles with ``N_eff`` degrees of freedom (Wilson-Hilferty approximation).
 
 A value inside ``[min(0.5, lo), max(2, hi)]`` passes. On a long flight (N_eff of tens)
-the interval is narrower than 0.5-2 and the issue's band decides.
+the interval is narrower than 0.5-2 and the 0.5-2 band decides.
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ separate, downstream function: the estimator never sees INS data (it has no INS 
 
 Tests, all causal (frame ``k`` uses frames ``<= k``):
 
-**Level** (the alarm the issue asks for). Per axis the wrapped difference
+**Level** (the primary alarm). Per axis the wrapped difference
 ``d = INS - SAHRS`` is compared with
 
     threshold = max(floor, k_sigma * sqrt(sigma_SAHRS^2 + sigma_INS^2))
