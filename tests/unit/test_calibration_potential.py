@@ -189,3 +189,42 @@ def test_solve_does_not_depend_on_its_chunking(monkeypatch):
     np.testing.assert_allclose(blocks.params, whole.params, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(blocks.covariance, whole.covariance, rtol=1e-9, atol=1e-15)
     np.testing.assert_allclose(blocks.anomaly_n_nT, whole.anomaly_n_nT, rtol=1e-9, atol=1e-6 * nT)
+
+
+def test_solve_equals_the_dense_information_form():
+    """Authority: the Kalman update of all samples written out literally, with the
+    full design A = [H, C_nb Phi, -D] (3 rows per sample) from :func:`anomaly_design`,
+    the priors as information and N^-1 from numpy; varying per-sample noise."""
+    rng = np.random.default_rng(11)
+    waves = wave_set(35, 5e3, 300e3)
+    c = _draw_case(rng, waves, n=250)
+    n = c["y"].shape[0]
+    var = rng.uniform(500.0, 3000.0, n)
+    sol = solve_potential(c["y"], c["H"], c["C_bn"], c["D"], c["north"], c["east"], c["alt"], c["x0"], c["P0"],
+                          waves=waves, vertical_sigma_nT=90.0, noise_var_nT2=var, ins_sigma_rad=c["ins_sig"])
+    J = waves.k.shape[0]
+    Phi = anomaly_design(c["north"], c["east"], c["alt"], waves, float(np.mean(c["alt"])))
+    A = np.concatenate([c["H"], np.einsum("nji,njk->nik", c["C_bn"], Phi), -c["D"]], axis=2).reshape(3 * n, -1)
+    Winv = np.repeat(1.0 / var, 3)
+    sig_w = 90.0 / (waves.k * np.sqrt(J))
+    prior = np.zeros((A.shape[1], A.shape[1]))
+    prior[:N_PARAMS, :N_PARAMS] = np.linalg.inv(c["P0"])
+    prior[N_PARAMS:, N_PARAMS:] = np.diag(1.0 / np.r_[sig_w, sig_w, c["ins_sig"]] ** 2)
+    info = A.T @ (Winv[:, None] * A) + prior
+    theta = np.linalg.solve(info, A.T @ (Winv * c["y"].reshape(-1)) + prior[:, :N_PARAMS] @ c["x0"])
+    cov = np.linalg.inv(info)[:N_PARAMS, :N_PARAMS]
+    np.testing.assert_allclose(sol.params, theta[:N_PARAMS], rtol=1e-8, atol=1e-9 * np.sqrt(np.diag(cov)).min())
+    np.testing.assert_allclose(sol.covariance, cov, rtol=1e-8, atol=1e-10 * np.abs(cov).max())
+    np.testing.assert_allclose(sol.ins_error_rad, theta[N_PARAMS + 2 * J:], rtol=1e-8, atol=1e-12)
+    np.testing.assert_allclose(sol.anomaly_n_nT, Phi @ theta[N_PARAMS:N_PARAMS + 2 * J], rtol=1e-8, atol=1e-6 * nT)
+
+
+def test_solve_refuses_attitude_matrices_that_are_not_rotations():
+    rng = np.random.default_rng(12)
+    waves = wave_set(10, 5e3, 300e3)
+    c = _draw_case(rng, waves, n=150)
+    C = c["C_bn"].copy()
+    C[40] *= 1.01  # a scaled matrix: C C^T = 1.02 I
+    with pytest.raises(CalibrationError, match="not rotations"):
+        solve_potential(c["y"], c["H"], C, c["D"], c["north"], c["east"], c["alt"], c["x0"], c["P0"],
+                        waves=waves, vertical_sigma_nT=100.0, noise_var_nT2=1600.0, ins_sigma_rad=c["ins_sig"])

@@ -46,7 +46,11 @@ from sahrs.errors import CalibrationError
 __all__ = ["WaveSet", "wave_set", "anomaly_design", "solve_potential", "PotentialSolution"]
 
 _GOLDEN_ANGLE = np.pi * (3.0 - np.sqrt(5.0))
-_CHUNK = 1000  # samples per block of the normal equations (3000 rows x n_x)
+_CHUNK = 2000  # samples per block of the normal equations (chunk x 2J basis)
+# |C C^T - I| above which an attitude matrix is not a rotation (the solve relies on it)
+_ORTHONORMAL_TOL = 1e-6
+# the wave basis of all samples is kept between the two passes up to this size (bytes)
+_KEEP_BYTES = 128e6
 
 
 @dataclass(frozen=True)
@@ -75,6 +79,28 @@ def wave_set(n_waves: int, wavelength_min_m: float, wavelength_max_m: float) -> 
     return WaveSet(k_north=k * np.cos(ang), k_east=k * np.sin(ang), k=k)
 
 
+def _wave_basis(north, east, alt, waves: WaveSet, alt_ref_m: float) -> np.ndarray:
+    """``U = [s, -c]``, shape (N, 2 J): ``s = sin(k.r) e``, ``c = cos(k.r) e``.
+
+    Every row of the design is this basis scaled per wave: the north row is
+    ``U k_N``, the east row ``U k_E`` and the down row ``V |k|`` with
+    ``V = [-c, -s]`` (:func:`_swap` of ``U``).
+    """
+    # e (cos + i sin) as one complex exponential
+    z = np.exp(-waves.k * (alt[:, None] - alt_ref_m) + 1j * (north[:, None] * waves.k_north + east[:, None] * waves.k_east))
+    J = waves.k.shape[0]
+    U = np.empty((z.shape[0], 2 * J))
+    U[:, :J] = z.imag
+    np.negative(z.real, out=U[:, J:])
+    return U
+
+
+def _swap(M, J):
+    """``M P`` for the signed permutation ``P`` with ``U P = V`` (``[a, b] -> [b, -a]``
+    along the last axis)."""
+    return np.concatenate([M[..., J:], -M[..., :J]], axis=-1)
+
+
 def anomaly_design(north_m, east_m, alt_m, waves: WaveSet, alt_ref_m: float) -> np.ndarray:
     """The anomaly in NED per unit wave coefficient.
 
@@ -91,21 +117,12 @@ def anomaly_design(north_m, east_m, alt_m, waves: WaveSet, alt_ref_m: float) -> 
     ndarray, shape (N, 3, 2 J)
         ``a_n = Phi @ w`` with ``w = (c_1..c_J, s_1..s_J)``; see the module docstring.
     """
-    north = np.asarray(north_m, float)[:, None]
-    east = np.asarray(east_m, float)[:, None]
-    alt = np.asarray(alt_m, float)[:, None]
-    arg = north * waves.k_north + east * waves.k_east
-    e = np.exp(-waves.k * (alt - alt_ref_m))
-    sn = np.sin(arg) * e
-    cs = np.cos(arg) * e
-    n, J = arg.shape
-    Phi = np.empty((n, 3, 2 * J))
-    Phi[:, 0, :J] = sn * waves.k_north
-    Phi[:, 0, J:] = -cs * waves.k_north
-    Phi[:, 1, :J] = sn * waves.k_east
-    Phi[:, 1, J:] = -cs * waves.k_east
-    Phi[:, 2, :J] = -cs * waves.k
-    Phi[:, 2, J:] = -sn * waves.k
+    J = waves.k.shape[0]
+    U = _wave_basis(np.asarray(north_m, float), np.asarray(east_m, float), np.asarray(alt_m, float), waves, alt_ref_m)
+    Phi = np.empty((U.shape[0], 3, 2 * J))
+    Phi[:, 0] = U * np.r_[waves.k_north, waves.k_north]
+    Phi[:, 1] = U * np.r_[waves.k_east, waves.k_east]
+    Phi[:, 2] = _swap(U, J) * np.r_[waves.k, waves.k]
     return Phi
 
 
@@ -193,20 +210,49 @@ def solve_potential(
     C_bn = np.asarray(C_bn, float)
     D_ins = np.asarray(D_ins, float)
     w = 1.0 / np.sqrt(np.broadcast_to(np.asarray(noise_var_nT2, float), (n,)))
-    n_x = N_PARAMS + 2 * J + 3
-    N = np.zeros((n_x, n_x))
-    b = np.zeros(n_x)
+    if n and np.abs(np.einsum("nij,nkj->nik", C_bn, C_bn) - np.eye(3)).max() > _ORTHONORMAL_TOL:
+        raise CalibrationError("potential-field solve: the INS attitude matrices C_bn are not rotations")
+    kn, ke, kk = (np.r_[v, v] for v in (waves.k_north, waves.k_east, waves.k))
 
-    # accumulate the normal equations in chunks: memory stays ~ chunk x n_x, whatever
-    # the flight's length (a 10-hour record has 120 000 samples)
+    # Normal equations of A = [H, C_nb Phi, -D] (weights w), accumulated in chunks
+    # (memory ~ chunk x 2J whatever the flight's length). With Q = [H, -D, y] (16
+    # columns) and the rows of Phi written through the basis U (``_wave_basis``):
+    #   wave block   Phi^T C_bn C_nb Phi = Phi^T Phi (C_bn a rotation)
+    #                = (U^T U) o (k_N k_N^T + k_E k_E^T) + (V^T V) o (k k^T),  V = U P;
+    #   cross block  Q^T C_nb Phi = (C_bn Q)^T Phi, one product per NED row;
+    # so the largest product is U^T U (2J columns, one row per sample), not the
+    # 3 rows per sample x (12 + 2J + 3) columns of A.
+    S = np.zeros((2 * J, 2 * J))  # sum w^2 U^T U
+    X = np.zeros((3, 16, 2 * J))  # sum w^2 (C_bn Q)_row^T U, per NED row
+    G = np.zeros((16, 16))  # sum w^2 Q^T Q
+    kept = [] if n * 2 * J * 8 <= _KEEP_BYTES else None  # the basis, for the anomaly below
     for i0 in range(0, n, _CHUNK):
         i1 = min(n, i0 + _CHUNK)
-        Phi = anomaly_design(north[i0:i1], east[i0:i1], alt[i0:i1], waves, alt_ref)
-        G = np.einsum("nji,njk->nik", C_bn[i0:i1], Phi)  # C_nb Phi
-        A = np.concatenate([H[i0:i1], G, -D_ins[i0:i1]], axis=2)
-        Aw = (A * w[i0:i1, None, None]).reshape(-1, n_x)
-        N += Aw.T @ Aw
-        b += Aw.T @ (y[i0:i1] * w[i0:i1, None]).reshape(-1)
+        U = _wave_basis(north[i0:i1], east[i0:i1], alt[i0:i1], waves, alt_ref)
+        if kept is not None:
+            kept.append(U)
+        wc = w[i0:i1]
+        Uw = U * wc[:, None]
+        S += Uw.T @ Uw
+        Q = np.concatenate([H[i0:i1], -D_ins[i0:i1], y[i0:i1, :, None]], axis=2) * wc[:, None, None]
+        Qf = Q.reshape(-1, 16)
+        G += Qf.T @ Qf
+        R = np.einsum("mji,mik->mjk", C_bn[i0:i1], Q) * wc[:, None, None]  # w^2 C_bn Q
+        X += (R.reshape(i1 - i0, 48).T @ U).reshape(3, 16, 2 * J)
+    cross = X[0] * kn + X[1] * ke + _swap(X[2], J) * kk  # (16, 2J): Q^T C_nb Phi (weighted)
+    wave = S * (np.outer(kn, kn) + np.outer(ke, ke)) + _swap(_swap(S, J).T, J) * np.outer(kk, kk)
+
+    n_x = N_PARAMS + 2 * J + 3
+    iw = np.arange(N_PARAMS, N_PARAMS + 2 * J)  # wave coefficients
+    iq = np.r_[np.arange(N_PARAMS), np.arange(N_PARAMS + 2 * J, n_x)]  # parameters, INS error
+    N = np.zeros((n_x, n_x))
+    b = np.zeros(n_x)
+    N[np.ix_(iq, iq)] = G[:15, :15]
+    N[np.ix_(iq, iw)] = cross[:15]
+    N[np.ix_(iw, iq)] = cross[:15].T
+    N[np.ix_(iw, iw)] = wave
+    b[iq] = G[:15, 15]
+    b[iw] = cross[15]
     # priors: parameters (full matrix), wave coefficients, INS error
     P0 = np.asarray(P0, float)
     x0 = np.asarray(x0, float)
@@ -218,23 +264,28 @@ def solve_potential(
     N[:N_PARAMS, :N_PARAMS] += I0
     b[:N_PARAMS] += I0 @ x0
     sig_w = vertical_sigma_nT / (waves.k * np.sqrt(J))
-    iw = np.arange(N_PARAMS, N_PARAMS + 2 * J)
     N[iw, iw] += 1.0 / np.r_[sig_w, sig_w] ** 2
     ii = np.arange(N_PARAMS + 2 * J, n_x)
     N[ii, ii] += 1.0 / np.maximum(np.asarray(ins_sigma_rad, float), 1e-12) ** 2
     try:
-        L = np.linalg.cholesky(N)
+        np.linalg.cholesky(N)  # N must be positive definite (LAPACK potrf, n^3/3)
     except np.linalg.LinAlgError:
         raise CalibrationError("potential-field solve: information matrix not positive definite") from None
-    theta = np.linalg.solve(L.T, np.linalg.solve(L, b))
-    # 12 x 12 block of N^-1 = (L^-1 E)^T (L^-1 E) with E the first 12 unit columns
-    Li = np.linalg.solve(L, np.eye(n_x)[:, :N_PARAMS])
-    cov = Li.T @ Li
+    # theta = N^-1 b and the 12 x 12 block of N^-1 (N^-1 E, E the first 12 unit
+    # columns): one factorisation for the 13 right-hand sides
+    sol = np.linalg.solve(N, np.column_stack([b, np.eye(n_x)[:, :N_PARAMS]]))
+    theta = sol[:, 0]
+    cov = sol[:N_PARAMS, 1:]
     coef = theta[N_PARAMS:N_PARAMS + 2 * J]
+    # a_n = Phi coef: north U (k_N coef), east U (k_E coef), down V (k coef) = U P (k coef),
+    # P [a, b] = [-b, a]
+    down = kk * coef
+    per_axis = np.column_stack([kn * coef, ke * coef, np.r_[-down[J:], down[:J]]])
     anomaly = np.empty((n, 3))
     for i0 in range(0, n, _CHUNK):
         i1 = min(n, i0 + _CHUNK)
-        anomaly[i0:i1] = anomaly_design(north[i0:i1], east[i0:i1], alt[i0:i1], waves, alt_ref) @ coef
+        U = kept[i0 // _CHUNK] if kept is not None else _wave_basis(north[i0:i1], east[i0:i1], alt[i0:i1], waves, alt_ref)
+        anomaly[i0:i1] = U @ per_axis
     return PotentialSolution(
         params=theta[:N_PARAMS].copy(),
         covariance=0.5 * (cov + cov.T),
