@@ -1,11 +1,12 @@
 #!/usr/bin/env python
 """Benchmark of sahrs.igrf against a peer (ppigrf) in the same run.
 
-Targets (issue 2): a batch of 100,000 points at one date >= 2.5 million points/s on
-the 2-core machine; one point per call from Python <= 3 us. Prints points/s and
-us/call for sahrs and ppigrf, their ratio, the largest difference between the two
-(ppigrf is a numpy IGRF-14 code: a sanity check that both compute the same field),
-and the start-up cost of a new process (compiled kernels loaded from numba's cache).
+Targets: a batch of 100,000 points at one date >= 2.5 million points/s on the 2-core
+machine; one point per call from Python, :func:`field_ned_point` or :func:`field_ned`
+with floats, <= 3 us and >= 40x pyIGRF14 (a pure-Python IGRF-14 code, when installed).
+Prints points/s and us/call for sahrs, ppigrf and pyIGRF14, their ratios, the largest
+differences (sanity checks that the codes compute the same field), and the start-up
+cost of a new process (compiled kernels loaded from numba's cache).
 
     python benchmarks/bench_igrf.py [--points 100000] [--repeat 15] [--calls 200000]
 """
@@ -86,22 +87,44 @@ def main(argv=None):
         print(f"       agreement with ppigrf at 2020-01-01, {m} points: max |diff| = {diff:.4f} nT")
 
     # --- single point -------------------------------------------------------------
-    f = igrf.field_ned_point
-    f(0.5, 0.3, 1000.0, year)
     calls = args.calls
     pts = [(float(a), float(b), float(c)) for a, b, c in zip(lat[:1000], lon[:1000], alt_m[:1000])]
-    reps = []
-    for _ in range(5):
-        t0 = time.perf_counter()
-        k = 0
-        while k < calls:
-            for a, b, c in pts:
-                f(a, b, c, year)
-            k += len(pts)
-        reps.append((time.perf_counter() - t0) / k)
-    sahrs_point = min(reps)
+
+    def per_call(f):
+        f(0.5, 0.3, 1000.0, year)
+        reps = []
+        for _ in range(5):
+            t0 = time.perf_counter()
+            k = 0
+            while k < calls:
+                for a, b, c in pts:
+                    f(a, b, c, year)
+                k += len(pts)
+            reps.append((time.perf_counter() - t0) / k)
+        return min(reps), statistics.median(reps)
+
+    sahrs_point, med = per_call(igrf.field_ned_point)
     print(f"point  sahrs.igrf.field_ned_point: {sahrs_point * 1e6:6.2f} us/call best, "
-          f"{statistics.median(reps) * 1e6:.2f} median (target <= 3)")
+          f"{med * 1e6:.2f} median (target <= 3)")
+    sahrs_scalar, med = per_call(igrf.field_ned)
+    print(f"point  sahrs.igrf.field_ned (floats): {sahrs_scalar * 1e6:6.2f} us/call best, "
+          f"{med * 1e6:.2f} median (target <= 3)")
+    try:
+        import pyIGRF14
+    except ImportError:  # pragma: no cover - optional peer
+        pyIGRF14 = None
+        print("pyIGRF14 not installed (pip install pyIGRF14): no single-point peer figures")
+    if pyIGRF14 is not None:
+        m = args.peer_calls
+        t0 = time.perf_counter()
+        for a, b, c in zip(lat_deg[:m], lon_deg[:m], alt_m[:m]):
+            pyIGRF14.igrf_value(a, b, c / 1000.0, year)
+        peer_point = (time.perf_counter() - t0) / m
+        _, _, _, x, y, z, _ = pyIGRF14.igrf_value(lat_deg[0], lon_deg[0], alt_m[0] / 1000.0, 2020.0)
+        diff = np.abs(igrf.field_ned(float(lat[0]), float(lon[0]), float(alt_m[0]), 2020.0) - [x, y, z]).max()
+        print(f"point  pyIGRF14.igrf_value           : {peer_point * 1e6:8.0f} us/call   "
+              f"ratio pyIGRF14/sahrs field_ned = {peer_point / sahrs_scalar:.0f}x (target >= 40); "
+              f"|diff| at 2020.0 = {diff:.3f} nT")
     if ppigrf is not None:
         m = args.peer_calls
         t0 = time.perf_counter()

@@ -170,3 +170,26 @@ def test_point_path_against_reference():
     for i in range(0, len(lat), 7):
         b = igrf.field_ned_point(lat[i], lon[i], alt[i], year[i])
         assert np.abs(b - ref[i]).max() <= 1e-6 * nT
+
+
+def test_scalar_arguments_equal_the_batch_path():
+    """field_ned with Python floats takes the single-point path: the same field as the
+    array path to 1e-9 nT at every reference point, and the same errors."""
+    from sahrs.errors import InputError, OutOfRangeError
+
+    lat, lon, alt, year = _reference_inputs()
+    batch = igrf.field_ned(lat, lon, alt, year)
+    for i in range(len(lat)):
+        b = igrf.field_ned(float(lat[i]), float(lon[i]), float(alt[i]), float(year[i]))
+        assert b.shape == (3,)
+        assert np.abs(b - batch[i]).max() <= 1e-9 * nT
+    np.testing.assert_allclose(igrf.field_ned(1, 0, 0, 2020), igrf.field_ned(np.array(1.0), 0.0, 0.0, 2020.0),
+                               atol=1e-9 * nT, rtol=0)
+    for args, error in (((2.0, 0.0, 0.0, 2020.0), InputError), ((0.1, float("nan"), 0.0, 2020.0), InputError),
+                        ((0.1, 0.2, -2e5, 2020.0), InputError), ((0.1, 0.2, 0.0, 2031.0), OutOfRangeError),
+                        ((0.1, 0.2, 0.0, float("nan")), OutOfRangeError)):
+        with pytest.raises(error) as scalar:
+            igrf.field_ned(*args)
+        with pytest.raises(error) as array:
+            igrf.field_ned(*(np.array([a]) for a in args))
+        assert str(scalar.value).split(" (at index")[0] == str(array.value).split(" (at index")[0]

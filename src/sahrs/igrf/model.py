@@ -215,9 +215,18 @@ def field_ned(lat, lon, alt_m, year, *, allow_extrapolation: bool = False, max_d
     >>> b.shape, bool(45_000 < np.linalg.norm(b) < 55_000)
     ((3,), True)
     """
+    if (max_degree is None and type(lat) in _SCALAR_TYPES and type(lon) in _SCALAR_TYPES
+            and type(alt_m) in _SCALAR_TYPES and type(year) in _SCALAR_TYPES):
+        # one point: the same kernel without the array machinery (a few microseconds)
+        return field_ned_point(lat, lon, alt_m, year, allow_extrapolation)
     shape, la, lo, al = _prepare(lat, lon, alt_m, year)
     y = check_years(year, allow_extrapolation)
     return _ned(la, lo, al, y, shape, allow_extrapolation, max_degree, False).reshape(shape + (3,))
+
+
+# Argument types of the single-point path of field_ned (exact types: bool, arrays and
+# other numbers take the general path).
+_SCALAR_TYPES = frozenset({float, int, np.float64})
 
 
 # Single-point path: the interpolated coefficients of recent years, ready for the kernel.
@@ -241,7 +250,7 @@ def _point_set(year, allow_extrapolation):
 
 
 def field_ned_point(lat, lon, alt_m, year, allow_extrapolation: bool = False):
-    """Fast single-point :func:`field_ned` (a filter's per-sample call, about 1 us).
+    """Fast single-point :func:`field_ned` (a filter's per-sample call, about 1-2 us).
 
     Parameters
     ----------
@@ -260,17 +269,19 @@ def field_ned_point(lat, lon, alt_m, year, allow_extrapolation: bool = False):
     ndarray (3,)
         (X, Y, Z) in nT, geodetic NED; a new array on each call.
     """
+    if not (-_LAT_LIMIT <= lat <= _LAT_LIMIT):
+        _check_position(np.asarray(float(lat)), np.asarray(0.0), np.asarray(0.0))
+    if not (-_LON_LIMIT < lon < _LON_LIMIT and MIN_ALTITUDE_M <= alt_m < math.inf):
+        _check_position(np.asarray(0.0), np.asarray(float(lon)), np.asarray(float(alt_m)))
     try:
         entry = (_POINT_SETS_EXTRAPOLATED if allow_extrapolation else _POINT_SETS).get(year)
     except TypeError:  # unhashable year, e.g. a 0-d array
         entry = None
     if entry is None:
         entry = _point_set(year, allow_extrapolation)
-    if not (-_LAT_LIMIT <= lat <= _LAT_LIMIT):
-        _check_position(np.asarray(float(lat)), np.asarray(0.0), np.asarray(0.0))
-    if not (-_LON_LIMIT < lon < _LON_LIMIT and MIN_ALTITUDE_M <= alt_m < math.inf):
-        _check_position(np.asarray(0.0), np.asarray(float(lon)), np.asarray(float(alt_m)))
-    return _k.ned_point_new(float(lat), float(lon), float(alt_m), entry[0], entry[1])
+    out = np.empty(3)
+    _k.ned_point_into(float(lat), float(lon), float(alt_m), entry[0], entry[1], out)
+    return out
 
 
 def field_geocentric(lat_gc, lon, radius_km, year, *, allow_extrapolation: bool = False, max_degree: int | None = None):
