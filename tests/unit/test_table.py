@@ -172,3 +172,46 @@ def test_inputs_not_modified(tmp_path):
     before = a.copy()
     write_table(tmp_path / "a.csv", {"a": a})
     assert np.array_equal(a, before, equal_nan=True)
+
+
+def test_blocks_give_the_bytes_of_one_piece(tmp_path, rng, monkeypatch):
+    """Rows are formatted a block at a time (bounded memory): the file must not depend
+    on the block size, and a generator of blocks writes the same file."""
+    import sahrs.io.table as table
+    from sahrs.io.table import write_table_blocks
+
+    n = 1003
+    cols = {
+        "time_s": np.arange(n) / 30.0,
+        "x": rng.normal(size=n) * 1e4,
+        "count": rng.integers(-1000, 1000, size=n),
+        "flag": rng.random(n) > 0.5,
+        "label": np.where(np.arange(n) % 7 < 3, "calm", "hard, gusty").astype(object),
+    }
+    cols["x"][::5] = np.nan
+    whole = tmp_path / "whole.csv"
+    write_table(whole, cols, {"x": 3})
+    monkeypatch.setattr(table, "BLOCK_ROWS", 10)
+    small = tmp_path / "small.csv"
+    write_table(small, cols, {"x": 3})
+    assert small.read_bytes() == whole.read_bytes()
+    gen = tmp_path / "gen.csv"
+    write_table_blocks(gen, list(cols), ({k: v[i:i + 97] for k, v in cols.items()} for i in range(0, n, 97)), {"x": 3})
+    assert gen.read_bytes() == whole.read_bytes()
+    header_only = tmp_path / "empty.csv"
+    write_table_blocks(header_only, ["a", "b"], iter(()))
+    assert header_only.read_text() == "a,b\n"
+
+
+def test_a_bad_block_leaves_no_file(tmp_path):
+    from sahrs.io.table import write_table_blocks
+
+    p = tmp_path / "t.csv"
+
+    def blocks():
+        yield {"a": np.zeros(3), "b": np.ones(3)}
+        yield {"a": np.zeros(3), "c": np.ones(3)}
+
+    with pytest.raises(ValueError, match="differ from the header"):
+        write_table_blocks(p, ["a", "b"], blocks())
+    assert not p.exists() and list(tmp_path.iterdir()) == []

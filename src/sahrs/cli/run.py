@@ -60,6 +60,7 @@ def handler(args) -> int:
     from sahrs.io.estimates import write_estimates
 
     est = run_batch(record.sensors, calibration, settings)
+    del record  # its memory goes before the estimates are written
     write_estimates(args.out, est)
     if not args.quiet:
         import numpy as np

@@ -26,6 +26,10 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from sahrs._numba import init_target
+
+init_target()  # before the first kernel: numba's target without scipy (sahrs._numba)
+
 __all__ = [
     "REFERENCE_RADIUS_KM",
     "WGS84_A_KM",

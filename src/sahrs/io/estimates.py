@@ -21,7 +21,7 @@ import numpy as np
 
 from sahrs.errors import InputError
 from sahrs.estimator import MEASUREMENTS, Estimates
-from sahrs.io.table import read_table, write_table
+from sahrs.io.table import BLOCK_ROWS, read_table, write_table_blocks
 from sahrs.rotation import dcm_from_euler
 
 __all__ = ["write_estimates", "read_estimates", "COLUMNS", "AIR_BIAS_COLUMNS"]
@@ -47,34 +47,45 @@ _DECIMALS = {
 }  # fmt: skip
 
 
-def write_estimates(path, est: Estimates) -> None:
-    """Write :class:`~sahrs.estimator.Estimates` as CSV (atomic: no partial file on error)."""
+def _columns(est: Estimates, rows: slice) -> dict:
+    """The file's columns (degrees, 0-360 headings) of the rows ``rows``."""
     deg = np.degrees
     cols = {
-        "time_s": est.time_s,
-        "roll_deg": deg(est.roll),
-        "pitch_deg": deg(est.pitch),
-        "heading_deg": deg(est.heading) % 360.0,
-        "mag_heading_deg": deg(est.mag_heading) % 360.0,
-        "roll_sigma_deg": deg(est.roll_sigma),
-        "pitch_sigma_deg": deg(est.pitch_sigma),
-        "heading_sigma_deg": deg(est.heading_sigma),
+        "time_s": est.time_s[rows],
+        "roll_deg": deg(est.roll[rows]),
+        "pitch_deg": deg(est.pitch[rows]),
+        "heading_deg": deg(est.heading[rows]) % 360.0,
+        "mag_heading_deg": deg(est.mag_heading[rows]) % 360.0,
+        "roll_sigma_deg": deg(est.roll_sigma[rows]),
+        "pitch_sigma_deg": deg(est.pitch_sigma[rows]),
+        "heading_sigma_deg": deg(est.heading_sigma[rows]),
     }
     for j, ax in enumerate("xyz"):
-        cols[f"gyro_bias_{ax}_deg_s"] = deg(est.gyro_bias_b[:, j])
+        cols[f"gyro_bias_{ax}_deg_s"] = deg(est.gyro_bias_b[rows, j])
     for j, ax in enumerate("xyz"):
-        cols[f"mag_bias_{ax}_nT"] = np.asarray(est.mag_bias_b_nT[:, j], float)
-    cols["aligned"] = np.asarray(est.aligned, dtype=bool)
+        cols[f"mag_bias_{ax}_nT"] = np.asarray(est.mag_bias_b_nT[rows, j], float)
+    cols["aligned"] = np.asarray(est.aligned[rows], dtype=bool)
     for g, name in enumerate(MEASUREMENTS):
-        cols[f"{name}_status"] = np.asarray(est.status[:, g], dtype=np.int64)
+        cols[f"{name}_status"] = np.asarray(est.status[rows, g], dtype=np.int64)
     for g, name in enumerate(MEASUREMENTS):
-        cols[f"{name}_nis"] = np.asarray(est.nis[:, g], float)
-    ab = np.asarray(est.air_data_bias, float)
+        cols[f"{name}_nis"] = np.asarray(est.nis[rows, g], float)
+    ab = np.asarray(est.air_data_bias[rows], float)
     cols["alpha_bias_deg"] = deg(ab[:, 0])
     cols["beta_bias_deg"] = deg(ab[:, 1])
     cols["ny_bias_g"] = ab[:, 2]
     cols["roll_scale"] = ab[:, 3]
-    write_table(path, cols, decimals=_DECIMALS)
+    return cols
+
+
+def write_estimates(path, est: Estimates) -> None:
+    """Write :class:`~sahrs.estimator.Estimates` as CSV (atomic: no partial file on error).
+
+    Converted and written a block of rows at a time: memory beyond the estimates
+    themselves stays bounded (:data:`sahrs.io.table.BLOCK_ROWS`).
+    """
+    n = len(est.time_s)
+    blocks = (_columns(est, slice(i, i + BLOCK_ROWS)) for i in range(0, n, BLOCK_ROWS))
+    write_table_blocks(path, COLUMNS + AIR_BIAS_COLUMNS, blocks, decimals=_DECIMALS)
 
 
 def read_estimates(path) -> Estimates:

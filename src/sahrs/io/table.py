@@ -26,10 +26,14 @@ from pathlib import Path
 import numba
 import numpy as np
 
+from sahrs._numba import init_target
+
+init_target()  # before the first kernel: numba's target without scipy (sahrs._numba)
+
 from sahrs.errors import InputError
 from sahrs.io.atomic import atomic_write
 
-__all__ = ["write_table", "read_table", "Table", "DEFAULT_DECIMALS"]
+__all__ = ["write_table", "write_table_blocks", "read_table", "Table", "DEFAULT_DECIMALS", "BLOCK_ROWS"]
 
 DEFAULT_DECIMALS = 6
 """Decimals of float columns not named in ``decimals``."""
@@ -148,47 +152,32 @@ def _string_codes(column) -> tuple[np.ndarray, list[bytes]]:
     return codes, pool
 
 
-def write_table(path, columns: dict, decimals: dict | None = None) -> None:
-    """Write columns to a CSV file, atomically (see :mod:`sahrs.io.atomic`).
-
-    Parameters
-    ----------
-    path : str or Path
-        Output file; replaced only when the whole table is written.
-    columns : dict[str, array_like]
-        Column name -> 1-D array, all of the same length, in the order to write.
-        float arrays are written with fixed decimals and NaN as an empty cell; integer
-        and bool arrays as integers (``True`` -> 1); str/object arrays as text
-        (``None`` -> empty).
-    decimals : dict[str, int] or None
-        Decimals per float column (0-15); others get :data:`DEFAULT_DECIMALS`.
-
-    Raises
-    ------
-    ValueError
-        Column names with ``,`` ``"`` or line breaks, arrays not 1-D or of different
-        lengths (programming errors, not user input).
-    sahrs.errors.InputError
-        The output folder does not exist.
-    """
-    decimals = {} if decimals is None else dict(decimals)
-    names = list(columns)
+def _check_names(names, decimals) -> None:
     for name in names:
         if not isinstance(name, str) or not name or any(ch in name for ch in ',"\n\r'):
             raise ValueError(f"invalid column name {name!r}")
     unknown = set(decimals) - set(names)
     if unknown:
         raise ValueError(f"decimals given for unknown columns: {sorted(unknown)}")
-    arrays = [np.asarray(columns[name]) for name in names]
+
+
+def _block_arrays(names, block: dict) -> list:
+    """The 1-D arrays of one block of rows, in the order of ``names``, checked."""
+    if list(block) != names:
+        raise ValueError(f"block columns {list(block)} differ from the header {names}")
+    arrays = [np.asarray(block[name]) for name in names]
     for name, arr in zip(names, arrays):
         if arr.ndim != 1:
             raise ValueError(f"column {name!r} must be 1-D, got shape {arr.shape}")
-    lengths = {arr.shape[0] for arr in arrays}
-    if len(lengths) > 1:
+    if len({arr.shape[0] for arr in arrays}) > 1:
         raise ValueError(f"columns of different lengths: {dict(zip(names, (a.shape[0] for a in arrays)))}")
-    nrow = lengths.pop() if lengths else 0
-    ncol = len(names)
+    return arrays
 
+
+def _format_block(names, arrays, decimals) -> memoryview:
+    """The CSV text (bytes) of one block of rows (no header)."""
+    nrow = arrays[0].shape[0] if arrays else 0
+    ncol = len(names)
     kinds = np.zeros(ncol, dtype=np.int64)
     decs = np.zeros(ncol, dtype=np.int64)
     values = np.zeros((ncol, nrow))
@@ -240,10 +229,78 @@ def write_table(path, columns: dict, decimals: dict | None = None) -> None:
     size = int(nrow * (widths.sum() + ncol + 2))
     buf = np.empty(max(size, 1), dtype=np.uint8)
     used = _format_kernel(values, kinds, decs, codes, pool_bytes, pool_off, buf, _POW10, _POW10_INT)
+    return memoryview(buf[:used])
+
+
+#: Rows formatted at a time: the memory of writing is a few block-sized buffers
+#: (about 1 KB per row of a block), whatever the length of the table.
+BLOCK_ROWS = 32768
+
+
+def write_table_blocks(path, names, blocks, decimals: dict | None = None) -> None:
+    """Write a table given as consecutive blocks of rows, atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file; replaced only when the whole table is written.
+    names : sequence of str
+        The column names, in the order to write.
+    blocks : iterable of dict[str, array_like]
+        Each a block of consecutive rows: ``names`` -> 1-D arrays of one length (as
+        :func:`write_table`'s ``columns``). Blocks are formatted and written one at a
+        time, so a producer that builds each block on demand (a generator) keeps
+        memory bounded by the block size.
+    decimals : dict[str, int] or None
+        As in :func:`write_table`.
+
+    Raises
+    ------
+    ValueError, sahrs.errors.InputError
+        As :func:`write_table`.
+    """
+    decimals = {} if decimals is None else dict(decimals)
+    names = list(names)
+    _check_names(names, decimals)
     header = (",".join(names) + "\n").encode("utf-8")
     with atomic_write(path, "wb") as fh:
         fh.write(header)
-        fh.write(memoryview(buf[:used]))
+        for block in blocks:
+            fh.write(_format_block(names, _block_arrays(names, block), decimals))
+
+
+def write_table(path, columns: dict, decimals: dict | None = None) -> None:
+    """Write columns to a CSV file, atomically (see :mod:`sahrs.io.atomic`).
+
+    The rows are formatted :data:`BLOCK_ROWS` at a time (bounded memory).
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file; replaced only when the whole table is written.
+    columns : dict[str, array_like]
+        Column name -> 1-D array, all of the same length, in the order to write.
+        float arrays are written with fixed decimals and NaN as an empty cell; integer
+        and bool arrays as integers (``True`` -> 1); str/object arrays as text
+        (``None`` -> empty).
+    decimals : dict[str, int] or None
+        Decimals per float column (0-15); others get :data:`DEFAULT_DECIMALS`.
+
+    Raises
+    ------
+    ValueError
+        Column names with ``,`` ``"`` or line breaks, arrays not 1-D or of different
+        lengths (programming errors, not user input).
+    sahrs.errors.InputError
+        The output folder does not exist.
+    """
+    names = list(columns)
+    _check_names(names, {} if decimals is None else decimals)
+    arrays = _block_arrays(names, columns)
+    nrow = arrays[0].shape[0] if arrays else 0
+    blocks = ({name: arr[i : i + BLOCK_ROWS] for name, arr in zip(names, arrays)}
+              for i in range(0, nrow, BLOCK_ROWS))
+    write_table_blocks(path, names, blocks, decimals)
 
 
 # --------------------------------------------------------------------------- reading
@@ -637,7 +694,7 @@ def read_table(
             kinds[c], slot[c] = _FLOAT, nnum
             nnum += 1
     buf = np.frombuffer(raw, dtype=np.uint8)
-    maxrows = int(np.count_nonzero(buf[pos:] == 10)) + 1 if pos < len(raw) else 0
+    maxrows = raw.count(b"\n", pos) + 1 if pos < len(raw) else 0
     nrows, values, spans, lines, err = _parse_kernel(
         buf, min(pos, len(raw)), line + 1, kinds, slot, nnum, nstr, maxrows, _POW10
     )
@@ -658,11 +715,9 @@ def read_table(
         if code == _E_MANY:
             raise InputError(f"{where}: more cells than the {len(header)} header columns")
         raise InputError(f"{where}, column {col!r}: unterminated or misplaced quote")
-    out = {}
+    texts_of = {}
     for c, col in enumerate(header):
-        if kinds[c] == _FLOAT:
-            out[col] = np.ascontiguousarray(values[:nrows, slot[c]])
-        elif kinds[c] == _STR:
+        if kinds[c] == _STR:
             sp = np.ascontiguousarray(spans[slot[c], :nrows])
             codes, first, count = _categorize(buf, sp, 256)
             if count >= 0:
@@ -674,5 +729,12 @@ def read_table(
                 texts = np.empty(nrows, dtype=object)
                 for i in range(nrows):
                     texts[i] = _decode_cell(raw, sp[i], label, int(lines[i]), col)
-            out[col] = texts
+            texts_of[col] = texts
+    del buf, raw  # the file's bytes go before the numeric columns are copied out
+    out = {}
+    for c, col in enumerate(header):
+        if kinds[c] == _FLOAT:
+            out[col] = np.ascontiguousarray(values[:nrows, slot[c]])
+        elif kinds[c] == _STR:
+            out[col] = texts_of[col]
     return Table(out, path, lines[:nrows].copy(), header)
