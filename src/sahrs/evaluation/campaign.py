@@ -26,6 +26,9 @@ __all__ = ["RunOutcome", "CampaignResult", "one_run", "run_campaign", "SUMMARY_F
 
 PERCENTILES = (50.0, 95.0, 100.0)
 
+#: Length (s) of the flight flown before a pool starts, to compile the kernels once.
+_WARMUP_S = 20.0
+
 #: The figures summarized by a campaign (those the requirements judge).
 SUMMARY_FIGURES = (
     "calm.rms.roll",
@@ -196,7 +199,8 @@ def run_campaign(
     seed0 : int
     workers : int, optional
         Local processes (default: the number of CPUs); 1 runs in this process. With a pool,
-        the first run is done here (compiling the numba kernels once), the others in the pool.
+        a short flight is flown here first (compiling the numba kernels once), then every
+        seed runs in the pool.
     scheduler : str, optional
         Address of a running Dask distributed scheduler; the runs go there instead.
     duration_s : float, optional
@@ -266,11 +270,13 @@ def run_campaign(
             else:
                 from concurrent.futures import ProcessPoolExecutor, as_completed as cf_completed
 
-                # The first run here: it compiles the numba kernels once (and caches them) instead of
-                # every worker compiling them at the same time on a fresh install.
-                done(run(scenario, seeds[0], **args))
-                with ProcessPoolExecutor(max_workers=min(n_workers, len(seeds) - 1)) as pool:
-                    futs = [pool.submit(run, scenario, s, **args) for s in seeds[1:]]
+                # A short flight here first: it compiles the numba kernels once (and caches
+                # them) instead of every worker compiling them at the same time on a fresh
+                # install, and costs a few seconds when they are cached; its result is not
+                # kept. Then every seed runs in the pool.
+                run(scenario, seeds[0], **dict(args, duration_s=_WARMUP_S, skip_s=0.0))
+                with ProcessPoolExecutor(max_workers=n_workers) as pool:
+                    futs = [pool.submit(run, scenario, s, **args) for s in seeds]
                     for fut in cf_completed(futs):
                         done(fut.result())
             notes.append(f"ran on {n_workers} local process{'es' if n_workers > 1 else ''}")
