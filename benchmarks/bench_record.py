@@ -10,6 +10,9 @@ same data: ``numpy.savetxt`` (writing, same fixed decimals) and ``csv.writer``;
 need a converter) and ``csv.reader`` + ``float``. Best of ``--repeat`` wall-clock runs;
 compiled kernels come from numba's cache (the first call is excluded).
 
+Then the fixed start-up cost of a warm ``sahrs run`` (new process, 1-minute record)
+beside new processes that import numba, or numpy only (the peer).
+
     python benchmarks/bench_record.py [--minutes 60] [--repeat 5] [--quick-peers]
 """
 
@@ -134,9 +137,48 @@ def main(argv=None):
         f"target: read and write well under 1 s -> read_record {t_read[0]:.3f} s wall ({t_read[1]:.3f} s CPU), "
         f"write_record {t_write[0]:.3f} s wall ({t_write[1]:.3f} s CPU)"
     )
+    _startup(tmp)
     for p in tmp.iterdir():
         os.unlink(p)
     tmp.rmdir()
+
+
+def _child_cpu(args, repeat=3):
+    """Best wall and CPU time (s) of a new process running ``args``."""
+    import resource
+    import subprocess
+    import sys
+
+    walls, cpus = [], []
+    for _ in range(repeat):
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        w0 = time.perf_counter()
+        subprocess.run([sys.executable, *args], check=True, capture_output=True)
+        walls.append(time.perf_counter() - w0)
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpus.append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
+    return min(walls), min(cpus)
+
+
+def _startup(tmp):
+    """Fixed cost of a warm ``sahrs run`` (kernels in numba's cache): a new process on
+    a 1-minute record, beside a new process importing numpy only (the peer: the least
+    any numpy program pays) and one importing numba."""
+    from sahrs.bench.simulate import simulate
+    from sahrs.io.record import write_record
+
+    short = tmp / "one_minute.csv"
+    write_record(short, simulate("tour", 1, duration_s=60.0))
+    out = tmp / "est.csv"
+    _child_cpu(["-m", "sahrs", "run", str(short), "--out", str(out), "--quiet"], repeat=1)  # warm the cache
+    run = _child_cpu(["-m", "sahrs", "run", str(short), "--out", str(out), "--quiet"])
+    imp = _child_cpu(["-c", "import sahrs.io.record, sahrs.estimator"])
+    nb = _child_cpu(["-c", "import numba"])
+    np_only = _child_cpu(["-c", "import numpy"])
+    print("start-up (new process, best of 3)       wall       CPU   ratio to numpy (CPU)")
+    for name, (w, c) in (("sahrs run, 1-minute record", run), ("import sahrs.io.record, estimator", imp),
+                         ("import numba", nb), ("import numpy (peer)", np_only)):
+        print(f"  {name:36s} {w * 1e3:7.0f} ms {c * 1e3:7.0f} ms  {c / np_only[1]:8.1f}x")
 
 
 if __name__ == "__main__":
