@@ -55,12 +55,12 @@ def handler(args) -> int:
         calibration = load_calibration(args.calibration)
     from sahrs.io.record import read_record
 
-    record = read_record(args.record, date=args.date)
+    sensors = read_record(args.record, date=args.date).sensors  # the INS and truth columns go at once
     from sahrs.estimator import MEASUREMENTS, Status, run_batch
     from sahrs.io.estimates import write_estimates
 
-    est = run_batch(record.sensors, calibration, settings)
-    del record  # its memory goes before the estimates are written
+    est = run_batch(sensors, calibration, settings)
+    del sensors  # its memory goes before the estimates are written
     write_estimates(args.out, est)
     if not args.quiet:
         import numpy as np
