@@ -2,15 +2,18 @@
 """Peak memory of ``sahrs run`` per row of the flight record, and a long record run.
 
 Target (issue 16): peak resident memory <= 400 bytes per row above the interpreter's
-base, and a 24-hour record (2.6 million rows at 30 Hz) runs. Kinematic ``tour``
-flights (default sensors, INS and truth columns) of 1 minute (the base) and of
-``--hours`` are simulated; each record is run by ``sahrs run`` in a new process that
-reports its peak resident set (``VmHWM``, Linux). Bytes per row is the slope between the
-1-minute and the long record (what grows with the flight), printed with the record's
-own size on disk per row (the CSV: the peer every figure is a ratio to) and the wall
-and CPU time of each run.
+base, and a 24-hour record (2.6 million rows at 30 Hz) runs. A kinematic ``tour``
+flight of ``--minutes`` is simulated once (default sensors, INS and truth columns) and
+repeated, time shifted, into records of 1 minute (the base) and of ``--hours``; the
+``ins_*`` columns are left out of the copies (``sahrs run`` never reads them, and the
+record's check of the gyro against the INS attitude rate would see the jumps at the
+joins). Each record is run by ``sahrs run`` in a new process that reports its peak
+resident set (``VmHWM``, Linux). Bytes per row is the slope between the 1-minute and
+the long record (what grows with the flight), printed with the record's own size on
+disk per row (the CSV: the peer every figure is a ratio to) and the wall and CPU time
+of each run.
 
-    python benchmarks/bench_memory.py [--hours 2 24] [--keep DIR]
+    python benchmarks/bench_memory.py [--minutes 60] [--hours 2 24] [--keep DIR]
 """
 
 from __future__ import annotations
@@ -36,6 +39,30 @@ _CHILD = (
 )
 
 
+def repeat_record(src: Path, dst: Path, rows: int) -> int:
+    """Write the first ``rows`` data rows of ``src`` repeated end to end (time_s shifted
+    so that it keeps increasing), without the ``ins_*`` columns; return the row count."""
+    with open(src) as fh:
+        header = fh.readline().rstrip("\n").split(",")
+        lines = [ln.rstrip("\n").split(",") for ln in fh]
+    assert header[0] == "time_s"
+    keep = [i for i, c in enumerate(header) if not c.startswith("ins_")]
+    times = [float(r[0]) for r in lines]
+    rest = [",".join(r[i] for i in keep[1:]) for r in lines]
+    period = times[-1] - times[0] + (times[1] - times[0])
+    n = 0
+    with open(dst, "w") as fh:
+        fh.write(",".join(header[i] for i in keep) + "\n")
+        k = 0
+        while n < rows:
+            m = min(len(lines), rows - n)
+            shift = k * period
+            fh.writelines(f"{times[i] + shift:.6f},{rest[i]}\n" for i in range(m))
+            n += m
+            k += 1
+    return n
+
+
 def run(record: Path, out: Path):
     res = subprocess.run([sys.executable, "-c", _CHILD, str(record), str(out)], capture_output=True, text=True)
     fields = res.stdout.split()
@@ -47,6 +74,7 @@ def run(record: Path, out: Path):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--minutes", type=float, default=60.0, help="length of the simulated flight that is repeated")
     ap.add_argument("--hours", type=float, nargs="+", default=[2.0, 24.0], help="lengths of the long records")
     ap.add_argument("--keep", help="folder for the records (default: a temporary one, removed)")
     args = ap.parse_args(argv)
@@ -57,11 +85,14 @@ def main(argv=None):
     tmp = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench_memory."))
     tmp.mkdir(parents=True, exist_ok=True)
 
+    flight = tmp / "flight.csv"
+    if not flight.exists():
+        write_record(flight, simulate("tour", 1, duration_s=args.minutes * 60.0))
+    rate = 30.0  # rows per second of the simulated record
+
     def record(hours):
         path = tmp / f"flight_{hours:g}h.csv"
-        if not path.exists():
-            write_record(path, simulate("tour", 1, duration_s=hours * 3600.0))
-        return path, sum(1 for _ in open(path)) - 1
+        return path, repeat_record(flight, path, int(round(hours * 3600.0 * rate)))
 
     minute, n0 = record(1.0 / 60.0)
     run(minute, tmp / "warm.csv")  # numba cache loaded once before the measured runs
@@ -74,8 +105,8 @@ def main(argv=None):
         csv_per_row = rec.stat().st_size / n
         rss, wall, cpu = run(rec, tmp / f"est_{hours:g}h.csv")
         per_row = (rss - rss0) / (n - n0)
-        print(f"  {hours:5g} h  {n:10d}  {csv_per_row:10.0f}  {rss / 2**20:8.0f}  {per_row:16.0f}  {per_row / csv_per_row:12.2f}"
-              f"  {wall:7.1f} {cpu:7.1f}")
+        print(f"  {hours:5g} h  {n:10d}  {csv_per_row:10.0f}  {rss / 2**20:8.0f}  {per_row:16.0f}"
+              f"  {per_row / csv_per_row:12.2f}  {wall:7.1f} {cpu:7.1f}")
     print("target: <= 400 B/row above the base; every record runs")
     if not args.keep:
         shutil.rmtree(tmp)

@@ -87,7 +87,8 @@ def _wave_basis(north, east, alt, waves: WaveSet, alt_ref_m: float) -> np.ndarra
     ``V = [-c, -s]`` (:func:`_swap` of ``U``).
     """
     # e (cos + i sin) as one complex exponential
-    z = np.exp(-waves.k * (alt[:, None] - alt_ref_m) + 1j * (north[:, None] * waves.k_north + east[:, None] * waves.k_east))
+    arg = north[:, None] * waves.k_north + east[:, None] * waves.k_east
+    z = np.exp(-waves.k * (alt[:, None] - alt_ref_m) + 1j * arg)
     J = waves.k.shape[0]
     U = np.empty((z.shape[0], 2 * J))
     U[:, :J] = z.imag
@@ -284,7 +285,10 @@ def solve_potential(
     anomaly = np.empty((n, 3))
     for i0 in range(0, n, _CHUNK):
         i1 = min(n, i0 + _CHUNK)
-        U = kept[i0 // _CHUNK] if kept is not None else _wave_basis(north[i0:i1], east[i0:i1], alt[i0:i1], waves, alt_ref)
+        if kept is not None:
+            U = kept[i0 // _CHUNK]
+        else:
+            U = _wave_basis(north[i0:i1], east[i0:i1], alt[i0:i1], waves, alt_ref)
         anomaly[i0:i1] = U @ per_axis
     return PotentialSolution(
         params=theta[:N_PARAMS].copy(),
