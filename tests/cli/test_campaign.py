@@ -78,3 +78,21 @@ def test_unreachable_scheduler_is_a_user_error():
     pytest.importorskip("dask.distributed")
     with pytest.raises(InputError, match="cannot connect"):
         run_campaign("tour", 1, scheduler="tcp://127.0.0.1:1", progress=False, connect_timeout_s=1.0)
+
+
+def pid_run(scenario, seed, duration_s=None, calibration=None, skip_s=120.0, sensors="default"):
+    """Which process ran the seed, and with which flight length."""
+    import os
+
+    return RunOutcome(seed, {"pid": float(os.getpid()), "duration_s": float(duration_s)}, True, True, 0.0)
+
+
+def test_pool_runs_every_seed_after_a_short_warm_up():
+    """With a pool, every seed runs in a worker (none in this process, which only flies
+    the short warm-up flight, whose result is not kept)."""
+    import os
+
+    res = run_campaign("tour", 4, seed0=2, workers=2, duration_s=300.0, progress=False, run=pid_run)
+    assert [r.seed for r in res.runs] == [2, 3, 4, 5]
+    assert all(r.figures["pid"] != os.getpid() for r in res.runs)
+    assert all(r.figures["duration_s"] == 300.0 for r in res.runs)
