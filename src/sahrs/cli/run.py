@@ -64,9 +64,11 @@ def handler(args) -> int:
     from sahrs.evaluation.profiles import profile_for_record
 
     sensors, settings, profile_note = profile_for_record(record, args.profile, args.settings)
+    del record  # the INS and truth columns go before the estimator runs
     if not args.quiet:
         print(f"sahrs run: {profile_note}", file=sys.stderr)
     est = run_batch(sensors, calibration, settings)
+    del sensors  # its memory goes before the estimates are written
     write_estimates(args.out, est)
     if not args.quiet:
         import numpy as np
