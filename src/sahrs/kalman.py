@@ -103,7 +103,10 @@ def nis_from_cholesky(L, y):
     """Normalized innovation squared ``y^T S^-1 y`` from the Cholesky factor of S."""
     w = np.empty(y.shape[0])
     _forward(L, y, w)
-    return float(np.dot(w, w))
+    s = 0.0
+    for i in range(w.shape[0]):  # a loop, not np.dot: numba's dot loads scipy's BLAS at the first call
+        s += w[i] * w[i]
+    return s
 
 
 @njit(cache=True)
