@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 SRC = Path(__file__).resolve().parents[2] / "src" / "sahrs"
-CORE = ("rotation", "kalman", "data", "errors", "igrf", "propagation", "estimator", "calibration", "monitor")
+CORE = ("rotation", "kalman", "data", "errors", "validation", "igrf", "propagation", "estimator", "calibration", "monitor")
 NOT_FOR_CORE = ("sahrs.io", "sahrs.cli", "sahrs.bench", "sahrs.evaluation")
 ALLOWED_THIRD_PARTY_IN_CORE = {"numpy", "numba", "scipy"}
 

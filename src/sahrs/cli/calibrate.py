@@ -115,6 +115,7 @@ def handler(args) -> int:
         raise InputError("--dof is for the ground calibration: give --ground as well (in flight all 12 are estimated)")
     field = _field_option(args.field_ned)
     previous = None
+    seen = out.read_bytes() if out.exists() else None  # stored only if --out still holds this at the end
     if args.previous:
         previous = load_calibration(args.previous)
     elif out.exists():
@@ -173,7 +174,7 @@ def handler(args) -> int:
         _write_plot(args.plot, record, result, field)
         w(f"figure written to {args.plot}\n")
     if result.stored:
-        kept = save_calibration(out, cal)
+        kept = save_calibration(out, cal, expected=seen, expect_current=True)
         w(f"decision: STORED in {out}" + (f" (previous kept as {kept})" if kept else "") +
           "; use it from the next flight\n")
         return EXIT_STORED

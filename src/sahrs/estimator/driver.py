@@ -19,6 +19,7 @@ from sahrs.calibration.model import Calibration
 from sahrs.data import SensorData
 from sahrs.errors import InputError
 from sahrs.estimator import ekf
+from sahrs.validation import check_sample
 from sahrs.estimator.settings import Settings
 
 __all__ = ["Status", "MEASUREMENTS", "Estimates", "FrameEstimate", "Estimator", "run_batch", "reference_field"]
@@ -437,10 +438,17 @@ class Estimator:
         lon: float = np.nan,
         decimal_year: float = np.nan,
     ) -> FrameEstimate:
-        """Process one frame. Missing samples: None or NaN. Units as :class:`SensorData`."""
-        t = float(time_s)
-        if not (t > self._last_t):
-            raise InputError(f"time {t} s does not increase (last frame at {self._last_t} s)")
+        """Process one frame. Missing samples: None or NaN. Units as :class:`SensorData`.
+
+        A refused frame (:func:`sahrs.validation.check_sample`: time not
+        increasing or jumping, value not finite or out of range, wrong shape) raises
+        :class:`~sahrs.errors.InputError` and leaves the estimator unchanged.
+        """
+        t = check_sample(
+            self._last_t, time_s, gyro_b=gyro_b, mag_b_nT=mag_b_nT, tas_m_s=tas_m_s, alpha=alpha, beta=beta,
+            baro_alt_m=baro_alt_m, baro_alt_rate_m_s=baro_alt_rate_m_s, load_factor_b=load_factor_b, lat=lat,
+            lon=lon, decimal_year=decimal_year,
+        )  # fmt: skip
         row = self._row
         row[0] = t
         row[1:4] = gyro_b

@@ -9,16 +9,28 @@ holds the marker file :data:`MARKER`), never a user's folder or a file.
 :func:`check_output` and :func:`check_output_dir` make the same checks up front, so a
 command refuses an impossible output path (missing or unwritable folder, a folder
 where a file is wanted, the path of one of its own inputs) before it does any work.
+
+A temporary file is named ``.<target>.<pid>.<random>.tmp``: a process killed half-way
+(SIGKILL, power loss) leaves it behind, and the next :func:`atomic_write` of the same
+target removes every such file whose process no longer runs (:func:`remove_stale_temps`).
+:func:`locked` serializes read-modify-write sequences on one folder (``fcntl.flock``),
+e.g. the calibration store, which keeps the file it replaces.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import re
 import tempfile
+import time
 from pathlib import Path
 
-__all__ = ["atomic_write", "atomic_dir", "check_output", "check_output_dir", "MARKER"]
+__all__ = ["atomic_write", "atomic_dir", "check_output", "check_output_dir", "MARKER", "locked",
+           "remove_stale_temps", "STALE_AFTER_S"]
+
+STALE_AFTER_S = 86_400.0
+"""A temporary file older than this is removed even if its process id is in use (ids are reused)."""
 
 MARKER = ".sahrs-output"
 """File that :func:`atomic_dir` puts in every folder it writes (so it may replace it later)."""
@@ -62,8 +74,84 @@ def _probe_folder(directory: Path) -> None:
 def _same_file(a: Path, b: Path) -> bool:
     try:
         return a.resolve() == b.resolve() or (a.exists() and b.exists() and os.path.samefile(a, b))
-    except OSError:
+    except (OSError, RuntimeError):  # RuntimeError: a symlink loop (pathlib before Python 3.13)
         return False
+
+
+def _check_file_name(path, option: str) -> Path:
+    """``path`` as a Path, refusing a name that ends in a separator (``out/`` is a folder)."""
+    text = os.fspath(path)
+    if isinstance(text, str) and (text.endswith(os.sep) or (os.altsep and text.endswith(os.altsep))):
+        raise _error(f"{option} {text} ends in {os.sep!r}, which names a folder; give a file name")
+    return Path(path)
+
+
+def _pid_alive(pid: int) -> bool:
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's live process
+        return True
+    return True
+
+
+def remove_stale_temps(path) -> list[Path]:
+    """Remove the temporary files that killed writers of ``path`` left (``.<name>.<pid>.*.tmp``).
+
+    A file is stale when its process id no longer runs, or it is older than
+    :data:`STALE_AFTER_S`. Returns the files removed; errors (a file removed by another
+    process meanwhile, a folder not listable) are ignored: cleaning is best effort.
+    """
+    path = Path(path)
+    directory = _parent(path)
+    pattern = re.compile(r"\." + re.escape(path.name) + r"\.(\d+)\.[^/]*\.(tmp|old)$")
+    removed = []
+    try:
+        entries = list(os.scandir(directory))
+    except OSError:
+        return removed
+    now = time.time()
+    for entry in entries:
+        m = pattern.match(entry.name)
+        if not m:
+            continue
+        try:
+            old = now - entry.stat(follow_symlinks=False).st_mtime > STALE_AFTER_S
+            if _pid_alive(int(m.group(1))) and not old:
+                continue
+            if entry.is_dir(follow_symlinks=False):
+                import shutil
+
+                shutil.rmtree(entry.path, ignore_errors=True)
+            else:
+                os.unlink(entry.path)
+            removed.append(Path(entry.path))
+        except OSError:
+            continue
+    return removed
+
+
+@contextlib.contextmanager
+def locked(path):
+    """Hold an exclusive lock for writing ``path`` (``fcntl.flock`` on its folder).
+
+    Writers that take it (the calibration store) run one after the other: a second one
+    waits until the first has finished. The lock needs no lock file (nothing is left
+    behind) and is released when the process ends, also when it is killed.
+    """
+    import fcntl
+
+    directory = _parent(Path(path))
+    _check_folder(directory)
+    fd = os.open(directory, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # closing releases the lock
 
 
 def check_output(path, *, inputs=(), option: str = "--out") -> Path:
@@ -89,7 +177,7 @@ def check_output(path, *, inputs=(), option: str = "--out") -> Path:
         The folder does not exist or is not writable, ``path`` is a folder, or it is
         one of ``inputs``.
     """
-    path = Path(path)
+    path = _check_file_name(path, option)
     _check_folder(_parent(path))
     if path.is_dir():
         raise _error(f"{option} {path} is a folder; give a file name")
@@ -144,13 +232,14 @@ def atomic_write(path, mode: str = "w", encoding: str | None = "utf-8", newline:
     sahrs.errors.InputError
         The folder does not exist or cannot be written, or ``path`` is a folder.
     """
-    path = Path(path)
+    path = _check_file_name(path, "output")
     directory = _parent(path)
     _check_folder(directory)
     if path.is_dir():
         raise _error(f"output {path} is a folder; give a file name")
+    remove_stale_temps(path)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=directory)
     except OSError as exc:
         raise _error(f"cannot write in the output folder {directory} ({exc.strerror})") from None
     try:
@@ -180,8 +269,9 @@ def atomic_dir(path):
 
     path = check_output_dir(path)
     parent = _parent(path)
+    remove_stale_temps(path)
     try:
-        tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent))
+        tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=parent))
     except OSError as exc:
         raise _error(f"cannot write in the output folder {parent} ({exc.strerror})") from None
     try:
@@ -191,7 +281,7 @@ def atomic_dir(path):
         os.chmod(tmp, 0o777 & ~_umask())
         if path.exists():
             check_output_dir(path)  # still ours (nothing else appeared there meanwhile)
-            old = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=parent))
+            old = Path(tempfile.mkdtemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".old", dir=parent))
             old.rmdir()
             os.replace(path, old)
             os.replace(tmp, path)

@@ -92,6 +92,78 @@ def _fail(label, msg):
     raise CalibrationError(f"calibration file {label}: {msg}")
 
 
+def _is_number(v) -> bool:
+    """A JSON number: int or float, not a bool, not a numeric string."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _numbers(label, name, value, shape) -> np.ndarray:
+    """``value`` as a float array of ``shape``, every element a JSON number (exact types)."""
+    def walk(v, depth):
+        if depth == len(shape):
+            if not _is_number(v):
+                _fail(label, f"{name} must hold JSON numbers; got {type(v).__name__} {v!r:.40}")
+            return
+        if not isinstance(v, list):
+            _fail(label, f"{name} must be {' x '.join(map(str, shape))} numbers (nested lists); "
+                  f"got {type(v).__name__} at depth {depth}")
+        if len(v) != shape[depth]:
+            _fail(label, f"{name} must be {' x '.join(map(str, shape))} numbers; got {len(v)} at depth {depth}")
+        for item in v:
+            walk(item, depth + 1)
+
+    walk(value, 0)
+    with np.errstate(over="ignore"):
+        return np.array(value, dtype=float)
+
+
+def physics_problems(params, covariance, settings: CalibrationSettings | None = None) -> list[str]:
+    """Messages for a calibration that physics rules out (empty when plausible).
+
+    The per-parameter bounds of :func:`sahrs.calibration.inflight.plausibility_problems`
+    hold for each axis; physics bounds the vectors and the matrix as a whole:
+
+    * the hard iron is a vector: its length (not only each axis) must stay within
+      ``max_abs_bias_nT``; 30,000 nT on each axis is 52,000 nT, the strength of the
+      Earth's field itself, which no detector installation allows;
+    * the soft-iron matrix ``I - M`` scales a field of any direction by its singular
+      values: each within ``1 -+ max_abs_scale`` (else it shrinks or inflates the
+      Earth's field beyond any installation's, or inverts an axis);
+    * the covariance: a sigma larger than the plausible range of its parameter carries no
+      information and breaks the estimator's noise model (``1e30 I``).
+    """
+    s = settings or CalibrationSettings()
+    p = np.asarray(params, float)
+    P = np.asarray(covariance, float)
+    out = []
+    hard = float(np.linalg.norm(p[0:3]))
+    if hard > s.max_abs_bias_nT:
+        out.append(
+            f"implausible hard iron: |x1..x3| = {hard:.0f} nT exceeds {s.max_abs_bias_nT:g} nT "
+            "(the Earth's field is 22,000-67,000 nT)"
+        )
+    from sahrs.calibration.model import matrix_from_params
+
+    sv = np.linalg.svd(np.eye(3) - matrix_from_params(p), compute_uv=False)
+    lo, hi = 1.0 - s.max_abs_scale, 1.0 + s.max_abs_scale
+    if sv.min() < lo or sv.max() > hi:
+        out.append(
+            f"implausible soft iron: I - M scales the field by {sv.min():.3g}..{sv.max():.3g} "
+            f"(must stay within {lo:g}..{hi:g})"
+        )
+    sig = np.sqrt(np.clip(np.diag(P), 0.0, None))
+    bounds = np.r_[np.full(3, s.max_abs_bias_nT), np.full(3, s.max_abs_scale), np.full(6, s.max_abs_misalign)]
+    loose = np.flatnonzero(sig > bounds)
+    if loose.size:
+        k = int(loose[0])
+        unit = " nT" if k < 3 else ""
+        out.append(
+            f"implausible covariance: sigma of {PARAM_NAMES[k]} = {sig[k]:.3g}{unit} exceeds the plausible "
+            f"range of the parameter ({bounds[k]:g}{unit})"
+        )
+    return out
+
+
 def calibration_from_dict(doc, label: str = "<dict>", settings: CalibrationSettings | None = None) -> Calibration:
     """Validate a JSON document and build the :class:`Calibration`.
 
@@ -117,17 +189,11 @@ def calibration_from_dict(doc, label: str = "<dict>", settings: CalibrationSetti
     kind = doc.get("kind")
     if kind not in KINDS:
         _fail(label, f"kind must be one of {', '.join(KINDS)}; got {kind!r}")
-    try:
-        p = np.asarray(doc["params"], dtype=float)
-        P = np.asarray(doc["covariance"], dtype=float)
-    except KeyError as exc:
-        _fail(label, f"missing field {exc.args[0]!r}")
-    except (TypeError, ValueError) as exc:
-        _fail(label, f"params/covariance are not numbers ({exc})")
-    if p.shape != (N_PARAMS,):
-        _fail(label, f"params must be {N_PARAMS} numbers, got shape {p.shape}")
-    if P.shape != (N_PARAMS, N_PARAMS):
-        _fail(label, f"covariance must be {N_PARAMS}x{N_PARAMS}, got shape {P.shape}")
+    for key in ("params", "covariance"):
+        if key not in doc:
+            _fail(label, f"missing field {key!r}")
+    p = _numbers(label, "params", doc["params"], (N_PARAMS,))
+    P = _numbers(label, "covariance", doc["covariance"], (N_PARAMS, N_PARAMS))
     if not np.all(np.isfinite(p)):
         _fail(label, "params contain NaN or infinity")
     if not np.all(np.isfinite(P)):
@@ -150,13 +216,13 @@ def calibration_from_dict(doc, label: str = "<dict>", settings: CalibrationSetti
             entry = readable.get(name)
             if not isinstance(entry, dict) or "value" not in entry:
                 _fail(label, f"'parameters' lacks {name}")
-            try:
-                v = float(entry["value"])
-            except (TypeError, ValueError):
-                _fail(label, f"parameters.{name}.value is not a number")
+            v = entry["value"]
+            if not _is_number(v):
+                _fail(label, f"parameters.{name}.value is not a number ({type(v).__name__} {v!r:.40})")
+            v = float(v)
             if not math.isclose(v, p[k], rel_tol=1e-9, abs_tol=1e-12):
                 _fail(label, f"parameters.{name}.value ({v}) disagrees with params[{k}] ({p[k]}): file edited inconsistently")
-    problems = plausibility_problems(p, settings)
+    problems = plausibility_problems(p, settings) + physics_problems(p, P, settings)
     if problems:
         _fail(label, "; ".join(problems))
     prov = doc.get("provenance", {})
@@ -185,13 +251,25 @@ def load_calibration(path, settings: CalibrationSettings | None = None) -> Calib
     return calibration_from_dict(doc, label, settings)
 
 
-def save_calibration(path, cal: Calibration, *, keep_previous: bool = True) -> Path | None:
+def save_calibration(path, cal: Calibration, *, keep_previous: bool = True, expected: bytes | None = None,
+                     expect_current: bool = False) -> Path | None:
     """Write a calibration file atomically, keeping the one it replaces.
 
     The new document is validated first (an implausible calibration is never written).
-    If ``path`` exists and ``keep_previous``, its bytes are first copied (atomically)
-    to ``<path>.prev``; then the new file replaces ``path`` by rename. A failure at any
-    point leaves ``path`` as it was.
+    The store holds an exclusive lock on the folder (:func:`sahrs.io.atomic.locked`), so
+    two stores to one file run one after the other. Under the lock, if ``path`` exists
+    and ``keep_previous``, its bytes are first copied (atomically) to ``<path>.prev``;
+    then the new file replaces ``path`` by rename. A failure at any point leaves
+    ``path`` as it was; a writer killed half-way leaves at most a temporary file, which
+    the next store removes.
+
+    Parameters
+    ----------
+    expected, expect_current : bytes or None, bool
+        With ``expect_current``, the store happens only if ``path`` still holds
+        ``expected`` (None: does not exist), the file the new calibration was computed
+        from; otherwise another writer stored meanwhile and :class:`CalibrationError`
+        says so (nothing is written: its result and its ``.prev`` stay).
 
     Returns
     -------
@@ -209,16 +287,24 @@ def save_calibration(path, cal: Calibration, *, keep_previous: bool = True) -> P
     >>> load_calibration(folder / "cal.json").kind
     'identity'
     """
+    from sahrs.io.atomic import locked
+
     path = Path(path)
     doc = calibration_to_dict(cal)
     calibration_from_dict(json.loads(json.dumps(doc)), label=f"{path} (about to be written)")
     text = json.dumps(doc, indent=2) + "\n"
     kept = None
-    if keep_previous and path.exists():
-        kept = previous_path(path)
-        data = path.read_bytes()
-        with atomic_write(kept, "wb") as fh:
-            fh.write(data)
-    with atomic_write(path, "w") as fh:
-        fh.write(text)
+    with locked(path):
+        current = path.read_bytes() if path.exists() else None
+        if expect_current and current != expected:
+            raise CalibrationError(
+                f"calibration file {path}: another process stored a calibration there while this one "
+                "ran; nothing written (run again to calibrate from the new file)"
+            )
+        if keep_previous and current is not None:
+            kept = previous_path(path)
+            with atomic_write(kept, "wb") as fh:
+                fh.write(current)
+        with atomic_write(path, "w") as fh:
+            fh.write(text)
     return kept

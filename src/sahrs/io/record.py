@@ -23,7 +23,19 @@ import numpy as np
 
 from sahrs.data import FlightRecord, InsData, SensorData, TruthData
 from sahrs.errors import InputError
+from sahrs.validation import (
+    ALT_MAX_M,
+    ALT_MIN_M,
+    ALT_RATE_MAX_M_S,
+    ANGLE_MAX_DEG,
+    GYRO_MAX_DEG_S,
+    MAG_MAX_NT,
+    MAX_TIME_STEP_S,
+    N_MAX_G,
+    TAS_MAX_M_S,
+)
 from sahrs.igrf import VALID_SPAN
+from sahrs.io import plausibility
 from sahrs.io.table import Table, read_table, write_table
 
 __all__ = ["read_record", "write_record", "COLUMNS", "Column", "REQUIRED", "record_columns"]
@@ -51,13 +63,6 @@ def _triple(prefix, suffix, unit, meaning, group, lo, hi, decimals):
     )
 
 
-GYRO_MAX_DEG_S = 1000.0
-MAG_MAX_NT = 200_000.0
-GYRO_CHECK_MIN_RATE_DEG_S = 5.0
-GYRO_CHECK_MIN_SAMPLES = 30
-MAG_MIN_MEDIAN_NT = 1_000.0
-"""Median detector strength below which the readings cannot be nT (the Earth's field is >= 22,000 nT)."""
-N_MAX_G = 15.0
 
 COLUMNS: tuple[Column, ...] = (
     Column("time_s", "s", "sample time, strictly increasing", "required", decimals=6),
@@ -71,12 +76,12 @@ COLUMNS: tuple[Column, ...] = (
     ),
     *_triple("mag_", "_nT", "nT", "raw magnetic-detector reading (before calibration)", "sensor",
              -MAG_MAX_NT, MAG_MAX_NT, 2),
-    Column("tas_m_s", "m/s", "true airspeed", "sensor", 0.0, 1500.0, 4),
-    Column("alpha_deg", "deg", "angle of attack (air-relative)", "sensor", -90.0, 90.0, 5),
-    Column("beta_deg", "deg", "angle of sideslip (air-relative)", "sensor", -90.0, 90.0, 5),
-    Column("baro_alt_m", "m", "barometric altitude", "sensor", -2000.0, 50_000.0, 3),
+    Column("tas_m_s", "m/s", "true airspeed", "sensor", 0.0, TAS_MAX_M_S, 4),
+    Column("alpha_deg", "deg", "angle of attack (air-relative)", "sensor", -ANGLE_MAX_DEG, ANGLE_MAX_DEG, 5),
+    Column("beta_deg", "deg", "angle of sideslip (air-relative)", "sensor", -ANGLE_MAX_DEG, ANGLE_MAX_DEG, 5),
+    Column("baro_alt_m", "m", "barometric altitude", "sensor", ALT_MIN_M, ALT_MAX_M, 3),
     Column("baro_alt_rate_m_s", "m/s", "barometric altitude rate, positive up (optional)", "sensor",
-           -1000.0, 1000.0, 4),
+           -ALT_RATE_MAX_M_S, ALT_RATE_MAX_M_S, 4),
     Column("nx", "g", "load factor -(specific force)/g0, body x", "sensor", -N_MAX_G, N_MAX_G, 6),
     Column("ny", "g", "load factor, body y", "sensor", -N_MAX_G, N_MAX_G, 6),
     Column("nz", "g", "load factor, body z (level flight: +1)", "sensor", -N_MAX_G, N_MAX_G, 6),
@@ -146,53 +151,6 @@ def _check_range(table: Table, label: str, name: str, values: np.ndarray, lo: fl
         raise InputError(
             f"{label}: {table.where(i, name)}: value {values[i]:g} {unit} outside the physical "
             f"range [{lo:g}, {hi:g}]"
-        )
-
-
-def _check_mag_unit(label: str, mag: np.ndarray) -> None:
-    """A detector in microtesla or gauss: median strength far below any geomagnetic field."""
-    strength = np.linalg.norm(mag, axis=1)
-    ok = np.isfinite(strength)
-    if not ok.any():
-        return
-    median = float(np.median(strength[ok]))
-    if median < MAG_MIN_MEDIAN_NT:
-        unit = "microtesla" if median > 5.0 else "gauss (or microtesla)"
-        raise InputError(
-            f"{label}: columns mag_x_nT, mag_y_nT, mag_z_nT: median field strength {median:.3g} nT is far "
-            f"below the Earth's (22,000-67,000 nT): are they in {unit}? sahrs reads nT"
-        )
-
-
-def _check_gyro_unit(label: str, t: np.ndarray, gyro_b: np.ndarray, att: np.ndarray, valid: np.ndarray) -> None:
-    """Gyros in rad/s in the deg/s columns: 1/57 of the rotation rate the INS attitude shows.
-
-    Decided only where the INS attitude turns faster than :data:`GYRO_CHECK_MIN_RATE_DEG_S`
-    for at least :data:`GYRO_CHECK_MIN_SAMPLES` samples (a level flight cannot tell).
-    """
-    stride = max(1, t.shape[0] // 20_000)  # a decision, not a measurement: 20k samples are plenty
-    t, gyro_b, att, valid = t[::stride], gyro_b[::stride], att[::stride], valid[::stride]
-    ok = valid & (np.abs(att[:, 1]) < np.radians(70.0))  # Euler rates ill-defined near vertical
-    if np.count_nonzero(ok) < GYRO_CHECK_MIN_SAMPLES:
-        return
-    tt = t[ok]
-    roll, pitch, heading = (np.unwrap(att[ok, k]) for k in range(3))
-    d_roll, d_pitch, d_heading = (np.gradient(a, tt) for a in (roll, pitch, heading))
-    sr, cr, sp, cp = np.sin(roll), np.cos(roll), np.sin(pitch), np.cos(pitch)
-    omega = np.column_stack([  # body rates from the ZYX Euler-angle rates
-        d_roll - d_heading * sp,
-        d_pitch * cr + d_heading * sr * cp,
-        -d_pitch * sr + d_heading * cr * cp,
-    ])
-    ins_rate = np.linalg.norm(omega, axis=1)
-    turning = ins_rate > np.radians(GYRO_CHECK_MIN_RATE_DEG_S)
-    if np.count_nonzero(turning) < GYRO_CHECK_MIN_SAMPLES:
-        return
-    ratio = float(np.median(np.linalg.norm(gyro_b[ok][turning], axis=1) / ins_rate[turning]))
-    if ratio < 0.15:
-        raise InputError(
-            f"{label}: columns gyro_*_deg_s: the rates are {ratio:.3f} times the rotation rate of the INS "
-            f"attitude (1/57 = {_DEG:.4f} would be rad/s): are they in rad/s? sahrs reads deg/s"
         )
 
 
@@ -278,6 +236,12 @@ def read_record(path, date=None) -> FlightRecord:
                 f"{label}: {table.where(i, 'time_s')}: time not strictly increasing "
                 f"({t[i]:.6f} s after {t[i - 1]:.6f} s)"
             )
+        if float(np.median(dt)) <= 1.0 and (dt > MAX_TIME_STEP_S).any():
+            i = _first_bad(dt > MAX_TIME_STEP_S) + 1
+            raise InputError(
+                f"{label}: {table.where(i, 'time_s')}: the time jumps by {dt[i - 1]:.6g} s ({t[i - 1]:.6f} s to "
+                f"{t[i]:.6f} s), more than {MAX_TIME_STEP_S:g} s (a clock jump): split the record there"
+            )
 
     # Range checks on every known numeric column (NaN = no sample, allowed here).
     for col in COLUMNS:
@@ -319,7 +283,7 @@ def read_record(path, date=None) -> FlightRecord:
 
     mag = _vector(table, ("mag_x_nT", "mag_y_nT", "mag_z_nT"), label)
     if mag is not None:
-        _check_mag_unit(label, mag)
+        plausibility.check_mag_unit(label, mag)
     # The load factor may be partial (the paper uses only nz): missing axes are NaN.
     load = None
     if any(a in table for a in ("nx", "ny", "nz")):
@@ -383,7 +347,7 @@ def read_record(path, date=None) -> FlightRecord:
         valid = (valid_col == 1) & np.isfinite(ins_att).all(axis=1)
         att = ins_att * _DEG
         ins = InsData(roll=att[:, 0], pitch=att[:, 1], heading=att[:, 2], valid=valid)
-        _check_gyro_unit(label, t, gyro_deg * _DEG, att, valid)
+        plausibility.check_gyro_unit(label, t, gyro_deg * _DEG, ins)
     elif "ins_valid" in table:
         raise InputError(f"{label}: column 'ins_valid' without 'ins_roll_deg', 'ins_pitch_deg', 'ins_heading_deg'")
 
@@ -407,6 +371,7 @@ def read_record(path, date=None) -> FlightRecord:
             f"{label}: truth columns present without 'true_roll_deg', 'true_pitch_deg', 'true_heading_deg'"
         )
 
+    plausibility.check_record(label, sensors, ins)
     meta = {
         "source": str(path),
         "date_source": date_source,

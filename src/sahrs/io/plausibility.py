@@ -1,0 +1,525 @@
+"""Physical plausibility of a flight record as a whole: the unit mistakes physics can see.
+
+A column in the wrong unit usually passes the range checks (9.8 "g" is inside +-15 g,
+TAS in knots is inside 0-1500 m/s) and the estimator then runs with a wrong input and a
+small sigma. Each check below compares a column with what physics says it must be,
+over the whole record, and refuses it (an :class:`sahrs.errors.InputError` naming the
+column, the measured figure and the likely unit) only when the evidence is strong; a
+record that cannot tell (level flight, no turn, too few samples) passes that check.
+
+======================  ==========================================================
+column(s)               check
+======================  ==========================================================
+``time_s``              median step at most 1 s (milliseconds: 33 "s" at 30 Hz);
+                        no step longer than a day (a clock jump)
+``nx, ny, nz``          median |n| about 1 g (9.8: m/s^2); level flight nz = +1
+``gyro_*``              rates against the INS attitude's rotation (rad/s)
+``mag_*``               median strength >= 1,000 nT (microtesla, gauss); the body
+                        field turns with the gyros as a right-handed triad does
+                        (a sign-flipped axis does not), and its dip has the IGRF sign
+``tas_m_s``             turn kinematics: |n g + dv/dt + omega x v| = g (knots, km/h)
+``baro_alt_m`` and      their rates agree, and the vertical acceleration from the
+``baro_alt_rate_m_s``   load factor and the INS attitude (feet, ft/s)
+``alpha_deg``           magnitude over an airborne record (radians)
+======================  ==========================================================
+
+:func:`problems` returns the findings; :func:`check_record` raises the first one.
+Every figure is measured on the record itself, in SI and radians
+(:class:`sahrs.data.SensorData`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sahrs.data import InsData, SensorData
+from sahrs.errors import InputError
+from sahrs.validation import MAX_TIME_STEP_S
+
+__all__ = ["Finding", "problems", "check_record", "G0", "MEDIAN_STEP_MAX_S"]
+
+G0 = 9.80665
+"""Standard gravity (m/s^2): the load factor's unit."""
+MEDIAN_STEP_MAX_S = 1.0
+"""Longest median time step: a record slower than 1 Hz cannot carry a 30 Hz attitude."""
+MAX_SAMPLES = 40_000
+"""Longer records are decimated for the statistics (a decision, not a measurement)."""
+MAG_MIN_MEDIAN_NT = 1_000.0
+"""Median detector strength below which the readings cannot be nT (the Earth's field is >= 22,000 nT)."""
+GYRO_CHECK_MIN_RATE_DEG_S = 5.0
+GYRO_CHECK_MIN_SAMPLES = 30
+
+_M_PER_FT = 0.3048
+_UNITS_OF_SPEED = {  # factor by which the true value is larger than the file's, if read as m/s
+    "knots": 0.514444,
+    "km/h": 1.0 / 3.6,
+    "mph": 0.44704,
+    "ft/s": _M_PER_FT,
+}
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One implausible column: its name(s), the message and the measured figure."""
+
+    columns: tuple[str, ...]
+    message: str
+    figure: float
+
+
+def _finite_rows(x: np.ndarray) -> np.ndarray:
+    return np.isfinite(x).all(axis=1) if x.ndim == 2 else np.isfinite(x)
+
+
+def _likely_unit(ratio: float, units: dict[str, float], tol: float = 0.15) -> str | None:
+    for name, factor in units.items():
+        if abs(math.log(ratio / factor)) < tol:
+            return name
+    return None
+
+
+# ------------------------------------------------------------------------------ time
+
+
+def _time(t: np.ndarray) -> list[Finding]:
+    if t.shape[0] < 3:
+        return []
+    dt = np.diff(t)
+    out = []
+    med = float(np.median(dt))
+    if med > MEDIAN_STEP_MAX_S:
+        unit = "milliseconds" if med < 5_000.0 else "microseconds"
+        out.append(Finding(("time_s",), (
+            f"column time_s: median time step {med:.4g} s (a sample every {med / 60:.3g} min): is the time in "
+            f"{unit}? sahrs reads seconds (a 30 Hz record steps 0.0333 s)"), med))
+    big = float(dt.max())
+    if big > MAX_TIME_STEP_S and not out:
+        k = int(np.argmax(dt))
+        out.append(Finding(("time_s",), (
+            f"column time_s: the time jumps by {big:.6g} s at data row {k + 1} ({t[k]:.6f} s to {t[k + 1]:.6f} s), "
+            f"more than {MAX_TIME_STEP_S:g} s: a clock jump; split the record there"), big))
+    return out
+
+
+# ------------------------------------------------------------------------ units of the rates
+
+
+def check_mag_unit(label: str, mag: np.ndarray) -> None:
+    """A detector in microtesla or gauss: median strength far below any geomagnetic field."""
+    strength = np.linalg.norm(mag, axis=1)
+    ok = np.isfinite(strength)
+    if not ok.any():
+        return
+    median = float(np.median(strength[ok]))
+    if median < MAG_MIN_MEDIAN_NT:
+        unit = "microtesla" if median > 5.0 else "gauss (or microtesla)"
+        raise InputError(
+            f"{label}: columns mag_x_nT, mag_y_nT, mag_z_nT: median field strength {median:.3g} nT is far "
+            f"below the Earth's (22,000-67,000 nT): are they in {unit}? sahrs reads nT"
+        )
+
+
+def check_gyro_unit(label: str, t: np.ndarray, gyro_b: np.ndarray, ins: InsData) -> None:
+    """Gyros in rad/s in the deg/s columns: 1/57 of the rotation rate the INS attitude shows.
+
+    Decided only where the INS attitude turns faster than :data:`GYRO_CHECK_MIN_RATE_DEG_S`
+    for at least :data:`GYRO_CHECK_MIN_SAMPLES` samples (a level flight cannot tell).
+    """
+    stride = max(1, t.shape[0] // 20_000)  # a decision, not a measurement: 20k samples are plenty
+    rows = np.zeros(t.shape[0], bool)
+    rows[::stride] = True
+    if np.count_nonzero(rows & np.asarray(ins.valid, bool)) < GYRO_CHECK_MIN_SAMPLES:
+        return
+    omega, ok = _ins_rates(t, ins, rows)
+    if omega is None or np.count_nonzero(ok) < GYRO_CHECK_MIN_SAMPLES:
+        return
+    ins_rate = np.linalg.norm(omega, axis=1)
+    turning = ins_rate > np.radians(GYRO_CHECK_MIN_RATE_DEG_S)
+    if np.count_nonzero(turning) < GYRO_CHECK_MIN_SAMPLES:
+        return
+    ratio = float(np.median(np.linalg.norm(gyro_b[ok][turning], axis=1) / ins_rate[turning]))
+    if ratio < 0.15:
+        raise InputError(
+            f"{label}: columns gyro_*_deg_s: the rates are {ratio:.3f} times the rotation rate of the INS "
+            f"attitude (1/57 = {math.pi / 180:.4f} would be rad/s): are they in rad/s? sahrs reads deg/s"
+        )
+
+
+# ------------------------------------------------------------------------ load factor
+
+
+def _load_factor(n_b: np.ndarray) -> list[Finding]:
+    present = np.isfinite(n_b).any(axis=0)
+    rows = np.isfinite(n_b[:, present]).all(axis=1)
+    if not present.any() or np.count_nonzero(rows) < 30:
+        return []
+    mag = np.linalg.norm(n_b[rows][:, present], axis=1)
+    med = float(np.median(mag))
+    names = tuple(a for a, p in zip(("nx", "ny", "nz"), present) if p)
+    cols = ", ".join(names)
+    if med > 3.0:
+        likely = " in m/s^2" if 0.6 * G0 < med < 1.6 * G0 else " in another unit"
+        return [Finding(names, (
+            f"columns {cols}: median load factor {med:.3g} g over the record (no aircraft holds more than 3 g "
+            f"for long; 1 g is {G0} m/s^2): are they{likely}? sahrs reads g, n = -(specific force)/g0"), med)]
+    if present[2]:
+        nz = n_b[np.isfinite(n_b[:, 2]), 2]
+        med_z = float(np.median(nz))
+        if med_z < -0.5:
+            return [Finding(("nz",), (
+                f"column nz: median {med_z:.3g} g: level flight reads nz = +1 (the load factor is minus the "
+                "specific force over g0, body z down): is its sign (or the axes) reversed?"), med_z)]
+        if med < 0.3:
+            return [Finding(names, (
+                f"columns {cols}: median load factor {med:.3g} g over the record (level flight and the ground "
+                "read 1 g): are they in g? sahrs reads g, n = -(specific force)/g0"), med)]
+    return []
+
+
+# ----------------------------------------------------------------------------- alpha
+
+
+def _alpha(s: SensorData) -> list[Finding]:
+    alpha = np.asarray(s.alpha, float)
+    ok = np.isfinite(alpha)
+    tas = np.asarray(s.tas_m_s, float)
+    if np.isfinite(tas).any():
+        ok &= np.nan_to_num(tas) > 30.0  # airborne
+    if np.count_nonzero(ok) < 300:
+        return []
+    top = float(np.percentile(np.abs(np.degrees(alpha[ok])), 99.0))
+    if top < 0.4:
+        beta = " (and beta_deg)" if np.isfinite(s.beta).any() else ""
+        return [Finding(("alpha_deg", "beta_deg"), (
+            f"column alpha_deg{beta}: |alpha| stays below {top:.3g} deg over the airborne record (99th "
+            "percentile; lift needs a few degrees in level flight, more in turns): radians? sahrs reads "
+            "degrees"), top)]
+    return []
+
+
+# ------------------------------------------------------------------- turn kinematics
+
+
+def _running_mean(x: np.ndarray, m: int) -> np.ndarray:
+    """Means of ``m`` consecutive rows (valid part only: ``len(x) - m + 1`` rows)."""
+    c = np.cumsum(np.concatenate([np.zeros((1,) + x.shape[1:]), x], axis=0), axis=0)
+    return (c[m:] - c[:-m]) / m
+
+
+def _ins_rates(t: np.ndarray, ins: InsData, rows: np.ndarray):
+    """Body rates (N, 3) from the INS attitude's ZYX Euler-angle rates on ``rows`` (valid,
+    below 70 deg of pitch, where the Euler rates are defined), and the rows used."""
+    ok = rows & np.asarray(ins.valid, bool) & (np.abs(np.asarray(ins.pitch, float)) < np.radians(70.0))
+    ok &= np.isfinite(ins.roll) & np.isfinite(ins.pitch) & np.isfinite(ins.heading)
+    if np.count_nonzero(ok) < 3:
+        return None, ok
+    tt = t[ok]
+    roll, pitch, heading = (np.unwrap(np.asarray(a, float)[ok]) for a in (ins.roll, ins.pitch, ins.heading))
+    d_roll, d_pitch, d_heading = (np.gradient(a, tt) for a in (roll, pitch, heading))
+    sr, cr, sp, cp = np.sin(roll), np.cos(roll), np.sin(pitch), np.cos(pitch)
+    omega = np.column_stack([
+        d_roll - d_heading * sp,
+        d_pitch * cr + d_heading * sr * cp,
+        -d_pitch * sr + d_heading * cr * cp,
+    ])
+    return omega, ok
+
+
+def _tas(s: SensorData, ins: InsData | None, t: np.ndarray, stride: int) -> list[Finding]:
+    """Fit the airspeed scale ``k`` in ``g_b - g0 n = k (dv/dt + omega x v)`` over the record.
+
+    ``g_b`` is gravity in body axes and ``omega`` the body rate, both from the INS
+    attitude (the gyros carry a turn-on bias that, times the airspeed, is of the order
+    of the term itself); ``v`` is the air-relative velocity in body axes from TAS, alpha
+    and beta (a constant wind drops out). In level unaccelerated flight both sides
+    vanish and nothing is learned; in turns and pull-ups ``omega x v`` is several m/s^2.
+    """
+    if ins is None:
+        return []
+    n_b = np.asarray(s.load_factor_b, float)
+    tas = np.asarray(s.tas_m_s, float)
+    if not (np.isfinite(n_b).any(axis=0).all() and np.isfinite(tas).any()):
+        return []
+    from sahrs.io.record import _hold  # vanes sampled slower than the frame: hold between samples
+    from sahrs.rotation import dcm_from_euler
+
+    alpha = np.nan_to_num(_hold(np.asarray(s.alpha, float)))
+    beta = np.nan_to_num(_hold(np.asarray(s.beta, float)))
+    rows = np.isfinite(n_b).all(axis=1) & np.isfinite(tas) & (np.nan_to_num(tas) > 20.0)
+    w, ok = _ins_rates(t, ins, rows)
+    if w is None or np.count_nonzero(ok) < 300:
+        return []
+    idx = np.flatnonzero(ok)
+    tt = t[idx]
+    v_b = tas[idx, None] * np.column_stack([np.cos(alpha[idx]) * np.cos(beta[idx]), np.sin(beta[idx]),
+                                            np.sin(alpha[idx]) * np.cos(beta[idx])])
+    C_bn = dcm_from_euler(np.asarray(ins.roll, float)[idx], np.asarray(ins.pitch, float)[idx],
+                          np.asarray(ins.heading, float)[idx])
+    g_b = G0 * C_bn[:, 2, :]  # gravity (0, 0, g0) in NED, in body axes
+    lhs = g_b - G0 * n_b[idx]
+    # 1 s running means (airspeed and vane noise, differentiated at 30 Hz, would dominate dv/dt)
+    step = float(np.median(np.diff(tt)))
+    m = max(1, int(round(1.0 / step))) if step > 0 else 1
+    if idx.shape[0] < 10 * m:
+        return []
+    v_b, w, lhs, tt = (_running_mean(a, m) for a in (v_b, w, lhs, tt))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dv = np.gradient(v_b, tt, axis=0)
+    B = dv + np.cross(w, v_b)
+    size = np.linalg.norm(B, axis=1)
+    good = np.isfinite(B).all(axis=1) & np.isfinite(lhs).all(axis=1) & (size > 2.0) & (size < 150.0)
+    if np.count_nonzero(good) < 100:
+        return []
+    B, lhs = B[good][::stride], lhs[good][::stride]
+    k = float(np.sum(lhs * B) / np.sum(B * B))
+    res_k = float(np.median(np.linalg.norm(lhs - k * B, axis=1)))
+    res_1 = float(np.median(np.linalg.norm(lhs - B, axis=1)))
+    if 0.7 < k < 1.4 or res_1 < 3.0 * res_k:  # a clear fit only: an inconsistent record is no unit mistake
+        return []
+    unit = _likely_unit(k, _UNITS_OF_SPEED)
+    hint = f"in {unit}" if unit else "in another unit"
+    return [Finding(("tas_m_s",), (
+        f"column tas_m_s: the turn kinematics (gravity - load factor = dv/dt + omega x v, with the INS attitude) "
+        f"fit an airspeed {k:.3g} times the column's (median residual {res_k:.2g} m/s^2 against {res_1:.2g} "
+        f"as it is): is it {hint}? sahrs reads m/s"), k)]
+
+
+# ------------------------------------------------------------------- barometric altitude
+
+
+def _window_rate(t, h, span_s):
+    """Rate of ``h`` from differences over +-span/2 (NaN where the window is incomplete)."""
+    ok = np.isfinite(h)
+    if np.count_nonzero(ok) < 10:
+        return np.full(t.shape, np.nan)
+    ti, hi = t[ok], h[ok]
+    lo = np.interp(t - span_s / 2, ti, hi, left=np.nan, right=np.nan)
+    up = np.interp(t + span_s / 2, ti, hi, left=np.nan, right=np.nan)
+    return (up - lo) / span_s
+
+
+def _through_origin(x, y, min_spread):
+    ok = np.isfinite(x) & np.isfinite(y)
+    if np.count_nonzero(ok) < 100:
+        return None
+    x, y = x[ok], y[ok]
+    if float(np.sqrt(np.mean(x * x))) < min_spread:
+        return None
+    return float(np.sum(x * y) / np.sum(x * x))
+
+
+def _baro(s: SensorData, ins: InsData | None, t: np.ndarray) -> list[Finding]:
+    alt = np.asarray(s.baro_alt_m, float)
+    rate = np.asarray(s.baro_alt_rate_m_s, float)
+    have_alt, have_rate = np.isfinite(alt).sum() >= 100, np.isfinite(rate).sum() >= 100
+    out = []
+    if have_alt and have_rate:
+        dh = _window_rate(t, alt, 2.0)
+        k = _through_origin(dh, rate, 2.0)
+        if k is not None and not 0.7 < k < 1.4:
+            unit = ("ft/s (or baro_alt_m in metres and the rate in feet)" if abs(math.log(k / 3.28084)) < 0.15
+                    else "feet (baro_alt_m) while the rate is in m/s" if abs(math.log(k * 3.28084)) < 0.15
+                    else "another unit")
+            out.append(Finding(("baro_alt_rate_m_s", "baro_alt_m"), (
+                f"columns baro_alt_rate_m_s and baro_alt_m disagree: the rate column is {k:.3g} times the rate "
+                f"of the altitude column: is one of them in {unit}? sahrs reads m and m/s"), k))
+            return out
+    if ins is None or not np.isfinite(s.load_factor_b).all(axis=1).any():
+        return out
+    # vertical acceleration from the load factor and the INS attitude: hdd = g0 (n_down - 1)
+    from sahrs.rotation import dcm_from_euler
+
+    n_b = np.asarray(s.load_factor_b, float)
+    ok = np.asarray(ins.valid, bool) & np.isfinite(n_b).all(axis=1)
+    if np.count_nonzero(ok) < 300:
+        return out
+    C_bn = dcm_from_euler(np.asarray(ins.roll)[ok], np.asarray(ins.pitch)[ok], np.asarray(ins.heading)[ok])
+    n_down = np.einsum("nj,nj->n", C_bn[:, 2, :], n_b[ok])  # down component of the load factor
+    acc = np.full(t.shape, np.nan)
+    acc[ok] = G0 * (n_down - 1.0)
+    ta = t[ok]
+    if ta.shape[0] < 300:
+        return out
+    # change of the vertical rate over 4 s: predicted (integral of acc) and measured (baro)
+    cum = np.concatenate([[0.0], np.cumsum(0.5 * (acc[ok][1:] + acc[ok][:-1]) * np.diff(ta))])
+    span = 4.0
+    tq = ta[(ta > ta[0] + span) & (ta < ta[-1] - span)][::5]
+    if tq.shape[0] < 50:
+        return out
+    predicted = np.interp(tq + span / 2, ta, cum) - np.interp(tq - span / 2, ta, cum)
+    for name, series, is_rate in (("baro_alt_m", alt, False), ("baro_alt_rate_m_s", rate, True)):
+        if not (have_rate if is_rate else have_alt):
+            continue
+        vz = series if is_rate else _window_rate(t, alt, 2.0)
+        ok_v = np.isfinite(vz)
+        if np.count_nonzero(ok_v) < 100:
+            continue
+        vq_hi = np.interp(tq + span / 2, t[ok_v], vz[ok_v], left=np.nan, right=np.nan)
+        vq_lo = np.interp(tq - span / 2, t[ok_v], vz[ok_v], left=np.nan, right=np.nan)
+        k = _through_origin(predicted, vq_hi - vq_lo, 4.0)
+        if k is not None and abs(math.log(k / 3.28084)) < 0.25:
+            unit = "ft/s" if is_rate else "feet"
+            out.append(Finding((name,), (
+                f"column {name}: its vertical {'rate changes' if is_rate else 'speed changes'} {k:.3g} times as "
+                "fast as the load factor and the INS attitude accelerate the aircraft: is it in "
+                f"{unit}? sahrs reads {'m/s' if is_rate else 'metres'}"), k))
+            break
+    return out
+
+
+# ----------------------------------------------------------------------- magnetometer
+
+
+_SIGNS = [np.array(p, float) for p in ((1, 1, 1), (-1, 1, 1), (1, -1, 1), (1, 1, -1))]
+
+
+def _skew_rows(v: np.ndarray) -> np.ndarray:
+    """[v]x for each row of v (N, 3) -> (N, 3, 3), so that [v]x u = v x u."""
+    out = np.zeros(v.shape[:1] + (3, 3))
+    out[:, 0, 1], out[:, 0, 2] = -v[:, 2], v[:, 1]
+    out[:, 1, 0], out[:, 1, 2] = v[:, 2], -v[:, 0]
+    out[:, 2, 0], out[:, 2, 1] = -v[:, 1], v[:, 0]
+    return out
+
+
+def _mag_kinematics(s: SensorData, t: np.ndarray, span_s: float = 2.0):
+    """Residual of the body field's rotation with the gyros, per sign pattern of the axes.
+
+    A constant field seen from rotating body axes obeys db/dt = b x omega. With a hard
+    iron h and a gyro bias d (omega = omega_m - d), over a window of length T:
+    db - int(b_m x omega_m) = W x h + d x S + c T, with W = int omega_m, S = int b_m and c
+    a constant (-h x d, second order): least squares for (h, d, c) over all windows. The
+    fraction of db left unexplained is small for the right handedness and of order one
+    for a left-handed triad (one axis's sign flipped). Returns (fractions per sign
+    pattern, hard iron of the identity pattern) or None when the record does not turn.
+    """
+    mag = np.asarray(s.mag_b_nT, float)
+    ok = np.isfinite(mag).all(axis=1)
+    if np.count_nonzero(ok) < 100:
+        return None
+    tm = t[ok]
+    w = np.asarray(s.gyro_b, float)
+    dt = np.diff(t)[:, None]
+
+    def integral(x):
+        return np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (x[1:] + x[:-1]) * dt, axis=0)])
+
+    def between(c):
+        return np.array([np.interp(tm[ends], t, c[:, a]) - np.interp(tm[starts], t, c[:, a]) for a in range(3)]).T
+
+    starts = np.searchsorted(tm, tm[0] + np.arange(0.0, tm[-1] - tm[0] - span_s, span_s / 2))
+    ends = np.searchsorted(tm, tm[starts] + span_s)
+    keep = ends < tm.shape[0]
+    starts, ends = starts[keep], ends[keep]
+    if starts.shape[0] < 20:
+        return None
+    b_all = np.column_stack([np.interp(t, tm, mag[ok, a]) for a in range(3)])
+    W = between(integral(w))
+    turning = np.linalg.norm(W, axis=1) > math.radians(5.0)
+    if np.count_nonzero(turning) < 20:
+        return None
+    starts, ends, W = starts[turning], ends[turning], W[turning]
+    T = tm[ends] - tm[starts]
+    fractions = []
+    h0 = None
+    for sign in _SIGNS:
+        b = b_all * sign
+        I = between(integral(np.cross(b, w)))
+        S = between(integral(b))
+        db = (mag[ok][ends] - mag[ok][starts]) * sign
+        r = db - I
+        # r = [W]x h - [S]x d + T c
+        J = np.concatenate([_skew_rows(W), -_skew_rows(S), T[:, None, None] * np.eye(3)[None]], axis=2)
+        x, *_ = np.linalg.lstsq(J.reshape(-1, 9), r.reshape(-1), rcond=None)
+        res = r - J @ x
+        fractions.append(float(np.sum(res * res) / max(float(np.sum(db * db)), 1e-300)))
+        if h0 is None:
+            h0 = x[:3]
+    return np.array(fractions), h0
+
+
+def _mag(s: SensorData, t: np.ndarray) -> list[Finding]:
+    got = _mag_kinematics(s, t)
+    if got is None:
+        return _dip(s, np.zeros(3))
+    frac, h = got
+    best = int(np.argmin(frac))
+    if best != 0 and frac[0] > 0.005 and frac[best] < frac[0] / 20.0:
+        axis = "xyz"[best - 1]
+        return [Finding((f"mag_{axis}_nT",), (
+            f"columns mag_*_nT: the measured field does not turn with the gyros as a right-handed triad does "
+            f"({100 * frac[0]:.2g}% of its change unexplained; with mag_{axis}_nT negated {100 * frac[best]:.2g}%): "
+            f"is the sign of mag_{axis}_nT flipped? sahrs reads the detector in body axes x forward, y right, "
+            "z down"), float(frac[0]))]
+    if frac[0] > 0.5:
+        return [Finding(("mag_x_nT", "mag_y_nT", "mag_z_nT"), (
+            f"columns mag_*_nT: the measured field does not turn with the gyros ({100 * frac[0]:.0f}% of its "
+            "change over 2 s windows unexplained by the body rates): are the detector axes the body axes "
+            "(x forward, y right, z down), with their signs?"), float(frac[0]))]
+    return _dip(s, h)
+
+
+def _dip(s: SensorData, h: np.ndarray) -> list[Finding]:
+    """The field's dip below the horizon (from the load factor's vertical) has the IGRF sign."""
+    mag = np.asarray(s.mag_b_nT, float) - h
+    n_b = np.asarray(s.load_factor_b, float)
+    ok = np.isfinite(mag).all(axis=1) & np.isfinite(n_b).all(axis=1) & np.isfinite(s.lat) & np.isfinite(s.lon)
+    ok &= np.isfinite(s.decimal_year)
+    if np.count_nonzero(ok) < 100:
+        return []
+    nn = np.linalg.norm(n_b, axis=1)
+    calm = ok & (np.abs(nn - 1.0) < 0.1) & (np.linalg.norm(np.asarray(s.gyro_b, float), axis=1) < math.radians(5))
+    if np.count_nonzero(calm) < 100:
+        return []
+    k = np.flatnonzero(calm)
+    sin_dip = float(np.median(np.einsum("nj,nj->n", mag[k], n_b[k]) / (np.linalg.norm(mag[k], axis=1) * nn[k])))
+    from sahrs.igrf import field_ned_point
+
+    j = k[k.shape[0] // 2]
+    alt = float(s.baro_alt_m[j]) if np.isfinite(s.baro_alt_m[j]) else 0.0
+    f = np.asarray(field_ned_point(float(s.lat[j]), float(s.lon[j]), alt, float(s.decimal_year[j])), float)
+    expected = float(f[2] / np.linalg.norm(f))
+    if abs(expected) > 0.5 and sin_dip * expected < 0 and abs(sin_dip - expected) > 0.8:
+        return [Finding(("mag_x_nT", "mag_y_nT", "mag_z_nT"), (
+            f"columns mag_*_nT: the field dips {math.degrees(math.asin(max(-1.0, min(1.0, sin_dip)))):.0f} deg "
+            f"below the horizon where IGRF says {math.degrees(math.asin(expected)):.0f} deg: are all three "
+            "axes' signs reversed (or the z axis)? sahrs reads the detector in body axes x forward, y right, "
+            "z down"), sin_dip)]
+    return []
+
+
+# ---------------------------------------------------------------------------- entry
+
+
+def problems(sensors: SensorData, ins: InsData | None = None) -> list[Finding]:
+    """Every implausible column of a record (empty when all pass or cannot tell).
+
+    Parameters
+    ----------
+    sensors : SensorData
+        In SI and radians.
+    ins : InsData or None
+        The INS attitude when the record has one (it decides the altitude's unit).
+    """
+    t = np.asarray(sensors.time_s, float)
+    found = _time(t)
+    if found:  # every other check differentiates over time
+        return found
+    stride = max(1, t.shape[0] // MAX_SAMPLES)
+    found += _load_factor(np.asarray(sensors.load_factor_b, float))
+    found += _alpha(sensors)
+    if not any("nz" in f.columns or "nx" in f.columns for f in found):
+        found += _tas(sensors, ins, t, stride)
+        found += _baro(sensors, ins, t)
+        found += _mag(sensors, t)
+    return found
+
+
+def check_record(label: str, sensors: SensorData, ins: InsData | None = None) -> None:
+    """Raise :class:`sahrs.errors.InputError` for the first implausible column (see :func:`problems`)."""
+    found = problems(sensors, ins)
+    if found:
+        raise InputError(f"{label}: {found[0].message}")
