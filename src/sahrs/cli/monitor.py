@@ -116,6 +116,11 @@ def handler(args) -> int:
         from sahrs.bench.faults import apply_faults, load_faults
 
         faults = load_faults(args.faults)
+        t_rec = record.sensors.time_s
+        for f in faults:  # a fault outside the record would silently test nothing
+            if not f.active(t_rec).any():
+                print(f"sahrs monitor: warning: fault {f.kind} (start_s {f.start_s:g} s) never fires: the record "
+                      f"spans {t_rec[0]:g}-{t_rec[-1]:g} s", file=sys.stderr)
         record = apply_faults(record, faults)
         if fault is not None:
             from sahrs.bench.faults import fault_labels

@@ -56,6 +56,12 @@ def handler(args) -> int:
     from sahrs.io.record import read_record
 
     record = read_record(args.record, date=args.date)
+    from sahrs.io.plausibility import check_alignable, missing_groups
+
+    check_alignable(f"flight record {args.record}", record.sensors)
+    for group, effect in missing_groups(record.sensors):  # announced even with --quiet: it changes the accuracy
+        print(f"sahrs run: warning: no {group} in the record: {effect}; the reported sigmas are not validated "
+              "without it (treat them as optimistic)", file=sys.stderr)
     from sahrs.estimator import MEASUREMENTS, Status, run_batch
     from sahrs.io.estimates import write_estimates
 

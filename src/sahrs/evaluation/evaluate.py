@@ -281,6 +281,36 @@ def reference_attitude(record: FlightRecord, kind: str = "auto"):
     return kind, roll, pitch, heading, valid
 
 
+MIN_COVERAGE = 0.9
+"""Fraction of the reference's time span the estimates must cover."""
+MAX_STEP_RATIO = 10.0
+"""Largest ratio of the estimates' median time step to the reference's."""
+
+
+def _check_coverage(t_est, t_ref) -> None:
+    """The estimates cover the reference's span at its rate, else they belong to another record.
+
+    Estimates of another flight, of a part of it, or with the time in another unit
+    would be scored on a fraction of the reference or interpolated over long gaps.
+    """
+    span = float(t_ref[-1] - t_ref[0])
+    if span > 0:
+        overlap = min(float(t_est[-1]), float(t_ref[-1])) - max(float(t_est[0]), float(t_ref[0]))
+        if overlap < MIN_COVERAGE * span:
+            raise InputError(
+                f"the estimates ({t_est[0]:.3f}-{t_est[-1]:.3f} s) cover {100 * max(overlap, 0) / span:.0f}% of the "
+                f"reference's time span ({t_ref[0]:.3f}-{t_ref[-1]:.3f} s; at least {100 * MIN_COVERAGE:.0f}% "
+                "needed): estimates of another record, or time in another unit?"
+            )
+    if t_est.size > 1 and t_ref.size > 1:
+        step_est, step_ref = float(np.median(np.diff(t_est))), float(np.median(np.diff(t_ref)))
+        if step_est > MAX_STEP_RATIO * step_ref:
+            raise InputError(
+                f"the estimates step {step_est:.4g} s, the reference {step_ref:.4g} s: the estimates must come at "
+                "the reference's rate (one per record row, as `sahrs run` writes them); time in another unit?"
+            )
+
+
 def _align(est, t_ref):
     """The estimate on the reference times: dict of arrays and the ``inside`` mask."""
     t_est = np.asarray(est.time_s, dtype=float)
@@ -311,6 +341,7 @@ def _align(est, t_ref):
             f"the estimates ({t_est[0]:.3f}-{t_est[-1]:.3f} s) and the reference "
             f"({t_ref[0]:.3f}-{t_ref[-1]:.3f} s) do not overlap in time"
         )
+    _check_coverage(t_est, t_ref)
     out = {}
     for a in AXES:
         x = ang[a]

@@ -18,8 +18,9 @@ column(s)               check
                         field turns with the gyros as a right-handed triad does
                         (a sign-flipped axis does not), and its dip has the IGRF sign
 ``tas_m_s``             turn kinematics: |n g + dv/dt + omega x v| = g (knots, km/h)
-``baro_alt_m`` and      their rates agree, and the vertical acceleration from the
-``baro_alt_rate_m_s``   load factor and the INS attitude (feet, ft/s)
+``baro_alt_m`` and      their rates agree; the climb angle and the vertical
+``baro_alt_rate_m_s``   acceleration agree with the INS attitude and the load factor
+                        (feet, ft/s)
 ``alpha_deg``           magnitude over an airborne record (radians)
 ======================  ==========================================================
 
@@ -39,7 +40,7 @@ from sahrs.data import InsData, SensorData
 from sahrs.errors import InputError
 from sahrs.validation import MAX_TIME_STEP_S
 
-__all__ = ["Finding", "problems", "check_record", "G0", "MEDIAN_STEP_MAX_S"]
+__all__ = ["Finding", "problems", "check_record", "G0", "MEDIAN_STEP_MAX_S", "missing_groups", "check_alignable"]
 
 G0 = 9.80665
 """Standard gravity (m/s^2): the load factor's unit."""
@@ -74,7 +75,14 @@ def _finite_rows(x: np.ndarray) -> np.ndarray:
     return np.isfinite(x).all(axis=1) if x.ndim == 2 else np.isfinite(x)
 
 
+def _near(ratio: float, factor: float, tol: float) -> bool:
+    """``ratio`` within a factor ``exp(tol)`` of ``factor`` (both positive)."""
+    return ratio > 0 and math.isfinite(ratio) and abs(math.log(ratio / factor)) < tol
+
+
 def _likely_unit(ratio: float, units: dict[str, float], tol: float = 0.15) -> str | None:
+    if not (ratio > 0 and math.isfinite(ratio)):
+        return None
     for name, factor in units.items():
         if abs(math.log(ratio / factor)) < tol:
             return name
@@ -149,6 +157,14 @@ def check_gyro_unit(label: str, t: np.ndarray, gyro_b: np.ndarray, ins: InsData)
 
 
 # ------------------------------------------------------------------------ load factor
+
+
+def check_load_factor(label: str, n_b: np.ndarray) -> None:
+    """Raise for a load factor not in g (before the per-row range check, whose +-15 g a
+    record in m/s^2 may exceed here and there: the median tells the unit)."""
+    found = _load_factor(n_b)
+    if found:
+        raise InputError(f"{label}: {found[0].message}")
 
 
 def _load_factor(n_b: np.ndarray) -> list[Finding]:
@@ -320,14 +336,17 @@ def _baro(s: SensorData, ins: InsData | None, t: np.ndarray) -> list[Finding]:
         dh = _window_rate(t, alt, 2.0)
         k = _through_origin(dh, rate, 2.0)
         if k is not None and not 0.7 < k < 1.4:
-            unit = ("ft/s (or baro_alt_m in metres and the rate in feet)" if abs(math.log(k / 3.28084)) < 0.15
-                    else "feet (baro_alt_m) while the rate is in m/s" if abs(math.log(k * 3.28084)) < 0.15
+            unit = ("ft/s (or baro_alt_m in metres and the rate in feet)" if _near(k, 3.28084, 0.15)
+                    else "feet (baro_alt_m) while the rate is in m/s" if _near(k, 1 / 3.28084, 0.15)
                     else "another unit")
             out.append(Finding(("baro_alt_rate_m_s", "baro_alt_m"), (
                 f"columns baro_alt_rate_m_s and baro_alt_m disagree: the rate column is {k:.3g} times the rate "
                 f"of the altitude column: is one of them in {unit}? sahrs reads m and m/s"), k))
             return out
-    if ins is None or not np.isfinite(s.load_factor_b).all(axis=1).any():
+    if ins is None:
+        return out
+    out += _flight_path(s, ins, t, alt, rate, have_alt, have_rate)
+    if out or not np.isfinite(s.load_factor_b).all(axis=1).any():
         return out
     # vertical acceleration from the load factor and the INS attitude: hdd = g0 (n_down - 1)
     from sahrs.rotation import dcm_from_euler
@@ -360,7 +379,7 @@ def _baro(s: SensorData, ins: InsData | None, t: np.ndarray) -> list[Finding]:
         vq_hi = np.interp(tq + span / 2, t[ok_v], vz[ok_v], left=np.nan, right=np.nan)
         vq_lo = np.interp(tq - span / 2, t[ok_v], vz[ok_v], left=np.nan, right=np.nan)
         k = _through_origin(predicted, vq_hi - vq_lo, 4.0)
-        if k is not None and abs(math.log(k / 3.28084)) < 0.25:
+        if k is not None and _near(k, 3.28084, 0.25):
             unit = "ft/s" if is_rate else "feet"
             out.append(Finding((name,), (
                 f"column {name}: its vertical {'rate changes' if is_rate else 'speed changes'} {k:.3g} times as "
@@ -368,6 +387,48 @@ def _baro(s: SensorData, ins: InsData | None, t: np.ndarray) -> list[Finding]:
                 f"{unit}? sahrs reads {'m/s' if is_rate else 'metres'}"), k))
             break
     return out
+
+
+def _flight_path(s, ins, t, alt, rate, have_alt, have_rate) -> list[Finding]:
+    """The climb angle of the barometric rate against the INS attitude's flight path.
+
+    ``sin(gamma) = hdot / V`` from the barometer and TAS; from the attitude and the
+    vanes, ``sin(gamma) = sin(theta) cos(alpha) cos(beta) - cos(theta) (sin(phi) sin(beta)
+    + cos(phi) sin(alpha) cos(beta))`` (no vertical wind). Their slope over the record is
+    1; an altitude in feet makes it 3.28. Fitted with an intercept (a vane's offset, or
+    no vanes at all, shifts but does not tilt the line); decided only where the record
+    climbs and descends.
+    """
+    tas = np.asarray(s.tas_m_s, float)
+    if not np.isfinite(tas).any():
+        return []
+    from sahrs.io.record import _hold
+
+    a = np.nan_to_num(_hold(np.asarray(s.alpha, float)))
+    b = np.nan_to_num(_hold(np.asarray(s.beta, float)))
+    v = _hold(tas)
+    phi, th = np.asarray(ins.roll, float), np.asarray(ins.pitch, float)
+    sin_g = np.sin(th) * np.cos(a) * np.cos(b) - np.cos(th) * (np.sin(phi) * np.sin(b) + np.cos(phi) * np.sin(a) * np.cos(b))
+    base = np.asarray(ins.valid, bool) & np.isfinite(sin_g) & (np.nan_to_num(v) > 20.0)
+    for name, hdot, present in (("baro_alt_rate_m_s", rate, have_rate), ("baro_alt_m", _window_rate(t, alt, 2.0), have_alt)):
+        if not present:
+            continue
+        ok = base & np.isfinite(hdot)
+        if np.count_nonzero(ok) < 300:
+            continue
+        x, y = sin_g[ok], hdot[ok] / v[ok]
+        x, y = x - x.mean(), y - y.mean()
+        if float(np.sqrt(np.mean(x * x))) < math.sin(math.radians(1.0)):
+            return []  # level flight: cannot tell
+        k = float(np.sum(x * y) / np.sum(x * x))
+        if _near(k, 3.28084, 0.25):
+            unit = "ft/s" if name == "baro_alt_rate_m_s" else "feet"
+            both = " (and baro_alt_m, whose rate agrees with it, in feet)" if have_alt and name != "baro_alt_m" else ""
+            return [Finding((name,), (
+                f"column {name}: its climb angle (rate / TAS) is {k:.3g} times the flight path the INS attitude "
+                f"and the vanes give: is it in {unit}{both}? sahrs reads {'m/s' if unit == 'ft/s' else 'metres'}"),
+                k)]
+    return []
 
 
 # ----------------------------------------------------------------------- magnetometer
@@ -509,12 +570,13 @@ def problems(sensors: SensorData, ins: InsData | None = None) -> list[Finding]:
     if found:  # every other check differentiates over time
         return found
     stride = max(1, t.shape[0] // MAX_SAMPLES)
-    found += _load_factor(np.asarray(sensors.load_factor_b, float))
-    found += _alpha(sensors)
-    if not any("nz" in f.columns or "nx" in f.columns for f in found):
-        found += _tas(sensors, ins, t, stride)
-        found += _baro(sensors, ins, t)
-        found += _mag(sensors, t)
+    with np.errstate(all="ignore"):  # degenerate records give NaN figures, which decide nothing
+        found += _load_factor(np.asarray(sensors.load_factor_b, float))
+        found += _alpha(sensors)
+        if not found:
+            found += _tas(sensors, ins, t, stride)
+            found += _baro(sensors, ins, t)
+            found += _mag(sensors, t)
     return found
 
 
@@ -523,3 +585,47 @@ def check_record(label: str, sensors: SensorData, ins: InsData | None = None) ->
     found = problems(sensors, ins)
     if found:
         raise InputError(f"{label}: {found[0].message}")
+
+
+# ------------------------------------------------------------------------- sensor groups
+
+_GROUPS = (
+    ("magnetometer", ("mag_b_nT",),
+     "no magnetic-vector update: the heading is not observed (it drifts with the gyros from an initial guess)"),
+    ("air data", ("tas_m_s", "alpha", "beta", "baro_alt_m"),
+     "no air-data pitch nor load-factor roll: the attitude drifts with the gyro bias between alignment and end"),
+    ("position", ("lat", "lon"),
+     "no IGRF reference field: the magnetic vector is not used and the heading is not observed"),
+)
+
+
+def missing_groups(sensors: SensorData) -> list[tuple[str, str]]:
+    """Sensor groups the record lacks entirely, each with what that does to the estimate.
+
+    A group counts as missing when none of its samples is finite (air data: when any of
+    TAS, alpha, beta or the barometric altitude has no sample, since the pitch and the
+    roll need all of them).
+    """
+    out = []
+    for name, fields, effect in _GROUPS:
+        arrays = [np.asarray(getattr(sensors, f), float) for f in fields]
+        if name == "air data":
+            gone = any(not np.isfinite(a).any() for a in arrays)
+        else:
+            gone = all(not np.isfinite(a).any() for a in arrays)
+        if gone:
+            out.append((name, effect))
+    return out
+
+
+def check_alignable(label: str, sensors: SensorData) -> None:
+    """Refuse a record the estimator can never align: its roll needs the load factor's ny and nz."""
+    n_b = np.asarray(sensors.load_factor_b, float)
+    have = [bool(np.isfinite(n_b[:, a]).any()) for a in range(3)]
+    if not (have[1] and have[2]):
+        present = [name for name, h in zip(("nx", "ny", "nz"), have) if h]
+        what = "only " + ", ".join(present) if present else "no load factor"
+        raise InputError(
+            f"{label}: the record has {what}: the estimator aligns its roll from the load factor's ny and nz "
+            "(with the air data), so it would never produce an estimate; add the columns ny and nz"
+        )

@@ -243,6 +243,10 @@ def read_record(path, date=None) -> FlightRecord:
                 f"{t[i]:.6f} s), more than {MAX_TIME_STEP_S:g} s (a clock jump): split the record there"
             )
 
+    # The load factor's unit from its median (a record in m/s^2 exceeds +-15 "g" only here and there).
+    if any(a in table for a in ("nx", "ny", "nz")):
+        plausibility.check_load_factor(label, np.column_stack([table[a] if a in table else np.full(n, np.nan)
+                                                               for a in ("nx", "ny", "nz")]))
     # Range checks on every known numeric column (NaN = no sample, allowed here).
     for col in COLUMNS:
         if col.name in table and col.name not in _TEXT_COLUMNS:

@@ -21,6 +21,7 @@ naming the file, the line and the column.
 
 from __future__ import annotations
 
+import csv
 from pathlib import Path
 
 import numba
@@ -535,8 +536,6 @@ class Table(dict):
 
 
 def _split_header(text: str) -> list[str]:
-    import csv
-
     names = []
     for name in next(csv.reader([text], skipinitialspace=True)):
         name = name.strip()
@@ -589,6 +588,8 @@ def read_table(
     path = Path(path)
     label = f"{name} {path}"
     raw = read_input(path, name)
+    if b"\n" not in raw and b"\r" in raw:  # line ends CR only (classic Mac OS): read them as LF
+        raw = raw.replace(b"\r", b"\n")
     offset = 3 if raw.startswith(b"\xef\xbb\xbf") else 0
     # Header: first line that is neither blank nor a comment.
     pos, line = offset, 1
@@ -608,7 +609,10 @@ def read_table(
         line += 1
     if header_text is None:
         raise InputError(f"{label}: empty file (no header row)")
-    header = _split_header(header_text)
+    try:
+        header = _split_header(header_text)
+    except csv.Error as exc:
+        raise InputError(f"{label}: line {line}: header is not a CSV row ({exc})") from None
     seen = set()
     for col in header:
         if not col:
