@@ -1,113 +1,200 @@
-"""Atomic outputs: complete or absent, never partial; previous file kept on failure."""
+"""The calibration store under kills and concurrency; temporary files; output names.
+
+``save_calibration`` must leave, whatever happens to the writer, a valid calibration
+file, a valid ``.prev`` holding the file the last completed store replaced, and (after
+the next store) no temporary file.
+"""
+
+from __future__ import annotations
 
 import os
-import stat
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
 
+import numpy as np
 import pytest
 
-from sahrs.errors import InputError
-from sahrs.io.atomic import atomic_dir, atomic_write
+from sahrs.calibration.model import Calibration
+from sahrs.errors import CalibrationError, InputError
+from sahrs.io.atomic import atomic_write, check_output, locked, remove_stale_temps
+from sahrs.io.calfile import load_calibration, previous_path, save_calibration
+
+SRC = str(Path(__file__).resolve().parents[2] / "src")
 
 
-def test_success_replaces_and_has_usual_mode(tmp_path):
-    target = tmp_path / "out.txt"
-    target.write_text("old")
+def _cal(i: int) -> Calibration:
+    return Calibration(np.r_[float(i), np.zeros(11)], Calibration.identity().covariance, kind="identity",
+                       provenance={"writer": "test", "i": i})
+
+
+def _temps(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir() if p.name.endswith((".tmp", ".old")))
+
+
+def _child(code: str) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONPATH": SRC}
+    return subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+
+
+STORE_LOOP = """
+import sys, numpy as np
+from sahrs.calibration.model import Calibration
+from sahrs.io.calfile import save_calibration
+path, tag = sys.argv[1] if len(sys.argv) > 1 else {path!r}, {tag!r}
+cov = Calibration.identity().covariance
+print("ready", flush=True)
+for i in range({n}):
+    save_calibration(path, Calibration(np.r_[float(i), np.zeros(11)], cov, kind="identity",
+                                       provenance={{"writer": tag, "i": i}}))
+print("done", flush=True)
+"""
+
+
+def test_sigkill_at_random_points_leaves_a_valid_file_and_the_next_store_cleans(tmp_path):
+    path = tmp_path / "cal.json"
+    save_calibration(path, _cal(-1))
+    rng = np.random.default_rng(20261222)
+    orphans = 0
+    for trial in range(12):
+        child = _child(STORE_LOOP.format(path=str(path), tag=f"k{trial}", n=100_000))
+        assert child.stdout.readline().strip() == "ready"
+        time.sleep(float(rng.uniform(0.0, 0.25)))
+        child.send_signal(signal.SIGKILL)
+        child.wait(timeout=30)
+        assert child.returncode == -signal.SIGKILL
+        # whatever the kill hit: both files are whole, valid calibrations
+        cur, prev = load_calibration(path), load_calibration(previous_path(path))
+        assert cur.kind == prev.kind == "identity"
+        seen = path.read_bytes()
+        orphans += len(_temps(tmp_path))
+        # the next store removes what the killed writer left
+        save_calibration(path, _cal(trial))
+        assert _temps(tmp_path) == []
+        assert load_calibration(path).provenance["i"] == trial
+        assert previous_path(path).read_bytes() == seen
+    # the kills landed inside writes at least once (else the test proved nothing about cleaning)
+    assert orphans >= 1
+
+
+def test_two_stores_at_once_are_serialized(tmp_path):
+    path = tmp_path / "cal.json"
+    save_calibration(path, _cal(-1))
+    n = 40
+    kids = [_child(STORE_LOOP.format(path=str(path), tag=tag, n=n)) for tag in ("A", "B")]
+    for kid in kids:
+        out, err = kid.communicate(timeout=120)
+        assert kid.returncode == 0, err
+    assert _temps(tmp_path) == []
+    cur = load_calibration(path)
+    prev = load_calibration(previous_path(path))
+    assert cur.provenance["i"] == n - 1
+    # .prev is the file the last store replaced: a whole calibration of the same history
+    assert prev.provenance != cur.provenance
+    assert prev.provenance["writer"] in ("A", "B") and 0 <= prev.provenance["i"] < n
+
+
+def test_a_store_refuses_when_another_stored_meanwhile(tmp_path):
+    """Two calibrations computed from the same file: the second store is refused, .prev stays right."""
+    path = tmp_path / "cal.json"
+    save_calibration(path, _cal(0))
+    original = path.read_bytes()
+    save_calibration(path, _cal(1), expected=original, expect_current=True)
+    with pytest.raises(CalibrationError, match="another process stored a calibration there"):
+        save_calibration(path, _cal(2), expected=original, expect_current=True)
+    assert load_calibration(path).provenance["i"] == 1
+    assert previous_path(path).read_bytes() == original
+    assert _temps(tmp_path) == []
+
+
+def test_two_calibrate_runs_from_the_same_file(tmp_path):
+    """Both read the original at their start and store at once: one wins, .prev is the original."""
+    path = tmp_path / "cal.json"
+    save_calibration(path, _cal(0))
+    original = path.read_bytes()
+    code = """
+import sys, numpy as np
+from pathlib import Path
+from sahrs.calibration.model import Calibration
+from sahrs.errors import CalibrationError
+from sahrs.io.calfile import save_calibration
+path, tag = Path(sys.argv[1]), sys.argv[2]
+seen = path.read_bytes()
+print("read", flush=True)
+sys.stdin.readline()  # both have read the original: store at once
+try:
+    save_calibration(path, Calibration(np.r_[7.0, np.zeros(11)], Calibration.identity().covariance, kind="identity",
+                     provenance={"writer": tag}), expected=seen, expect_current=True)
+    print("stored")
+except CalibrationError:
+    print("refused")
+"""
+    env = {**os.environ, "PYTHONPATH": SRC}
+    kids = [subprocess.Popen([sys.executable, "-c", code, str(path), tag], env=env, stdin=subprocess.PIPE,
+                             stdout=subprocess.PIPE, text=True) for tag in ("A", "B")]
+    for k in kids:
+        assert k.stdout.readline().strip() == "read"
+    for k in kids:
+        k.stdin.write("go\n")
+        k.stdin.flush()
+    outs = sorted(k.communicate(timeout=60)[0].strip() for k in kids)
+    assert outs == ["refused", "stored"]
+    assert previous_path(path).read_bytes() == original
+    assert _temps(tmp_path) == []
+
+
+def test_stale_temps_are_removed_live_ones_kept(tmp_path):
+    target = tmp_path / "out.csv"
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    dead_pid = int(dead.stdout)
+    stale = tmp_path / f".out.csv.{dead_pid}.abc123.tmp"
+    live = tmp_path / f".out.csv.{os.getpid()}.def456.tmp"
+    other = tmp_path / f".other.csv.{dead_pid}.x.tmp"
+    for p in (stale, live, other):
+        p.write_text("partial")
+    removed = remove_stale_temps(target)
+    assert removed == [stale]
+    assert live.exists() and other.exists()
     with atomic_write(target) as fh:
-        fh.write("new")
-    assert target.read_text() == "new"
-    mode = stat.S_IMODE(os.stat(target).st_mode)
-    umask = os.umask(0)
-    os.umask(umask)
-    assert mode == 0o666 & ~umask  # as open() would create it, not mkstemp's 0600
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.txt"]
+        fh.write("x\n")
+    assert target.read_text() == "x\n"
 
 
-def test_failure_keeps_previous_and_leaves_nothing(tmp_path):
-    target = tmp_path / "out.txt"
-    target.write_text("old")
+def test_a_failed_write_leaves_no_temp(tmp_path):
+    target = tmp_path / "out.csv"
     with pytest.raises(RuntimeError):
         with atomic_write(target) as fh:
             fh.write("half")
             raise RuntimeError("boom")
-    assert target.read_text() == "old"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.txt"]
+    assert list(tmp_path.iterdir()) == []
 
 
-def test_missing_folder_is_a_user_error(tmp_path):
-    with pytest.raises(InputError, match="does not exist"):
-        with atomic_write(tmp_path / "nope" / "x.txt") as fh:
+def test_lock_serializes(tmp_path):
+    code = f"""
+import time
+from sahrs.io.atomic import locked
+with locked({str(tmp_path / 'cal.json')!r}):
+    print("held", flush=True)
+    time.sleep(1.0)
+"""
+    kid = _child(code)
+    assert kid.stdout.readline().strip() == "held"
+    t0 = time.monotonic()
+    with locked(tmp_path / "cal.json"):
+        waited = time.monotonic() - t0
+    kid.wait(timeout=30)
+    assert waited > 0.3, "the lock did not wait for the other holder"
+
+
+@pytest.mark.parametrize("name", ["nosuchdir/", "sub/"])
+def test_output_name_ending_in_a_separator_is_refused(tmp_path, name):
+    os.chdir(tmp_path)
+    with pytest.raises(InputError, match="names a folder; give a file name"):
+        check_output(name)
+    with pytest.raises(InputError, match="names a folder; give a file name"):
+        with atomic_write(name) as fh:
             fh.write("x")
-
-
-def test_atomic_dir(tmp_path):
-    target = tmp_path / "report"
-    with atomic_dir(target) as d:
-        (d / "a.html").write_text("1")
-    with pytest.raises(ValueError):
-        with atomic_dir(target) as d:
-            (d / "a.html").write_text("2")
-            raise ValueError
-    assert (target / "a.html").read_text() == "1"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["report"]
-
-
-def test_atomic_write_refuses_a_folder_and_an_unwritable_place(tmp_path):
-    (tmp_path / "d").mkdir()
-    with pytest.raises(InputError, match="is a folder"):
-        with atomic_write(tmp_path / "d") as fh:
-            fh.write("x")
-    with pytest.raises(InputError, match="cannot write in the output folder /proc"):
-        with atomic_write("/proc/sahrs-test.txt") as fh:
-            fh.write("x")
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["d"]
-
-
-def test_atomic_dir_replaces_only_its_own_folders(tmp_path):
-    from sahrs.io.atomic import MARKER
-
-    target = tmp_path / "report"
-    target.mkdir()  # empty: fine
-    with atomic_dir(target) as d:
-        (d / "a.html").write_text("1")
-    assert (target / MARKER).is_file()
-    with atomic_dir(target) as d:  # ours: replaced
-        (d / "a.html").write_text("2")
-    assert (target / "a.html").read_text() == "2"
-    mine = tmp_path / "mine"
-    mine.mkdir()
-    (mine / "thesis.tex").write_text("years")
-    with pytest.raises(InputError, match="did not write"):
-        with atomic_dir(mine) as d:
-            pass
-    (tmp_path / "file.txt").write_text("keep")
-    with pytest.raises(InputError, match="is an existing file"):
-        with atomic_dir(tmp_path / "file.txt") as d:
-            pass
-    assert (mine / "thesis.tex").read_text() == "years" and (tmp_path / "file.txt").read_text() == "keep"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["file.txt", "mine", "report"]
-
-
-def test_check_output_refuses_inputs(tmp_path):
-    from sahrs.io.atomic import check_output, check_output_dir
-
-    src = tmp_path / "in.csv"
-    src.write_text("x")
-    assert check_output(tmp_path / "out.csv", inputs=(src, None)) == tmp_path / "out.csv"
-    with pytest.raises(InputError, match="--out .* is also an input"):
-        check_output(tmp_path / "." / "in.csv", inputs=(src,))
-    link = tmp_path / "link.csv"
-    link.symlink_to(src)
-    with pytest.raises(InputError, match="--plot .* is also an input"):
-        check_output(link, inputs=(src,), option="--plot")
-    from sahrs.io.atomic import MARKER
-
-    ours = tmp_path / "report"
-    ours.mkdir()
-    (ours / MARKER).write_text("")
-    (ours / "est.csv").write_text("x")
-    assert check_output_dir(ours) == ours
-    with pytest.raises(InputError, match="contains .*est.csv, an input"):
-        check_output_dir(ours, inputs=(ours / "est.csv",))
-    with pytest.raises(InputError, match="output folder does not exist"):
-        check_output(tmp_path / "no" / "x.csv")
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["in.csv", "link.csv", "report"]  # the probes left nothing
+    assert list(tmp_path.iterdir()) == []

@@ -517,7 +517,7 @@ def _mag(s: SensorData, t: np.ndarray) -> list[Finding]:
             "z down"), float(frac[0]))]
     if frac[0] > 0.5:
         return [Finding(("mag_x_nT", "mag_y_nT", "mag_z_nT"), (
-            f"columns mag_*_nT: the measured field does not turn with the gyros ({100 * frac[0]:.0f}% of its "
+            f"columns mag_x_nT, mag_y_nT, mag_z_nT: the measured field does not turn with the gyros ({100 * frac[0]:.0f}% of its "
             "change over 2 s windows unexplained by the body rates): are the detector axes the body axes "
             "(x forward, y right, z down), with their signs?"), float(frac[0]))]
     return _dip(s, h)
@@ -545,7 +545,7 @@ def _dip(s: SensorData, h: np.ndarray) -> list[Finding]:
     expected = float(f[2] / np.linalg.norm(f))
     if abs(expected) > 0.5 and sin_dip * expected < 0 and abs(sin_dip - expected) > 0.8:
         return [Finding(("mag_x_nT", "mag_y_nT", "mag_z_nT"), (
-            f"columns mag_*_nT: the field dips {math.degrees(math.asin(max(-1.0, min(1.0, sin_dip)))):.0f} deg "
+            f"columns mag_x_nT, mag_y_nT, mag_z_nT: the field dips {math.degrees(math.asin(max(-1.0, min(1.0, sin_dip)))):.0f} deg "
             f"below the horizon where IGRF says {math.degrees(math.asin(expected)):.0f} deg: are all three "
             "axes' signs reversed (or the z axis)? sahrs reads the detector in body axes x forward, y right, "
             "z down"), sin_dip)]

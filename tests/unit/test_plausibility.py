@@ -1,0 +1,228 @@
+"""Physical plausibility of a record (sahrs.io.plausibility), the streaming sample check
+(sahrs.validation) and the calibration file's physics bounds (sahrs.io.calfile).
+
+Each unit mistake is made on a simulated flight and must be refused naming its column
+and the likely unit; the same checks must pass every simulated flight and real log
+unchanged (no false alarm).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+from conftest import simulated_flight
+
+from sahrs.errors import CalibrationError, InputError
+from sahrs.io import plausibility as pl
+
+pytest.importorskip("sahrs.bench.simulate", reason="simulation bench not built")
+
+FT = 3.28084
+
+
+def _flip(mag, axis):
+    m = np.array(mag, dtype=float)
+    m[:, axis] *= -1.0
+    return m
+
+
+MISTAKES = {
+    # name: (change of SensorData, column that must be named, word of the message)
+    "load factor in m/s^2": (lambda s: dict(load_factor_b=s.load_factor_b * 9.80665), "nz", "m/s^2"),
+    "nz sign reversed": (lambda s: dict(load_factor_b=s.load_factor_b * np.array([1.0, 1.0, -1.0])), "nz", "sign"),
+    "time in milliseconds": (lambda s: dict(time_s=s.time_s * 1000.0), "time_s", "milliseconds"),
+    "time in microseconds": (lambda s: dict(time_s=s.time_s * 1e6), "time_s", "microseconds"),
+    "TAS in knots": (lambda s: dict(tas_m_s=s.tas_m_s * 1.943844), "tas_m_s", "knots"),
+    "TAS in km/h": (lambda s: dict(tas_m_s=s.tas_m_s * 3.6), "tas_m_s", "km/h"),
+    "altitude rate in ft/s": (lambda s: dict(baro_alt_rate_m_s=s.baro_alt_rate_m_s * FT), "baro_alt_rate_m_s", "ft/s"),
+    "altitude in feet": (lambda s: dict(baro_alt_m=s.baro_alt_m * FT), "baro_alt_m", "feet"),
+    "altitude and its rate in feet": (
+        lambda s: dict(baro_alt_m=s.baro_alt_m * FT, baro_alt_rate_m_s=s.baro_alt_rate_m_s * FT),
+        "baro_alt_rate_m_s", "ft/s"),
+    "altitude in feet, no rate": (
+        lambda s: dict(baro_alt_m=s.baro_alt_m * FT, baro_alt_rate_m_s=s.baro_alt_rate_m_s * np.nan),
+        "baro_alt_m", "feet"),
+    "alpha and beta in radians": (lambda s: dict(alpha=s.alpha / 57.29578, beta=s.beta / 57.29578), "alpha_deg",
+                                  "radians"),
+    "mag_x sign flipped": (lambda s: dict(mag_b_nT=_flip(s.mag_b_nT, 0)), "mag_x_nT", "flipped"),
+    "mag_y sign flipped": (lambda s: dict(mag_b_nT=_flip(s.mag_b_nT, 1)), "mag_y_nT", "flipped"),
+    "mag_z sign flipped": (lambda s: dict(mag_b_nT=_flip(s.mag_b_nT, 2)), "mag_z_nT", "flipped"),
+    "all magnetic axes reversed": (lambda s: dict(mag_b_nT=-s.mag_b_nT), "mag_z_nT", "reversed"),
+}
+
+
+@pytest.fixture(scope="module")
+def tour():
+    return simulated_flight("tour", 1)
+
+
+def test_a_simulated_flight_passes(tour):
+    assert pl.problems(tour.sensors, tour.ins) == []
+
+
+@pytest.mark.parametrize("mistake", list(MISTAKES))
+def test_unit_mistake_is_refused_naming_column_and_unit(tour, mistake):
+    change, column, word = MISTAKES[mistake]
+    sensors = dataclasses.replace(tour.sensors, **change(tour.sensors))
+    found = pl.problems(sensors, tour.ins)
+    assert found, f"{mistake} passed"
+    assert column in found[0].columns and column in found[0].message, found[0]
+    assert word in found[0].message, found[0].message
+    with pytest.raises(InputError, match="^rec: "):
+        pl.check_record("rec", sensors, tour.ins)
+
+
+@pytest.mark.parametrize("scenario, seed", [("tour", 1), ("tour", 2), ("level", 3), ("turn", 4), ("climb", 5),
+                                            ("roll", 6)])
+def test_no_false_alarm_on_kinematic_flights(scenario, seed):
+    rec = simulated_flight(scenario, seed)
+    assert pl.problems(rec.sensors, rec.ins) == []
+
+
+def test_no_false_alarm_on_the_real_logs(flightlogs):
+    pytest.importorskip("scipy")
+    from sahrs.io.logs import read_log
+
+    logs = [flightlogs / "arduplane-testlog2.mat", flightlogs / "px4-fixedwing-2014",
+            flightlogs / "onspeed-vac-decel-run.csv"]
+    for path in logs:
+        if not path.exists():
+            pytest.skip(f"{path} not found")
+        rec = read_log(path)
+        assert pl.problems(rec.sensors, rec.ins) == [], path.name
+
+
+def test_a_level_flight_cannot_tell_and_passes(tour):
+    """Without turns or climbs the kinematic checks decide nothing (no false refusal)."""
+    rec = simulated_flight("level", 1, duration_s=60.0)
+    s = dataclasses.replace(rec.sensors, tas_m_s=rec.sensors.tas_m_s * 1.943844)
+    assert not any("tas_m_s" in f.columns for f in pl.problems(s, rec.ins))
+
+
+def test_clock_jump_is_refused_with_its_line(tour, tmp_path):
+    from sahrs.io.record import read_record, write_record
+
+    t = tour.sensors.time_s.copy()
+    t[len(t) // 2:] += 1.7e9
+    rec = dataclasses.replace(tour, sensors=dataclasses.replace(tour.sensors, time_s=t))
+    write_record(tmp_path / "jump.csv", rec)
+    with pytest.raises(InputError, match=r"line \d+ .*the time jumps by 1.7e\+09 s.*clock jump"):
+        read_record(tmp_path / "jump.csv")
+
+
+def test_missing_groups_and_an_unalignable_record(tour):
+    s = tour.sensors
+    nan = np.full(len(s), np.nan)
+    assert pl.missing_groups(s) == []
+    bare = dataclasses.replace(s, mag_b_nT=np.full((len(s), 3), np.nan), tas_m_s=nan, lat=nan, lon=nan)
+    assert [g for g, _ in pl.missing_groups(bare)] == ["magnetometer", "air data", "position"]
+    nz_only = dataclasses.replace(s, load_factor_b=s.load_factor_b * np.array([np.nan, np.nan, 1.0]))
+    with pytest.raises(InputError, match="only nz: the estimator aligns its roll from the load factor's ny and nz"):
+        pl.check_alignable("rec", nz_only)
+    pl.check_alignable("rec", s)
+
+
+# ------------------------------------------------------------------ streaming sample check
+
+
+def _frames(rec, n):
+    s = rec.sensors
+    for k in range(n):
+        yield dict(time_s=float(s.time_s[k]), gyro_b=s.gyro_b[k], mag_b_nT=s.mag_b_nT[k], tas_m_s=float(s.tas_m_s[k]),
+                   alpha=float(s.alpha[k]), beta=float(s.beta[k]), baro_alt_m=float(s.baro_alt_m[k]),
+                   baro_alt_rate_m_s=float(s.baro_alt_rate_m_s[k]), load_factor_b=s.load_factor_b[k],
+                   lat=float(s.lat[k]), lon=float(s.lon[k]), decimal_year=float(s.decimal_year[k]))
+
+
+BAD_CALLS = [
+    (dict(time_s=math.inf), "time_s: inf is not finite"),
+    (dict(time_s=math.nan), "time_s: nan is not finite"),
+    (dict(time_s="soon"), "time_s: not a number"),
+    (dict(time_s=1e7), "time jumps by"),
+    (dict(time_s=-1.0), "does not increase"),
+    (dict(gyro_b=(1e3, 0.0, 0.0)), "gyro_b: value 1000 outside the physical range"),
+    (dict(gyro_b=(0.0, math.nan, 0.0)), "gyro_b: .* is not finite"),
+    (dict(gyro_b=(0.0, 0.0)), r"gyro_b: expected shape \(3,\), got shape \(2,\)"),
+    (dict(gyro_b=[[0.0, 0.0, 0.0]]), r"gyro_b: expected shape \(3,\)"),
+    (dict(mag_b_nT=(1.0, 2.0, 3.0, 4.0)), r"mag_b_nT: expected shape \(3,\)"),
+    (dict(mag_b_nT=(1e9, 0.0, 0.0)), "mag_b_nT: value 1e\\+09 outside"),
+    (dict(tas_m_s=math.inf), "tas_m_s: value inf outside"),
+    (dict(tas_m_s=(1.0, 2.0)), "tas_m_s: expected a number"),
+    (dict(load_factor_b=(0.0, 0.0, 20.0)), "load_factor_b: value 20 outside"),
+    (dict(decimal_year=1800.0), "decimal_year: value 1800 outside"),
+    (dict(alpha="x"), "alpha: not a number"),
+]
+
+
+@pytest.mark.parametrize("bad, message", BAD_CALLS, ids=[m for _, m in BAD_CALLS])
+def test_streaming_step_refuses_and_recovers(tour, bad, message):
+    """A refused step raises InputError and leaves the estimator exactly as it was."""
+    from sahrs.estimator import Estimator
+
+    frames = list(_frames(tour, 400))
+    clean, dirty = Estimator(), Estimator()
+    for k, frame in enumerate(frames):
+        a = clean.step(**frame)
+        if k == 300:
+            with pytest.raises(InputError, match=message):
+                dirty.step(**{**frame, **bad})
+        b = dirty.step(**frame)
+        assert (a.roll == b.roll or (math.isnan(a.roll) and math.isnan(b.roll))) and a.aligned == b.aligned
+    assert a.aligned and np.array_equal(a.C_bn, b.C_bn)
+
+
+# ------------------------------------------------------------------ calibration physics
+
+
+def _doc(params=None, covariance=None):
+    from sahrs.calibration.model import Calibration
+    from sahrs.io.calfile import calibration_to_dict
+
+    cal = Calibration.identity()
+    doc = calibration_to_dict(cal)
+    if params is not None:
+        doc["params"] = params
+        for value, entry in zip(params, doc["parameters"].values()):
+            if isinstance(value, (int, float)) and not isinstance(value, bool):
+                entry["value"] = value
+    if covariance is not None:
+        doc["covariance"] = covariance
+    return json.loads(json.dumps(doc))
+
+
+@pytest.mark.parametrize("change, message", [
+    (dict(params=[29000.0, 29000.0, 29000.0] + [0.0] * 9), "implausible hard iron: |x1..x3| = 50229 nT"),
+    (dict(params=[0.0] * 3 + [0.25, 0.25, 0.25, 0.19, 0.19, 0.19, 0.19, 0.19, 0.19]), "implausible soft iron"),
+    (dict(covariance=(1e30 * np.eye(12)).tolist()), "implausible covariance: sigma of x1_bias_x = 1e\\+15 nT"),
+    (dict(params=["1.0"] + [0.0] * 11), "params must hold JSON numbers; got str '1.0'"),
+    (dict(params=[True] + [0.0] * 11), "params must hold JSON numbers; got bool"),
+    (dict(covariance=[["0"] * 12] * 12), "covariance must hold JSON numbers; got str"),
+    (dict(params=[[0.0]] * 12), "params must hold JSON numbers; got list"),
+    (dict(params=[0.0] * 11), "params must be 12 numbers; got 11"),
+])
+def test_implausible_calibration_is_refused(change, message):
+    from sahrs.io.calfile import calibration_from_dict
+
+    with pytest.raises(CalibrationError, match=message.replace("|", r"\|").replace("(", r"\(").replace(")", r"\)")):
+        calibration_from_dict(_doc(**change), "cal.json")
+
+
+def test_parameter_values_must_be_numbers():
+    from sahrs.io.calfile import calibration_from_dict
+
+    doc = _doc()
+    doc["parameters"]["x1_bias_x"]["value"] = "0"
+    with pytest.raises(CalibrationError, match="parameters.x1_bias_x.value is not a number"):
+        calibration_from_dict(doc, "cal.json")
+
+
+def test_a_plausible_calibration_passes_the_physics_bounds():
+    from sahrs.calibration.model import Calibration
+    from sahrs.io.calfile import physics_problems
+
+    p = np.r_[1354.0, 766.0, -174.0, 5e-3, -3e-3, 2e-3, 1e-3, -2e-3, 4e-3, 0.0, 1e-3, -1e-3]
+    assert physics_problems(p, Calibration.identity().covariance) == []
