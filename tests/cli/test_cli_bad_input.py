@@ -552,3 +552,182 @@ def test_gyro_in_deg_s_passes_the_unit_check(maneuvering):
 
     rec = read_record(maneuvering / "roll.csv")  # the same flight in the right unit: no complaint
     assert len(rec) > 800
+
+
+# --------------------------------------------------------------------------- hostile inputs and the environment
+
+
+def test_cr_only_line_ends_are_read(good, tmp_path, capsys):
+    text = (good / "flight.csv").read_text()
+    (tmp_path / "cr.csv").write_text(text.replace("\n", "\r"), newline="")
+    assert main(["run", str(tmp_path / "cr.csv"), "--out", str(tmp_path / "a.csv"), "--quiet"]) == 0
+    assert main(["run", str(good / "flight.csv"), "--out", str(tmp_path / "b.csv"), "--quiet"]) == 0
+    assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
+
+
+@pytest.mark.parametrize("command", ["run", "calibrate", "monitor"])
+def test_symlink_loop_input_is_one_line(tmp_path, capsys, command):
+    loop = tmp_path / "loop.csv"
+    loop.symlink_to(loop)
+    out = tmp_path / "out"
+    out.mkdir()
+    argv = {"run": ["run", loop, "--out", out / "e.csv"], "calibrate": ["calibrate", loop, "--out", out / "c.json"],
+            "monitor": ["monitor", loop, "--out", out / "m.csv"]}[command]
+    user_error(argv, capsys, out, expect="symbolic links")
+
+
+def test_disk_full_is_one_line_and_leaves_nothing(good, tmp_path, capsys, monkeypatch):
+    import errno
+
+    import sahrs.io.atomic as atomic
+
+    def full(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(atomic.os, "fsync", full)
+    user_error(["run", good / "flight.csv", "--out", tmp_path / "e.csv"], capsys, tmp_path,
+               expect="no space left on device")
+
+
+def test_deeply_nested_calibration_json_is_one_line(good, tmp_path, capsys):
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 200_000 + "]" * 200_000)
+    out = tmp_path / "out"
+    out.mkdir()
+    user_error(["run", good / "flight.csv", "--out", out / "e.csv", "--calibration", deep], capsys, out,
+               expect="nested too deeply")
+
+
+def test_out_of_memory_is_one_line(good, tmp_path, capsys, monkeypatch):
+    import numpy as np
+
+    import sahrs.io.record as record
+
+    def huge(*args, **kwargs):
+        return np.empty(1 << 40)  # 8 TiB: numpy raises its _ArrayMemoryError, as a too-large input does
+
+    monkeypatch.setattr(record, "read_record", huge)
+    user_error(["run", good / "flight.csv", "--out", tmp_path / "e.csv"], capsys, tmp_path, expect="out of memory")
+
+
+def test_out_ending_in_a_separator_is_refused(good, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    user_error(["run", good / "flight.csv", "--out", "nosuchdir/"], capsys, tmp_path, expect="names a folder")
+    user_error(["calibrate", good / "flight.csv", "--out", "nosuchdir/"], capsys, tmp_path, expect="names a folder")
+
+
+def _raisers():
+    import csv
+    import errno
+
+    import numpy as np
+
+    return [
+        OSError(errno.ENOSPC, "No space left on device", "out.csv"),
+        OSError(errno.EACCES, "Permission denied", "x"),
+        OSError(errno.EIO, "Input/output error"),
+        PermissionError(errno.EPERM, "Operation not permitted"),
+        MemoryError(),
+        RecursionError("maximum recursion depth exceeded"),
+        csv.Error("new-line character seen in unquoted field"),
+        RuntimeError("Symlink loop from '/tmp/x'"),
+        UnicodeDecodeError("utf-8", b"\xff", 0, 1, "invalid start byte"),
+        ValueError("could not convert"),
+        TypeError("unsupported operand"),
+        KeyError("x"),
+        IndexError("index 3 is out of bounds"),
+        ZeroDivisionError("division by zero"),
+        FloatingPointError("overflow"),
+        np.linalg.LinAlgError("Singular matrix"),
+        AssertionError("invariant\nover two lines"),
+        NotImplementedError(),
+        AttributeError("'NoneType' object has no attribute 'x'"),
+    ]
+
+
+@pytest.mark.parametrize("exc", _raisers(), ids=lambda e: type(e).__name__)
+def test_no_exception_escapes_as_a_traceback(good, tmp_path, capsys, monkeypatch, exc):
+    """Whatever a handler raises, the CLI prints one line and exits 2 (user/environment) or 70 (defect)."""
+    import sahrs.cli.run as run
+
+    def handler(args):
+        raise exc
+
+    monkeypatch.setattr(run, "handler", handler)
+    monkeypatch.delenv("SAHRS_DEBUG", raising=False)
+    code = main(["run", str(good / "flight.csv"), "--out", str(tmp_path / "e.csv")])
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    import csv
+
+    expected_user = isinstance(exc, (OSError, MemoryError, RecursionError, UnicodeError, csv.Error)) or (
+        "Symlink loop" in str(exc))
+    if expected_user:
+        assert code == 2 and err.startswith("sahrs: error: "), (code, err)
+    else:
+        assert code == 70 and err.startswith("sahrs: internal error: "), (code, err)
+
+
+def test_keyboard_interrupt_is_still_130(good, tmp_path, capsys, monkeypatch):
+    import sahrs.cli.run as run
+
+    def handler(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(run, "handler", handler)
+    assert main(["run", str(good / "flight.csv"), "--out", str(tmp_path / "e.csv")]) == 130
+    assert capsys.readouterr().err == "sahrs: interrupted\n"
+
+
+def _edit_columns(src: Path, dst: Path, drop=(), scale=None) -> Path:
+    lines = [line.split(",") for line in src.read_text().splitlines()]
+    keep = [j for j, c in enumerate(lines[0]) if c not in drop]
+    if scale:
+        for name, factor in scale.items():
+            k = lines[0].index(name)
+            for cells in lines[1:]:
+                if cells[k]:
+                    cells[k] = repr(float(cells[k]) * factor)
+    dst.write_text("\n".join(",".join(cells[j] for j in keep) for cells in lines) + "\n")
+    return dst
+
+
+def test_run_refuses_a_record_it_can_never_align(good, tmp_path, capsys):
+    rec = _edit_columns(good / "flight.csv", tmp_path / "nz.csv", drop=("nx", "ny"))
+    out = tmp_path / "out"
+    out.mkdir()
+    user_error(["run", rec, "--out", out / "e.csv"], capsys, out, expect="only nz: the estimator aligns its roll")
+
+
+@pytest.mark.parametrize("drop, group", [
+    (("mag_x_nT", "mag_y_nT", "mag_z_nT"), "no magnetometer"),
+    (("tas_m_s", "alpha_deg", "beta_deg", "baro_alt_m", "baro_alt_rate_m_s"), "no air data"),
+    (("lat_deg", "lon_deg"), "no position"),
+])
+def test_run_announces_a_missing_sensor_group(good, tmp_path, capsys, drop, group):
+    rec = _edit_columns(good / "flight.csv", tmp_path / "part.csv", drop=drop)
+    assert main(["run", str(rec), "--out", str(tmp_path / "e.csv"), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert f"sahrs run: warning: {group} in the record" in err and "optimistic" in err, err
+
+
+def test_evaluate_refuses_estimates_that_do_not_cover_the_reference(good, tmp_path, capsys):
+    lines = (good / "est.csv").read_text().splitlines()
+    (tmp_path / "part.csv").write_text("\n".join(lines[: len(lines) // 3]) + "\n")
+    user_error(["evaluate", tmp_path / "part.csv", "--reference", good / "flight.csv"], capsys, tmp_path,
+               expect="of the reference's time span")
+    ms = _edit_columns(good / "est.csv", tmp_path / "ms.csv", scale={"time_s": 1000.0})
+    user_error(["evaluate", ms, "--reference", good / "flight.csv"], capsys, tmp_path)
+    slow = tmp_path / "slow.csv"
+    slow.write_text("\n".join([lines[0]] + lines[1::20]) + "\n")
+    user_error(["evaluate", slow, "--reference", good / "flight.csv"], capsys, tmp_path,
+               expect="must come at the reference's rate")
+
+
+def test_monitor_says_when_a_fault_never_fires(good, tmp_path, capsys):
+    faults = tmp_path / "faults.json"
+    faults.write_text('[{"kind": "mag_stuck", "start_s": 1000, "duration_s": 60}]')
+    assert main(["monitor", str(good / "flight.csv"), "--faults", str(faults), "--out", str(tmp_path / "m.csv"),
+                 "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: fault mag_stuck (start_s 1000 s) never fires: the record spans 0-" in err, err

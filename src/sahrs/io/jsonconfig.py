@@ -72,6 +72,8 @@ def read_json(path, what: str, *, invalid: type = InputError):
         return json.loads(text)
     except json.JSONDecodeError as exc:
         raise invalid(f"{what} {path}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
+    except RecursionError:
+        raise invalid(f"{what} {path}: JSON nested too deeply to read (no sahrs file nests more than a few levels)") from None
 
 
 def _unknown_key(source: str, key: str, prefix: str, names: list[str]) -> InputError:
