@@ -245,6 +245,21 @@ def _ins_rates(t: np.ndarray, ins: InsData, rows: np.ndarray):
 
 
 def _tas(s: SensorData, ins: InsData | None, t: np.ndarray, stride: int) -> list[Finding]:
+    fit = _tas_fit(s, ins, t, stride)
+    if fit is None:
+        return []
+    k, res_k, res_1 = fit
+    if 0.7 < k < 1.4 or res_1 < 3.0 * res_k:  # a clear fit only: an inconsistent record is no unit mistake
+        return []
+    unit = _likely_unit(k, _UNITS_OF_SPEED)
+    hint = f"in {unit}" if unit else "in another unit"
+    return [Finding(("tas_m_s",), (
+        f"column tas_m_s: the turn kinematics (gravity - load factor = dv/dt + omega x v, with the INS attitude) "
+        f"fit an airspeed {k:.3g} times the column's (median residual {res_k:.2g} m/s^2 against {res_1:.2g} "
+        f"as it is): is it {hint}? sahrs reads m/s"), k)]
+
+
+def _tas_fit(s: SensorData, ins: InsData | None, t: np.ndarray, stride: int):
     """Fit the airspeed scale ``k`` in ``g_b - g0 n = k (dv/dt + omega x v)`` over the record.
 
     ``g_b`` is gravity in body axes and ``omega`` the body rate, both from the INS
@@ -254,11 +269,11 @@ def _tas(s: SensorData, ins: InsData | None, t: np.ndarray, stride: int) -> list
     vanish and nothing is learned; in turns and pull-ups ``omega x v`` is several m/s^2.
     """
     if ins is None:
-        return []
+        return None
     n_b = np.asarray(s.load_factor_b, float)
     tas = np.asarray(s.tas_m_s, float)
     if not (np.isfinite(n_b).any(axis=0).all() and np.isfinite(tas).any()):
-        return []
+        return None
     from sahrs.io.record import _hold  # vanes sampled slower than the frame: hold between samples
     from sahrs.rotation import dcm_from_euler
 
@@ -267,7 +282,7 @@ def _tas(s: SensorData, ins: InsData | None, t: np.ndarray, stride: int) -> list
     rows = np.isfinite(n_b).all(axis=1) & np.isfinite(tas) & (np.nan_to_num(tas) > 20.0)
     w, ok = _ins_rates(t, ins, rows)
     if w is None or np.count_nonzero(ok) < 300:
-        return []
+        return None
     idx = np.flatnonzero(ok)
     tt = t[idx]
     v_b = tas[idx, None] * np.column_stack([np.cos(alpha[idx]) * np.cos(beta[idx]), np.sin(beta[idx]),
@@ -276,11 +291,11 @@ def _tas(s: SensorData, ins: InsData | None, t: np.ndarray, stride: int) -> list
                           np.asarray(ins.heading, float)[idx])
     g_b = G0 * C_bn[:, 2, :]  # gravity (0, 0, g0) in NED, in body axes
     lhs = g_b - G0 * n_b[idx]
-    # 1 s running means (airspeed and vane noise, differentiated at 30 Hz, would dominate dv/dt)
+    # 3 s running means (airspeed and vane noise differentiated at 30 Hz, and gusts, would dominate dv/dt)
     step = float(np.median(np.diff(tt)))
-    m = max(1, int(round(1.0 / step))) if step > 0 else 1
+    m = max(1, int(round(3.0 / step))) if step > 0 else 1
     if idx.shape[0] < 10 * m:
-        return []
+        return None
     v_b, w, lhs, tt = (_running_mean(a, m) for a in (v_b, w, lhs, tt))
     with np.errstate(invalid="ignore", divide="ignore"):
         dv = np.gradient(v_b, tt, axis=0)
@@ -288,19 +303,12 @@ def _tas(s: SensorData, ins: InsData | None, t: np.ndarray, stride: int) -> list
     size = np.linalg.norm(B, axis=1)
     good = np.isfinite(B).all(axis=1) & np.isfinite(lhs).all(axis=1) & (size > 2.0) & (size < 150.0)
     if np.count_nonzero(good) < 100:
-        return []
+        return None
     B, lhs = B[good][::stride], lhs[good][::stride]
     k = float(np.sum(lhs * B) / np.sum(B * B))
     res_k = float(np.median(np.linalg.norm(lhs - k * B, axis=1)))
     res_1 = float(np.median(np.linalg.norm(lhs - B, axis=1)))
-    if 0.7 < k < 1.4 or res_1 < 3.0 * res_k:  # a clear fit only: an inconsistent record is no unit mistake
-        return []
-    unit = _likely_unit(k, _UNITS_OF_SPEED)
-    hint = f"in {unit}" if unit else "in another unit"
-    return [Finding(("tas_m_s",), (
-        f"column tas_m_s: the turn kinematics (gravity - load factor = dv/dt + omega x v, with the INS attitude) "
-        f"fit an airspeed {k:.3g} times the column's (median residual {res_k:.2g} m/s^2 against {res_1:.2g} "
-        f"as it is): is it {hint}? sahrs reads m/s"), k)]
+    return k, res_k, res_1
 
 
 # ------------------------------------------------------------------- barometric altitude
