@@ -198,3 +198,23 @@ def test_output_name_ending_in_a_separator_is_refused(tmp_path, name):
         with atomic_write(name) as fh:
             fh.write("x")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_sigterm_leaves_no_temporary_file(tmp_path):
+    """The CLI turns SIGTERM into an exception: the writer removes its temporary file itself."""
+    path = tmp_path / "cal.json"
+    save_calibration(path, _cal(-1))
+    rng = np.random.default_rng(7)
+    loop = STORE_LOOP.format(path=str(path), tag="term", n=100_000).replace(
+        'print("ready", flush=True)', 'from sahrs.cli.main import _terminate_as_exit\n_terminate_as_exit()\n'
+                                      'print("ready", flush=True)')
+    for _ in range(6):
+        child = _child(loop)
+        assert child.stdout.readline().strip() == "ready"
+        time.sleep(float(rng.uniform(0.0, 0.2)))
+        child.send_signal(signal.SIGTERM)
+        child.wait(timeout=30)
+        assert child.returncode == 128 + signal.SIGTERM
+        assert _temps(tmp_path) == []
+        load_calibration(path)
+        load_calibration(previous_path(path))

@@ -19,6 +19,7 @@ import argparse
 import errno
 import importlib
 import os
+import signal
 import sys
 
 from sahrs.errors import SahrsError
@@ -115,6 +116,7 @@ def main(argv=None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_USER
+    previous = _terminate_as_exit()
     try:
         return int(args.func(args) or 0)
     except SahrsError as exc:
@@ -138,6 +140,23 @@ def main(argv=None) -> int:
             file=sys.stderr,
         )
         return EXIT_INTERNAL
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _terminate_as_exit():
+    """SIGTERM (``kill``, a job scheduler's stop) ends the command as an exception does, so that
+    no temporary output is left behind; returns the handler it replaced (None off the main thread)."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def stop(signum, frame):
+        raise SystemExit(128 + signum)
+
+    return signal.signal(signal.SIGTERM, stop)
 
 
 if __name__ == "__main__":  # pragma: no cover
