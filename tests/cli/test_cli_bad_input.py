@@ -731,3 +731,14 @@ def test_monitor_says_when_a_fault_never_fires(good, tmp_path, capsys):
                  "--quiet"]) == 0
     err = capsys.readouterr().err
     assert "warning: fault mag_stuck (start_s 1000 s) never fires: the record spans 0-" in err, err
+
+
+def test_evaluate_refuses_estimates_of_a_longer_record(good, tmp_path, capsys):
+    from conftest import simulated_flight
+
+    from sahrs.estimator import run_batch
+    from sahrs.io.estimates import write_estimates
+
+    write_estimates(tmp_path / "other.csv", run_batch(simulated_flight("level", 2, duration_s=45.0).sensors))
+    user_error(["evaluate", tmp_path / "other.csv", "--reference", good / "flight.csv"], capsys, tmp_path,
+               expect="estimates of another record")

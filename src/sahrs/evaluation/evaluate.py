@@ -291,7 +291,8 @@ def _check_coverage(t_est, t_ref) -> None:
     """The estimates cover the reference's span at its rate, else they belong to another record.
 
     Estimates of another flight, of a part of it, or with the time in another unit
-    would be scored on a fraction of the reference or interpolated over long gaps.
+    would be scored on a fraction of the reference or interpolated over long gaps;
+    estimates running well beyond the reference's span are of another (longer) record.
     """
     span = float(t_ref[-1] - t_ref[0])
     if span > 0:
@@ -301,6 +302,12 @@ def _check_coverage(t_est, t_ref) -> None:
                 f"the estimates ({t_est[0]:.3f}-{t_est[-1]:.3f} s) cover {100 * max(overlap, 0) / span:.0f}% of the "
                 f"reference's time span ({t_ref[0]:.3f}-{t_ref[-1]:.3f} s; at least {100 * MIN_COVERAGE:.0f}% "
                 "needed): estimates of another record, or time in another unit?"
+            )
+        beyond = max(float(t_est[-1]) - float(t_ref[-1]), float(t_ref[0]) - float(t_est[0]))
+        if beyond > (1.0 - MIN_COVERAGE) * span:
+            raise InputError(
+                f"the estimates ({t_est[0]:.3f}-{t_est[-1]:.3f} s) run {beyond:.1f} s beyond the reference "
+                f"({t_ref[0]:.3f}-{t_ref[-1]:.3f} s): estimates of another record?"
             )
     if t_est.size > 1 and t_ref.size > 1:
         step_est, step_ref = float(np.median(np.diff(t_est))), float(np.median(np.diff(t_ref)))
