@@ -283,6 +283,8 @@ def reference_attitude(record: FlightRecord, kind: str = "auto"):
 
 MIN_COVERAGE = 0.9
 """Fraction of the reference's time span the estimates must cover."""
+MAX_BEYOND = 0.02
+"""Fraction of the reference's time span the estimates may run beyond it (at least 1 s)."""
 MAX_STEP_RATIO = 10.0
 """Largest ratio of the estimates' median time step to the reference's."""
 
@@ -304,7 +306,7 @@ def _check_coverage(t_est, t_ref) -> None:
                 "needed): estimates of another record, or time in another unit?"
             )
         beyond = max(float(t_est[-1]) - float(t_ref[-1]), float(t_ref[0]) - float(t_est[0]))
-        if beyond > (1.0 - MIN_COVERAGE) * span:
+        if beyond > max(MAX_BEYOND * span, 1.0):
             raise InputError(
                 f"the estimates ({t_est[0]:.3f}-{t_est[-1]:.3f} s) run {beyond:.1f} s beyond the reference "
                 f"({t_ref[0]:.3f}-{t_ref[-1]:.3f} s): estimates of another record?"
