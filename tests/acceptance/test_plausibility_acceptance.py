@@ -2,7 +2,7 @@
 
 Each scenario and seed passes unchanged; each unit mistake of
 ``tests/unit/test_plausibility.py`` made on a maneuvering flight is refused naming its
-column (a calm flight turns too little to tell a flipped horizontal magnetometer axis).
+column.
 """
 
 from __future__ import annotations
@@ -28,9 +28,9 @@ def test_no_false_alarm(scenario, seed):
     assert pl.problems(rec.sensors, rec.ins) == []
 
 
-@pytest.mark.parametrize("scenario, seed", [("hard", 1), ("mixed", 1), ("long", 1)])
+@pytest.mark.parametrize("scenario, seed", FLIGHTS)
 @pytest.mark.parametrize("mistake", list(MISTAKES))
-def test_every_mistake_is_caught_on_a_maneuvering_flight(scenario, seed, mistake):
+def test_every_mistake_is_caught(scenario, seed, mistake):
     rec = simulated_flight(scenario, seed)
     change, column, word = MISTAKES[mistake]
     found = pl.problems(dataclasses.replace(rec.sensors, **change(rec.sensors)), rec.ins)

@@ -16,8 +16,10 @@ column(s)               check
 ``gyro_*``              rates against the INS attitude's rotation (rad/s)
 ``mag_*``               median strength >= 1,000 nT (microtesla, gauss); the body
                         field turns with the gyros as a right-handed triad does
-                        (a sign-flipped axis does not), and its dip has the IGRF sign
-``tas_m_s``             turn kinematics: |n g + dv/dt + omega x v| = g (knots, km/h)
+                        (a sign-flipped axis does not, or needs an implausible hard
+                        iron), and its dip has the IGRF sign
+``tas_m_s``             turn kinematics: g_b - g0 n = dv/dt + omega x v, with the INS
+                        attitude (knots, km/h)
 ``baro_alt_m`` and      their rates agree; the climb angle and the vertical
 ``baro_alt_rate_m_s``   acceleration agree with the INS attitude and the load factor
                         (feet, ft/s)
@@ -454,7 +456,7 @@ def _skew_rows(v: np.ndarray) -> np.ndarray:
     return out
 
 
-def _mag_kinematics(s: SensorData, t: np.ndarray, span_s: float = 2.0):
+def _mag_kinematics(s: SensorData, t: np.ndarray, span_s: float = 10.0):
     """Residual of the body field's rotation with the gyros, per sign pattern of the axes.
 
     A constant field seen from rotating body axes obeys db/dt = b x omega. With a hard
@@ -463,7 +465,7 @@ def _mag_kinematics(s: SensorData, t: np.ndarray, span_s: float = 2.0):
     a constant (-h x d, second order): least squares for (h, d, c) over all windows. The
     fraction of db left unexplained is small for the right handedness and of order one
     for a left-handed triad (one axis's sign flipped). Returns (fractions per sign
-    pattern, hard iron of the identity pattern) or None when the record does not turn.
+    pattern, hard iron (4, 3) fitted with each pattern) or None when the record does not turn.
     """
     mag = np.asarray(s.mag_b_nT, float)
     ok = np.isfinite(mag).all(axis=1)
@@ -487,13 +489,15 @@ def _mag_kinematics(s: SensorData, t: np.ndarray, span_s: float = 2.0):
         return None
     b_all = np.column_stack([np.interp(t, tm, mag[ok, a]) for a in range(3)])
     W = between(integral(w))
-    turning = np.linalg.norm(W, axis=1) > math.radians(5.0)
+    # windows where the field turned in body axes (the gyro integral alone would count their bias)
+    b0, b1 = mag[ok][starts], mag[ok][ends]
+    cos_turn = np.einsum("nj,nj->n", b0, b1) / (np.linalg.norm(b0, axis=1) * np.linalg.norm(b1, axis=1))
+    turning = cos_turn < math.cos(math.radians(1.0))  # a standard-rate turn turns it by ~4 deg in 10 s
     if np.count_nonzero(turning) < 20:
         return None
     starts, ends, W = starts[turning], ends[turning], W[turning]
     T = tm[ends] - tm[starts]
-    fractions = []
-    h0 = None
+    fractions, irons = [], []
     for sign in _SIGNS:
         b = b_all * sign
         I = between(integral(np.cross(b, w)))
@@ -505,30 +509,30 @@ def _mag_kinematics(s: SensorData, t: np.ndarray, span_s: float = 2.0):
         x, *_ = np.linalg.lstsq(J.reshape(-1, 9), r.reshape(-1), rcond=None)
         res = r - J @ x
         fractions.append(float(np.sum(res * res) / max(float(np.sum(db * db)), 1e-300)))
-        if h0 is None:
-            h0 = x[:3]
-    return np.array(fractions), h0
+        irons.append(x[:3] * sign)  # in the detector's axes as given
+    return np.array(fractions), np.array(irons)
 
 
 def _mag(s: SensorData, t: np.ndarray) -> list[Finding]:
     got = _mag_kinematics(s, t)
     if got is None:
         return _dip(s, np.zeros(3))
-    frac, h = got
+    frac, irons = got
+    from sahrs.calibration.inflight import CalibrationSettings
+
+    max_iron = CalibrationSettings().max_abs_bias_nT  # the calibration file's bound on the hard iron
+    size = np.linalg.norm(irons, axis=1)
     best = int(np.argmin(frac))
-    if best != 0 and frac[0] > 0.005 and frac[best] < frac[0] / 20.0:
+    # a hard iron beyond any installation's is itself a sign that the triad is wrong
+    implausible = size[0] > max_iron and size[best] <= max_iron
+    if best != 0 and frac[0] > 0.005 and (frac[best] < frac[0] / 20.0 or (implausible and frac[best] < frac[0] / 4.0)):
         axis = "xyz"[best - 1]
         return [Finding((f"mag_{axis}_nT",), (
             f"columns mag_*_nT: the measured field does not turn with the gyros as a right-handed triad does "
-            f"({100 * frac[0]:.2g}% of its change unexplained; with mag_{axis}_nT negated {100 * frac[best]:.2g}%): "
-            f"is the sign of mag_{axis}_nT flipped? sahrs reads the detector in body axes x forward, y right, "
-            "z down"), float(frac[0]))]
-    if frac[0] > 0.5:
-        return [Finding(("mag_x_nT", "mag_y_nT", "mag_z_nT"), (
-            f"columns mag_x_nT, mag_y_nT, mag_z_nT: the measured field does not turn with the gyros ({100 * frac[0]:.0f}% of its "
-            "change over 2 s windows unexplained by the body rates): are the detector axes the body axes "
-            "(x forward, y right, z down), with their signs?"), float(frac[0]))]
-    return _dip(s, h)
+            f"({100 * frac[0]:.2g}% of its change unexplained, with a hard iron of {size[0]:.0f} nT; with mag_{axis}_nT "
+            f"negated {100 * frac[best]:.2g}%, {size[best]:.0f} nT): is the sign of mag_{axis}_nT flipped? sahrs reads "
+            "the detector in body axes x forward, y right, z down"), float(frac[0]))]
+    return _dip(s, irons[0] if size[0] <= max_iron else np.zeros(3))
 
 
 def _dip(s: SensorData, h: np.ndarray) -> list[Finding]:
