@@ -59,25 +59,50 @@ LIMITS = {
 """Shape, physical range and whether a value is required (NaN refused), per argument."""
 
 
+def _refuse_type(name, value, shape):
+    try:
+        got = np.shape(value)
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: not a number ({type(value).__name__} {value!r:.40})") from None
+    expect = "a number" if shape == () else f"shape {shape}"
+    raise InputError(f"{name}: expected {expect}, got shape {got if got else arr.shape}")
+
+
 def _value(name, value, shape, lo, hi, required):
+    """Check one argument; plain Python floats on the common path (this runs every frame)."""
     if value is None:
         if required:
             raise InputError(f"{name}: required, got None")
         return
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: not a number ({type(value).__name__} {value!r:.40})") from None
-    if arr.shape != shape:
-        expect = "a number" if shape == () else f"shape {shape}"
-        raise InputError(f"{name}: expected {expect}, got shape {arr.shape}")
-    if required and not np.all(np.isfinite(arr)):
-        raise InputError(f"{name}: {arr.tolist()} is not finite (this value is required every frame)")
-    with np.errstate(invalid="ignore"):
-        bad = np.isinf(arr) | (arr < lo) | (arr > hi)
-    if np.any(bad):
-        v = arr.reshape(-1)[int(np.argmax(bad.reshape(-1)))]
-        raise InputError(f"{name}: value {v:g} outside the physical range [{lo:g}, {hi:g}]")
+    if type(value) is float:  # the common cases first
+        values = (value,)
+    elif type(value) is np.ndarray and value.shape == shape and value.dtype == np.float64:
+        values = value.tolist() if shape else (float(value),)
+    elif shape == ():
+        if isinstance(value, (float, int)) and not isinstance(value, bool):
+            values = (float(value),)
+        elif isinstance(value, (np.floating, np.integer)) or (isinstance(value, np.ndarray) and value.shape == ()):
+            values = (float(value),)
+        else:
+            _refuse_type(name, value, shape)
+    else:
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(f"{name}: not a number ({type(value).__name__} {value!r:.40})") from None
+        if arr.shape != shape:
+            _refuse_type(name, value, shape)
+        values = arr.tolist()
+    if type(values) is tuple and len(values) == 1 and shape != ():
+        _refuse_type(name, value, shape)
+    for v in values:
+        if v != v:  # NaN: no sample (refused where the value is required)
+            if required:
+                raise InputError(f"{name}: {list(values)} is not finite (this value is required every frame)")
+            continue
+        if not lo <= v <= hi:  # also +-inf
+            raise InputError(f"{name}: value {v:g} outside the physical range [{lo:g}, {hi:g}]")
 
 
 def check_sample(last_time_s: float, time_s, **values) -> float:
