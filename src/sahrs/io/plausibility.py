@@ -418,9 +418,11 @@ def _flight_path(s, ins, t, alt, rate, have_alt, have_rate) -> list[Finding]:
     b = np.nan_to_num(_hold(np.asarray(s.beta, float)))
     v = _hold(tas)
     phi, th = np.asarray(ins.roll, float), np.asarray(ins.pitch, float)
-    sin_g = np.sin(th) * np.cos(a) * np.cos(b) - np.cos(th) * (np.sin(phi) * np.sin(b) + np.cos(phi) * np.sin(a) * np.cos(b))
+    sin_g = np.sin(th) * np.cos(a) * np.cos(b) - np.cos(th) * (
+        np.sin(phi) * np.sin(b) + np.cos(phi) * np.sin(a) * np.cos(b))
     base = np.asarray(ins.valid, bool) & np.isfinite(sin_g) & (np.nan_to_num(v) > 20.0)
-    for name, hdot, present in (("baro_alt_rate_m_s", rate, have_rate), ("baro_alt_m", _window_rate(t, alt, 2.0), have_alt)):
+    candidates = (("baro_alt_rate_m_s", rate, have_rate), ("baro_alt_m", _window_rate(t, alt, 2.0), have_alt))
+    for name, hdot, present in candidates:
         if not present:
             continue
         ok = base & np.isfinite(hdot)
@@ -525,13 +527,15 @@ def _mag(s: SensorData, t: np.ndarray) -> list[Finding]:
     best = int(np.argmin(frac))
     # a hard iron beyond any installation's is itself a sign that the triad is wrong
     implausible = size[0] > max_iron and size[best] <= max_iron
-    if best != 0 and frac[0] > 0.005 and (frac[best] < frac[0] / 20.0 or (implausible and frac[best] < frac[0] / 4.0)):
+    clearer = frac[best] < frac[0] / 20.0 or (implausible and frac[best] < frac[0] / 4.0)
+    if best != 0 and frac[0] > 0.005 and clearer:
         axis = "xyz"[best - 1]
         return [Finding((f"mag_{axis}_nT",), (
-            f"columns mag_*_nT: the measured field does not turn with the gyros as a right-handed triad does "
-            f"({100 * frac[0]:.2g}% of its change unexplained, with a hard iron of {size[0]:.0f} nT; with mag_{axis}_nT "
-            f"negated {100 * frac[best]:.2g}%, {size[best]:.0f} nT): is the sign of mag_{axis}_nT flipped? sahrs reads "
-            "the detector in body axes x forward, y right, z down"), float(frac[0]))]
+            f"columns mag_x_nT, mag_y_nT, mag_z_nT: the measured field does not turn with the gyros as a "
+            f"right-handed triad does ({100 * frac[0]:.2g}% of its change unexplained, with a hard iron of "
+            f"{size[0]:.0f} nT; with mag_{axis}_nT negated {100 * frac[best]:.2g}%, {size[best]:.0f} nT): is the "
+            f"sign of mag_{axis}_nT flipped? sahrs reads the detector in body axes x forward, y right, z down"),
+            float(frac[0]))]
     return _dip(s, irons[0] if size[0] <= max_iron else np.zeros(3))
 
 
@@ -556,8 +560,9 @@ def _dip(s: SensorData, h: np.ndarray) -> list[Finding]:
     f = np.asarray(field_ned_point(float(s.lat[j]), float(s.lon[j]), alt, float(s.decimal_year[j])), float)
     expected = float(f[2] / np.linalg.norm(f))
     if abs(expected) > 0.5 and sin_dip * expected < 0 and abs(sin_dip - expected) > 0.8:
+        dip_deg = math.degrees(math.asin(max(-1.0, min(1.0, sin_dip))))
         return [Finding(("mag_x_nT", "mag_y_nT", "mag_z_nT"), (
-            f"columns mag_x_nT, mag_y_nT, mag_z_nT: the field dips {math.degrees(math.asin(max(-1.0, min(1.0, sin_dip)))):.0f} deg "
+            f"columns mag_x_nT, mag_y_nT, mag_z_nT: the field dips {dip_deg:.0f} deg "
             f"below the horizon where IGRF says {math.degrees(math.asin(expected)):.0f} deg: are all three "
             "axes' signs reversed (or the z axis)? sahrs reads the detector in body axes x forward, y right, "
             "z down"), sin_dip)]
