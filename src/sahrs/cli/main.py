@@ -63,13 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"sahrs {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in SUBCOMMANDS:
-        try:
-            module = importlib.import_module(f"sahrs.cli.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"sahrs.cli.{name}":
-                continue  # subcommand not built (yet)
-            raise
-        module.register(sub)
+        importlib.import_module(f"sahrs.cli.{name}").register(sub)
     return parser
 
 
