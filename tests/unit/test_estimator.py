@@ -504,3 +504,17 @@ def test_docs_settings_list_is_the_table():
     text = (SRC.parents[1] / "docs" / "estimator.md").read_text(encoding="utf-8")
     listed = text.split("<!-- settings:begin -->\n")[1].split("<!-- settings:end -->")[0]
     assert listed == settings_markdown(), "regenerate with python -m sahrs.estimator.settings"
+
+
+def test_angles_in_degrees_as_the_files_carry_them():
+    from sahrs.estimator import Estimates, FrameEstimate
+
+    v3, n = np.zeros(3), 2
+    f = FrameEstimate(0.0, np.pi / 6, -np.pi / 4, -np.pi / 2, 0.0, 0.0, 0.0, 0.0, np.eye(3), v3, v3, True,
+                      np.zeros(3, np.int8), v3, np.zeros(4))  # fmt: skip
+    assert (f.roll_deg, f.pitch_deg, f.heading_deg) == pytest.approx((30.0, -45.0, 270.0))
+    z = np.zeros(n)
+    e = Estimates(z, z + np.pi / 6, z, np.array([-np.pi / 2, 0.1]), z, z, z, z, np.zeros((n, 3, 3)),
+                  np.zeros((n, 3)), np.zeros((n, 3)), np.ones(n, bool), np.zeros((n, 3), np.int8),
+                  np.zeros((n, 3)), np.zeros((n, 4)))  # fmt: skip
+    assert e.heading_deg == pytest.approx([270.0, np.degrees(0.1)]) and e.roll_deg == pytest.approx([30.0, 30.0])

@@ -99,9 +99,28 @@ class Estimates:
     def __len__(self) -> int:
         return int(self.time_s.shape[0])
 
+    @property
+    def roll_deg(self) -> np.ndarray:
+        """Roll in degrees, (-180, 180]."""
+        return np.degrees(self.roll)
+
+    @property
+    def pitch_deg(self) -> np.ndarray:
+        """Pitch in degrees, [-90, 90]."""
+        return np.degrees(self.pitch)
+
+    @property
+    def heading_deg(self) -> np.ndarray:
+        """True heading in degrees, [0, 360), as in the estimates file."""
+        return np.degrees(self.heading) % 360.0
+
 
 class FrameEstimate(NamedTuple):
-    """One frame of :class:`Estimates` (scalars; ``C_bn`` (3, 3), vectors (3,)); immutable."""
+    """One frame of :class:`Estimates` (scalars; ``C_bn`` (3, 3), vectors (3,)); immutable.
+
+    Angles in radians as everywhere inside sahrs (heading in [-pi, pi)); ``roll_deg``,
+    ``pitch_deg`` and ``heading_deg`` (0-360) give them as the files carry them.
+    """
 
     time_s: float
     roll: float
@@ -118,6 +137,21 @@ class FrameEstimate(NamedTuple):
     status: np.ndarray
     nis: np.ndarray
     air_data_bias: np.ndarray
+
+    @property
+    def roll_deg(self) -> float:
+        """Roll in degrees, (-180, 180]."""
+        return math.degrees(self.roll)
+
+    @property
+    def pitch_deg(self) -> float:
+        """Pitch in degrees, [-90, 90]."""
+        return math.degrees(self.pitch)
+
+    @property
+    def heading_deg(self) -> float:
+        """True heading in degrees, [0, 360), as in the estimates file."""
+        return math.degrees(self.heading) % 360.0
 
 
 # ------------------------------------------------------------------ reference field (IGRF)
