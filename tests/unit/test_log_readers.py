@@ -390,3 +390,19 @@ def test_motor_interference_regressed_out():
     # the corrected readings fit a sphere whose centre is the hard iron
     cal = logs.fit_mag_sphere(corrected, 50_000.0)
     assert np.allclose(cal.provenance["center_nT"], [3000, -1000, 500], atol=30)
+
+
+def test_build_record_samples_and_deprecated_keywords():
+    """The series given as one Samples record, or (deprecated, with a warning) as keywords."""
+    t = np.linspace(0.0, 2.0, 201)
+    imu = (t, np.zeros((t.size, 3)), None, np.tile([0.0, 0.0, 1.0], (t.size, 1)))
+    position = (t[:1], np.array([0.9]), np.array([0.2]))
+    tas = (t[::10], np.full(t[::10].size, 50.0))
+    rec = logs.build_record("x", "test", imu, logs.Samples(position=position, tas=tas), date="2025-01-01")
+    with pytest.warns(DeprecationWarning, match="Samples"):
+        old = logs.build_record("x", "test", imu, position=position, tas=tas, date="2025-01-01")
+    for name in ("tas_m_s", "lat", "load_factor_b", "mag_b_nT"):
+        np.testing.assert_array_equal(getattr(rec.sensors, name), getattr(old.sensors, name))
+    assert np.nanmax(rec.sensors.tas_m_s) == 50.0
+    with pytest.raises(TypeError, match="airspeed"):
+        logs.build_record("x", "test", imu, airspeed=tas, position=position, date="2025-01-01")

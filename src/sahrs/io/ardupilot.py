@@ -153,7 +153,7 @@ def read_dataflash(path, *, frame_rate_hz: float = 30.0, date=None, use_aoa: boo
     sahrs.errors.InputError
         Not a DataFlash log, or without IMU, GPS fix or date (named in the message).
     """
-    from sahrs.io.logs import NT_PER_MILLIGAUSS, _require_file, build_record, gps_date
+    from sahrs.io.logs import Samples, _require_file, build_record
 
     path = Path(path)
     _require_file(path, "DataFlash log")
@@ -171,88 +171,107 @@ def read_dataflash(path, *, frame_rate_hz: float = 30.0, date=None, use_aoa: boo
     acc = np.column_stack([imu["AccX"], imu["AccY"], imu["AccZ"]])
     meta = {"reference": "ArduPilot ATT Roll/Pitch/Yaw (AHRS/EKF), Yaw true heading", "imu": "IMU"}
 
-    mag = None
-    meta["magnetometer"] = "none"
-    if log.count("MAG"):
-        c = log.instance0("MAG")
-        mag = (log.time_s(c, "MAG"), np.column_stack([c["MagX"], c["MagY"], c["MagZ"]]) * NT_PER_MILLIGAUSS)
-        meta["magnetometer"] = "MAG (offsets applied)"
-
-    gps = log.instance0("GPS") if log.count("GPS") else {}
-    position = None
-    gps_alt = None
-    if gps:
-        fix = gps["Status"] >= 3
-        lat = np.where(fix, gps["Lat"], np.nan) * _DEG
-        lon = np.where(fix, gps["Lng"], np.nan) * _DEG
-        if "TimeUS" in gps:
-            t_gps = gps["TimeUS"] * 1e-6
-        elif "T" in gps:  # 3.x: TimeMS is GPS time of week; T is the boot time
-            t_gps = gps["T"] * 1e-3
-        else:
-            t_gps = np.full(lat.size, np.nan)
-        position = (t_gps, lat, lon)
-        gps_alt = (t_gps[fix], gps["Alt"][fix])
-        if date is None:
-            week, ms = ("GWk", "GMS") if "GWk" in gps else ("Week", "TimeMS")
-            good = fix & (gps[week] > 0)
-            if np.any(good):
-                i = int(np.flatnonzero(good)[0])
-                date = gps_date(gps[week][i], gps[ms][i])
-
-    tas = None
-    meta["airspeed"] = "none"
-    for name, col in (("ARSP", "Airspeed"), ("CTUN", "As"), ("NTUN", "Arspd")):
-        c = log.instance0(name) if log.count(name) else {}
-        if col in c:
-            tas = (log.time_s(c, name), c[col])
-            meta["airspeed"] = f"{name}.{col} (EAS), used as TAS"
-            break
-
-    baro = None
-    meta["baro"] = "none"
-    if log.count("BARO"):
-        c = log.instance0("BARO")
-        t_b = log.time_s(c, "BARO")
-        alt = c["Alt"].copy()
-        home = 0.0
-        if gps_alt is not None and gps_alt[0].size and np.all(np.isfinite(gps_alt[0])):
-            home = float(np.median(gps_alt[1] - np.interp(gps_alt[0], t_b, alt)))
-        baro = (t_b, alt + home)
-        meta["baro"] = f"BARO.Alt + home altitude {home:.1f} m from GPS"
-
-    alpha = beta = None
-    meta["alpha_beta"] = "not recorded"
-    if log.count("AOA"):
-        if use_aoa:
-            c = log.columns("AOA")
-            t_a = log.time_s(c, "AOA")
-            alpha, beta = (t_a, c["AOA"] * _DEG), (t_a, c["SSA"] * _DEG)
-            meta["alpha_beta"] = "AOA/SSA: ArduPlane's estimates from its own AHRS (not vanes)"
-        else:
-            meta["alpha_beta"] = "AOA/SSA logged but not used: ArduPlane's estimates from its own AHRS, not vanes"
-
+    mag, meta["magnetometer"] = _df_mag(log)
+    position, gps_alt, date = _df_gps(log, date)
+    tas, meta["airspeed"] = _df_airspeed(log)
+    baro, meta["baro"] = _df_baro(log, gps_alt)
+    (alpha, beta), meta["alpha_beta"] = _df_alpha_beta(log, use_aoa)
     attitude = None
     if log.count("ATT"):
         c = log.columns("ATT")
         attitude = (log.time_s(c, "ATT"), c["Roll"] * _DEG, c["Pitch"] * _DEG, c["Yaw"] * _DEG)
+    motor = _df_motor(log)
+    params = getattr(log.reader, "params", {}) or {}
+    if "COMPASS_DEC" in params:
+        meta["compass_dec_deg"] = float(params["COMPASS_DEC"]) / _DEG
+    return build_record(
+        str(path), "dataflash", (t_imu, gyro, acc, None),
+        Samples(mag=mag, tas=tas, baro=baro, alpha=alpha, beta=beta, position=position, attitude=attitude, motor=motor),
+        date=date, meta=meta, frame_rate_hz=frame_rate_hz,
+    )  # fmt: skip
 
-    motor = None
+
+def _df_mag(log):
+    """(t_s, field_b_nT) of MAG instance 0 (offsets applied by the autopilot), and its note."""
+    from sahrs.io.logs import NT_PER_MILLIGAUSS
+
+    if not log.count("MAG"):
+        return None, "none"
+    c = log.instance0("MAG")
+    return (log.time_s(c, "MAG"), np.column_stack([c["MagX"], c["MagY"], c["MagZ"]]) * NT_PER_MILLIGAUSS), \
+        "MAG (offsets applied)"
+
+
+def _df_gps(log, date):
+    """Position (t_s, lat, lon; NaN without a 3-D fix), the fixes' (t_s, altitude), and
+    ``date``, or where it is None the date of the first fix with a GPS week (None without)."""
+    from sahrs.io.logs import gps_date
+
+    gps = log.instance0("GPS") if log.count("GPS") else {}
+    if not gps:
+        return None, None, date
+    fix = gps["Status"] >= 3
+    lat = np.where(fix, gps["Lat"], np.nan) * _DEG
+    lon = np.where(fix, gps["Lng"], np.nan) * _DEG
+    if "TimeUS" in gps:
+        t_gps = gps["TimeUS"] * 1e-6
+    elif "T" in gps:  # 3.x: TimeMS is GPS time of week; T is the boot time
+        t_gps = gps["T"] * 1e-3
+    else:
+        t_gps = np.full(lat.size, np.nan)
+    if date is None:
+        week, ms = ("GWk", "GMS") if "GWk" in gps else ("Week", "TimeMS")
+        good = fix & (gps[week] > 0)
+        if np.any(good):
+            i = int(np.flatnonzero(good)[0])
+            date = gps_date(gps[week][i], gps[ms][i])
+    return (t_gps, lat, lon), (t_gps[fix], gps["Alt"][fix]), date
+
+
+def _df_airspeed(log):
+    """(t_s, airspeed m/s) from the first of ARSP, CTUN, NTUN that logs it, and its note."""
+    for name, col in (("ARSP", "Airspeed"), ("CTUN", "As"), ("NTUN", "Arspd")):
+        c = log.instance0(name) if log.count(name) else {}
+        if col in c:
+            return (log.time_s(c, name), c[col]), f"{name}.{col} (EAS), used as TAS"
+    return None, "none"
+
+
+def _df_baro(log, gps_alt):
+    """(t_s, altitude m) of BARO, raised by the home altitude from GPS where known, and its note."""
+    if not log.count("BARO"):
+        return None, "none"
+    c = log.instance0("BARO")
+    t_b = log.time_s(c, "BARO")
+    alt = c["Alt"].copy()
+    home = 0.0
+    if gps_alt is not None and gps_alt[0].size and np.all(np.isfinite(gps_alt[0])):
+        home = float(np.median(gps_alt[1] - np.interp(gps_alt[0], t_b, alt)))
+    return (t_b, alt + home), f"BARO.Alt + home altitude {home:.1f} m from GPS"
+
+
+def _df_alpha_beta(log, use_aoa):
+    """((t_s, alpha), (t_s, beta)) in rad from AOA when ``use_aoa``, else (None, None); and the note."""
+    if not log.count("AOA"):
+        return (None, None), "not recorded"
+    if not use_aoa:
+        return (None, None), "AOA/SSA logged but not used: ArduPlane's estimates from its own AHRS, not vanes"
+    c = log.columns("AOA")
+    t_a = log.time_s(c, "AOA")
+    return ((t_a, c["AOA"] * _DEG), (t_a, c["SSA"] * _DEG)), \
+        "AOA/SSA: ArduPlane's estimates from its own AHRS (not vanes)"
+
+
+def _df_motor(log):
+    """(t_s, values, label) of the first logged non-zero motor-current or throttle signal, or None."""
     for name, col, scale, label in (
         ("BAT", "Curr", 1.0, "BAT.Curr (A)"), ("CURR", "Curr", 0.01, "CURR.Curr (A)"),
         ("CTUN", "ThO", 1.0, "CTUN.ThO (throttle)"), ("CTUN", "ThrOut", 1.0, "CTUN.ThrOut (throttle)"),
     ):  # fmt: skip
         c = log.instance0(name) if log.count(name) else {}
         if col in c and np.any(c[col] != 0):
-            motor = (log.time_s(c, name), c[col] * scale, label)
-            break
-    params = getattr(log.reader, "params", {}) or {}
-    if "COMPASS_DEC" in params:
-        meta["compass_dec_deg"] = float(params["COMPASS_DEC"]) / _DEG
-    return build_record(
-        str(path), "dataflash", (t_imu, gyro, acc, None), mag=mag, tas=tas, baro=baro, alpha=alpha, beta=beta,
-        position=position, date=date, attitude=attitude, motor=motor, meta=meta, frame_rate_hz=frame_rate_hz,
-    )  # fmt: skip
+            return (log.time_s(c, name), c[col] * scale, label)
+    return None
 
 
 # --------------------------------------------------------------------------- tlog
@@ -278,7 +297,7 @@ def read_tlog(path, *, frame_rate_hz: float = 30.0, date=None):
 
     from pymavlink import mavutil
 
-    from sahrs.io.logs import NT_PER_MILLIGAUSS, _require_file, build_record, pressure_altitude_m
+    from sahrs.io.logs import NT_PER_MILLIGAUSS, Samples, _require_file, build_record, pressure_altitude_m
 
     path = Path(path)
     _require_file(path, "MAVLink telemetry log")
@@ -352,6 +371,7 @@ def read_tlog(path, *, frame_rate_hz: float = 30.0, date=None):
         "alpha_beta": "not recorded",
     }
     return build_record(
-        str(path), "tlog", (t_imu, gyro, None, n_b), mag=mag, tas=tas, baro=baro, position=position, date=date,
-        attitude=attitude, motor=motor, meta=meta, frame_rate_hz=frame_rate_hz,
+        str(path), "tlog", (t_imu, gyro, None, n_b),
+        Samples(mag=mag, tas=tas, baro=baro, position=position, attitude=attitude, motor=motor),
+        date=date, meta=meta, frame_rate_hz=frame_rate_hz,
     )  # fmt: skip

@@ -274,7 +274,7 @@ class _Table:
 
 def read_mapped(data, colmap: ColumnMap | str | Path, *, frame_rate_hz: float = 30.0):
     """Read DATA (a file, or a folder of tables) through a column map into a FlightRecord."""
-    from sahrs.io.logs import _check_time, build_record
+    from sahrs.io.logs import Samples, _check_time, build_record
 
     if not isinstance(colmap, ColumnMap):
         colmap = load_column_map(colmap)
@@ -365,8 +365,9 @@ def read_mapped(data, colmap: ColumnMap | str | Path, *, frame_rate_hz: float = 
         "magnetometer": "mapped" if mag is not None else "none",
     }
     return build_record(
-        src, "column-map", imu, mag=mag, tas=scalar("tas"), baro=scalar("baro_alt"), alpha=scalar("alpha"),
-        beta=scalar("beta"), position=position, date=colmap.date, attitude=attitude, motor=motor, meta=meta,
-        frame_rate_hz=frame_rate_hz,
+        src, "column-map", imu,
+        Samples(mag=mag, tas=scalar("tas"), baro=scalar("baro_alt"), alpha=scalar("alpha"), beta=scalar("beta"),
+                position=position, attitude=attitude, motor=motor),
+        date=colmap.date, meta=meta, frame_rate_hz=frame_rate_hz,
     )  # fmt: skip
 

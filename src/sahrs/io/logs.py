@@ -26,8 +26,9 @@ conversion and the reasons behind it):
 Public functions: :func:`read_log` (with :func:`detect_format`), one reader per kind
 (:func:`read_ardupilot_mat`, :func:`read_px4_text`, :func:`read_onspeed_csv`; PX4 ULog in
 :mod:`sahrs.io.ulog`, ArduPilot DataFlash and MAVLink telemetry in :mod:`sahrs.io.ardupilot`,
-column-mapped tables in :mod:`sahrs.io.colmap`, all resampled by :func:`build_record`), and the
-attitude-free magnetometer fit :func:`fit_mag_sphere` used by ``sahrs replay``.
+column-mapped tables in :mod:`sahrs.io.colmap`, all resampled by :func:`build_record` from a
+:class:`Samples`), and the attitude-free magnetometer fits used by ``sahrs replay``
+(:func:`fit_mag_sphere`, :func:`fit_mag_interference`, from :mod:`sahrs.io.magfit`).
 Every user error (missing or corrupt file, missing message or column, time running
 backwards) raises :class:`sahrs.errors.InputError` with a one-line message.
 """
@@ -36,7 +37,9 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
+import warnings
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -44,6 +47,7 @@ from sahrs.data import FlightRecord, InsData, SensorData
 from sahrs.errors import InputError
 from sahrs.rotation import dcm_from_euler, euler_from_dcm, wrap_2pi
 from sahrs import G0
+from sahrs.io.magfit import fit_mag_interference, fit_mag_sphere
 
 __all__ = [
     "FORMATS",
@@ -59,7 +63,10 @@ __all__ = [
     "place_samples",
     "hold_samples",
     "interpolate_attitude",
+    "Samples",
+    "build_record",
     "fit_mag_sphere",
+    "fit_mag_interference",
 ]
 
 FORMATS = ("ardupilot-mat", "px4-text", "onspeed-csv", "ulog", "dataflash", "tlog", "record")
@@ -266,22 +273,30 @@ def gps_date(week, ms_of_week):
     return (gps_epoch + _dt.timedelta(weeks=float(week), milliseconds=float(ms_of_week))).date()
 
 
+class Samples(NamedTuple):
+    """The time-stamped sample series of one log besides the IMU, each ``None`` where the
+    log does not hold it (the shapes are those of :func:`build_record`)."""
+
+    mag: tuple | None = None
+    tas: tuple | None = None
+    baro: tuple | None = None
+    alpha: tuple | None = None
+    beta: tuple | None = None
+    position: tuple | None = None
+    attitude: tuple | None = None
+    motor: tuple | None = None
+
+
 def build_record(
     source: str,
     fmt: str,
     imu,
+    samples: Samples | None = None,
     *,
-    mag=None,
-    tas=None,
-    baro=None,
-    alpha=None,
-    beta=None,
-    position=None,
     date=None,
-    attitude=None,
-    motor=None,
     meta=None,
     frame_rate_hz: float = 30.0,
+    **series,
 ) -> FlightRecord:
     """A flight record on the IMU-driven frame grid from time-stamped samples.
 
@@ -295,21 +310,27 @@ def build_record(
         File and kind, for messages and ``meta``.
     imu : (t_s (M,), gyro_b (M, 3) rad/s, specific_force_b (M, 3) m/s^2 or None, load_factor_b (M, 3) g or None)
         Exactly one of specific force and load factor is given.
-    mag : (t_s, field_b_nT (K, 3)), optional
-    tas, baro, alpha, beta : (t_s, values), optional
+    samples : Samples, optional
+        The other series, fields as follows (each optional).
+    mag : (t_s, field_b_nT (K, 3))
+    tas, baro, alpha, beta : (t_s, values)
         m/s, m, rad, rad; placed at their instants.
-    position : (t_s, lat_rad, lon_rad), optional
+    position : (t_s, lat_rad, lon_rad)
         NaN where there is no fix; held between fixes. Required by the estimator: a log
         without it is refused (the geomagnetic model needs a position).
     date : datetime.date or 'YYYY-MM-DD'
         Required (the geomagnetic model).
-    attitude : (t_s, roll, pitch, heading) rad, optional
+    attitude : (t_s, roll, pitch, heading) rad
         The log's own attitude (reference); slerp to the frames.
-    motor : (t_s, values, label), optional
+    motor : (t_s, values, label)
         A signal that follows the motor current (battery current in A, or throttle),
         held to the frames and kept in ``meta["motor"]`` for the magnetometer's
         interference model (``sahrs replay``).
+    **series
+        Deprecated: the fields of ``samples`` as keywords (``mag=...``); a DeprecationWarning.
     """
+    samples = _legacy_samples(samples, series)
+    mag, tas, baro, alpha, beta, position, attitude, motor = samples
     t_imu = _check_time(imu[0], f"{source}: IMU")
     if t_imu.size < 2:
         raise InputError(f"{source}: IMU has {t_imu.size} sample(s); at least 2 are needed")
@@ -360,6 +381,22 @@ def build_record(
         held = hold_samples(np.asarray(motor[0], dtype=float), np.asarray(motor[1], dtype=float), t)
         meta["motor"] = {"label": motor[2], "values": held}
     return FlightRecord(sensors=sensors, ins=ins, meta=meta)
+
+
+def _legacy_samples(samples, series) -> Samples:
+    """``samples`` with the deprecated per-series keywords of :func:`build_record` folded in."""
+    samples = Samples() if samples is None else samples
+    if not series:
+        return samples
+    unknown = sorted(set(series) - set(Samples._fields))
+    if unknown:
+        raise TypeError(f"build_record() got unexpected keyword argument(s) {', '.join(unknown)}")
+    warnings.warn(
+        f"build_record({', '.join(f'{k}=' for k in series)}...) is deprecated; pass samples=Samples(...)",
+        DeprecationWarning,
+        stacklevel=3,
+    )
+    return samples._replace(**series)
 
 
 def _changed(x):
@@ -706,143 +743,3 @@ def read_log(path, fmt: str | None = None, *, frame_rate_hz: float = 30.0, colum
 
         return read_tlog(path, frame_rate_hz=frame_rate_hz)
     raise InputError(f"unknown log format {fmt!r}; expected one of {', '.join(FORMATS)}")
-
-
-# --------------------------------------------------------------------------- magnetometer fit
-
-
-def fit_mag_sphere(mag_b_nT, field_strength_nT: float, *, kind: str = "sphere", trim_iterations: int = 5):
-    """Attitude-free magnetometer calibration from the raw readings of one flight.
-
-    Fits the readings to a sphere (hard-iron bias + one scale: 4 parameters, the
-    degrees of freedom of the paper's ground calibration) or to an ellipsoid (bias +
-    symmetric soft-iron matrix: 9 parameters), scaled so that the calibrated strength
-    equals ``field_strength_nT`` (IGRF). It uses **no attitude at all**, so the
-    replayed estimator stays independent of the reference it is compared against.
-
-    Parameters
-    ----------
-    mag_b_nT : ndarray (N, 3)
-        Raw readings (NaN rows ignored).
-    field_strength_nT : float
-        Local total intensity F (nT).
-    kind : {"sphere", "ellipsoid"}
-    trim_iterations : int
-        Refits that drop samples whose fitted strength is more than 3 scaled median
-        absolute deviations from the median (magnetic disturbances); 0: plain fit.
-
-    Returns
-    -------
-    sahrs.calibration.model.Calibration
-        ``kind="ground"``, with ``params`` in the paper's x1..x12 layout
-        (``b_m = b_r - x1..3 - M b_r``) and provenance giving the fit residual.
-    """
-    from sahrs.calibration.model import Calibration, params_from_matrix
-
-    b_all = np.asarray(mag_b_nT, dtype=float)
-    b_all = b_all[np.all(np.isfinite(b_all), axis=1)]
-    if b_all.shape[0] < 20:
-        raise InputError(f"magnetometer fit needs at least 20 samples, got {b_all.shape[0]}")
-    if kind not in ("sphere", "ellipsoid"):
-        raise ValueError(f"kind must be 'sphere' or 'ellipsoid', got {kind!r}")
-    # Robust: refit without the samples whose calibrated strength is an outlier
-    # (> 3 scaled MADs): magnetic disturbances (motor current at launch) would
-    # otherwise pull the fit. Still attitude-free.
-    keep = np.ones(b_all.shape[0], dtype=bool)
-    for _ in range(trim_iterations + 1):
-        c, W = _fit_once(b_all[keep], field_strength_nT, kind)
-        strength = np.linalg.norm((b_all - c) @ W.T, axis=1)
-        dev = strength - np.median(strength[keep])
-        mad = 1.4826 * np.median(np.abs(dev[keep]))
-        new_keep = np.abs(dev) <= 3.0 * max(mad, 1e-3 * field_strength_nT)
-        if np.array_equal(new_keep, keep) or new_keep.sum() < 20:
-            break
-        keep = new_keep
-    b = b_all[keep]
-    # b_m = W (b_r - c) = b_r - W c - (I - W) b_r
-    params = params_from_matrix(W @ c, np.eye(3) - W)
-    resid = np.linalg.norm((b - c) @ W.T, axis=1) - field_strength_nT
-    cov = np.diag(np.r_[np.full(3, max(float(np.std(resid)), 1.0) ** 2), np.full(9, 0.01**2)])
-    prov = {
-        "method": f"attitude-free robust {kind} fit of the flight's own raw magnetometer readings",
-        "samples": int(b_all.shape[0]),
-        "samples_used": int(b.shape[0]),
-        "field_strength_nT": float(field_strength_nT),
-        "residual_rms_nT": float(np.sqrt(np.mean(resid**2))),
-        "center_nT": [float(v) for v in c],
-    }
-    return Calibration(params=params, covariance=cov, kind="ground", provenance=prov)
-
-
-def _fit_once(b, field_strength_nT, kind):
-    """Centre c (3,) and matrix W (3, 3) with |W (b - c)| ~ field_strength_nT."""
-    if kind == "sphere":
-        A = np.column_stack([2.0 * b, np.ones(len(b))])
-        sol, *_ = np.linalg.lstsq(A, np.sum(b * b, axis=1), rcond=None)
-        c = sol[:3]
-        radius = float(np.sqrt(sol[3] + c @ c))
-        W = np.eye(3) * (field_strength_nT / radius)
-    elif kind == "ellipsoid":
-        x, y, z = b.T
-        D = np.column_stack([x * x, y * y, z * z, 2 * x * y, 2 * x * z, 2 * y * z, 2 * x, 2 * y, 2 * z])
-        sol, *_ = np.linalg.lstsq(D, np.ones(len(b)), rcond=None)
-        Q = np.array([[sol[0], sol[3], sol[4]], [sol[3], sol[1], sol[5]], [sol[4], sol[5], sol[2]]])
-        try:
-            c = -np.linalg.solve(Q, sol[6:9])
-        except np.linalg.LinAlgError:
-            raise InputError("magnetometer ellipsoid fit is singular (too little attitude variety)") from None
-        k = 1.0 + c @ Q @ c
-        S = Q / k
-        w, V = np.linalg.eigh(S)
-        if np.any(w <= 0) or w.max() / w.min() > 4.0:
-            raise InputError(
-                "magnetometer ellipsoid fit is ill-conditioned (too little attitude variety); use the sphere fit"
-            )
-        W = V @ np.diag(np.sqrt(w) * field_strength_nT) @ V.T
-    return c, W
-
-
-def fit_mag_interference(mag_b_nT, motor, field_strength_nT: float, *, iterations: int = 30):
-    """Magnetic interference that follows the motor current, regressed out attitude-free.
-
-    Model: ``b_raw = b_earth + c + k (I - mean I)`` with ``I`` the logged motor signal
-    (battery current in A, or throttle) and ``k`` (3,) nT per unit. Without attitude the
-    Earth field's direction in body axes is unknown, but its strength is not: each
-    sample's deviation from the fitted sphere (centre ``c``, radius scaled to
-    ``field_strength_nT``), taken along its radial direction, is regressed on the
-    centred motor signal; the readings are corrected and the sphere refitted, a few
-    times (at most ``iterations``, until ``k`` changes by less than 0.1 %).
-
-    Returns
-    -------
-    (k (3,), corrected readings (N, 3), residual rms before, after) in nT
-    """
-    b = np.asarray(mag_b_nT, dtype=float)
-    m = np.asarray(motor, dtype=float)
-    ok = np.all(np.isfinite(b), axis=1) & np.isfinite(m)
-    if np.count_nonzero(ok) < 20:
-        raise InputError("magnetometer interference fit needs at least 20 samples with the motor signal")
-    mc = m - np.mean(m[ok])
-    k = np.zeros(3)
-
-    def residual(bb):
-        c, W = _fit_once(bb[ok], field_strength_nT, "sphere")
-        d = bb[ok] - c
-        radius = field_strength_nT / W[0, 0]
-        norm = np.linalg.norm(d, axis=1)
-        return c, radius, d, norm
-
-    c, radius, d, norm = residual(b)
-    before = float(np.sqrt(np.mean((norm - radius) ** 2)) * field_strength_nT / radius)
-    corrected = b
-    for _ in range(iterations):
-        # radial deviation vectors of the current readings from the sphere
-        r = (norm - radius)[:, None] * d / norm[:, None]
-        step = (r.T @ mc[ok]) / float(mc[ok] @ mc[ok])
-        k = k + step
-        corrected = b - np.outer(np.where(np.isfinite(mc), mc, 0.0), k)
-        c, radius, d, norm = residual(corrected)
-        if np.linalg.norm(step) <= 1e-3 * np.linalg.norm(k):
-            break
-    after = float(np.sqrt(np.mean((norm - radius) ** 2)) * field_strength_nT / radius)
-    return k, corrected, before, after

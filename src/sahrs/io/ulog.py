@@ -206,7 +206,7 @@ def read_ulog(path, *, frame_rate_hz: float = 30.0, date=None):
     """
     from pyulog import ULog
 
-    from sahrs.io.logs import _require_file, build_record
+    from sahrs.io.logs import Samples, _require_file, build_record
 
     path = Path(path)
     _require_file(path, "ULog")
@@ -234,7 +234,6 @@ def read_ulog(path, *, frame_rate_hz: float = 30.0, date=None):
         "firmware": ulog.msg_info_dict.get("ver_sw", ""),
     }
     return build_record(
-        str(path), "ulog", imu, mag=mag, tas=tas, baro=baro, position=position,
-        date=date if date is not None else gps_date, attitude=attitude, motor=motor, meta=meta,
-        frame_rate_hz=frame_rate_hz,
+        str(path), "ulog", imu, Samples(mag=mag, tas=tas, baro=baro, position=position, attitude=attitude, motor=motor),
+        date=date if date is not None else gps_date, meta=meta, frame_rate_hz=frame_rate_hz,
     )  # fmt: skip
