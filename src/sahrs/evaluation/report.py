@@ -26,22 +26,19 @@ a reproduction block (:func:`reproduction_section`), any table (:func:`table_sec
 
 Figures are numbered when the page is rendered (:func:`render_html`), in page order; each
 has its title drawn in the image (and as the image's ``alt`` text) and a caption that
-says how to read it, never the title again (:func:`figure_html`).
+says how to read it, never the title again (:func:`figure_html`). The page itself
+(sections, figures, rendering, writing) is :mod:`sahrs.evaluation.page`, re-exported here.
 """
 
 from __future__ import annotations
 
-import datetime as _dt
-import html
 import json
 import math
-import os
 import re
-from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
+from sahrs.evaluation.page import Section, _e, _titled, figure_html, page_figures, render_html, write_report
 from sahrs.evaluation.tables import _SEGMENT_SOURCE, fmt, verdict
 
 __all__ = [
@@ -65,121 +62,10 @@ __all__ = [
 ]
 
 
-@dataclass(frozen=True)
-class Section:
-    """One part of the page. ``body`` is HTML (already escaped where it holds user text)."""
-
-    title: str
-    body: str
-    id: str = ""
-
-
-_CSS = """
-body{font-family:system-ui,-apple-system,'Segoe UI',Roboto,sans-serif;margin:0;color:#222;background:#fafafa}
-header{background:#1d3557;color:#fff;padding:16px 28px}
-header h1{margin:0;font-size:22px} header p{margin:4px 0 0;opacity:.85;font-size:13px}
-main{max-width:1120px;margin:0 auto;padding:10px 28px 40px}
-nav{font-size:13px;margin:10px 0} nav a{margin-right:12px;color:#1d3557}
-section{background:#fff;border:1px solid #e3e3e3;border-radius:6px;padding:12px 18px;margin:14px 0}
-h2{font-size:18px;margin:4px 0 10px;color:#1d3557} h3{font-size:15px;margin:12px 0 6px}
-table{border-collapse:collapse;font-size:13px;margin:6px 0}
-th,td{border:1px solid #ddd;padding:3px 8px;text-align:right} th{background:#f0f3f7}
-td.l,th.l{text-align:left}
-.PASS{color:#0a7d28;font-weight:600} .FAIL{color:#c0161b;font-weight:700} .NA{color:#888}
-.badge{display:inline-block;padding:3px 10px;border-radius:12px;margin-right:8px;font-weight:600;color:#fff}
-.badge.PASS{background:#2a9d45;color:#fff} .badge.FAIL{background:#c0161b;color:#fff}
-img{max-width:100%;height:auto;display:block;margin:6px 0}
-figure{margin:0 0 8px}
-.note{font-size:12px;color:#555}
-figcaption{font-size:12px;color:#444;margin:0 0 14px}
-.fignum{font-weight:600;color:#1d3557}
-pre.repro{background:#f4f6f9;border:1px solid #dde3ea;padding:8px 10px;font-size:12px;white-space:pre-wrap;overflow-wrap:anywhere}
-td.num{font-variant-numeric:tabular-nums}
-tr.own td{background:#eef5ff;font-weight:600}
-"""
-
-
-def _e(text) -> str:
-    return html.escape(str(text))
-
-
 def _cell(passed) -> str:
     v = verdict(passed)
     cls = "NA" if v == "N/A" else v
     return f'<td class="{cls}">{v}</td>'
-
-
-def _img(fig, alt: str) -> str:
-    from sahrs.evaluation.plots import to_data_uri
-
-    uri = to_data_uri(fig)
-    fig.clear()
-    return f'<img alt="{_e(alt)}" src="{uri}">'
-
-
-_FIGNUM = '<span class="fignum"></span>'
-
-
-def figure_html(fig, title: str, caption: str = "") -> str:
-    """One numbered figure: ``title`` drawn on top of the image (and its ``alt`` text), the
-    ``caption`` (HTML) below, after the figure number that :func:`render_html` fills in.
-
-    The caption says how to read the figure; it must not repeat the title.
-    """
-    fig.suptitle(title, x=0.01, ha="left", fontsize=10.5)
-    cap = f"<figcaption>{_FIGNUM} {caption}</figcaption>"
-    return f'<figure>{_img(fig, title)}{cap}</figure>'
-
-
-def page_figures(page: str) -> list[tuple[str, str, str]]:
-    """The figures of a rendered page as ``(number, title, caption)`` text triples, in order
-    (``number`` as printed, e.g. ``"Figure 3."``; ``title`` the image's ``alt``; ``caption``
-    the caption's text after the number). For checking a page's layout."""
-    from html.parser import HTMLParser
-
-    class _P(HTMLParser):
-        def __init__(self):
-            super().__init__(convert_charrefs=True)
-            self.out, self.cur, self.where = [], None, None
-
-        def handle_starttag(self, tag, attrs):
-            a = dict(attrs)
-            if tag == "figure":
-                self.cur = {"number": "", "title": "", "caption": ""}
-            elif self.cur is not None and tag == "img":
-                self.cur["title"] = a.get("alt", "")
-            elif self.cur is not None and tag == "figcaption":
-                self.where = "caption"
-            elif self.cur is not None and tag == "span" and a.get("class") == "fignum":
-                self.where = "number"
-
-        def handle_endtag(self, tag):
-            if tag == "span" and self.where == "number":
-                self.where = "caption"
-            elif tag == "figcaption":
-                self.where = None
-            elif tag == "figure" and self.cur is not None:
-                self.out.append((self.cur["number"].strip(), self.cur["title"].strip(),
-                                 " ".join(self.cur["caption"].split())))
-                self.cur = None
-
-        def handle_data(self, data):
-            if self.cur is not None and self.where:
-                self.cur[self.where] += data
-
-    parser = _P()
-    parser.feed(page)
-    return parser.out
-
-
-def _titled(title: str, label: str) -> str:
-    """A figure title naming its flight when the page holds several."""
-    return f"{title} — {label}" if label else title
-
-
-def _number_figures(page: str) -> str:
-    count = iter(range(1, 10_000))
-    return re.sub(re.escape(_FIGNUM), lambda _m: f'<span class="fignum">Figure {next(count)}.</span>', page)
 
 
 # ---------------------------------------------------------------------------------------
@@ -308,23 +194,41 @@ def profile_section(record, result=None, *, label: str = "", key: str = "flight"
 
 def flight_sections(est, record, result, *, label: str = "", key: str = "flight") -> list[Section]:
     """The sections of one evaluated flight (see the module docstring)."""
+    sections = [
+        _summary_section(result, label, key),
+        profile_section(record, result, label=label, key=key),
+        _attitude_section(result, label, key),
+        _errors_section(result, label, key),
+        Section(f"{label + ': ' if label else ''}errors per segment", segment_table_html(result), f"{key}-segments"),
+    ]
+    for optional in (_bias_section(est, record, label, key), _measurement_section(est, record, label, key)):
+        if optional is not None:
+            sections.append(optional)
+    return sections
+
+
+def _summary_section(result, label, key) -> Section:
+    """PASS/FAIL badges, the requirement table and the consistency of the sigmas."""
+    ref_label = _ref_label(result)
+    prefix = f"{label}: " if label else ""
+    return Section(
+        f"{prefix}summary",
+        f"<p>{_badges(result)}</p><p class=\"note\">Reference: {_e(ref_label)}; segments "
+        f"{_SEGMENT_SOURCE.get(result.segment_source, result.segment_source)}; "
+        f"errors counted from {result.skip_s:g} s; heading targets ×{result.heading_scale:.2f} "
+        f"({_e(result.heading_scale_note)}).</p>" + requirement_table_html(result) + consistency_table_html(result),
+        f"{key}-summary",
+    )
+
+
+def _attitude_section(result, label, key) -> Section:
+    """Roll, pitch and heading against the reference (the paper's Figures 1-3)."""
     from sahrs.evaluation import plots
 
     series = result.series
     ref_label = _ref_label(result)
     prefix = f"{label}: " if label else ""
     vd = result.vertical_deg
-    sections = [
-        Section(
-            f"{prefix}summary",
-            f"<p>{_badges(result)}</p><p class=\"note\">Reference: {_e(ref_label)}; segments "
-            f"{_SEGMENT_SOURCE.get(result.segment_source, result.segment_source)}; "
-            f"errors counted from {result.skip_s:g} s; heading targets ×{result.heading_scale:.2f} "
-            f"({_e(result.heading_scale_note)}).</p>" + requirement_table_html(result) + consistency_table_html(result),
-            f"{key}-summary",
-        ),
-        profile_section(record, result, label=label, key=key),
-    ]
     n_vert = int(np.sum(series.vertical))
     vert_note = (f" Hatched: |pitch| &gt; {vd:g}°, where Euler roll and heading are ill-conditioned (a loop "
                  "flips both by 180° at the vertical) and are not counted; the rotation angle of the next section is "
@@ -341,80 +245,93 @@ def flight_sections(est, record, result, *, label: str = "", key: str = "flight"
         fig = plots.attitude_figure(series, axis, reference_label=ref_label, vertical_deg=vd)
         figs.append(figure_html(fig, _titled(f"{axis.capitalize()}: sahrs estimate and {ref_label} (dashed)", label),
                                 captions[axis]))
-    sections.append(
-        Section(
-            f"{prefix}attitude and heading against {ref_label} (paper Figures 1–3)",
-            "".join(figs) + '<p class="note">Orange: hard maneuvering; grey: the start-up, not counted.</p>',
-            f"{key}-attitude",
-        )
+    return Section(
+        f"{prefix}attitude and heading against {ref_label} (paper Figures 1–3)",
+        "".join(figs) + '<p class="note">Orange: hard maneuvering; grey: the start-up, not counted.</p>',
+        f"{key}-attitude",
     )
-    sections.append(
-        Section(
-            f"{prefix}errors and reported uncertainty",
-            figure_html(
-                plots.error_figure(series, vertical_deg=vd),
-                _titled("Attitude error: rotation angle, and roll, pitch, heading inside the reported ±1σ / ±3σ",
-                        label),
-                "Top: the whole attitude error as one rotation angle, defined in every attitude. Below: the wrapped "
-                "error of each angle (black) against the estimator's own ±1σ (dark) and ±3σ (light); about 68 % and "
-                "99.7 % of it should fall inside. Roll and heading errors are not drawn where they are not counted "
-                "(hatched)." ,
-            ),
-            f"{key}-errors",
-        )
+
+
+def _errors_section(result, label, key) -> Section:
+    """The rotation-angle error, and each angle's error inside its reported sigma bands."""
+    from sahrs.evaluation import plots
+
+    prefix = f"{label}: " if label else ""
+    return Section(
+        f"{prefix}errors and reported uncertainty",
+        figure_html(
+            plots.error_figure(result.series, vertical_deg=result.vertical_deg),
+            _titled("Attitude error: rotation angle, and roll, pitch, heading inside the reported ±1σ / ±3σ",
+                    label),
+            "Top: the whole attitude error as one rotation angle, defined in every attitude. Below: the wrapped "
+            "error of each angle (black) against the estimator's own ±1σ (dark) and ±3σ (light); about 68 % and "
+            "99.7 % of it should fall inside. Roll and heading errors are not drawn where they are not counted "
+            "(hatched).",
+        ),
+        f"{key}-errors",
     )
-    sections.append(Section(f"{prefix}errors per segment", segment_table_html(result), f"{key}-segments"))
+
+
+def _bias_section(est, record, label, key) -> Section | None:
+    """Gyro-bias and magnetic-bias estimates (truth dashed in simulation); None without them."""
+    from sahrs.evaluation import plots
+
+    prefix = f"{label}: " if label else ""
     gb = getattr(est, "gyro_bias_b", None)
     mb = getattr(est, "mag_bias_b_nT", None)
-    if gb is not None and mb is not None:
-        true_gb = record.truth.gyro_bias_b if record.truth is not None else None
-        sections.append(
-            Section(
-                f"{prefix}bias estimates",
-                figure_html(
-                    plots.bias_figure(est.time_s, gb, mb, true_gyro_bias_b=true_gb, true_time_s=record.sensors.time_s),
-                    _titled("Gyro-bias and residual magnetic-bias estimates", label),
-                    "Top: states x4–x6 in deg/s" + (", the simulated true bias dashed in the same colour" if true_gb
-                                                    is not None else "") +
-                    ". Bottom: x7–x9, the magnetic bias left after the stored calibration, in nT.",
-                ),
-                f"{key}-biases",
-            )
-        )
+    if gb is None or mb is None:
+        return None
+    true_gb = record.truth.gyro_bias_b if record.truth is not None else None
+    return Section(
+        f"{prefix}bias estimates",
+        figure_html(
+            plots.bias_figure(est.time_s, gb, mb, true_gyro_bias_b=true_gb, true_time_s=record.sensors.time_s),
+            _titled("Gyro-bias and residual magnetic-bias estimates", label),
+            "Top: states x4–x6 in deg/s" + (", the simulated true bias dashed in the same colour" if true_gb
+                                            is not None else "") +
+            ". Bottom: x7–x9, the magnetic bias left after the stored calibration, in nT.",
+        ),
+        f"{key}-biases",
+    )
+
+
+def _measurement_section(est, record, label, key) -> Section | None:
+    """The status timeline of the measurements with the normalized innovations; None without it."""
+    from sahrs.evaluation import plots
+
+    prefix = f"{label}: " if label else ""
     status = getattr(est, "status", None)
-    if status is not None:
-        st = np.asarray(status)
-        groups = _measurement_groups()
-        counts = "".join(
-            f"<tr><td class=\"l\">{_e(g)}</td>"
-            + "".join(f"<td>{100.0 * np.mean(st[:, k] == c):.1f}</td>" for c in sorted(plots.STATUS_NAMES))
-            + "</tr>"
-            for k, g in enumerate(groups)
+    if status is None:
+        return None
+    st = np.asarray(status)
+    groups = _measurement_groups()
+    counts = "".join(
+        f"<tr><td class=\"l\">{_e(g)}</td>"
+        + "".join(f"<td>{100.0 * np.mean(st[:, k] == c):.1f}</td>" for c in sorted(plots.STATUS_NAMES))
+        + "</tr>"
+        for k, g in enumerate(groups)
+    )
+    table = (
+        "<table><tr><th class=\"l\">measurement</th>"
+        + "".join(f"<th>{_e(plots.STATUS_NAMES[c])} %</th>" for c in sorted(plots.STATUS_NAMES))
+        + "</tr>"
+        + counts
+        + "</table><p class=\"note\">Share of frames in each status.</p>"
+    )
+    return Section(
+        f"{prefix}measurements used and rejected",
+        figure_html(
+            plots.status_figure(
+                est.time_s, st, getattr(est, "nis", None), groups, fault_spans=_fault_spans(est, record)
+            ),
+            _titled("Measurement status and normalized innovations", label),
+            "Each column of the strip is a short time bin coloured by its most frequent status other than "
+            "“no sample” (a sensor slower than the 30 Hz frame is not missing). Below: the normalized "
+            "innovation squared of each update formed (χ² with one degree of freedom when the model holds).",
         )
-        table = (
-            "<table><tr><th class=\"l\">measurement</th>"
-            + "".join(f"<th>{_e(plots.STATUS_NAMES[c])} %</th>" for c in sorted(plots.STATUS_NAMES))
-            + "</tr>"
-            + counts
-            + "</table><p class=\"note\">Share of frames in each status.</p>"
-        )
-        sections.append(
-            Section(
-                f"{prefix}measurements used and rejected",
-                figure_html(
-                    plots.status_figure(
-                        est.time_s, st, getattr(est, "nis", None), groups, fault_spans=_fault_spans(est, record)
-                    ),
-                    _titled("Measurement status and normalized innovations", label),
-                    "Each column of the strip is a short time bin coloured by its most frequent status other than "
-                    "“no sample” (a sensor slower than the 30 Hz frame is not missing). Below: the normalized "
-                    "innovation squared of each update formed (χ² with one degree of freedom when the model holds).",
-                )
-                + table,
-                f"{key}-measurements",
-            )
-        )
-    return sections
+        + table,
+        f"{key}-measurements",
+    )
 
 
 def _measurement_groups():
@@ -801,53 +718,6 @@ def monitor_section(est, record, *, key: str = "monitor", label: str = "") -> Se
     prefix = f"{label}: " if label else ""
     what = "INS cross-monitoring" + (" and injected faults" if faults or spans else "")
     return Section(f"{prefix}{what}", body, key)
-
-
-def render_html(title: str, sections, *, subtitle: str = "") -> str:
-    """The whole page, one string (no external resource); figures numbered in page order."""
-    from sahrs import __version__
-
-    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-    ids = []
-    parts = []
-    for k, sec in enumerate(sections):
-        sid = sec.id or f"s{k}"
-        while sid in ids:
-            sid += "_"
-        ids.append(sid)
-        parts.append(f'<section id="{_e(sid)}"><h2>{_e(sec.title)}</h2>{sec.body}</section>')
-    nav = "".join(f'<a href="#{_e(i)}">{_e(s.title)}</a>' for i, s in zip(ids, sections))
-    return _number_figures(
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-        f"<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\"><title>{_e(title)}</title>"
-        f"<style>{_CSS}</style></head><body><header><h1>{_e(title)}</h1>"
-        f"<p>{_e(subtitle + ' · ' if subtitle else '')}sahrs {__version__} · {stamp}</p></header>"
-        f"<main><nav>{nav}</nav>{''.join(parts)}</main></body></html>\n"
-    )
-
-
-def write_report(out_dir, sections, *, title: str = "sahrs report", subtitle: str = "", files: dict | None = None) -> Path:
-    """Write ``out_dir/index.html`` (and ``files``: name -> str/bytes) atomically; return the page's path.
-
-    The folder appears whole or not at all (:func:`sahrs.io.atomic.atomic_dir`); an
-    existing one is replaced only by a complete new one.
-    """
-    from sahrs.io.atomic import atomic_dir
-
-    page = render_html(title, sections, subtitle=subtitle)
-    out_dir = Path(out_dir)
-    with atomic_dir(out_dir) as tmp:
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o777 & ~mask)  # a report folder is for sharing, not private like a temp dir
-        (tmp / "index.html").write_text(page, encoding="utf-8")
-        for name, content in (files or {}).items():
-            target = tmp / name
-            if isinstance(content, bytes):
-                target.write_bytes(content)
-            else:
-                target.write_text(content, encoding="utf-8")
-    return out_dir / "index.html"
 
 
 def build_report(
