@@ -23,11 +23,14 @@ the docs can be regenerated with one command.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
 import time
 from pathlib import Path
+
+from sahrs.evaluation.profiles import PROFILES, profile_settings
 
 DEFAULT_LOGS = Path(os.environ.get("SAHRS_SHARED", Path(__file__).resolve().parents[2] / "shared")) / "flightlogs"
 
@@ -42,16 +45,20 @@ LOGS = (
     ("dlr-attas/fAttasRud1.mat", "ATTAS rudder (column map)", REPO / "docs" / "maps" / "dlr-attas.json"),
 )
 
-SUBSTITUTES = dict(assume_beta_zero=True, assume_alpha_zero=True, tas_min_m_s=8.0, profile="fighter")
+# the fighter profile with beta = 0 and alpha = 0 where not recorded, air data valid above 8 m/s
+_FIGHTER = PROFILES["fighter"]
+SUBSTITUTES = dict(profile=dataclasses.replace(_FIGHTER, assume_beta_zero=True, assume_alpha_zero=True),
+                   settings=profile_settings(_FIGHTER).replace(tas_min_m_s=8.0))  # fmt: skip
+HELD = dict(SUBSTITUTES, profile=dataclasses.replace(SUBSTITUTES["profile"], hold_air_data=True))
 
 CONFIGS = (
     ("profile chosen from the data (no options)", dict(profile=None)),
     ("as recorded", dict(profile="fighter")),
     ("substitutes, air data at its own instants", dict(SUBSTITUTES)),
-    ("substitutes, air data held (default substitute configuration)", dict(SUBSTITUTES, hold_air_data=True)),
-    ("substitutes, air data held, raw magnetometer", dict(SUBSTITUTES, hold_air_data=True, mag_fit="none")),
+    ("substitutes, air data held (default substitute configuration)", dict(HELD)),
+    ("substitutes, air data held, raw magnetometer", dict(HELD, mag_fit="none")),
     ("substitutes, air data held, in-flight start 40 s after the log start (PX4: after the launch)",
-     dict(SUBSTITUTES, hold_air_data=True, start_s=40.0), ("px4-fixedwing-2014",)),
+     dict(HELD, start_s=40.0), ("px4-fixedwing-2014",)),
 )
 
 

@@ -7,6 +7,7 @@ autopilot's own estimate, and these are UAV sensors).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 
@@ -79,15 +80,19 @@ def test_unrecognized_file_and_bad_options(capsys, tmp_path, flightlogs):
 # these logs (docs/real-flights.md, "Replay configurations"): beta = 0, alpha = 0 where
 # not recorded, air data valid above 8 m/s (UAV envelope), latest air data every frame
 # (optional since the blocks count samples against the air-data rate: tested without).
-SUBSTITUTES = dict(assume_beta_zero=True, assume_alpha_zero=True, tas_min_m_s=8.0, hold_air_data=True)
+SUBSTITUTES = dict(assume_beta_zero=True, assume_alpha_zero=True)
 
 
 @functools.lru_cache(maxsize=None)
 def _replay(path: str, substitutes: bool = False, mag_fit: str = "sphere", start_s: float = 0.0, hold: bool = True):
+    from sahrs.evaluation.profiles import PROFILES, profile_settings
     from sahrs.evaluation.replay import replay
 
-    kw = dict(SUBSTITUTES, hold_air_data=hold) if substitutes else {}
-    return replay(logs.read_log(path), mag_fit=mag_fit, start_s=start_s, profile="fighter", **kw)
+    profile, settings = PROFILES["fighter"], None
+    if substitutes:
+        profile = dataclasses.replace(profile, hold_air_data=hold, **SUBSTITUTES)
+        settings = profile_settings(profile).replace(tas_min_m_s=8.0)
+    return replay(logs.read_log(path), mag_fit=mag_fit, start_s=start_s, profile=profile, settings=settings)
 
 
 @pytest.mark.parametrize("fmt", list(LOGS))
@@ -226,6 +231,26 @@ def test_cli_errors_after_reading(capsys, flightlogs, tmp_path):
     code, _, err = run_cli(capsys, "replay", px4, "--tas-min-m-s", "-1")
     assert code == 2 and "--tas-min-m-s" in err
     assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_deprecated_substitution_keywords_fold_into_the_profile(flightlogs):
+    """The former replay() keywords still work, with a DeprecationWarning, and give the same
+    estimates as the substitutions put in the profile and the air-data bound in the settings."""
+    _estimator()
+    from sahrs.evaluation.replay import replay
+
+    record = logs.read_log(flightlogs / LOGS["onspeed-csv"])
+    with pytest.warns(DeprecationWarning, match="replay"):
+        old = replay(record, profile="fighter", assume_beta_zero=True, tas_min_m_s=8.0, hold_air_data=True)
+    new = _replay(str(flightlogs / LOGS["onspeed-csv"]), substitutes=True)
+    assert "air data valid above 8 m/s (Settings.tas_min_m_s overridden)" in old.notes
+    # the OnSpeed log records alpha, so the profile's alpha = 0 substitutes nothing there
+    for name in ("roll", "pitch", "heading", "roll_sigma"):
+        np.testing.assert_array_equal(getattr(old.estimates, name), getattr(new.estimates, name))
+    with pytest.raises(TypeError, match="hold_airdata"):
+        replay(record, profile="fighter", hold_airdata=True)
+    with pytest.warns(DeprecationWarning), pytest.raises(InputError, match="--tas-min-m-s"):
+        replay(record, profile="fighter", tas_min_m_s=-1.0)
 
 
 def test_cli_outputs_and_json(capsys, tmp_path, flightlogs):

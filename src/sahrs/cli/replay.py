@@ -6,6 +6,7 @@ figures: ``docs/real-flights.md``).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -96,7 +97,7 @@ def handler(args) -> int:
     if args.colmap and args.fmt:
         raise InputError("--map and --format exclude each other: a column map reads any table")
     record = read_log(args.log, args.fmt, column_map=args.colmap)
-    from sahrs.evaluation.profiles import PROFILES, choose_profile, settings_from_file
+    from sahrs.evaluation.profiles import PROFILES, choose_profile, profile_settings, settings_from_file
 
     profile = PROFILES[args.profile] if args.profile else None
     calibration = None
@@ -104,9 +105,19 @@ def handler(args) -> int:
         from sahrs.io.calfile import load_calibration
 
         calibration = load_calibration(args.calibration)
+    # the substitutions beyond the profile are added to its assumptions (a profile chosen
+    # from the data when not given), the air-data bound to its settings
+    added = {k: True for k in ("assume_beta_zero", "assume_alpha_zero", "hold_air_data") if getattr(args, k)}
+    if added:
+        profile = dataclasses.replace(profile or choose_profile(record.sensors, record.meta)[0], **added)
     settings = None
     if args.settings:  # read on top of the profile's settings: the file's keys win
         settings = settings_from_file(args.settings, profile or choose_profile(record.sensors, record.meta)[0])
+    if args.tas_min_m_s is not None:
+        if not (math.isfinite(args.tas_min_m_s) and args.tas_min_m_s > 0):
+            raise InputError(f"--tas-min-m-s must be > 0, got {args.tas_min_m_s}")
+        base = settings or profile_settings(profile or choose_profile(record.sensors, record.meta)[0])
+        settings = base.replace(tas_min_m_s=float(args.tas_min_m_s))
     result = replay(
         record,
         mag_fit=args.mag_fit or "sphere",
@@ -114,10 +125,6 @@ def handler(args) -> int:
         settings=settings,
         max_pitch_deg=args.max_pitch_deg,
         skip_s=args.skip_s,
-        assume_beta_zero=args.assume_beta_zero,
-        assume_alpha_zero=args.assume_alpha_zero,
-        tas_min_m_s=args.tas_min_m_s,
-        hold_air_data=args.hold_air_data,
         start_s=args.start_s,
         profile=profile,
         motor_model=not args.no_motor_model,

@@ -13,7 +13,7 @@ group was used or rejected and why.
 
 The magnetometer of these UAVs has its own errors. By default the replay first
 calibrates it with an **attitude-free** robust sphere fit of the log's own raw readings
-(hard-iron bias and one scale, scaled to the IGRF strength; :func:`sahrs.io.logs.fit_mag_sphere`),
+(hard-iron bias and one scale, scaled to the IGRF strength; :func:`sahrs.io.magfit.fit_mag_sphere`),
 the counterpart of the paper's 4-DOF ground calibration that needs no INS; ``--mag-fit none``
 replays the raw readings (robustness case), ``--calibration FILE`` uses a stored calibration.
 Details and measured figures: ``docs/real-flights.md``.
@@ -207,6 +207,71 @@ def _field_strength(sensors) -> float:
     return float(np.linalg.norm(field_ned(lat, lon, alt, float(sensors.decimal_year[0]))))
 
 
+def _resolve_profile(profile, record):
+    """The :class:`~sahrs.evaluation.profiles.Profile` to replay under, and the note saying why."""
+    from sahrs.errors import InputError
+    from sahrs.evaluation.profiles import PROFILES, choose_profile
+
+    if profile is None:
+        profile, why = choose_profile(record.sensors, record.meta)
+        return profile, f"profile {profile.name} chosen from the data: {why}"
+    if isinstance(profile, str):
+        if profile not in PROFILES:
+            raise InputError(f"--profile must be one of {', '.join(PROFILES)}, got {profile!r}")
+        profile = PROFILES[profile]
+    return profile, f"profile {profile.name} given"
+
+
+def _settings_note(settings, profile) -> str:
+    """The note naming the fields where ``settings`` differ from the profile's; empty when none."""
+    if settings is None:
+        return ""
+    import dataclasses
+
+    from sahrs.evaluation.profiles import profile_settings
+
+    base = profile_settings(profile)
+    changed = [f"{f.name}={getattr(settings, f.name)}" for f in dataclasses.fields(settings)
+               if getattr(settings, f.name) != getattr(base, f.name)]  # fmt: skip
+    return f"settings differ from the profile's: {', '.join(changed)}" if changed else ""
+
+
+_DEPRECATED_ASSUMPTIONS = ("assume_beta_zero", "assume_alpha_zero", "hold_air_data")
+
+
+def _deprecated_options(profile, settings, options: dict):
+    """``(profile, settings, note)`` with the former keywords of :func:`replay` folded in:
+    the substitutions added to the profile's assumptions, ``tas_min_m_s`` into the settings
+    (``note`` says so; empty without it). A DeprecationWarning when any is given."""
+    import dataclasses
+    import warnings
+
+    from sahrs.errors import InputError
+    from sahrs.evaluation.profiles import profile_settings
+
+    unknown = sorted(set(options) - set(_DEPRECATED_ASSUMPTIONS) - {"tas_min_m_s"})
+    if unknown:
+        raise TypeError(f"replay() got unexpected keyword argument(s) {', '.join(unknown)}")
+    if not options:
+        return profile, settings, ""
+    warnings.warn(
+        f"replay({', '.join(f'{k}=' for k in options)}...) is deprecated: put the substitutions in the profile "
+        "(dataclasses.replace(profile, hold_air_data=True)) and tas_min_m_s in the settings",
+        DeprecationWarning,
+        stacklevel=3,
+    )
+    flags = {k: True for k in _DEPRECATED_ASSUMPTIONS if options.get(k)}
+    if flags:
+        profile = dataclasses.replace(profile, **flags)
+    tas_min_m_s = options.get("tas_min_m_s")
+    if tas_min_m_s is None:
+        return profile, settings, ""
+    if not (math.isfinite(tas_min_m_s) and tas_min_m_s > 0):
+        raise InputError(f"--tas-min-m-s must be > 0, got {tas_min_m_s}")
+    settings = (settings if settings is not None else profile_settings(profile)).replace(tas_min_m_s=float(tas_min_m_s))
+    return profile, settings, f"air data valid above {tas_min_m_s:g} m/s (Settings.tas_min_m_s overridden)"
+
+
 def replay(
     record,
     *,
@@ -215,13 +280,10 @@ def replay(
     settings=None,
     max_pitch_deg: float = 60.0,
     skip_s: float = 0.0,
-    assume_beta_zero: bool = False,
-    assume_alpha_zero: bool = False,
-    tas_min_m_s: float | None = None,
-    hold_air_data: bool = False,
     start_s: float = 0.0,
     profile=None,
     motor_model: bool = True,
+    **deprecated,
 ) -> ReplayResult:
     """Replay one flight record (from :mod:`sahrs.io.logs`) through the estimator.
 
@@ -240,32 +302,31 @@ def replay(
         :func:`sahrs.evaluation.profiles.settings_from_file`).
     profile : str or sahrs.evaluation.profiles.Profile, optional
         Airframe profile (:mod:`sahrs.evaluation.profiles`); chosen from the data when None
-        (:func:`sahrs.evaluation.profiles.choose_profile`, its reason is in the notes).
+        (:func:`sahrs.evaluation.profiles.choose_profile`, its reason is in the notes). Its
+        assumptions say what is substituted for what the log lacks: alpha = 0 and beta = 0
+        where not recorded (at the air-data samples; alpha 0 puts the real alpha into the
+        pitch error), air data held every frame (``hold_air_data``: what a 30 Hz avionics
+        bus carries; optional, since the averaging blocks count their samples against the
+        air-data sensor's own rate, but held, each sample enters a block several times and
+        the air data weigh more, docs/real-flights.md). Add one to a named profile with
+        ``dataclasses.replace(PROFILES["fighter"], hold_air_data=True)``; change the air-data
+        validity bound ``tas_min_m_s`` in ``settings``.
     motor_model : bool
         Regress out magnetic interference that follows the logged motor current or
         throttle (``record.meta["motor"]``), kept only where it lowers the strength
         residual by 10 % or more.
     max_pitch_deg : float
         Frames with ``|reference pitch|`` above this are not counted.
-    assume_beta_zero, assume_alpha_zero : bool
-        Substitute 0 for a sideslip / angle of attack the log does not record, at the
-        air-data samples (coordinated flight; alpha 0 puts the real alpha into the pitch
-        error), on top of what the profile assumes.
-    tas_min_m_s : float, optional
-        Override of ``Settings.tas_min_m_s`` (the fighter's 30 m/s air-data validity
-        bound) for the aircraft's own flight envelope.
-    hold_air_data : bool
-        Deliver the latest airspeed and baro altitude every frame (what a 30 Hz avionics
-        bus carries) instead of only at the air-data instants. Optional: the averaging
-        blocks count their samples against the air-data sensor's own rate, so 10 Hz air
-        data (ArduPlane) form blocks without it; held, each sample enters a block several
-        times and the air data weigh more (docs/real-flights.md).
     start_s : float
         Switch the estimator on this many seconds after the log start (an in-flight
         start): earlier frames are not given to it at all (unlike ``skip_s``, which only
         leaves them out of the statistics).
     skip_s : float
         Frames in the first ``skip_s`` seconds are not counted (start-up).
+    **deprecated
+        ``assume_beta_zero``, ``assume_alpha_zero``, ``hold_air_data`` (added to the
+        profile's assumptions) and ``tas_min_m_s`` (overrides ``Settings.tas_min_m_s``):
+        the former keywords, still accepted with a DeprecationWarning.
 
     Returns
     -------
@@ -279,19 +340,12 @@ def replay(
         raise InputError(f"--mag-fit must be one of {', '.join(MAG_FITS)}, got {mag_fit!r}")
     if record.ins is None:
         raise InputError("the record has no reference attitude (ins columns) to compare against")
-    from sahrs.evaluation.profiles import PROFILES, apply_profile, choose_profile, substitute_air_data
-    from sahrs.evaluation.profiles import hold_air_data as _hold
+    from sahrs.evaluation.profiles import apply_profile
 
-    notes = []
-    if profile is None:
-        profile, why = choose_profile(record.sensors, record.meta)
-        notes.append(f"profile {profile.name} chosen from the data: {why}")
-    else:
-        if isinstance(profile, str):
-            if profile not in PROFILES:
-                raise InputError(f"--profile must be one of {', '.join(PROFILES)}, got {profile!r}")
-            profile = PROFILES[profile]
-        notes.append(f"profile {profile.name} given")
+    profile, note = _resolve_profile(profile, record)
+    notes = [note]
+    settings_note = _settings_note(settings, profile)
+    profile, settings, tas_note = _deprecated_options(profile, settings, deprecated)
     if start_s:
         if not (math.isfinite(start_s) and start_s > 0):
             raise InputError(f"--start-s must be >= 0, got {start_s}")
@@ -300,7 +354,7 @@ def replay(
     elif profile.start_in_air:
         from sahrs.evaluation.profiles import profile_settings, takeoff_time
 
-        tas_min = tas_min_m_s if tas_min_m_s is not None else (settings or profile_settings(profile)).tas_min_m_s
+        tas_min = (settings or profile_settings(profile)).tas_min_m_s
         t_air = takeoff_time(record.sensors, tas_min)
         t0 = float(record.sensors.time_s[0])
         if t_air is None:
@@ -311,28 +365,12 @@ def replay(
             notes.append(f"ASSUMED in-flight start: estimator switched on {t_air - t0:.1f} s after the log start, "
                          f"where the airspeed stays above {tas_min:g} m/s (profile {profile.name})")  # fmt: skip
     s = record.sensors
-    if settings is not None:
-        import dataclasses
-
-        from sahrs.evaluation.profiles import profile_settings
-
-        base = profile_settings(profile)
-        changed = [f"{f.name}={getattr(settings, f.name)}" for f in dataclasses.fields(settings)
-                   if getattr(settings, f.name) != getattr(base, f.name)]  # fmt: skip
-        if changed:
-            notes.append(f"settings differ from the profile's: {', '.join(changed)}")
+    if settings_note:
+        notes.append(settings_note)
     s, settings, assumed = apply_profile(s, profile, settings)
     notes.extend(assumed)
-    if hold_air_data and not profile.hold_air_data:
-        s = _hold(s)
-        notes.append("ASSUMED air data held between samples (latest value every frame, as a 30 Hz bus delivers it)")
-    s, assumed = substitute_air_data(s, assume_beta_zero, assume_alpha_zero)
-    notes.extend(assumed)
-    if tas_min_m_s is not None:
-        if not (math.isfinite(tas_min_m_s) and tas_min_m_s > 0):
-            raise InputError(f"--tas-min-m-s must be > 0, got {tas_min_m_s}")
-        settings = settings.replace(tas_min_m_s=float(tas_min_m_s))
-        notes.append(f"air data valid above {tas_min_m_s:g} m/s (Settings.tas_min_m_s overridden)")
+    if tas_note:
+        notes.append(tas_note)
     have_mag = bool(np.any(np.all(np.isfinite(s.mag_b_nT), axis=1)))
     cal_label = "file" if calibration is not None else (mag_fit if have_mag else "none")
     motor = record.meta.get("motor")
@@ -341,7 +379,7 @@ def replay(
         notes.append(motor_note)
     if calibration is None and have_mag and mag_fit != "none":
         from sahrs.calibration import plausibility_problems
-        from sahrs.io.logs import fit_mag_sphere
+        from sahrs.io.magfit import fit_mag_sphere
 
         n_mag = int(np.count_nonzero(np.all(np.isfinite(s.mag_b_nT), axis=1)))
         if n_mag < 20:
@@ -481,7 +519,7 @@ def _motor_interference(s, motor, record, start_s):
 
     import numpy as np
 
-    from sahrs.io.logs import fit_mag_interference
+    from sahrs.io.magfit import fit_mag_interference
 
     values = np.asarray(motor["values"], dtype=float)
     if values.shape[0] != len(s):  # the record was cut (--start-s)
