@@ -307,62 +307,13 @@ def sample(plan: FlightPlan, rate_hz: float = 30.0, *, rotating_earth: bool = Tr
     at = instant(plan, t)
     # Quadrature points of each interval (t[k-1], t[k]], k >= 1.
     tq = (t[:-1, None] + 0.5 * dt * (1.0 + _GL_X)[None, :]).ravel()
-    wq = 0.5 * _GL_W
     q = instant(plan, tq) if n > 1 else None
-
-    def interval_mean(x_q, x0):
-        out = np.empty((n,) + x0.shape[1:])
-        out[0] = x0[0]
-        if n > 1:
-            out[1:] = np.einsum("kj...,j->k...", x_q.reshape((n - 1, 4) + x0.shape[1:]), wq)
-        return out
-
-    omega_nb = interval_mean(q["omega_nb_b"], at["omega_nb_b"]) if n > 1 else at["omega_nb_b"]
-    n_b = interval_mean(q["load_factor_b"], at["load_factor_b"]) if n > 1 else at["load_factor_b"]
-
-    # Position from the ground velocity: exact displacement per interval (quadrature),
-    # converted to lat/lon with the radii of curvature (two passes for the radii).
-    lat0, lon0, h0 = plan.lat_deg * _DEG, plan.lon_deg * _DEG, plan.alt_m
-    disp = np.zeros((n, 3))
-    if n > 1:
-        disp[1:] = np.einsum("kjc,j->kc", q["v_n"].reshape(n - 1, 4, 3), wq) * dt
-    h = h0 - np.cumsum(disp[:, 2])
-    lat = np.full(n, lat0)
-    for _ in range(2):
-        M, N = _radii(lat)
-        lat_prev = np.r_[lat0, lat[:-1]]
-        h_prev = np.r_[h0, h[:-1]]
-        Mp, Np = _radii(lat_prev)
-        lat = lat0 + np.cumsum(disp[:, 0] / (Mp + h_prev))
-        lon = lon0 + np.cumsum(disp[:, 1] / ((Np + h_prev) * np.cos(lat_prev)))
-
-    # Inertial rate: add the Earth and transport rates (NED) in body axes.
-    def extra_n(lat_, h_, v_n):
-        M_, N_ = _radii(lat_)
-        w_ie = EARTH_RATE_RAD_S * np.stack([np.cos(lat_), np.zeros_like(lat_), -np.sin(lat_)], axis=-1)
-        w_en = np.stack(
-            [v_n[:, 1] / (N_ + h_), -v_n[:, 0] / (M_ + h_), -v_n[:, 1] * np.tan(lat_) / (N_ + h_)], axis=-1
-        )
-        return w_ie + w_en
-
-    if rotating_earth:
-        w0 = np.einsum("mji,mj->mi", at["C_bn"], extra_n(lat, h, at["v_n"]))
-        if n > 1:
-            lat_q = np.repeat(np.r_[lat0, lat[:-1]][: n - 1], 4)
-            h_q = np.repeat(np.r_[h0, h[:-1]][: n - 1], 4)
-            wq_b = np.einsum("mji,mj->mi", q["C_bn"], extra_n(lat_q, h_q, q["v_n"]))
-            omega_ib = omega_nb + interval_mean(wq_b, w0)
-        else:
-            omega_ib = omega_nb + w0
-    else:
-        omega_ib = omega_nb.copy()
-
+    omega_nb = _interval_mean(q["omega_nb_b"], at["omega_nb_b"], n) if n > 1 else at["omega_nb_b"]
+    n_b = _interval_mean(q["load_factor_b"], at["load_factor_b"], n) if n > 1 else at["load_factor_b"]
+    lat, lon, h = _geodetic_position(plan, q, n, dt)
+    omega_ib = _inertial_rate_b(plan, at, q, omega_nb, lat, h) if rotating_earth else omega_nb.copy()
     roll, pitch, heading = euler_from_dcm(at["C_bn"])
-    V_b = at["V_b"]
-    tas = np.linalg.norm(V_b, axis=1)
-    alpha = np.arctan2(V_b[:, 2], V_b[:, 0])
-    alpha = np.where(tas > 0, alpha, 0.0)
-    beta = np.where(tas > 0, np.arcsin(np.clip(V_b[:, 1] / np.where(tas > 0, tas, 1.0), -1.0, 1.0)), 0.0)
+    tas, alpha, beta = _air_data(at["V_b"])
     segment = np.full(n, "calm", dtype=object)
     for t0, t1 in plan.hard:
         segment[(t >= t0) & (t <= t1)] = "hard"
@@ -399,6 +350,64 @@ def sample(plan: FlightPlan, rate_hz: float = 30.0, *, rotating_earth: bool = Tr
     info["ranges"] = achieved_ranges(tr)
     tr.meta.update(info)
     return tr
+
+
+def _interval_mean(x_q, x0, n):
+    """Frame values (n, ...): the first frame's instant value, then each interval's
+    Gauss-Legendre mean of the quadrature values ``x_q`` ((n - 1) * 4, ...)."""
+    out = np.empty((n,) + x0.shape[1:])
+    out[0] = x0[0]
+    if n > 1:
+        out[1:] = np.einsum("kj...,j->k...", x_q.reshape((n - 1, 4) + x0.shape[1:]), 0.5 * _GL_W)
+    return out
+
+
+def _geodetic_position(plan, q, n, dt):
+    """``(lat, lon, h)`` of the frames from the ground velocity: the exact displacement per
+    interval (quadrature), converted with the radii of curvature (two passes for the radii)."""
+    lat0, lon0, h0 = plan.lat_deg * _DEG, plan.lon_deg * _DEG, plan.alt_m
+    disp = np.zeros((n, 3))
+    if n > 1:
+        disp[1:] = np.einsum("kjc,j->kc", q["v_n"].reshape(n - 1, 4, 3), 0.5 * _GL_W) * dt
+    h = h0 - np.cumsum(disp[:, 2])
+    lat = np.full(n, lat0)
+    for _ in range(2):
+        lat_prev = np.r_[lat0, lat[:-1]]
+        h_prev = np.r_[h0, h[:-1]]
+        Mp, Np = _radii(lat_prev)
+        lat = lat0 + np.cumsum(disp[:, 0] / (Mp + h_prev))
+        lon = lon0 + np.cumsum(disp[:, 1] / ((Np + h_prev) * np.cos(lat_prev)))
+    return lat, lon, h
+
+
+def _earth_and_transport_rate_n(lat, h, v_n):
+    """Earth rate plus transport rate in NED (rad/s), (M, 3)."""
+    M, N = _radii(lat)
+    w_ie = EARTH_RATE_RAD_S * np.stack([np.cos(lat), np.zeros_like(lat), -np.sin(lat)], axis=-1)
+    w_en = np.stack([v_n[:, 1] / (N + h), -v_n[:, 0] / (M + h), -v_n[:, 1] * np.tan(lat) / (N + h)], axis=-1)
+    return w_ie + w_en
+
+
+def _inertial_rate_b(plan, at, q, omega_nb, lat, h):
+    """``omega_ib_b``: the body rate plus the Earth and transport rates in body axes,
+    interval-averaged like the body rate."""
+    n = lat.shape[0]
+    w0 = np.einsum("mji,mj->mi", at["C_bn"], _earth_and_transport_rate_n(lat, h, at["v_n"]))
+    if n == 1:
+        return omega_nb + w0
+    lat_q = np.repeat(np.r_[plan.lat_deg * _DEG, lat[:-1]][: n - 1], 4)
+    h_q = np.repeat(np.r_[plan.alt_m, h[:-1]][: n - 1], 4)
+    wq_b = np.einsum("mji,mj->mi", q["C_bn"], _earth_and_transport_rate_n(lat_q, h_q, q["v_n"]))
+    return omega_nb + _interval_mean(wq_b, w0, n)
+
+
+def _air_data(V_b):
+    """``(tas, alpha, beta)`` of the body air velocity (N, 3); angles 0 at zero airspeed."""
+    tas = np.linalg.norm(V_b, axis=1)
+    alpha = np.arctan2(V_b[:, 2], V_b[:, 0])
+    alpha = np.where(tas > 0, alpha, 0.0)
+    beta = np.where(tas > 0, np.arcsin(np.clip(V_b[:, 1] / np.where(tas > 0, tas, 1.0), -1.0, 1.0)), 0.0)
+    return tas, alpha, beta
 
 
 # --------------------------------------------------------------------------- plans
