@@ -277,77 +277,16 @@ def apply_faults(record: FlightRecord, faults, seed: int = 0) -> FlightRecord:
         a = f.active(t)
         if not a.any():
             continue
-        size = f.magnitude
         rng = np.random.default_rng([seed, f.seed, list(FAULT_KINDS).index(f.kind)])
         if f.kind.startswith("ins_"):
             if ins_att is None:
                 raise InputError(f"fault {f.kind}: the record has no INS data")
-            if f.kind == "ins_invalid":
-                ins_valid[a] = False
-                continue
-            if f.kind == "ins_freeze":
-                ins_att = _hold_from(ins_att, a, f.start_s, t)
-                continue
-            j = ("roll", "pitch", "heading").index(f.axis or "roll")
-            if f.kind == "ins_step":
-                ins_att[a, j] += size * _DEG
-            else:  # drift, deg/min
-                ins_att[a, j] += size * _DEG / 60.0 * (t[a] - f.start_s)
+            ins_att = _ins_fault(f, a, t, ins_att, ins_valid)
         elif f.kind.startswith("gyro_"):
-            ch = sens["gyro_channels_b"]
-            if ch is None:
-                raise InputError(
-                    f"fault {f.kind}: the record has no redundant gyro channels "
-                    "(simulate with the three-channel gyro option)")
-            c = f.channel - 1
-            axes = [0, 1, 2] if (f.axis or "x") == "all" else ["xyz".index(f.axis or "x")]
-            if f.kind == "gyro_hardover":
-                for ax in axes:
-                    ch[a, c, ax] += size * _DEG
-            elif f.kind == "gyro_drift":
-                for ax in axes:
-                    ch[a, c, ax] += size * _DEG * (t[a] - f.start_s)
-            else:
-                ch[a, c, :] += size * _DEG * rng.standard_normal((int(a.sum()), 3))
+            _gyro_fault(f, a, t, sens["gyro_channels_b"], rng)
             gyro_touched = True
-        elif f.kind == "mag_stuck":
-            sens["mag_b_nT"] = _hold_from(sens["mag_b_nT"], a, f.start_s, t)
-        elif f.kind == "mag_dropout":
-            sens["mag_b_nT"][a] = np.nan
-        elif f.kind == "mag_spikes":
-            m = sens["mag_b_nT"]
-            rows = np.flatnonzero(a & np.isfinite(m).all(axis=1))
-            if rows.size:
-                dt = np.diff(t[rows], prepend=t[rows[0]] - (t[1] - t[0] if t.size > 1 else 1.0))
-                hit = rows[rng.random(rows.size) < np.clip(f.rate_hz * dt, 0, 1)]
-                d = rng.standard_normal((hit.size, 3))
-                d /= np.linalg.norm(d, axis=1, keepdims=True)
-                m[hit] += size * d
-        elif f.kind == "mag_disturbance":
-            axis = f.axis or "x"
-            m = sens["mag_b_nT"]
-            if axis in "xyz":
-                v = np.zeros(3)
-                v["xyz".index(axis)] = size
-                m[a] += v
-            else:
-                if record.truth is None:
-                    raise InputError("fault mag_disturbance along a NED axis needs the truth attitude")
-                tr = record.truth
-                C_bn = dcm_from_euler(tr.roll[a], tr.pitch[a], tr.heading[a])
-                v_n = np.zeros(3)
-                v_n["ned".index(axis)] = size
-                m[a] += np.einsum("nji,j->ni", C_bn, v_n)  # C_nb @ v_n
-        elif f.kind == "pitot_blocked":
-            v = _hold_from(sens["tas_m_s"], a, f.start_s, t)
-            fin = a & np.isfinite(v)
-            v[fin] = np.maximum(v[fin] + size * (t[fin] - f.start_s), 0.0)  # a blocked pitot reads >= 0
-            sens["tas_m_s"] = v
-        elif f.kind == "alpha_stuck":
-            sens["alpha"] = _hold_from(sens["alpha"], a, f.start_s, t)
-        elif f.kind == "airdata_dropout":
-            for k in ("tas_m_s", "alpha", "beta", "baro_alt_m", "baro_alt_rate_m_s"):
-                sens[k][a] = np.nan
+        else:
+            _sensor_fault(f, a, t, sens, rng, record.truth)
     new_s = dataclasses.replace(s, **{k: v for k, v in sens.items() if v is not None})
     if gyro_touched:
         new_s = dataclasses.replace(new_s, gyro_b=np.nanmean(sens["gyro_channels_b"], axis=1))
@@ -367,6 +306,85 @@ def apply_faults(record: FlightRecord, faults, seed: int = 0) -> FlightRecord:
     out = FlightRecord(sensors=new_s, ins=new_ins, truth=record.truth, meta=meta)
     record_faults = [f for f in faults if f.kind in RECORD_KINDS]
     return _apply_record_faults(out, record_faults) if record_faults else out
+
+
+def _ins_fault(f, a, t, ins_att, ins_valid):
+    """INS fault ``f`` on the frames ``a``: ``ins_valid`` changed in place; the attitude
+    (N, 3) rad returned (a new array for a freeze)."""
+    size = f.magnitude
+    if f.kind == "ins_invalid":
+        ins_valid[a] = False
+        return ins_att
+    if f.kind == "ins_freeze":
+        return _hold_from(ins_att, a, f.start_s, t)
+    j = ("roll", "pitch", "heading").index(f.axis or "roll")
+    if f.kind == "ins_step":
+        ins_att[a, j] += size * _DEG
+    else:  # drift, deg/min
+        ins_att[a, j] += size * _DEG / 60.0 * (t[a] - f.start_s)
+    return ins_att
+
+
+def _gyro_fault(f, a, t, ch, rng):
+    """Gyro fault ``f`` on the frames ``a`` of the redundant channels ``ch`` (N, 3, 3), in place."""
+    if ch is None:
+        raise InputError(
+            f"fault {f.kind}: the record has no redundant gyro channels "
+            "(simulate with the three-channel gyro option)")
+    size = f.magnitude
+    c = f.channel - 1
+    axes = [0, 1, 2] if (f.axis or "x") == "all" else ["xyz".index(f.axis or "x")]
+    if f.kind == "gyro_hardover":
+        for ax in axes:
+            ch[a, c, ax] += size * _DEG
+    elif f.kind == "gyro_drift":
+        for ax in axes:
+            ch[a, c, ax] += size * _DEG * (t[a] - f.start_s)
+    else:
+        ch[a, c, :] += size * _DEG * rng.standard_normal((int(a.sum()), 3))
+
+
+def _sensor_fault(f, a, t, sens, rng, truth):
+    """Magnetic-detector or air-data fault ``f`` on the frames ``a`` of the arrays in ``sens``
+    (replaced or changed in place)."""
+    size = f.magnitude
+    if f.kind == "mag_stuck":
+        sens["mag_b_nT"] = _hold_from(sens["mag_b_nT"], a, f.start_s, t)
+    elif f.kind == "mag_dropout":
+        sens["mag_b_nT"][a] = np.nan
+    elif f.kind == "mag_spikes":
+        m = sens["mag_b_nT"]
+        rows = np.flatnonzero(a & np.isfinite(m).all(axis=1))
+        if rows.size:
+            dt = np.diff(t[rows], prepend=t[rows[0]] - (t[1] - t[0] if t.size > 1 else 1.0))
+            hit = rows[rng.random(rows.size) < np.clip(f.rate_hz * dt, 0, 1)]
+            d = rng.standard_normal((hit.size, 3))
+            d /= np.linalg.norm(d, axis=1, keepdims=True)
+            m[hit] += size * d
+    elif f.kind == "mag_disturbance":
+        axis = f.axis or "x"
+        m = sens["mag_b_nT"]
+        if axis in "xyz":
+            v = np.zeros(3)
+            v["xyz".index(axis)] = size
+            m[a] += v
+        else:
+            if truth is None:
+                raise InputError("fault mag_disturbance along a NED axis needs the truth attitude")
+            C_bn = dcm_from_euler(truth.roll[a], truth.pitch[a], truth.heading[a])
+            v_n = np.zeros(3)
+            v_n["ned".index(axis)] = size
+            m[a] += np.einsum("nji,j->ni", C_bn, v_n)  # C_nb @ v_n
+    elif f.kind == "pitot_blocked":
+        v = _hold_from(sens["tas_m_s"], a, f.start_s, t)
+        fin = a & np.isfinite(v)
+        v[fin] = np.maximum(v[fin] + size * (t[fin] - f.start_s), 0.0)  # a blocked pitot reads >= 0
+        sens["tas_m_s"] = v
+    elif f.kind == "alpha_stuck":
+        sens["alpha"] = _hold_from(sens["alpha"], a, f.start_s, t)
+    elif f.kind == "airdata_dropout":
+        for k in ("tas_m_s", "alpha", "beta", "baro_alt_m", "baro_alt_rate_m_s"):
+            sens[k][a] = np.nan
 
 
 def _take_rows(obj, keep):
