@@ -519,7 +519,7 @@ def simulate_sensors(
         the sensor configuration, the drawn errors, and the ``true_calibration``
         x1..x12 of the detector).
     """
-    from sahrs.igrf import decimal_year_from_date, field_ned
+    from sahrs.igrf import decimal_year_from_date
 
     cfg = load_sensor_config(config)
     seed = int(seed)
@@ -532,12 +532,79 @@ def simulate_sensors(
     C_bn = dcm_from_euler(traj.roll, traj.pitch, traj.heading)
     C_nb = np.swapaxes(C_bn, 1, 2)
 
-    # --- rate gyros
-    g = cfg.gyro
+    gyro_b, channels, true_bias, gyro_info = _gyros(traj, cfg.gyro, seed, dt)
+    lat_meas, lon_meas, pos_off = _position_fixes(traj, cfg.position, seed)
+    field_b = _true_field_b(traj, cfg, seed, year, C_nb)
+    place, phases = _sampler(t, cfg, seed)
+
+    # --- magnetic detector
+    m = cfg.mag
+    hard, D = detector_errors(m, seed)
+    rng = _rng(seed, "mag")
+    mag = place(field_b @ (np.eye(3) + D).T + hard, "mag", m.rate_hz, rng.standard_normal((n, 3)) * m.noise_nT)
+
+    air, air_bias = _air_data(traj, cfg.air, seed, dt, place)
+
+    # --- load factor
+    lf = cfg.load_factor
+    rng = _rng(seed, "load")
+    lf_bias = rng.standard_normal(3) * lf.bias_sigma_g
+    load = place(traj.load_factor_b + lf_bias, "load", lf.rate_hz, rng.standard_normal((n, 3)) * lf.noise_g)
+
+    ins, ins_bias, drop_intervals = _ins(traj, cfg.ins, seed)
+
+    sensors = SensorData(
+        time_s=t.copy(),
+        gyro_b=gyro_b,
+        mag_b_nT=mag,
+        **air,
+        load_factor_b=load,
+        lat=lat_meas,
+        lon=lon_meas,
+        decimal_year=np.full(n, year),
+        gyro_channels_b=channels,
+    )
+    truth = TruthData(
+        roll=np.asarray(traj.roll, dtype=float).copy(),
+        pitch=np.asarray(traj.pitch, dtype=float).copy(),
+        heading=np.mod(traj.heading, 2 * np.pi),
+        segment=np.asarray(traj.segment, dtype=object).copy(),
+        field_b_nT=field_b,
+        gyro_bias_b=true_bias,
+    )
+    meta = {
+        "trajectory": dict(traj.meta),
+        "seed": seed,
+        "date": str(date),
+        "decimal_year": year,
+        "sensors": sensor_config_to_dict(cfg),
+        "drawn": {
+            "gyro": gyro_info,
+            "mag_hard_iron_nT": hard.tolist(),
+            "mag_D": D.tolist(),
+            "tas_bias_m_s": float(air_bias["tas_m_s"]),
+            "alpha_bias_deg": float(air_bias["alpha"] / _DEG),
+            "beta_bias_deg": float(air_bias["beta"] / _DEG),
+            "baro_alt_bias_m": float(air_bias["baro_alt_m"]),
+            "load_factor_bias_g": lf_bias.tolist(),
+            "ins_bias_deg": (ins_bias / _DEG).tolist(),
+            "ins_dropouts_s": drop_intervals,
+            "position_offset_m": pos_off.tolist(),
+            "sample_phase_s": phases,
+        },
+        "true_calibration": true_calibration_params(hard, D).tolist(),
+    }
+    return FlightRecord(sensors=sensors, ins=ins, truth=truth, meta=meta)
+
+
+def _gyros(traj, g, seed, dt):
+    """``(gyro_b, channels or None, true bias, drawn errors)``: one or three rate-gyro
+    channels (bias, scale, misalignment, Gauss-Markov drift, rate random walk, noise,
+    saturation); with three, ``gyro_b`` and the true bias are their mid-values."""
+    n = traj.time_s.shape[0]
     rng = _rng(seed, "gyro")
-    n_ch = g.channels
     outputs, biases, info = [], [], []
-    for _ in range(n_ch):
+    for _ in range(g.channels):
         # drawn even when fixed values replace them: the later draws stay the same
         bias = rng.standard_normal(3) * g.bias_sigma_deg_s * _DEG
         scale = rng.standard_normal(3) * g.scale_sigma
@@ -561,36 +628,52 @@ def simulate_sensors(
         outputs.append(out)
         biases.append(bias + drift)
         info.append({"bias_deg_s": (bias / _DEG).tolist(), "matrix": S.tolist()})
-    if n_ch == 1:
-        gyro_b, channels, true_bias = outputs[0], None, biases[0]
-    else:
-        channels = np.stack(outputs, axis=1)
-        gyro_b = np.median(channels, axis=1)
-        true_bias = np.median(np.stack(biases, axis=1), axis=1)
+    if g.channels == 1:
+        return outputs[0], None, biases[0], info
+    channels = np.stack(outputs, axis=1)
+    return np.median(channels, axis=1), channels, np.median(np.stack(biases, axis=1), axis=1), info
 
-    # --- position for the geomagnetic model (held between updates)
-    p = cfg.position
+
+def _position_fixes(traj, p, seed):
+    """``(lat, lon, offset_m)``: the position for the geomagnetic model, offset by one drawn
+    error (north, east in m) and held between updates."""
+    t = np.asarray(traj.time_s, dtype=float)
+    n = t.shape[0]
     rng = _rng(seed, "position")
     pos_off = rng.standard_normal(2) * p.error_sigma_m
     upd = _sample_mask(t, p.rate_hz)
     idx = np.maximum.accumulate(np.where(upd, np.arange(n), 0))
     lat_meas = (traj.lat + pos_off[0] / 6371000.0)[idx]
     lon_meas = (traj.lon + pos_off[1] / (6371000.0 * np.cos(traj.lat)))[idx]
+    return lat_meas, lon_meas, pos_off
 
-    # --- true field: IGRF (at <= 1 Hz, interpolated: it varies over kilometres) + anomaly
+
+def _true_field_b(traj, cfg, seed, year, C_nb):
+    """The true field in body axes (nT): IGRF (at <= 1 Hz, interpolated: it varies over
+    kilometres) plus the crustal anomaly (wavelengths >= a few km, at <= 5 Hz, interpolated:
+    < 0.1 nT error at 300 m/s)."""
+    from sahrs.igrf import field_ned
+
+    t = np.asarray(traj.time_s, dtype=float)
+    n = t.shape[0]
+    dt = float(np.median(np.diff(t)))
     step = max(1, int(round(1.0 / dt)))
     coarse = np.unique(np.r_[np.arange(0, n, step), n - 1])
     igrf_c = field_ned(traj.lat[coarse], traj.lon[coarse], traj.alt_m[coarse], year)
     igrf_n = np.column_stack([np.interp(t, t[coarse], igrf_c[:, j]) for j in range(3)])
-    # The anomaly (wavelengths >= a few km) at <= 5 Hz, interpolated: < 0.1 nT error at 300 m/s.
     anomaly = CrustalAnomaly(cfg.anomaly, _rng(seed, "anomaly"), float(traj.lat[0]), float(traj.lon[0]))
     step5 = max(1, int(round(0.2 / dt)))
     fine = np.unique(np.r_[np.arange(0, n, step5), n - 1])
     anom_c = anomaly.field_n(traj.lat[fine], traj.lon[fine], traj.alt_m[fine])
     field_n = igrf_n + np.column_stack([np.interp(t, t[fine], anom_c[:, j]) for j in range(3)])
-    field_b = np.einsum("nij,nj->ni", C_nb, field_n)
+    return np.einsum("nij,nj->ni", C_nb, field_n)
 
-    # --- sample instants of the slower sensors (module docstring)
+
+def _sampler(t, cfg, seed):
+    """``(place, phases)``: ``place(x, name, rate_hz, noise)`` turns a clean frame-rate signal
+    into the output of the slower sensor ``name`` (``mag``, ``air``, ``load``), NaN where it
+    has no sample, sampled at its own instants with ``own_clock`` (module docstring);
+    ``phases`` the drawn sample phases (s, None without own clock)."""
     clock_rng = _rng(seed, "clock")
     clocks, phases = {}, {}
     for name, rate in (("mag", cfg.mag.rate_hz), ("air", cfg.air.rate_hz), ("load", cfg.load_factor.rate_hz)):
@@ -599,7 +682,6 @@ def simulate_sensors(
         clocks[name] = _own_clock(t, rate, phases[name]) if use else None
 
     def place(x, name, rate_hz, noise):
-        """Clean signal (frame rate) -> sensor output with NaN where no sample."""
         if clocks[name] is None:
             y = x + noise
             y[~_sample_mask(t, rate_hz)] = np.nan
@@ -612,14 +694,13 @@ def simulate_sensors(
             y[frames] = np.column_stack([np.interp(instants, t, x[:, j]) for j in range(x.shape[1])])
         return y + noise
 
-    # --- magnetic detector
-    m = cfg.mag
-    hard, D = detector_errors(m, seed)
-    rng = _rng(seed, "mag")
-    mag = place(field_b @ (np.eye(3) + D).T + hard, "mag", m.rate_hz, rng.standard_normal((n, 3)) * m.noise_nT)
+    return place, phases
 
-    # --- air data
-    a = cfg.air
+
+def _air_data(traj, a, seed, dt, place):
+    """The air-data outputs as SensorData fields (tas, alpha, beta, baro altitude and its
+    rate), and the drawn biases by field: lag, bias, scale, noise, sampling."""
+    n = traj.time_s.shape[0]
     rng = _rng(seed, "air")
 
     def air(x, bias_sigma, noise, lag, fixed_bias=None, scale=1.0):
@@ -641,15 +722,15 @@ def simulate_sensors(
     baro_rate = rate_draw if a.baro_rate else np.full(n, np.nan)
     alpha = np.clip(alpha, -0.5 * np.pi, 0.5 * np.pi)
     beta = np.clip(beta, -0.5 * np.pi, 0.5 * np.pi)
+    fields = dict(tas_m_s=tas, alpha=alpha, beta=beta, baro_alt_m=baro, baro_alt_rate_m_s=baro_rate)
+    return fields, dict(tas_m_s=tas_bias, alpha=alpha_bias, beta=beta_bias, baro_alt_m=baro_bias)
 
-    # --- load factor
-    lf = cfg.load_factor
-    rng = _rng(seed, "load")
-    lf_bias = rng.standard_normal(3) * lf.bias_sigma_g
-    load = place(traj.load_factor_b + lf_bias, "load", lf.rate_hz, rng.standard_normal((n, 3)) * lf.noise_g)
 
-    # --- INS
-    ic = cfg.ins
+def _ins(traj, ic, seed):
+    """``(InsData, drawn bias (3,) rad, dropout intervals)``: the INS attitude with a bias,
+    noise, dropouts and its own update rate (NaN and invalid where it has no output)."""
+    t = np.asarray(traj.time_s, dtype=float)
+    n = t.shape[0]
     rng = _rng(seed, "ins")
     ins_bias = rng.standard_normal(3) * np.array([ic.bias_sigma_deg, ic.bias_sigma_deg, ic.heading_bias_sigma_deg]) * _DEG
     noise = rng.standard_normal((n, 3)) * np.array([ic.noise_deg, ic.noise_deg, ic.heading_noise_deg]) * _DEG
@@ -665,53 +746,4 @@ def simulate_sensors(
     valid &= _sample_mask(t, ic.rate_hz)
     for x in (ins_roll, ins_pitch, ins_heading):
         x[~valid] = np.nan
-
-    sensors = SensorData(
-        time_s=t.copy(),
-        gyro_b=gyro_b,
-        mag_b_nT=mag,
-        tas_m_s=tas,
-        alpha=alpha,
-        beta=beta,
-        baro_alt_m=baro,
-        baro_alt_rate_m_s=baro_rate,
-        load_factor_b=load,
-        lat=lat_meas,
-        lon=lon_meas,
-        decimal_year=np.full(n, year),
-        gyro_channels_b=channels,
-    )
-    ins = InsData(roll=ins_roll, pitch=ins_pitch, heading=ins_heading, valid=valid)
-    truth = TruthData(
-        roll=np.asarray(traj.roll, dtype=float).copy(),
-        pitch=np.asarray(traj.pitch, dtype=float).copy(),
-        heading=np.mod(traj.heading, 2 * np.pi),
-        segment=np.asarray(traj.segment, dtype=object).copy(),
-        field_b_nT=field_b,
-        gyro_bias_b=true_bias,
-    )
-    meta = {
-        "trajectory": dict(traj.meta),
-        "seed": seed,
-        "date": str(date),
-        "decimal_year": year,
-        "sensors": sensor_config_to_dict(cfg),
-        "drawn": {
-            "gyro": info,
-            "mag_hard_iron_nT": hard.tolist(),
-            "mag_D": D.tolist(),
-            "tas_bias_m_s": float(tas_bias),
-            "alpha_bias_deg": float(alpha_bias / _DEG),
-            "beta_bias_deg": float(beta_bias / _DEG),
-            "baro_alt_bias_m": float(baro_bias),
-            "load_factor_bias_g": lf_bias.tolist(),
-            "ins_bias_deg": (ins_bias / _DEG).tolist(),
-            "ins_dropouts_s": drop_intervals,
-            "position_offset_m": pos_off.tolist(),
-            "sample_phase_s": phases,
-        },
-        "true_calibration": true_calibration_params(hard, D).tolist(),
-    }
-    return FlightRecord(sensors=sensors, ins=ins, truth=truth, meta=meta)
-
-
+    return InsData(roll=ins_roll, pitch=ins_pitch, heading=ins_heading, valid=valid), ins_bias, drop_intervals
