@@ -65,6 +65,7 @@ import numpy as np
 from numba import njit
 
 from sahrs.errors import InputError
+from sahrs.monitor.series import decayed_path, fraction_in_window, integrate_rates, run_duration, window_start
 from sahrs.rotation import dcm_from_euler, rotation_angle, wrap_pi
 
 __all__ = [
@@ -367,50 +368,6 @@ class InsMonitorResult:
 
 
 @njit(cache=True)
-def _integrate_rates(t, omega):
-    """Free-running body attitude from body rates: ``Q[k] = Q[k-1] exp([omega[k] dt])``.
-
-    Only increments ``Q[j]^T Q[k]`` are used (the absolute value drifts freely).
-    Interval-averaged rates (sample k covers (t[k-1], t[k]]), as the sensors deliver.
-    """
-    n = t.shape[0]
-    Q = np.empty((n, 3, 3))
-    C = np.eye(3)
-    Q[0] = C
-    for k in range(1, n):
-        dt = t[k] - t[k - 1]
-        a = omega[k] * dt
-        th = np.sqrt(a[0] ** 2 + a[1] ** 2 + a[2] ** 2)
-        K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-        if th < 1e-8:
-            A = 1.0 - th * th / 6.0
-            B = 0.5 - th * th / 24.0
-        else:
-            A = np.sin(th) / th
-            B = (1.0 - np.cos(th)) / (th * th)
-        R = np.eye(3) + A * K + B * (K @ K)
-        C = C @ R
-        # re-orthonormalize: C <- C - 0.5 C (C^T C - I)
-        C = C - 0.5 * C @ (C.T @ C - np.eye(3))
-        Q[k] = C
-    return Q
-
-
-@njit(cache=True)
-def _decayed_path(t, step, tau):
-    """``P[k] = P[k-1] exp(-dt/tau) + step[k]``: recent rotation, fading with tau."""
-    n = t.shape[0]
-    P = np.empty(n)
-    acc = 0.0
-    for k in range(n):
-        if k > 0:
-            acc *= np.exp(-(t[k] - t[k - 1]) / tau)
-        acc += step[k]
-        P[k] = acc
-    return P
-
-
-@njit(cache=True)
 def _blame_sahrs(t, exceed, agree, rejecting, correcting, clear_s):
     """Latch the blame on the SAHRS for a level disagreement (0 none, 1 rejecting,
     2 correcting): set when a level threshold is exceeded while the SAHRS was recently
@@ -438,32 +395,6 @@ def _blame_sahrs(t, exceed, agree, rejecting, correcting, clear_s):
     return out
 
 
-def _window_start(t, width):
-    """Index of the first frame inside ``(t_k - width, t_k]`` for every k."""
-    return np.searchsorted(t, t - width, side="right")
-
-
-def _fraction_in_window(flag, start):
-    """Fraction of frames in ``[start_k, k]`` where ``flag`` holds."""
-    cs = np.concatenate(([0], np.cumsum(flag, dtype=np.int64)))
-    k = np.arange(flag.shape[0])
-    n = k - start + 1
-    return (cs[k + 1] - cs[start]) / n
-
-
-def _run_duration(flag, t):
-    """Time since the start of the current run of True in ``flag`` (NaN outside runs)."""
-    n = flag.shape[0]
-    idx = np.where(~flag, np.arange(n), -1)
-    last_false = np.maximum.accumulate(idx) if n else idx
-    # run starts at last_false + 1
-    start = last_false + 1
-    dur = np.full(n, np.nan)
-    on = flag & (start < n)
-    dur[on] = t[np.arange(n)[on]] - t[start[on]]
-    return dur
-
-
 def _sahrs_health(est, t, s: InsMonitorSettings):
     """SAHRS self-check over the trailing window: suspect (N,) bool."""
     n = t.shape[0]
@@ -473,7 +404,7 @@ def _sahrs_health(est, t, s: InsMonitorSettings):
     status = np.asarray(status)
     if status.ndim == 1:
         status = status[:, None]
-    start = _window_start(t, s.health_window_s)
+    start = window_start(t, s.health_window_s)
     suspect = np.zeros(n, bool)
     formed = (status == _USED) | (status == _CHI2) | (status == _DISTURBANCE)
     rejected = (status == _CHI2) | (status == _DISTURBANCE)
@@ -501,8 +432,8 @@ def _sahrs_health(est, t, s: InsMonitorSettings):
         short = np.where(nn >= s.min_formed, (cs_v[k + 1] - cs_v[start]) / np.maximum(nn, 1), 0.0)
         # baseline over (t - nis_baseline_s, t - 3 health windows]: a fault that has been
         # building up for a while must not raise its own reference
-        start_b = _window_start(t, s.nis_baseline_s)
-        end_b = np.maximum(_window_start(t, 3.0 * s.health_window_s), start_b)
+        start_b = window_start(t, s.nis_baseline_s)
+        end_b = np.maximum(window_start(t, 3.0 * s.health_window_s), start_b)
         nb = cs_n[end_b] - cs_n[start_b]
         base = np.where(nb >= s.min_formed, (cs_v[end_b] - cs_v[start_b]) / np.maximum(nb, 1), np.inf)
         # absolute: inconsistent whatever the estimator's scale; relative: a group
@@ -595,7 +526,7 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None, omega_b=No
     step = np.nan_to_num(step)
     dt = np.diff(t, prepend=t[0] - (t[1] - t[0] if n > 1 else 1.0))
     fast = np.maximum(step - s.maneuver_rate_deg_s * _DEG * dt, 0.0)
-    allowance = s.maneuver_allowance * _decayed_path(t, fast, s.maneuver_tau_s) if n else np.zeros(0)
+    allowance = s.maneuver_allowance * decayed_path(t, fast, s.maneuver_tau_s) if n else np.zeros(0)
     thr_roll = np.maximum(s.floor_roll_deg * _DEG, k * np.sqrt(sr**2 + si**2)) + allowance
     thr_pitch = np.maximum(s.floor_pitch_deg * _DEG, k * np.sqrt(sp**2 + si**2)) + allowance
     thr_head = np.maximum(s.floor_heading_deg * _DEG, k * np.sqrt(sh**2 + sih**2)) + allowance
@@ -615,16 +546,16 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None, omega_b=No
         ex_pitch = compare & (np.abs(d_pitch) > thr_pitch)
         ex_head = euler_ok & (np.abs(d_head) > thr_head)
         ex_att = compare & vertical & (d_att > thr_att)
-    start_p = _window_start(t, s.persist_s)
+    start_p = window_start(t, s.persist_s)
     # N of M over the persistence window, counted over compared frames only
     frac = {}
     for name, ex in (("roll", ex_roll), ("pitch", ex_pitch), ("heading", ex_head), ("attitude", ex_att)):
-        frac[name] = _fraction_in_window(ex, start_p)
+        frac[name] = fraction_in_window(ex, start_p)
     full_window = (t - t[start_p]) >= s.persist_s * 0.95 - 1e-9
     level_alarm = {name: compare & full_window & (frac[name] >= s.persist_fraction) for name in frac}
 
     # --- jump test: attitude increment over the window, INS vs SAHRS
-    j0 = np.maximum(_window_start(t, s.jump_window_s) - 1, 0)
+    j0 = np.maximum(window_start(t, s.jump_window_s) - 1, 0)
     dC_ins = np.swapaxes(C_ins[j0], -1, -2) @ C_ins
     if omega_b is not None:
         w = np.asarray(omega_b, dtype=float)
@@ -633,7 +564,7 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None, omega_b=No
         bias = getattr(est, "gyro_bias_b", None)
         if bias is not None:
             w = w - np.nan_to_num(np.asarray(bias, dtype=float))
-        Q = _integrate_rates(np.ascontiguousarray(t), np.ascontiguousarray(np.nan_to_num(w)))
+        Q = integrate_rates(np.ascontiguousarray(t), np.ascontiguousarray(np.nan_to_num(w)))
         dC_gyro = dC_ref = np.swapaxes(Q[j0], -1, -2) @ Q
     else:
         Q = dC_gyro = None
@@ -647,7 +578,7 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None, omega_b=No
     thr_jump = s.jump_floor_deg * _DEG + s.jump_scale * (path - path[j0])
     jump_ok = compare & compare[j0]
     ex_jump = jump_ok & (jump > thr_jump)
-    jump_dur = _run_duration(ex_jump, t)
+    jump_dur = run_duration(ex_jump, t)
     jump_alarm = ex_jump & (jump_dur >= s.jump_persist_s - 1e-9)
 
     # --- freeze test: INS output unchanged while the SAHRS turns
@@ -663,17 +594,17 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None, omega_b=No
     frozen_rot = np.where(unchanged, rotation_angle(C_est[anchor], C_est), 0.0)
     frozen_rot = np.nan_to_num(frozen_rot)
     ex_freeze = compare & unchanged & aligned[anchor] & (frozen_rot > s.freeze_rotation_deg * _DEG)
-    freeze_dur = _run_duration(ex_freeze, t)
+    freeze_dur = run_duration(ex_freeze, t)
     freeze_alarm = ex_freeze & (freeze_dur >= s.freeze_persist_s - 1e-9)
 
     # a jump test firing while the INS output stands still is a freeze
-    still_dur = _run_duration(unchanged, t)
+    still_dur = run_duration(unchanged, t)
     freeze_alarm = freeze_alarm | (jump_alarm & (np.nan_to_num(still_dur) >= s.jump_persist_s))
 
     # --- SAHRS self-check: rejecting its measurements, or correcting itself by a lot
     rejecting = _sahrs_health(est, t, s)
     if dC_gyro is not None:
-        jc = np.maximum(_window_start(t, s.correction_window_s) - 1, 0)
+        jc = np.maximum(window_start(t, s.correction_window_s) - 1, 0)
         correction = np.nan_to_num(rotation_angle(
             np.swapaxes(C_est[jc], -1, -2) @ C_est, np.swapaxes(Q[jc], -1, -2) @ Q))
     else:
