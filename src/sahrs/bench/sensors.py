@@ -545,12 +545,7 @@ def simulate_sensors(
 
     air, air_bias = _air_data(traj, cfg.air, seed, dt, place)
 
-    # --- load factor
-    lf = cfg.load_factor
-    rng = _rng(seed, "load")
-    lf_bias = rng.standard_normal(3) * lf.bias_sigma_g
-    load = place(traj.load_factor_b + lf_bias, "load", lf.rate_hz, rng.standard_normal((n, 3)) * lf.noise_g)
-
+    load, lf_bias = _load_factor(traj, cfg.load_factor, seed, place)
     ins, ins_bias, drop_intervals = _ins(traj, cfg.ins, seed)
 
     sensors = SensorData(
@@ -724,6 +719,14 @@ def _air_data(traj, a, seed, dt, place):
     beta = np.clip(beta, -0.5 * np.pi, 0.5 * np.pi)
     fields = dict(tas_m_s=tas, alpha=alpha, beta=beta, baro_alt_m=baro, baro_alt_rate_m_s=baro_rate)
     return fields, dict(tas_m_s=tas_bias, alpha=alpha_bias, beta=beta_bias, baro_alt_m=baro_bias)
+
+
+def _load_factor(traj, lf, seed, place):
+    """``(load factor output (N, 3) g, drawn bias (3,) g)``: bias, noise, sampling."""
+    n = traj.time_s.shape[0]
+    rng = _rng(seed, "load")
+    lf_bias = rng.standard_normal(3) * lf.bias_sigma_g
+    return place(traj.load_factor_b + lf_bias, "load", lf.rate_hz, rng.standard_normal((n, 3)) * lf.noise_g), lf_bias
 
 
 def _ins(traj, ic, seed):
