@@ -303,14 +303,9 @@ def replay(
     profile : str or sahrs.evaluation.profiles.Profile, optional
         Airframe profile (:mod:`sahrs.evaluation.profiles`); chosen from the data when None
         (:func:`sahrs.evaluation.profiles.choose_profile`, its reason is in the notes). Its
-        assumptions say what is substituted for what the log lacks: alpha = 0 and beta = 0
-        where not recorded (at the air-data samples; alpha 0 puts the real alpha into the
-        pitch error), air data held every frame (``hold_air_data``: what a 30 Hz avionics
-        bus carries; optional, since the averaging blocks count their samples against the
-        air-data sensor's own rate, but held, each sample enters a block several times and
-        the air data weigh more, docs/real-flights.md). Add one to a named profile with
-        ``dataclasses.replace(PROFILES["fighter"], hold_air_data=True)``; change the air-data
-        validity bound ``tas_min_m_s`` in ``settings``.
+        assumptions (alpha = 0, beta = 0 where not recorded; air data held every frame) say
+        what is substituted for what the log lacks: add one with ``dataclasses.replace(
+        PROFILES["fighter"], hold_air_data=True)``; the air-data bound is ``settings.tas_min_m_s``.
     motor_model : bool
         Regress out magnetic interference that follows the logged motor current or
         throttle (``record.meta["motor"]``), kept only where it lowers the strength
@@ -324,9 +319,8 @@ def replay(
     skip_s : float
         Frames in the first ``skip_s`` seconds are not counted (start-up).
     **deprecated
-        ``assume_beta_zero``, ``assume_alpha_zero``, ``hold_air_data`` (added to the
-        profile's assumptions) and ``tas_min_m_s`` (overrides ``Settings.tas_min_m_s``):
-        the former keywords, still accepted with a DeprecationWarning.
+        ``assume_beta_zero``, ``assume_alpha_zero``, ``hold_air_data`` (added to the profile)
+        and ``tas_min_m_s`` (into the settings), with a DeprecationWarning.
 
     Returns
     -------
@@ -334,7 +328,7 @@ def replay(
     """
     import numpy as np
     from sahrs.errors import InputError
-    from sahrs.estimator import MEASUREMENTS, Status, run_batch
+    from sahrs.estimator import run_batch
 
     if mag_fit not in MAG_FITS:
         raise InputError(f"--mag-fit must be one of {', '.join(MAG_FITS)}, got {mag_fit!r}")
@@ -346,6 +340,72 @@ def replay(
     notes = [note]
     settings_note = _settings_note(settings, profile)
     profile, settings, tas_note = _deprecated_options(profile, settings, deprecated)
+    record, start_s = _switch_on(record, start_s, profile, settings, notes)
+    s, settings, assumed = apply_profile(record.sensors, profile, settings)
+    notes.extend(([settings_note] if settings_note else []) + assumed + ([tas_note] if tas_note else []))
+    s, calibration, have_mag, cal_label = _magnetometer(s, record, calibration, mag_fit, motor_model, start_s, notes)
+    _check_observable(s, record, have_mag, cal_label, notes)
+
+    est = run_batch(s, calibration=calibration, settings=settings)
+    counted, errors, stats, excluded, started, heading_known = _count(
+        est, record.ins, s.time_s, max_pitch_deg, skip_s, have_mag)
+    _start_notes(est, s.time_s, started, heading_known, notes)
+    return ReplayResult(
+        source=str(record.meta.get("source", "")),
+        format=str(record.meta.get("format", "")),
+        record=record,
+        estimates=est,
+        calibration=calibration,
+        mag_fit=cal_label,
+        errors=stats,
+        error_series=errors,
+        counted=counted,
+        frames=len(s),
+        excluded=excluded,
+        usage=_usage(est),
+        notes=tuple(notes),
+        profile=profile.name,
+        profile_summary=profile.summary(),
+        settings=settings,
+    )
+
+
+def _count(est, ins, time_s, max_pitch_deg, skip_s, have_mag):
+    """``(counted, errors, stats, excluded, started, heading_known)``: the frames counted
+    against the reference, the errors and their statistics, the frames left out per reason."""
+    import numpy as np
+
+    # Counted from the estimator's initialization (first finite estimate), not from its
+    # "aligned" flag: stricter (the convergence is included), and it still counts where
+    # the estimator never declares alignment (no magnetometer: heading never set).
+    started = np.isfinite(np.asarray(est.roll)) & np.isfinite(np.asarray(est.pitch))
+    steep = np.abs(ins.pitch) > max_pitch_deg * _DEG
+    early = time_s < time_s[0] + skip_s
+    invalid = ~np.asarray(ins.valid, dtype=bool)
+    counted = started & ~steep & ~early & ~invalid
+    errors, stats = attitude_errors(est, ins, counted)
+    # heading unknown (the estimator's heading_sigma is inf: no magnetic detector, or not
+    # set yet): those frames carry gyro drift from an arbitrary start, not a heading error
+    heading_known = np.isfinite(np.asarray(est.heading_sigma, dtype=float))
+    if not have_mag or not np.any(counted & heading_known):
+        stats["heading"] = None  # not observable: the figure would be gyro drift from an arbitrary start
+    elif not np.all(heading_known[counted]):
+        stats["heading"] = _axis_errors(errors[counted & heading_known, 2])
+    excluded = {
+        f"|pitch|>{max_pitch_deg:g}deg": int(np.count_nonzero(steep)),
+        "before initialization": int(np.count_nonzero(~started)),
+        "reference invalid": int(np.count_nonzero(invalid)),
+        f"first {skip_s:g}s": int(np.count_nonzero(early)),
+    }
+    return counted, errors, stats, excluded, started, heading_known
+
+
+def _switch_on(record, start_s, profile, settings, notes):
+    """``(record, start_s)`` from where the estimator is switched on: ``start_s`` after the
+    log start, else (a profile that starts in the air) where the airspeed stays above the
+    air-data bound, else the log start. Says so in ``notes``."""
+    from sahrs.errors import InputError
+
     if start_s:
         if not (math.isfinite(start_s) and start_s > 0):
             raise InputError(f"--start-s must be >= 0, got {start_s}")
@@ -364,13 +424,15 @@ def replay(
             start_s = t_air - t0
             notes.append(f"ASSUMED in-flight start: estimator switched on {t_air - t0:.1f} s after the log start, "
                          f"where the airspeed stays above {tas_min:g} m/s (profile {profile.name})")  # fmt: skip
-    s = record.sensors
-    if settings_note:
-        notes.append(settings_note)
-    s, settings, assumed = apply_profile(s, profile, settings)
-    notes.extend(assumed)
-    if tas_note:
-        notes.append(tas_note)
+    return record, start_s
+
+
+def _magnetometer(s, record, calibration, mag_fit, motor_model, start_s, notes):
+    """``(sensors, calibration, have_mag, label)``: the motor interference regressed out and
+    the attitude-free fit made when no calibration is given (``label`` the calibration's
+    source: file, sphere, ellipsoid, none or refused). Says so in ``notes``."""
+    import numpy as np
+
     have_mag = bool(np.any(np.all(np.isfinite(s.mag_b_nT), axis=1)))
     cal_label = "file" if calibration is not None else (mag_fit if have_mag else "none")
     motor = record.meta.get("motor")
@@ -396,6 +458,15 @@ def replay(
                          "Earth's field; magnetometer not used (heading unknown)")  # fmt: skip
             s = dataclasses.replace(s, mag_b_nT=np.full_like(s.mag_b_nT, np.nan))
             calibration, have_mag, cal_label = None, False, "refused"
+    return s, calibration, have_mag, cal_label
+
+
+def _check_observable(s, record, have_mag, cal_label, notes):
+    """Refuse a log where nothing bounds the attitude; note what cannot be formed."""
+    import numpy as np
+
+    from sahrs.errors import InputError
+
     if not have_mag and not np.any(np.isfinite(s.tas_m_s)):
         why = "its magnetometer fit is implausible" if cal_label == "refused" else "it has no magnetometer"
         raise InputError(
@@ -409,33 +480,13 @@ def replay(
     elif np.all(np.isnan(s.beta)):
         notes.append("no sideslip: air-data pitch and load-factor roll cannot be formed")
 
-    est = run_batch(s, calibration=calibration, settings=settings)
 
-    n = len(s)
-    ins = record.ins
+def _start_notes(est, time_s, started, heading_known, notes):
+    """Notes on when the estimator initialized and aligned, and frames it left without an estimate."""
+    import numpy as np
+
+    n = time_s.shape[0]
     aligned = np.asarray(est.aligned, dtype=bool)
-    # Counted from the estimator's initialization (first finite estimate), not from its
-    # "aligned" flag: stricter (the convergence is included), and it still counts where
-    # the estimator never declares alignment (no magnetometer: heading never set).
-    started = np.isfinite(np.asarray(est.roll)) & np.isfinite(np.asarray(est.pitch))
-    steep = np.abs(ins.pitch) > max_pitch_deg * _DEG
-    early = s.time_s < s.time_s[0] + skip_s
-    invalid = ~np.asarray(ins.valid, dtype=bool)
-    counted = started & ~steep & ~early & ~invalid
-    errors, stats = attitude_errors(est, ins, counted)
-    # heading unknown (the estimator's heading_sigma is inf: no magnetic detector, or not
-    # set yet): those frames carry gyro drift from an arbitrary start, not a heading error
-    heading_known = np.isfinite(np.asarray(est.heading_sigma, dtype=float))
-    if not have_mag or not np.any(counted & heading_known):
-        stats["heading"] = None  # not observable: the figure would be gyro drift from an arbitrary start
-    elif not np.all(heading_known[counted]):
-        stats["heading"] = _axis_errors(errors[counted & heading_known, 2])
-    excluded = {
-        f"|pitch|>{max_pitch_deg:g}deg": int(np.count_nonzero(steep)),
-        "before initialization": int(np.count_nonzero(~started)),
-        "reference invalid": int(np.count_nonzero(invalid)),
-        f"first {skip_s:g}s": int(np.count_nonzero(early)),
-    }
     if not np.any(started):
         notes.append(
             "the estimator never initialized (it needs the air-data pitch and load-factor roll, or the "
@@ -449,13 +500,13 @@ def replay(
         if nan_after:
             notes.append(f"WARNING: {nan_after} frames without a roll/pitch estimate after the initialization")
     if np.any(started):
-        t_init = float(s.time_s[np.argmax(started)] - s.time_s[0])
+        t_init = float(time_s[np.argmax(started)] - time_s[0])
         notes.append(f"estimator initialized {t_init:.1f} s after it was switched on")
     if np.any(aligned):
-        t_al = float(s.time_s[np.argmax(aligned)] - s.time_s[0])
+        t_al = float(time_s[np.argmax(aligned)] - time_s[0])
         known = aligned & heading_known
         if np.any(known):
-            t_h = float(s.time_s[np.argmax(known)] - s.time_s[0])
+            t_h = float(time_s[np.argmax(known)] - time_s[0])
             what = "roll/pitch aligned" + (f" from {t_al:.1f} s, heading known from {t_h:.1f} s" if t_h > t_al
                                            else f" and heading known from {t_al:.1f} s")
         else:
@@ -463,29 +514,20 @@ def replay(
         notes.append(f"{what}; aligned in {np.count_nonzero(aligned)} frames")
     else:
         notes.append("the estimator never declared itself aligned")
+
+
+def _usage(est) -> dict:
+    """Frames per status (lower-case :class:`sahrs.estimator.Status` name) of each measurement group."""
+    import numpy as np
+
+    from sahrs.estimator import MEASUREMENTS, Status
+
     status = np.asarray(est.status)
     usage = {}
     for j, group in enumerate(MEASUREMENTS):
         values, counts = np.unique(status[:, j], return_counts=True)
         usage[group] = {Status(int(v)).name.lower(): int(c) for v, c in zip(values, counts)}
-    return ReplayResult(
-        source=str(record.meta.get("source", "")),
-        format=str(record.meta.get("format", "")),
-        record=record,
-        estimates=est,
-        calibration=calibration,
-        mag_fit=cal_label,
-        errors=stats,
-        error_series=errors,
-        counted=counted,
-        frames=n,
-        excluded=excluded,
-        usage=usage,
-        notes=tuple(notes),
-        profile=profile.name,
-        profile_summary=profile.summary(),
-        settings=settings,
-    )
+    return usage
 
 
 def _from_time(record, start_s: float):
