@@ -53,7 +53,7 @@ import os
 import shutil
 import tempfile
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -399,34 +399,112 @@ def fly(
     update_progress, close_progress = _progress_callback(progress)
     try:
         with _SilentLogger(jsbsim) as log:
-            return _run(jsbsim, scenario, seed, plan, duration, dt, substeps, frame_rate_hz,
-                        math.radians(lat_deg), math.radians(lon_deg), alt0, tas0, heading0,
-                        weather, update_progress, log)
+            flight = _Flight(scenario, seed, plan, duration, dt, substeps, frame_rate_hz)
+            start = _Start(math.radians(lat_deg), math.radians(lon_deg), alt0, tas0, heading0)
+            return _run(jsbsim, flight, start, weather, update_progress, log)
     finally:
         if close_progress is not None:
             close_progress()
 
 
-def _run(jsbsim, scenario, seed, plan, duration, dt, substeps, frame_rate_hz,
-         lat, lon, alt0, tas0, heading0, weather, update_progress, log):
-    root = jsbsim.get_default_root_dir()
-    fdm = _load_f16(jsbsim, root, dt)
-    _trim(fdm, lat, lon, alt0, tas0, heading0)
+class _Flight(NamedTuple):
+    """What one flight flies: the scenario, its seed and plan, the duration (s, None: to
+    the plan's end), the integration step (s), substeps per frame and the frame rate (Hz)."""
+
+    scenario: str
+    seed: int
+    plan: list
+    duration: float | None
+    dt: float
+    substeps: int
+    frame_rate_hz: float
+
+
+class _Start(NamedTuple):
+    """The trimmed start: latitude, longitude (rad), altitude (m), airspeed (m/s), heading (rad)."""
+
+    lat: float
+    lon: float
+    alt0: float
+    tas0: float
+    heading0: float
+
+
+def _apply_weather(fdm, weather, t, step, dt):
+    """Wind and turbulence ramped in over ``weather.ramp_s`` from the start."""
+    ramp = min(1.0, t / weather.ramp_s)
+    fdm["atmosphere/wind-north-fps"] = ramp * weather.wind_n_m_s / FT
+    fdm["atmosphere/wind-east-fps"] = ramp * weather.wind_e_m_s / FT
+    if weather.turbulence:
+        if step == 0:
+            fdm["atmosphere/turb-type"] = 3  # ttMilspec (Dryden, MIL-F-8785C)
+            fdm["atmosphere/turbulence/milspec/severity"] = weather.turb_severity
+        fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = (
+            ramp * weather.turb_wind_20ft_m_s / FT)
+
+
+def _apply_command(fdm, cmd, fbw):
+    """Set the autopilot's command on the FCS inputs; return the new fbw-override state."""
+    if cmd.fbw_override != fbw:
+        fbw = cmd.fbw_override
+        fdm["fcs/fbw-override"] = 1.0 if fbw else 0.0
+        if not fbw:  # re-engage the FCS without the wind-up of its integrators
+            fdm["fcs/g-load-pid/initial-integrator-value"] = 0.0
+            fdm["fcs/roll-rate-pid/initial-integrator-value"] = 0.0
+    fdm["fcs/aileron-cmd-norm"] = cmd.aileron
+    fdm["fcs/elevator-cmd-norm"] = cmd.elevator
+    # cancel the FCS yaw damper's input (no washout) and set the rudder directly
+    rudder_cancel = -(fdm["fcs/yaw-rate-norm"] + fdm["fcs/yaw-load-norm"])
+    fdm["fcs/rudder-cmd-norm"] = rudder_cancel
+    fdm["fcs/yaw-trim-cmd-norm"] = cmd.rudder - rudder_cancel
+    fdm["fcs/throttle-cmd-norm"] = cmd.throttle
+    return fbw
+
+
+_PULLED = tuple((name, _IDX[name]) for name in ("roll", "pitch", "heading", "p", "q", "r"))
+_PULLED_AS = (("alt_m", _IDX["alt"]), ("tas", _IDX["tas"]), ("alpha", _IDX["alpha"]), ("beta", _IDX["beta"]),
+              ("hdot", _IDX["hdot"]))  # fmt: skip
+
+
+def _pull_state(st, t, states, fdm):
+    """The autopilot's view ``st`` of the latest recorded state (the last ``len(_STATE)`` values)."""
+    base = len(states) - len(_STATE)
+    st.t = t
+    for name, i in _PULLED + _PULLED_AS:
+        setattr(st, name, states[base + i])
+    st.qbar_pa = fdm["aero/qbar-psf"] * PSF
+
+
+def _check_envelope(flight, st, current, t, t0_man):
+    """Stop a flight that left the safe envelope or whose maneuver overran its time."""
+    if st.alt_m < 500.0 or not math.isfinite(st.alt_m) or not math.isfinite(st.roll):
+        raise RuntimeError(
+            f"{flight.scenario} seed {flight.seed}: the aircraft left the safe envelope at t = {t:.1f} s "
+            f"(altitude {st.alt_m:.0f} m) during {current.describe()}"
+        )
+    if t - t0_man > current.max_time_s:
+        raise RuntimeError(
+            f"{flight.scenario} seed {flight.seed}: {current.describe()} did not complete within "
+            f"{current.max_time_s:.0f} s (t = {t:.1f} s)"
+        )
+
+
+def _run(jsbsim, flight: _Flight, start: _Start, weather, update_progress, log):
+    scenario, seed, plan, duration, dt, substeps, frame_rate_hz = flight
+    alt0, tas0 = start.alt0, start.tas0
+    fdm = _load_f16(jsbsim, jsbsim.get_default_root_dir(), dt)
+    _trim(fdm, *start)
     fdm["atmosphere/randomseed"] = seed % (2**31 - 1)
 
-    throttle_trim = fdm["fcs/throttle-cmd-norm"]
     # the trim sets fcs/pitch-trim-cmd-norm (kept); the autopilot's stick starts from
     # the trimmed fcs/elevator-cmd-norm
-    ap = ap_mod.Autopilot(dt, throttle_trim, fdm["fcs/elevator-cmd-norm"], fdm["aero/qbar-psf"] * PSF)
+    ap = ap_mod.Autopilot(dt, fdm["fcs/throttle-cmd-norm"], fdm["fcs/elevator-cmd-norm"], fdm["aero/qbar-psf"] * PSF)
 
     state_props = [p for _, p, _ in _STATE]
     state_scale = [s for _, _, s in _STATE]
     force_props = [p for _, p in _FORCE]
-    n_state = len(state_props)
-    states = array.array("d")
-    forces = array.array("d")
-    labels = []  # per frame
-    events = []
+    states, forces = array.array("d"), array.array("d")
+    labels, events = [], []  # labels: one per frame
 
     def read_state():
         states.extend([fdm[p] * s for p, s in zip(state_props, state_scale)])
@@ -442,29 +520,8 @@ def _run(jsbsim, scenario, seed, plan, duration, dt, substeps, frame_rate_hz,
     fuel_check = int(round(frame_rate_hz)) * substeps  # once per simulated second
     fuel_frozen_s = None
 
-    i_roll, i_pitch, i_heading = _IDX["roll"], _IDX["pitch"], _IDX["heading"]
-    i_p, i_q, i_r = _IDX["p"], _IDX["q"], _IDX["r"]
-    i_alt, i_tas, i_alpha, i_beta, i_hdot = (_IDX[k] for k in ("alt", "tas", "alpha", "beta", "hdot"))
-
-    def pull_state(t):
-        """Autopilot's view of the latest recorded state."""
-        base = len(states) - n_state
-        st.t = t
-        st.roll = states[base + i_roll]
-        st.pitch = states[base + i_pitch]
-        st.heading = states[base + i_heading]
-        st.p = states[base + i_p]
-        st.q = states[base + i_q]
-        st.r = states[base + i_r]
-        st.alt_m = states[base + i_alt]
-        st.tas = states[base + i_tas]
-        st.alpha = states[base + i_alpha]
-        st.beta = states[base + i_beta]
-        st.hdot = states[base + i_hdot]
-        st.qbar_pa = fdm["aero/qbar-psf"] * PSF
-
     st.nz = 1.0
-    pull_state(0.0)
+    _pull_state(st, 0.0, states, fdm)
     t0_man = 0.0
     done = False
     fbw = False
@@ -491,16 +548,7 @@ def _run(jsbsim, scenario, seed, plan, duration, dt, substeps, frame_rate_hz,
             if _TRACE is not None:
                 _TRACE.append((t, current.describe(), st.roll, st.pitch, st.heading, st.alt_m, st.tas,
                                st.nz, st.alpha, st.beta, st.p, st.q, st.r, cmd_now.elevator, cmd_now.throttle))
-            if st.alt_m < 500.0 or not math.isfinite(st.alt_m) or not math.isfinite(st.roll):
-                raise RuntimeError(
-                    f"{scenario} seed {seed}: the aircraft left the safe envelope at t = {t:.1f} s "
-                    f"(altitude {st.alt_m:.0f} m) during {current.describe()}"
-                )
-            if t - t0_man > current.max_time_s:
-                raise RuntimeError(
-                    f"{scenario} seed {seed}: {current.describe()} did not complete within "
-                    f"{current.max_time_s:.0f} s (t = {t:.1f} s)"
-                )
+            _check_envelope(flight, st, current, t, t0_man)
             if total_steps is not None and step >= total_steps:
                 break
             if fuel_frozen_s is None and step % fuel_check == 0 and fdm["propulsion/total-fuel-lbs"] < FUEL_RESERVE_LBS:
@@ -512,34 +560,12 @@ def _run(jsbsim, scenario, seed, plan, duration, dt, substeps, frame_rate_hz,
                 if frac - last_report >= 0.01:
                     update_progress(frac)
                     last_report = frac
-        # weather ramp
         if (weather.wind_n_m_s or weather.wind_e_m_s or weather.turbulence) and t <= weather.ramp_s + dt:
-            ramp = min(1.0, t / weather.ramp_s)
-            fdm["atmosphere/wind-north-fps"] = ramp * weather.wind_n_m_s / FT
-            fdm["atmosphere/wind-east-fps"] = ramp * weather.wind_e_m_s / FT
-            if weather.turbulence:
-                if step == 0:
-                    fdm["atmosphere/turb-type"] = 3  # ttMilspec (Dryden, MIL-F-8785C)
-                    fdm["atmosphere/turbulence/milspec/severity"] = weather.turb_severity
-                fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = (
-                    ramp * weather.turb_wind_20ft_m_s / FT)
+            _apply_weather(fdm, weather, t, step, dt)
         # autopilot: done-ness is evaluated on the state at this step
         if not done:
             done = current.step(ap, st)
-        cmd = ap.update(st)
-        if cmd.fbw_override != fbw:
-            fbw = cmd.fbw_override
-            fdm["fcs/fbw-override"] = 1.0 if fbw else 0.0
-            if not fbw:  # re-engage the FCS without the wind-up of its integrators
-                fdm["fcs/g-load-pid/initial-integrator-value"] = 0.0
-                fdm["fcs/roll-rate-pid/initial-integrator-value"] = 0.0
-        fdm["fcs/aileron-cmd-norm"] = cmd.aileron
-        fdm["fcs/elevator-cmd-norm"] = cmd.elevator
-        # cancel the FCS yaw damper's input (no washout) and set the rudder directly
-        rudder_cancel = -(fdm["fcs/yaw-rate-norm"] + fdm["fcs/yaw-load-norm"])
-        fdm["fcs/rudder-cmd-norm"] = rudder_cancel
-        fdm["fcs/yaw-trim-cmd-norm"] = cmd.rudder - rudder_cancel
-        fdm["fcs/throttle-cmd-norm"] = cmd.throttle
+        fbw = _apply_command(fdm, ap.update(st), fbw)
         if not fdm.run():
             tail = " | ".join(m.strip() for m in list(log.messages)[-5:] if m.strip())
             raise RuntimeError(f"{scenario} seed {seed}: JSBSim stopped at t = {t:.2f} s ({tail})")
@@ -549,7 +575,7 @@ def _run(jsbsim, scenario, seed, plan, duration, dt, substeps, frame_rate_hz,
         forces.extend(fvals)
         st.nz = -fvals[2] / (fvals[3] * G0_FPS2)
         read_state()
-        pull_state(step * dt)
+        _pull_state(st, step * dt, states, fdm)
     # the forces at the last state need one more step (its state is discarded)
     fdm.run()
     forces.extend([fdm[p] for p in force_props])
@@ -557,21 +583,25 @@ def _run(jsbsim, scenario, seed, plan, duration, dt, substeps, frame_rate_hz,
         update_progress(1.0)
     if current is not None and (not events or events[-1][0] != current.describe() or events[-1][2] != t0_man):
         events.append((current.describe(), current.label, t0_man, step * dt))
-    S = np.frombuffer(states, dtype=float).reshape(-1, n_state)
-    F = np.frombuffer(forces, dtype=float).reshape(-1, len(_FORCE))
-    n_frames = len(labels)
-    S = S[: (n_frames - 1) * substeps + 1]
-    F = F[: (n_frames - 1) * substeps + 1]
-    return _to_trajectory(S, F, labels, substeps, dt, frame_rate_hz, dict(
-        scenario=scenario, seed=seed, frame_rate_hz=frame_rate_hz,
-        integration_hz=1.0 / dt, model="JSBSim f16 (flaperon-mix gain 0)",
-        jsbsim_version=jsbsim.__version__,
+    keep = (len(labels) - 1) * substeps + 1
+    S = np.frombuffer(states, dtype=float).reshape(-1, len(_STATE))[:keep]
+    F = np.frombuffer(forces, dtype=float).reshape(-1, len(_FORCE))[:keep]
+    meta = _flight_meta(flight, jsbsim.__version__, weather, fuel_frozen_s, events)
+    return _to_trajectory(S, F, labels, substeps, dt, frame_rate_hz, meta)
+
+
+def _flight_meta(flight, jsbsim_version, weather, fuel_frozen_s, events) -> dict:
+    """The trajectory's ``meta``: scenario, rates, model, weather, fuel freeze, maneuvers flown."""
+    return dict(
+        scenario=flight.scenario, seed=flight.seed, frame_rate_hz=flight.frame_rate_hz,
+        integration_hz=1.0 / flight.dt, model="JSBSim f16 (flaperon-mix gain 0)",
+        jsbsim_version=jsbsim_version,
         wind_n_m_s=weather.wind_n_m_s, wind_e_m_s=weather.wind_e_m_s,
         turbulence=weather.turbulence, turb_wind_20ft_m_s=weather.turb_wind_20ft_m_s,
         turb_severity=weather.turb_severity,
         fuel_frozen_s=None if fuel_frozen_s is None else round(fuel_frozen_s, 3),
         maneuvers=[dict(name=n, segment=lab, start_s=round(a, 3), end_s=round(b, 3)) for n, lab, a, b in events],
-    ))
+    )
 
 
 def transport_rate_n(lat, alt_m, v_n, v_e):
