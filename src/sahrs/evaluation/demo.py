@@ -174,9 +174,7 @@ def run_demo(out="sahrs-demo", settings: DemoSettings | None = None, *, progress
     from sahrs.estimator import run_batch
     from sahrs.evaluation.compare import PEERS, compare_estimates, peer_available, skipped_note
     from sahrs.evaluation.evaluate import evaluate
-    from sahrs.evaluation.report import comparison_section, render_html
-    from sahrs.evaluation.tables import format_requirement_table
-    from sahrs.io.atomic import atomic_dir, check_output_dir
+    from sahrs.io.atomic import check_output_dir
 
     _require_extras()
     s = settings or DemoSettings()
@@ -185,8 +183,7 @@ def run_demo(out="sahrs-demo", settings: DemoSettings | None = None, *, progress
     timings = {}
     cfg = load_sensor_config(s.sensors)
     cfg = dataclasses.replace(cfg, mag=dataclasses.replace(cfg.mag, unit_seed=s.unit_seed))  # one aircraft
-    if workers is None:
-        workers = 2 if (os.cpu_count() or 1) >= 2 else 0
+    workers = (2 if (os.cpu_count() or 1) >= 2 else 0) if workers is None else workers
     peers = [p for p in PEERS if peer_available(p)] if s.compare else []
     echo(f"sahrs demo: one aircraft, magnetic detector uncalibrated (hard iron, scale, misalignment); output in {out}/")
     steps = _Steps(8 + 2 * len(peers), progress, echo)
@@ -251,8 +248,23 @@ def run_demo(out="sahrs-demo", settings: DemoSettings | None = None, *, progress
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
-    # -- report ----------------------------------------------------------------------
     t0 = time.perf_counter()
+    _write_output(out, sections, comparisons, cal_rec, cal_res, flights, cfg)
+    timings["write files"] = time.perf_counter() - t0
+    steps.done("written")
+    steps.close()
+    _print_errors(flights, comparisons, s, echo)
+    seconds = time.perf_counter() - t_start
+    result = DemoResult(out, cal_res.stored, tuple(cal_res.reasons), {k: v[2] for k, v in flights.items()}, comparisons, seconds, timings)
+    _print_verdict(result, calibration is not None, echo)
+    return result
+
+
+def _write_output(out, sections, comparisons, cal_rec, cal_res, flights, cfg):
+    """The report page (with the comparisons after each flight's segment table) and the
+    flight files, written to ``out`` atomically."""
+    from sahrs.evaluation.report import comparison_section, write_report
+
     for key, c in comparisons.items():
         idx = next(i for i, sec in enumerate(sections) if sec.id == f"{key}-segments") + 1
         sections.insert(idx, comparison_section(c.results, notes=c.notes, key=f"{key}-comparison",
@@ -267,50 +279,38 @@ def run_demo(out="sahrs-demo", settings: DemoSettings | None = None, *, progress
         },
         indent=2,
     )
-    page = render_html("sahrs demo", sections, subtitle="calibration, calm and hard flights")
-    files["index.html"] = page
-    with atomic_dir(out) as tmp:
-        for name, content in files.items():
-            target = tmp / name
-            if isinstance(content, bytes):
-                target.write_bytes(content)
-            else:
-                target.write_text(content, encoding="utf-8")
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o777 & ~mask)  # to share, not private like a temporary folder
-    timings["write files"] = time.perf_counter() - t0
-    steps.done("written")
-    steps.close()
+    write_report(out, sections, title="sahrs demo", subtitle="calibration, calm and hard flights", files=files)
 
-    # -- what the user sees ----------------------------------------------------------
+
+def _print_errors(flights, comparisons, s, echo):
+    """Each flight's errors per segment and requirement table, and the peer comparison."""
+    from sahrs.evaluation.tables import format_error_table, format_requirement_table
+
     for key, (_rec, _est, res) in flights.items():
         echo("")
         echo(f"== {key} flight: errors (deg) from {s.skip_s:g} s ==")
         echo(_segment_lines(res))
         echo(format_requirement_table(res))
-    if comparisons:
-        from sahrs.evaluation.tables import format_error_table
+    for key, c in comparisons.items():
+        echo("")
+        echo(f"== {key} flight: sahrs and common AHRS filters (gyros + load factor as accelerometer + magnetometer) ==")
+        echo(format_error_table(c.results))
+        for n in c.notes:
+            echo(f"note: {n}")
 
-        for key, c in comparisons.items():
-            echo("")
-            echo(f"== {key} flight: sahrs and common AHRS filters (gyros + load factor as accelerometer + magnetometer) ==")
-            echo(format_error_table(c.results))
-            for n in c.notes:
-                echo(f"note: {n}")
-    seconds = time.perf_counter() - t_start
-    result = DemoResult(out, cal_res.stored, tuple(cal_res.reasons), {k: v[2] for k, v in flights.items()}, comparisons, seconds, timings)
+
+def _print_verdict(result, calibrated: bool, echo):
+    """The paper's verdict on both flights, where the report is, and commands to re-run."""
+    out = result.out
     echo("")
     echo(f"paper requirements: {'PASS' if result.paper_pass else 'FAIL'} on both flights"
          if result.paper_pass else "paper requirements: FAIL on " + ", ".join(k for k, r in result.results.items() if not r.paper_pass))
-    echo(f"report: {out / 'index.html'}   ({seconds:.0f} s)")
+    echo(f"report: {out / 'index.html'}   ({result.seconds:.0f} s)")
     echo("re-run any step yourself, e.g. (every command: the report's reproduction block):")
-    cal_opt = f" --calibration {out}/calibration.json" if calibration is not None else ""
+    cal_opt = f" --calibration {out}/calibration.json" if calibrated else ""
     echo(f"  sahrs run {out}/hard-flight.csv{cal_opt} --out {out}/hard-estimates.csv")
     echo(f"  sahrs evaluate {out}/hard-estimates.csv --reference {out}/hard-flight.csv")
     echo(f"  sahrs compare {out}/calm-flight.csv{cal_opt}")
-    return result
-
 
 def reproduction_commands(out, s: DemoSettings, calibration_stored: bool) -> list[str]:
     """The ordinary ``sahrs`` commands that rebuild the demo's files, in an empty folder.
