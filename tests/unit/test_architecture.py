@@ -96,8 +96,8 @@ KNOWN_LONG_FILES: set[str] = set()
 KNOWN_LONG_FUNCTIONS = {
     "io/table.py:_parse_kernel", "calibration/potential.py:solve_potential", "evaluation/campaign.py:run_campaign",
     "monitor/health.py:_health_kernel", "io/table.py:read_table", "monitor/gyro_vote.py:_vote_kernel",
-    "io/record.py:read_record",
-    "calibration/ground.py:ground_calibrate", "evaluation/evaluate.py:evaluate", "monitor/ins_monitor.py:monitor_ins",
+    "io/record.py:read_record", "calibration/ground.py:ground_calibrate", "evaluation/evaluate.py:evaluate",
+    "monitor/ins_monitor.py:monitor_ins",
 }  # fmt: skip
 
 
