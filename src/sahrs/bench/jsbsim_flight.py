@@ -53,11 +53,12 @@ import os
 import shutil
 import tempfile
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
 
 from sahrs.bench import autopilot as ap_mod
+from sahrs.bench.jsbsim_plans import SCENARIOS, build_plan
 from sahrs.bench.trajectory import Trajectory
 from sahrs.errors import InputError
 from sahrs.rotation import dcm_from_euler, wrap_pi
@@ -65,9 +66,8 @@ from sahrs import G0
 
 __all__ = ["fly", "achieved_ranges", "transport_rate_n", "SCENARIOS", "DEFAULT_DURATION_S", "FLAPERON_FIX"]
 
-#: Scenario names and their default durations (s); ``hard`` and ``hard-start`` end when
-#: their plan does. (Append new names: the index seeds the scenario's draws.)
-SCENARIOS = ("calm", "hard", "mixed", "long", "hard-start")
+#: Default durations (s) of the scenarios (:data:`SCENARIOS`); ``hard`` and ``hard-start``
+#: end when their plan does.
 DEFAULT_DURATION_S = {"calm": 600.0, "hard": None, "mixed": 1200.0, "long": 3600.0, "hard-start": None}
 _HARD_TYPICAL_S = 660.0
 #: Fuel (lbs) at which consumption stops: the bundled F-16 starts with 3000 lbs, which
@@ -254,132 +254,6 @@ def _trim(fdm, lat, lon, alt_m, tas, heading):
         raise InputError(f"JSBSim trim of the F-16 at {alt_m:.0f} m, {tas:.0f} m/s is not level")
 
 
-# ----------------------------------------------------------------------- scenarios
-def _calm_plan(rng, duration_s, alt_m, tas, alt_band=(3000.0, 8000.0), sweep=True):
-    """Level legs, coordinated turns (15-30 deg bank), climbs and descents.
-
-    With ``sweep`` the first leg is a turn through more than 360 deg (all headings).
-    """
-    plan = []
-    t = 0.0
-    h = alt_m
-    first = sweep
-    # after the sweep, legs come in shuffled groups so that every group has a level
-    # leg, two turns and a climb or descent
-    queue = ["cruise", "alt"] if sweep else []
-    while t < duration_s:
-        if first:
-            kind = "turn"
-        else:
-            if not queue:
-                queue = list(rng.permutation(["cruise", "turn", "turn", "alt"]))
-            kind = str(queue.pop())
-        if kind == "cruise":
-            d = float(rng.uniform(20.0, 60.0))
-            plan.append(ap_mod.Cruise(d, None, h, tas))
-            t += d
-        elif kind == "turn":
-            bank = math.radians(float(rng.uniform(25.0, 30.0) if first else rng.uniform(15.0, 30.0)))
-            rate = G0 * math.tan(bank) / tas
-            size = math.radians(float(rng.uniform(365.0, 400.0) if first else rng.uniform(60.0, 300.0)))
-            if not first:  # do not overrun the planned duration by much
-                size = min(size, max(math.radians(60.0), rate * (duration_s - t)))
-            delta = size * float(rng.choice([-1.0, 1.0]))
-            plan.append(ap_mod.Turn(delta, bank, h, tas))
-            t += abs(delta) / rate + 10.0
-            first = False
-        else:
-            lo, hi = alt_band
-            new = float(np.clip(h + rng.choice([-1.0, 1.0]) * rng.uniform(500.0, 2000.0), lo, hi))
-            if abs(new - h) < 300.0:
-                new = lo + hi - new if abs(lo + hi - 2 * new) > 600 else (lo + hi) / 2
-            vs = float(rng.uniform(8.0, 25.0))
-            plan.append(ap_mod.AltitudeChange(new, vs, None, tas))
-            t += abs(new - h) / vs + 15.0
-            h = new
-        # vary the airspeed a little between legs
-        tas = float(np.clip(tas + rng.uniform(-10.0, 10.0), 180.0, 230.0))
-    return plan, h, tas
-
-
-def _hard_block(rng, which=("turns", "rolls", "loop", "splits", "alpha")):
-    """Hard maneuvers, each after a setup to its entry altitude and speed (all labelled hard)."""
-    plan = []
-    for w in which:
-        if w == "turns":
-            alt = float(rng.uniform(3000.0, 4000.0))
-            plan.append(ap_mod.Setup(alt, float(rng.uniform(255.0, 270.0))))
-            sign = float(rng.choice([-1.0, 1.0]))
-            plan.append(ap_mod.HardTurn(float(rng.uniform(6.0, 7.0)), sign * math.radians(rng.uniform(200, 300)), alt))
-            plan.append(ap_mod.Setup(alt, float(rng.uniform(240.0, 255.0))))
-            plan.append(ap_mod.HardTurn(float(rng.uniform(4.0, 5.5)), -sign * math.radians(rng.uniform(150, 250)), alt))
-        elif w == "rolls":
-            alt = float(rng.uniform(4000.0, 5000.0))
-            plan.append(ap_mod.Setup(alt, float(rng.uniform(200.0, 230.0))))
-            for _ in range(int(rng.integers(1, 3))):
-                rate = math.radians(float(rng.uniform(120.0, 170.0))) * float(rng.choice([-1.0, 1.0]))
-                plan.append(ap_mod.AileronRoll(rate, alt))
-        elif w == "loop":
-            plan.append(ap_mod.Setup(float(rng.uniform(3000.0, 3500.0)), float(rng.uniform(255.0, 270.0))))
-            plan.append(ap_mod.Loop(float(rng.uniform(4.5, 5.5))))
-        elif w == "splits":
-            plan.append(ap_mod.Setup(float(rng.uniform(6500.0, 7000.0)), float(rng.uniform(170.0, 190.0)), alt_tol=150.0))
-            plan.append(ap_mod.SplitS(float(rng.uniform(4.0, 5.0)), math.radians(float(rng.uniform(90.0, 140.0)))
-                                      * float(rng.choice([-1.0, 1.0]))))
-        elif w == "alpha":
-            alt = float(rng.uniform(5000.0, 6000.0))
-            plan.append(ap_mod.Setup(alt, float(rng.uniform(160.0, 175.0)), alt_tol=150.0))
-            plan.append(ap_mod.HighAlphaPull(float(rng.uniform(125.0, 140.0)), float(rng.uniform(2.0, 4.0)),
-                                             math.radians(float(rng.uniform(22.0, 28.0))), alt))
-        else:  # pragma: no cover - internal
-            raise ValueError(w)
-    # back to calm conditions before the next calm segment (still part of the hard block)
-    recover_alt = float(rng.uniform(4500.0, 5500.0))
-    recover_tas = float(rng.uniform(185.0, 210.0))
-    plan.append(ap_mod.Setup(recover_alt, recover_tas, alt_tol=30.0, tas_tol=3.0, min_time_s=10.0))
-    return plan, recover_alt, recover_tas
-
-
-def _build_plan(scenario, rng, duration_s, alt_m, tas):
-    if scenario in ("calm", "long"):
-        plan, _, _ = _calm_plan(rng, duration_s, alt_m, tas)
-        return plan
-    if scenario == "hard":
-        lead = float(rng.uniform(20.0, 40.0))
-        plan = [ap_mod.Cruise(lead, None, alt_m, tas)]
-        block, calm_alt, tas = _hard_block(rng)
-        # then at least 2 minutes of calm flight
-        tail, _, _ = _calm_plan(rng, float(rng.uniform(150.0, 180.0)), calm_alt, tas, sweep=False)
-        return plan + block + tail
-    if scenario == "mixed":
-        plan = []
-        t = 0.0
-        h = alt_m
-        while t < duration_s:
-            calm_s = float(rng.uniform(120.0, 200.0))
-            part, h, tas = _calm_plan(rng, calm_s, h, tas, sweep=not plan)
-            plan += part
-            t += calm_s
-            if t >= duration_s - 150.0:
-                break
-            # every block has a high-g maneuver and one more of any kind
-            high_g = str(rng.choice(["turns", "loop", "splits"]))
-            other = str(rng.choice([k for k in ("turns", "rolls", "loop", "splits", "alpha") if k != high_g]))
-            block, h, tas = _hard_block(rng, [high_g, other] if rng.random() < 0.5 else [other, high_g])
-            plan += block
-            t += 150.0
-        tail, _, _ = _calm_plan(rng, duration_s, h, tas, sweep=False)
-        return plan + tail
-    if scenario == "hard-start":
-        # maneuvering from about 7 s: the flight starts at the entry conditions of the
-        # first hard maneuver (its Setup is dropped; :func:`fly` trims there)
-        block, calm_alt, tas = _hard_block(rng)
-        lead = float(rng.uniform(6.0, 8.0))
-        tail, _, _ = _calm_plan(rng, float(rng.uniform(150.0, 180.0)), calm_alt, tas, sweep=False)
-        return [ap_mod.Cruise(lead, None, block[0].alt_m, block[0].tas)] + block[1:] + tail
-    raise InputError(f"unknown scenario {scenario!r}; choose one of {', '.join(SCENARIOS)}")
-
-
 # ------------------------------------------------------------------------ the flight
 def _check_args(scenario, seed, duration_s, lat_deg, lon_deg, alt_m, frame_rate_hz, substeps):
     if scenario not in SCENARIOS:
@@ -518,41 +392,119 @@ def fly(
     if turbulence:
         weather = _Weather(weather.wind_n_m_s, weather.wind_e_m_s, True,
                            float(rng.uniform(8.0, 15.0)), int(rng.integers(2, 4)))
-    plan = _build_plan(scenario, rng, duration if duration is not None else 0.0, alt0, tas0)
+    plan = build_plan(scenario, rng, duration if duration is not None else 0.0, alt0, tas0)
     if scenario == "hard-start":  # trimmed at the first maneuver's entry altitude and speed
         alt0 = float(alt_m) if alt_m is not None else plan[0].alt_m
         tas0 = plan[0].tas
     update_progress, close_progress = _progress_callback(progress)
     try:
         with _SilentLogger(jsbsim) as log:
-            return _run(jsbsim, scenario, seed, plan, duration, dt, substeps, frame_rate_hz,
-                        math.radians(lat_deg), math.radians(lon_deg), alt0, tas0, heading0,
-                        weather, update_progress, log)
+            flight = _Flight(scenario, seed, plan, duration, dt, substeps, frame_rate_hz)
+            start = _Start(math.radians(lat_deg), math.radians(lon_deg), alt0, tas0, heading0)
+            return _run(jsbsim, flight, start, weather, update_progress, log)
     finally:
         if close_progress is not None:
             close_progress()
 
 
-def _run(jsbsim, scenario, seed, plan, duration, dt, substeps, frame_rate_hz,
-         lat, lon, alt0, tas0, heading0, weather, update_progress, log):
-    root = jsbsim.get_default_root_dir()
-    fdm = _load_f16(jsbsim, root, dt)
-    _trim(fdm, lat, lon, alt0, tas0, heading0)
+class _Flight(NamedTuple):
+    """What one flight flies: the scenario, its seed and plan, the duration (s, None: to
+    the plan's end), the integration step (s), substeps per frame and the frame rate (Hz)."""
+
+    scenario: str
+    seed: int
+    plan: list
+    duration: float | None
+    dt: float
+    substeps: int
+    frame_rate_hz: float
+
+
+class _Start(NamedTuple):
+    """The trimmed start: latitude, longitude (rad), altitude (m), airspeed (m/s), heading (rad)."""
+
+    lat: float
+    lon: float
+    alt0: float
+    tas0: float
+    heading0: float
+
+
+def _apply_weather(fdm, weather, t, step, dt):
+    """Wind and turbulence ramped in over ``weather.ramp_s`` from the start."""
+    ramp = min(1.0, t / weather.ramp_s)
+    fdm["atmosphere/wind-north-fps"] = ramp * weather.wind_n_m_s / FT
+    fdm["atmosphere/wind-east-fps"] = ramp * weather.wind_e_m_s / FT
+    if weather.turbulence:
+        if step == 0:
+            fdm["atmosphere/turb-type"] = 3  # ttMilspec (Dryden, MIL-F-8785C)
+            fdm["atmosphere/turbulence/milspec/severity"] = weather.turb_severity
+        fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = (
+            ramp * weather.turb_wind_20ft_m_s / FT)
+
+
+def _apply_command(fdm, cmd, fbw):
+    """Set the autopilot's command on the FCS inputs; return the new fbw-override state."""
+    if cmd.fbw_override != fbw:
+        fbw = cmd.fbw_override
+        fdm["fcs/fbw-override"] = 1.0 if fbw else 0.0
+        if not fbw:  # re-engage the FCS without the wind-up of its integrators
+            fdm["fcs/g-load-pid/initial-integrator-value"] = 0.0
+            fdm["fcs/roll-rate-pid/initial-integrator-value"] = 0.0
+    fdm["fcs/aileron-cmd-norm"] = cmd.aileron
+    fdm["fcs/elevator-cmd-norm"] = cmd.elevator
+    # cancel the FCS yaw damper's input (no washout) and set the rudder directly
+    rudder_cancel = -(fdm["fcs/yaw-rate-norm"] + fdm["fcs/yaw-load-norm"])
+    fdm["fcs/rudder-cmd-norm"] = rudder_cancel
+    fdm["fcs/yaw-trim-cmd-norm"] = cmd.rudder - rudder_cancel
+    fdm["fcs/throttle-cmd-norm"] = cmd.throttle
+    return fbw
+
+
+_PULLED = tuple((name, _IDX[name]) for name in ("roll", "pitch", "heading", "p", "q", "r"))
+_PULLED_AS = (("alt_m", _IDX["alt"]), ("tas", _IDX["tas"]), ("alpha", _IDX["alpha"]), ("beta", _IDX["beta"]),
+              ("hdot", _IDX["hdot"]))  # fmt: skip
+
+
+def _pull_state(st, t, states, fdm):
+    """The autopilot's view ``st`` of the latest recorded state (the last ``len(_STATE)`` values)."""
+    base = len(states) - len(_STATE)
+    st.t = t
+    for name, i in _PULLED + _PULLED_AS:
+        setattr(st, name, states[base + i])
+    st.qbar_pa = fdm["aero/qbar-psf"] * PSF
+
+
+def _check_envelope(flight, st, current, t, t0_man):
+    """Stop a flight that left the safe envelope or whose maneuver overran its time."""
+    if st.alt_m < 500.0 or not math.isfinite(st.alt_m) or not math.isfinite(st.roll):
+        raise RuntimeError(
+            f"{flight.scenario} seed {flight.seed}: the aircraft left the safe envelope at t = {t:.1f} s "
+            f"(altitude {st.alt_m:.0f} m) during {current.describe()}"
+        )
+    if t - t0_man > current.max_time_s:
+        raise RuntimeError(
+            f"{flight.scenario} seed {flight.seed}: {current.describe()} did not complete within "
+            f"{current.max_time_s:.0f} s (t = {t:.1f} s)"
+        )
+
+
+def _run(jsbsim, flight: _Flight, start: _Start, weather, update_progress, log):
+    scenario, seed, plan, duration, dt, substeps, frame_rate_hz = flight
+    alt0, tas0 = start.alt0, start.tas0
+    fdm = _load_f16(jsbsim, jsbsim.get_default_root_dir(), dt)
+    _trim(fdm, *start)
     fdm["atmosphere/randomseed"] = seed % (2**31 - 1)
 
-    throttle_trim = fdm["fcs/throttle-cmd-norm"]
     # the trim sets fcs/pitch-trim-cmd-norm (kept); the autopilot's stick starts from
     # the trimmed fcs/elevator-cmd-norm
-    ap = ap_mod.Autopilot(dt, throttle_trim, fdm["fcs/elevator-cmd-norm"], fdm["aero/qbar-psf"] * PSF)
+    ap = ap_mod.Autopilot(dt, fdm["fcs/throttle-cmd-norm"], fdm["fcs/elevator-cmd-norm"], fdm["aero/qbar-psf"] * PSF)
 
     state_props = [p for _, p, _ in _STATE]
     state_scale = [s for _, _, s in _STATE]
     force_props = [p for _, p in _FORCE]
-    n_state = len(state_props)
-    states = array.array("d")
-    forces = array.array("d")
-    labels = []  # per frame
-    events = []
+    states, forces = array.array("d"), array.array("d")
+    labels, events = [], []  # labels: one per frame
 
     def read_state():
         states.extend([fdm[p] * s for p, s in zip(state_props, state_scale)])
@@ -568,29 +520,8 @@ def _run(jsbsim, scenario, seed, plan, duration, dt, substeps, frame_rate_hz,
     fuel_check = int(round(frame_rate_hz)) * substeps  # once per simulated second
     fuel_frozen_s = None
 
-    i_roll, i_pitch, i_heading = _IDX["roll"], _IDX["pitch"], _IDX["heading"]
-    i_p, i_q, i_r = _IDX["p"], _IDX["q"], _IDX["r"]
-    i_alt, i_tas, i_alpha, i_beta, i_hdot = (_IDX[k] for k in ("alt", "tas", "alpha", "beta", "hdot"))
-
-    def pull_state(t):
-        """Autopilot's view of the latest recorded state."""
-        base = len(states) - n_state
-        st.t = t
-        st.roll = states[base + i_roll]
-        st.pitch = states[base + i_pitch]
-        st.heading = states[base + i_heading]
-        st.p = states[base + i_p]
-        st.q = states[base + i_q]
-        st.r = states[base + i_r]
-        st.alt_m = states[base + i_alt]
-        st.tas = states[base + i_tas]
-        st.alpha = states[base + i_alpha]
-        st.beta = states[base + i_beta]
-        st.hdot = states[base + i_hdot]
-        st.qbar_pa = fdm["aero/qbar-psf"] * PSF
-
     st.nz = 1.0
-    pull_state(0.0)
+    _pull_state(st, 0.0, states, fdm)
     t0_man = 0.0
     done = False
     fbw = False
@@ -617,16 +548,7 @@ def _run(jsbsim, scenario, seed, plan, duration, dt, substeps, frame_rate_hz,
             if _TRACE is not None:
                 _TRACE.append((t, current.describe(), st.roll, st.pitch, st.heading, st.alt_m, st.tas,
                                st.nz, st.alpha, st.beta, st.p, st.q, st.r, cmd_now.elevator, cmd_now.throttle))
-            if st.alt_m < 500.0 or not math.isfinite(st.alt_m) or not math.isfinite(st.roll):
-                raise RuntimeError(
-                    f"{scenario} seed {seed}: the aircraft left the safe envelope at t = {t:.1f} s "
-                    f"(altitude {st.alt_m:.0f} m) during {current.describe()}"
-                )
-            if t - t0_man > current.max_time_s:
-                raise RuntimeError(
-                    f"{scenario} seed {seed}: {current.describe()} did not complete within "
-                    f"{current.max_time_s:.0f} s (t = {t:.1f} s)"
-                )
+            _check_envelope(flight, st, current, t, t0_man)
             if total_steps is not None and step >= total_steps:
                 break
             if fuel_frozen_s is None and step % fuel_check == 0 and fdm["propulsion/total-fuel-lbs"] < FUEL_RESERVE_LBS:
@@ -638,34 +560,12 @@ def _run(jsbsim, scenario, seed, plan, duration, dt, substeps, frame_rate_hz,
                 if frac - last_report >= 0.01:
                     update_progress(frac)
                     last_report = frac
-        # weather ramp
         if (weather.wind_n_m_s or weather.wind_e_m_s or weather.turbulence) and t <= weather.ramp_s + dt:
-            ramp = min(1.0, t / weather.ramp_s)
-            fdm["atmosphere/wind-north-fps"] = ramp * weather.wind_n_m_s / FT
-            fdm["atmosphere/wind-east-fps"] = ramp * weather.wind_e_m_s / FT
-            if weather.turbulence:
-                if step == 0:
-                    fdm["atmosphere/turb-type"] = 3  # ttMilspec (Dryden, MIL-F-8785C)
-                    fdm["atmosphere/turbulence/milspec/severity"] = weather.turb_severity
-                fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = (
-                    ramp * weather.turb_wind_20ft_m_s / FT)
+            _apply_weather(fdm, weather, t, step, dt)
         # autopilot: done-ness is evaluated on the state at this step
         if not done:
             done = current.step(ap, st)
-        cmd = ap.update(st)
-        if cmd.fbw_override != fbw:
-            fbw = cmd.fbw_override
-            fdm["fcs/fbw-override"] = 1.0 if fbw else 0.0
-            if not fbw:  # re-engage the FCS without the wind-up of its integrators
-                fdm["fcs/g-load-pid/initial-integrator-value"] = 0.0
-                fdm["fcs/roll-rate-pid/initial-integrator-value"] = 0.0
-        fdm["fcs/aileron-cmd-norm"] = cmd.aileron
-        fdm["fcs/elevator-cmd-norm"] = cmd.elevator
-        # cancel the FCS yaw damper's input (no washout) and set the rudder directly
-        rudder_cancel = -(fdm["fcs/yaw-rate-norm"] + fdm["fcs/yaw-load-norm"])
-        fdm["fcs/rudder-cmd-norm"] = rudder_cancel
-        fdm["fcs/yaw-trim-cmd-norm"] = cmd.rudder - rudder_cancel
-        fdm["fcs/throttle-cmd-norm"] = cmd.throttle
+        fbw = _apply_command(fdm, ap.update(st), fbw)
         if not fdm.run():
             tail = " | ".join(m.strip() for m in list(log.messages)[-5:] if m.strip())
             raise RuntimeError(f"{scenario} seed {seed}: JSBSim stopped at t = {t:.2f} s ({tail})")
@@ -675,7 +575,7 @@ def _run(jsbsim, scenario, seed, plan, duration, dt, substeps, frame_rate_hz,
         forces.extend(fvals)
         st.nz = -fvals[2] / (fvals[3] * G0_FPS2)
         read_state()
-        pull_state(step * dt)
+        _pull_state(st, step * dt, states, fdm)
     # the forces at the last state need one more step (its state is discarded)
     fdm.run()
     forces.extend([fdm[p] for p in force_props])
@@ -683,21 +583,25 @@ def _run(jsbsim, scenario, seed, plan, duration, dt, substeps, frame_rate_hz,
         update_progress(1.0)
     if current is not None and (not events or events[-1][0] != current.describe() or events[-1][2] != t0_man):
         events.append((current.describe(), current.label, t0_man, step * dt))
-    S = np.frombuffer(states, dtype=float).reshape(-1, n_state)
-    F = np.frombuffer(forces, dtype=float).reshape(-1, len(_FORCE))
-    n_frames = len(labels)
-    S = S[: (n_frames - 1) * substeps + 1]
-    F = F[: (n_frames - 1) * substeps + 1]
-    return _to_trajectory(S, F, labels, substeps, dt, frame_rate_hz, dict(
-        scenario=scenario, seed=seed, frame_rate_hz=frame_rate_hz,
-        integration_hz=1.0 / dt, model="JSBSim f16 (flaperon-mix gain 0)",
-        jsbsim_version=jsbsim.__version__,
+    keep = (len(labels) - 1) * substeps + 1
+    S = np.frombuffer(states, dtype=float).reshape(-1, len(_STATE))[:keep]
+    F = np.frombuffer(forces, dtype=float).reshape(-1, len(_FORCE))[:keep]
+    meta = _flight_meta(flight, jsbsim.__version__, weather, fuel_frozen_s, events)
+    return _to_trajectory(S, F, labels, substeps, dt, frame_rate_hz, meta)
+
+
+def _flight_meta(flight, jsbsim_version, weather, fuel_frozen_s, events) -> dict:
+    """The trajectory's ``meta``: scenario, rates, model, weather, fuel freeze, maneuvers flown."""
+    return dict(
+        scenario=flight.scenario, seed=flight.seed, frame_rate_hz=flight.frame_rate_hz,
+        integration_hz=1.0 / flight.dt, model="JSBSim f16 (flaperon-mix gain 0)",
+        jsbsim_version=jsbsim_version,
         wind_n_m_s=weather.wind_n_m_s, wind_e_m_s=weather.wind_e_m_s,
         turbulence=weather.turbulence, turb_wind_20ft_m_s=weather.turb_wind_20ft_m_s,
         turb_severity=weather.turb_severity,
         fuel_frozen_s=None if fuel_frozen_s is None else round(fuel_frozen_s, 3),
         maneuvers=[dict(name=n, segment=lab, start_s=round(a, 3), end_s=round(b, 3)) for n, lab, a, b in events],
-    ))
+    )
 
 
 def transport_rate_n(lat, alt_m, v_n, v_e):

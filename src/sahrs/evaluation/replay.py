@@ -13,7 +13,7 @@ group was used or rejected and why.
 
 The magnetometer of these UAVs has its own errors. By default the replay first
 calibrates it with an **attitude-free** robust sphere fit of the log's own raw readings
-(hard-iron bias and one scale, scaled to the IGRF strength; :func:`sahrs.io.logs.fit_mag_sphere`),
+(hard-iron bias and one scale, scaled to the IGRF strength; :func:`sahrs.io.magfit.fit_mag_sphere`),
 the counterpart of the paper's 4-DOF ground calibration that needs no INS; ``--mag-fit none``
 replays the raw readings (robustness case), ``--calibration FILE`` uses a stored calibration.
 Details and measured figures: ``docs/real-flights.md``.
@@ -207,6 +207,71 @@ def _field_strength(sensors) -> float:
     return float(np.linalg.norm(field_ned(lat, lon, alt, float(sensors.decimal_year[0]))))
 
 
+def _resolve_profile(profile, record):
+    """The :class:`~sahrs.evaluation.profiles.Profile` to replay under, and the note saying why."""
+    from sahrs.errors import InputError
+    from sahrs.evaluation.profiles import PROFILES, choose_profile
+
+    if profile is None:
+        profile, why = choose_profile(record.sensors, record.meta)
+        return profile, f"profile {profile.name} chosen from the data: {why}"
+    if isinstance(profile, str):
+        if profile not in PROFILES:
+            raise InputError(f"--profile must be one of {', '.join(PROFILES)}, got {profile!r}")
+        profile = PROFILES[profile]
+    return profile, f"profile {profile.name} given"
+
+
+def _settings_note(settings, profile) -> str:
+    """The note naming the fields where ``settings`` differ from the profile's; empty when none."""
+    if settings is None:
+        return ""
+    import dataclasses
+
+    from sahrs.evaluation.profiles import profile_settings
+
+    base = profile_settings(profile)
+    changed = [f"{f.name}={getattr(settings, f.name)}" for f in dataclasses.fields(settings)
+               if getattr(settings, f.name) != getattr(base, f.name)]  # fmt: skip
+    return f"settings differ from the profile's: {', '.join(changed)}" if changed else ""
+
+
+_DEPRECATED_ASSUMPTIONS = ("assume_beta_zero", "assume_alpha_zero", "hold_air_data")
+
+
+def _deprecated_options(profile, settings, options: dict):
+    """``(profile, settings, note)`` with the former keywords of :func:`replay` folded in:
+    the substitutions added to the profile's assumptions, ``tas_min_m_s`` into the settings
+    (``note`` says so; empty without it). A DeprecationWarning when any is given."""
+    import dataclasses
+    import warnings
+
+    from sahrs.errors import InputError
+    from sahrs.evaluation.profiles import profile_settings
+
+    unknown = sorted(set(options) - set(_DEPRECATED_ASSUMPTIONS) - {"tas_min_m_s"})
+    if unknown:
+        raise TypeError(f"replay() got unexpected keyword argument(s) {', '.join(unknown)}")
+    if not options:
+        return profile, settings, ""
+    warnings.warn(
+        f"replay({', '.join(f'{k}=' for k in options)}...) is deprecated: put the substitutions in the profile "
+        "(dataclasses.replace(profile, hold_air_data=True)) and tas_min_m_s in the settings",
+        DeprecationWarning,
+        stacklevel=3,
+    )
+    flags = {k: True for k in _DEPRECATED_ASSUMPTIONS if options.get(k)}
+    if flags:
+        profile = dataclasses.replace(profile, **flags)
+    tas_min_m_s = options.get("tas_min_m_s")
+    if tas_min_m_s is None:
+        return profile, settings, ""
+    if not (math.isfinite(tas_min_m_s) and tas_min_m_s > 0):
+        raise InputError(f"--tas-min-m-s must be > 0, got {tas_min_m_s}")
+    settings = (settings if settings is not None else profile_settings(profile)).replace(tas_min_m_s=float(tas_min_m_s))
+    return profile, settings, f"air data valid above {tas_min_m_s:g} m/s (Settings.tas_min_m_s overridden)"
+
+
 def replay(
     record,
     *,
@@ -215,13 +280,10 @@ def replay(
     settings=None,
     max_pitch_deg: float = 60.0,
     skip_s: float = 0.0,
-    assume_beta_zero: bool = False,
-    assume_alpha_zero: bool = False,
-    tas_min_m_s: float | None = None,
-    hold_air_data: bool = False,
     start_s: float = 0.0,
     profile=None,
     motor_model: bool = True,
+    **deprecated,
 ) -> ReplayResult:
     """Replay one flight record (from :mod:`sahrs.io.logs`) through the estimator.
 
@@ -240,32 +302,25 @@ def replay(
         :func:`sahrs.evaluation.profiles.settings_from_file`).
     profile : str or sahrs.evaluation.profiles.Profile, optional
         Airframe profile (:mod:`sahrs.evaluation.profiles`); chosen from the data when None
-        (:func:`sahrs.evaluation.profiles.choose_profile`, its reason is in the notes).
+        (:func:`sahrs.evaluation.profiles.choose_profile`, its reason is in the notes). Its
+        assumptions (alpha = 0, beta = 0 where not recorded; air data held every frame) say
+        what is substituted for what the log lacks: add one with ``dataclasses.replace(
+        PROFILES["fighter"], hold_air_data=True)``; the air-data bound is ``settings.tas_min_m_s``.
     motor_model : bool
         Regress out magnetic interference that follows the logged motor current or
         throttle (``record.meta["motor"]``), kept only where it lowers the strength
         residual by 10 % or more.
     max_pitch_deg : float
         Frames with ``|reference pitch|`` above this are not counted.
-    assume_beta_zero, assume_alpha_zero : bool
-        Substitute 0 for a sideslip / angle of attack the log does not record, at the
-        air-data samples (coordinated flight; alpha 0 puts the real alpha into the pitch
-        error), on top of what the profile assumes.
-    tas_min_m_s : float, optional
-        Override of ``Settings.tas_min_m_s`` (the fighter's 30 m/s air-data validity
-        bound) for the aircraft's own flight envelope.
-    hold_air_data : bool
-        Deliver the latest airspeed and baro altitude every frame (what a 30 Hz avionics
-        bus carries) instead of only at the air-data instants. Optional: the averaging
-        blocks count their samples against the air-data sensor's own rate, so 10 Hz air
-        data (ArduPlane) form blocks without it; held, each sample enters a block several
-        times and the air data weigh more (docs/real-flights.md).
     start_s : float
         Switch the estimator on this many seconds after the log start (an in-flight
         start): earlier frames are not given to it at all (unlike ``skip_s``, which only
         leaves them out of the statistics).
     skip_s : float
         Frames in the first ``skip_s`` seconds are not counted (start-up).
+    **deprecated
+        ``assume_beta_zero``, ``assume_alpha_zero``, ``hold_air_data`` (added to the profile)
+        and ``tas_min_m_s`` (into the settings), with a DeprecationWarning.
 
     Returns
     -------
@@ -273,115 +328,59 @@ def replay(
     """
     import numpy as np
     from sahrs.errors import InputError
-    from sahrs.estimator import MEASUREMENTS, Status, run_batch
+    from sahrs.estimator import run_batch
 
     if mag_fit not in MAG_FITS:
         raise InputError(f"--mag-fit must be one of {', '.join(MAG_FITS)}, got {mag_fit!r}")
     if record.ins is None:
         raise InputError("the record has no reference attitude (ins columns) to compare against")
-    from sahrs.evaluation.profiles import PROFILES, apply_profile, choose_profile, substitute_air_data
-    from sahrs.evaluation.profiles import hold_air_data as _hold
+    from sahrs.evaluation.profiles import apply_profile
 
-    notes = []
-    if profile is None:
-        profile, why = choose_profile(record.sensors, record.meta)
-        notes.append(f"profile {profile.name} chosen from the data: {why}")
-    else:
-        if isinstance(profile, str):
-            if profile not in PROFILES:
-                raise InputError(f"--profile must be one of {', '.join(PROFILES)}, got {profile!r}")
-            profile = PROFILES[profile]
-        notes.append(f"profile {profile.name} given")
-    if start_s:
-        if not (math.isfinite(start_s) and start_s > 0):
-            raise InputError(f"--start-s must be >= 0, got {start_s}")
-        record = _from_time(record, start_s)
-        notes.append(f"estimator switched on {start_s:g} s after the log start")
-    elif profile.start_in_air:
-        from sahrs.evaluation.profiles import profile_settings, takeoff_time
-
-        tas_min = tas_min_m_s if tas_min_m_s is not None else (settings or profile_settings(profile)).tas_min_m_s
-        t_air = takeoff_time(record.sensors, tas_min)
-        t0 = float(record.sensors.time_s[0])
-        if t_air is None:
-            notes.append(f"airspeed never above {tas_min:g} m/s for 5 s: estimator switched on at the log start")
-        elif t_air - t0 > 1.0:
-            record = _from_time(record, t_air - t0)
-            start_s = t_air - t0
-            notes.append(f"ASSUMED in-flight start: estimator switched on {t_air - t0:.1f} s after the log start, "
-                         f"where the airspeed stays above {tas_min:g} m/s (profile {profile.name})")  # fmt: skip
-    s = record.sensors
-    if settings is not None:
-        import dataclasses
-
-        from sahrs.evaluation.profiles import profile_settings
-
-        base = profile_settings(profile)
-        changed = [f"{f.name}={getattr(settings, f.name)}" for f in dataclasses.fields(settings)
-                   if getattr(settings, f.name) != getattr(base, f.name)]  # fmt: skip
-        if changed:
-            notes.append(f"settings differ from the profile's: {', '.join(changed)}")
-    s, settings, assumed = apply_profile(s, profile, settings)
-    notes.extend(assumed)
-    if hold_air_data and not profile.hold_air_data:
-        s = _hold(s)
-        notes.append("ASSUMED air data held between samples (latest value every frame, as a 30 Hz bus delivers it)")
-    s, assumed = substitute_air_data(s, assume_beta_zero, assume_alpha_zero)
-    notes.extend(assumed)
-    if tas_min_m_s is not None:
-        if not (math.isfinite(tas_min_m_s) and tas_min_m_s > 0):
-            raise InputError(f"--tas-min-m-s must be > 0, got {tas_min_m_s}")
-        settings = settings.replace(tas_min_m_s=float(tas_min_m_s))
-        notes.append(f"air data valid above {tas_min_m_s:g} m/s (Settings.tas_min_m_s overridden)")
-    have_mag = bool(np.any(np.all(np.isfinite(s.mag_b_nT), axis=1)))
-    cal_label = "file" if calibration is not None else (mag_fit if have_mag else "none")
-    motor = record.meta.get("motor")
-    if calibration is None and have_mag and motor is not None and motor_model and mag_fit != "none":
-        s, motor_note = _motor_interference(s, motor, record, start_s)
-        notes.append(motor_note)
-    if calibration is None and have_mag and mag_fit != "none":
-        from sahrs.calibration import plausibility_problems
-        from sahrs.io.logs import fit_mag_sphere
-
-        n_mag = int(np.count_nonzero(np.all(np.isfinite(s.mag_b_nT), axis=1)))
-        if n_mag < 20:
-            notes.append(f"magnetometer fit impossible ({n_mag} samples, at least 20 needed): raw readings used")
-            calibration, cal_label = None, "none"
-            problems = []
-        else:
-            calibration = fit_mag_sphere(s.mag_b_nT, _field_strength(s), kind=mag_fit)
-            problems = plausibility_problems(calibration.params)
-        if problems:
-            import dataclasses
-
-            notes.append(f"magnetometer fit REFUSED ({problems[0]}): the readings are not a magnetometer in the "
-                         "Earth's field; magnetometer not used (heading unknown)")  # fmt: skip
-            s = dataclasses.replace(s, mag_b_nT=np.full_like(s.mag_b_nT, np.nan))
-            calibration, have_mag, cal_label = None, False, "refused"
-    if not have_mag and not np.any(np.isfinite(s.tas_m_s)):
-        why = "its magnetometer fit is implausible" if cal_label == "refused" else "it has no magnetometer"
-        raise InputError(
-            f"{record.meta.get('source', 'log')}: nothing bounds the attitude: {why} and it has no airspeed "
-            "(the estimator needs the magnetic vector or the air data)"
-        )
-    if not have_mag and cal_label != "refused":
-        notes.append("no magnetometer in this log: heading is not observable (heading errors are gyro drift)")
-    if np.all(np.isnan(s.alpha)):
-        notes.append("no angle of attack: air-data pitch and load-factor roll cannot be formed")
-    elif np.all(np.isnan(s.beta)):
-        notes.append("no sideslip: air-data pitch and load-factor roll cannot be formed")
+    profile, note = _resolve_profile(profile, record)
+    notes = [note]
+    settings_note = _settings_note(settings, profile)
+    profile, settings, tas_note = _deprecated_options(profile, settings, deprecated)
+    record, start_s = _switch_on(record, start_s, profile, settings, notes)
+    s, settings, assumed = apply_profile(record.sensors, profile, settings)
+    notes.extend(([settings_note] if settings_note else []) + assumed + ([tas_note] if tas_note else []))
+    s, calibration, have_mag, cal_label = _magnetometer(s, record, calibration, mag_fit, motor_model, start_s, notes)
+    _check_observable(s, record, have_mag, cal_label, notes)
 
     est = run_batch(s, calibration=calibration, settings=settings)
+    counted, errors, stats, excluded, started, heading_known = _count(
+        est, record.ins, s.time_s, max_pitch_deg, skip_s, have_mag)
+    _start_notes(est, s.time_s, started, heading_known, notes)
+    return ReplayResult(
+        source=str(record.meta.get("source", "")),
+        format=str(record.meta.get("format", "")),
+        record=record,
+        estimates=est,
+        calibration=calibration,
+        mag_fit=cal_label,
+        errors=stats,
+        error_series=errors,
+        counted=counted,
+        frames=len(s),
+        excluded=excluded,
+        usage=_usage(est),
+        notes=tuple(notes),
+        profile=profile.name,
+        profile_summary=profile.summary(),
+        settings=settings,
+    )
 
-    n = len(s)
-    ins = record.ins
-    aligned = np.asarray(est.aligned, dtype=bool)
+
+def _count(est, ins, time_s, max_pitch_deg, skip_s, have_mag):
+    """``(counted, errors, stats, excluded, started, heading_known)``: the frames counted
+    against the reference, the errors and their statistics, the frames left out per reason."""
+    import numpy as np
+
     # Counted from the estimator's initialization (first finite estimate), not from its
     # "aligned" flag: stricter (the convergence is included), and it still counts where
     # the estimator never declares alignment (no magnetometer: heading never set).
     started = np.isfinite(np.asarray(est.roll)) & np.isfinite(np.asarray(est.pitch))
     steep = np.abs(ins.pitch) > max_pitch_deg * _DEG
-    early = s.time_s < s.time_s[0] + skip_s
+    early = time_s < time_s[0] + skip_s
     invalid = ~np.asarray(ins.valid, dtype=bool)
     counted = started & ~steep & ~early & ~invalid
     errors, stats = attitude_errors(est, ins, counted)
@@ -398,6 +397,96 @@ def replay(
         "reference invalid": int(np.count_nonzero(invalid)),
         f"first {skip_s:g}s": int(np.count_nonzero(early)),
     }
+    return counted, errors, stats, excluded, started, heading_known
+
+
+def _switch_on(record, start_s, profile, settings, notes):
+    """``(record, start_s)`` from where the estimator is switched on: ``start_s`` after the
+    log start, else (a profile that starts in the air) where the airspeed stays above the
+    air-data bound, else the log start. Says so in ``notes``."""
+    from sahrs.errors import InputError
+
+    if start_s:
+        if not (math.isfinite(start_s) and start_s > 0):
+            raise InputError(f"--start-s must be >= 0, got {start_s}")
+        record = _from_time(record, start_s)
+        notes.append(f"estimator switched on {start_s:g} s after the log start")
+    elif profile.start_in_air:
+        from sahrs.evaluation.profiles import profile_settings, takeoff_time
+
+        tas_min = (settings or profile_settings(profile)).tas_min_m_s
+        t_air = takeoff_time(record.sensors, tas_min)
+        t0 = float(record.sensors.time_s[0])
+        if t_air is None:
+            notes.append(f"airspeed never above {tas_min:g} m/s for 5 s: estimator switched on at the log start")
+        elif t_air - t0 > 1.0:
+            record = _from_time(record, t_air - t0)
+            start_s = t_air - t0
+            notes.append(f"ASSUMED in-flight start: estimator switched on {t_air - t0:.1f} s after the log start, "
+                         f"where the airspeed stays above {tas_min:g} m/s (profile {profile.name})")  # fmt: skip
+    return record, start_s
+
+
+def _magnetometer(s, record, calibration, mag_fit, motor_model, start_s, notes):
+    """``(sensors, calibration, have_mag, label)``: the motor interference regressed out and
+    the attitude-free fit made when no calibration is given (``label`` the calibration's
+    source: file, sphere, ellipsoid, none or refused). Says so in ``notes``."""
+    import numpy as np
+
+    have_mag = bool(np.any(np.all(np.isfinite(s.mag_b_nT), axis=1)))
+    cal_label = "file" if calibration is not None else (mag_fit if have_mag else "none")
+    motor = record.meta.get("motor")
+    if calibration is None and have_mag and motor is not None and motor_model and mag_fit != "none":
+        s, motor_note = _motor_interference(s, motor, record, start_s)
+        notes.append(motor_note)
+    if calibration is None and have_mag and mag_fit != "none":
+        from sahrs.calibration import plausibility_problems
+        from sahrs.io.magfit import fit_mag_sphere
+
+        n_mag = int(np.count_nonzero(np.all(np.isfinite(s.mag_b_nT), axis=1)))
+        if n_mag < 20:
+            notes.append(f"magnetometer fit impossible ({n_mag} samples, at least 20 needed): raw readings used")
+            calibration, cal_label = None, "none"
+            problems = []
+        else:
+            calibration = fit_mag_sphere(s.mag_b_nT, _field_strength(s), kind=mag_fit)
+            problems = plausibility_problems(calibration.params)
+        if problems:
+            import dataclasses
+
+            notes.append(f"magnetometer fit REFUSED ({problems[0]}): the readings are not a magnetometer in the "
+                         "Earth's field; magnetometer not used (heading unknown)")  # fmt: skip
+            s = dataclasses.replace(s, mag_b_nT=np.full_like(s.mag_b_nT, np.nan))
+            calibration, have_mag, cal_label = None, False, "refused"
+    return s, calibration, have_mag, cal_label
+
+
+def _check_observable(s, record, have_mag, cal_label, notes):
+    """Refuse a log where nothing bounds the attitude; note what cannot be formed."""
+    import numpy as np
+
+    from sahrs.errors import InputError
+
+    if not have_mag and not np.any(np.isfinite(s.tas_m_s)):
+        why = "its magnetometer fit is implausible" if cal_label == "refused" else "it has no magnetometer"
+        raise InputError(
+            f"{record.meta.get('source', 'log')}: nothing bounds the attitude: {why} and it has no airspeed "
+            "(the estimator needs the magnetic vector or the air data)"
+        )
+    if not have_mag and cal_label != "refused":
+        notes.append("no magnetometer in this log: heading is not observable (heading errors are gyro drift)")
+    if np.all(np.isnan(s.alpha)):
+        notes.append("no angle of attack: air-data pitch and load-factor roll cannot be formed")
+    elif np.all(np.isnan(s.beta)):
+        notes.append("no sideslip: air-data pitch and load-factor roll cannot be formed")
+
+
+def _start_notes(est, time_s, started, heading_known, notes):
+    """Notes on when the estimator initialized and aligned, and frames it left without an estimate."""
+    import numpy as np
+
+    n = time_s.shape[0]
+    aligned = np.asarray(est.aligned, dtype=bool)
     if not np.any(started):
         notes.append(
             "the estimator never initialized (it needs the air-data pitch and load-factor roll, or the "
@@ -411,13 +500,13 @@ def replay(
         if nan_after:
             notes.append(f"WARNING: {nan_after} frames without a roll/pitch estimate after the initialization")
     if np.any(started):
-        t_init = float(s.time_s[np.argmax(started)] - s.time_s[0])
+        t_init = float(time_s[np.argmax(started)] - time_s[0])
         notes.append(f"estimator initialized {t_init:.1f} s after it was switched on")
     if np.any(aligned):
-        t_al = float(s.time_s[np.argmax(aligned)] - s.time_s[0])
+        t_al = float(time_s[np.argmax(aligned)] - time_s[0])
         known = aligned & heading_known
         if np.any(known):
-            t_h = float(s.time_s[np.argmax(known)] - s.time_s[0])
+            t_h = float(time_s[np.argmax(known)] - time_s[0])
             what = "roll/pitch aligned" + (f" from {t_al:.1f} s, heading known from {t_h:.1f} s" if t_h > t_al
                                            else f" and heading known from {t_al:.1f} s")
         else:
@@ -425,29 +514,20 @@ def replay(
         notes.append(f"{what}; aligned in {np.count_nonzero(aligned)} frames")
     else:
         notes.append("the estimator never declared itself aligned")
+
+
+def _usage(est) -> dict:
+    """Frames per status (lower-case :class:`sahrs.estimator.Status` name) of each measurement group."""
+    import numpy as np
+
+    from sahrs.estimator import MEASUREMENTS, Status
+
     status = np.asarray(est.status)
     usage = {}
     for j, group in enumerate(MEASUREMENTS):
         values, counts = np.unique(status[:, j], return_counts=True)
         usage[group] = {Status(int(v)).name.lower(): int(c) for v, c in zip(values, counts)}
-    return ReplayResult(
-        source=str(record.meta.get("source", "")),
-        format=str(record.meta.get("format", "")),
-        record=record,
-        estimates=est,
-        calibration=calibration,
-        mag_fit=cal_label,
-        errors=stats,
-        error_series=errors,
-        counted=counted,
-        frames=n,
-        excluded=excluded,
-        usage=usage,
-        notes=tuple(notes),
-        profile=profile.name,
-        profile_summary=profile.summary(),
-        settings=settings,
-    )
+    return usage
 
 
 def _from_time(record, start_s: float):
@@ -481,7 +561,7 @@ def _motor_interference(s, motor, record, start_s):
 
     import numpy as np
 
-    from sahrs.io.logs import fit_mag_interference
+    from sahrs.io.magfit import fit_mag_interference
 
     values = np.asarray(motor["values"], dtype=float)
     if values.shape[0] != len(s):  # the record was cut (--start-s)
