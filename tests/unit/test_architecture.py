@@ -147,7 +147,8 @@ def test_long_functions():
 def test_estimator_has_no_integer_offset_constants():
     """The kernel's memory is named records (sahrs.estimator.state), not offsets into flat
     vectors: the module-level integer constants under estimator/ that index something
-    (every one but the status codes ``ST_*``, values of ``Status``, and the sizes ``N_*``)
+    (every one but the status codes ``ST_*`` and integrity bits ``IF_*``, values of ``Status``
+    and ``Integrity``, and the sizes ``N_*``)
     are few: the error-state slices' starts and the measurement-group columns."""
     found = []
     for path in sorted((SRC / "estimator").rglob("*.py")):
@@ -159,5 +160,5 @@ def test_estimator_has_no_integer_offset_constants():
                     continue
                 if isinstance(value, int) and not isinstance(value, bool):
                     found += [f"{path.name}:{t.id}" for t in node.targets
-                              if isinstance(t, ast.Name) and not t.id.startswith(("ST_", "N_"))]  # fmt: skip
+                              if isinstance(t, ast.Name) and not t.id.startswith(("ST_", "IF_", "N_"))]  # fmt: skip
     assert len(found) <= MAX_ESTIMATOR_OFFSET_CONSTANTS, found

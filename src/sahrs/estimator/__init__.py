@@ -17,6 +17,7 @@ from sahrs.estimator.driver import (
     Estimates,
     Estimator,
     FrameEstimate,
+    Integrity,
     Status,
     reference_field,
     run_batch,
@@ -25,6 +26,6 @@ from sahrs.estimator.measurements import AIR_BIAS, ATT, GYRO_BIAS, MAG_BIAS, N_P
 from sahrs.estimator.settings import Settings
 
 __all__ = [
-    "run_batch", "Estimator", "Estimates", "FrameEstimate", "Status", "MEASUREMENTS", "Settings",
+    "run_batch", "Estimator", "Estimates", "FrameEstimate", "Status", "Integrity", "MEASUREMENTS", "Settings",
     "reference_field", "ATT", "GYRO_BIAS", "MAG_BIAS", "AIR_BIAS", "N_STATES", "N_PAPER_STATES",
 ]  # fmt: skip

@@ -28,6 +28,7 @@ from sahrs.estimator.measurements import (
     roll_row,
 )
 from sahrs.estimator.state import N_AIR
+from sahrs.estimator.supervisor import restore_kept
 from sahrs.kalman import correct_work
 from sahrs.propagation import copy33, dcm_from_euler_into, euler_from_dcm_scalar, inv3, matmul3, rotation_about_axis
 from sahrs.rotation import wrap_angle
@@ -350,6 +351,7 @@ def _iterate(st, wk, prm, cal, fr, hdot, hm_ok, use_pre, gyro_var):
     pre-alignment when ``use_pre``) relinearized about the current attitude, then the
     magnetic vector, the air-data pitch and the load-factor roll, ungated."""
     reset_prior(st, wk, prm, cal)
+    restore_kept(st)  # a re-alignment after a gap keeps the bias and air-data estimates
     if use_pre:
         for i in range(3):
             st.bias[i] = wk.pre_b[i]
@@ -393,7 +395,13 @@ def initialize(st, wk, prm, cal, fr, field_ok, dt, hdot):
     gyro_var = prm.gyro_noise_psd / dtf
     # gyro-bias prior from the pre-alignment (least squares with the settings' prior)
     use_pre = False
-    if hm_ok and st.pre_count >= 5.0:
+    if st.keep == 1.0:  # re-aligning after a gap: the kept gyro bias, not the pre-alignment's
+        for j in range(3):
+            wk.w_tmp[j] = st.keep_x[j]
+            wk.b_sig2[j] = st.keep_P[j, j]
+        if not _provisional(st, wk, prm, fr, hdot, wk.w_tmp, hm_ok, hdd, np.inf):
+            return False
+    elif hm_ok and st.pre_count >= 5.0:
         use_pre = _prealign_solution(st, wk, prm)
     if use_pre:
         for j in range(3):

@@ -21,7 +21,7 @@ from sahrs.errors import InputError
 from sahrs.estimator import ekf, state
 from sahrs.estimator.settings import PARAM_DTYPE, Settings
 
-__all__ = ["Status", "MEASUREMENTS", "Estimates", "FrameEstimate", "Estimator", "run_batch", "reference_field"]
+__all__ = ["Status", "Integrity", "MEASUREMENTS", "Estimates", "FrameEstimate", "Estimator", "run_batch", "reference_field"]
 
 MEASUREMENTS = ("mag", "pitch", "roll")
 """Measurement groups, the columns of ``Estimates.status`` and ``Estimates.nis``."""
@@ -46,6 +46,24 @@ class Status(enum.IntEnum):
     """Input NaN in part, out of range, or no reference field (position/date)."""
     ALIGNING = 6
     """Before alignment (initialization without INS still running)."""
+
+
+class Integrity(enum.IntFlag):
+    """Bits of ``Estimates.integrity``: what the integrity supervisor did in a frame
+    (:mod:`sahrs.estimator.supervisor`)."""
+
+    COAST = state.IF_COAST
+    """The step to this frame was longer than ``gap_coast_s`` (a hole or a clock jump):
+    coasted with the covariance grown over it, or re-aligning (below)."""
+    REALIGN_GAP = state.IF_REALIGN_GAP
+    """Re-aligning after a gap too long to coast (set until the filter is initialized
+    again; meanwhile the held attitude is reported with an infinite sigma)."""
+    DIVERGED = state.IF_DIVERGED
+    """Re-aligning after a divergence (non-finite state, bias beyond its physical bound);
+    set until the filter is initialized again."""
+    WIDENED = state.IF_WIDENED
+    """A measurement group's NIS statistic was above its chi-square band: the covariance
+    was widened in this frame."""
 
 
 @dataclass(frozen=True)
@@ -77,6 +95,8 @@ class Estimates:
         :class:`Status` per group of :data:`MEASUREMENTS`.
     nis : (N, 3)
         Normalized innovation squared when an update was formed (NaN otherwise).
+    integrity : (N,) int8 or None
+        :class:`Integrity` bits per frame (None in files that do not have them).
     """
 
     time_s: np.ndarray
@@ -94,6 +114,7 @@ class Estimates:
     status: np.ndarray
     nis: np.ndarray
     air_data_bias: np.ndarray
+    integrity: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.time_s.shape[0])
@@ -117,6 +138,7 @@ class FrameEstimate(NamedTuple):
     status: np.ndarray
     nis: np.ndarray
     air_data_bias: np.ndarray
+    integrity: int = 0
 
 
 # ------------------------------------------------------------------ reference field (IGRF)
@@ -269,7 +291,7 @@ def _estimates(time_s, out) -> Estimates:
         mag_heading=col("mag_heading"), roll_sigma=col("roll_sigma"), pitch_sigma=col("pitch_sigma"),
         heading_sigma=col("heading_sigma"), C_bn=col("C_bn"), gyro_bias_b=col("gyro_bias"),
         mag_bias_b_nT=col("mag_bias"), aligned=out["aligned"] == 1.0, status=out["status"].astype(np.int8), nis=col("nis"),
-        air_data_bias=col("air_bias"),
+        air_data_bias=col("air_bias"), integrity=out["integrity"].astype(np.int8),
     )  # fmt: skip
 
 
@@ -415,5 +437,5 @@ def _frame_estimate(t, flat) -> FrameEstimate:
     return FrameEstimate(
         t, v[0], v[1], v[2], v[3], v[4], v[5], v[6], flat[o["C_bn"]].reshape(3, 3).copy(), flat[o["gyro_bias"]].copy(),
         flat[o["mag_bias"]].copy(), v[7] == 1.0, flat[o["status"]].astype(np.int8), flat[o["nis"]].copy(),
-        flat[o["air_bias"]].copy(),
+        flat[o["air_bias"]].copy(), int(flat[o["integrity"].start]),
     )  # fmt: skip

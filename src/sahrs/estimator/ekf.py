@@ -18,7 +18,9 @@ through short stages, each a compiled function:
    magnetic-vector update;
 6. :func:`air_data_stage` -- air-data pitch and load-factor roll samples into their
    averaging blocks, a block's update when it closes (:mod:`sahrs.estimator.blocks`);
-7. :func:`output_stage` -- a numerical-breakdown check and the frame's estimates.
+7. :func:`sahrs.estimator.supervisor.nis_stage` -- the groups' NIS statistics
+   (widening an overconfident covariance), then :func:`output_stage` -- the divergence
+   check and the frame's estimates.
 
 Inputs, outputs, state, calibration and work buffers are the named records of
 :mod:`sahrs.estimator.state`; the parameters are the record
@@ -34,13 +36,14 @@ from numba import njit
 
 from sahrs.estimator.alignment import init_roll_typical, initialize, initialize_tilt, prealign
 from sahrs.estimator.blocks import accumulate, finish_block
-from sahrs.estimator.errorstate import fold, is_finite_state, predict, quad3
+from sahrs.estimator.errorstate import fold, predict, quad3
 from sahrs.estimator.magnetic import magnetic_stage
 from sahrs.estimator.measurements import euler_jacobians, pitch_from_air_data, roll_from_load_factor
 from sahrs.estimator.state import (
     CAL, G_MAG, G_PITCH, G_ROLL, INPUT, N_AIR, NX, OUTPUT, STATE, ST_ALIGNING, ST_CONDITIONS, ST_INVALID,
     ST_NO_SAMPLE, ST_USED, WORK, new_cal, new_state, new_work,
 )  # fmt: skip
+from sahrs.estimator.supervisor import N_SUBSTEPS_MAX, check_divergence, coast_gap, integrate_gap, nis_stage
 from sahrs.propagation import copy33, euler_from_dcm_scalar, orthonormalize_inplace, rk2_step
 from sahrs.rotation import wrap_angle
 
@@ -90,8 +93,10 @@ def _rates(st, wk, fr, g_ok, instantaneous):
 def propagate(st, wk, prm, fr):
     """Stage 1: propagate C_bn and P to the frame time; returns (gyro sample valid, dt).
 
-    A gap longer than ``max_step_s`` is propagated in sub-steps with the last valid rate
-    (and the gap's extra process noise)."""
+    A step longer than ``max_step_s`` is propagated in sub-steps with the last valid rate
+    (and the gap's extra process noise); one longer than ``gap_coast_s`` goes to
+    :func:`sahrs.estimator.supervisor.coast_gap` (coast or re-align). While re-aligning
+    after a gap or a divergence the held attitude is propagated without covariance."""
     t = fr.t
     g_ok = True
     for j in range(3):
@@ -103,16 +108,23 @@ def propagate(st, wk, prm, fr):
         if not (dt > 0.0):
             dt = 0.0
     _rates(st, wk, fr, g_ok, prm.gyro_sampling == 1.0)
-    if st.init == 1.0 and dt > 0.0:
-        nsub = int(math.ceil(dt / prm.max_step))
-        if nsub < 1:
-            nsub = 1
+    if (st.init == 1.0 or st.coast == 1.0) and dt > 0.0:
+        cov = st.init == 1.0
+        integrate = True
+        if dt > prm.gap_coast:
+            integrate = coast_gap(st, wk, prm, t, dt)  # the covariance grown over the gap
+            cov = False
+        nsub = min(max(int(math.ceil(dt / prm.max_step)), 1), N_SUBSTEPS_MAX)
         h = dt / nsub
-        for _ in range(nsub):
+        if dt > prm.gap_coast and integrate:
+            integrate_gap(st, wk, g_ok, nsub, h)
+            integrate = False
+        for _ in range(nsub if integrate else 0):
             rk2_step(st.C, wk.wa, wk.w, h, wk.Ct)
             orthonormalize_inplace(wk.Ct)
             copy33(wk.Ct, st.C)
-            predict(st.P, wk.w, h, prm, not g_ok, wk)
+            if cov:
+                predict(st.P, wk.w, h, prm, not g_ok, wk)
             for j in range(3):
                 wk.wa[j] = wk.w[j]
     if g_ok:
@@ -231,7 +243,7 @@ def alignment_stage(st, wk, prm, cal, fr, g_ok, dt, hdot, both, mag_ok, field_ok
     elif both:
         typical = init_roll_typical(st, prm, fr, wk.drate)
     pre_ready = True
-    if prm.prealign > 0.0:
+    if prm.prealign > 0.0 and st.keep != 1.0:  # a kept gyro bias needs no pre-alignment
         pre_ready = prealign(st, prm, fr, g_ok, mag_ok, omag)
         if not (st.mag_hold_t == st.mag_hold_t and t - st.mag_hold_t <= 1.0):
             pre_ready = True  # no magnetic detector (now): initialize without it
@@ -244,6 +256,9 @@ def alignment_stage(st, wk, prm, cal, fr, g_ok, dt, hdot, both, mag_ok, field_ok
         init_frame = initialize_tilt(st, wk, prm, cal, fr, field_ok)
     if init_frame:
         st.t_init = t
+        st.coast = 0.0
+        st.keep = 0.0
+        st.flags = 0.0
     return init_frame
 
 
@@ -318,28 +333,17 @@ def air_data_stage(st, wk, prm, fr, hdot, dt, aligned, pitch_state, roll_state, 
 
 
 @njit(cache=True, error_model="numpy")
-def _restart(st):
-    """Numerical breakdown (should not happen): start again with a new alignment."""
-    st.init = 0.0
-    st.heading_set = 0.0
-    st.fallback = 0.0
-    for g in range(3):
-        st.nused[g] = 0.0
-        st.rej_start[g] = np.nan
-    st.blk_t0[0] = np.nan
-    st.blk_t0[1] = np.nan
-
-
-@njit(cache=True, error_model="numpy")
-def output_stage(st, wk, fr, o, aligned, field_ok):
-    """Stage 7: the frame's estimates (NaN before the provisional attitude exists)."""
-    if st.init == 1.0 and not is_finite_state(st):
-        _restart(st)
+def output_stage(st, wk, prm, fr, o, aligned, field_ok):
+    """Stage 7: the divergence check (:func:`sahrs.estimator.supervisor.check_divergence`)
+    and the frame's estimates (NaN before the provisional attitude exists; while
+    re-aligning, the held attitude with an infinite sigma)."""
+    if check_divergence(st, prm, fr.t):
         aligned = False
         for g in range(3):
             o.status[g] = ST_ALIGNING
     o.aligned = 1.0 if aligned else 0.0
-    if st.init != 1.0:
+    o.integrity = float(int(st.flags) | int(st.fflags))
+    if st.init != 1.0 and st.coast != 1.0:
         _nan_outputs(o)
         return
     C = st.C
@@ -349,9 +353,14 @@ def output_stage(st, wk, fr, o, aligned, field_ok):
     o.heading = he
     o.mag_heading = wrap_angle(he - math.atan2(wk.fvec[1], wk.fvec[0])) if field_ok else np.nan
     euler_jacobians(C, wk.Jr, wk.Jp, wk.Jh)
-    o.roll_sigma = math.sqrt(max(quad3(wk.Jr, st.P), 0.0))
-    o.pitch_sigma = math.sqrt(max(quad3(wk.Jp, st.P), 0.0))
-    o.heading_sigma = math.sqrt(max(quad3(wk.Jh, st.P), 0.0)) if st.heading_set == 1.0 else np.inf
+    if st.init == 1.0:
+        o.roll_sigma = math.sqrt(max(quad3(wk.Jr, st.P), 0.0))
+        o.pitch_sigma = math.sqrt(max(quad3(wk.Jp, st.P), 0.0))
+        o.heading_sigma = math.sqrt(max(quad3(wk.Jh, st.P), 0.0)) if st.heading_set == 1.0 else np.inf
+    else:
+        o.roll_sigma = np.inf
+        o.pitch_sigma = np.inf
+        o.heading_sigma = np.inf
     for j in range(3):
         o.gyro_bias[j] = st.bias[j]
         o.mag_bias[j] = st.mb[j]
@@ -398,6 +407,7 @@ def run_frames(inp, prm, cal, state, out, work):
     for k in range(inp.shape[0]):
         fr = inp[k]
         o = out[k]
+        st.fflags = 0.0
         for g in range(3):
             o.nis[g] = np.nan
         g_ok, dt = propagate(st, wk, p, fr)
@@ -416,4 +426,5 @@ def run_frames(inp, prm, cal, state, out, work):
         o.status[G_MAG] = st_mag if aligned else ST_ALIGNING
         o.status[G_PITCH] = st_pitch if aligned else ST_ALIGNING
         o.status[G_ROLL] = st_roll if aligned else ST_ALIGNING
-        output_stage(st, wk, fr, o, aligned, field_ok)
+        nis_stage(st, p, o.nis, o.status)
+        output_stage(st, wk, p, fr, o, aligned, field_ok)

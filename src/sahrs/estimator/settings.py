@@ -80,6 +80,7 @@ _ROLL = "Roll gating (assumptions of the load-factor roll)"
 _GATE = "Chi-square gates"
 _INIT = "Initialization (no INS)"
 _BIAS = "Air-data error states (beyond the paper's nine; 0 sigma removes a state)"
+_SUP = "Integrity supervisor (gaps, divergence, consistency)"
 
 
 def _s(name, default, section, doc, kernel=None, convert=None, check=">=0", choices=()):
@@ -287,6 +288,32 @@ SETTINGS = (
        "Only the vertical acceleration beyond this (g) enters the altitude-rate lag term, so that "
        "calm climbs, descents and turns keep the air-data pitch at full weight.",
        "hdot_lag_dead_zone", _own("hdot_lag_dead_zone_g", G0)),
+    _s("gap_coast_s", 0.5, _SUP,
+       "A time step longer than this (a hole in the record, a clock jump) is not integrated as "
+       "sub-steps of the held rate: the filter coasts, the covariance grown over the elapsed time "
+       "as for an unknown rate (``gyro_gap_rate_deg_s`` times the step, the gyro-bias uncertainty "
+       "times the step, the random walks); when the attitude sigma after that exceeds "
+       "``init_tilt_sigma_deg`` (what an alignment gives) it re-aligns instead, keeping its "
+       "gyro-bias, magnetic-bias and air-data error estimates, and reports the held attitude with "
+       "an infinite sigma until then. Either is flagged in ``Estimates.integrity``. A step of any "
+       "size takes one bounded computation.", "gap_coast", check=">0"),
+    _s("gyro_bias_max_deg_s", 10.0, _SUP,
+       "A gyro-bias estimate beyond this (per axis) is not physical: the filter has diverged and "
+       "re-aligns from its priors (flag DIVERGED), as it does on a non-finite state or a gyro-bias "
+       "sigma beyond the same bound (a covariance blow-up).", "gyro_bias_max", _own("gyro_bias_max_deg_s", _DEG),
+       check=">0"),
+    _s("air_bias_max_sigmas", 10.0, _SUP,
+       "Idem for the air-data error states: an estimate beyond this many prior sigmas "
+       "(``alpha_bias_sigma_deg`` ...) means divergence.", "air_bias_max", check=">0"),
+    _s("nis_window", 30.0, _SUP,
+       "Memory (number of updates) of the fading mean of each measurement group's normalized "
+       "innovation squared per degree of freedom. When a full window's mean exceeds its chi-square "
+       "band (``nis_band_sigmas``) the filter is overconfident: the attitude and gyro-bias "
+       "covariance is widened by that mean (flag WIDENED) and the statistic starts again. 0 "
+       "switches it off.", "nis_window"),
+    _s("nis_band_sigmas", 3.0, _SUP,
+       "Upper edge of the band of the fading NIS mean: 1 + this times its standard deviation "
+       "sqrt(2 / (dof * nis_window)) for a consistent filter.", "nis_band", check=">0"),
 )  # fmt: skip
 """The estimator's settings, one declaration each (the order of the kernel parameters)."""
 

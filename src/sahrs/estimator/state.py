@@ -36,6 +36,12 @@ ST_DISTURBANCE = 4
 ST_INVALID = 5
 ST_ALIGNING = 6
 
+# integrity flags (sahrs.estimator.Integrity): bits of the output's ``integrity``
+IF_COAST = 1
+IF_REALIGN_GAP = 2
+IF_DIVERGED = 4
+IF_WIDENED = 8
+
 F8 = np.float64
 
 INPUT = np.dtype([
@@ -49,7 +55,7 @@ factor (g), reference field in NED (nT; NaN: none)."""
 OUTPUT = np.dtype([
     ("roll", F8), ("pitch", F8), ("heading", F8), ("mag_heading", F8), ("roll_sigma", F8), ("pitch_sigma", F8),
     ("heading_sigma", F8), ("aligned", F8), ("gyro_bias", F8, 3), ("mag_bias", F8, 3), ("air_bias", F8, N_AIR),
-    ("C_bn", F8, (3, 3)), ("status", F8, 3), ("nis", F8, 3),
+    ("C_bn", F8, (3, 3)), ("status", F8, 3), ("nis", F8, 3), ("integrity", F8),
 ])  # fmt: skip
 """One frame of estimates (the fields of :class:`sahrs.estimator.Estimates`; aligned 1/0
 and the status codes as floats, so that one frame reads as one float vector)."""
@@ -84,6 +90,12 @@ STATE = np.dtype([
     # before the initialization: fading mean and mean square of the single-sample
     # load-factor roll, their count, the time of the last sample
     ("init_stat", F8, 4),
+    # integrity supervisor (sahrs.estimator.supervisor): a held attitude while re-aligning
+    # (coast 1), the last healthy attitude, the states kept through a re-alignment after a
+    # gap (gyro bias, magnetic bias, air-data errors) and their covariance, the latched
+    # flags and this frame's, the fading NIS mean per group and its count
+    ("coast", F8), ("C_good", F8, (3, 3)), ("keep", F8), ("keep_x", F8, NX - 3), ("keep_P", F8, (NX - 3, NX - 3)),
+    ("flags", F8), ("fflags", F8), ("nis_m", F8, 3), ("nis_n", F8, 3),
 ])  # fmt: skip
 """Everything the filter remembers between frames (one record: :func:`new_state`)."""
 
@@ -104,7 +116,7 @@ WORK = np.dtype([
     # Euler Jacobians and the attitude-covariance algebra
     ("Jr", F8, 3), ("Jp", F8, 3), ("Jh", F8, 3), ("J", *_M3), ("Jinv", *_M3), ("T33", *_M3), ("Mb", *_M3),
     ("var_e", F8, 3), ("R", *_M3), ("C0", *_M3), ("nf", F8, 3), ("b_sig2", F8, 3), ("pre_b", F8, 3),
-    ("pre_P", *_M3),
+    ("pre_P", *_M3), ("wg0", F8, 3), ("wg1", F8, 3),
 ])  # fmt: skip
 """Work buffers of the kernel (one record: :func:`new_work`, reused across calls)."""
 
@@ -118,6 +130,8 @@ def new_state() -> np.ndarray:
                  "mag_y_prev", "mag_t0"):
         s[name] = np.nan
     s["mag_cons"] = 1.0
+    s["C_good"] = np.eye(3)
+    s["nis_m"] = 1.0
     return S
 
 

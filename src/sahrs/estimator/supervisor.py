@@ -1,0 +1,227 @@
+"""The integrity supervisor of the EKF: gaps and time jumps, divergence, overconfidence.
+
+A backup attitude reference must not be confidently wrong; three checks watch the filter
+(docs/estimator.md, section "Integrity"):
+
+* **Gaps** (:func:`coast_gap`): a time step longer than ``gap_coast_s`` is not integrated
+  as sub-steps of the held rate. The rate during the gap is unknown; its uncertainty is
+  ``gyro_gap_rate_deg_s`` (correlated over the gap: the attitude variance grows by
+  ``(rate sigma * dt)^2``), the bias uncertainty propagates as ``P_ab dt``, ``P_bb dt^2``
+  and the random walks add theirs (:func:`sahrs.estimator.errorstate.predict` with the
+  gap's held-rate noise over the one step). While the roll and pitch sigma after that stay
+  below ``init_tilt_sigma_deg`` (what an alignment gives) the filter coasts on the rate
+  interpolated between the samples before and after the gap (:func:`integrate_gap`); beyond it, an alignment knows more than the coasted filter and the filter
+  re-aligns, keeping the gyro-bias, magnetic-bias and air-data error estimates (a bias
+  changes only by its random walk over a gap). A step of any size costs one covariance
+  prediction and at most :data:`N_SUBSTEPS_MAX` attitude sub-steps.
+* **Divergence** (:func:`healthy`): a non-finite state, a gyro-bias estimate or sigma
+  beyond ``gyro_bias_max_deg_s``, an air-data error beyond ``air_bias_max_sigmas`` prior
+  sigmas: the filter re-aligns from its priors.
+* **Overconfidence** (:func:`nis_stage`): per measurement group the fading mean of the
+  normalized innovation squared per degree of freedom over ``nis_window`` updates; a
+  consistent filter keeps it near 1 (its standard deviation ``sqrt(2 / (dof N))``). A mean
+  above ``1 + nis_band_sigmas`` of those means the covariance is smaller than the errors:
+  the attitude and gyro-bias covariance is widened by the mean.
+
+While re-aligning, the last attitude is held (propagated on the gyros with the kept bias)
+and reported with an infinite sigma, so that no estimate is NaN after the first. Every
+event sets a bit of the output's ``integrity`` (:class:`sahrs.estimator.Integrity`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from sahrs.estimator.errorstate import is_finite_state, predict, quad3
+from sahrs.estimator.gating import scale_rows
+from sahrs.estimator.measurements import I_AIR_BIAS, euler_jacobians
+from sahrs.estimator.state import G_MAG, IF_COAST, IF_DIVERGED, IF_REALIGN_GAP, IF_WIDENED, N_AIR, NX, ST_USED
+from sahrs.propagation import copy33, orthonormalize_inplace, rk2_step
+
+N_SUBSTEPS_MAX = 64
+"""Most attitude sub-steps of one frame (a coasted gap of up to ``64 max_step_s``)."""
+NIS_CLIP = 6.0
+"""Each update's NIS per degree of freedom enters the mean at most this: one outlier
+(the chi-square tail) cannot raise the alarm alone, a sustained excess still does."""
+WIDEN_MAX = 10.0
+"""Largest widening of the covariance at one NIS alarm."""
+
+
+@njit(cache=True, error_model="numpy")
+def set_flag(st, bit, latched):
+    """Set an integrity bit for this frame (``latched``: until the next initialization)."""
+    if latched:
+        st.flags = float(int(st.flags) | bit)
+    st.fflags = float(int(st.fflags) | bit)
+
+
+@njit(cache=True, error_model="numpy")
+def restart(st, t, keep):
+    """Start a new alignment at time t, the attitude held (reported with infinite sigma).
+
+    ``keep``: the bias and air-data estimates and their covariance are kept for the
+    alignment's prior (:func:`restore_kept`); otherwise they start from zero and the
+    attitude from the last healthy one.
+    """
+    if keep:
+        for j in range(3):
+            st.keep_x[j] = st.bias[j]
+            st.keep_x[3 + j] = st.mb[j]
+        for j in range(N_AIR):
+            st.keep_x[6 + j] = st.air_bias[j]
+        for i in range(NX - 3):
+            for j in range(NX - 3):
+                st.keep_P[i, j] = st.P[3 + i, 3 + j]
+        st.keep = 1.0
+    else:
+        st.keep = 0.0
+        copy33(st.C_good, st.C)
+        for j in range(3):
+            st.bias[j] = 0.0
+            st.mb[j] = 0.0
+        for j in range(N_AIR):
+            st.air_bias[j] = 0.0
+    st.init = 0.0
+    st.coast = 1.0
+    st.heading_set = 0.0
+    st.fallback = 0.0
+    st.t_first = t
+    for g in range(3):
+        st.nused[g] = 0.0
+        st.rej_start[g] = np.nan
+        st.nis_m[g] = 1.0
+        st.nis_n[g] = 0.0
+    st.blk_t0[0] = np.nan
+    st.blk_t0[1] = np.nan
+    st.pre_t0 = np.nan
+    st.init_stat[2] = 0.0
+    st.dip_rej_start = np.nan
+    st.mag_t0 = np.nan
+    st.mag_step = 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def restore_kept(st):
+    """After the alignment's prior (:func:`sahrs.estimator.errorstate.reset_prior`): the
+    kept bias and air-data estimates and their covariance instead of the priors."""
+    if st.keep != 1.0:
+        return
+    for j in range(3):
+        st.bias[j] = st.keep_x[j]
+        st.mb[j] = st.keep_x[3 + j]
+    for j in range(N_AIR):
+        st.air_bias[j] = st.keep_x[6 + j]
+    for i in range(NX - 3):
+        for j in range(NX - 3):
+            st.P[3 + i, 3 + j] = st.keep_P[i, j]
+
+
+@njit(cache=True, error_model="numpy")
+def coast_gap(st, wk, prm, t, dt):
+    """A step ``dt`` longer than ``gap_coast_s``: grow the covariance over it and decide.
+
+    Returns True when the filter coasts (the caller integrates the held rate over the
+    step), False when it re-aligns (attitude held) or is not running."""
+    set_flag(st, IF_COAST, False)
+    # the open averaging blocks describe the attitude before the gap: dropped
+    st.blk_t0[0] = np.nan
+    st.blk_t0[1] = np.nan
+    if st.init != 1.0:
+        return False
+    for j in range(3):
+        wk.w_tmp[j] = 0.0
+    predict(st.P, wk.w_tmp, dt, prm, True, wk)
+    euler_jacobians(st.C, wk.Jr, wk.Jp, wk.Jh)
+    tilt_var = max(quad3(wk.Jr, st.P), quad3(wk.Jp, st.P))
+    if tilt_var <= prm.init_tilt_sigma**2:
+        return True
+    restart(st, t, True)
+    set_flag(st, IF_REALIGN_GAP, True)
+    return False
+
+
+@njit(cache=True, error_model="numpy")
+def integrate_gap(st, wk, g_ok, nsub, h):
+    """The attitude over a coasted gap: ``nsub`` RK2 steps of ``h`` on the rate
+    interpolated linearly from the last valid sample before the gap to the frame's."""
+    w0, w1, bias = wk.wg0, wk.wg1, st.bias
+    for j in range(3):
+        w1[j] = wk.w[j]
+        w0[j] = st.gyro_last[j] - bias[j] if math.isfinite(st.gyro_last[j]) else w1[j]
+        if not g_ok:
+            w1[j] = w0[j]
+    for i in range(nsub):
+        a = i / nsub
+        b = (i + 1.0) / nsub
+        for j in range(3):
+            wk.wa[j] = w0[j] + a * (w1[j] - w0[j])
+            wk.w_tmp[j] = w0[j] + b * (w1[j] - w0[j])
+        rk2_step(st.C, wk.wa, wk.w_tmp, h, wk.Ct)
+        orthonormalize_inplace(wk.Ct)
+        copy33(wk.Ct, st.C)
+
+
+@njit(cache=True, error_model="numpy")
+def _air_bias_prior(prm, j):
+    if j == 0:
+        return prm.alpha_bias_sigma
+    if j == 1:
+        return prm.beta_bias_sigma
+    if j == 2:
+        return prm.ny_bias_sigma
+    return prm.roll_scale_sigma
+
+
+@njit(cache=True, error_model="numpy")
+def healthy(st, prm):
+    """False when the filter has left physics: non-finite state, a gyro-bias estimate or
+    sigma beyond ``gyro_bias_max``, an air-data error beyond ``air_bias_max`` prior sigmas."""
+    if not is_finite_state(st):
+        return False
+    bmax = prm.gyro_bias_max
+    for j in range(3):
+        if abs(st.bias[j]) > bmax or st.P[3 + j, 3 + j] > bmax * bmax:
+            return False
+    for j in range(N_AIR):
+        lim = prm.air_bias_max * _air_bias_prior(prm, j)
+        if lim > 0.0 and (abs(st.air_bias[j]) > lim or st.P[I_AIR_BIAS + j, I_AIR_BIAS + j] > lim * lim):
+            return False
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def check_divergence(st, prm, t):
+    """After the frame's updates: re-align on divergence (True), else remember the attitude."""
+    if st.init != 1.0:
+        return False
+    if healthy(st, prm):
+        copy33(st.C, st.C_good)
+        return False
+    restart(st, t, False)
+    set_flag(st, IF_DIVERGED, True)
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def nis_stage(st, prm, nis, status):
+    """Feed each group's NIS of an applied update to its fading mean; widen on an alarm."""
+    if not (prm.nis_window > 0.0) or st.init != 1.0:
+        return
+    win = prm.nis_window
+    for g in range(3):
+        e = nis[g]
+        if status[g] != ST_USED or not math.isfinite(e):
+            continue
+        dof = 3.0 if g == G_MAG else 1.0
+        e = min(e / dof, NIS_CLIP)
+        n = st.nis_n[g] + 1.0
+        st.nis_n[g] = n
+        st.nis_m[g] += (e - st.nis_m[g]) / min(n, win)
+        if n >= win and st.nis_m[g] > 1.0 + prm.nis_band * math.sqrt(2.0 / (dof * win)):
+            scale_rows(st.P, min(st.nis_m[g], WIDEN_MAX))
+            set_flag(st, IF_WIDENED, False)
+            st.nis_m[g] = 1.0
+            st.nis_n[g] = 0.0
