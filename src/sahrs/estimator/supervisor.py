@@ -21,7 +21,9 @@ A backup attitude reference must not be confidently wrong; three checks watch th
   normalized innovation squared per degree of freedom over ``nis_window`` updates; a
   consistent filter keeps it near 1 (its standard deviation ``sqrt(2 / (dof N))``). A mean
   above ``1 + nis_band_sigmas`` of those means the covariance is smaller than the errors:
-  the attitude and gyro-bias covariance is widened by the mean.
+  the attitude covariance is widened by the mean, the gyro-bias covariance too up to its
+  prior (:func:`widen`). Updates rejected by the chi-square gate count (capped like all):
+  a group rejected again and again is the plainest sign of an overconfident filter.
 
 While re-aligning, the last attitude is held (propagated on the gyros with the kept bias)
 and reported with an infinite sigma, so that no estimate is NaN after the first. Every
@@ -36,9 +38,8 @@ import numpy as np
 from numba import njit
 
 from sahrs.estimator.errorstate import is_finite_state, predict, quad3
-from sahrs.estimator.gating import scale_rows
 from sahrs.estimator.measurements import I_AIR_BIAS, euler_jacobians
-from sahrs.estimator.state import G_MAG, IF_COAST, IF_DIVERGED, IF_REALIGN_GAP, IF_WIDENED, N_AIR, NX, ST_USED
+from sahrs.estimator.state import G_MAG, IF_COAST, IF_DIVERGED, IF_REALIGN_GAP, IF_WIDENED, N_AIR, NX, ST_CHI2, ST_USED
 from sahrs.propagation import copy33, orthonormalize_inplace, rk2_step
 
 N_SUBSTEPS_MAX = 64
@@ -206,14 +207,33 @@ def check_divergence(st, prm, t):
 
 
 @njit(cache=True, error_model="numpy")
+def widen(st, prm, f):
+    """Scale the attitude covariance by f and the gyro-bias covariance by f, but no further
+    than its prior variance (rows and columns scaled: P stays positive semi-definite)."""
+    P = st.P
+    pb = max(P[3, 3], P[4, 4], P[5, 5])
+    fb = min(f, prm.gyro_bias_sigma**2 / pb) if pb > 0.0 else f
+    if fb < 1.0:
+        fb = 1.0
+    ra = math.sqrt(f)
+    rb = math.sqrt(fb)
+    for i in range(NX):
+        a = ra if i < 3 else (rb if i < 6 else 1.0)
+        for j in range(NX):
+            b = ra if j < 3 else (rb if j < 6 else 1.0)
+            P[i, j] *= a * b
+
+
+@njit(cache=True, error_model="numpy")
 def nis_stage(st, prm, nis, status):
-    """Feed each group's NIS of an applied update to its fading mean; widen on an alarm."""
+    """Feed each group's NIS (updates applied or rejected by the chi-square gate) to its
+    fading mean; widen on an alarm."""
     if not (prm.nis_window > 0.0) or st.init != 1.0:
         return
     win = prm.nis_window
     for g in range(3):
         e = nis[g]
-        if status[g] != ST_USED or not math.isfinite(e):
+        if not (status[g] == ST_USED or status[g] == ST_CHI2) or not math.isfinite(e):
             continue
         dof = 3.0 if g == G_MAG else 1.0
         e = min(e / dof, NIS_CLIP)
@@ -221,7 +241,7 @@ def nis_stage(st, prm, nis, status):
         st.nis_n[g] = n
         st.nis_m[g] += (e - st.nis_m[g]) / min(n, win)
         if n >= win and st.nis_m[g] > 1.0 + prm.nis_band * math.sqrt(2.0 / (dof * win)):
-            scale_rows(st.P, min(st.nis_m[g], WIDEN_MAX))
+            widen(st, prm, min(st.nis_m[g], WIDEN_MAX))
             set_flag(st, IF_WIDENED, False)
             st.nis_m[g] = 1.0
             st.nis_n[g] = 0.0
