@@ -162,7 +162,7 @@ def test_divergence_realigns_and_is_flagged(tour, fault):
     elif fault == "bias beyond bound":
         st["bias"][2] = np.radians(1.1 * Settings().gyro_bias_max_deg_s)
     else:
-        st["air_bias"][0] = np.radians(Settings().alpha_bias_sigma_deg) * 11.0
+        st["air_bias"][0] = np.radians(Settings().alpha_bias_sigma_deg) * 1.1 * Settings().air_bias_max_sigmas
     fe = _stream(est, s, k)
     assert fe.integrity & Integrity.DIVERGED
     assert not fe.aligned and np.isinf(fe.roll_sigma) and np.isfinite(fe.roll)
@@ -173,7 +173,7 @@ def test_divergence_realigns_and_is_flagged(tour, fault):
         out[-1].roll_sigma)
 
 
-def test_nis_above_its_band_widens_the_covariance():
+def test_nis_above_its_band_widens_the_reported_sigma():
     settings = Settings()
     prm = _params(settings)
     st = _running_state()
@@ -182,23 +182,38 @@ def test_nis_above_its_band_widens_the_covariance():
     nis = np.array([np.nan, 4.0, np.nan])  # the pitch group: four times its expected NIS
     for _ in range(int(settings.nis_window) - 1):
         supervisor.nis_stage(st[0], prm, nis, status)
-    assert np.array_equal(st[0]["P"], P0) and st[0]["fflags"] == 0
+    assert st[0]["sig_infl"] == 1.0 and st[0]["fflags"] == 0
     supervisor.nis_stage(st[0], prm, nis, status)
     assert int(st[0]["fflags"]) == Integrity.WIDENED
-    np.testing.assert_allclose(st[0]["P"][:6, :6], 4.0 * P0[:6, :6], rtol=1e-12)
-    np.testing.assert_array_equal(st[0]["P"][6:, 6:], P0[6:, 6:])
-    assert st[0]["nis_n"][1] == 0.0
+    assert st[0]["sig_infl"] == pytest.approx(4.0)
+    np.testing.assert_array_equal(st[0]["P"], P0)  # the filter's covariance is left alone
+
+
+@pytest.mark.xfail(strict=True, reason="roll within 3 sigma on 86 % of frames (83 % without the widening), "
+                   "not 99 %: a bias the state absorbs leaves the innovations consistent")
+def test_biased_measurement_widened_sigma_covers_the_error(tour):
+    """A magnetic detector biased by 2000 nT along body x (beyond the residual-bias prior):
+    the magnetic group's fading NIS rises above its band, the reported sigma widens."""
+    s = tour.sensors
+    mag = s.mag_b_nT.copy()
+    mag[:, 0] += 2000.0
+    biased = dataclasses.replace(s, mag_b_nT=mag)
+    est = run_batch(biased)
+    base = run_batch(biased, settings=Settings(nis_window=0.0))
+    m = est.time_s >= est.time_s[0] + 120.0
+    assert np.any(est.integrity[m] & Integrity.WIDENED)
+    share, share0 = (np.nanmean(_z(e, tour.truth, "roll")[m] <= 3.0) for e in (est, base))
+    assert share > share0
+    assert share >= 0.99
 
 
 def test_consistent_nis_never_widens():
     settings = Settings()
     prm = _params(settings)
     st = _running_state()
-    P0 = st[0]["P"].copy()
     rng = np.random.default_rng(3)
     status = np.zeros(3)
     for _ in range(2000):
         nis = np.array([rng.chisquare(3), rng.chisquare(1), rng.chisquare(1)])
         supervisor.nis_stage(st[0], prm, nis, status)
-        assert st[0]["fflags"] == 0
-    assert np.array_equal(st[0]["P"], P0)
+        assert st[0]["fflags"] == 0 and st[0]["sig_infl"] == 1.0

@@ -19,7 +19,7 @@ through short stages, each a compiled function:
 6. :func:`air_data_stage` -- air-data pitch and load-factor roll samples into their
    averaging blocks, a block's update when it closes (:mod:`sahrs.estimator.blocks`);
 7. :func:`sahrs.estimator.supervisor.nis_stage` -- the groups' NIS statistics
-   (widening an overconfident covariance), then :func:`output_stage` -- the divergence
+   (widening the reported sigma of an overconfident filter), then :func:`output_stage` -- the divergence
    check and the frame's estimates.
 
 Inputs, outputs, state, calibration and work buffers are the named records of
@@ -354,9 +354,10 @@ def output_stage(st, wk, prm, fr, o, aligned, field_ok):
     o.mag_heading = wrap_angle(he - math.atan2(wk.fvec[1], wk.fvec[0])) if field_ok else np.nan
     euler_jacobians(C, wk.Jr, wk.Jp, wk.Jh)
     if st.init == 1.0:
-        o.roll_sigma = math.sqrt(max(quad3(wk.Jr, st.P), 0.0))
-        o.pitch_sigma = math.sqrt(max(quad3(wk.Jp, st.P), 0.0))
-        o.heading_sigma = math.sqrt(max(quad3(wk.Jh, st.P), 0.0)) if st.heading_set == 1.0 else np.inf
+        f = st.sig_infl  # the NIS supervisor's widening (1: consistent)
+        o.roll_sigma = math.sqrt(max(quad3(wk.Jr, st.P), 0.0) * f)
+        o.pitch_sigma = math.sqrt(max(quad3(wk.Jp, st.P), 0.0) * f)
+        o.heading_sigma = math.sqrt(max(quad3(wk.Jh, st.P), 0.0) * f) if st.heading_set == 1.0 else np.inf
     else:
         o.roll_sigma = np.inf
         o.pitch_sigma = np.inf

@@ -302,15 +302,15 @@ SETTINGS = (
        "re-aligns from its priors (flag DIVERGED), as it does on a non-finite state or a gyro-bias "
        "sigma beyond the same bound (a covariance blow-up).", "gyro_bias_max", _own("gyro_bias_max_deg_s", _DEG),
        check=">0"),
-    _s("air_bias_max_sigmas", 10.0, _SUP,
+    _s("air_bias_max_sigmas", 30.0, _SUP,
        "Idem for the air-data error states: an estimate beyond this many prior sigmas "
        "(``alpha_bias_sigma_deg`` ...) means divergence.", "air_bias_max", check=">0"),
     _s("nis_window", 30.0, _SUP,
        "Memory (number of updates) of the fading mean of each measurement group's normalized "
        "innovation squared per degree of freedom. When a full window's mean exceeds its chi-square "
-       "band (``nis_band_sigmas``) the filter is overconfident: the attitude and gyro-bias "
-       "covariance is widened by that mean (flag WIDENED) and the statistic starts again. 0 "
-       "switches it off.", "nis_window"),
+       "band (``nis_band_sigmas``) the filter is overconfident: the reported sigmas are widened "
+       "by the square root of the largest such mean while it lasts (flag WIDENED). 0 switches "
+       "it off.", "nis_window"),
     _s("nis_band_sigmas", 3.0, _SUP,
        "Upper edge of the band of the fading NIS mean: 1 + this times its standard deviation "
        "sqrt(2 / (dof * nis_window)) for a consistent filter.", "nis_band", check=">0"),

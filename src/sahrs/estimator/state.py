@@ -93,9 +93,10 @@ STATE = np.dtype([
     # integrity supervisor (sahrs.estimator.supervisor): a held attitude while re-aligning
     # (coast 1), the last healthy attitude, the states kept through a re-alignment after a
     # gap (gyro bias, magnetic bias, air-data errors) and their covariance, the latched
-    # flags and this frame's, the fading NIS mean per group and its count
+    # flags and this frame's, the fading NIS mean per group, its count and the sigma
+    # widening it asks for
     ("coast", F8), ("C_good", F8, (3, 3)), ("keep", F8), ("keep_x", F8, NX - 3), ("keep_P", F8, (NX - 3, NX - 3)),
-    ("flags", F8), ("fflags", F8), ("nis_m", F8, 3), ("nis_n", F8, 3),
+    ("flags", F8), ("fflags", F8), ("nis_m", F8, 3), ("nis_n", F8, 3), ("sig_infl", F8),
 ])  # fmt: skip
 """Everything the filter remembers between frames (one record: :func:`new_state`)."""
 
@@ -132,6 +133,7 @@ def new_state() -> np.ndarray:
     s["mag_cons"] = 1.0
     s["C_good"] = np.eye(3)
     s["nis_m"] = 1.0
+    s["sig_infl"] = 1.0
     return S
 
 

@@ -18,12 +18,13 @@ A backup attitude reference must not be confidently wrong; three checks watch th
   beyond ``gyro_bias_max_deg_s``, an air-data error beyond ``air_bias_max_sigmas`` prior
   sigmas: the filter re-aligns from its priors.
 * **Overconfidence** (:func:`nis_stage`): per measurement group the fading mean of the
-  normalized innovation squared per degree of freedom over ``nis_window`` updates; a
-  consistent filter keeps it near 1 (its standard deviation ``sqrt(2 / (dof N))``). A mean
-  above ``1 + nis_band_sigmas`` of those means the covariance is smaller than the errors:
-  the attitude covariance is widened by the mean, the gyro-bias covariance too up to its
-  prior (:func:`widen`). Updates rejected by the chi-square gate count (capped like all):
-  a group rejected again and again is the plainest sign of an overconfident filter.
+  normalized innovation squared per degree of freedom over ``nis_window`` updates (applied
+  or rejected by the chi-square gate, each capped at :data:`NIS_CLIP`); a consistent filter
+  keeps it near 1 (its standard deviation ``sqrt(2 / (dof N))``). A mean above
+  ``1 + nis_band_sigmas`` of those means the covariance is smaller than the errors: the
+  reported sigmas are widened by the square root of the largest such mean while it lasts.
+  The filter's own covariance is left alone: widening it makes the filter follow the
+  measurements whose errors raised the statistic (turbulence), which cost calm accuracy.
 
 While re-aligning, the last attitude is held (propagated on the gyros with the kept bias)
 and reported with an infinite sigma, so that no estimate is NaN after the first. Every
@@ -47,8 +48,6 @@ N_SUBSTEPS_MAX = 64
 NIS_CLIP = 6.0
 """Each update's NIS per degree of freedom enters the mean at most this: one outlier
 (the chi-square tail) cannot raise the alarm alone, a sustained excess still does."""
-WIDEN_MAX = 10.0
-"""Largest widening of the covariance at one NIS alarm."""
 
 
 @njit(cache=True, error_model="numpy")
@@ -207,41 +206,22 @@ def check_divergence(st, prm, t):
 
 
 @njit(cache=True, error_model="numpy")
-def widen(st, prm, f):
-    """Scale the attitude covariance by f and the gyro-bias covariance by f, but no further
-    than its prior variance (rows and columns scaled: P stays positive semi-definite)."""
-    P = st.P
-    pb = max(P[3, 3], P[4, 4], P[5, 5])
-    fb = min(f, prm.gyro_bias_sigma**2 / pb) if pb > 0.0 else f
-    if fb < 1.0:
-        fb = 1.0
-    ra = math.sqrt(f)
-    rb = math.sqrt(fb)
-    for i in range(NX):
-        a = ra if i < 3 else (rb if i < 6 else 1.0)
-        for j in range(NX):
-            b = ra if j < 3 else (rb if j < 6 else 1.0)
-            P[i, j] *= a * b
-
-
-@njit(cache=True, error_model="numpy")
 def nis_stage(st, prm, nis, status):
     """Feed each group's NIS (updates applied or rejected by the chi-square gate) to its
-    fading mean; widen on an alarm."""
+    fading mean; ``st.sig_infl``: the largest mean above its band (1: none)."""
+    st.sig_infl = 1.0
     if not (prm.nis_window > 0.0) or st.init != 1.0:
         return
     win = prm.nis_window
     for g in range(3):
         e = nis[g]
-        if not (status[g] == ST_USED or status[g] == ST_CHI2) or not math.isfinite(e):
-            continue
         dof = 3.0 if g == G_MAG else 1.0
-        e = min(e / dof, NIS_CLIP)
-        n = st.nis_n[g] + 1.0
-        st.nis_n[g] = n
-        st.nis_m[g] += (e - st.nis_m[g]) / min(n, win)
-        if n >= win and st.nis_m[g] > 1.0 + prm.nis_band * math.sqrt(2.0 / (dof * win)):
-            widen(st, prm, min(st.nis_m[g], WIDEN_MAX))
-            set_flag(st, IF_WIDENED, False)
-            st.nis_m[g] = 1.0
-            st.nis_n[g] = 0.0
+        if (status[g] == ST_USED or status[g] == ST_CHI2) and math.isfinite(e):
+            n = st.nis_n[g] + 1.0
+            st.nis_n[g] = n
+            st.nis_m[g] += (min(e / dof, NIS_CLIP) - st.nis_m[g]) / min(n, win)
+        m = st.nis_m[g]
+        if st.nis_n[g] >= win and m > 1.0 + prm.nis_band * math.sqrt(2.0 / (dof * win)) and m > st.sig_infl:
+            st.sig_infl = m
+    if st.sig_infl > 1.0:
+        set_flag(st, IF_WIDENED, False)
