@@ -74,6 +74,10 @@ def test_cli_run(tmp_path, record_file, capsys):
     assert main(["run", str(path), "--out", str(out), "--quiet"]) == 0
     lines = out.read_text().splitlines()
     assert len(lines) == len(rec) + 1
+    # the summary says what the integrity supervisor did
+    capsys.readouterr()
+    assert main(["run", str(path), "--out", str(out)]) == 0
+    assert "integrity: 0 gaps, 0 re-alignments after a gap, 0 after a divergence" in capsys.readouterr().err
     # user errors: one line, exit 2, no output file
     bad = tmp_path / "bad.csv"
     bad.write_text("time_s,gyro_x_deg_s\n0,1\n")

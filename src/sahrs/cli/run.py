@@ -70,8 +70,20 @@ def handler(args) -> int:
         used = ", ".join(
             f"{name} {100.0 * np.mean(est.status[:, g] == Status.USED):.0f}%" for g, name in enumerate(MEASUREMENTS)
         )
+        from sahrs.estimator import Integrity
+
+        flags = est.integrity.astype(int)
+
+        def events(bit):  # runs of frames with the bit set
+            on = (flags & bit) != 0
+            return int(np.count_nonzero(on[1:] & ~on[:-1]) + (1 if on.size and on[0] else 0))
+
+        integrity = (f"integrity: {events(Integrity.COAST)} gaps, {events(Integrity.REALIGN_GAP)} re-alignments after "
+                     f"a gap, {events(Integrity.DIVERGED)} after a divergence, sigma widened on "
+                     f"{100.0 * np.mean((flags & Integrity.WIDENED) != 0):.0f}% of frames")  # fmt: skip
         print(
-            f"sahrs run: {n} frames, {when}; used: {used}; wrote {args.out} in {time.perf_counter() - t0:.2f} s",
+            f"sahrs run: {n} frames, {when}; used: {used}; {integrity}; wrote {args.out} in "
+            f"{time.perf_counter() - t0:.2f} s",
             file=sys.stderr,
         )
     return 0
