@@ -217,3 +217,22 @@ def test_consistent_nis_never_widens():
         nis = np.array([rng.chisquare(3), rng.chisquare(1), rng.chisquare(1)])
         supervisor.nis_stage(st[0], prm, nis, status)
         assert st[0]["fflags"] == 0 and st[0]["sig_infl"] == 1.0
+
+
+def test_rate_dependent_process_noise_scale_factor_and_misalignment():
+    """A rotation at omega about body x: axis x gains (scale sigma omega)^2 tau dt, the
+    other axes (misalignment omega)^2 tau dt (besides the white noise), to first order."""
+    from sahrs.estimator.errorstate import predict
+
+    settings = Settings(gyro_misalignment_deg=0.3)
+    prm = _params(settings)
+    P = np.zeros((state.NX, state.NX))
+    wk = state.new_work()
+    w = np.array([1.0, 0.0, 0.0])
+    dt = 1e-3
+    predict(P, w, dt, prm, False, wk[0])
+    tau = settings.gyro_scale_time_s
+    qg = np.radians(settings.gyro_noise_deg_s_rthz) ** 2 * dt
+    assert P[0, 0] == pytest.approx(qg + settings.gyro_scale_sigma**2 * tau * dt, rel=1e-3)
+    for i in (1, 2):
+        assert P[i, i] == pytest.approx(qg + np.radians(0.3) ** 2 * tau * dt, rel=1e-3)

@@ -79,7 +79,8 @@ def _air_bias_sigma(prm, i):
 def predict(P, w, dt, prm, gap, wk):
     """P <- Phi P Phi^T + Q, Phi = [[A, B, 0], [0, I, 0], [0, 0, I]] (:func:`_transition`).
 
-    Q: gyro white noise and scale factor (rate dependent), the held rate's uncertainty
+    Q: gyro white noise, scale factor (axis i: its own rate squared) and misalignment (the
+    other two rates squared), rate dependent, the held rate's uncertainty
     during a gyro gap, the bias random walks (Van Loan to first order in each noise;
     isotropic parts are rotation invariant).
     """
@@ -108,8 +109,10 @@ def predict(P, w, dt, prm, gap, wk):
     qg = prm.gyro_noise_psd
     qb = prm.gyro_bias_walk_psd
     qs = prm.scale_psd
+    qm = prm.misalign_psd
+    w2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
     for i in range(3):
-        qa = qg + qs * w[i] * w[i]
+        qa = qg + qs * w[i] * w[i] + qm * (w2 - w[i] * w[i])
         if gap:
             qa += prm.gyro_gap_rate**2 * dt
         P[i, i] += qa * dt + qb * dt * dt * dt / 3.0

@@ -112,6 +112,13 @@ SETTINGS = (
        "Gyro scale-factor error (fraction, 1-sigma). Enters as attitude process noise proportional "
        "to the rate (see ``gyro_scale_time_s``).",
        "scale_psd", lambda s: s.gyro_scale_sigma**2 * s.gyro_scale_time_s),
+    _s("gyro_misalignment_deg", 0.0, _PROC,
+       "Gyro axis misalignment (1-sigma): the rate about the other two axes leaks into each axis. "
+       "Attitude process noise like the scale factor's: per axis ``(misalignment * omega_j)^2 * "
+       "gyro_scale_time_s`` summed over the other two axes (kernel: ``misalign_psd``). 0 by "
+       "default: the default sensors are aligned, and 0.3 cost hard-flight accuracy on them "
+       "(docs/estimator.md section 6a).",
+       "misalign_psd", lambda s: math.radians(s.gyro_misalignment_deg) ** 2 * s.gyro_scale_time_s),
     _s("gyro_scale_time_s", 5.0, _PROC,
        "Correlation time that turns the scale-factor error into white noise: per axis, the attitude "
        "noise density grows by ``(gyro_scale_sigma * omega_i)^2 * time`` (kernel: ``scale_psd``)."),
