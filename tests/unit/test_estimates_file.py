@@ -44,6 +44,31 @@ def test_file_without_the_air_data_columns_reads_them_as_nan(good, tmp_path):
     assert np.array_equal(back.status, est.status)
 
 
+def test_integrity_flags_round_trip_and_are_optional(tmp_path):
+    from dataclasses import replace
+
+    from sahrs.bench import simulate
+    from sahrs.estimator import Integrity, run_batch
+    from sahrs.io.estimates import INTEGRITY_COLUMN
+
+    est = run_batch(simulate("level", 2, duration_s=20.0).sensors)
+    flags = np.zeros(len(est), np.int8)
+    flags[5:9] = Integrity.COAST | Integrity.REALIGN_GAP
+    est = replace(est, integrity=flags)
+    path = tmp_path / "est.csv"
+    write_estimates(path, est)
+    assert np.array_equal(read_estimates(path).integrity, flags)
+    lines = path.read_text().splitlines()
+    header = lines[0].split(",")
+    keep = [i for i, h in enumerate(header) if h != INTEGRITY_COLUMN]
+    old = tmp_path / "old.csv"
+    old.write_text("\n".join(",".join(line.split(",")[i] for i in keep) for line in lines) + "\n")
+    assert not read_estimates(old).integrity.any()
+    bad = _edit(path, tmp_path, 3, INTEGRITY_COLUMN, "300")
+    with pytest.raises(InputError, match="integrity column"):
+        read_estimates(bad)
+
+
 def _edit(path, tmp_path, row, column, value):
     lines = path.read_text().splitlines()
     header = lines[0].split(",")

@@ -9,7 +9,12 @@ Columns (degrees at the edge, as every sahrs file)::
     aligned (1/0), mag_status, pitch_status, roll_status (sahrs.estimator.Status codes),
     mag_nis, pitch_nis, roll_nis (empty when no update was formed),
     alpha_bias_deg, beta_bias_deg, ny_bias_g, roll_scale (the air-data error states;
-    optional when reading: files written before them read as NaN)
+    optional when reading: files written before them read as NaN),
+    integrity (sahrs.estimator.Integrity bits: coasted over a gap, re-aligning after a gap
+    or a divergence, sigma widened; optional when reading: 0)
+
+A sigma of ``inf`` marks frames while the filter re-aligns (the held attitude is not
+trusted).
 
 Empty cells mean NaN (before the first attitude exists). The direction cosine matrix is
 not written; :func:`read_estimates` rebuilds it from the Euler angles.
@@ -24,7 +29,7 @@ from sahrs.estimator import MEASUREMENTS, Estimates
 from sahrs.io.table import BLOCK_ROWS, read_table, write_table_blocks
 from sahrs.rotation import dcm_from_euler
 
-__all__ = ["write_estimates", "read_estimates", "COLUMNS", "AIR_BIAS_COLUMNS"]
+__all__ = ["write_estimates", "read_estimates", "COLUMNS", "AIR_BIAS_COLUMNS", "INTEGRITY_COLUMN"]
 
 COLUMNS = (
     "time_s", "roll_deg", "pitch_deg", "heading_deg", "mag_heading_deg",
@@ -36,6 +41,9 @@ COLUMNS = (
 
 AIR_BIAS_COLUMNS = ("alpha_bias_deg", "beta_bias_deg", "ny_bias_g", "roll_scale")
 """Written after COLUMNS; optional when reading."""
+
+INTEGRITY_COLUMN = "integrity"
+"""Written last; optional when reading (0: nothing happened)."""
 
 _DECIMALS = {
     "time_s": 4, "roll_deg": 4, "pitch_deg": 4, "heading_deg": 4, "mag_heading_deg": 4,
@@ -74,6 +82,8 @@ def _columns(est: Estimates, rows: slice) -> dict:
     cols["beta_bias_deg"] = deg(ab[:, 1])
     cols["ny_bias_g"] = ab[:, 2]
     cols["roll_scale"] = ab[:, 3]
+    flags = est.integrity if est.integrity is not None else np.zeros(len(est.time_s), np.int8)
+    cols[INTEGRITY_COLUMN] = np.asarray(flags[rows], dtype=np.int64)
     return cols
 
 
@@ -85,7 +95,7 @@ def write_estimates(path, est: Estimates) -> None:
     """
     n = len(est.time_s)
     blocks = (_columns(est, slice(i, i + BLOCK_ROWS)) for i in range(0, n, BLOCK_ROWS))
-    write_table_blocks(path, COLUMNS + AIR_BIAS_COLUMNS, blocks, decimals=_DECIMALS)
+    write_table_blocks(path, COLUMNS + AIR_BIAS_COLUMNS + (INTEGRITY_COLUMN,), blocks, decimals=_DECIMALS)
 
 
 def read_estimates(path) -> Estimates:
@@ -131,6 +141,9 @@ def read_estimates(path) -> Estimates:
     air = np.stack([t.get(c, nan) for c in AIR_BIAS_COLUMNS], axis=1)
     air[:, :2] = rad(air[:, :2])
     heading = (rad(t["heading_deg"]) + np.pi) % (2 * np.pi) - np.pi
+    flags = t.get(INTEGRITY_COLUMN, np.zeros(n))
+    if np.any(~np.isfinite(flags) | (flags < 0) | (flags > 127) | (flags != np.round(flags))):
+        raise InputError(f"estimates file {path}: the integrity column holds a value outside 0..127")
     return Estimates(
         time_s=np.asarray(t["time_s"], float),
         roll=roll,
@@ -147,4 +160,5 @@ def read_estimates(path) -> Estimates:
         status=status.astype(np.int8),
         nis=np.stack([t[f"{m}_nis"] for m in MEASUREMENTS], axis=1),
         air_data_bias=air,
+        integrity=flags.astype(np.int8),
     )
