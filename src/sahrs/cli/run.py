@@ -31,6 +31,8 @@ def register(subparsers) -> None:
     p.add_argument("--settings", metavar="SETTINGS.json", help="estimator settings JSON (docs/estimator.md); default: built-in")
     p.add_argument("--profile", choices=("fighter", "transport", "light", "small-uav"), default=None,
                    help="airframe profile (default: chosen from the record; docs/real-flights.md)")
+    p.add_argument("--no-health", action="store_true",
+                   help="do not run gyro voting and the sensor-health layer before the estimator (docs/monitor.md)")
     p.add_argument("--quiet", action="store_true", help="no summary on stderr")
     p.set_defaults(func=handler)
 
@@ -66,6 +68,15 @@ def handler(args) -> int:
     sensors, settings, profile_note = profile_for_record(record, args.profile, args.settings)
     if not args.quiet:
         print(f"sahrs run: {profile_note}", file=sys.stderr)
+    if not args.no_health:  # gyro voting and the sensor-health layer before the estimator (docs/monitor.md)
+        from sahrs.monitor.pipeline import clean_sensors
+
+        sensors, vote, health = clean_sensors(sensors)
+        if not args.quiet:
+            events = [e.describe() for e in (vote.events if vote is not None else ())]
+            events += [e.describe() for e in (health.events if health is not None else ())]
+            print(f"sahrs run: sensor health: {len(events)} event(s)" + "".join(f"\n  {e}" for e in events),
+                  file=sys.stderr)
     est = run_batch(sensors, calibration, settings)
     write_estimates(args.out, est)
     if not args.quiet:

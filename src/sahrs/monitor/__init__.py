@@ -10,6 +10,8 @@ away from the estimator:
   before the estimator (:mod:`sahrs.monitor.health`);
 * :func:`monitor_ins` -- INS versus SAHRS every frame, alarm, diagnosis and display
   source (:mod:`sahrs.monitor.ins_monitor`);
+* :func:`clean_sensors` -- voting and the health layer, what ``sahrs run`` and
+  :func:`run_monitoring` give the estimator (:mod:`sahrs.monitor.pipeline`);
 * :func:`run_monitoring` -- the chain over a flight (:mod:`sahrs.monitor.pipeline`).
 
 Core code: numpy and numba only, no I/O. See ``docs/monitor.md``.
@@ -34,12 +36,12 @@ from sahrs.monitor.ins_monitor import (
     Source,
     monitor_ins,
 )
-from sahrs.monitor.pipeline import MonitoringResult, MonitorSettings, run_monitoring
+from sahrs.monitor.pipeline import MonitoringResult, MonitorSettings, clean_sensors, run_monitoring
 
 __all__ = [
     "GyroEvent", "GyroVote", "GyroVoteSettings", "vote_gyros",
     "SENSORS", "HealthEvent", "HealthFlag", "SensorHealth", "SensorHealthSettings", "check_sensors",
     "Distrust", "InsAlarm", "InsMonitorResult", "InsMonitorSettings", "MonitorStatus", "Reason",
     "Source", "monitor_ins",
-    "MonitoringResult", "MonitorSettings", "run_monitoring",
+    "MonitoringResult", "MonitorSettings", "clean_sensors", "run_monitoring",
 ]

@@ -21,7 +21,7 @@ from sahrs.monitor.gyro_vote import GyroVote, GyroVoteSettings, vote_gyros
 from sahrs.monitor.health import SensorHealth, SensorHealthSettings, check_sensors
 from sahrs.monitor.ins_monitor import InsMonitorResult, InsMonitorSettings, monitor_ins
 
-__all__ = ["MonitorSettings", "MonitoringResult", "run_monitoring"]
+__all__ = ["MonitorSettings", "MonitoringResult", "clean_sensors", "run_monitoring"]
 
 
 @dataclass(frozen=True)
@@ -58,6 +58,36 @@ class MonitoringResult:
     ins: InsMonitorResult | None
 
 
+def clean_sensors(sensors: SensorData, settings: MonitorSettings | None = None):
+    """What the estimator should read: the voted gyro rate, bad samples set to NaN.
+
+    Parameters
+    ----------
+    sensors : SensorData
+        As read.
+    settings : MonitorSettings, optional
+        ``vote`` and ``health`` are used; ``check_health=False`` skips the health layer.
+
+    Returns
+    -------
+    cleaned : SensorData
+        A copy (the caller's arrays are untouched).
+    vote : GyroVote or None
+        None when the record has no redundant gyro channels.
+    health : SensorHealth or None
+        None when the health layer is switched off.
+    """
+    s = settings or MonitorSettings()
+    vote = None
+    if sensors.gyro_channels_b is not None:
+        vote = vote_gyros(sensors.gyro_channels_b, s.vote, sensors.time_s)
+        sensors = dataclasses.replace(sensors, gyro_b=vote.rate_b)
+    health = None
+    if s.check_health:
+        sensors, health = check_sensors(sensors, s.health)
+    return sensors, vote, health
+
+
 def run_monitoring(
     sensors: SensorData,
     ins: InsData | None = None,
@@ -87,13 +117,7 @@ def run_monitoring(
     MonitoringResult
     """
     s = settings or MonitorSettings()
-    vote = None
-    if sensors.gyro_channels_b is not None:
-        vote = vote_gyros(sensors.gyro_channels_b, s.vote, sensors.time_s)
-        sensors = dataclasses.replace(sensors, gyro_b=vote.rate_b)
-    health = None
-    if s.check_health:
-        sensors, health = check_sensors(sensors, s.health)
+    sensors, vote, health = clean_sensors(sensors, s)
     if estimates is None:
         from sahrs.estimator import run_batch
 
