@@ -203,7 +203,8 @@ def _sensors(rng):
         time_s=T, gyro_b=omega, mag_b_nT=mag, tas_m_s=200 + 0.3 * rng.standard_normal(N),
         alpha=3 * deg + 0.05 * deg * rng.standard_normal(N), beta=0.05 * deg * rng.standard_normal(N),
         baro_alt_m=3000 + rng.standard_normal(N), baro_alt_rate_m_s=rng.standard_normal(N),
-        load_factor_b=np.tile([0, 0, 1.0], (N, 1)) + 0.01 * rng.standard_normal((N, 3)),
+        # level at alpha = 3 deg: the specific force along the airspeed balances (dV/dt = 0)
+        load_factor_b=np.tile([-np.sin(3 * deg), 0, np.cos(3 * deg)], (N, 1)) + 0.01 * rng.standard_normal((N, 3)),
         lat=np.zeros(N), lon=np.zeros(N), decimal_year=np.full(N, 2026.5),
     )
 

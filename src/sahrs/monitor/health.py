@@ -44,6 +44,7 @@ from numba import njit
 
 from sahrs.data import SensorData
 from sahrs.errors import InputError
+from sahrs.monitor.consistency import tas_consistency
 
 __all__ = ["HealthFlag", "SensorHealthSettings", "HealthEvent", "SensorHealth", "check_sensors", "SENSORS"]
 
@@ -58,6 +59,7 @@ class HealthFlag(IntFlag):
     STUCK = 1
     SPIKE = 2
     DROPOUT = 4
+    INCONSISTENT = 8
 
 
 @dataclass(frozen=True)
@@ -96,6 +98,16 @@ class SensorHealthSettings:
     dropout_min_s, dropout_factor : float
         Dropout when no sample for ``max(dropout_min_s, dropout_factor * nominal
         interval)``.
+    mag_hold_nT, mag_hold_max_s : float
+        Magnetic step hold: a departure from the gyro-propagated field accepted as a
+        new level, with the sum of such steps (body axes) above ``mag_hold_nT``, holds
+        the detector out (:attr:`HealthFlag.INCONSISTENT`) until a step back brings the
+        sum under ``mag_hold_nT`` again, or for at most ``mag_hold_max_s``. 0: off.
+    tas_consistency_m_s, tas_window_s, tas_release_m_s, tas_hold_max_s, vane_direction_sigma_deg : float
+        Airspeed against the accelerometers (:func:`sahrs.monitor.consistency.tas_consistency`):
+        threshold of the airspeed change over ``tas_window_s`` unexplained by the
+        along-track specific force and climb, release distance, longest hold, and the
+        vane direction error that widens the threshold in maneuvers. Threshold 0: off.
     """
 
     stuck_min_samples: int = 5
@@ -120,6 +132,13 @@ class SensorHealthSettings:
     noise_samples: int = 300
     dropout_min_s: float = 0.5
     dropout_factor: float = 5.0
+    mag_hold_nT: float = 1500.0
+    mag_hold_max_s: float = 300.0
+    tas_consistency_m_s: float = 16.0
+    tas_window_s: float = 20.0
+    tas_release_m_s: float = 10.0
+    tas_hold_max_s: float = 300.0
+    vane_direction_sigma_deg: float = 2.0
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -177,8 +196,13 @@ class SensorHealth:
 
 @njit(cache=True)
 def _health_kernel(t, x, omega, rotate, tol, stuck_min, stuck_time, stuck_rot, rot_floor,
-                   spike_floor, spike_rate, rot_allow, spike_max, dropout_s, noise_factor, noise_n):
+                   spike_floor, spike_rate, rot_allow, spike_max, dropout_s, noise_factor, noise_n,
+                   hold_floor, hold_max):
     n, m = x.shape
+    held = False  # a step held out (the level after it disagrees with the gyro-propagated one)
+    hold_t0 = 0.0
+    offset = np.zeros(m)  # sum of the held steps (body axes)
+    step = np.zeros(m)  # departure at the first sample of the current run of departures
     flags = np.zeros(n, np.uint8)
     removed = np.zeros(n, np.bool_)
     have_ref = False
@@ -264,6 +288,7 @@ def _health_kernel(t, x, omega, rotate, tol, stuck_min, stuck_time, stuck_rot, r
             in_stuck = True
             continue
         # --- spike
+        stepped = False
         if have_ref:
             d2 = 0.0
             r2 = 0.0
@@ -279,10 +304,33 @@ def _health_kernel(t, x, omega, rotate, tol, stuck_min, stuck_time, stuck_rot, r
             if dev > allow:
                 if dep_start < 0:
                     dep_start = t[k]
+                    for j in range(m):
+                        step[j] = x[k, j] - ref[j]
                 if t[k] - dep_start <= spike_max:
                     flags[k] |= 2
                     removed[k] = True
                     continue
+                stepped = True
+        if hold_floor > 0.0 and stepped:
+            # a departure accepted as a new level: a step the gyros did not predict, measured
+            # at its first sample (one sample interval of gyro propagation error)
+            o2 = 0.0
+            for j in range(m):
+                offset[j] += step[j]
+                o2 += offset[j] ** 2
+            if not held and np.sqrt(o2) > hold_floor:
+                held = True
+                hold_t0 = t[k]
+            elif held and np.sqrt(o2) <= hold_floor:
+                held = False  # stepped back
+        if held and t[k] - hold_t0 > hold_max:
+            held = False  # a lasting change: the estimator's gates judge it
+        if not held:
+            for j in range(m):
+                offset[j] = 0.0
+        else:
+            flags[k] |= 8
+            removed[k] = True
         dep_start = -1.0
         for j in range(m):
             ref[j] = x[k, j]
@@ -302,7 +350,8 @@ def _nominal_interval(t, valid):
 def _events(name, flags, t, sample):
     """Runs of a flag over the frames that carry a sample (or a dropout flag)."""
     out = []
-    for bit, kind in ((HealthFlag.STUCK, "stuck"), (HealthFlag.SPIKE, "spike"), (HealthFlag.DROPOUT, "dropout")):
+    for bit, kind in ((HealthFlag.STUCK, "stuck"), (HealthFlag.SPIKE, "spike"), (HealthFlag.DROPOUT, "dropout"),
+                      (HealthFlag.INCONSISTENT, "inconsistent")):
         f_all = (flags & int(bit)) != 0
         if not f_all.any():
             continue
@@ -384,7 +433,7 @@ def check_sensors(sensors: SensorData, settings: SensorHealthSettings | None = N
             t, x, omega, rotate, float(tol), int(s.stuck_min_samples), float(s.stuck_time_s),
             s.stuck_rotation_deg * _DEG, s.rotation_floor_deg_s * _DEG, float(floor), float(rate),
             float(rot_allow), float(s.spike_max_s), float(dropout_s), float(s.spike_noise_factor),
-            float(s.noise_samples),
+            float(s.noise_samples), float(s.mag_hold_nT if rotate else 0.0), float(s.mag_hold_max_s),
         )
         flags[name] = f
         removed[name] = r
@@ -392,6 +441,19 @@ def check_sensors(sensors: SensorData, settings: SensorHealthSettings | None = N
         c[r] = np.nan
         cleaned[name] = c
         events += _events(name, f, t, valid)
+    if s.tas_consistency_m_s > 0 and n > 0:
+        # on the samples that passed the per-sensor checks
+        bad = tas_consistency(
+            t, cleaned["tas"], cleaned["alpha"], cleaned["beta"], sensors.baro_alt_rate_m_s,
+            cleaned["load_factor"], window_s=s.tas_window_s, threshold_m_s=s.tas_consistency_m_s,
+            release_m_s=s.tas_release_m_s, hold_max_s=s.tas_hold_max_s,
+            direction_sigma_deg=s.vane_direction_sigma_deg)
+        if bad.any():
+            flags["tas"] = flags["tas"] | np.where(bad, np.uint8(HealthFlag.INCONSISTENT), np.uint8(0))
+            removed["tas"] = removed["tas"] | bad
+            cleaned["tas"] = np.where(bad, np.nan, cleaned["tas"])
+            events = [e for e in events if e.sensor != "tas"]
+            events += _events("tas", flags["tas"], t, np.isfinite(np.asarray(sensors.tas_m_s, float)))
     rate = np.asarray(sensors.baro_alt_rate_m_s, dtype=float).copy()
     rate[removed["baro_alt"]] = np.nan
     out = dataclasses.replace(
