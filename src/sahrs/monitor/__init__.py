@@ -12,6 +12,8 @@ away from the estimator:
   source (:mod:`sahrs.monitor.ins_monitor`);
 * :func:`clean_sensors` -- voting and the health layer, what ``sahrs run`` and
   :func:`run_monitoring` give the estimator (:mod:`sahrs.monitor.pipeline`);
+* :class:`StreamingHealth`, :class:`MonitoredEstimator` -- the health layer frame by
+  frame, before the streaming estimator (:mod:`sahrs.monitor.health_stream`);
 * :func:`run_monitoring` -- the chain over a flight (:mod:`sahrs.monitor.pipeline`).
 
 Core code: numpy and numba only, no I/O. See ``docs/monitor.md``.
@@ -36,6 +38,7 @@ from sahrs.monitor.ins_monitor import (
     Source,
     monitor_ins,
 )
+from sahrs.monitor.health_stream import MonitoredEstimator, StreamingHealth
 from sahrs.monitor.pipeline import MonitoringResult, MonitorSettings, clean_sensors, run_monitoring
 
 __all__ = [
@@ -44,4 +47,5 @@ __all__ = [
     "Distrust", "InsAlarm", "InsMonitorResult", "InsMonitorSettings", "MonitorStatus", "Reason",
     "Source", "monitor_ins",
     "MonitoringResult", "MonitorSettings", "clean_sensors", "run_monitoring",
+    "MonitoredEstimator", "StreamingHealth",
 ]
