@@ -134,8 +134,9 @@ def test_air_data_lost_detected_and_pitch_kept(acc, kind):
 
 @pytest.mark.parametrize("kind", ["pitot_drift", "mag_disturbance"])
 def test_slow_sensor_fault_never_fails_the_healthy_ins(acc, kind):
-    """A drifting pitot or a magnetic disturbance pulls the SAHRS off without tripping the
-    estimator's default gates; the monitor must then blame the SAHRS, not the INS."""
+    """A drifting pitot or a magnetic disturbance slow enough for the estimator's default
+    gates (the health layer's consistency checks hold them out): the monitor must never
+    blame the healthy INS."""
     rows = [acc.slow_sensor_fault(s, kind) for s in SEEDS]
     assert sum(r["ins_declared"] for r in rows) == 0, [r for r in rows if r["ins_declared"]]
 
