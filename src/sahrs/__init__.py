@@ -86,6 +86,8 @@ _LAZY = {
     # INS cross-monitoring (paper §1)
     "monitor_ins": "sahrs.monitor",
     "run_monitoring": "sahrs.monitor",
+    "clean_sensors": "sahrs.monitor",  # gyro voting and sensor health before run_batch
+    "MonitoredEstimator": "sahrs.monitor",
     # data and files
     "FlightRecord": "sahrs.data",
     "SensorData": "sahrs.data",
