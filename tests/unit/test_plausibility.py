@@ -222,7 +222,7 @@ def test_parameter_values_must_be_numbers():
 
 def test_a_plausible_calibration_passes_the_physics_bounds():
     from sahrs.calibration.model import Calibration
-    from sahrs.io.calfile import physics_problems
+    from sahrs.calibration.model import physics_problems
 
     p = np.r_[1354.0, 766.0, -174.0, 5e-3, -3e-3, 2e-3, 1e-3, -2e-3, 4e-3, 0.0, 1e-3, -1e-3]
     assert physics_problems(p, Calibration.identity().covariance) == []

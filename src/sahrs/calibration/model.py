@@ -21,6 +21,7 @@ import numpy as np
 __all__ = [
     "Calibration",
     "matrix_from_params",
+    "physics_problems",
     "params_from_matrix",
     "measurement_jacobian",
     "N_PARAMS",
@@ -241,4 +242,49 @@ def plausibility_problems(params, settings=None) -> list[str]:
             bound, unit, v = s.max_abs_misalign, "", p[k]
         if abs(v) > bound:
             out.append(f"implausible {PARAM_NAMES[k]} = {v:.6g}{unit} (|value| must be <= {bound:g}{unit})")
+    return out
+
+
+def physics_problems(params, covariance, settings=None) -> list[str]:
+    """Messages for a calibration that physics rules out (empty when plausible).
+
+    The per-parameter bounds of :func:`plausibility_problems` hold for each axis;
+    physics bounds the vectors and the matrix as a whole:
+
+    * the hard iron is a vector: its length (not only each axis) must stay within
+      ``max_abs_bias_nT``; 30,000 nT on each axis is 52,000 nT, the strength of the
+      Earth's field itself, which no detector installation allows;
+    * the soft-iron matrix ``I - M`` scales a field of any direction by its singular
+      values: each within ``1 -+ max_abs_scale`` (else it shrinks or inflates the
+      Earth's field beyond any installation's, or inverts an axis);
+    * the covariance: a sigma larger than the plausible range of its parameter carries no
+      information and breaks the estimator's noise model (``1e30 I``).
+    """
+    s = settings or PlausibleRange()
+    p = np.asarray(params, float)
+    P = np.asarray(covariance, float)
+    out = []
+    hard = float(np.linalg.norm(p[0:3]))
+    if hard > s.max_abs_bias_nT:
+        out.append(
+            f"implausible hard iron: |x1..x3| = {hard:.0f} nT exceeds {s.max_abs_bias_nT:g} nT "
+            "(the Earth's field is 22,000-67,000 nT)"
+        )
+    sv = np.linalg.svd(np.eye(3) - matrix_from_params(p), compute_uv=False)
+    lo, hi = 1.0 - s.max_abs_scale, 1.0 + s.max_abs_scale
+    if sv.min() < lo or sv.max() > hi:
+        out.append(
+            f"implausible soft iron: I - M scales the field by {sv.min():.3g}..{sv.max():.3g} "
+            f"(must stay within {lo:g}..{hi:g})"
+        )
+    sig = np.sqrt(np.clip(np.diag(P), 0.0, None))
+    bounds = np.r_[np.full(3, s.max_abs_bias_nT), np.full(3, s.max_abs_scale), np.full(6, s.max_abs_misalign)]
+    loose = np.flatnonzero(sig > bounds)
+    if loose.size:
+        k = int(loose[0])
+        unit = " nT" if k < 3 else ""
+        out.append(
+            f"implausible covariance: sigma of {PARAM_NAMES[k]} = {sig[k]:.3g}{unit} exceeds the plausible "
+            f"range of the parameter ({bounds[k]:g}{unit})"
+        )
     return out

@@ -30,7 +30,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sahrs.calibration.model import N_PARAMS, PARAM_NAMES, PARAM_UNITS, Calibration, plausibility_problems
+from sahrs.calibration.model import (
+    N_PARAMS, PARAM_NAMES, PARAM_UNITS, Calibration, physics_problems, plausibility_problems,
+)  # fmt: skip
 from sahrs.errors import CalibrationError
 from sahrs.io.atomic import atomic_write
 
@@ -118,53 +120,6 @@ def _numbers(label, name, value, shape) -> np.ndarray:
     walk(value, 0)
     with np.errstate(over="ignore"):
         return np.array(value, dtype=float)
-
-
-def physics_problems(params, covariance, settings: CalibrationSettings | None = None) -> list[str]:
-    """Messages for a calibration that physics rules out (empty when plausible).
-
-    The per-parameter bounds of :func:`sahrs.calibration.inflight.plausibility_problems`
-    hold for each axis; physics bounds the vectors and the matrix as a whole:
-
-    * the hard iron is a vector: its length (not only each axis) must stay within
-      ``max_abs_bias_nT``; 30,000 nT on each axis is 52,000 nT, the strength of the
-      Earth's field itself, which no detector installation allows;
-    * the soft-iron matrix ``I - M`` scales a field of any direction by its singular
-      values: each within ``1 -+ max_abs_scale`` (else it shrinks or inflates the
-      Earth's field beyond any installation's, or inverts an axis);
-    * the covariance: a sigma larger than the plausible range of its parameter carries no
-      information and breaks the estimator's noise model (``1e30 I``).
-    """
-    s = settings or CalibrationSettings()
-    p = np.asarray(params, float)
-    P = np.asarray(covariance, float)
-    out = []
-    hard = float(np.linalg.norm(p[0:3]))
-    if hard > s.max_abs_bias_nT:
-        out.append(
-            f"implausible hard iron: |x1..x3| = {hard:.0f} nT exceeds {s.max_abs_bias_nT:g} nT "
-            "(the Earth's field is 22,000-67,000 nT)"
-        )
-    from sahrs.calibration.model import matrix_from_params
-
-    sv = np.linalg.svd(np.eye(3) - matrix_from_params(p), compute_uv=False)
-    lo, hi = 1.0 - s.max_abs_scale, 1.0 + s.max_abs_scale
-    if sv.min() < lo or sv.max() > hi:
-        out.append(
-            f"implausible soft iron: I - M scales the field by {sv.min():.3g}..{sv.max():.3g} "
-            f"(must stay within {lo:g}..{hi:g})"
-        )
-    sig = np.sqrt(np.clip(np.diag(P), 0.0, None))
-    bounds = np.r_[np.full(3, s.max_abs_bias_nT), np.full(3, s.max_abs_scale), np.full(6, s.max_abs_misalign)]
-    loose = np.flatnonzero(sig > bounds)
-    if loose.size:
-        k = int(loose[0])
-        unit = " nT" if k < 3 else ""
-        out.append(
-            f"implausible covariance: sigma of {PARAM_NAMES[k]} = {sig[k]:.3g}{unit} exceeds the plausible "
-            f"range of the parameter ({bounds[k]:g}{unit})"
-        )
-    return out
 
 
 def calibration_from_dict(doc, label: str = "<dict>", settings: CalibrationSettings | None = None) -> Calibration:
