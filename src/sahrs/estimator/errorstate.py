@@ -64,7 +64,7 @@ def _transition(w, dt, A, B, K):
 
 
 @njit(cache=True, error_model="numpy")
-def _air_bias_sigma(prm, i):
+def air_bias_sigma(prm, i):
     """Prior 1-sigma of air-data error state i (alpha, beta vane bias; ny bias; roll scale)."""
     if i == 0:
         return prm.alpha_bias_sigma
@@ -125,7 +125,7 @@ def predict(P, w, dt, prm, gap, wk):
     if prm.air_bias_time > 0.0:
         for i in range(N_AIR):
             if P[I_AIR_BIAS + i, I_AIR_BIAS + i] > 0.0:
-                P[I_AIR_BIAS + i, I_AIR_BIAS + i] += _air_bias_sigma(prm, i) ** 2 * dt / prm.air_bias_time
+                P[I_AIR_BIAS + i, I_AIR_BIAS + i] += air_bias_sigma(prm, i) ** 2 * dt / prm.air_bias_time
 
 
 @njit(cache=True, error_model="numpy")
@@ -146,7 +146,7 @@ def reset_prior(st, wk, prm, cal):
             wk.Mb[i, j] = 0.0
     for j in range(N_AIR):
         st.air_bias[j] = 0.0
-        st.P[I_AIR_BIAS + j, I_AIR_BIAS + j] = _air_bias_sigma(prm, j) ** 2
+        st.P[I_AIR_BIAS + j, I_AIR_BIAS + j] = air_bias_sigma(prm, j) ** 2
 
 
 @njit(cache=True, error_model="numpy")

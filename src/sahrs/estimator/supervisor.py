@@ -38,7 +38,7 @@ import math
 import numpy as np
 from numba import njit
 
-from sahrs.estimator.errorstate import is_finite_state, predict, quad3
+from sahrs.estimator.errorstate import air_bias_sigma, is_finite_state, predict, quad3
 from sahrs.estimator.measurements import I_AIR_BIAS, euler_jacobians
 from sahrs.estimator.state import G_MAG, IF_COAST, IF_DIVERGED, IF_REALIGN_GAP, IF_WIDENED, N_AIR, NX, ST_CHI2, ST_USED
 from sahrs.propagation import copy33, orthonormalize_inplace, rk2_step
@@ -165,17 +165,6 @@ def integrate_gap(st, wk, g_ok, nsub, h):
 
 
 @njit(cache=True, error_model="numpy")
-def _air_bias_prior(prm, j):
-    if j == 0:
-        return prm.alpha_bias_sigma
-    if j == 1:
-        return prm.beta_bias_sigma
-    if j == 2:
-        return prm.ny_bias_sigma
-    return prm.roll_scale_sigma
-
-
-@njit(cache=True, error_model="numpy")
 def healthy(st, prm):
     """False when the filter has left physics: non-finite state, a gyro-bias estimate or
     sigma beyond ``gyro_bias_max``, an air-data error beyond ``air_bias_max`` prior sigmas."""
@@ -186,7 +175,7 @@ def healthy(st, prm):
         if abs(st.bias[j]) > bmax or st.P[3 + j, 3 + j] > bmax * bmax:
             return False
     for j in range(N_AIR):
-        lim = prm.air_bias_max * _air_bias_prior(prm, j)
+        lim = prm.air_bias_max * air_bias_sigma(prm, j)
         if lim > 0.0 and (abs(st.air_bias[j]) > lim or st.P[I_AIR_BIAS + j, I_AIR_BIAS + j] > lim * lim):
             return False
     return True

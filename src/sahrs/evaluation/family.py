@@ -47,6 +47,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sahrs.errors import InputError
+from sahrs.evaluation.evaluate import AXES
 
 __all__ = [
     "SPLITS",
@@ -66,8 +67,6 @@ __all__ = [
     "format_report",
 ]
 
-AXES = ("roll", "pitch", "heading")
-_DEG = 180.0 / math.pi
 
 SPLITS = {"tuning": 0, "acceptance": 100_000}
 """First seed of each pool: a plan's flight ``i`` has seed ``SPLITS[split] + i``."""
@@ -203,7 +202,7 @@ def flight_figures(est, result) -> dict:
             zs = z[at_once & ok]
             zs = np.where(np.isnan(zs), np.inf, zs)
             fig[f"gap{j + 1}.z_at_once.{a}"] = float(zs.max()) if zs.size else math.nan
-            e = np.abs(s.error[a][later & ok]) * _DEG
+            e = np.degrees(np.abs(s.error[a][later & ok]))
             e = np.where(np.isnan(e), np.inf, e)
             fig[f"gap{j + 1}.max_after_60s.{a}"] = float(e.max()) if e.size else math.nan
             fig[f"gap{j + 1}.limit_after_60s.{a}"] = float(calm_max[a])
