@@ -64,7 +64,8 @@ def main(argv=None) -> int:
     logs = None
     if not args.no_logs:
         if args.logs.is_dir():
-            logs = run_real_logs(args.logs, progress=lambda i, n, o: print(
+            maps = {m.stem: str(m) for m in (Path(__file__).resolve().parents[1] / "docs" / "maps").glob("*.json")}
+            logs = run_real_logs(args.logs, maps=maps, progress=lambda i, n, o: print(
                 f"[logs {i}/{n}] {o.name}: {o.seconds:.0f} s CPU{'; ' + o.error if o.error else ''}",
                 file=sys.stderr, flush=True))
         else:

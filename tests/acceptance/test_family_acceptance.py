@@ -11,6 +11,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
+from pathlib import Path
 
 import pytest
 from conftest import REPO
@@ -75,9 +76,13 @@ def test_target_calm_accuracy(smoke):
 def test_real_logs_are_all_visited(flightlogs):
     from sahrs.evaluation.family import format_report, run_real_logs
 
-    logs = run_real_logs(flightlogs)
+    maps_dir = Path(__file__).resolve().parents[2] / "docs" / "maps"
+    logs = run_real_logs(flightlogs, maps={m.stem: str(m) for m in maps_dir.glob("*.json")})
     names = {lo.name for lo in logs}
     assert {"arduplane-testlog2.mat", "px4-fixedwing-2014", "onspeed-vac-decel-run.csv"} <= names
+    mapped = [lo for lo in logs if lo.name.startswith(("dlr-attas/", "mit-seaway-flight3"))]
+    if (flightlogs / "dlr-attas").is_dir() and (flightlogs / "mit-seaway-flight3").is_dir():
+        assert len(mapped) >= 7 and all(lo.error is None and lo.nan_after_first == 0 for lo in mapped)
     assert not any(n.endswith(".md") for n in names)
     for lo in logs:
         if lo.error is None:

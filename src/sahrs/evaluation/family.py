@@ -319,38 +319,67 @@ class LogOutcome:
     notes: tuple = field(default_factory=tuple)
 
 
-def _log_entries(folder):
+def _log_entries(folder, maps):
+    """(name, path, column map or None, why not readable or None) of every log in
+    ``folder``. An entry with a column map in ``maps`` (by its name) is read through it: a
+    folder the map cannot read as one table is taken file by file (one log a maneuver)."""
+    from sahrs.io.colmap import read_mapped
     from sahrs.io.logs import detect_format
 
     out = []
     for entry in sorted(os.listdir(folder)):
         path = os.path.join(folder, entry)
+        if entry.lower().endswith((".md", ".txt")):
+            continue
+        cmap = (maps or {}).get(entry)
+        if cmap is not None:
+            try:
+                read_mapped(path, cmap)
+            except InputError:
+                if os.path.isdir(path):
+                    out += [(f"{entry}/{f}", os.path.join(path, f), cmap, None) for f in sorted(os.listdir(path))
+                            if _mapped(os.path.join(path, f), cmap)]  # fmt: skip
+                    continue
+            out.append((entry, path, cmap, None))
+            continue
         try:
             detect_format(path)
         except InputError as exc:
-            out.append((entry, path, str(exc)))
+            out.append((entry, path, None, str(exc)))
             continue
-        out.append((entry, path, None))
+        out.append((entry, path, None, None))
     return out
 
 
-def run_real_logs(folder, *, progress=None) -> list[LogOutcome]:
-    """Replay every log under ``folder`` (module docstring); entries the readers do not
-    know are reported with the reader's message."""
+def _mapped(path, cmap) -> bool:
+    """Can the column map read this file (the maneuver files of a folder, not its notes)?"""
+    from sahrs.io.colmap import read_mapped
+
+    try:
+        read_mapped(path, cmap)
+    except InputError:
+        return False
+    return True
+
+
+def run_real_logs(folder, *, maps=None, progress=None) -> list[LogOutcome]:
+    """Replay every log under ``folder`` (module docstring), the tables named in ``maps``
+    (entry name -> column map file) through their maps; entries the readers do not know
+    are reported with the reader's message."""
     import numpy as np
 
     from sahrs.evaluation.replay import replay
     from sahrs.io.logs import read_log
 
     out = []
-    entries = [e for e in _log_entries(folder) if not e[0].lower().endswith((".md", ".txt"))]
-    for i, (name, path, why) in enumerate(entries):
+    entries = _log_entries(folder, maps)
+    for i, (name, path, cmap, why) in enumerate(entries):
         t0 = time.process_time()
         if why is not None:
             out.append(LogOutcome(name, 0, 0, {}, {}, 0, 0.0, f"not read: {why}"))
         else:
             try:
-                res = replay(read_log(path))
+                res = replay(read_log(path, column_map=cmap))
                 est = res.estimates
                 counted = np.asarray(res.counted, dtype=bool)
                 shares, rms = {}, {}
