@@ -584,7 +584,7 @@ def test_disk_full_is_one_line_and_leaves_nothing(good, tmp_path, capsys, monkey
         raise OSError(errno.ENOSPC, "No space left on device")
 
     monkeypatch.setattr(atomic.os, "fsync", full)
-    user_error(["run", good / "flight.csv", "--out", tmp_path / "e.csv"], capsys, tmp_path,
+    user_error(["run", good / "flight.csv", "--out", tmp_path / "e.csv", "--quiet"], capsys, tmp_path,
                expect="no space left on device")
 
 
