@@ -527,11 +527,12 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None, omega_b=No
     dt = np.diff(t, prepend=t[0] - (t[1] - t[0] if n > 1 else 1.0))
     fast = np.maximum(step - s.maneuver_rate_deg_s * _DEG * dt, 0.0)
     allowance = s.maneuver_allowance * decayed_path(t, fast, s.maneuver_tau_s) if n else np.zeros(0)
-    thr_roll = np.maximum(s.floor_roll_deg * _DEG, k * np.sqrt(sr**2 + si**2)) + allowance
-    thr_pitch = np.maximum(s.floor_pitch_deg * _DEG, k * np.sqrt(sp**2 + si**2)) + allowance
-    thr_head = np.maximum(s.floor_heading_deg * _DEG, k * np.sqrt(sh**2 + sih**2)) + allowance
-    thr_att = np.maximum(s.floor_attitude_deg * _DEG,
-                         k * np.sqrt(sp**2 + np.minimum(sr, sh) ** 2 * 2 + 3 * si**2)) + allowance
+    with np.errstate(over="ignore"):  # a sigma the SAHRS does not know (re-aligning: huge or inf) judges nothing
+        thr_roll = np.maximum(s.floor_roll_deg * _DEG, k * np.sqrt(sr**2 + si**2)) + allowance
+        thr_pitch = np.maximum(s.floor_pitch_deg * _DEG, k * np.sqrt(sp**2 + si**2)) + allowance
+        thr_head = np.maximum(s.floor_heading_deg * _DEG, k * np.sqrt(sh**2 + sih**2)) + allowance
+        thr_att = np.maximum(s.floor_attitude_deg * _DEG,
+                             k * np.sqrt(sp**2 + np.minimum(sr, sh) ** 2 * 2 + 3 * si**2)) + allowance
     with np.errstate(invalid="ignore"):
         vertical = (np.abs(e_pitch) > s.vertical_pitch_deg * _DEG) | (
             np.abs(i_pitch) > s.vertical_pitch_deg * _DEG)
