@@ -37,7 +37,18 @@ def test_import_seaplane_map_then_run_chooses_profile(capsys, tmp_path, flightlo
     code, _, err = run_cli(capsys, "run", rec_path, "--out", est_path)
     assert code == 0, err
     assert "sahrs run: profile small-uav" in err and "chosen from the data: airspeed" in err
-    assert len(read_estimates(est_path).time_s) == len(rec)
+    assert "ASSUMED in-flight start" in err
+    est = read_estimates(est_path)
+    assert len(est.time_s) == len(rec)
+    from sahrs.evaluation import evaluate
+
+    first = int(np.flatnonzero(np.isfinite(est.roll))[0])
+    assert first > 0 and not est.aligned[:first].any()  # no estimate before the switch-on
+    fin = np.isfinite(est.roll[first:])
+    assert fin.all(), "no NaN estimate after the first"
+    # against the autopilot's attitude, from 45 s after the switch-on (the targets)
+    figs = evaluate(est, rec, skip_s=float(est.time_s[first] - est.time_s[0]) + 45.0).figures()
+    assert figs["all.rms.roll"] <= 3.0 and figs["all.rms.pitch"] <= 3.0 and figs["all.rms.heading"] <= 8.0, figs
     code, _, err = run_cli(capsys, "run", rec_path, "--out", est_path, "--profile", "fighter")
     assert code == 0 and "profile fighter (the estimator's defaults" in err and ", given" in err
 

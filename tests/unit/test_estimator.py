@@ -518,3 +518,18 @@ def test_angles_in_degrees_as_the_files_carry_them():
                   np.zeros((n, 3)), np.zeros((n, 3)), np.ones(n, bool), np.zeros((n, 3), np.int8),
                   np.zeros((n, 3)), np.zeros((n, 4)))  # fmt: skip
     assert e.heading_deg == pytest.approx([270.0, np.degrees(0.1)]) and e.roll_deg == pytest.approx([30.0, 30.0])
+
+
+def test_padded_before_holds_no_estimate_before_the_switch_on():
+    from sahrs.bench import simulate
+    from sahrs.estimator import Status, run_batch
+
+    rec = simulate("level", 3, duration_s=30.0)
+    est = run_batch(rec.sensors)
+    longer = np.r_[rec.sensors.time_s[0] - np.arange(5, 0, -1) / 30.0, rec.sensors.time_s]
+    p = est.padded_before(longer)
+    assert len(p) == len(est) + 5 and np.array_equal(p.time_s, longer)
+    assert np.isnan(p.roll[:5]).all() and not p.aligned[:5].any() and (p.status[:5] == Status.ALIGNING).all()
+    assert np.array_equal(p.roll[5:], est.roll, equal_nan=True) and np.array_equal(p.C_bn[5:], est.C_bn, equal_nan=True)
+    with pytest.raises(ValueError, match="must end with"):
+        est.padded_before(longer[:-1])

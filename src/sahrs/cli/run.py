@@ -71,6 +71,7 @@ def handler(args) -> int:
 
     from sahrs.evaluation.profiles import profile_for_record
 
+    time_all = record.sensors.time_s
     sensors, settings, profile_note = profile_for_record(record, args.profile, args.settings)
     del record  # the INS and truth columns go before the estimator runs
     if not args.quiet:
@@ -86,6 +87,8 @@ def handler(args) -> int:
                   file=sys.stderr)
     est = run_batch(sensors, calibration, settings)
     del sensors  # its memory goes before the estimates are written
+    if len(est) < time_all.shape[0]:  # switched on in the air: no estimate for the rows before
+        est = est.padded_before(time_all)
     write_estimates(args.out, est)
     if not args.quiet:
         import numpy as np

@@ -120,6 +120,30 @@ class Estimates:
     def __len__(self) -> int:
         return int(self.time_s.shape[0])
 
+    def padded_before(self, time_s) -> Estimates:
+        """These estimates on the longer time axis ``time_s`` that ends with ``self.time_s``:
+        the earlier rows, before the estimator was switched on, hold no estimate (NaN
+        angles and sigmas, not aligned, every group :attr:`Status.ALIGNING`)."""
+        time_s = np.asarray(time_s, dtype=float)
+        n, k = time_s.shape[0], len(self)
+        if n < k or not np.array_equal(time_s[n - k:], self.time_s):
+            raise ValueError("padded_before: time_s must end with the estimates' own time axis")
+
+        def pad(a, fill):
+            a = np.asarray(a)
+            out = np.full((n,) + a.shape[1:], fill, dtype=a.dtype)
+            out[n - k:] = a
+            return out
+
+        flags = self.integrity if self.integrity is not None else np.zeros(k, np.int8)
+        return Estimates(
+            time_s, *(pad(getattr(self, f), np.nan) for f in (
+                "roll", "pitch", "heading", "mag_heading", "roll_sigma", "pitch_sigma", "heading_sigma", "C_bn",
+                "gyro_bias_b", "mag_bias_b_nT")),
+            aligned=pad(self.aligned, False), status=pad(self.status, Status.ALIGNING), nis=pad(self.nis, np.nan),
+            air_data_bias=pad(self.air_data_bias, np.nan), integrity=pad(flags, 0),
+        )  # fmt: skip
+
     @property
     def roll_deg(self) -> np.ndarray:
         """Roll in degrees, (-180, 180]."""

@@ -241,8 +241,9 @@ def profile_for_record(record, name: str | None = None, settings_path=None):
     from the record, its assumptions applied to the sensors, a settings file (optional) read
     on top of its settings, and one line saying which profile and why.
 
-    The in-flight start of a profile is not applied here (``sahrs run`` writes one
-    estimate per record row from the first row on); ``sahrs replay`` applies it.
+    A profile that starts in the air (:func:`takeoff_time`) returns the sensors from the
+    take-off on (the note says so): ``sahrs run`` then pads the estimates of the rows before
+    it with rows that hold no estimate (:meth:`sahrs.estimator.Estimates.padded_before`).
     """
     from sahrs.errors import InputError
 
@@ -255,5 +256,15 @@ def profile_for_record(record, name: str | None = None, settings_path=None):
         raise InputError(f"--profile must be one of {', '.join(PROFILES)}, got {name!r}")
     settings = settings_from_file(settings_path, profile) if settings_path else None
     sensors, settings, notes = apply_profile(record.sensors, profile, settings)
+    if profile.start_in_air:
+        tas_min = (settings or profile_settings(profile)).tas_min_m_s
+        t_air = takeoff_time(record.sensors, tas_min)
+        t0 = float(record.sensors.time_s[0])
+        if t_air is not None and t_air - t0 > 1.0:
+            from sahrs.evaluation.replay import keep_rows
+
+            sensors = keep_rows(sensors, sensors.time_s >= t_air)
+            notes.append(f"ASSUMED in-flight start: estimator switched on {t_air - t0:.1f} s after the record start, "
+                         f"where the airspeed stays above {tas_min:g} m/s (no estimate before it)")  # fmt: skip
     note = f"profile {profile.summary()}, {why}" + "".join(f"; {n}" for n in notes)
     return sensors, settings, note

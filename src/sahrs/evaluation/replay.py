@@ -541,18 +541,23 @@ def _from_time(record, start_s: float):
     keep = s.time_s >= s.time_s[0] + start_s
     if np.count_nonzero(keep) < 2:
         raise InputError(f"--start-s {start_s:g} is beyond the end of the log ({s.time_s[-1] - s.time_s[0]:.1f} s)")
+    return dataclasses.replace(record, sensors=keep_rows(s, keep), ins=keep_rows(record.ins, keep))
 
-    def cut(obj):
-        return dataclasses.replace(
-            obj,
-            **{
-                f.name: getattr(obj, f.name)[keep]
-                for f in dataclasses.fields(obj)
-                if isinstance(getattr(obj, f.name), np.ndarray) and getattr(obj, f.name).shape[:1] == keep.shape
-            },
-        )
 
-    return dataclasses.replace(record, sensors=cut(s), ins=cut(record.ins))
+def keep_rows(obj, keep):
+    """A per-row dataclass (SensorData, InsData) with only the rows where ``keep`` is True."""
+    import dataclasses
+
+    import numpy as np
+
+    return dataclasses.replace(
+        obj,
+        **{
+            f.name: getattr(obj, f.name)[keep]
+            for f in dataclasses.fields(obj)
+            if isinstance(getattr(obj, f.name), np.ndarray) and getattr(obj, f.name).shape[:1] == keep.shape
+        },
+    )
 
 
 def _motor_interference(s, motor, record, start_s):
