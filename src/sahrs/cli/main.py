@@ -111,9 +111,15 @@ def main(argv=None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_USER
+    from sahrs.cli import compile_notice
+
     previous = _terminate_as_exit()
+    notice = compile_notice.install(args)
+    finished = False
     try:
-        return int(args.func(args) or 0)
+        status = int(args.func(args) or 0)
+        finished = True
+        return status
     except SahrsError as exc:
         print(f"sahrs: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USER
@@ -136,6 +142,7 @@ def main(argv=None) -> int:
         )
         return EXIT_INTERNAL
     finally:
+        compile_notice.remove(notice, summary=finished)
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
 
