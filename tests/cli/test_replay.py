@@ -199,10 +199,10 @@ def test_replay_px4_accuracy(flightlogs):
 def test_replay_px4_in_flight_start_after_the_launch(flightlogs):
     """PX4 with the estimator switched on at 40 s, after the magnetically disturbed launch.
 
-    Measured: rms roll 5.9, pitch 7.3 (mean -5.9: alpha = 0 puts the real angle of
-    attack into the pitch), heading 16.0 deg against a reference whose own heading
-    drifts by several deg/s from its gyros. Bounds ~1.5x. The raw magnetometer
-    (no sphere fit) is worse: the fit is what makes the magnetic vector usable here.
+    alpha = 0 puts the real angle of attack into the pitch, and the reference's own heading
+    drifts by several deg/s from its gyros (docs/real-flights.md has the figures); bounds
+    ~1.5x. The raw magnetometer (no sphere fit) is worse: the fit is what makes the magnetic
+    vector usable here.
     """
     _estimator()
     res = _replay(str(flightlogs / LOGS["px4-text"]), True, "sphere", 40.0)
@@ -211,10 +211,11 @@ def test_replay_px4_in_flight_start_after_the_launch(flightlogs):
     # needs a steady window with magnetic samples first); 2,537 frames measured
     assert res.counted.sum() > 2400
     assert e["roll"].rms_deg < 7 and e["pitch"].rms_deg < 11 and e["heading"].rms_deg < 21
-    assert res.usage["mag"]["used"] > 2000
+    assert res.usage["mag"]["used"] > 1700
     raw = _replay(str(flightlogs / LOGS["px4-text"]), True, "none", 40.0)
-    # the raw detector is rejected far more often (measured 298 vs 173 samples)
-    assert raw.usage["mag"].get("disturbance", 0) > 1.5 * res.usage["mag"].get("disturbance", 0)
+    # the raw detector gives clearly larger roll and heading errors
+    assert raw.errors["roll"].rms_deg > 1.2 * e["roll"].rms_deg
+    assert raw.errors["heading"].rms_deg > 1.1 * e["heading"].rms_deg
     with pytest.raises(InputError, match="beyond the end"):
         _replay(str(flightlogs / LOGS["px4-text"]), True, "sphere", 400.0)
 

@@ -17,6 +17,7 @@ from logwriters import write_dataflash, write_tlog, write_ulog
 from sahrs.errors import InputError
 from sahrs.io import logs
 from sahrs.io.colmap import load_column_map, read_mapped
+from sahrs.io.magfit import interference_problems
 
 G0 = 9.80665
 DEG = math.pi / 180
@@ -375,6 +376,21 @@ def test_attas_map_against_its_ins(flightlogs):
     assert np.degrees(np.median(errs)) < 0.5 and np.degrees(np.max(moves)) > 5.0
 
 
+def test_motor_interference_refused_when_insignificant_or_implausible():
+    """No interference in the readings: k not significant; an absurd one: implausible."""
+    rng = np.random.default_rng(4)
+    n = 3000
+    u = rng.normal(size=(n, 3))
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    current = rng.uniform(0, 20, n)
+    b = 50_000 * u + [3000, -1000, 500] + rng.normal(0, 50, (n, 3))
+    fit = logs.fit_mag_interference(b, current, 50_000.0)
+    assert any("not significant" in p for p in interference_problems(fit, current, 50_000.0))
+    big = 50_000 * u + np.outer(current - current.mean(), [4000.0, 0.0, 0.0])  # 40,000 nT over +-10 A
+    fit = logs.fit_mag_interference(big, current, 50_000.0)
+    assert any("implausible" in p for p in interference_problems(fit, current, 50_000.0))
+
+
 def test_motor_interference_regressed_out():
     """Readings = Earth field (random attitudes) + hard iron + k * current: k recovered."""
     rng = np.random.default_rng(3)
@@ -384,11 +400,14 @@ def test_motor_interference_regressed_out():
     current = rng.uniform(0, 20, n)
     k = np.array([150.0, -80.0, 60.0])  # nT per A
     b = 50_000 * u + [3000, -1000, 500] + np.outer(current - current.mean(), k) + rng.normal(0, 50, (n, 3))
-    k_fit, corrected, before, after = logs.fit_mag_interference(b, current, 50_000.0)
-    assert np.allclose(k_fit, k, atol=3.0)  # nT/A
-    assert before > 500 and after < 80  # strength residual, nT rms (sensor noise 50 nT per axis)
+    fit = logs.fit_mag_interference(b, current, 50_000.0)
+    assert np.allclose(fit.k_nT, k, atol=3.0)  # nT/A
+    assert fit.before_nT > 500 and fit.after_nT < 80  # strength residual, nT rms (sensor noise 50 nT per axis)
+    # the covariance is honest: the error within 4 sigma per axis, sigma a fraction of a nT/A
+    assert np.all(np.abs(fit.k_nT - k) <= 4 * fit.k_sigma_nT) and np.all(fit.k_sigma_nT < 2.0)
+    assert not interference_problems(fit, current, 50_000.0)
     # the corrected readings fit a sphere whose centre is the hard iron
-    cal = logs.fit_mag_sphere(corrected, 50_000.0)
+    cal = logs.fit_mag_sphere(fit.corrected, 50_000.0)
     assert np.allclose(cal.provenance["center_nT"], [3000, -1000, 500], atol=30)
 
 

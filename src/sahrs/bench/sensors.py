@@ -48,6 +48,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
+from sahrs import G0
 from sahrs.bench.anomaly import AnomalyConfig, CrustalAnomaly
 from sahrs.bench.trajectory import Trajectory
 from sahrs.data import FlightRecord, InsData, SensorData, TruthData
@@ -80,7 +81,7 @@ PRESETS = ("default", "uncalibrated", "triplex", "ideal")
 
 # Seed streams, one per sensor (never renumber: flights must stay reproducible).
 _STREAM = {"gyro": 1, "mag": 2, "anomaly": 3, "air": 4, "load": 5, "ins": 6, "position": 7, "clock": 8,
-           "rrw": 9, "unit": 102}
+           "rrw": 9, "motor": 10, "unit": 102}
 
 
 def _nonneg(obj, *names):
@@ -202,6 +203,17 @@ class MagConfig:
         White noise per sample and axis (nT).
     unit_seed : int or None
         Seed of the installation errors (b_hard, D); None: drawn from the flight seed.
+    motor_current_a : float
+        Mean motor (battery) current, A; 0: no motor (the default). The current follows the
+        specific-energy rate the motor must supply, ``I = I_mean (1 + (hdot + V dV/dt / g0)
+        / 5 m/s)`` clipped to [0, 3 I_mean], times a seeded Gauss-Markov throttle activity
+        (20 % rms, 20 s), logged at ``motor_rate_hz`` (held between samples, as a battery
+        monitor logs it) in ``meta["motor"]`` and the flight record's ``motor_current_a``.
+    motor_k_nT_per_a : 3 floats
+        Interference that follows it, nT per A in body axes, added to the reading as
+        ``k (I - I_mean)`` (the mean part is hard iron): ArduPilot's COMPASS_MOT model.
+    motor_rate_hz : float
+        Sample rate of the logged current.
     """
 
     rate_hz: float | None = 10.0
@@ -210,10 +222,17 @@ class MagConfig:
     misalign_max_deg: float = 0.2
     noise_nT: float = 30.0
     unit_seed: int | None = None
+    motor_current_a: float = 0.0
+    motor_k_nT_per_a: tuple = (0.0, 0.0, 0.0)
+    motor_rate_hz: float = 10.0
 
     def __post_init__(self):
         _rate(self)
-        _nonneg(self, "hard_iron_sigma_nT", "scale_max", "misalign_max_deg", "noise_nT")
+        _rate(self, "motor_rate_hz")
+        _nonneg(self, "hard_iron_sigma_nT", "scale_max", "misalign_max_deg", "noise_nT", "motor_current_a")
+        _fixed(self, "motor_k_nT_per_a", 3)
+        if self.motor_k_nT_per_a is None:
+            object.__setattr__(self, "motor_k_nT_per_a", (0.0, 0.0, 0.0))
 
 
 @dataclass(frozen=True)
@@ -540,11 +559,11 @@ def simulate_sensors(
     # --- magnetic detector
     m = cfg.mag
     hard, D = detector_errors(m, seed)
-    rng = _rng(seed, "mag")
-    mag = place(field_b @ (np.eye(3) + D).T + hard, "mag", m.rate_hz, rng.standard_normal((n, 3)) * m.noise_nT)
+    interference, motor_meta = _motor_current(traj, m, seed, dt)
+    mag = place(field_b @ (np.eye(3) + D).T + hard + interference, "mag", m.rate_hz,
+                _rng(seed, "mag").standard_normal((n, 3)) * m.noise_nT)
 
     air, air_bias = _air_data(traj, cfg.air, seed, dt, place)
-
     load, lf_bias = _load_factor(traj, cfg.load_factor, seed, place)
     ins, ins_bias, drop_intervals = _ins(traj, cfg.ins, seed)
 
@@ -589,7 +608,27 @@ def simulate_sensors(
         },
         "true_calibration": true_calibration_params(hard, D).tolist(),
     }
-    return FlightRecord(sensors=sensors, ins=ins, truth=truth, meta=meta)
+    return FlightRecord(sensors=sensors, ins=ins, truth=truth, meta={**meta, **motor_meta})
+
+
+def _motor_current(traj, m: MagConfig, seed: int, dt: float):
+    """``(interference_b_nT (N, 3), {"motor": meta["motor"]})`` of a motor drawing current
+    beside the detector (:class:`MagConfig` ``motor_*``): zeros and {} without a motor.
+    ``meta["motor"]`` is the logged signal (label, values, column) and the drawn ``k``."""
+    n = np.asarray(traj.time_s).shape[0]
+    if m.motor_current_a <= 0:
+        return np.zeros((n, 3)), {}
+    t = np.asarray(traj.time_s, dtype=float)
+    tas = np.asarray(traj.tas_m_s, dtype=float)
+    energy_rate = np.asarray(traj.alt_rate_m_s, dtype=float) + tas * np.gradient(tas, t) / G0  # m/s
+    activity = 1.0 + _gauss_markov(_rng(seed, "motor"), n, 0.2, 20.0, dt, dims=1)[:, 0]
+    current = np.clip(m.motor_current_a * (1.0 + energy_rate / 5.0) * activity, 0.0, 3.0 * m.motor_current_a)
+    interference = np.outer(current - m.motor_current_a, m.motor_k_nT_per_a)
+    # logged at its own rate, held between samples
+    step = max(1, int(round(1.0 / (m.motor_rate_hz * dt))))
+    logged = current[(np.arange(n) // step) * step]
+    return interference, {"motor": {"label": "bench motor current (A)", "values": logged, "column": "motor_current_a",
+                                    "k_nT_per_a": list(m.motor_k_nT_per_a)}}
 
 
 def _gyros(traj, g, seed, dt):

@@ -61,4 +61,8 @@ def handler(args) -> int:
             f"with {', '.join(have) or 'IMU only'}; wrote {args.out}",
             file=sys.stderr,
         )
+        motor = m.get("motor")
+        print(f"sahrs import: motor signal {motor['label']} written as column {motor['column']} (sahrs replay fits "
+              "the magnetic interference that follows it)" if motor else
+              "sahrs import: no motor signal (battery current or throttle) in the log", file=sys.stderr)  # fmt: skip
     return 0

@@ -343,8 +343,11 @@ def replay(
     record, start_s = _switch_on(record, start_s, profile, settings, notes)
     s, settings, assumed = apply_profile(record.sensors, profile, settings)
     notes.extend(([settings_note] if settings_note else []) + assumed + ([tas_note] if tas_note else []))
-    s, calibration, have_mag, cal_label = _magnetometer(s, record, calibration, mag_fit, motor_model, start_s, notes)
+    s, calibration, have_mag, cal_label, motor_sigma = _magnetometer(
+        s, record, calibration, mag_fit, motor_model, start_s, notes)
     _check_observable(s, record, have_mag, cal_label, notes)
+    settings = _fit_field_error(settings, calibration, cal_label, notes)
+    s, settings = _motor_noise(s, settings, motor_sigma, notes)
 
     est = run_batch(s, calibration=calibration, settings=settings)
     counted, errors, stats, excluded, started, heading_known = _count(
@@ -428,16 +431,18 @@ def _switch_on(record, start_s, profile, settings, notes):
 
 
 def _magnetometer(s, record, calibration, mag_fit, motor_model, start_s, notes):
-    """``(sensors, calibration, have_mag, label)``: the motor interference regressed out and
-    the attitude-free fit made when no calibration is given (``label`` the calibration's
-    source: file, sphere, ellipsoid, none or refused). Says so in ``notes``."""
+    """``(sensors, calibration, have_mag, label, motor_sigma)``: the motor interference
+    regressed out and the attitude-free fit made when no calibration is given (``label`` the
+    calibration's source: file, sphere, ellipsoid, none or refused; ``motor_sigma`` the
+    correction's sigma per frame, or None). Says so in ``notes``."""
     import numpy as np
 
     have_mag = bool(np.any(np.all(np.isfinite(s.mag_b_nT), axis=1)))
     cal_label = "file" if calibration is not None else (mag_fit if have_mag else "none")
     motor = record.meta.get("motor")
+    motor_sigma = None
     if calibration is None and have_mag and motor is not None and motor_model and mag_fit != "none":
-        s, motor_note = _motor_interference(s, motor, record, start_s)
+        s, motor_note, motor_sigma = _motor_interference(s, motor, record, start_s)
         notes.append(motor_note)
     if calibration is None and have_mag and mag_fit != "none":
         from sahrs.calibration import plausibility_problems
@@ -457,8 +462,28 @@ def _magnetometer(s, record, calibration, mag_fit, motor_model, start_s, notes):
             notes.append(f"magnetometer fit REFUSED ({problems[0]}): the readings are not a magnetometer in the "
                          "Earth's field; magnetometer not used (heading unknown)")  # fmt: skip
             s = dataclasses.replace(s, mag_b_nT=np.full_like(s.mag_b_nT, np.nan))
-            calibration, have_mag, cal_label = None, False, "refused"
-    return s, calibration, have_mag, cal_label
+            calibration, have_mag, cal_label, motor_sigma = None, False, "refused", None
+    return s, calibration, have_mag, cal_label, motor_sigma
+
+
+def _fit_field_error(settings, calibration, cal_label, notes):
+    """Settings whose magnetic field error is at least the in-flight fit's own residual.
+
+    The attitude-free fit leaves each calibrated reading off the IGRF strength by its
+    residual (rms over the samples it kept). That residual is the radial component of the
+    reading's error; an error of the same size along the two other axes is the least the
+    reading carries (an isotropic error of sigma per axis has a radial rms of sigma), and it
+    is slowly varying (interference, soft iron the sphere cannot model), so it goes into the
+    correlated ``field_error_nT``. A stored calibration file is taken at its own word.
+    """
+    if calibration is None or cal_label not in ("sphere", "ellipsoid"):
+        return settings
+    resid = float(calibration.provenance.get("residual_rms_nT", 0.0))
+    if resid > settings.field_error_nT:
+        notes.append(f"magnetic field error {settings.field_error_nT:.0f} -> {resid:.0f} nT per axis: the in-flight "
+                     "fit's strength residual (Settings.field_error_nT raised to it)")  # fmt: skip
+        settings = settings.replace(field_error_nT=resid)
+    return settings
 
 
 def _check_observable(s, record, have_mag, cal_label, notes):
@@ -561,28 +586,82 @@ def keep_rows(obj, keep):
 
 
 def _motor_interference(s, motor, record, start_s):
-    """Sensors with the motor-following magnetic interference regressed out, and a note."""
+    """``(sensors, note, sigma)``: the sensors with the motor-following magnetic interference
+    regressed out (:func:`sahrs.io.magfit.fit_mag_interference`), a note, and the 1-sigma
+    per axis and frame (nT) the correction leaves (None when nothing is corrected).
+
+    That sigma has two parts: the fitted ``k``'s own uncertainty at the frame's signal
+    (``|I - mean I| sqrt(trace C_k / 3)``), and the signal's timing: the logged signal is
+    held between its samples, so a reading taken while it changes is corrected with the
+    last sample instead of a value somewhere up to the next one; uniform in between, that
+    is ``|k| / sqrt(3) * |I_next - I_held| / sqrt(12)`` per axis.
+    """
     import dataclasses
 
     import numpy as np
 
-    from sahrs.io.magfit import fit_mag_interference
+    from sahrs.io.magfit import fit_mag_interference, interference_problems
 
     values = np.asarray(motor["values"], dtype=float)
     if values.shape[0] != len(s):  # the record was cut (--start-s)
         t_all = record.sensors.time_s
         values = np.interp(s.time_s, t_all, values) if values.shape[0] == len(t_all) else values[-len(s):]
+    label = motor["label"]
     ok = np.all(np.isfinite(s.mag_b_nT), axis=1) & np.isfinite(values)
     spread = np.ptp(values[ok]) if np.any(ok) else 0.0
     if np.count_nonzero(ok) < 20 or spread <= 0:
-        return s, f"motor signal {motor['label']} does not vary: no magnetic interference model"
-    k, corrected, before, after = fit_mag_interference(s.mag_b_nT, values, _field_strength(s))
-    if after > 0.9 * before:
-        return s, (f"magnetic interference from {motor['label']}: not modelled (strength residual "
-                   f"{before:.0f} -> {after:.0f} nT rms, under 10 % better)")  # fmt: skip
-    s = dataclasses.replace(s, mag_b_nT=np.where(ok[:, None], corrected, s.mag_b_nT))
-    return s, (f"magnetic interference from {motor['label']} regressed out: {np.linalg.norm(k):.0f} nT per unit, "
-               f"strength residual {before:.0f} -> {after:.0f} nT rms")  # fmt: skip
+        return s, f"motor signal {label} does not vary: no magnetic interference model", None
+    field = _field_strength(s)
+    fit = fit_mag_interference(s.mag_b_nT, values, field)
+    k_txt = (f"k = ({', '.join(f'{v:.0f}' for v in fit.k_nT)}) +- ({', '.join(f'{v:.0f}' for v in fit.k_sigma_nT)}) "
+             f"nT per {_unit(label)}")  # fmt: skip
+    problems = interference_problems(fit, values[ok], field)
+    if problems:
+        return s, f"magnetic interference from {label}: not modelled, fit {problems[0]} ({k_txt})", None
+    if fit.after_nT > 0.9 * fit.before_nT:
+        return s, (f"magnetic interference from {label}: not modelled (strength residual "
+                   f"{fit.before_nT:.0f} -> {fit.after_nT:.0f} nT rms, under 10 % better; {k_txt})"), None  # fmt: skip
+    s = dataclasses.replace(s, mag_b_nT=np.where(ok[:, None], fit.corrected, s.mag_b_nT))
+    held = np.where(np.isfinite(values), values, fit.signal_mean)
+    changed = np.r_[np.flatnonzero(np.diff(held) != 0) + 1, held.size - 1]
+    next_value = held[changed[np.searchsorted(changed, np.arange(held.size), side="right").clip(max=changed.size - 1)]]
+    timing = float(np.linalg.norm(fit.k_nT)) / np.sqrt(3.0) * np.abs(next_value - held) / np.sqrt(12.0)
+    sigma = np.hypot(fit.uncertainty_nT(held), timing)
+    return s, (f"magnetic interference from {label} regressed out: {k_txt}, strength residual "
+               f"{fit.before_nT:.0f} -> {fit.after_nT:.0f} nT rms"), sigma  # fmt: skip
+
+
+def _unit(label: str) -> str:
+    """The motor signal's unit from its label (``"BAT.Curr (A)"``: A; else throttle)."""
+    from sahrs.io.record import motor_column
+
+    return "A" if motor_column(label) == "motor_current_a" else "unit throttle"
+
+
+def _motor_noise(s, settings, sigma, notes):
+    """Gate and noise of the interference correction (:func:`_motor_interference`).
+
+    A reading whose correction sigma exceeds the estimator's field error (its whole budget
+    for a slowly varying error) is dropped; the mean square over the readings kept is added
+    to ``field_error_nT`` (the estimator takes one noise for the whole flight).
+    """
+    import dataclasses
+
+    import numpy as np
+
+    if sigma is None:
+        return s, settings
+    have = np.all(np.isfinite(s.mag_b_nT), axis=1)
+    gate = have & (sigma > settings.field_error_nT)
+    keep = have & ~gate
+    extra = float(np.sqrt(np.mean(sigma[keep] ** 2))) if np.any(keep) else 0.0
+    if np.any(gate):
+        s = dataclasses.replace(s, mag_b_nT=np.where(gate[:, None], np.nan, s.mag_b_nT))
+    fe = float(np.hypot(settings.field_error_nT, extra))
+    notes.append(f"interference correction: {np.count_nonzero(gate)} of {np.count_nonzero(have)} magnetometer "
+                 f"samples gated (correction sigma above the {settings.field_error_nT:.0f} nT field error), "
+                 f"rms correction sigma {extra:.0f} nT: field error {settings.field_error_nT:.0f} -> {fe:.0f} nT")  # fmt: skip
+    return s, settings.replace(field_error_nT=fe)
 
 
 # --------------------------------------------------------------------------- CLI

@@ -20,7 +20,8 @@ to decode only the messages needed; docs/real-flights.md):
   time is the ``T`` field).
 * Reference: ``ATT.Roll/Pitch/Yaw`` deg (``Yaw`` true heading).
 * Motor interference signal: ``BAT.Curr`` / ``CURR.Curr`` (A; 3.x logs: cA), else
-  ``CTUN.ThO``/``ThrOut`` (throttle).
+  ``CTUN.ThO``/``ThrOut`` (throttle; ArduPlane logs it in percent, ArduCopter 0-1: read as
+  percent when any value exceeds 1 in magnitude).
 
 Time: ``TimeUS`` (4.x, 3.8: microseconds since boot) or ``TimeMS`` (3.x: milliseconds
 since boot), read from the fields, never from pymavlink's GPS-derived clock. Units
@@ -30,7 +31,7 @@ middle of a message ends at the last complete one (pymavlink's own behaviour).
 **MAVLink telemetry logs** (``mavutil.mavlink_connection``): ``SCALED_IMU`` (else
 ``RAW_IMU``, ArduPilot's scaling: mrad/s, milli-g, mGauss), ``SCALED_PRESSURE``
 (``press_abs`` hPa -> ISA pressure altitude), ``VFR_HUD.airspeed``, ``GPS_RAW_INT``,
-``ATTITUDE``, ``SYS_STATUS.current_battery`` (cA). Messages with a boot time
+``ATTITUDE``, ``SYS_STATUS.current_battery`` (cA; else ``VFR_HUD.throttle``, percent). Messages with a boot time
 (``time_boot_ms``) use it; the others (``VFR_HUD``) are placed by the tlog's own
 receive time, shifted onto the boot clock (median offset over the messages with both).
 """
@@ -270,8 +271,15 @@ def _df_motor(log):
     ):  # fmt: skip
         c = log.instance0(name) if log.count(name) else {}
         if col in c and np.any(c[col] != 0):
-            return (log.time_s(c, name), c[col] * scale, label)
+            values = np.asarray(c[col], dtype=float) * scale
+            return (log.time_s(c, name), throttle_fraction(values) if name == "CTUN" else values, label)
     return None
+
+
+def throttle_fraction(values):
+    """A throttle as a fraction (1 full): percent when any value exceeds 1 in magnitude."""
+    values = np.asarray(values, dtype=float)
+    return values * 0.01 if np.nanmax(np.abs(values), initial=0.0) > 1.0 else values
 
 
 # --------------------------------------------------------------------------- tlog
@@ -362,6 +370,10 @@ def read_tlog(path, *, frame_rate_hz: float = 30.0, date=None):
         cur = arr(rows["SYS_STATUS"], "current_battery")
         if np.any(cur > 0):
             motor = (recv_time(rows["SYS_STATUS"])[cur >= 0], cur[cur >= 0] * 0.01, "SYS_STATUS.current_battery (A)")
+    if motor is None and rows["VFR_HUD"]:
+        thr = arr(rows["VFR_HUD"], "throttle")  # percent
+        if np.any(thr != 0):
+            motor = (recv_time(rows["VFR_HUD"]), thr * 0.01, "VFR_HUD.throttle (throttle)")
     meta = {
         "reference": "MAVLink ATTITUDE (the autopilot's estimate), yaw true heading",
         "imu": f"{imu_src} (mrad/s, milli-g, mGauss)",

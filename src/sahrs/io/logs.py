@@ -323,9 +323,10 @@ def build_record(
     attitude : (t_s, roll, pitch, heading) rad
         The log's own attitude (reference); slerp to the frames.
     motor : (t_s, values, label)
-        A signal that follows the motor current (battery current in A, or throttle),
-        held to the frames and kept in ``meta["motor"]`` for the magnetometer's
-        interference model (``sahrs replay``).
+        A signal that follows the motor current (battery current in A, label ending in
+        ``(A)``; or throttle, 1 full), held to the frames and kept in ``meta["motor"]``
+        (written as the flight record's ``motor_current_a`` or ``throttle`` column) for the
+        magnetometer's interference model (``sahrs replay``).
     **series
         Deprecated: the fields of ``samples`` as keywords (``mag=...``); a DeprecationWarning.
     """
@@ -378,9 +379,20 @@ def build_record(
     meta = {"source": str(source), "format": fmt, "date": str(date),
             "imu_rate_hz": float((t_imu.size - 1) / max(t_imu[-1] - t_imu[0], 1e-9)), **(meta or {})}  # fmt: skip
     if motor is not None and np.asarray(motor[0]).size:
-        held = hold_samples(np.asarray(motor[0], dtype=float), np.asarray(motor[1], dtype=float), t)
-        meta["motor"] = {"label": motor[2], "values": held}
+        meta["motor"] = held_motor(motor, t)
     return FlightRecord(sensors=sensors, ins=ins, meta=meta)
+
+
+def held_motor(motor, t) -> dict:
+    """``meta["motor"]`` of a record on the frames ``t`` from ``(t_s, values, label)``: the
+    signal held between its samples (NaN before the first), its label and its flight-record
+    column (:func:`sahrs.io.record.motor_column`)."""
+    from sahrs.io.record import motor_column
+
+    ts = np.asarray(motor[0], dtype=float)
+    order = np.argsort(ts, kind="stable")
+    held = hold_samples(ts[order], np.asarray(motor[1], dtype=float)[order], t)
+    return {"label": motor[2], "values": held, "column": motor_column(motor[2])}
 
 
 def _legacy_samples(samples, series) -> Samples:
@@ -442,7 +454,9 @@ def read_ardupilot_mat(path, *, frame_rate_hz: float = 30.0, date=None) -> Fligh
     Messages used: IMU (50 Hz: GyrX/Y/Z rad/s, AccX/Y/Z specific force m/s^2, body FRD),
     MAG (10 Hz, mG, body axes, offsets applied), NTUN (10 Hz: Arspd m/s, Alt m relative
     to home), GPS (5 Hz: Lat/Lng deg, Alt m, Week and TimeMS of week for the date),
-    ATT (50 Hz: Roll/Pitch/Yaw deg, the reference), PARM (COMPASS_DEC).
+    ATT (50 Hz: Roll/Pitch/Yaw deg, the reference), PARM (COMPASS_DEC), and the motor
+    signal for the magnetometer's interference model: CURR.Curr (cA) where logged, else
+    CTUN.ThrOut (throttle, percent).
 
     ``ATT.Yaw`` is a **true** heading: ArduPilot's DCM filter adds the declination
     COMPASS_DEC to the compass heading (0.192 rad = 11.0 deg E here, IGRF gives
@@ -504,6 +518,7 @@ def read_ardupilot_mat(path, *, frame_rate_hz: float = 30.0, date=None) -> Fligh
     r, p, h, valid = interpolate_attitude(t_att, att["Roll"] * DEG, att["Pitch"] * DEG, att["Yaw"] * DEG, t)
 
     sensors = _sensor_data(t, gyro, mag_b, tas, baro, -f_b / G0, latlon[:, 0], latlon[:, 1], year)
+    motor = _mat_motor(mat, path)
     meta = {
         "source": str(path),
         "format": "ardupilot-mat",
@@ -513,7 +528,25 @@ def read_ardupilot_mat(path, *, frame_rate_hz: float = 30.0, date=None) -> Fligh
         "airspeed": "ArduPilot airspeed (EAS), used as TAS",
         "alpha_beta": "not recorded",
     }
+    if motor is not None:
+        meta["motor"] = held_motor(motor, t)
     return FlightRecord(sensors=sensors, ins=InsData(r, p, h, valid), meta=meta)
+
+
+def _mat_motor(mat, path):
+    """``(t_s, values, label)``: ``CURR.Curr`` (cA) where it is not all zero, else the
+    throttle ``CTUN.ThrOut`` (percent -> 1 full), else None."""
+    from sahrs.io.ardupilot import throttle_fraction
+
+    for name, col, label in (("CURR", "Curr", "CURR.Curr (A)"), ("CTUN", "ThrOut", "CTUN.ThrOut (throttle)")):
+        try:
+            m = _mat_message(mat, name, ("TimeMS", col), path)
+        except InputError:
+            continue
+        if np.any(m[col] != 0):
+            values = m[col] * 0.01 if name == "CURR" else throttle_fraction(m[col])
+            return _check_time(m["TimeMS"] / 1000.0, f"{path}: {name}"), values, label
+    return None
 
 
 # --------------------------------------------------------------------------- PX4 text

@@ -2,17 +2,20 @@
 
 :func:`fit_mag_sphere` fits the readings to a sphere or an ellipsoid scaled to the IGRF
 strength; :func:`fit_mag_interference` regresses out the interference that follows the
-motor current. Neither uses any attitude, so a replayed estimator stays independent of
+motor current (with its covariance; :func:`interference_problems` refuses a fit that is
+not significant or not plausible). Neither uses any attitude, so a replayed estimator stays independent of
 the reference it is compared against. Bad input raises :class:`sahrs.errors.InputError`.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from sahrs.errors import InputError
 
-__all__ = ["fit_mag_sphere", "fit_mag_interference"]
+__all__ = ["fit_mag_sphere", "fit_mag_interference", "InterferenceFit", "interference_problems"]
 
 
 def fit_mag_sphere(mag_b_nT, field_strength_nT: float, *, kind: str = "sphere", trim_iterations: int = 5):
@@ -106,47 +109,140 @@ def _fit_once(b, field_strength_nT, kind):
     return c, W
 
 
-def fit_mag_interference(mag_b_nT, motor, field_strength_nT: float, *, iterations: int = 30):
+@dataclass(frozen=True)
+class InterferenceFit:
+    """The motor-following magnetic interference of one flight (:func:`fit_mag_interference`).
+
+    ``k_nT`` (3,) is nT per unit of the motor signal (A, or throttle 0-1) in body axes,
+    ``k_cov_nT2`` (3, 3) its covariance, ``signal_mean`` the signal's mean over the samples
+    used (the interference is ``k (I - signal_mean)``: a constant part is the hard iron),
+    ``corrected`` the readings with it removed, ``before_nT`` / ``after_nT`` the strength
+    residual (rms) before and after, ``samples`` the samples used and ``effective_samples``
+    their number corrected for the residual's correlation (what ``k_cov_nT2`` rests on).
+    """
+
+    k_nT: np.ndarray
+    k_cov_nT2: np.ndarray
+    signal_mean: float
+    corrected: np.ndarray
+    before_nT: float
+    after_nT: float
+    samples: int
+    effective_samples: float
+
+    @property
+    def k_sigma_nT(self) -> np.ndarray:
+        """1-sigma of each component of ``k_nT``."""
+        return np.sqrt(np.clip(np.diag(self.k_cov_nT2), 0.0, None))
+
+    def significance(self) -> float:
+        """``k' C^-1 k``: chi-square with 3 degrees of freedom when there is no interference."""
+        try:
+            return float(self.k_nT @ np.linalg.solve(self.k_cov_nT2, self.k_nT))
+        except np.linalg.LinAlgError:
+            return 0.0
+
+    def uncertainty_nT(self, signal) -> np.ndarray:
+        """1-sigma per axis (N,) of the correction at each signal value: the propagated
+        ``k`` covariance, ``|I - mean| sqrt(trace(C) / 3)``."""
+        dev = np.asarray(signal, dtype=float) - self.signal_mean
+        return np.abs(dev) * float(np.sqrt(max(np.trace(self.k_cov_nT2), 0.0) / 3.0))
+
+
+#: ArduPilot's compassmot calls an interference above 60 % of the Earth field at full
+#: throttle unacceptable (the magnetometer must be moved): a fitted ``k`` implying more over
+#: the flight's own signal range is refused as implausible.
+INTERFERENCE_MAX_SHARE = 0.6
+#: 99 % point of chi-square with 3 degrees of freedom: below it ``k`` is not told from 0.
+INTERFERENCE_CHI2_3DOF_99 = 11.345
+
+
+def interference_problems(fit: InterferenceFit, signal, field_strength_nT: float) -> list[str]:
+    """Why ``fit`` must not be applied (empty: plausible and significant).
+
+    * not significant: ``k' C^-1 k`` below the 99 % point of chi-square(3) (the regression
+      does not tell ``k`` from zero);
+    * implausible: ``|k| * max|I - mean I|`` above :data:`INTERFERENCE_MAX_SHARE` of the
+      Earth field (a magnetometer that disturbed is no magnetometer).
+    """
+    sig = np.asarray(signal, dtype=float)
+    sig = sig[np.isfinite(sig)]
+    out = []
+    chi2 = fit.significance()
+    if chi2 < INTERFERENCE_CHI2_3DOF_99:
+        out.append(f"not significant (k' C^-1 k = {chi2:.1f} < {INTERFERENCE_CHI2_3DOF_99:g})")
+    span = float(np.max(np.abs(sig - fit.signal_mean))) if sig.size else 0.0
+    share = float(np.linalg.norm(fit.k_nT)) * span / float(field_strength_nT)
+    if share > INTERFERENCE_MAX_SHARE:
+        out.append(f"implausible: {100 * share:.0f} % of the Earth field over the signal's range "
+                   f"(more than {100 * INTERFERENCE_MAX_SHARE:.0f} %)")  # fmt: skip
+    return out
+
+
+def _effective_samples(resid) -> float:
+    """Samples corrected for correlation: ``N (1 - r1) / (1 + r1)`` with ``r1`` the lag-1
+    autocorrelation of the residual (an AR(1) residual), at least 1."""
+    e = np.asarray(resid, dtype=float) - np.mean(resid)
+    n = e.size
+    den = float(e @ e)
+    r1 = float(e[1:] @ e[:-1]) / den if n > 2 and den > 0 else 0.0
+    r1 = min(max(r1, 0.0), 0.999)
+    return max(1.0, n * (1.0 - r1) / (1.0 + r1))
+
+
+def fit_mag_interference(mag_b_nT, motor, field_strength_nT: float, *, iterations: int = 30) -> InterferenceFit:
     """Magnetic interference that follows the motor current, regressed out attitude-free.
 
-    Model: ``b_raw = b_earth + c + k (I - mean I)`` with ``I`` the logged motor signal
-    (battery current in A, or throttle) and ``k`` (3,) nT per unit. Without attitude the
-    Earth field's direction in body axes is unknown, but its strength is not: each
-    sample's deviation from the fitted sphere (centre ``c``, radius scaled to
-    ``field_strength_nT``), taken along its radial direction, is regressed on the
-    centred motor signal; the readings are corrected and the sphere refitted, a few
-    times (at most ``iterations``, until ``k`` changes by less than 0.1 %).
+    Model (ArduPilot's COMPASS_MOT compensation, ``mag_b -= k I``): ``b_raw = b_earth + c +
+    k (I - mean I)`` with ``I`` the logged motor signal (battery current in A, or throttle
+    0-1) and ``k`` (3,) nT per unit in body axes. Without attitude the Earth field's
+    direction in body axes is unknown, but its strength is not: with ``d = b - c`` and
+    ``u = d / |d|``, to first order ``|d| - R = u . k (I - mean I) + e``, one linear
+    equation in ``k`` per sample. ``k`` is their least-squares solution, the readings are
+    corrected, the sphere (``c``, ``R``) refitted and ``k`` solved again, until it changes
+    by less than 0.1 % (at most ``iterations`` times). As the attitude turns ``u`` around,
+    all three components are observed. The covariance is ``s^2 (A' A)^-1`` with ``s`` the
+    rms strength residual, inflated by ``N / N_eff`` for the residual's correlation.
 
     Returns
     -------
-    (k (3,), corrected readings (N, 3), residual rms before, after) in nT
+    InterferenceFit
     """
     b = np.asarray(mag_b_nT, dtype=float)
     m = np.asarray(motor, dtype=float)
     ok = np.all(np.isfinite(b), axis=1) & np.isfinite(m)
     if np.count_nonzero(ok) < 20:
         raise InputError("magnetometer interference fit needs at least 20 samples with the motor signal")
-    mc = m - np.mean(m[ok])
-    k = np.zeros(3)
+    mean = float(np.mean(m[ok]))
+    mc = np.where(np.isfinite(m), m - mean, 0.0)
 
-    def residual(bb):
+    def sphere(bb):
         c, W = _fit_once(bb[ok], field_strength_nT, "sphere")
         d = bb[ok] - c
         radius = field_strength_nT / W[0, 0]
-        norm = np.linalg.norm(d, axis=1)
-        return c, radius, d, norm
+        return radius, d, np.linalg.norm(d, axis=1)
 
-    c, radius, d, norm = residual(b)
-    before = float(np.sqrt(np.mean((norm - radius) ** 2)) * field_strength_nT / radius)
+    radius, d, norm = sphere(b)
+    scale = field_strength_nT / radius  # residuals in calibrated (IGRF-scaled) nT
+    before = float(np.sqrt(np.mean((norm - radius) ** 2)) * scale)
+    k = np.zeros(3)
     corrected = b
+    A = np.zeros((int(np.count_nonzero(ok)), 3))
     for _ in range(iterations):
-        # radial deviation vectors of the current readings from the sphere
-        r = (norm - radius)[:, None] * d / norm[:, None]
-        step = (r.T @ mc[ok]) / float(mc[ok] @ mc[ok])
+        # |b - k mc - c| - R ~ (|d| - R) - u . dk mc  with d = b - k mc - c: solve for dk
+        A = (d / norm[:, None]) * mc[ok][:, None]
+        step, *_ = np.linalg.lstsq(A, norm - radius, rcond=None)
         k = k + step
-        corrected = b - np.outer(np.where(np.isfinite(mc), mc, 0.0), k)
-        c, radius, d, norm = residual(corrected)
-        if np.linalg.norm(step) <= 1e-3 * np.linalg.norm(k):
+        corrected = b - np.outer(mc, k)
+        radius, d, norm = sphere(corrected)
+        if np.linalg.norm(step) <= 1e-3 * max(np.linalg.norm(k), 1e-9):
             break
-    after = float(np.sqrt(np.mean((norm - radius) ** 2)) * field_strength_nT / radius)
-    return k, corrected, before, after
+    resid = norm - radius
+    after = float(np.sqrt(np.mean(resid**2)) * (field_strength_nT / radius))
+    n_eff = _effective_samples(resid)
+    try:
+        cov = float(np.mean(resid**2)) * np.linalg.inv(A.T @ A) * (resid.size / n_eff)
+    except np.linalg.LinAlgError:
+        cov = np.full((3, 3), np.inf)
+    return InterferenceFit(k_nT=k, k_cov_nT2=cov, signal_mean=mean, corrected=corrected, before_nT=before,
+                           after_nT=after, samples=int(resid.size), effective_samples=float(n_eff))  # fmt: skip

@@ -38,9 +38,13 @@ from sahrs.igrf import VALID_SPAN
 from sahrs.io import plausibility
 from sahrs.io.table import Table, read_table, write_table
 
-__all__ = ["read_record", "write_record", "COLUMNS", "Column", "REQUIRED", "record_columns"]
+__all__ = ["read_record", "write_record", "COLUMNS", "Column", "REQUIRED", "record_columns", "motor_column"]
 
 _DEG = np.pi / 180.0
+MOTOR_CURRENT_MAX_A = 1000.0
+"""Largest motor current a record may hold (A): above a small aircraft's battery current."""
+MOTOR_COLUMNS = {"motor_current_a": "A", "throttle": "throttle"}
+"""The motor-signal columns and the unit of their ``meta["motor"]`` label (the first present is read)."""
 
 
 @dataclass(frozen=True)
@@ -82,6 +86,10 @@ COLUMNS: tuple[Column, ...] = (
     Column("baro_alt_m", "m", "barometric altitude", "sensor", ALT_MIN_M, ALT_MAX_M, 3),
     Column("baro_alt_rate_m_s", "m/s", "barometric altitude rate, positive up (optional)", "sensor",
            -ALT_RATE_MAX_M_S, ALT_RATE_MAX_M_S, 4),
+    Column("motor_current_a", "A", "motor (battery) current, for the magnetometer's interference model (optional)",
+           "sensor", -MOTOR_CURRENT_MAX_A, MOTOR_CURRENT_MAX_A, 3),
+    Column("throttle", "1", "throttle, 1 full (negative: reverse), the interference model's signal when no current "
+           "is logged (optional)", "sensor", -1.0, 1.0, 4),
     Column("nx", "g", "load factor -(specific force)/g0, body x", "sensor", -N_MAX_G, N_MAX_G, 6),
     Column("ny", "g", "load factor, body y", "sensor", -N_MAX_G, N_MAX_G, 6),
     Column("nz", "g", "load factor, body z (level flight: +1)", "sensor", -N_MAX_G, N_MAX_G, 6),
@@ -381,12 +389,22 @@ def read_record(path, date=None) -> FlightRecord:
         "date_source": date_source,
         "unknown_columns": [c for c in table.header if c not in known],
     }
+    for name, unit in MOTOR_COLUMNS.items():  # the magnetometer interference model's signal
+        if name in table and np.isfinite(table[name]).any():
+            meta["motor"] = {"label": f"{name} ({unit})", "values": _hold(table[name]), "column": name}
+            break
     if "fault" in table:  # injected-fault labels (simulation bench), for timelines
         meta["fault"] = np.array(["" if v is None else str(v) for v in table["fault"]], dtype=object)
     return FlightRecord(sensors=sensors, ins=ins, truth=truth, meta=meta)
 
 
 # --------------------------------------------------------------------------- writing
+
+
+def motor_column(label: str) -> str:
+    """The flight-record column of a motor signal from its label: ``motor_current_a`` for a
+    current (label ending in ``(A)``), else ``throttle``."""
+    return "motor_current_a" if label.rstrip().endswith("(A)") else "throttle"
 
 
 def _deg(x):
@@ -465,6 +483,9 @@ def write_record(path, record: FlightRecord) -> None:
             b = _deg(tr.gyro_bias_b)
             for a, axis in enumerate("xyz"):
                 cols[f"true_gyro_bias_{axis}_deg_s"] = b[:, a]
+    motor = record.meta.get("motor")
+    if motor is not None:
+        optional(motor.get("column") or motor_column(motor["label"]), motor["values"])
     fault = record.meta.get("fault")
     if fault is not None and any(fault):
         cols["fault"] = np.asarray(fault, dtype=object)
