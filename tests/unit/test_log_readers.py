@@ -28,7 +28,7 @@ REPO = Path(__file__).resolve().parents[2]
 # --------------------------------------------------------------------------- ULog
 
 
-def _ulog_flight(path, *, old=False, n=2500, cut_bytes=0):
+def _ulog_flight(path, *, old=False, n=2500, cut_bytes=0, thrust=False):
     """A 10 s ULog at 250 Hz: roll rate 0.1 rad/s, level specific force, a field of
     (0.2, 0, 0.4) G turning slowly, GPS at 5 Hz, attitude at 50 Hz (roll 30 deg)."""
     t_us = [int(1_000_000 + k * 4000) for k in range(n)]
@@ -58,8 +58,36 @@ def _ulog_flight(path, *, old=False, n=2500, cut_bytes=0):
             ("battery_status", 0, [("uint64_t", "timestamp", 1), ("float", "current_a", 1)],
              [(t, 5.0 + (k % 3)) for k, t in enumerate(t_us[::25])]),
         ]  # fmt: skip
+    if thrust:  # PX4 1.14+: the fixed-wing throttle as forward thrust, 0-1
+        topics.append(("vehicle_thrust_setpoint", 0, [("uint64_t", "timestamp", 1), ("float", "xyz", 3)],
+                       [(t, 0.4 + 0.1 * (k % 3), 0.0, 0.0) for k, t in enumerate(t_us[::25])]))  # fmt: skip
     write_ulog(path, topics, cut_bytes=cut_bytes)
     return np.array(t_us) * 1e-6
+
+
+def test_ulog_thrust_setpoint_is_the_throttle_without_a_battery_current(tmp_path):
+    """No battery_status, no actuator_controls: the forward thrust setpoint is the motor
+    signal, written as the flight record's throttle column."""
+    from sahrs.io.record import read_record, write_record
+
+    path = tmp_path / "thrust.ulg"
+    _ulog_flight(path, old=True, thrust=True)
+    rec = logs.read_log(path)
+    motor = rec.meta["motor"]
+    assert motor["label"] == "vehicle_thrust_setpoint.xyz[0] (throttle)" and motor["column"] == "throttle"
+    held = motor["values"][np.isfinite(motor["values"])]
+    assert held.size > 200 and set(np.round(held, 6)) <= {0.4, 0.5, 0.6}
+    write_record(tmp_path / "r.csv", rec)
+    back = read_record(tmp_path / "r.csv")
+    assert back.meta["motor"]["column"] == "throttle"
+    np.testing.assert_allclose(back.meta["motor"]["values"], motor["values"], atol=1e-4, equal_nan=True)
+
+
+def test_throttle_in_percent_is_read_as_a_fraction():
+    from sahrs.io.ardupilot import throttle_fraction
+
+    np.testing.assert_allclose(throttle_fraction([0.0, 45.0, 100.0]), [0.0, 0.45, 1.0])
+    np.testing.assert_allclose(throttle_fraction([0.0, 0.45, 1.0]), [0.0, 0.45, 1.0])
 
 
 @pytest.mark.parametrize("old", [False, True], ids=["separate-topics", "old-sensor-combined"])

@@ -18,7 +18,8 @@ Topics used (the first one present with samples wins; docs/real-flights.md):
   >= 3, ``time_utc_usec``).
 * Reference: ``vehicle_attitude.q`` (body FRD to NED, Hamilton, scalar first).
 * Motor interference signal: ``battery_status.current_a`` (instance with the most
-  samples), else ``actuator_controls_0.control[3]`` (throttle).
+  samples), else ``actuator_controls_0.control[3]`` (throttle), else (PX4 1.14 and later)
+  the fixed-wing forward thrust ``vehicle_thrust_setpoint.xyz[0]`` (instance 0, 0-1).
 
 Multi-instance topics are told apart by pyulog's ``multi_id``; instance 0 is used where
 one must be chosen, unless another has more samples. Times are the ULog's microseconds
@@ -41,7 +42,7 @@ NT_PER_GAUSS = 1e5
 TOPICS = (
     "sensor_combined", "vehicle_imu", "sensor_gyro", "sensor_accel", "sensor_mag", "vehicle_magnetometer",
     "airspeed", "airspeed_validated", "vehicle_air_data", "vehicle_gps_position", "vehicle_attitude",
-    "battery_status", "actuator_controls_0",
+    "battery_status", "actuator_controls_0", "vehicle_thrust_setpoint",
 )  # fmt: skip
 """The topics pyulog is asked to parse (the others are skipped: faster)."""
 
@@ -193,6 +194,9 @@ def _motor(topics):
     for d in topics.get("actuator_controls_0", []):
         if "control[3]" in d.data:
             return _time(d), d.data["control[3]"].astype(float), "actuator_controls_0.control[3] (throttle)"
+    for d in topics.get("vehicle_thrust_setpoint", []):  # PX4 1.14+: no actuator_controls
+        if d.multi_id == 0 and "xyz[0]" in d.data and np.any(d.data["xyz[0]"] != 0):
+            return _time(d), d.data["xyz[0]"].astype(float), "vehicle_thrust_setpoint.xyz[0] (throttle)"
     return None
 
 
