@@ -17,6 +17,7 @@ from logwriters import write_dataflash, write_tlog, write_ulog
 from sahrs.errors import InputError
 from sahrs.io import logs
 from sahrs.io.colmap import load_column_map, read_mapped
+from sahrs.io.magfit import interference_problems
 
 G0 = 9.80665
 DEG = math.pi / 180
@@ -27,7 +28,7 @@ REPO = Path(__file__).resolve().parents[2]
 # --------------------------------------------------------------------------- ULog
 
 
-def _ulog_flight(path, *, old=False, n=2500, cut_bytes=0):
+def _ulog_flight(path, *, old=False, n=2500, cut_bytes=0, thrust=False):
     """A 10 s ULog at 250 Hz: roll rate 0.1 rad/s, level specific force, a field of
     (0.2, 0, 0.4) G turning slowly, GPS at 5 Hz, attitude at 50 Hz (roll 30 deg)."""
     t_us = [int(1_000_000 + k * 4000) for k in range(n)]
@@ -57,8 +58,36 @@ def _ulog_flight(path, *, old=False, n=2500, cut_bytes=0):
             ("battery_status", 0, [("uint64_t", "timestamp", 1), ("float", "current_a", 1)],
              [(t, 5.0 + (k % 3)) for k, t in enumerate(t_us[::25])]),
         ]  # fmt: skip
+    if thrust:  # PX4 1.14+: the fixed-wing throttle as forward thrust, 0-1
+        topics.append(("vehicle_thrust_setpoint", 0, [("uint64_t", "timestamp", 1), ("float", "xyz", 3)],
+                       [(t, 0.4 + 0.1 * (k % 3), 0.0, 0.0) for k, t in enumerate(t_us[::25])]))  # fmt: skip
     write_ulog(path, topics, cut_bytes=cut_bytes)
     return np.array(t_us) * 1e-6
+
+
+def test_ulog_thrust_setpoint_is_the_throttle_without_a_battery_current(tmp_path):
+    """No battery_status, no actuator_controls: the forward thrust setpoint is the motor
+    signal, written as the flight record's throttle column."""
+    from sahrs.io.record import read_record, write_record
+
+    path = tmp_path / "thrust.ulg"
+    _ulog_flight(path, old=True, thrust=True)
+    rec = logs.read_log(path)
+    motor = rec.meta["motor"]
+    assert motor["label"] == "vehicle_thrust_setpoint.xyz[0] (throttle)" and motor["column"] == "throttle"
+    held = motor["values"][np.isfinite(motor["values"])]
+    assert held.size > 200 and set(np.round(held, 6)) <= {0.4, 0.5, 0.6}
+    write_record(tmp_path / "r.csv", rec)
+    back = read_record(tmp_path / "r.csv")
+    assert back.meta["motor"]["column"] == "throttle"
+    np.testing.assert_allclose(back.meta["motor"]["values"], motor["values"], atol=1e-4, equal_nan=True)
+
+
+def test_throttle_in_percent_is_read_as_a_fraction():
+    from sahrs.io.ardupilot import throttle_fraction
+
+    np.testing.assert_allclose(throttle_fraction([0.0, 45.0, 100.0]), [0.0, 0.45, 1.0])
+    np.testing.assert_allclose(throttle_fraction([0.0, 0.45, 1.0]), [0.0, 0.45, 1.0])
 
 
 @pytest.mark.parametrize("old", [False, True], ids=["separate-topics", "old-sensor-combined"])
@@ -375,6 +404,21 @@ def test_attas_map_against_its_ins(flightlogs):
     assert np.degrees(np.median(errs)) < 0.5 and np.degrees(np.max(moves)) > 5.0
 
 
+def test_motor_interference_refused_when_insignificant_or_implausible():
+    """No interference in the readings: k not significant; an absurd one: implausible."""
+    rng = np.random.default_rng(4)
+    n = 3000
+    u = rng.normal(size=(n, 3))
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    current = rng.uniform(0, 20, n)
+    b = 50_000 * u + [3000, -1000, 500] + rng.normal(0, 50, (n, 3))
+    fit = logs.fit_mag_interference(b, current, 50_000.0)
+    assert any("not significant" in p for p in interference_problems(fit, current, 50_000.0))
+    big = 50_000 * u + np.outer(current - current.mean(), [4000.0, 0.0, 0.0])  # 40,000 nT over +-10 A
+    fit = logs.fit_mag_interference(big, current, 50_000.0)
+    assert any("implausible" in p for p in interference_problems(fit, current, 50_000.0))
+
+
 def test_motor_interference_regressed_out():
     """Readings = Earth field (random attitudes) + hard iron + k * current: k recovered."""
     rng = np.random.default_rng(3)
@@ -384,11 +428,14 @@ def test_motor_interference_regressed_out():
     current = rng.uniform(0, 20, n)
     k = np.array([150.0, -80.0, 60.0])  # nT per A
     b = 50_000 * u + [3000, -1000, 500] + np.outer(current - current.mean(), k) + rng.normal(0, 50, (n, 3))
-    k_fit, corrected, before, after = logs.fit_mag_interference(b, current, 50_000.0)
-    assert np.allclose(k_fit, k, atol=3.0)  # nT/A
-    assert before > 500 and after < 80  # strength residual, nT rms (sensor noise 50 nT per axis)
+    fit = logs.fit_mag_interference(b, current, 50_000.0)
+    assert np.allclose(fit.k_nT, k, atol=3.0)  # nT/A
+    assert fit.before_nT > 500 and fit.after_nT < 80  # strength residual, nT rms (sensor noise 50 nT per axis)
+    # the covariance is honest: the error within 4 sigma per axis, sigma a fraction of a nT/A
+    assert np.all(np.abs(fit.k_nT - k) <= 4 * fit.k_sigma_nT) and np.all(fit.k_sigma_nT < 2.0)
+    assert not interference_problems(fit, current, 50_000.0)
     # the corrected readings fit a sphere whose centre is the hard iron
-    cal = logs.fit_mag_sphere(corrected, 50_000.0)
+    cal = logs.fit_mag_sphere(fit.corrected, 50_000.0)
     assert np.allclose(cal.provenance["center_nT"], [3000, -1000, 500], atol=30)
 
 
