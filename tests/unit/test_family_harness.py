@@ -17,6 +17,7 @@ from sahrs.evaluation.family import (
     family_plan,
     flight_figures,
     format_report,
+    settling_mask,
     share_within,
     summarize,
     target_misses,
@@ -90,6 +91,31 @@ def test_flight_figures_of_a_known_error(holed):
     scale = fig["heading_scale"]
     assert any(m.startswith("calm.max.heading 3.00") for m in misses) == (3.0 > 2.5 * scale)
     assert any(m.startswith("gap 1 heading 3.0 deg 60 s after") for m in misses) == (3.0 > 2.5 * scale)
+
+
+def test_the_minute_after_a_gap_is_judged_by_the_gap_figures_not_the_calm_ones(holed):
+    # 20 deg of roll error in the first 30 s after the hole (a re-alignment), 0.2 deg
+    # elsewhere; the sigma says 0.1 deg throughout: the calm figures leave out the first
+    # 60 s after the gap, the at-once figure sees it
+    est = _estimate(holed, (0.2, 0.2, 0.2), (0.1, 1.0, 1.0))
+    t = holed.sensors.time_s
+    (before, after), = time_gaps(t)
+    assert after - before == pytest.approx(180.0, abs=0.1)
+    settling = settling_mask(t, [(before, after)])
+    assert t[settling].min() == after and t[settling].max() < after + 60.0
+    assert np.count_nonzero(settling) == pytest.approx(60.0 / np.median(np.diff(t)), abs=2)
+    bad = (t >= after) & (t < after + 30.0)
+    est.roll[bad] += 20.0 * deg
+    res = evaluate(est, holed, skip_s=120.0)
+    assert res.figures()["calm.max.roll"] == pytest.approx(20.2, abs=1e-6)  # evaluate counts them
+    fig = flight_figures(est, res)
+    assert fig["calm.max.roll"] == pytest.approx(0.2, abs=1e-6)
+    assert fig["calm.rms.roll"] == pytest.approx(0.2, abs=1e-6)
+    assert fig["calm.settling_excluded_frames"] > 0
+    assert fig["gap1.z_at_once.roll"] == pytest.approx(202.0, rel=1e-6)
+    assert fig["gap1.max_after_60s.roll"] == pytest.approx(0.2, abs=1e-6)
+    assert not any(m.startswith("calm.") for m in target_misses(fig))
+    assert any(m.startswith("gap 1 roll 202.0 sigma at once") for m in target_misses(fig))
 
 
 def test_mixed_flights_must_halve_the_papers_limits():

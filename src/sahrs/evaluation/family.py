@@ -10,6 +10,12 @@ Per flight (:func:`run_flight`): simulate, run :func:`sahrs.estimator.run_batch`
 sensors, :func:`sahrs.evaluation.evaluate` against the truth (errors from ``skip_s`` =
 120 s), and from its error series:
 
+* the calm rms and max per axis (``calm.rms.<axis>``, ``calm.max.<axis>``) as
+  :func:`evaluate` gives them, except that on a flight with discontinuities the first
+  :data:`SETTLE_S` after each (:func:`settling_mask`) are left out: the filter may be
+  re-aligning there (infinite sigma), and those frames are judged by the after-gap
+  figures below instead (``calm.settling_excluded_frames``: how many were left out);
+
 * ``share3.<axis>``: the share of evaluated frames with ``|error| <= 3 sigma`` (a frame
   without an estimate counts as outside; roll and heading not counted near vertical
   flight, as in :func:`evaluate`);
@@ -61,6 +67,7 @@ __all__ = [
     "flight_figures",
     "share_within",
     "time_gaps",
+    "settling_mask",
     "target_misses",
     "run_real_logs",
     "summarize",
@@ -190,6 +197,8 @@ def flight_figures(est, result) -> dict:
     gaps = time_gaps(t)
     fig["gaps"] = float(len(gaps))
     calm_max = calm_maxima_deg(result.heading_scale)
+    if gaps:
+        _calm_without_settling(fig, s, gaps)
     for j, (_, after) in enumerate(gaps):
         nxt = gaps[j + 1][0] if j + 1 < len(gaps) else math.inf
         at_once = (t >= after) & (t < min(after + AT_ONCE_S, nxt + 1e-9))
@@ -207,6 +216,37 @@ def flight_figures(est, result) -> dict:
             fig[f"gap{j + 1}.max_after_60s.{a}"] = float(e.max()) if e.size else math.nan
             fig[f"gap{j + 1}.limit_after_60s.{a}"] = float(calm_max[a])
     return fig
+
+
+def settling_mask(time_s, gaps, settle_s: float = SETTLE_S) -> np.ndarray:
+    """Frames in the first ``settle_s`` after each discontinuity ``(before_s, after_s)``
+    (:func:`time_gaps`); the window ends early at the next discontinuity."""
+    t = np.asarray(time_s, dtype=float)
+    m = np.zeros(t.shape, dtype=bool)
+    for j, (_, after) in enumerate(gaps):
+        end = after + settle_s
+        if j + 1 < len(gaps):
+            end = min(end, gaps[j + 1][0] + 1e-9)
+        m |= (t >= after) & (t < end)
+    return m
+
+
+def _calm_without_settling(fig: dict, s, gaps) -> None:
+    """The calm rms and max (``calm.rms.<axis>``, ``calm.max.<axis>``) again without the
+    first :data:`SETTLE_S` after each discontinuity: those frames are judged by the
+    after-gap figures (at once within 3 sigma, the calm maxima from ``SETTLE_S`` on)."""
+    from sahrs.evaluation.evaluate import _stats
+
+    err = s.error
+    missing = ~(np.isfinite(err["roll"]) & np.isfinite(err["pitch"]) & np.isfinite(err["heading"]))
+    calm = s.evaluated & (s.segment == "calm") & ~s.after_hard & ~settling_mask(s.time_s, gaps)
+    for a in AXES + ("rotation",):
+        m = calm & ~s.vertical if a in ("roll", "heading") else calm
+        st = _stats(err[a], m, missing)
+        fig[f"calm.rms.{a}"] = st.rms_deg
+        fig[f"calm.max.{a}"] = st.max_deg
+    fig["calm.settling_excluded_frames"] = float(np.count_nonzero(
+        s.evaluated & (s.segment == "calm") & ~s.after_hard & settling_mask(s.time_s, gaps)))  # fmt: skip
 
 
 def target_misses(fig: dict, share_target: float = SHARE_TARGET_SIM, *, mixed: bool = False) -> list[str]:
