@@ -3,7 +3,7 @@
 Usage::
 
     python scripts/family_acceptance.py [--plan baseline] [--split acceptance|tuning|both]
-        [--flights N] [--logs DIR | --no-logs] [--json out.json] [--markdown out.md]
+        [--flights N] [--logs DIR | --no-logs] [--json out.json] [--markdown out.md] [--cache DIR]
 
 Flies the plan's flights (``sahrs.evaluation.family.PLANS``; each seed its own member of
 the randomized sensor family and its own place) on the tuning and/or the acceptance seeds,
@@ -41,6 +41,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-logs", action="store_true", help="skip the real logs")
     ap.add_argument("--json", type=Path, default=None, help="write every figure as JSON")
     ap.add_argument("--markdown", type=Path, default=None, help="write the tables to this file too")
+    ap.add_argument("--cache", type=Path, default=None,
+                    help="keep the simulated records in this folder and reuse them (same plan, another estimator)")
     args = ap.parse_args(argv)
 
     from sahrs.errors import SahrsError
@@ -60,7 +62,8 @@ def main(argv=None) -> int:
 
     results = {}
     for split, flights in plans.items():
-        results[split] = run_family(flights, progress=lambda i, n, o, s=split: progress(i, n, o, s))
+        results[split] = run_family(flights, progress=lambda i, n, o, s=split: progress(i, n, o, s),
+                                    cache_dir=args.cache)
     logs = None
     if not args.no_logs:
         if args.logs.is_dir():

@@ -236,3 +236,48 @@ def test_rate_dependent_process_noise_scale_factor_and_misalignment():
     assert P[0, 0] == pytest.approx(qg + settings.gyro_scale_sigma**2 * tau * dt, rel=1e-3)
     for i in (1, 2):
         assert P[i, i] == pytest.approx(qg + np.radians(0.3) ** 2 * tau * dt, rel=1e-3)
+
+
+def test_air_bias_estimate_far_outside_its_prior_is_dropped_to_the_prior():
+    prm = _params()
+    st = _running_state()
+    s = st[0]
+    sig = [np.radians(Settings().alpha_bias_sigma_deg), np.radians(Settings().beta_bias_sigma_deg),
+           Settings().ny_bias_sigma_g, Settings().roll_scale_sigma]  # fmt: skip
+    k = state.NX - state.N_AIR
+    s["air_bias"] = [5.9 * sig[0], -5.9 * sig[1], 5.9 * sig[2], 20.0 * sig[3]]  # the roll scale is not checked
+    s["P"][k:, k:] = np.eye(state.N_AIR) * 1e-10
+    s["P"][0, k] = s["P"][k, 0] = 1e-9
+    before = s["P"].copy()
+    assert not supervisor.check_air_biases(s, prm)
+    assert np.array_equal(s["P"], before)
+    s["air_bias"][2] = -6.1 * sig[2]
+    assert supervisor.check_air_biases(s, prm)
+    assert np.all(s["air_bias"] == 0.0)
+    np.testing.assert_allclose(np.diag(s["P"])[k:], np.square(sig), rtol=1e-12)
+    assert np.all(s["P"][k:, :k] == 0.0) and np.all(s["P"][:k, k:] == 0.0)
+    np.testing.assert_array_equal(s["P"][:k, :k], before[:k, :k])  # attitude, biases kept
+    off = supervisor.check_air_biases
+    s["air_bias"][0] = 100.0 * sig[0]
+    assert not off(s, _params(Settings(air_bias_reset_sigmas=0.0)))
+
+
+def test_air_bias_reset_keeps_the_attitude_and_is_flagged(tour):
+    s = tour.sensors
+    est = Estimator()
+    k = 30 * 100
+    for i in range(k):
+        fe = _stream(est, s, i)
+    assert fe.aligned
+    st = est._state[0]
+    C = st["C"].copy()
+    st["air_bias"][0] = np.radians(Settings().alpha_bias_sigma_deg) * 1.1 * Settings().air_bias_reset_sigmas
+    fe = _stream(est, s, k)
+    assert fe.integrity & Integrity.AIR_RESET and not fe.integrity & Integrity.DIVERGED
+    assert fe.aligned and np.isfinite(fe.roll_sigma)
+    assert np.allclose(st["C"], C, atol=1e-3) and np.all(st["air_bias"] == 0.0)
+    out = [_stream(est, s, i) for i in range(k + 1, k + 30 * 30)]
+    assert not any(o.integrity & Integrity.AIR_RESET for o in out)
+    for a in AXES:
+        z = abs(np.degrees(wrap_pi(getattr(out[-1], a) - getattr(tour.truth, a)[k + 30 * 30 - 1])))
+        assert z < 3.0 * np.degrees(getattr(out[-1], a + "_sigma")), a

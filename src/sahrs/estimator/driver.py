@@ -65,6 +65,10 @@ class Integrity(enum.IntFlag):
     WIDENED = state.IF_WIDENED
     """A measurement group's NIS statistic was above its chi-square band: the covariance
     was widened in this frame."""
+    AIR_RESET = state.IF_AIR_RESET
+    """An air-data error estimate (vane bias, lateral load-factor bias) was beyond
+    ``air_bias_reset_sigmas`` of its prior: what the filter had learnt of the air-data
+    errors was dropped, back to their priors, in this frame."""
 
 
 @dataclass(frozen=True)

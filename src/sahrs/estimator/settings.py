@@ -81,6 +81,7 @@ _GATE = "Chi-square gates"
 _INIT = "Initialization (no INS)"
 _BIAS = "Air-data error states (beyond the paper's nine; 0 sigma removes a state)"
 _SUP = "Integrity supervisor (gaps, divergence, consistency)"
+_HONEST = "Honest sigma (errors the filter's model leaves out)"
 
 
 def _s(name, default, section, doc, kernel=None, convert=None, check=">=0", choices=()):
@@ -295,6 +296,12 @@ SETTINGS = (
        "Only the vertical acceleration beyond this (g) enters the altitude-rate lag term, so that "
        "calm climbs, descents and turns keep the air-data pitch at full weight.",
        "hdot_lag_dead_zone", _own("hdot_lag_dead_zone_g", G0)),
+    _s("air_bias_reset_sigmas", 6.0, _HONEST,
+       "An estimate of the vane biases or the lateral load-factor bias (``AIR_BIAS[0:3]``) beyond "
+       "this many prior sigmas (``alpha_bias_sigma_deg`` ...) is not a bias but what those states "
+       "absorbed while the attitude was wrong: the air-data error estimates restart from their "
+       "priors, the attitude kept (flag AIR_RESET; docs/estimator.md section 6b). 0 switches it "
+       "off.", "air_bias_reset"),
     _s("gap_coast_s", 0.5, _SUP,
        "A time step longer than this (a hole in the record, a clock jump) is not integrated as "
        "sub-steps of the held rate: the filter coasts, the covariance grown over the elapsed time "

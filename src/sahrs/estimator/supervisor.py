@@ -40,7 +40,9 @@ from numba import njit
 
 from sahrs.estimator.errorstate import air_bias_sigma, is_finite_state, predict, quad3
 from sahrs.estimator.measurements import I_AIR_BIAS, euler_jacobians
-from sahrs.estimator.state import G_MAG, IF_COAST, IF_DIVERGED, IF_REALIGN_GAP, IF_WIDENED, N_AIR, NX, ST_CHI2, ST_USED
+from sahrs.estimator.state import (
+    G_MAG, IF_AIR_RESET, IF_COAST, IF_DIVERGED, IF_REALIGN_GAP, IF_WIDENED, N_AIR, NX, ST_CHI2, ST_USED,
+)  # fmt: skip
 from sahrs.propagation import copy33, orthonormalize_inplace, rk2_step
 
 N_SUBSTEPS_MAX = 64
@@ -181,13 +183,57 @@ def healthy(st, prm):
     return True
 
 
+N_AIR_CHECKED = 3
+"""The air-data error states whose estimate is checked against its prior by
+:func:`check_air_biases`: the vane biases and the lateral load-factor bias (the roll-scale
+state also absorbs wind and is left to the divergence bound)."""
+
+
+@njit(cache=True, error_model="numpy")
+def check_air_biases(st, prm):
+    """Drop the air-data error estimates when one is beyond ``air_bias_reset_sigmas``
+    of its prior sigma (True when dropped).
+
+    The true vane and load-factor biases are draws of their priors, and an estimate
+    lies between the prior mean and the truth, so an estimate many prior sigmas out is
+    not a bias: it is what the states absorbed while the attitude was wrong and its
+    covariance too small (an initialization on a wrong branch in a steady turn, which
+    the attitude later leaves while these slow states keep the error and report it
+    as known). The estimates restart from zero with their prior covariance and no
+    correlation with the other states; the attitude is kept.
+    """
+    lim_s = prm.air_bias_reset
+    if not (lim_s > 0.0):
+        return False
+    bad = False
+    for j in range(N_AIR_CHECKED):
+        sg = air_bias_sigma(prm, j)
+        if sg > 0.0 and abs(st.air_bias[j]) > lim_s * sg:
+            bad = True
+    if not bad:
+        return False
+    for j in range(N_AIR):
+        k = I_AIR_BIAS + j
+        sg = air_bias_sigma(prm, j)
+        st.air_bias[j] = 0.0
+        for i in range(NX):
+            st.P[k, i] = 0.0
+            st.P[i, k] = 0.0
+        st.P[k, k] = sg * sg
+    return True
+
+
 @njit(cache=True, error_model="numpy")
 def check_divergence(st, prm, t):
-    """After the frame's updates: re-align on divergence (True), else remember the attitude."""
+    """After the frame's updates: re-align on divergence (True), else remember the
+    attitude; air-data error estimates far outside their priors are dropped
+    (:func:`check_air_biases`)."""
     if st.init != 1.0:
         return False
     if healthy(st, prm):
         copy33(st.C, st.C_good)
+        if check_air_biases(st, prm):
+            set_flag(st, IF_AIR_RESET, False)
         return False
     restart(st, t, False)
     set_flag(st, IF_DIVERGED, True)

@@ -19,6 +19,8 @@ sensors, :func:`sahrs.evaluation.evaluate` against the truth (errors from ``skip
 * ``share3.<axis>``: the share of evaluated frames with ``|error| <= 3 sigma`` (a frame
   without an estimate counts as outside; roll and heading not counted near vertical
   flight, as in :func:`evaluate`);
+* ``sigma_median.<axis>``: the median finite reported sigma over those frames (deg): an
+  honest sigma must not be bought with a useless one;
 * ``nan_after_first``: estimate rows with a NaN angle after the first complete one;
 * for each discontinuity of the time axis (a hole or a clock jump: a step above
   :data:`GAP_S`): ``gap.z_at_once.<axis>``, the largest ``|error| / sigma`` in the first
@@ -192,6 +194,9 @@ def flight_figures(est, result) -> dict:
     for a in AXES:
         m = base if a == "pitch" else base & ~s.vertical
         fig[f"share3.{a}"] = share_within(s.error[a], s.sigma[a], m)
+        sg = np.asarray(s.sigma[a], dtype=float)[m]
+        sg = sg[np.isfinite(sg)]
+        fig[f"sigma_median.{a}"] = float(np.degrees(np.median(sg))) if sg.size else math.nan
     fig["nan_after_first"] = float(_nan_after_first(est))
     t = s.time_s
     gaps = time_gaps(t)
@@ -305,17 +310,49 @@ class FlightOutcome:
     error: str | None = None
 
 
-def run_flight(seed: int, spec: FlightSpec, *, skip_s: float = 120.0, settings=None) -> FlightOutcome:
-    """Simulate, estimate and evaluate one flight. Never raises: a failure is recorded."""
+def cache_name(seed: int, spec: FlightSpec) -> str:
+    """File name of a flight's simulated record in a record cache (:func:`simulated_record`):
+    the seed and everything of the spec that the simulation reads."""
+    import hashlib
+    import json
+
+    key = json.dumps([spec.scenario, spec.duration_s, list(spec.faults), spec.sensors], sort_keys=True)
+    return f"{spec.scenario}-{seed}-{hashlib.sha1(key.encode()).hexdigest()[:12]}.pkl"
+
+
+def simulated_record(seed: int, spec: FlightSpec, cache_dir=None):
+    """The flight's record (:func:`sahrs.bench.simulate`); with ``cache_dir``, read from it
+    when there and stored there otherwise (pickle, for re-running estimators on the same
+    flights; delete the folder when the bench changes)."""
+    import pickle
+
+    from sahrs.bench import simulate
+
+    path = None if cache_dir is None else os.path.join(cache_dir, cache_name(seed, spec))
+    if path is not None and os.path.exists(path):
+        with open(path, "rb") as fh:
+            return pickle.load(fh)
+    record = simulate(spec.scenario, seed, duration_s=spec.duration_s, sensors=spec.sensors,
+                      faults=list(spec.faults) or None)
+    if path is not None:
+        from sahrs.io.atomic import atomic_write
+
+        os.makedirs(cache_dir, exist_ok=True)
+        with atomic_write(path, "wb", encoding=None) as fh:
+            pickle.dump(record, fh)
+    return record
+
+
+def run_flight(seed: int, spec: FlightSpec, *, skip_s: float = 120.0, settings=None, cache_dir=None) -> FlightOutcome:
+    """Simulate (or read from ``cache_dir``: :func:`simulated_record`), estimate and evaluate
+    one flight. Never raises: a failure is recorded."""
     t0 = time.process_time()
     label = spec.label(seed)
     try:
-        from sahrs.bench import simulate
         from sahrs.estimator import run_batch
         from sahrs.evaluation.evaluate import evaluate
 
-        record = simulate(spec.scenario, seed, duration_s=spec.duration_s, sensors=spec.sensors,
-                          faults=list(spec.faults) or None)
+        record = simulated_record(seed, spec, cache_dir)
         est = run_batch(record.sensors, settings=settings)
         res = evaluate(est, record, skip_s=skip_s, name=label)
         fig = flight_figures(est, res)
@@ -333,11 +370,11 @@ def run_flight(seed: int, spec: FlightSpec, *, skip_s: float = 120.0, settings=N
                              time.process_time() - t0, msg)
 
 
-def run_family(flights, *, skip_s: float = 120.0, settings=None, progress=None) -> list[FlightOutcome]:
+def run_family(flights, *, skip_s: float = 120.0, settings=None, progress=None, cache_dir=None) -> list[FlightOutcome]:
     """Run ``[(seed, FlightSpec)]`` one after the other; ``progress(i, n, outcome)`` after each."""
     out = []
     for i, (seed, spec) in enumerate(flights):
-        o = run_flight(seed, spec, skip_s=skip_s, settings=settings)
+        o = run_flight(seed, spec, skip_s=skip_s, settings=settings, cache_dir=cache_dir)
         out.append(o)
         if progress is not None:
             progress(i + 1, len(flights), o)
@@ -450,6 +487,7 @@ _SUMMARY_ROWS = tuple(
     + [(f"mixed: hard max {a}", f"hard.max.{a}", "mixed", False) for a in ("roll", "pitch")]
     + [(f"hard-start: hard max {a}", f"hard.max.{a}", "hard-start", False) for a in ("roll", "pitch")]
     + [(f"frames within 3 sigma, {a}", f"share3.{a}", None, True) for a in AXES]
+    + [(f"median reported sigma, {a}", f"sigma_median.{a}", None, False) for a in AXES]
     + [("NaN estimates after the first", "nan_after_first", None, False)]
 )
 
