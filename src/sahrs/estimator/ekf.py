@@ -355,9 +355,11 @@ def output_stage(st, wk, prm, fr, o, aligned, field_ok):
     euler_jacobians(C, wk.Jr, wk.Jp, wk.Jh)
     if st.init == 1.0:
         f = st.sig_infl  # the NIS supervisor's widening (1: consistent)
-        o.roll_sigma = math.sqrt(max(quad3(wk.Jr, st.P), 0.0) * f)
-        o.pitch_sigma = math.sqrt(max(quad3(wk.Jp, st.P), 0.0) * f)
-        o.heading_sigma = math.sqrt(max(quad3(wk.Jh, st.P), 0.0) * f) if st.heading_set == 1.0 else np.inf
+        # the detector's installation residual: constant in body axes, never averaged away
+        c2 = prm.mag_residual**2 if st.nused[G_MAG] > 0 else 0.0
+        o.roll_sigma = math.sqrt(max(quad3(wk.Jr, st.P), 0.0) * f + c2)
+        o.pitch_sigma = math.sqrt(max(quad3(wk.Jp, st.P), 0.0) * f + c2)
+        o.heading_sigma = math.sqrt(max(quad3(wk.Jh, st.P), 0.0) * f + c2) if st.heading_set == 1.0 else np.inf
     else:
         o.roll_sigma = np.inf
         o.pitch_sigma = np.inf

@@ -302,6 +302,14 @@ SETTINGS = (
        "absorbed while the attitude was wrong: the air-data error estimates restart from their "
        "priors, the attitude kept (flag AIR_RESET; docs/estimator.md section 6b). 0 switches it "
        "off.", "air_bias_reset"),
+    _s("mag_residual_deg", 0.06, _HONEST,
+       "Attitude error left by the magnetic detector's installation after calibration (1-sigma "
+       "per axis: the rotation part of its soft-iron/misalignment matrix, which is constant in "
+       "body axes, so that no averaging removes it): added in quadrature to the reported roll, "
+       "pitch and heading sigma once the magnetic vector has been used (docs/estimator.md "
+       "section 6b: at most the 0.08 deg of the default preset's 0.2 deg misalignment, times the "
+       "magnetic vector's share of the attitude information). 0 switches it off.",
+       "mag_residual", _own("mag_residual_deg", _DEG)),
     _s("gap_coast_s", 0.5, _SUP,
        "A time step longer than this (a hole in the record, a clock jump) is not integrated as "
        "sub-steps of the held rate: the filter coasts, the covariance grown over the elapsed time "
