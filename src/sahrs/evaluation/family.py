@@ -10,9 +10,17 @@ Per flight (:func:`run_flight`): simulate, run :func:`sahrs.estimator.run_batch`
 sensors, :func:`sahrs.evaluation.evaluate` against the truth (errors from ``skip_s`` =
 120 s), and from its error series:
 
+* the calm rms and max per axis (``calm.rms.<axis>``, ``calm.max.<axis>``) as
+  :func:`evaluate` gives them, except that on a flight with discontinuities the first
+  :data:`SETTLE_S` after each (:func:`settling_mask`) are left out: the filter may be
+  re-aligning there (infinite sigma), and those frames are judged by the after-gap
+  figures below instead (``calm.settling_excluded_frames``: how many were left out);
+
 * ``share3.<axis>``: the share of evaluated frames with ``|error| <= 3 sigma`` (a frame
   without an estimate counts as outside; roll and heading not counted near vertical
   flight, as in :func:`evaluate`);
+* ``sigma_median.<axis>``: the median finite reported sigma over those frames (deg): an
+  honest sigma must not be bought with a useless one;
 * ``nan_after_first``: estimate rows with a NaN angle after the first complete one;
 * for each discontinuity of the time axis (a hole or a clock jump: a step above
   :data:`GAP_S`): ``gap.z_at_once.<axis>``, the largest ``|error| / sigma`` in the first
@@ -61,6 +69,7 @@ __all__ = [
     "flight_figures",
     "share_within",
     "time_gaps",
+    "settling_mask",
     "target_misses",
     "run_real_logs",
     "summarize",
@@ -185,11 +194,16 @@ def flight_figures(est, result) -> dict:
     for a in AXES:
         m = base if a == "pitch" else base & ~s.vertical
         fig[f"share3.{a}"] = share_within(s.error[a], s.sigma[a], m)
+        sg = np.asarray(s.sigma[a], dtype=float)[m]
+        sg = sg[np.isfinite(sg)]
+        fig[f"sigma_median.{a}"] = float(np.degrees(np.median(sg))) if sg.size else math.nan
     fig["nan_after_first"] = float(_nan_after_first(est))
     t = s.time_s
     gaps = time_gaps(t)
     fig["gaps"] = float(len(gaps))
     calm_max = calm_maxima_deg(result.heading_scale)
+    if gaps:
+        _calm_without_settling(fig, s, gaps)
     for j, (_, after) in enumerate(gaps):
         nxt = gaps[j + 1][0] if j + 1 < len(gaps) else math.inf
         at_once = (t >= after) & (t < min(after + AT_ONCE_S, nxt + 1e-9))
@@ -207,6 +221,37 @@ def flight_figures(est, result) -> dict:
             fig[f"gap{j + 1}.max_after_60s.{a}"] = float(e.max()) if e.size else math.nan
             fig[f"gap{j + 1}.limit_after_60s.{a}"] = float(calm_max[a])
     return fig
+
+
+def settling_mask(time_s, gaps, settle_s: float = SETTLE_S) -> np.ndarray:
+    """Frames in the first ``settle_s`` after each discontinuity ``(before_s, after_s)``
+    (:func:`time_gaps`); the window ends early at the next discontinuity."""
+    t = np.asarray(time_s, dtype=float)
+    m = np.zeros(t.shape, dtype=bool)
+    for j, (_, after) in enumerate(gaps):
+        end = after + settle_s
+        if j + 1 < len(gaps):
+            end = min(end, gaps[j + 1][0] + 1e-9)
+        m |= (t >= after) & (t < end)
+    return m
+
+
+def _calm_without_settling(fig: dict, s, gaps) -> None:
+    """The calm rms and max (``calm.rms.<axis>``, ``calm.max.<axis>``) again without the
+    first :data:`SETTLE_S` after each discontinuity: those frames are judged by the
+    after-gap figures (at once within 3 sigma, the calm maxima from ``SETTLE_S`` on)."""
+    from sahrs.evaluation.evaluate import _stats
+
+    err = s.error
+    missing = ~(np.isfinite(err["roll"]) & np.isfinite(err["pitch"]) & np.isfinite(err["heading"]))
+    calm = s.evaluated & (s.segment == "calm") & ~s.after_hard & ~settling_mask(s.time_s, gaps)
+    for a in AXES + ("rotation",):
+        m = calm & ~s.vertical if a in ("roll", "heading") else calm
+        st = _stats(err[a], m, missing)
+        fig[f"calm.rms.{a}"] = st.rms_deg
+        fig[f"calm.max.{a}"] = st.max_deg
+    fig["calm.settling_excluded_frames"] = float(np.count_nonzero(
+        s.evaluated & (s.segment == "calm") & ~s.after_hard & settling_mask(s.time_s, gaps)))  # fmt: skip
 
 
 def target_misses(fig: dict, share_target: float = SHARE_TARGET_SIM, *, mixed: bool = False) -> list[str]:
@@ -265,17 +310,49 @@ class FlightOutcome:
     error: str | None = None
 
 
-def run_flight(seed: int, spec: FlightSpec, *, skip_s: float = 120.0, settings=None) -> FlightOutcome:
-    """Simulate, estimate and evaluate one flight. Never raises: a failure is recorded."""
+def cache_name(seed: int, spec: FlightSpec) -> str:
+    """File name of a flight's simulated record in a record cache (:func:`simulated_record`):
+    the seed and everything of the spec that the simulation reads."""
+    import hashlib
+    import json
+
+    key = json.dumps([spec.scenario, spec.duration_s, list(spec.faults), spec.sensors], sort_keys=True)
+    return f"{spec.scenario}-{seed}-{hashlib.sha1(key.encode()).hexdigest()[:12]}.pkl"
+
+
+def simulated_record(seed: int, spec: FlightSpec, cache_dir=None):
+    """The flight's record (:func:`sahrs.bench.simulate`); with ``cache_dir``, read from it
+    when there and stored there otherwise (pickle, for re-running estimators on the same
+    flights; delete the folder when the bench changes)."""
+    import pickle
+
+    from sahrs.bench import simulate
+
+    path = None if cache_dir is None else os.path.join(cache_dir, cache_name(seed, spec))
+    if path is not None and os.path.exists(path):
+        with open(path, "rb") as fh:
+            return pickle.load(fh)
+    record = simulate(spec.scenario, seed, duration_s=spec.duration_s, sensors=spec.sensors,
+                      faults=list(spec.faults) or None)
+    if path is not None:
+        from sahrs.io.atomic import atomic_write
+
+        os.makedirs(cache_dir, exist_ok=True)
+        with atomic_write(path, "wb", encoding=None) as fh:
+            pickle.dump(record, fh)
+    return record
+
+
+def run_flight(seed: int, spec: FlightSpec, *, skip_s: float = 120.0, settings=None, cache_dir=None) -> FlightOutcome:
+    """Simulate (or read from ``cache_dir``: :func:`simulated_record`), estimate and evaluate
+    one flight. Never raises: a failure is recorded."""
     t0 = time.process_time()
     label = spec.label(seed)
     try:
-        from sahrs.bench import simulate
         from sahrs.estimator import run_batch
         from sahrs.evaluation.evaluate import evaluate
 
-        record = simulate(spec.scenario, seed, duration_s=spec.duration_s, sensors=spec.sensors,
-                          faults=list(spec.faults) or None)
+        record = simulated_record(seed, spec, cache_dir)
         est = run_batch(record.sensors, settings=settings)
         res = evaluate(est, record, skip_s=skip_s, name=label)
         fig = flight_figures(est, res)
@@ -293,11 +370,11 @@ def run_flight(seed: int, spec: FlightSpec, *, skip_s: float = 120.0, settings=N
                              time.process_time() - t0, msg)
 
 
-def run_family(flights, *, skip_s: float = 120.0, settings=None, progress=None) -> list[FlightOutcome]:
+def run_family(flights, *, skip_s: float = 120.0, settings=None, progress=None, cache_dir=None) -> list[FlightOutcome]:
     """Run ``[(seed, FlightSpec)]`` one after the other; ``progress(i, n, outcome)`` after each."""
     out = []
     for i, (seed, spec) in enumerate(flights):
-        o = run_flight(seed, spec, skip_s=skip_s, settings=settings)
+        o = run_flight(seed, spec, skip_s=skip_s, settings=settings, cache_dir=cache_dir)
         out.append(o)
         if progress is not None:
             progress(i + 1, len(flights), o)
@@ -410,6 +487,7 @@ _SUMMARY_ROWS = tuple(
     + [(f"mixed: hard max {a}", f"hard.max.{a}", "mixed", False) for a in ("roll", "pitch")]
     + [(f"hard-start: hard max {a}", f"hard.max.{a}", "hard-start", False) for a in ("roll", "pitch")]
     + [(f"frames within 3 sigma, {a}", f"share3.{a}", None, True) for a in AXES]
+    + [(f"median reported sigma, {a}", f"sigma_median.{a}", None, False) for a in AXES]
     + [("NaN estimates after the first", "nan_after_first", None, False)]
 )
 
