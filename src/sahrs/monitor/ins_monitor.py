@@ -60,6 +60,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import IntEnum
+from types import SimpleNamespace
 
 import numpy as np
 from numba import njit
@@ -472,6 +473,27 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None, omega_b=No
     InsMonitorResult
     """
     s = settings or InsMonitorSettings()
+    a = _attitudes(est, ins)
+    lv = _level_test(est, a, s)
+    jp = _jump_test(est, a, lv, s, omega_b)
+    fz = _freeze_test(a, lv, jp, s)
+    dg = _diagnose(est, a, lv, jp, s)
+    rv = _reversion(a, lv, jp, fz, dg, s)
+    return InsMonitorResult(
+        time_s=a.t, status=rv.status, reason=rv.reason, distrust=rv.distrust, source=rv.source,
+        ins_failed=rv.ins_failed, diff_roll=lv.d_roll, diff_pitch=lv.d_pitch, diff_heading=lv.d_head,
+        diff_attitude=lv.d_att, threshold_roll=lv.thr_roll, threshold_pitch=lv.thr_pitch,
+        threshold_heading=lv.thr_head, threshold_attitude=lv.thr_att, jump=jp.jump,
+        threshold_jump=jp.thr_jump, frozen_rotation=fz.frozen_rot, sahrs_suspect=dg.suspect_sahrs,
+        sahrs_correction=dg.correction,
+        display_roll=rv.disp_roll, display_pitch=rv.disp_pitch, display_heading=rv.disp_head,
+        events=_alarm_events(a, lv, jp, fz, rv, s),
+    )
+
+
+def _attitudes(est, ins) -> SimpleNamespace:
+    """Both attitudes as checked arrays: the SAHRS's (``e_*``, ``C_est``, ``aligned``) and
+    the INS's (``i_*``, ``C_ins``, ``i_fin`` finite, ``ins_valid``), and the time ``t``."""
     t = np.asarray(est.time_s, dtype=float)
     n = t.shape[0]
     for name in ("roll", "pitch", "heading", "valid"):
@@ -480,36 +502,37 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None, omega_b=No
             raise InputError(f"INS {name} has shape {arr.shape}, estimates have {n} frames")
     if n > 1 and not np.all(np.diff(t) > 0):
         raise InputError("estimate times must be strictly increasing")
-
-    e_roll = np.asarray(est.roll, float)
-    e_pitch = np.asarray(est.pitch, float)
-    e_head = np.asarray(est.heading, float)
+    a = SimpleNamespace(t=t, n=n)
+    a.e_roll = np.asarray(est.roll, float)
+    a.e_pitch = np.asarray(est.pitch, float)
+    a.e_head = np.asarray(est.heading, float)
     C_est = getattr(est, "C_bn", None)
-    C_est = dcm_from_euler(e_roll, e_pitch, e_head) if C_est is None else np.asarray(C_est, float)
+    a.C_est = dcm_from_euler(a.e_roll, a.e_pitch, a.e_head) if C_est is None else np.asarray(C_est, float)
     aligned = np.asarray(getattr(est, "aligned", np.ones(n, bool)), bool)
-    aligned = aligned & np.isfinite(e_roll) & np.isfinite(e_pitch) & np.isfinite(e_head)
+    a.aligned = aligned & np.isfinite(a.e_roll) & np.isfinite(a.e_pitch) & np.isfinite(a.e_head)
+    a.i_roll = np.asarray(ins.roll, float)
+    a.i_pitch = np.asarray(ins.pitch, float)
+    a.i_head = np.asarray(ins.heading, float)
+    a.i_fin = np.isfinite(a.i_roll) & np.isfinite(a.i_pitch) & np.isfinite(a.i_head)
+    a.ins_valid = np.asarray(ins.valid).astype(bool) & a.i_fin
+    a.C_ins = dcm_from_euler(np.where(a.i_fin, a.i_roll, 0.0), np.where(a.i_fin, a.i_pitch, 0.0),
+                             np.where(a.i_fin, a.i_head, 0.0))
+    return a
 
-    i_roll = np.asarray(ins.roll, float)
-    i_pitch = np.asarray(ins.pitch, float)
-    i_head = np.asarray(ins.heading, float)
-    i_fin = np.isfinite(i_roll) & np.isfinite(i_pitch) & np.isfinite(i_head)
-    ins_valid = np.asarray(ins.valid).astype(bool) & i_fin
-    ins_invalid = ~ins_valid
-    C_ins = dcm_from_euler(np.where(i_fin, i_roll, 0.0), np.where(i_fin, i_pitch, 0.0),
-                           np.where(i_fin, i_head, 0.0))
 
-    # --- comparison window: aligned, after the start-up transient, INS valid
-    first_aligned = np.argmax(aligned) if aligned.any() else n
+def _level_test(est, a, s: InsMonitorSettings) -> SimpleNamespace:
+    """The comparison window (``compare``: aligned, after the start-up transient, INS
+    valid), the differences, the level thresholds and the N-of-M level alarms."""
+    t, n = a.t, a.n
+    first_aligned = np.argmax(a.aligned) if a.aligned.any() else n
     t_start = t[first_aligned] + s.start_s if first_aligned < n else np.inf
-    compare = aligned & (t >= t_start) & ins_valid
-
-    # --- differences
+    lv = SimpleNamespace(compare=a.aligned & (t >= t_start) & a.ins_valid)
+    compare = lv.compare
     with np.errstate(invalid="ignore"):
-        d_roll = wrap_pi(i_roll - e_roll)
-        d_pitch = i_pitch - e_pitch
-        d_head = wrap_pi(i_head - e_head)
-    d_att = rotation_angle(C_ins, C_est)
-    d_att = np.where(i_fin, d_att, np.nan)
+        lv.d_roll = wrap_pi(a.i_roll - a.e_roll)
+        lv.d_pitch = a.i_pitch - a.e_pitch
+        lv.d_head = wrap_pi(a.i_head - a.e_head)
+    lv.d_att = np.where(a.i_fin, rotation_angle(a.C_ins, a.C_est), np.nan)
 
     def sig(name):
         v = getattr(est, name, None)
@@ -522,8 +545,8 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None, omega_b=No
     # SAHRS rotation per frame, and the recent fast rotation (maneuver allowance)
     step = np.zeros(n)
     if n > 1:
-        step[1:] = rotation_angle(C_est[:-1], C_est[1:])
-    step = np.nan_to_num(step)
+        step[1:] = rotation_angle(a.C_est[:-1], a.C_est[1:])
+    lv.step = step = np.nan_to_num(step)
     dt = np.diff(t, prepend=t[0] - (t[1] - t[0] if n > 1 else 1.0))
     fast = np.maximum(step - s.maneuver_rate_deg_s * _DEG * dt, 0.0)
     allowance = s.maneuver_allowance * decayed_path(t, fast, s.maneuver_tau_s) if n else np.zeros(0)
@@ -534,30 +557,35 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None, omega_b=No
         thr_att = np.maximum(s.floor_attitude_deg * _DEG,
                              k * np.sqrt(sp**2 + np.minimum(sr, sh) ** 2 * 2 + 3 * si**2)) + allowance
     with np.errstate(invalid="ignore"):
-        vertical = (np.abs(e_pitch) > s.vertical_pitch_deg * _DEG) | (
-            np.abs(i_pitch) > s.vertical_pitch_deg * _DEG)
+        lv.vertical = vertical = (np.abs(a.e_pitch) > s.vertical_pitch_deg * _DEG) | (
+            np.abs(a.i_pitch) > s.vertical_pitch_deg * _DEG)
     euler_ok = compare & ~vertical
-    thr_roll = np.where(euler_ok, thr_roll, np.nan)
-    thr_head = np.where(euler_ok, thr_head, np.nan)
-    thr_pitch = np.where(compare, thr_pitch, np.nan)
-    thr_att = np.where(compare & vertical, thr_att, np.nan)
+    lv.thr_roll = np.where(euler_ok, thr_roll, np.nan)
+    lv.thr_head = np.where(euler_ok, thr_head, np.nan)
+    lv.thr_pitch = np.where(compare, thr_pitch, np.nan)
+    lv.thr_att = np.where(compare & vertical, thr_att, np.nan)
 
     with np.errstate(invalid="ignore"):
-        ex_roll = euler_ok & (np.abs(d_roll) > thr_roll)
-        ex_pitch = compare & (np.abs(d_pitch) > thr_pitch)
-        ex_head = euler_ok & (np.abs(d_head) > thr_head)
-        ex_att = compare & vertical & (d_att > thr_att)
+        lv.ex_roll = euler_ok & (np.abs(lv.d_roll) > lv.thr_roll)
+        lv.ex_pitch = compare & (np.abs(lv.d_pitch) > lv.thr_pitch)
+        lv.ex_head = euler_ok & (np.abs(lv.d_head) > lv.thr_head)
+        lv.ex_att = compare & vertical & (lv.d_att > lv.thr_att)
     start_p = window_start(t, s.persist_s)
     # N of M over the persistence window, counted over compared frames only
-    frac = {}
-    for name, ex in (("roll", ex_roll), ("pitch", ex_pitch), ("heading", ex_head), ("attitude", ex_att)):
-        frac[name] = fraction_in_window(ex, start_p)
     full_window = (t - t[start_p]) >= s.persist_s * 0.95 - 1e-9
-    level_alarm = {name: compare & full_window & (frac[name] >= s.persist_fraction) for name in frac}
+    lv.alarm = {name: compare & full_window & (fraction_in_window(ex, start_p) >= s.persist_fraction)
+                for name, ex in (("roll", lv.ex_roll), ("pitch", lv.ex_pitch), ("heading", lv.ex_head),
+                                 ("attitude", lv.ex_att))}
+    return lv
 
-    # --- jump test: attitude increment over the window, INS vs SAHRS
+
+def _jump_test(est, a, lv, s: InsMonitorSettings, omega_b) -> SimpleNamespace:
+    """The attitude increment over the jump window, INS against the gyros (``Q``, the
+    integrated bias-corrected rate, when ``omega_b`` is given) and against the SAHRS."""
+    t, n, C_est = a.t, a.n, a.C_est
     j0 = np.maximum(window_start(t, s.jump_window_s) - 1, 0)
-    dC_ins = np.swapaxes(C_ins[j0], -1, -2) @ C_ins
+    dC_ins = np.swapaxes(a.C_ins[j0], -1, -2) @ a.C_ins
+    jp = SimpleNamespace(Q=None)
     if omega_b is not None:
         w = np.asarray(omega_b, dtype=float)
         if w.shape != (n, 3):
@@ -565,58 +593,64 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None, omega_b=No
         bias = getattr(est, "gyro_bias_b", None)
         if bias is not None:
             w = w - np.nan_to_num(np.asarray(bias, dtype=float))
-        Q = integrate_rates(np.ascontiguousarray(t), np.ascontiguousarray(np.nan_to_num(w)))
-        dC_gyro = dC_ref = np.swapaxes(Q[j0], -1, -2) @ Q
+        jp.Q = integrate_rates(np.ascontiguousarray(t), np.ascontiguousarray(np.nan_to_num(w)))
+        dC_ref = np.swapaxes(jp.Q[j0], -1, -2) @ jp.Q
     else:
-        Q = dC_gyro = None
         dC_ref = np.swapaxes(C_est[j0], -1, -2) @ C_est
     jump = rotation_angle(dC_ins, dC_ref)
     # the INS increment must also disagree with the SAHRS's own: a wrong SAHRS gyro-bias
     # estimate makes the gyro reference drift, but then the SAHRS moves like the INS
     jump_vs_sahrs = rotation_angle(dC_ins, np.swapaxes(C_est[j0], -1, -2) @ C_est)
-    jump = np.minimum(jump, jump_vs_sahrs)
-    path = np.cumsum(step)
-    thr_jump = s.jump_floor_deg * _DEG + s.jump_scale * (path - path[j0])
-    jump_ok = compare & compare[j0]
-    ex_jump = jump_ok & (jump > thr_jump)
-    jump_dur = run_duration(ex_jump, t)
-    jump_alarm = ex_jump & (jump_dur >= s.jump_persist_s - 1e-9)
+    jp.jump = np.minimum(jump, jump_vs_sahrs)
+    path = np.cumsum(lv.step)
+    jp.thr_jump = s.jump_floor_deg * _DEG + s.jump_scale * (path - path[j0])
+    jump_ok = lv.compare & lv.compare[j0]
+    jp.ex_jump = jump_ok & (jp.jump > jp.thr_jump)
+    jump_dur = run_duration(jp.ex_jump, t)
+    jp.alarm = jp.ex_jump & (jump_dur >= s.jump_persist_s - 1e-9)
+    return jp
 
-    # --- freeze test: INS output unchanged while the SAHRS turns
+
+def _freeze_test(a, lv, jp, s: InsMonitorSettings) -> SimpleNamespace:
+    """INS output unchanged while the SAHRS turns; a jump while it stands still is a freeze."""
+    t, n, C_est = a.t, a.n, a.C_est
     tol = s.freeze_tolerance_deg * _DEG
     unchanged = np.zeros(n, bool)
     if n > 1:
         with np.errstate(invalid="ignore"):
             dd = np.maximum.reduce([
-                np.abs(np.diff(i_roll)), np.abs(np.diff(i_pitch)), np.abs(wrap_pi(np.diff(i_head)))])
-        unchanged[1:] = (dd <= tol) & ins_valid[1:] & ins_valid[:-1]
+                np.abs(np.diff(a.i_roll)), np.abs(np.diff(a.i_pitch)), np.abs(wrap_pi(np.diff(a.i_head)))])
+        unchanged[1:] = (dd <= tol) & a.ins_valid[1:] & a.ins_valid[:-1]
     idx = np.where(~unchanged, np.arange(n), 0)
     anchor = np.maximum.accumulate(idx) if n else idx
-    frozen_rot = np.where(unchanged, rotation_angle(C_est[anchor], C_est), 0.0)
-    frozen_rot = np.nan_to_num(frozen_rot)
-    ex_freeze = compare & unchanged & aligned[anchor] & (frozen_rot > s.freeze_rotation_deg * _DEG)
-    freeze_dur = run_duration(ex_freeze, t)
-    freeze_alarm = ex_freeze & (freeze_dur >= s.freeze_persist_s - 1e-9)
-
-    # a jump test firing while the INS output stands still is a freeze
+    fz = SimpleNamespace()
+    fz.frozen_rot = np.nan_to_num(np.where(unchanged, rotation_angle(C_est[anchor], C_est), 0.0))
+    fz.ex_freeze = lv.compare & unchanged & a.aligned[anchor] & (fz.frozen_rot > s.freeze_rotation_deg * _DEG)
+    freeze_dur = run_duration(fz.ex_freeze, t)
+    freeze_alarm = fz.ex_freeze & (freeze_dur >= s.freeze_persist_s - 1e-9)
     still_dur = run_duration(unchanged, t)
-    freeze_alarm = freeze_alarm | (jump_alarm & (np.nan_to_num(still_dur) >= s.jump_persist_s))
+    fz.alarm = freeze_alarm | (jp.alarm & (np.nan_to_num(still_dur) >= s.jump_persist_s))
+    return fz
 
-    # --- SAHRS self-check: rejecting its measurements, or correcting itself by a lot
+
+def _diagnose(est, a, lv, jp, s: InsMonitorSettings) -> SimpleNamespace:
+    """The SAHRS self-check (rejecting its measurements, or correcting itself away from
+    the gyros by a lot) and the blame of a level disagreement: made over the whole run
+    of exceedance, from ``suspect_memory_s`` before it began, so that a SAHRS that was
+    suspect when the disagreement built up stays the suspect while it lasts."""
+    t, n, C_est, Q = a.t, a.n, a.C_est, jp.Q
     rejecting = _sahrs_health(est, t, s)
-    if dC_gyro is not None:
+    dg = SimpleNamespace()
+    if Q is not None:
         jc = np.maximum(window_start(t, s.correction_window_s) - 1, 0)
-        correction = np.nan_to_num(rotation_angle(
+        dg.correction = np.nan_to_num(rotation_angle(
             np.swapaxes(C_est[jc], -1, -2) @ C_est, np.swapaxes(Q[jc], -1, -2) @ Q))
     else:
-        correction = np.zeros(n)
-    correcting = aligned & (correction > s.max_correction_deg * _DEG)
-    suspect_sahrs = rejecting | correcting
+        dg.correction = np.zeros(n)
+    correcting = a.aligned & (dg.correction > s.max_correction_deg * _DEG)
+    dg.suspect_sahrs = rejecting | correcting
 
-    # The diagnosis of a level disagreement is made over the whole run of exceedance,
-    # from health_window_s before it began: a SAHRS that was suspect when the
-    # disagreement built up stays the suspect while it lasts.
-    ex_level = ex_roll | ex_pitch | ex_head | ex_att
+    ex_level = lv.ex_roll | lv.ex_pitch | lv.ex_head | lv.ex_att
     idx = np.where(~ex_level, np.arange(n), -1)
     last_off = np.maximum.accumulate(idx) if n else idx
     run_start = np.minimum(last_off + 1, max(n - 1, 0))
@@ -629,18 +663,26 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None, omega_b=No
 
     with np.errstate(invalid="ignore"):
         f = s.agree_fraction * _DEG
-        agree = compare & np.where(
-            vertical, d_att < f * s.floor_attitude_deg,
-            (np.abs(d_roll) < f * s.floor_roll_deg) & (np.abs(d_pitch) < f * s.floor_pitch_deg)
-            & (np.abs(d_head) < f * s.floor_heading_deg))
-    blame = _blame_sahrs(t, ex_level, agree, recent(rejecting), recent(correcting), s.clear_s)
-    blame_reason = np.array([Reason.NONE, Reason.SAHRS_REJECTING, Reason.SAHRS_CORRECTING,
-                             Reason.SAHRS_UNSETTLED], np.int8)[blame]
+        agree = lv.compare & np.where(
+            lv.vertical, lv.d_att < f * s.floor_attitude_deg,
+            (np.abs(lv.d_roll) < f * s.floor_roll_deg) & (np.abs(lv.d_pitch) < f * s.floor_pitch_deg)
+            & (np.abs(lv.d_head) < f * s.floor_heading_deg))
+    dg.blame = _blame_sahrs(t, ex_level, agree, recent(rejecting), recent(correcting), s.clear_s)
+    dg.blame_reason = np.array([Reason.NONE, Reason.SAHRS_REJECTING, Reason.SAHRS_CORRECTING,
+                                Reason.SAHRS_UNSETTLED], np.int8)[dg.blame]
+    return dg
 
-    any_level = level_alarm["roll"] | level_alarm["pitch"] | level_alarm["heading"] | level_alarm["attitude"]
-    alarm = any_level | jump_alarm | freeze_alarm
-    reason = np.zeros(n, np.int8)
-    distrust = np.zeros(n, np.int8)
+
+def _reversion(a, lv, jp, fz, dg, s: InsMonitorSettings) -> SimpleNamespace:
+    """Reason, distrust and status per frame; the INS declared failed (latched) and the
+    display source."""
+    n, blame, blame_reason = a.n, dg.blame, dg.blame_reason
+    jump_alarm, freeze_alarm = jp.alarm, fz.alarm
+    any_level = lv.alarm["roll"] | lv.alarm["pitch"] | lv.alarm["heading"] | lv.alarm["attitude"]
+    rv = SimpleNamespace(alarm=any_level | jump_alarm | freeze_alarm)
+    alarm = rv.alarm
+    reason = rv.reason = np.zeros(n, np.int8)
+    distrust = rv.distrust = np.zeros(n, np.int8)
     # level-only alarms: INS drift unless the SAHRS is suspect
     lvl = any_level & ~jump_alarm & ~freeze_alarm
     reason[lvl] = np.where(blame[lvl] != 0, blame_reason[lvl], Reason.DRIFT)
@@ -648,11 +690,10 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None, omega_b=No
     # a jump: checked against the gyros and the SAHRS, it is the INS's; without gyros,
     # against the SAHRS only, it is the INS's unless the SAHRS is suspect
     jmp = jump_alarm & ~freeze_alarm
-    if dC_gyro is None:
-        reason[jmp] = np.where(suspect_sahrs[jmp], Reason.SAHRS_REJECTING, Reason.JUMP)
-        distrust[jmp] = np.where(suspect_sahrs[jmp], Distrust.SAHRS, Distrust.INS)
+    if jp.Q is None:
+        reason[jmp] = np.where(dg.suspect_sahrs[jmp], Reason.SAHRS_REJECTING, Reason.JUMP)
+        distrust[jmp] = np.where(dg.suspect_sahrs[jmp], Distrust.SAHRS, Distrust.INS)
     else:
-        # a SAHRS already blamed for a disagreement is not trusted to judge a jump
         # a jump is judged against the gyros: only a SAHRS that has just corrected itself
         # away from them (its gyro-bias estimate then suspect) is not trusted to judge it
         blamed = blame == 2
@@ -662,59 +703,65 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None, omega_b=No
     reason[freeze_alarm] = Reason.FROZEN
     distrust[freeze_alarm] = Distrust.INS
 
-    status = np.full(n, MonitorStatus.OK, np.int8)
-    status[~compare] = MonitorStatus.NOT_COMPARED
-    suspect_frame = compare & (ex_roll | ex_pitch | ex_head | ex_att | ex_jump | ex_freeze)
+    ins_invalid = ~a.ins_valid
+    status = rv.status = np.full(n, MonitorStatus.OK, np.int8)
+    status[~lv.compare] = MonitorStatus.NOT_COMPARED
+    suspect_frame = lv.compare & (lv.ex_roll | lv.ex_pitch | lv.ex_head | lv.ex_att | jp.ex_jump | fz.ex_freeze)
     status[suspect_frame] = MonitorStatus.SUSPECT
     status[alarm] = MonitorStatus.ALARM
     status[ins_invalid] = MonitorStatus.INS_INVALID
-    reason[~alarm & ~aligned] = Reason.SAHRS_UNALIGNED
+    reason[~alarm & ~a.aligned] = Reason.SAHRS_UNALIGNED
     reason[ins_invalid] = Reason.INVALID_FLAG
 
-    # --- declaration (latched) and reversion
     declare = alarm & (distrust == Distrust.INS)
     if s.latch:
         declared = np.maximum.accumulate(declare) if n else declare
     else:
         declared = declare
-    ins_failed = declared | ins_invalid
-    first_decl = int(np.argmax(declare)) if declare.any() else -1
-    if first_decl >= 0 and s.latch:
+    rv.ins_failed = declared | ins_invalid
+    rv.first_decl = int(np.argmax(declare)) if declare.any() else -1
+    if rv.first_decl >= 0 and s.latch:
         after = declared & ~alarm & ~ins_invalid
-        reason[after] = reason[first_decl]
+        reason[after] = reason[rv.first_decl]
         distrust[after] = Distrust.INS
-    source = np.where(ins_failed, np.where(aligned, Source.SAHRS, Source.NONE), Source.INS).astype(np.int8)
-    disp_roll = np.where(source == Source.INS, i_roll, np.where(source == Source.SAHRS, e_roll, np.nan))
-    disp_pitch = np.where(source == Source.INS, i_pitch, np.where(source == Source.SAHRS, e_pitch, np.nan))
-    disp_head = np.where(source == Source.INS, i_head, np.where(source == Source.SAHRS, e_head, np.nan))
+    source = rv.source = np.where(rv.ins_failed, np.where(a.aligned, Source.SAHRS, Source.NONE),
+                                  Source.INS).astype(np.int8)
+    rv.disp_roll = np.where(source == Source.INS, a.i_roll, np.where(source == Source.SAHRS, a.e_roll, np.nan))
+    rv.disp_pitch = np.where(source == Source.INS, a.i_pitch, np.where(source == Source.SAHRS, a.e_pitch, np.nan))
+    rv.disp_head = np.where(source == Source.INS, a.i_head, np.where(source == Source.SAHRS, a.e_head, np.nan))
+    return rv
 
-    # --- events
+
+def _alarm_events(a, lv, jp, fz, rv, s: InsMonitorSettings) -> tuple:
+    """The events: each alarm's onset (the axis that fired first in the order freeze,
+    jump, roll, pitch, attitude, heading), the declaration, the validity changes."""
+    t, reason, distrust, first_decl = a.t, rv.reason, rv.distrust, rv.first_decl
     values = {
-        "roll": (np.abs(d_roll), thr_roll, level_alarm["roll"]),
-        "pitch": (np.abs(d_pitch), thr_pitch, level_alarm["pitch"]),
-        "heading": (np.abs(d_head), thr_head, level_alarm["heading"]),
-        "attitude": (d_att, thr_att, level_alarm["attitude"]),
-        "jump": (jump, thr_jump, jump_alarm),
-        "freeze": (np.where(ex_freeze, frozen_rot, jump),
-                   np.where(ex_freeze, s.freeze_rotation_deg * _DEG, thr_jump), freeze_alarm),
+        "roll": (np.abs(lv.d_roll), lv.thr_roll, lv.alarm["roll"]),
+        "pitch": (np.abs(lv.d_pitch), lv.thr_pitch, lv.alarm["pitch"]),
+        "heading": (np.abs(lv.d_head), lv.thr_head, lv.alarm["heading"]),
+        "attitude": (lv.d_att, lv.thr_att, lv.alarm["attitude"]),
+        "jump": (jp.jump, jp.thr_jump, jp.alarm),
+        "freeze": (np.where(fz.ex_freeze, fz.frozen_rot, jp.jump),
+                   np.where(fz.ex_freeze, s.freeze_rotation_deg * _DEG, jp.thr_jump), fz.alarm),
     }
+    order = ("freeze", "jump", "roll", "pitch", "attitude", "heading")
+
+    def at(i, kind, dis):
+        axis = next(x for x in order if values[x][2][i])
+        v, th, _ = values[axis]
+        return InsAlarm(float(t[i]), int(i), kind, Reason(int(reason[i])), dis, axis,
+                        float(v[i]) / _DEG, float(th[i]) / _DEG)
+
     events = []
-    onset = alarm & ~np.concatenate(([False], alarm[:-1]))
+    onset = rv.alarm & ~np.concatenate(([False], rv.alarm[:-1]))
     for i in np.flatnonzero(onset):
-        order = ("freeze", "jump", "roll", "pitch", "attitude", "heading")
-        axis = next(a for a in order if values[a][2][i])
-        v, th, _ = values[axis]
-        events.append(InsAlarm(float(t[i]), int(i), "alarm", Reason(int(reason[i])), Distrust(int(distrust[i])),
-                               axis, float(v[i]) / _DEG, float(th[i]) / _DEG))
+        events.append(at(i, "alarm", Distrust(int(distrust[i]))))
         if i == first_decl:
-            events.append(InsAlarm(float(t[i]), int(i), "ins_failed", Reason(int(reason[i])), Distrust.INS,
-                                   axis, float(v[i]) / _DEG, float(th[i]) / _DEG))
+            events.append(at(i, "ins_failed", Distrust.INS))
     if first_decl >= 0 and not onset[first_decl]:  # declared inside an alarm run (SAHRS was suspect at onset)
-        i = first_decl
-        axis = next(a for a in ("freeze", "jump", "roll", "pitch", "attitude", "heading") if values[a][2][i])
-        v, th, _ = values[axis]
-        events.append(InsAlarm(float(t[i]), int(i), "ins_failed", Reason(int(reason[i])), Distrust.INS,
-                               axis, float(v[i]) / _DEG, float(th[i]) / _DEG))
+        events.append(at(first_decl, "ins_failed", Distrust.INS))
+    ins_invalid = ~a.ins_valid
     inv_on = ins_invalid & ~np.concatenate(([False], ins_invalid[:-1]))
     inv_off = ~ins_invalid & np.concatenate(([False], ins_invalid[:-1]))
     for i in np.flatnonzero(inv_on):
@@ -724,14 +771,4 @@ def monitor_ins(est, ins, settings: InsMonitorSettings | None = None, omega_b=No
         events.append(InsAlarm(float(t[i]), int(i), "ins_valid", Reason.NONE, Distrust.NONE, "",
                                float("nan"), float("nan")))
     events.sort(key=lambda e: (e.index, e.kind != "alarm"))
-
-    return InsMonitorResult(
-        time_s=t, status=status, reason=reason, distrust=distrust, source=source,
-        ins_failed=ins_failed, diff_roll=d_roll, diff_pitch=d_pitch, diff_heading=d_head,
-        diff_attitude=d_att, threshold_roll=thr_roll, threshold_pitch=thr_pitch,
-        threshold_heading=thr_head, threshold_attitude=thr_att, jump=jump,
-        threshold_jump=thr_jump, frozen_rotation=frozen_rot, sahrs_suspect=suspect_sahrs,
-        sahrs_correction=correction,
-        display_roll=disp_roll, display_pitch=disp_pitch, display_heading=disp_head,
-        events=tuple(events),
-    )
+    return tuple(events)
