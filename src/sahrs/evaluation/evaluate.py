@@ -451,17 +451,91 @@ def evaluate(
     -------
     EvaluationResult
     """
+    _check_options(skip_s, vertical_deg, recovery_s)
+    kind, r_roll, r_pitch, r_heading, valid = reference_attitude(reference, reference_kind)
+    t = np.asarray(reference.sensors.time_s, dtype=float)
+    ang, sig, C_est, inside = _align(est, t)
+    segment, segment_source = _segments(reference, t, r_roll, r_pitch, segment_rule)
+    evaluated = valid & inside & (t >= t[0] + skip_s)
+    if not evaluated.any():
+        raise InputError(
+            f"nothing to evaluate: no valid reference sample {skip_s:g} s after the start "
+            f"(record {t[0]:.1f}-{t[-1]:.1f} s); shorten --skip"
+        )
+    vertical = np.abs(r_pitch) > math.radians(vertical_deg)
+    err, missing = _errors(ang, C_est, r_roll, r_pitch, r_heading)
+    heading_scale, H, h_note = _heading_scale(reference, heading_scale)
+    masks = _Masks(evaluated, vertical, missing, segment == HARD, np.zeros(len(t), dtype=bool))
+    recoveries = _recoveries(t, err, masks, calm_maxima_deg(heading_scale), recovery_s)
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    segments = {
+        CALM: _segment_stats(CALM, evaluated & (segment == CALM) & ~masks.after_hard, err, masks, dt),
+        HARD: _segment_stats(HARD, evaluated & masks.hard, err, masks, dt),
+        "all": _segment_stats("all", evaluated, err, masks, dt),
+    }
+    consistency, bands = _consistency(err, sig, masks)
+    result = EvaluationResult(
+        name=name,
+        reference_kind=kind,
+        segment_source=segment_source,
+        skip_s=float(skip_s),
+        vertical_deg=float(vertical_deg),
+        horizontal_field_nT=float(H),
+        heading_scale=float(heading_scale),
+        heading_scale_note=h_note,
+        segments=segments,
+        recoveries=recoveries,
+        consistency=consistency,
+        consistency_bands=bands,
+        checks=(),
+        series=ErrorSeries(
+            time_s=t,
+            reference={"roll": r_roll, "pitch": r_pitch, "heading": r_heading},
+            estimate=ang,
+            sigma=sig,
+            error=err,
+            segment=segment,
+            evaluated=evaluated,
+            vertical=vertical,
+            after_hard=masks.after_hard,
+        ),
+    )
+    checks = _checks(result, REQUIREMENTS if requirements is None else requirements, heading_scale)
+    return _replace_checks(result, checks)
+
+
+def _check_options(skip_s: float, vertical_deg: float, recovery_s: float) -> None:
     if not (math.isfinite(skip_s) and skip_s >= 0):
         raise InputError(f"skip_s must be a finite number >= 0, not {skip_s}")
     if not (0 < vertical_deg <= 90):
         raise InputError(f"vertical_deg must be in (0, 90] deg, not {vertical_deg}")
     if not (math.isfinite(recovery_s) and recovery_s > 0):
         raise InputError(f"recovery_s must be a finite number > 0, not {recovery_s}")
-    kind, r_roll, r_pitch, r_heading, valid = reference_attitude(reference, reference_kind)
-    t = np.asarray(reference.sensors.time_s, dtype=float)
-    ang, sig, C_est, inside = _align(est, t)
 
-    # segments
+
+def _heading_scale(reference: FlightRecord, heading_scale: float | None):
+    """(heading scale, H in nT, note): ``max(1, 18000 nT / H)`` unless given."""
+    if heading_scale is not None:
+        return heading_scale, math.nan, f"heading scale {heading_scale:g} given"
+    H, h_note = _horizontal_field(reference)
+    return (max(1.0, HEADING_FIELD_REF_NT / H) if math.isfinite(H) and H > 0 else 1.0), H, h_note
+
+
+@dataclass(frozen=True)
+class _Masks:
+    """Per-sample masks of an evaluation (N,) bool; ``after_hard`` is filled by
+    :func:`_recoveries` with the recovery windows."""
+
+    evaluated: np.ndarray
+    vertical: np.ndarray
+    missing: np.ndarray
+    hard: np.ndarray
+    after_hard: np.ndarray
+
+
+def _segments(reference: FlightRecord, t, r_roll, r_pitch, segment_rule):
+    """(segment labels (N,) object, their source): the record's labels, its empty or
+    unknown ones classified by the rule, or all classified."""
     labels = reference.truth.segment if reference.truth is not None else None
     s = reference.sensors
     if labels is not None and len(labels) == len(t):
@@ -472,20 +546,12 @@ def evaluate(
             classified = classify_segments(t, s.load_factor_b, s.gyro_b, r_roll, r_pitch, segment_rule)
             segment[unknown] = classified[unknown]
             segment_source = "record+classified" if not unknown.all() else "classified"
-    else:
-        segment = classify_segments(t, s.load_factor_b, s.gyro_b, r_roll, r_pitch, segment_rule)
-        segment_source = "classified"
-    is_hard = segment == HARD
-    is_calm = segment == CALM
+        return segment, segment_source
+    return classify_segments(t, s.load_factor_b, s.gyro_b, r_roll, r_pitch, segment_rule), "classified"
 
-    evaluated = valid & inside & (t >= t[0] + skip_s)
-    if not evaluated.any():
-        raise InputError(
-            f"nothing to evaluate: no valid reference sample {skip_s:g} s after the start "
-            f"(record {t[0]:.1f}-{t[-1]:.1f} s); shorten --skip"
-        )
-    vertical = np.abs(r_pitch) > math.radians(vertical_deg)
 
+def _errors(ang, C_est, r_roll, r_pitch, r_heading):
+    """(errors dict roll, pitch, heading, rotation (rad), missing (N,) bool: no estimate)."""
     C_ref = dcm_from_euler(r_roll, r_pitch, r_heading)
     err = {
         "roll": wrap_pi(ang["roll"] - r_roll),
@@ -495,20 +561,16 @@ def evaluate(
     with np.errstate(invalid="ignore"):
         err["rotation"] = rotation_angle(C_ref, C_est)
     missing = ~(np.isfinite(err["roll"]) & np.isfinite(err["pitch"]) & np.isfinite(err["heading"]))
+    return err, missing
 
-    # heading scaling
-    if heading_scale is None:
-        H, h_note = _horizontal_field(reference)
-        heading_scale = max(1.0, HEADING_FIELD_REF_NT / H) if math.isfinite(H) and H > 0 else 1.0
-    else:
-        H, h_note = math.nan, f"heading scale {heading_scale:g} given"
-    calm_max = {a: math.radians(v) for a, v in calm_maxima_deg(heading_scale).items()}
 
-    # recovery windows after each hard segment that has evaluated samples
+def _recoveries(t, err, m: _Masks, calm_max_deg: dict, recovery_s: float) -> tuple:
+    """The minute after each hard segment that has evaluated samples (marks ``m.after_hard``)."""
+    calm_max = {a: math.radians(v) for a, v in calm_max_deg.items()}
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
-    after_hard = np.zeros(len(t), dtype=bool)
+    evaluated, vertical, missing = m.evaluated, m.vertical, m.missing
     recoveries = []
-    hard_runs = runs(is_hard)
+    hard_runs = runs(m.hard)
     for k, (a, b) in enumerate(hard_runs):
         if not evaluated[a:b].any() or b >= len(t):
             continue
@@ -518,7 +580,7 @@ def evaluate(
         post[b:nxt] = True
         post &= evaluated
         window = post & (t <= t_end + recovery_s)
-        after_hard |= window
+        m.after_hard[window] = True
         if not window.any():
             continue
         nv = window & ~vertical
@@ -549,70 +611,51 @@ def evaluate(
                 recovery_s=rec,
             )
         )
+    return tuple(recoveries)
 
-    def seg_stats(nm, mask):
-        nv = mask & ~vertical
-        vert = mask & vertical
-        return SegmentStats(
-            name=nm,
-            duration_s=float(mask.sum() * dt),
-            n=int(mask.sum()),
-            n_vertical=int(vert.sum()),
-            missing=int((mask & missing).sum()),
-            roll=_stats(err["roll"], nv, missing),
-            pitch=_stats(err["pitch"], mask, missing),
-            heading=_stats(err["heading"], nv, missing),
-            rotation=_stats(err["rotation"], mask, missing),
-            rotation_vertical=_stats(err["rotation"], vert, missing),
-        )
 
-    segments = {
-        CALM: seg_stats(CALM, evaluated & is_calm & ~after_hard),
-        HARD: seg_stats(HARD, evaluated & is_hard),
-        "all": seg_stats("all", evaluated),
-    }
+def _segment_stats(nm: str, mask, err, m: _Masks, dt: float) -> SegmentStats:
+    """The figures of the samples of ``mask``: roll and heading away from the vertical."""
+    nv = mask & ~m.vertical
+    vert = mask & m.vertical
+    missing = m.missing
+    return SegmentStats(
+        name=nm,
+        duration_s=float(mask.sum() * dt),
+        n=int(mask.sum()),
+        n_vertical=int(vert.sum()),
+        missing=int((mask & missing).sum()),
+        roll=_stats(err["roll"], nv, missing),
+        pitch=_stats(err["pitch"], mask, missing),
+        heading=_stats(err["heading"], nv, missing),
+        rotation=_stats(err["rotation"], mask, missing),
+        rotation_vertical=_stats(err["rotation"], vert, missing),
+    )
 
+
+def _consistency(err, sig, m: _Masks):
+    """(rms of error / sigma per axis, its consistency band per axis)."""
     consistency = {}
     bands = {}
     for a in AXES:
-        m = evaluated & ~missing & np.isfinite(sig[a]) & (sig[a] > 0)
+        ok = m.evaluated & ~m.missing & np.isfinite(sig[a]) & (sig[a] > 0)
         if a != "pitch":
-            m &= ~vertical
-        if m.any():
-            bands[a] = consistency_band(err[a][m] / sig[a][m])
+            ok &= ~m.vertical
+        if ok.any():
+            bands[a] = consistency_band(err[a][ok] / sig[a][ok])
             consistency[a] = bands[a].value
         else:
             consistency[a] = math.nan
+    return consistency, bands
 
-    result = EvaluationResult(
-        name=name,
-        reference_kind=kind,
-        segment_source=segment_source,
-        skip_s=float(skip_s),
-        vertical_deg=float(vertical_deg),
-        horizontal_field_nT=float(H),
-        heading_scale=float(heading_scale),
-        heading_scale_note=h_note,
-        segments=segments,
-        recoveries=tuple(recoveries),
-        consistency=consistency,
-        consistency_bands=bands,
-        checks=(),
-        series=ErrorSeries(
-            time_s=t,
-            reference={"roll": r_roll, "pitch": r_pitch, "heading": r_heading},
-            estimate=ang,
-            sigma=sig,
-            error=err,
-            segment=segment,
-            evaluated=evaluated,
-            vertical=vertical,
-            after_hard=after_hard,
-        ),
-    )
+
+def _checks(result: EvaluationResult, requirements, heading_scale: float) -> tuple:
+    """Each requirement judged on the result's figures (consistency limits widened to
+    what a correct sigma gives on this flight)."""
     figures = result.figures()
+    bands, segments = result.consistency_bands, result.segments
     checks = []
-    for req in REQUIREMENTS if requirements is None else requirements:
+    for req in requirements:
         value = figures.get(req.figure, math.nan)
         limit = req.limit_for(heading_scale)
         lower = req.lower
@@ -630,7 +673,7 @@ def evaluate(
             if math.isinf(value):
                 note = "no estimate for some samples" if not req.figure.startswith("recovery") else "never back"
         checks.append(Check(req, float(value), float(limit), passed, note, lower))
-    return _replace_checks(result, tuple(checks))
+    return tuple(checks)
 
 
 def _why_na(figure: str, segments) -> str:
