@@ -175,11 +175,84 @@ def ground_calibrate(
     ref_b = _reference_b(C_bn, field_n)
     y = mag - ref_b
     H = measurement_jacobian(np.where(have[:, None], mag, 0.0))
-    dof = s.dof
-    T = ground_transform(dof)
+    T = ground_transform(s.dof)
     A_all = H @ T  # (N, 3, dof)
+    theta, use = _robust_fit(A_all, y, ok, s)
+    n_use = int(np.count_nonzero(use))
+    x = T @ theta
+    sa = s.surveyed_field_sigma_nT if field_n_nT is not None else s.site_anomaly_sigma_nT
+    cov, cov_theta = _covariance(A_all, H, T, C_bn[use], field_n[use], use, sa, s)
 
-    # robust least squares (IRLS with hard rejection)
+    cal = Calibration(params=x, covariance=cov, kind="ground", provenance={})
+    res_raw = residual_stats(y, use)
+    res_after = residual_stats(cal.apply(mag) - ref_b, use)
+    res_prev = residual_stats(previous.apply(mag) - ref_b, use) if previous is not None else None
+    exc, tilt = _excitation(t, C_bn, use, s)
+
+    duration = float(t[-1] - t[0])
+    checks: dict = {"duration_s": duration, "ins_invalid_fraction": float(np.count_nonzero(~ins_valid) / n),
+                    "max_tilt_deg": tilt, "rejected_fraction": (np.count_nonzero(ok) - n_use) / max(np.count_nonzero(ok), 1)}
+    reasons = _swing_problems(checks, exc, fault_problems, s)
+    checks.update(exc.to_dict())
+    reasons += _sigma_problems(checks, x, T, cov, cov_theta, s)
+    reasons.extend(plausibility_problems(x, plausibility))
+    provenance = _provenance(record, swing, s, (have, fault, ins_valid, ok, use), field_n_nT is not None,
+                             checks, res_raw, res_after, exc)
+    cal = Calibration(params=x, covariance=cov, kind="ground", provenance=provenance)
+    return CalibrationResult(
+        calibration=cal,
+        stored=not reasons,
+        reasons=tuple(reasons),
+        previous=previous,
+        residuals_raw=res_raw,
+        residuals_previous=res_prev,
+        residuals_after=res_after,
+        excitation=exc,
+        trace=None,
+        checks=checks,
+    )
+
+
+def _provenance(record, swing, s: GroundSettings, masks, surveyed: bool, checks, res_raw, res_after, exc) -> dict:
+    """What the calibration was made from; ``masks`` = (have, fault, ins_valid, ok, use)."""
+    have, fault, ins_valid, ok, use = masks
+    n_use = int(np.count_nonzero(use))
+    n_ok = int(np.count_nonzero(ok))
+    status_counts = {
+        "used": n_use,
+        "no_sample": int(np.count_nonzero(~have)),
+        "ins_invalid": int(np.count_nonzero(have & ~fault & ~ins_valid)),
+        "fault": int(np.count_nonzero(have & fault)),
+        "outlier": n_ok - n_use,
+    }
+    provenance = {
+        "method": (
+            "ground swing, 4-DOF least squares (x1, x2, x3, horizontal scale; paper section 5)"
+            if s.dof == 4
+            else "ground swing, extended 9-DOF least squares (all a level swing identifies)"
+        ),
+        "flight": str(swing or record.meta.get("name") or record.meta.get("source") or "unnamed swing"),
+        "flight_date": _date_str(record.sensors),
+        "duration_s": checks["duration_s"],
+        "samples": len(record.sensors),
+        "samples_used": n_use,
+        "status_counts": status_counts,
+        "reference": "surveyed field" if surveyed else "IGRF",
+        "dof": s.dof,
+        "estimated": list(GROUND_DOF if s.dof == 4 else GROUND_DOF_9),
+        "estimated_sigma": list(checks["sigma_estimated"]),
+        "residuals_raw": res_raw.to_dict(),
+        "residuals_after": res_after.to_dict(),
+        "excitation": exc.to_dict(),
+        "settings": s.to_dict(),
+    }
+    return provenance
+
+
+def _robust_fit(A_all, y, ok, s: GroundSettings):
+    """(theta (dof,), samples used (N,) bool): least squares, iteratively reweighted with
+    hard rejection of the samples whose residual is beyond ``outlier_k`` robust sigmas."""
+    dof = A_all.shape[2]
     use = ok.copy()
     theta = np.zeros(dof)
     for _ in range(8):
@@ -196,40 +269,40 @@ def ground_calibrate(
         if np.array_equal(new_use, use):
             break
         use = new_use
+    return theta, use
+
+
+def _covariance(A_all, H, T, C_bn, field_n, use, sa: float, s: GroundSettings):
+    """(covariance of the 12 parameters, of the estimated ``dof``): white noise, a constant
+    site anomaly of 1-sigma ``sa`` (nT), constant INS attitude errors and the parameters
+    not estimated (consider covariance), propagated linearly; NaN with under 10 samples.
+    ``C_bn`` and ``field_n`` are of the samples used."""
+    dof = A_all.shape[2]
+    if np.count_nonzero(use) < 10:
+        return np.full((N_PARAMS, N_PARAMS), np.nan), np.full((dof, dof), np.nan)
+    A = A_all[use].reshape(-1, dof)
+    AtA_inv = np.linalg.inv(A.T @ A)
+    G = AtA_inv @ A.T  # theta error = G e (e stacked residual errors)
+    cov_theta = s.sensor_noise_nT**2 * AtA_inv
+    # constant NED anomaly a: e_k = -C_nb,k a
+    Ca = -np.swapaxes(C_bn, 1, 2).reshape(-1, 3)
+    Ga = G @ Ca
+    cov_theta += sa**2 * Ga @ Ga.T
+    # constant INS attitude errors: e_k = -d(C_nb f)/d(angle) * err
+    D = attitude_sensitivity(C_bn, field_n)
+    for which, sig in ((0, s.ins_tilt_sigma_deg), (1, s.ins_tilt_sigma_deg), (2, s.ins_heading_sigma_deg)):
+        g = G @ (-D[:, :, which].reshape(-1))
+        cov_theta += (sig * _DEG) ** 2 * np.outer(g, g)
+    U, Sc = _complement(dof, s)
+    HU = (H[use] @ U).reshape(-1, U.shape[1])
+    Bc = T @ (G @ HU) - U  # x_hat - x = Bc c + T (G e)
+    cov = Bc @ Sc @ Bc.T + T @ cov_theta @ T.T
+    return 0.5 * (cov + cov.T), cov_theta
+
+
+def _excitation(t, C_bn, use, s: GroundSettings):
+    """(heading sectors held and attitude spread of the samples used, their largest tilt in deg)."""
     n_use = int(np.count_nonzero(use))
-    x = T @ theta
-
-    # covariance: white noise + constant site anomaly + INS attitude errors + the
-    # parameters not estimated (consider covariance), propagated linearly.
-    cov = np.full((N_PARAMS, N_PARAMS), np.nan)
-    cov_theta = np.full((dof, dof), np.nan)
-    if n_use >= 10:
-        A = A_all[use].reshape(-1, dof)
-        AtA_inv = np.linalg.inv(A.T @ A)
-        G = AtA_inv @ A.T  # theta error = G e (e stacked residual errors)
-        cov_theta = s.sensor_noise_nT**2 * AtA_inv
-        # constant NED anomaly a: e_k = -C_nb,k a
-        Ca = -np.swapaxes(C_bn[use], 1, 2).reshape(-1, 3)
-        sa = s.surveyed_field_sigma_nT if field_n_nT is not None else s.site_anomaly_sigma_nT
-        Ga = G @ Ca
-        cov_theta += sa**2 * Ga @ Ga.T
-        # constant INS attitude errors: e_k = -d(C_nb f)/d(angle) * err
-        D = attitude_sensitivity(C_bn[use], field_n[use])
-        for which, sig in ((0, s.ins_tilt_sigma_deg), (1, s.ins_tilt_sigma_deg), (2, s.ins_heading_sigma_deg)):
-            g = G @ (-D[:, :, which].reshape(-1))
-            cov_theta += (sig * _DEG) ** 2 * np.outer(g, g)
-        U, Sc = _complement(dof, s)
-        HU = (H[use] @ U).reshape(-1, U.shape[1])
-        Bc = T @ (G @ HU) - U  # x_hat - x = Bc c + T (G e)
-        cov = Bc @ Sc @ Bc.T + T @ cov_theta @ T.T
-        cov = 0.5 * (cov + cov.T)
-
-    cal = Calibration(params=x, covariance=cov, kind="ground", provenance={})
-    res_raw = residual_stats(y, use)
-    res_after = residual_stats(cal.apply(mag) - ref_b, use)
-    res_prev = residual_stats(previous.apply(mag) - ref_b, use) if previous is not None else None
-
-    # excitation (heading sectors) and level check
     roll, pitch, heading = euler_from_dcm(C_bn)
     dt = np.r_[0.0, np.diff(t)]
     sector = np.floor(np.mod(heading, 2 * np.pi) / (2 * np.pi / s.heading_sectors)).astype(int) % s.heading_sectors
@@ -238,38 +311,42 @@ def ground_calibrate(
     r_deg = roll[use] / _DEG if n_use else np.zeros(1)
     p_deg = pitch[use] / _DEG if n_use else np.zeros(1)
     exc = Excitation(n_sec, s.heading_sectors, float(np.ptp(r_deg)), float(np.ptp(p_deg)))
+    return exc, float(np.max(np.hypot(r_deg, p_deg))) if n_use else 0.0
 
+
+def _swing_problems(checks: dict, exc: Excitation, fault_problems, s: GroundSettings) -> list[str]:
+    """Why the swing itself does not qualify: too short, INS invalid, sensor faults, not
+    level, too many outliers, too few heading sectors."""
     reasons: list[str] = []
-    duration = float(t[-1] - t[0])
-    checks: dict = {"duration_s": duration}
+    duration, frac_ins = checks["duration_s"], checks["ins_invalid_fraction"]
+    tilt, frac_rej = checks["max_tilt_deg"], checks["rejected_fraction"]
     if duration < s.min_duration_s:
         reasons.append(f"swing too short: {duration:.0f} s < {s.min_duration_s:.0f} s required")
-    frac_ins = float(np.count_nonzero(~ins_valid) / n)
-    checks["ins_invalid_fraction"] = frac_ins
     if frac_ins > s.max_ins_invalid_fraction:
         reasons.append(f"INS invalid {100 * frac_ins:.0f}% of the swing (max {100 * s.max_ins_invalid_fraction:.0f}%)")
     reasons.extend(fault_problems)
-    tilt = float(np.max(np.hypot(r_deg, p_deg))) if n_use else 0.0
-    checks["max_tilt_deg"] = tilt
     if tilt > s.max_tilt_deg:
         reasons.append(f"aircraft not level: tilt up to {tilt:.1f} deg > {s.max_tilt_deg:g} deg (a ground swing is level)")
-    n_ok = int(np.count_nonzero(ok))
-    frac_rej = (n_ok - n_use) / max(n_ok, 1)
-    checks["rejected_fraction"] = frac_rej
     if frac_rej > s.max_rejected_fraction:
         reasons.append(
             f"repeated innovation failures: {100 * frac_rej:.1f}% of the samples rejected as outliers "
             f"(max {100 * s.max_rejected_fraction:.0f}%)"
         )
-    checks.update(exc.to_dict())
-    if n_sec < s.min_heading_sectors:
+    if exc.heading_sectors < s.min_heading_sectors:
         reasons.append(
-            f"insufficient heading coverage: {n_sec} of {s.heading_sectors} heading sectors held for "
+            f"insufficient heading coverage: {exc.heading_sectors} of {s.heading_sectors} heading sectors held for "
             f">= {s.min_sector_dwell_s:g} s (need {s.min_heading_sectors})"
         )
-    # Sigma bounds apply to what the swing determines (the four combinations, from
-    # noise, site anomaly and INS error); the stored covariance adds the prior of the
-    # eight parameters the swing cannot see.
+    return reasons
+
+
+def _sigma_problems(checks: dict, x, T, cov, cov_theta, s: GroundSettings) -> list[str]:
+    """The sigmas into ``checks``; the parameters not determined well enough.
+
+    Sigma bounds apply to what the swing determines (the four combinations, from
+    noise, site anomaly and INS error); the stored covariance adds the prior of the
+    eight parameters the swing cannot see."""
+    dof = s.dof
     sig = np.sqrt(np.clip(np.diag(cov), 0, None)) if np.all(np.isfinite(cov)) else np.full(N_PARAMS, np.inf)
     sig_theta = np.sqrt(np.clip(np.diag(cov_theta), 0, None)) if np.all(np.isfinite(cov_theta)) else np.full(4, np.inf)
     checks["sigma"] = sig.tolist()
@@ -290,48 +367,5 @@ def ground_calibrate(
         if not sig_theta[k] <= s.max_matrix_sigma:
             loose.append(f"{names[k]} {sig_theta[k]:.3g} > {s.max_matrix_sigma:g}")
     if loose:
-        reasons.append("parameters not determined well enough (sigma above bound): " + ", ".join(loose))
-    reasons.extend(plausibility_problems(x, plausibility))
-    stored = not reasons
-
-    status_counts = {
-        "used": n_use,
-        "no_sample": int(np.count_nonzero(~have)),
-        "ins_invalid": int(np.count_nonzero(have & ~fault & ~ins_valid)),
-        "fault": int(np.count_nonzero(have & fault)),
-        "outlier": n_ok - n_use,
-    }
-    provenance = {
-        "method": (
-            "ground swing, 4-DOF least squares (x1, x2, x3, horizontal scale; paper section 5)"
-            if dof == 4
-            else "ground swing, extended 9-DOF least squares (all a level swing identifies)"
-        ),
-        "flight": str(swing or record.meta.get("name") or record.meta.get("source") or "unnamed swing"),
-        "flight_date": _date_str(sensors),
-        "duration_s": duration,
-        "samples": int(n),
-        "samples_used": n_use,
-        "status_counts": status_counts,
-        "reference": "surveyed field" if field_n_nT is not None else "IGRF",
-        "dof": dof,
-        "estimated": list(GROUND_DOF if dof == 4 else GROUND_DOF_9),
-        "estimated_sigma": [float(v) for v in sig_theta],
-        "residuals_raw": res_raw.to_dict(),
-        "residuals_after": res_after.to_dict(),
-        "excitation": exc.to_dict(),
-        "settings": s.to_dict(),
-    }
-    cal = Calibration(params=x, covariance=cov, kind="ground", provenance=provenance)
-    return CalibrationResult(
-        calibration=cal,
-        stored=stored,
-        reasons=tuple(reasons),
-        previous=previous,
-        residuals_raw=res_raw,
-        residuals_previous=res_prev,
-        residuals_after=res_after,
-        excitation=exc,
-        trace=None,
-        checks=checks,
-    )
+        return ["parameters not determined well enough (sigma above bound): " + ", ".join(loose)]
+    return []

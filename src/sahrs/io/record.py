@@ -209,6 +209,54 @@ def read_record(path, date=None) -> FlightRecord:
     known = set(_BY_NAME)
     table = read_table(path, name=label, columns=known, strings=_TEXT_COLUMNS)
     label = f"{label} {path}"
+    have_channels = _check_required(table, label)
+    n = table.n_rows
+    t = _checked_time(table, label)
+    _check_values(table, label, n)
+    nan1 = np.full(n, np.nan)
+    gyro_deg, channels = _gyro_deg(table, label, have_channels)
+    mag = _vector(table, ("mag_x_nT", "mag_y_nT", "mag_z_nT"), label)
+    if mag is not None:
+        plausibility.check_mag_unit(label, mag)
+    # The load factor may be partial (the paper uses only nz): missing axes are NaN.
+    load = None
+    if any(a in table for a in ("nx", "ny", "nz")):
+        load = np.column_stack([table[a] if a in table else nan1 for a in ("nx", "ny", "nz")])
+    years, date_source = _years(table, label, date, n)
+
+    def col(name, scale=1.0):
+        return table[name] * scale if name in table else nan1.copy()
+
+    sensors = SensorData(
+        time_s=t.copy(),
+        gyro_b=gyro_deg * _DEG,
+        mag_b_nT=mag if mag is not None else np.full((n, 3), np.nan),
+        tas_m_s=col("tas_m_s"),
+        alpha=col("alpha_deg", _DEG),
+        beta=col("beta_deg", _DEG),
+        baro_alt_m=col("baro_alt_m"),
+        baro_alt_rate_m_s=col("baro_alt_rate_m_s"),
+        load_factor_b=load if load is not None else np.full((n, 3), np.nan),
+        lat=_hold(col("lat_deg", _DEG)),
+        lon=_hold(col("lon_deg", _DEG)),
+        decimal_year=years,
+        gyro_channels_b=None if channels is None else channels * _DEG,
+    )
+    ins = _ins_columns(table, label, t, gyro_deg)
+    truth = _truth_columns(table, label)
+    plausibility.check_record(label, sensors, ins)
+    meta = {
+        "source": str(path),
+        "date_source": date_source,
+        "unknown_columns": [c for c in table.header if c not in known],
+    }
+    if "fault" in table:  # injected-fault labels (simulation bench), for timelines
+        meta["fault"] = np.array(["" if v is None else str(v) for v in table["fault"]], dtype=object)
+    return FlightRecord(sensors=sensors, ins=ins, truth=truth, meta=meta)
+
+
+def _check_required(table: Table, label: str) -> bool:
+    """Time and the gyros present (voted, or the nine channels: True), rows present."""
     if "time_s" not in table:
         raise InputError(f"{label}: missing required column 'time_s'")
     have_channels = all(n in table for n in GYRO_CHANNELS)
@@ -219,16 +267,18 @@ def read_record(path, date=None) -> FlightRecord:
             + ", ".join(repr(m) for m in missing)
             + " (or the nine redundant channels gyro1_x_deg_s ... gyro3_z_deg_s)"
         )
-    n = table.n_rows
-    if n == 0:
+    if table.n_rows == 0:
         raise InputError(f"{label}: no data rows after the header")
+    return have_channels
 
-    # Time: finite, strictly increasing.
+
+def _checked_time(table: Table, label: str) -> np.ndarray:
+    """The time column: finite, strictly increasing, without a clock jump."""
     t = table["time_s"]
     if not np.isfinite(t).all():
         i = _first_bad(~np.isfinite(t))
         raise InputError(f"{label}: {table.where(i, 'time_s')}: time is empty or not finite")
-    if n > 1:
+    if len(t) > 1:
         dt = np.diff(t)
         if not (dt > 0).all():
             i = _first_bad(~(dt > 0)) + 1
@@ -242,7 +292,11 @@ def read_record(path, date=None) -> FlightRecord:
                 f"{label}: {table.where(i, 'time_s')}: the time jumps by {dt[i - 1]:.6g} s ({t[i - 1]:.6f} s to "
                 f"{t[i]:.6f} s), more than {MAX_TIME_STEP_S:g} s (a clock jump): split the record there"
             )
+    return t
 
+
+def _check_values(table: Table, label: str, n: int) -> None:
+    """The load factor's unit, every known numeric column's range, the INS flag's values."""
     # The load factor's unit from its median (a record in m/s^2 exceeds +-15 "g" only here and there).
     if any(a in table for a in ("nx", "ny", "nz")):
         plausibility.check_load_factor(label, np.column_stack([table[a] if a in table else np.full(n, np.nan)
@@ -258,10 +312,10 @@ def read_record(path, date=None) -> FlightRecord:
             i = _first_bad(bad)
             raise InputError(f"{label}: {table.where(i, 'ins_valid')}: must be 1 or 0, got {v[i]:g}")
 
-    nan3 = np.full((n, 3), np.nan)
-    nan1 = np.full(n, np.nan)
 
-    # Gyros: voted columns, or the mid-value of three channels.
+def _gyro_deg(table: Table, label: str, have_channels: bool):
+    """(gyro rate (N, 3) deg/s, channels (N, 3, 3) deg/s or None): the voted columns, or
+    the mid-value of the three channels."""
     channels = None
     if have_channels:
         channels = np.stack(
@@ -273,117 +327,84 @@ def read_record(path, date=None) -> FlightRecord:
         if bad.any():
             i, a = np.argwhere(bad)[0]
             raise InputError(f"{label}: {table.where(int(i), GYRO[a])}: gyro rate is empty or NaN")
-    else:
-        usable = np.isfinite(channels).any(axis=1)  # (N, 3)
-        if not usable.all():
-            i, a = np.argwhere(~usable)[0]
-            axis = "xyz"[a]
-            raise InputError(
-                f"{label}: {table.where(int(i), 'gyro1_' + axis + '_deg_s')}: all three gyro "
-                f"channels of axis {axis} are empty"
-            )
-        with np.errstate(invalid="ignore"):
-            gyro_deg = np.nanmedian(channels, axis=1)
+        return gyro_deg, channels
+    usable = np.isfinite(channels).any(axis=1)  # (N, 3)
+    if not usable.all():
+        i, a = np.argwhere(~usable)[0]
+        axis = "xyz"[a]
+        raise InputError(
+            f"{label}: {table.where(int(i), 'gyro1_' + axis + '_deg_s')}: all three gyro "
+            f"channels of axis {axis} are empty"
+        )
+    with np.errstate(invalid="ignore"):
+        return np.nanmedian(channels, axis=1), channels
 
-    mag = _vector(table, ("mag_x_nT", "mag_y_nT", "mag_z_nT"), label)
-    if mag is not None:
-        plausibility.check_mag_unit(label, mag)
-    # The load factor may be partial (the paper uses only nz): missing axes are NaN.
-    load = None
-    if any(a in table for a in ("nx", "ny", "nz")):
-        load = np.column_stack([table[a] if a in table else nan1 for a in ("nx", "ny", "nz")])
 
-    # Date.
+def _years(table: Table, label: str, date, n: int):
+    """(decimal year (N,), where it came from: ``"column"`` or ``"argument"``)."""
     date_year = None
     if date is not None:
         try:
             date_year = _decimal_year_from_date(date)
         except InputError as exc:
             raise InputError(f"date {date!r}: {exc}") from None
-    if "decimal_year" in table:
-        years = _hold(table["decimal_year"])
-        if not np.isfinite(years).any():
-            if date_year is None:
-                raise InputError(f"{label}: column 'decimal_year' is empty and no date was given")
-            years = np.full(n, date_year)
-            date_source = "argument"
-        else:
-            if np.isnan(years[0]):
-                years[: np.argmax(np.isfinite(years))] = years[np.isfinite(years)][0]
-            if date_year is not None and np.nanmax(np.abs(years - date_year)) > 1.0 / 365.25:
-                raise InputError(
-                    f"{label}: the date given ({date}) disagrees with the file's decimal_year "
-                    f"({years[0]:.4f})"
-                )
-            date_source = "column"
-    elif date_year is not None:
-        years = np.full(n, date_year)
-        date_source = "argument"
-    else:
+    if "decimal_year" not in table:
+        if date_year is None:
+            raise InputError(
+                f"{label}: no date: the file has no 'decimal_year' column; give the flight date "
+                "(--date YYYY-MM-DD)"
+            )
+        return np.full(n, date_year), "argument"
+    years = _hold(table["decimal_year"])
+    if not np.isfinite(years).any():
+        if date_year is None:
+            raise InputError(f"{label}: column 'decimal_year' is empty and no date was given")
+        return np.full(n, date_year), "argument"
+    if np.isnan(years[0]):
+        years[: np.argmax(np.isfinite(years))] = years[np.isfinite(years)][0]
+    if date_year is not None and np.nanmax(np.abs(years - date_year)) > 1.0 / 365.25:
         raise InputError(
-            f"{label}: no date: the file has no 'decimal_year' column; give the flight date "
-            "(--date YYYY-MM-DD)"
+            f"{label}: the date given ({date}) disagrees with the file's decimal_year "
+            f"({years[0]:.4f})"
         )
+    return years, "column"
 
-    def col(name, scale=1.0):
-        return table[name] * scale if name in table else nan1.copy()
 
-    sensors = SensorData(
-        time_s=t.copy(),
-        gyro_b=gyro_deg * _DEG,
-        mag_b_nT=mag if mag is not None else nan3.copy(),
-        tas_m_s=col("tas_m_s"),
-        alpha=col("alpha_deg", _DEG),
-        beta=col("beta_deg", _DEG),
-        baro_alt_m=col("baro_alt_m"),
-        baro_alt_rate_m_s=col("baro_alt_rate_m_s"),
-        load_factor_b=load if load is not None else nan3.copy(),
-        lat=_hold(col("lat_deg", _DEG)),
-        lon=_hold(col("lon_deg", _DEG)),
-        decimal_year=years,
-        gyro_channels_b=None if channels is None else channels * _DEG,
-    )
-
-    ins = None
+def _ins_columns(table: Table, label: str, t, gyro_deg) -> InsData | None:
+    """The INS attitude when its columns are present (valid: flag 1 and finite)."""
     ins_att = _vector(table, ("ins_roll_deg", "ins_pitch_deg", "ins_heading_deg"), label)
-    if ins_att is not None:
-        valid_col = table["ins_valid"] if "ins_valid" in table else np.ones(n)
-        valid = (valid_col == 1) & np.isfinite(ins_att).all(axis=1)
-        att = ins_att * _DEG
-        ins = InsData(roll=att[:, 0], pitch=att[:, 1], heading=att[:, 2], valid=valid)
-        plausibility.check_gyro_unit(label, t, gyro_deg * _DEG, ins)
-    elif "ins_valid" in table:
-        raise InputError(f"{label}: column 'ins_valid' without 'ins_roll_deg', 'ins_pitch_deg', 'ins_heading_deg'")
+    if ins_att is None:
+        if "ins_valid" in table:
+            raise InputError(f"{label}: column 'ins_valid' without 'ins_roll_deg', 'ins_pitch_deg', 'ins_heading_deg'")
+        return None
+    valid_col = table["ins_valid"] if "ins_valid" in table else np.ones(table.n_rows)
+    valid = (valid_col == 1) & np.isfinite(ins_att).all(axis=1)
+    att = ins_att * _DEG
+    ins = InsData(roll=att[:, 0], pitch=att[:, 1], heading=att[:, 2], valid=valid)
+    plausibility.check_gyro_unit(label, t, gyro_deg * _DEG, ins)
+    return ins
 
-    truth = None
+
+def _truth_columns(table: Table, label: str) -> TruthData | None:
+    """The simulation truth when the ``true_*`` attitude columns are present."""
     true_att = _vector(table, ("true_roll_deg", "true_pitch_deg", "true_heading_deg"), label)
     field = _vector(table, ("true_field_x_nT", "true_field_y_nT", "true_field_z_nT"), label)
     bias = _vector(table, ("true_gyro_bias_x_deg_s", "true_gyro_bias_y_deg_s", "true_gyro_bias_z_deg_s"), label)
-    if true_att is not None:
-        att = true_att * _DEG
-        segment = table.get("segment")
-        truth = TruthData(
-            roll=att[:, 0],
-            pitch=att[:, 1],
-            heading=att[:, 2],
-            segment=segment,
-            field_b_nT=field,
-            gyro_bias_b=None if bias is None else bias * _DEG,
-        )
-    elif field is not None or bias is not None or "segment" in table:
-        raise InputError(
-            f"{label}: truth columns present without 'true_roll_deg', 'true_pitch_deg', 'true_heading_deg'"
-        )
-
-    plausibility.check_record(label, sensors, ins)
-    meta = {
-        "source": str(path),
-        "date_source": date_source,
-        "unknown_columns": [c for c in table.header if c not in known],
-    }
-    if "fault" in table:  # injected-fault labels (simulation bench), for timelines
-        meta["fault"] = np.array(["" if v is None else str(v) for v in table["fault"]], dtype=object)
-    return FlightRecord(sensors=sensors, ins=ins, truth=truth, meta=meta)
+    if true_att is None:
+        if field is not None or bias is not None or "segment" in table:
+            raise InputError(
+                f"{label}: truth columns present without 'true_roll_deg', 'true_pitch_deg', 'true_heading_deg'"
+            )
+        return None
+    att = true_att * _DEG
+    return TruthData(
+        roll=att[:, 0],
+        pitch=att[:, 1],
+        heading=att[:, 2],
+        segment=table.get("segment"),
+        field_b_nT=field,
+        gyro_bias_b=None if bias is None else bias * _DEG,
+    )
 
 
 # --------------------------------------------------------------------------- writing

@@ -158,7 +158,10 @@ class GyroVote:
 
 
 @njit(cache=True)
-def _vote_kernel(t, ch, bound0, scale_allow, persist, decay, tau, max_off, acquire_s, learn_rate):
+def _vote_kernel(t, ch, p):
+    """The vote of every frame. ``p`` = (bound0, scale_allow, persist, decay, tau,
+    max_off, acquire_s, learn_rate) in rad/s, s and 1 (:func:`vote_gyros`)."""
+    bound0, scale_allow = p[0], p[1]
     N, K, _ = ch.shape
     rate = np.full((N, 3), np.nan)
     excluded_out = np.full(N, -1, np.int8)
@@ -171,7 +174,6 @@ def _vote_kernel(t, ch, bound0, scale_allow, persist, decay, tau, max_off, acqui
     count = np.zeros(K)
     dual_count = 0.0
     excluded = np.zeros(K, np.bool_)
-    n_excl = 0
     # events: (index, kind 0=excluded 1=dual, channel, deviation)
     ev_idx = np.empty(K + N, np.int64)
     ev_kind = np.empty(K + N, np.int8)
@@ -180,16 +182,14 @@ def _vote_kernel(t, ch, bound0, scale_allow, persist, decay, tau, max_off, acqui
     n_ev = 0
     vals = np.empty(K)
     avail = np.zeros(K, np.bool_)
-    mid = np.empty(3)
     prev_dual = False
     for k in range(N):
         dt = t[k] - t[k - 1] if k > 0 else (t[1] - t[0] if N > 1 else 0.0)
         # channels with a full sample this frame
         m = 0
         for c in range(K):
-            avail[c] = False
-            if not excluded[c] and np.isfinite(ch[k, c, 0]) and np.isfinite(ch[k, c, 1]) and np.isfinite(ch[k, c, 2]):
-                avail[c] = True
+            avail[c] = not excluded[c] and np.isfinite(ch[k, c, 0]) and np.isfinite(ch[k, c, 1]) and np.isfinite(ch[k, c, 2])
+            if avail[c]:
                 m += 1
         n_used[k] = m
         if m == 0:
@@ -198,115 +198,123 @@ def _vote_kernel(t, ch, bound0, scale_allow, persist, decay, tau, max_off, acqui
         # voted rate: mid-value (>= 3), average (2), the one (1), of the channels with
         # their learnt offsets removed (anchored so that the middle offset is zero):
         # which honest channel is the middle one may change without a step in bias
-        for a in range(3):
-            j = 0
-            for c in range(K):
-                if avail[c]:
-                    vals[j] = ch[k, c, a] - offset[c, a]
-                    j += 1
-            mid[a] = _middle(vals, j)
-        for a in range(3):
-            rate[k, a] = mid[a]
+        mid = rate[k]
+        _vote_into(ch[k], avail, -1, offset, vals, mid)
         mag = max(abs(mid[0]), max(abs(mid[1]), abs(mid[2])))
         bound = bound0 + scale_allow * mag
         bound_out[k] = bound
         if m >= 3:
-            # deviation of each channel from the mid-value, learnt offset removed
-            for c in range(K):
-                if not avail[c]:
-                    continue
-                worst = 0.0
-                for a in range(3):
-                    d = abs(ch[k, c, a] - offset[c, a] - mid[a])
-                    if d > worst:
-                        worst = d
-                dev_out[k, c] = worst
-                acquiring = t[k] - t[0] < acquire_s
-                if worst > bound and not acquiring:
-                    count[c] += dt
-                else:
-                    count[c] = max(0.0, count[c] - decay * dt)
-                if (worst <= bound and mag <= learn_rate) or (acquiring and worst <= bound + max_off):
-                    # learn the channel's honest offset (running mean, then EMA);
-                    # during the first acquire_s unconditionally (initial acquisition)
-                    n_learn[c] += 1.0
-                    alpha = max(dt / tau, 1.0 / n_learn[c])
-                    for a in range(3):
-                        o = offset[c, a] + alpha * (ch[k, c, a] - mid[a] - offset[c, a])
-                        offset[c, a] = min(max_off, max(-max_off, o))
-            # anchor: the median of the offsets is zero (the common mode is the bias
-            # of the vote, left to the estimator's bias states)
-            for a in range(3):
-                j = 0
-                for c in range(K):
-                    if not excluded[c]:
-                        vals[j] = offset[c, a]
-                        j += 1
-                if j >= 3:
-                    med = _middle(vals, j)
-                    for c in range(K):
-                        if not excluded[c]:
-                            offset[c, a] -= med
-            # isolate at most one channel per frame: the worst persistent one
-            worst_c = -1
-            for c in range(K):
-                if avail[c] and count[c] >= persist:
-                    if worst_c < 0 or dev_out[k, c] > dev_out[k, worst_c]:
-                        worst_c = c
+            acquiring = t[k] - t[0] < p[6]
+            worst_c = _triple_frame(ch[k], avail, excluded, mid, bound, mag, dt, acquiring, p,
+                                    (offset, n_learn, count), dev_out[k], vals)
             if worst_c >= 0:
                 excluded[worst_c] = True
-                n_excl += 1
-                ev_idx[n_ev] = k
-                ev_kind[n_ev] = 0
-                ev_ch[n_ev] = worst_c
-                ev_dev[n_ev] = dev_out[k, worst_c]
+                ev_idx[n_ev], ev_kind[n_ev], ev_ch[n_ev], ev_dev[n_ev] = k, 0, worst_c, dev_out[k, worst_c]
                 n_ev += 1
                 # re-vote this frame without it
-                j = 0
-                for c in range(K):
-                    if avail[c] and c != worst_c:
-                        j += 1
-                n_used[k] = j
-                for a in range(3):
-                    jj = 0
-                    for c in range(K):
-                        if avail[c] and c != worst_c:
-                            vals[jj] = ch[k, c, a] - offset[c, a]
-                            jj += 1
-                    rate[k, a] = _middle(vals, jj)
+                n_used[k] = m - 1
+                _vote_into(ch[k], avail, worst_c, offset, vals, rate[k])
         elif m == 2:
-            c1 = -1
-            c2 = -1
-            for c in range(K):
-                if avail[c]:
-                    if c1 < 0:
-                        c1 = c
-                    else:
-                        c2 = c
-            worst = 0.0
-            for a in range(3):
-                d = abs((ch[k, c1, a] - offset[c1, a]) - (ch[k, c2, a] - offset[c2, a]))
-                if d > worst:
-                    worst = d
-            # each deviates from the average by half the difference
-            dev_out[k, c1] = 0.5 * worst
-            dev_out[k, c2] = 0.5 * worst
+            worst = _dual_frame(ch[k], avail, offset, dev_out[k])
             if worst > bound:
                 dual_count += dt
             else:
-                dual_count = max(0.0, dual_count - decay * dt)
-            is_dual = dual_count >= persist
+                dual_count = max(0.0, dual_count - p[3] * dt)
+            is_dual = dual_count >= p[2]
             dual[k] = is_dual
             if is_dual and not prev_dual:
-                ev_idx[n_ev] = k
-                ev_kind[n_ev] = 1
-                ev_ch[n_ev] = -1
-                ev_dev[n_ev] = worst
+                ev_idx[n_ev], ev_kind[n_ev], ev_ch[n_ev], ev_dev[n_ev] = k, 1, -1, worst
                 n_ev += 1
             prev_dual = is_dual
         excluded_out[k] = _first_excluded(excluded)
     return (rate, excluded_out, n_used, dev_out, bound_out, dual,
             ev_idx[:n_ev], ev_kind[:n_ev], ev_ch[:n_ev], ev_dev[:n_ev])
+
+
+@njit(cache=True, inline="always")
+def _vote_into(frame, avail, skip, offset, vals, out):
+    """``out[a]``: the middle of the available channels but ``skip``, offsets removed."""
+    K = frame.shape[0]
+    for a in range(3):
+        j = 0
+        for c in range(K):
+            if avail[c] and c != skip:
+                vals[j] = frame[c, a] - offset[c, a]
+                j += 1
+        out[a] = _middle(vals, j)
+
+
+@njit(cache=True, inline="always")
+def _triple_frame(frame, avail, excluded, mid, bound, mag, dt, acquiring, p, state, dev, vals):
+    """Three or more channels: each one's deviation from the mid-value (into ``dev``),
+    persistence counts, offset learning and anchoring (``state`` = offset, n_learn,
+    count per channel); the channel to isolate (-1: none)."""
+    persist, decay, tau, max_off, learn_rate = p[2], p[3], p[4], p[5], p[7]
+    offset, n_learn, count = state
+    K = frame.shape[0]
+    for c in range(K):
+        if not avail[c]:
+            continue
+        worst = 0.0
+        for a in range(3):
+            d = abs(frame[c, a] - offset[c, a] - mid[a])
+            if d > worst:
+                worst = d
+        dev[c] = worst
+        if worst > bound and not acquiring:
+            count[c] += dt
+        else:
+            count[c] = max(0.0, count[c] - decay * dt)
+        if (worst <= bound and mag <= learn_rate) or (acquiring and worst <= bound + max_off):
+            # learn the channel's honest offset (running mean, then EMA);
+            # during the first acquire_s unconditionally (initial acquisition)
+            n_learn[c] += 1.0
+            alpha = max(dt / tau, 1.0 / n_learn[c])
+            for a in range(3):
+                o = offset[c, a] + alpha * (frame[c, a] - mid[a] - offset[c, a])
+                offset[c, a] = min(max_off, max(-max_off, o))
+    # anchor: the median of the offsets is zero (the common mode is the bias
+    # of the vote, left to the estimator's bias states)
+    for a in range(3):
+        j = 0
+        for c in range(K):
+            if not excluded[c]:
+                vals[j] = offset[c, a]
+                j += 1
+        if j >= 3:
+            med = _middle(vals, j)
+            for c in range(K):
+                if not excluded[c]:
+                    offset[c, a] -= med
+    # isolate at most one channel per frame: the worst persistent one
+    worst_c = -1
+    for c in range(K):
+        if avail[c] and count[c] >= persist:
+            if worst_c < 0 or dev[c] > dev[worst_c]:
+                worst_c = c
+    return worst_c
+
+
+@njit(cache=True, inline="always")
+def _dual_frame(frame, avail, offset, dev):
+    """Two channels: their largest axis difference, offsets removed (each deviates from
+    the average by half of it, into ``dev``)."""
+    c1 = -1
+    c2 = -1
+    for c in range(frame.shape[0]):
+        if avail[c]:
+            if c1 < 0:
+                c1 = c
+            else:
+                c2 = c
+    worst = 0.0
+    for a in range(3):
+        d = abs((frame[c1, a] - offset[c1, a]) - (frame[c2, a] - offset[c2, a]))
+        if d > worst:
+            worst = d
+    dev[c1] = 0.5 * worst
+    dev[c2] = 0.5 * worst
+    return worst
 
 
 @njit(cache=True)
@@ -364,11 +372,10 @@ def vote_gyros(channels_b, settings: GyroVoteSettings | None = None, time_s=None
     if N == 0:
         return GyroVote(np.zeros((0, 3)), np.zeros(0, np.int8), np.zeros(0, np.int8),
                         np.zeros((0, ch.shape[1])), np.zeros(0), np.zeros(0, bool), ())
-    out = _vote_kernel(
-        t, ch, settings.bound_deg_s * _DEG, settings.scale_allowance, settings.persist_s,
-        settings.decay, settings.offset_tau_s, settings.max_offset_deg_s * _DEG, settings.acquire_s,
-        settings.learn_max_rate_deg_s * _DEG,
-    )
+    p = (settings.bound_deg_s * _DEG, float(settings.scale_allowance), float(settings.persist_s),
+         float(settings.decay), float(settings.offset_tau_s), settings.max_offset_deg_s * _DEG,
+         float(settings.acquire_s), settings.learn_max_rate_deg_s * _DEG)
+    out = _vote_kernel(t, ch, p)
     rate, excl, n_used, dev, bound, dual, ei, ek, ec, ed = out
     events = tuple(
         GyroEvent(float(t[i]), int(i), "excluded" if kk == 0 else "dual_disagreement", int(c),
