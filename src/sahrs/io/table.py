@@ -423,77 +423,26 @@ def _parse_kernel(buf, start, first_line, kinds, slot, nnum, nstr, maxrows, pow1
     line = first_line
     row = 0
     while pos < n:
-        # Line extent [pos, eol)
-        eol = pos
-        while eol < n and buf[eol] != 10:
-            eol += 1
-        nxt = eol + 1
-        end = eol
-        if end > pos and buf[end - 1] == 13:
-            end -= 1
-        # blank or comment line?
-        j = pos
-        while j < end and _is_space(buf[j]):
-            j += 1
-        if j == end or buf[j] == 35:
+        end, nxt = _line_extent(buf, pos)
+        if _blank_or_comment(buf, pos, end):
             pos = nxt
             line += 1
             continue
         c = 0
         p = pos
         while True:
-            # one cell starting at p
-            while p < end and _is_space(buf[p]):
-                p += 1
-            quoted = False
-            if p < end and buf[p] == 34:
-                quoted = True
-                q = p + 1
-                a = q
-                closed = False
-                while q < end:
-                    if buf[q] == 34:
-                        if q + 1 < end and buf[q + 1] == 34:
-                            q += 2
-                            continue
-                        closed = True
-                        break
-                    q += 1
-                if not closed:
-                    err[0] = _E_QUOTE
-                    err[1] = line
-                    err[2] = c
-                    return row, values, spans, lines, err
-                b = q
-                p = q + 1
-                while p < end and _is_space(buf[p]):
-                    p += 1
-                if p < end and buf[p] != 44:
-                    err[0] = _E_QUOTE
-                    err[1] = line
-                    err[2] = c
-                    return row, values, spans, lines, err
-            else:
-                a = p
-                while p < end and buf[p] != 44:
-                    p += 1
-                b = p
-                while b > a and _is_space(buf[b - 1]):
-                    b -= 1
+            good, quoted, a, b, p = _cell(buf, p, end)
+            if not good:
+                _fail(err, _E_QUOTE, line, c, 0, 0)
+                return row, values, spans, lines, err
             if c >= ncol:
-                err[0] = _E_MANY
-                err[1] = line
-                err[2] = c
+                _fail(err, _E_MANY, line, c, 0, 0)
                 return row, values, spans, lines, err
             k = kinds[c]
             if k == _FLOAT:
                 ok, v = _parse_float(buf, a, b, pow10)
                 if not ok:
-                    err[0] = _E_NUMBER
-                    err[1] = line
-                    err[2] = c
-                    err[3] = a
-                    err[4] = b
+                    _fail(err, _E_NUMBER, line, c, a, b)
                     return row, values, spans, lines, err
                 values[row, slot[c]] = v
             elif k == _STR:
@@ -506,15 +455,76 @@ def _parse_kernel(buf, start, first_line, kinds, slot, nnum, nstr, maxrows, pow1
                 continue
             break
         if c < ncol:
-            err[0] = _E_FEW
-            err[1] = line
-            err[2] = c
+            _fail(err, _E_FEW, line, c, 0, 0)
             return row, values, spans, lines, err
         lines[row] = line
         row += 1
         pos = nxt
         line += 1
     return row, values, spans, lines, err
+
+
+@numba.njit(cache=True, inline="always")
+def _line_extent(buf, pos):
+    """(end of the line's text without CR, start of the next line) from ``pos``."""
+    n = buf.shape[0]
+    eol = pos
+    while eol < n and buf[eol] != 10:
+        eol += 1
+    end = eol
+    if end > pos and buf[end - 1] == 13:
+        end -= 1
+    return end, eol + 1
+
+
+@numba.njit(cache=True, inline="always")
+def _blank_or_comment(buf, pos, end):
+    j = pos
+    while j < end and _is_space(buf[j]):
+        j += 1
+    return j == end or buf[j] == 35
+
+
+@numba.njit(cache=True, inline="always")
+def _cell(buf, p, end):
+    """One cell starting at ``p``: (well formed, quoted, text start, text end, position
+    after the cell: at the comma or the line end). A quoted cell's text is inside its
+    quotes (doubled quotes kept); an unquoted one's without surrounding spaces."""
+    while p < end and _is_space(buf[p]):
+        p += 1
+    if p < end and buf[p] == 34:
+        q = p + 1
+        a = q
+        while q < end:
+            if buf[q] == 34:
+                if q + 1 < end and buf[q + 1] == 34:
+                    q += 2
+                    continue
+                break
+            q += 1
+        if q >= end:  # not closed
+            return False, True, a, q, q
+        b = q
+        p = q + 1
+        while p < end and _is_space(buf[p]):
+            p += 1
+        return not (p < end and buf[p] != 44), True, a, b, p
+    a = p
+    while p < end and buf[p] != 44:
+        p += 1
+    b = p
+    while b > a and _is_space(buf[b - 1]):
+        b -= 1
+    return True, False, a, b, p
+
+
+@numba.njit(cache=True, inline="always")
+def _fail(err, code, line, column, a, b):
+    err[0] = code
+    err[1] = line
+    err[2] = column
+    err[3] = a
+    err[4] = b
 
 
 @numba.njit(cache=True)
@@ -647,9 +657,43 @@ def read_table(
     raw = read_input(path, name)
     if b"\n" not in raw and b"\r" in raw:  # line ends CR only (classic Mac OS): read them as LF
         raw = raw.replace(b"\r", b"\n")
-    offset = 3 if raw.startswith(b"\xef\xbb\xbf") else 0
-    # Header: first line that is neither blank nor a comment.
-    pos, line = offset, 1
+    header, pos, line = _read_header(raw, label)
+    missing = [col for col in required if col not in header]
+    if missing:
+        raise InputError(
+            f"{label}: missing required column{'s' if len(missing) > 1 else ''} "
+            + ", ".join(repr(m) for m in missing)
+        )
+    strings = set(strings)
+    wanted = None if columns is None else set(columns) | set(required) | strings
+    kinds, slot, nnum, nstr = _column_kinds(header, wanted, strings)
+    buf = np.frombuffer(raw, dtype=np.uint8)
+    maxrows = raw.count(b"\n", pos) + 1 if pos < len(raw) else 0
+    nrows, values, spans, lines, err = _parse_kernel(
+        buf, min(pos, len(raw)), line + 1, kinds, slot, nnum, nstr, maxrows, _POW10
+    )
+    if int(err[0]) != _OK:
+        _raise_parse_error(err, raw, header, label)
+    texts_of = {
+        col: _text_column(raw, buf, np.ascontiguousarray(spans[slot[c], :nrows]), lines, label, col)
+        for c, col in enumerate(header)
+        if kinds[c] == _STR
+    }
+    del buf, raw  # the file's bytes go before the numeric columns are copied out
+    out = {}
+    for c, col in enumerate(header):
+        if kinds[c] == _FLOAT:
+            out[col] = np.ascontiguousarray(values[:nrows, slot[c]])
+        elif kinds[c] == _STR:
+            out[col] = texts_of[col]
+    return Table(out, path, lines[:nrows].copy(), header)
+
+
+def _read_header(raw: bytes, label: str):
+    """(column names, position of the first data line, line number of the header): the
+    header is the first line that is neither blank nor a comment, after a UTF-8 BOM."""
+    pos = 3 if raw.startswith(b"\xef\xbb\xbf") else 0
+    line = 1
     header_text = None
     while pos < len(raw):
         eol = raw.find(b"\n", pos)
@@ -677,14 +721,12 @@ def read_table(
         if col in seen:
             raise InputError(f"{label}: line {line}: column {col!r} appears twice in the header")
         seen.add(col)
-    missing = [col for col in required if col not in seen]
-    if missing:
-        raise InputError(
-            f"{label}: missing required column{'s' if len(missing) > 1 else ''} "
-            + ", ".join(repr(m) for m in missing)
-        )
-    strings = set(strings)
-    wanted = None if columns is None else set(columns) | set(required) | strings
+    return header, pos, line
+
+
+def _column_kinds(header, wanted, strings):
+    """(kind per column: skipped, number or text; its slot among its kind; the numbers
+    of numeric and text columns)."""
     kinds = np.zeros(len(header), dtype=np.int64)
     slot = np.zeros(len(header), dtype=np.int64)
     nnum = nstr = 0
@@ -697,48 +739,40 @@ def read_table(
         else:
             kinds[c], slot[c] = _FLOAT, nnum
             nnum += 1
-    buf = np.frombuffer(raw, dtype=np.uint8)
-    maxrows = raw.count(b"\n", pos) + 1 if pos < len(raw) else 0
-    nrows, values, spans, lines, err = _parse_kernel(
-        buf, min(pos, len(raw)), line + 1, kinds, slot, nnum, nstr, maxrows, _POW10
-    )
+    return kinds, slot, nnum, nstr
+
+
+def _raise_parse_error(err, raw: bytes, header, label: str):
+    """The :class:`InputError` for the kernel's error record ``err``."""
     code = int(err[0])
-    if code != _OK:
-        where = f"{label}: line {int(err[1])}"
-        col = header[int(err[2])] if int(err[2]) < len(header) else None
-        if code == _E_NUMBER:
-            cell = raw[int(err[3]) : int(err[4])].decode("utf-8", "replace")
-            if len(cell) > 40:
-                cell = cell[:37] + "..."
-            raise InputError(f"{where}, column {col!r}: not a number: {cell!r}")
-        if code == _E_FEW:
-            raise InputError(
-                f"{where}: {int(err[2])} cells but the header has {len(header)} columns "
-                f"(first missing: {col!r})"
-            )
-        if code == _E_MANY:
-            raise InputError(f"{where}: more cells than the {len(header)} header columns")
-        raise InputError(f"{where}, column {col!r}: unterminated or misplaced quote")
-    texts_of = {}
-    for c, col in enumerate(header):
-        if kinds[c] == _STR:
-            sp = np.ascontiguousarray(spans[slot[c], :nrows])
-            codes, first, count = _categorize(buf, sp, 256)
-            if count >= 0:
-                uniques = np.empty(count, dtype=object)
-                for u in range(count):
-                    uniques[u] = _decode_cell(raw, sp[first[u]], label, int(lines[first[u]]), col)
-                texts = uniques[codes] if nrows else np.empty(0, dtype=object)
-            else:
-                texts = np.empty(nrows, dtype=object)
-                for i in range(nrows):
-                    texts[i] = _decode_cell(raw, sp[i], label, int(lines[i]), col)
-            texts_of[col] = texts
-    del buf, raw  # the file's bytes go before the numeric columns are copied out
-    out = {}
-    for c, col in enumerate(header):
-        if kinds[c] == _FLOAT:
-            out[col] = np.ascontiguousarray(values[:nrows, slot[c]])
-        elif kinds[c] == _STR:
-            out[col] = texts_of[col]
-    return Table(out, path, lines[:nrows].copy(), header)
+    where = f"{label}: line {int(err[1])}"
+    col = header[int(err[2])] if int(err[2]) < len(header) else None
+    if code == _E_NUMBER:
+        cell = raw[int(err[3]) : int(err[4])].decode("utf-8", "replace")
+        if len(cell) > 40:
+            cell = cell[:37] + "..."
+        raise InputError(f"{where}, column {col!r}: not a number: {cell!r}")
+    if code == _E_FEW:
+        raise InputError(
+            f"{where}: {int(err[2])} cells but the header has {len(header)} columns "
+            f"(first missing: {col!r})"
+        )
+    if code == _E_MANY:
+        raise InputError(f"{where}: more cells than the {len(header)} header columns")
+    raise InputError(f"{where}, column {col!r}: unterminated or misplaced quote")
+
+
+def _text_column(raw: bytes, buf, sp, lines, label: str, col: str) -> np.ndarray:
+    """A text column's cells (object array of ``str``) from their spans ``sp``: decoded
+    once per distinct value when there are few."""
+    nrows = sp.shape[0]
+    codes, first, count = _categorize(buf, sp, 256)
+    if count >= 0:
+        uniques = np.empty(count, dtype=object)
+        for u in range(count):
+            uniques[u] = _decode_cell(raw, sp[first[u]], label, int(lines[first[u]]), col)
+        return uniques[codes] if nrows else np.empty(0, dtype=object)
+    texts = np.empty(nrows, dtype=object)
+    for i in range(nrows):
+        texts[i] = _decode_cell(raw, sp[i], label, int(lines[i]), col)
+    return texts

@@ -36,6 +36,7 @@ flagged in the altitude are removed from the rate too.
 from __future__ import annotations
 
 import dataclasses
+from collections import namedtuple
 from dataclasses import dataclass
 from enum import IntFlag
 
@@ -194,83 +195,58 @@ class SensorHealth:
         return (f != 0) if flag is None else (f & int(flag)) != 0
 
 
+_KernelSettings = namedtuple("_KernelSettings", (
+    "rotate",  # the vector is a NED-fixed field seen in body axes (mag)
+    "tol", "stuck_min", "stuck_time", "stuck_rot", "rot_floor", "spike_floor", "spike_rate", "rot_allow",
+    "spike_max", "dropout_s", "noise_factor", "noise_n", "hold_floor", "hold_max",
+))
+"""One sensor's thresholds as :func:`_health_kernel` reads them (SI units, rad)."""
+
+
 @njit(cache=True)
-def _health_kernel(t, x, omega, rotate, tol, stuck_min, stuck_time, stuck_rot, rot_floor,
-                   spike_floor, spike_rate, rot_allow, spike_max, dropout_s, noise_factor, noise_n,
-                   hold_floor, hold_max):
+def _health_kernel(t, x, omega, p):
+    """Flags (N,) uint8 and removed (N,) bool of one sensor ``x`` (N, m), against the
+    body rate ``omega`` (N, 3); ``p`` a :class:`_KernelSettings`."""
     n, m = x.shape
-    held = False  # a step held out (the level after it disagrees with the gyro-propagated one)
-    hold_t0 = 0.0
-    offset = np.zeros(m)  # sum of the held steps (body axes)
-    step = np.zeros(m)  # departure at the first sample of the current run of departures
     flags = np.zeros(n, np.uint8)
     removed = np.zeros(n, np.bool_)
-    have_ref = False
-    ref = np.zeros(m)  # last accepted sample (rotated into the current body frame for mag)
-    t_ref = 0.0
-    rot_since_ref = 0.0
-    dep_start = -1.0
-    prev = np.zeros(m)
-    have_prev = False
-    run_n = 0
-    run_t0 = 0.0
-    run_rot = 0.0
-    last_sample_t = t[0]
-    seen = False
-    in_stuck = False
-    noise = 0.0
-    n_noise = 0.0
+    # a step held out since hold_t0 (the level after it disagrees with the gyro-propagated one)
+    held, hold_t0 = False, 0.0
+    offset = np.zeros(m)  # sum of the held steps (body axes)
+    step = np.zeros(m)  # departure at the first sample of the current run of departures
+    dep_start = -1.0  # time of that first sample (-1: no departure)
+    # the last accepted sample (rotated into the current body frame for mag), its time,
+    # the rotation since
+    have_ref, ref, t_ref, rot_since_ref = False, np.zeros(m), 0.0, 0.0
+    # the previous sample; the run of unchanged samples: length, start, rotation during it
+    have_prev, prev, run_n, run_t0, run_rot, in_stuck = False, np.zeros(m), 0, 0.0, 0.0, False
+    last_sample_t, seen = t[0], False
+    noise, n_noise = 0.0, 0.0  # mean absolute residual of the accepted samples, their count
     for k in range(n):
         # rotation of the body over this frame (for mag prediction and stuck "maneuver")
         if k > 0:
             dt = t[k] - t[k - 1]
-            w0 = omega[k, 0]
-            w1 = omega[k, 1]
-            w2 = omega[k, 2]
+            w0, w1, w2 = omega[k, 0], omega[k, 1], omega[k, 2]
             wn = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
             if run_n > 0:
-                run_rot += max(wn - rot_floor, 0.0) * dt
+                run_rot += max(wn - p.rot_floor, 0.0) * dt
             if have_ref:
                 rot_since_ref += wn * dt
-                if rotate:
-                    # body vector of a NED-fixed field turns by -omega dt (first order + renorm)
-                    a0 = -w0 * dt
-                    a1 = -w1 * dt
-                    a2 = -w2 * dt
-                    r0 = ref[0] + (a1 * ref[2] - a2 * ref[1])
-                    r1 = ref[1] + (a2 * ref[0] - a0 * ref[2])
-                    r2 = ref[2] + (a0 * ref[1] - a1 * ref[0])
-                    old = np.sqrt(ref[0] ** 2 + ref[1] ** 2 + ref[2] ** 2)
-                    new = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-                    s = old / new if new > 0 else 1.0
-                    ref[0] = r0 * s
-                    ref[1] = r1 * s
-                    ref[2] = r2 * s
-        ok = True
-        allzero = True
-        for j in range(m):
-            if not np.isfinite(x[k, j]):
-                ok = False
-            elif x[k, j] != 0.0:
-                allzero = False
-        if ok and rotate and allzero:
+                if p.rotate:
+                    _turn_field(ref, -w0 * dt, -w1 * dt, -w2 * dt)
+        ok = _finite(x, k)
+        if ok and p.rotate and _all_zero(x, k):  # a zero magnetic vector: no sample
             ok = False
             removed[k] = True
             flags[k] |= 4
         if not ok:
-            if seen and t[k] - last_sample_t > dropout_s:
+            if seen and t[k] - last_sample_t > p.dropout_s:
                 flags[k] |= 4
             continue
         seen = True
         last_sample_t = t[k]
         # --- stuck
-        same = have_prev
-        if have_prev:
-            for j in range(m):
-                if abs(x[k, j] - prev[j]) > tol:
-                    same = False
-                    break
-        if same:
+        if have_prev and _unchanged(x, k, prev, p.tol):
             run_n += 1
         else:
             if in_stuck:
@@ -279,10 +255,9 @@ def _health_kernel(t, x, omega, rotate, tol, stuck_min, stuck_time, stuck_rot, r
             run_n = 1
             run_t0 = t[k]
             run_rot = 0.0
-        for j in range(m):
-            prev[j] = x[k, j]
+        _copy_row(prev, x, k)
         have_prev = True
-        if run_n >= stuck_min and (t[k] - run_t0 >= stuck_time or run_rot >= stuck_rot):
+        if run_n >= p.stuck_min and (t[k] - run_t0 >= p.stuck_time or run_rot >= p.stuck_rot):
             flags[k] |= 1
             removed[k] = True
             in_stuck = True
@@ -290,54 +265,114 @@ def _health_kernel(t, x, omega, rotate, tol, stuck_min, stuck_time, stuck_rot, r
         # --- spike
         stepped = False
         if have_ref:
-            d2 = 0.0
-            r2 = 0.0
-            for j in range(m):
-                d2 += (x[k, j] - ref[j]) ** 2
-            dev = np.sqrt(d2)
-            allow = (max(spike_floor, noise_factor * noise) + spike_rate * (t[k] - t_ref)
-                     + rot_allow * rot_since_ref)
+            dev = _distance(x, k, ref)
+            allow = (max(p.spike_floor, p.noise_factor * noise) + p.spike_rate * (t[k] - t_ref)
+                     + p.rot_allow * rot_since_ref)
             if dev <= allow:
                 # the sensor's own sample-to-sample scatter (mean absolute residual)
                 n_noise += 1.0
-                noise += (dev - noise) / min(n_noise, noise_n)
+                noise += (dev - noise) / min(n_noise, p.noise_n)
             if dev > allow:
                 if dep_start < 0:
                     dep_start = t[k]
                     for j in range(m):
                         step[j] = x[k, j] - ref[j]
-                if t[k] - dep_start <= spike_max:
+                if t[k] - dep_start <= p.spike_max:
                     flags[k] |= 2
                     removed[k] = True
                     continue
                 stepped = True
-        if hold_floor > 0.0 and stepped:
+        if p.hold_floor > 0.0 and stepped:
             # a departure accepted as a new level: a step the gyros did not predict, measured
             # at its first sample (one sample interval of gyro propagation error)
-            o2 = 0.0
-            for j in range(m):
-                offset[j] += step[j]
-                o2 += offset[j] ** 2
-            if not held and np.sqrt(o2) > hold_floor:
-                held = True
-                hold_t0 = t[k]
-            elif held and np.sqrt(o2) <= hold_floor:
+            held_now = _add_norm(offset, step) > p.hold_floor
+            if not held and held_now:
+                held, hold_t0 = True, t[k]
+            elif held and not held_now:
                 held = False  # stepped back
-        if held and t[k] - hold_t0 > hold_max:
+        if held and t[k] - hold_t0 > p.hold_max:
             held = False  # a lasting change: the estimator's gates judge it
         if not held:
-            for j in range(m):
-                offset[j] = 0.0
+            _zero(offset)
         else:
             flags[k] |= 8
             removed[k] = True
         dep_start = -1.0
-        for j in range(m):
-            ref[j] = x[k, j]
+        _copy_row(ref, x, k)
         have_ref = True
         t_ref = t[k]
         rot_since_ref = 0.0
     return flags, removed
+
+
+@njit(cache=True, inline="always")
+def _turn_field(ref, a0, a1, a2):
+    """The body vector of a NED-fixed field turned by the small rotation ``-a`` (the
+    body's rotation ``a = omega dt``, first order, length kept)."""
+    r0 = ref[0] + (a1 * ref[2] - a2 * ref[1])
+    r1 = ref[1] + (a2 * ref[0] - a0 * ref[2])
+    r2 = ref[2] + (a0 * ref[1] - a1 * ref[0])
+    old = np.sqrt(ref[0] ** 2 + ref[1] ** 2 + ref[2] ** 2)
+    new = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+    s = old / new if new > 0 else 1.0
+    ref[0] = r0 * s
+    ref[1] = r1 * s
+    ref[2] = r2 * s
+
+
+@njit(cache=True, inline="always")
+def _finite(x, k):
+    for j in range(x.shape[1]):
+        if not np.isfinite(x[k, j]):
+            return False
+    return True
+
+
+@njit(cache=True, inline="always")
+def _all_zero(x, k):
+    for j in range(x.shape[1]):
+        if x[k, j] != 0.0:
+            return False
+    return True
+
+
+@njit(cache=True, inline="always")
+def _copy_row(dst, x, k):
+    for j in range(x.shape[1]):
+        dst[j] = x[k, j]
+
+
+@njit(cache=True, inline="always")
+def _unchanged(x, k, prev, tol):
+    """Every component of sample ``k`` within ``tol`` of ``prev``."""
+    for j in range(x.shape[1]):
+        if abs(x[k, j] - prev[j]) > tol:
+            return False
+    return True
+
+
+@njit(cache=True, inline="always")
+def _add_norm(offset, step):
+    """``offset += step``; the length of the sum."""
+    o2 = 0.0
+    for j in range(offset.shape[0]):
+        offset[j] += step[j]
+        o2 += offset[j] ** 2
+    return np.sqrt(o2)
+
+
+@njit(cache=True, inline="always")
+def _zero(v):
+    for j in range(v.shape[0]):
+        v[j] = 0.0
+
+
+@njit(cache=True, inline="always")
+def _distance(x, k, ref):
+    d2 = 0.0
+    for j in range(x.shape[1]):
+        d2 += (x[k, j] - ref[j]) ** 2
+    return np.sqrt(d2)
 
 
 def _nominal_interval(t, valid):
@@ -429,12 +464,13 @@ def check_sensors(sensors: SensorData, settings: SensorHealthSettings | None = N
         dropout_s = max(s.dropout_min_s, s.dropout_factor * _nominal_interval(t, valid))
         if not np.isfinite(dropout_s):
             dropout_s = np.inf
-        f, r = _health_kernel(
-            t, x, omega, rotate, float(tol), int(s.stuck_min_samples), float(s.stuck_time_s),
-            s.stuck_rotation_deg * _DEG, s.rotation_floor_deg_s * _DEG, float(floor), float(rate),
-            float(rot_allow), float(s.spike_max_s), float(dropout_s), float(s.spike_noise_factor),
-            float(s.noise_samples), float(s.mag_hold_nT if rotate else 0.0), float(s.mag_hold_max_s),
+        p = _KernelSettings(
+            bool(rotate), float(tol), int(s.stuck_min_samples), float(s.stuck_time_s), s.stuck_rotation_deg * _DEG,
+            s.rotation_floor_deg_s * _DEG, float(floor), float(rate), float(rot_allow), float(s.spike_max_s),
+            float(dropout_s), float(s.spike_noise_factor), float(s.noise_samples),
+            float(s.mag_hold_nT if rotate else 0.0), float(s.mag_hold_max_s),
         )
+        f, r = _health_kernel(t, x, omega, p)
         flags[name] = f
         removed[name] = r
         c = a.copy()
