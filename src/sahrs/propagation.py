@@ -227,7 +227,15 @@ def dcm_from_euler_into(roll, pitch, heading, C):
 
 @njit(cache=True, error_model="numpy")
 def rotation_about_axis(x, y, z, angle, R):
-    """Rotation matrix by ``angle`` about the unit axis (x, y, z) (Rodrigues), into R."""
+    """Rotation matrix by ``angle`` about the unit axis (x, y, z) (Rodrigues), into R.
+
+    The same rotation as ``correction_rotation(-angle * x, -angle * y, -angle * z, R)``,
+    written out with ``sin(angle)`` and ``1 - cos(angle)`` of the angle itself: going
+    through the rotation vector (``sin(th) / th`` times ``th u``) rounds differently, and
+    the alignment's grid search that calls this one would then give estimates that
+    differ in the last bits (below 1e-11 deg in attitude, up to 5e-7 relative in the
+    air-data bias states on the estimator's golden flights), so the two forms are kept.
+    """
     c = math.cos(angle)
     s = math.sin(angle)
     v = 1.0 - c

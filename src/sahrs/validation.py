@@ -1,4 +1,5 @@
-"""Validation of one streaming sample: what the flight-record reader checks, for one frame.
+"""Validation of one streaming sample (what the flight-record reader checks, for one frame),
+and of the fields of a settings class (:func:`check_setting`, :func:`check_settings`).
 
 :meth:`sahrs.estimator.Estimator.step` calls :func:`check_sample` before it touches its
 state, so a refused call (an :class:`sahrs.errors.InputError` naming the argument)
@@ -18,7 +19,8 @@ import numpy as np
 from sahrs.errors import InputError
 from sahrs.igrf.coefficients import VALID_SPAN
 
-__all__ = ["check_sample", "LIMITS", "MAX_TIME_STEP_S", "GYRO_MAX_DEG_S", "MAG_MAX_NT", "N_MAX_G",
+__all__ = ["check_sample", "check_setting", "check_settings", "CHECKS", "LIMITS", "MAX_TIME_STEP_S",
+           "GYRO_MAX_DEG_S", "MAG_MAX_NT", "N_MAX_G",
            "TAS_MAX_M_S", "ALT_MIN_M", "ALT_MAX_M", "ALT_RATE_MAX_M_S", "ANGLE_MAX_DEG"]
 
 GYRO_MAX_DEG_S = 1000.0
@@ -153,3 +155,37 @@ def check_sample(last_time_s: float, time_s, **values) -> float:
             raise TypeError(f"unknown sample argument {name!r}")
         _value(name, value, *LIMITS[name])
     return t
+
+
+CHECKS = (">=0", ">0", "fraction", "[0,1]", "count", "choice")
+"""Range rules of a setting: finite and >= 0, finite and > 0, in (0, 1], in [0, 1], an
+integer >= 1, one of the given choices."""
+
+
+def check_setting(label: str, value, check: str = ">=0", choices=(), error=InputError) -> None:
+    """Raise ``error`` naming ``label`` unless ``value`` obeys ``check`` (one of :data:`CHECKS`)."""
+    if check == "choice":
+        if value not in choices:
+            raise error(f"{label} must be one of {choices}, not {value!r}")
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise error(f"{label} must be a number, not {value!r}")
+    if check == "count":
+        if not isinstance(value, int) or value < 1:
+            raise error(f"{label} must be an integer >= 1, not {value!r}")
+        return
+    if not math.isfinite(value) or value < 0:
+        raise error(f"{label} must be finite and >= 0, not {value!r}")
+    if check == ">0" and value <= 0:
+        raise error(f"{label} must be > 0, not {value!r}")
+    if check == "fraction" and not 0.0 < value <= 1.0:
+        raise error(f"{label} must be in (0, 1], not {value!r}")
+    if check == "[0,1]" and not value <= 1.0:
+        raise error(f"{label} must be in [0, 1], not {value!r}")
+
+
+def check_settings(obj, checks: dict, error=InputError) -> None:
+    """Check the fields of a settings dataclass: ``checks`` maps field name to rule
+    (:data:`CHECKS`); messages name ``ClassName.field``."""
+    for name, check in checks.items():
+        check_setting(f"{type(obj).__name__}.{name}", getattr(obj, name), check, error=error)

@@ -89,16 +89,9 @@ LONG_FUNCTION_LINES = 100
 MAX_ESTIMATOR_OFFSET_CONSTANTS = 10
 # Known exceptions outside the estimator kernel, named so that the list can only shrink:
 # a new function or file over a limit fails, and so does an entry that no longer needs to be here.
-KNOWN_MANY_PARAMETERS = {
-    "calibration/potential.py:solve_potential", "igrf/_kernels.py:_ned_years_range", "monitor/health.py:_health_kernel",
-}  # fmt: skip
+KNOWN_MANY_PARAMETERS = {"calibration/potential.py:solve_potential", "igrf/_kernels.py:_ned_years_range"}
 KNOWN_LONG_FILES: set[str] = set()
-KNOWN_LONG_FUNCTIONS = {
-    "io/table.py:_parse_kernel", "calibration/potential.py:solve_potential", "evaluation/campaign.py:run_campaign",
-    "monitor/health.py:_health_kernel", "io/table.py:read_table", "monitor/gyro_vote.py:_vote_kernel",
-    "io/record.py:read_record", "calibration/ground.py:ground_calibrate", "evaluation/evaluate.py:evaluate",
-    "monitor/ins_monitor.py:monitor_ins",
-}  # fmt: skip
+KNOWN_LONG_FUNCTIONS = {"calibration/potential.py:solve_potential", "evaluation/campaign.py:run_campaign"}
 
 
 def _functions():
@@ -137,8 +130,7 @@ def test_long_functions():
     long = {w for w, n, _ in _functions() if n > LONG_FUNCTION_LINES}
     assert long <= KNOWN_LONG_FUNCTIONS, f"functions over {LONG_FUNCTION_LINES} lines: {long - KNOWN_LONG_FUNCTIONS}"
     assert long == KNOWN_LONG_FUNCTIONS, f"fixed, remove from the list: {KNOWN_LONG_FUNCTIONS - long}"
-    # the goal the list shrinks towards
-    assert len(long) - len(KNOWN_LONG_FUNCTIONS) <= MAX_LONG_FUNCTIONS
+    assert len(long) <= MAX_LONG_FUNCTIONS, f"more than {MAX_LONG_FUNCTIONS} functions over {LONG_FUNCTION_LINES} lines"
 
 
 def test_estimator_has_no_integer_offset_constants():

@@ -30,7 +30,7 @@ with the same checks and the same file as in flight.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
@@ -46,6 +46,7 @@ from sahrs.calibration.model import N_PARAMS, PARAM_NAMES, Calibration, measurem
 from sahrs.calibration.reference import attitude_sensitivity, residual_stats
 from sahrs.errors import InputError
 from sahrs.rotation import euler_from_dcm
+from sahrs.validation import check_settings
 
 __all__ = ["GroundSettings", "ground_calibrate", "ground_transform", "GROUND_DOF", "GROUND_DOF_9"]
 
@@ -125,6 +126,8 @@ class GroundSettings:
     def __post_init__(self):
         if self.dof not in (4, 9):
             raise InputError(f"ground calibration dof must be 4 (paper) or 9 (extended), got {self.dof}")
+        check_settings(self, {f.name: ">=0" for f in fields(self) if f.name != "dof"} | dict.fromkeys(
+            ("sensor_noise_nT", "outlier_k"), ">0") | {"heading_sectors": "count"})
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -190,8 +193,9 @@ def ground_calibrate(
     exc, tilt = _excitation(t, C_bn, use, s)
 
     duration = float(t[-1] - t[0])
+    n_ok = int(np.count_nonzero(ok))
     checks: dict = {"duration_s": duration, "ins_invalid_fraction": float(np.count_nonzero(~ins_valid) / n),
-                    "max_tilt_deg": tilt, "rejected_fraction": (np.count_nonzero(ok) - n_use) / max(np.count_nonzero(ok), 1)}
+                    "max_tilt_deg": tilt, "rejected_fraction": (n_ok - n_use) / max(n_ok, 1)}
     reasons = _swing_problems(checks, exc, fault_problems, s)
     checks.update(exc.to_dict())
     reasons += _sigma_problems(checks, x, T, cov, cov_theta, s)

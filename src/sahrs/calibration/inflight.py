@@ -38,6 +38,7 @@ from sahrs.calibration.reference import (
     residual_stats,
 )
 from sahrs.errors import InputError
+from sahrs.validation import check_settings
 from sahrs.rotation import euler_from_dcm
 
 __all__ = [
@@ -171,12 +172,11 @@ class CalibrationSettings:
         lo, hi = self.field_range_nT
         if not (0 < lo < hi):
             raise InputError(f"field_range_nT must be (low, high) with 0 < low < high, got {self.field_range_nT}")
-        for name in ("sensor_noise_nT", "anomaly_sigma_nT", "anomaly_correlation_m", "min_speed_m_s", "gate_chi2",
-                     "anomaly_sigma_factor", "min_anomaly_sigma_nT", "max_anomaly_sigma_nT", "potential_waves",
-                     "potential_sigma_factor", "potential_noise_nT_sqrt_s", "potential_step_s",
-                     "ins_bias_tilt_sigma_deg", "ins_bias_heading_sigma_deg"):
-            if not (getattr(self, name) > 0):
-                raise InputError(f"calibration setting {name} must be > 0, got {getattr(self, name)}")
+        check_settings(self, dict.fromkeys((
+            "sensor_noise_nT", "anomaly_sigma_nT", "anomaly_correlation_m", "min_speed_m_s", "gate_chi2",
+            "anomaly_sigma_factor", "min_anomaly_sigma_nT", "max_anomaly_sigma_nT", "potential_waves",
+            "potential_sigma_factor", "potential_noise_nT_sqrt_s", "potential_step_s",
+            "ins_bias_tilt_sigma_deg", "ins_bias_heading_sigma_deg"), ">0"))
         if isinstance(self.potential_waves, bool) or int(self.potential_waves) != self.potential_waves:
             raise InputError(f"calibration setting potential_waves must be a whole number, got {self.potential_waves}")
         lam = self.potential_wavelength_km

@@ -26,6 +26,7 @@ from typing import Callable, NamedTuple
 import numpy as np
 
 from sahrs import G0
+from sahrs.validation import check_setting
 
 __all__ = ["Settings", "Setting", "SETTINGS", "PARAM_NAMES", "PARAM_DTYPE", "N_PARAMS", "GYRO_SAMPLING", "MAG_GATES",
            "settings_markdown"]  # fmt: skip
@@ -332,23 +333,8 @@ PARAM_DTYPE = np.dtype([(name, np.float64) for name in PARAM_NAMES])
 
 
 def _check(setting: Setting, value) -> None:
-    name = setting.name
-    if setting.check == "choice":
-        if value not in setting.choices:
-            raise ValueError(f"{name} must be one of {setting.choices}, not {value!r}")
-        return
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"setting {name} must be a number, not {value!r}")
-    if setting.check == "count":
-        if not isinstance(value, int) or value < 1:
-            raise ValueError(f"setting {name} must be an integer >= 1, not {value!r}")
-        return
-    if not math.isfinite(value) or value < 0:
-        raise ValueError(f"setting {name} must be finite and >= 0, not {value!r}")
-    if setting.check == ">0" and value <= 0:
-        raise ValueError(f"setting {name} must be > 0, not {value!r}")
-    if setting.check == "fraction" and not 0.0 < value <= 1.0:
-        raise ValueError(f"setting {name} must be in (0, 1], not {value!r}")
+    label = setting.name if setting.check == "choice" else f"setting {setting.name}"
+    check_setting(label, value, setting.check, setting.choices, ValueError)
 
 
 def _post_init(self) -> None:

@@ -43,6 +43,7 @@ import numpy as np
 from numba import njit
 
 from sahrs.errors import InputError
+from sahrs.validation import check_settings
 
 __all__ = ["GyroVoteSettings", "GyroEvent", "GyroVote", "vote_gyros"]
 
@@ -90,12 +91,11 @@ class GyroVoteSettings:
     learn_max_rate_deg_s: float = 30.0
 
     def __post_init__(self):
-        for name in ("bound_deg_s", "persist_s", "offset_tau_s"):
-            if not getattr(self, name) > 0:
-                raise InputError(f"GyroVoteSettings.{name} must be > 0, got {getattr(self, name)}")
-        for name in ("scale_allowance", "decay", "max_offset_deg_s", "acquire_s", "learn_max_rate_deg_s"):
-            if not getattr(self, name) >= 0:
-                raise InputError(f"GyroVoteSettings.{name} must be >= 0, got {getattr(self, name)}")
+        check_settings(self, {
+            **dict.fromkeys(("bound_deg_s", "persist_s", "offset_tau_s"), ">0"),
+            **dict.fromkeys(
+                ("scale_allowance", "decay", "max_offset_deg_s", "acquire_s", "learn_max_rate_deg_s"), ">=0"),
+        })  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -188,7 +188,8 @@ def _vote_kernel(t, ch, p):
         # channels with a full sample this frame
         m = 0
         for c in range(K):
-            avail[c] = not excluded[c] and np.isfinite(ch[k, c, 0]) and np.isfinite(ch[k, c, 1]) and np.isfinite(ch[k, c, 2])
+            avail[c] = (not excluded[c] and np.isfinite(ch[k, c, 0]) and np.isfinite(ch[k, c, 1])
+                        and np.isfinite(ch[k, c, 2]))
             if avail[c]:
                 m += 1
         n_used[k] = m

@@ -46,6 +46,7 @@ from numba import njit
 from sahrs.data import SensorData
 from sahrs.errors import InputError
 from sahrs.monitor.consistency import tas_consistency
+from sahrs.validation import check_settings
 
 __all__ = ["HealthFlag", "SensorHealthSettings", "HealthEvent", "SensorHealth", "check_sensors", "SENSORS"]
 
@@ -142,14 +143,9 @@ class SensorHealthSettings:
     vane_direction_sigma_deg: float = 2.0
 
     def __post_init__(self):
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
-                raise InputError(f"SensorHealthSettings.{f.name} must be a finite number >= 0, got {v!r}")
+        check_settings(self, {f.name: ">=0" for f in dataclasses.fields(self)} | {"noise_samples": "count"})
         if self.stuck_min_samples < 2:
             raise InputError("SensorHealthSettings.stuck_min_samples must be >= 2")
-        if self.noise_samples < 1:
-            raise InputError("SensorHealthSettings.noise_samples must be >= 1")
 
 
 @dataclass(frozen=True)

@@ -68,6 +68,7 @@ from numba import njit
 from sahrs.errors import InputError
 from sahrs.monitor.series import decayed_path, fraction_in_window, integrate_rates, run_duration, window_start
 from sahrs.rotation import dcm_from_euler, rotation_angle, wrap_pi
+from sahrs.validation import check_settings
 
 __all__ = [
     "InsMonitorSettings",
@@ -232,27 +233,26 @@ class InsMonitorSettings:
     latch: bool = True
 
     def __post_init__(self):
-        positive = (
-            "k_sigma", "floor_roll_deg", "floor_pitch_deg", "floor_heading_deg",
-            "floor_attitude_deg", "persist_s", "jump_window_s", "jump_floor_deg",
-            "freeze_rotation_deg", "health_window_s", "max_nis_per_dof", "maneuver_tau_s",
-            "correction_window_s", "max_correction_deg", "clear_s", "agree_fraction",
-            "nis_baseline_s", "nis_ratio",
-        )
-        for name in positive:
-            if not getattr(self, name) > 0:
-                raise InputError(f"InsMonitorSettings.{name} must be > 0, got {getattr(self, name)}")
-        nonneg = ("nis_floor_per_dof", "suspect_memory_s", "maneuver_allowance", "maneuver_rate_deg_s", "ins_sigma_deg", "ins_heading_sigma_deg", "jump_scale", "jump_persist_s",
-                  "freeze_tolerance_deg", "freeze_persist_s", "start_s", "min_formed")
-        for name in nonneg:
-            if not getattr(self, name) >= 0:
-                raise InputError(f"InsMonitorSettings.{name} must be >= 0, got {getattr(self, name)}")
-        if not 0 < self.persist_fraction <= 1:
-            raise InputError(f"InsMonitorSettings.persist_fraction must be in (0, 1], got {self.persist_fraction}")
-        if not 0 <= self.max_reject_fraction <= 1:
-            raise InputError("InsMonitorSettings.max_reject_fraction must be in [0, 1]")
+        check_settings(self, _SETTINGS_CHECKS)
         if not 0 < self.vertical_pitch_deg < 90:
             raise InputError("InsMonitorSettings.vertical_pitch_deg must be in (0, 90)")
+
+
+_SETTINGS_CHECKS = {
+    **dict.fromkeys((
+        "k_sigma", "floor_roll_deg", "floor_pitch_deg", "floor_heading_deg",
+        "floor_attitude_deg", "persist_s", "jump_window_s", "jump_floor_deg",
+        "freeze_rotation_deg", "health_window_s", "max_nis_per_dof", "maneuver_tau_s",
+        "correction_window_s", "max_correction_deg", "clear_s", "agree_fraction",
+        "nis_baseline_s", "nis_ratio"), ">0"),
+    **dict.fromkeys((
+        "nis_floor_per_dof", "suspect_memory_s", "maneuver_allowance", "maneuver_rate_deg_s", "ins_sigma_deg",
+        "ins_heading_sigma_deg", "jump_scale", "jump_persist_s", "freeze_tolerance_deg", "freeze_persist_s",
+        "start_s", "min_formed"), ">=0"),
+    "persist_fraction": "fraction",
+    "max_reject_fraction": "[0,1]",
+}  # fmt: skip
+"""The range rule of each :class:`InsMonitorSettings` field (:func:`sahrs.validation.check_settings`)."""
 
 
 @dataclass(frozen=True)
