@@ -34,13 +34,15 @@ def good(tmp_path_factory):
     from sahrs.calibration.model import Calibration
     from sahrs.estimator import run_batch
     from sahrs.io.calfile import save_calibration
-    from sahrs.io.estimates import write_estimates
-    from sahrs.io.record import write_record
+    from sahrs.io.estimates import record_fingerprint, write_estimates
+    from sahrs.io.record import read_record, write_record
 
     d = tmp_path_factory.mktemp("good")
     rec = simulated_flight("level", 1, duration_s=30.0)
     write_record(d / "flight.csv", rec)
-    write_estimates(d / "est.csv", run_batch(rec.sensors))
+    est = run_batch(rec.sensors)
+    write_estimates(d / "est.csv", est, fingerprint=record_fingerprint(read_record(d / "flight.csv").sensors))
+    write_estimates(d / "est-plain.csv", est)  # without the fingerprint line: the header is line 1
     save_calibration(d / "cal.json", Calibration.identity())
     return d
 
@@ -78,7 +80,7 @@ def _scale(src: Path, dst: Path, columns, factor: float) -> Path:
 def bad(good, tmp_path_factory):
     """Broken inputs, by name -> path."""
     d = tmp_path_factory.mktemp("bad")
-    flight, est = good / "flight.csv", good / "est.csv"
+    flight, est = good / "flight.csv", good / "est-plain.csv"
     header = flight.read_text().splitlines()[0]
     (d / "empty.csv").write_text("")
     (d / "folder").mkdir()
@@ -679,7 +681,11 @@ def test_keyboard_interrupt_is_still_130(good, tmp_path, capsys, monkeypatch):
 
 
 def _edit_columns(src: Path, dst: Path, drop=(), scale=None) -> Path:
-    lines = [line.split(",") for line in src.read_text().splitlines()]
+    """Copy a CSV with columns dropped or scaled; leading comment lines (the estimates' record
+    fingerprint) kept as they are."""
+    text = src.read_text().splitlines()
+    comments = [line for line in text if line.startswith("#")]
+    lines = [line.split(",") for line in text if not line.startswith("#")]
     keep = [j for j, c in enumerate(lines[0]) if c not in drop]
     if scale:
         for name, factor in scale.items():
@@ -687,7 +693,7 @@ def _edit_columns(src: Path, dst: Path, drop=(), scale=None) -> Path:
             for cells in lines[1:]:
                 if cells[k]:
                     cells[k] = repr(float(cells[k]) * factor)
-    dst.write_text("\n".join(",".join(cells[j] for j in keep) for cells in lines) + "\n")
+    dst.write_text("\n".join(comments + [",".join(cells[j] for j in keep) for cells in lines]) + "\n")
     return dst
 
 
@@ -707,7 +713,7 @@ def test_run_announces_a_missing_sensor_group(good, tmp_path, capsys, drop, grou
     rec = _edit_columns(good / "flight.csv", tmp_path / "part.csv", drop=drop)
     assert main(["run", str(rec), "--out", str(tmp_path / "e.csv"), "--quiet"]) == 0
     err = capsys.readouterr().err
-    assert f"sahrs run: warning: {group} in the record" in err and "optimistic" in err, err
+    assert f"sahrs run: warning: {group} in the record" in err and "sigma" in err, err
 
 
 def test_evaluate_refuses_estimates_that_do_not_cover_the_reference(good, tmp_path, capsys):
@@ -718,7 +724,8 @@ def test_evaluate_refuses_estimates_that_do_not_cover_the_reference(good, tmp_pa
     ms = _edit_columns(good / "est.csv", tmp_path / "ms.csv", scale={"time_s": 1000.0})
     user_error(["evaluate", ms, "--reference", good / "flight.csv"], capsys, tmp_path)
     slow = tmp_path / "slow.csv"
-    slow.write_text("\n".join([lines[0]] + lines[1::20]) + "\n")
+    assert lines[0].startswith("# record_fingerprint:")
+    slow.write_text("\n".join(lines[:2] + lines[2::20]) + "\n")
     user_error(["evaluate", slow, "--reference", good / "flight.csv"], capsys, tmp_path,
                expect="must come at the reference's rate")
 

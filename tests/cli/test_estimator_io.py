@@ -73,7 +73,8 @@ def test_cli_run(tmp_path, record_file, capsys):
     out = tmp_path / "est.csv"
     assert main(["run", str(path), "--out", str(out), "--quiet"]) == 0
     lines = out.read_text().splitlines()
-    assert len(lines) == len(rec) + 1
+    assert len(lines) == len(rec) + 2  # the record's fingerprint, the header, one row per record row
+    assert lines[0].startswith("# record_fingerprint: ") and lines[1].startswith("time_s,")
     # the summary says what the integrity supervisor did
     capsys.readouterr()
     assert main(["run", str(path), "--out", str(out)]) == 0
@@ -91,3 +92,31 @@ def test_cli_run(tmp_path, record_file, capsys):
     assert not out2.exists()
     assert main(["run", str(path), "--out", str(out2), "--calibration", str(tmp_path / "nocal.json")]) == 2
     assert not out2.exists()
+
+
+def test_cli_run_without_a_sensor_group_announces_it_and_widens_the_sigmas(tmp_path, record_file, capsys):
+    """A record without magnetometer columns: flagged on stderr (even with --quiet), heading sigma
+    inf, roll sigma the widened one of sahrs.estimator.missing; the estimates as the API gives them."""
+    from sahrs.cli.main import main
+    from sahrs.estimator.missing import run_with_missing_groups
+    from sahrs.io.estimates import read_estimates
+    from sahrs.io.record import read_record
+
+    path, _ = record_file
+    lines = path.read_text().splitlines()
+    header = lines[0].split(",")
+    keep = [j for j, c in enumerate(header) if not c.startswith("mag_")]
+    no_mag = tmp_path / "no-mag.csv"
+    no_mag.write_text("\n".join(",".join(line.split(",")[j] for j in keep) for line in lines) + "\n")
+    out = tmp_path / "est.csv"
+    assert main(["run", str(no_mag), "--out", str(out), "--quiet", "--no-health"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: no magnetometer in the record" in err and "heading is not observed (sigma inf)" in err
+    est = read_estimates(out)
+    api, absent = run_with_missing_groups(read_record(no_mag).sensors)
+    assert absent == ("magnetometer",)
+    ok = est.aligned
+    assert ok.any() and np.all(np.isinf(est.heading_sigma[ok]))
+    assert np.allclose(est.roll_sigma[ok], api.roll_sigma[ok], atol=np.radians(1e-4))
+    raw = run_batch(read_record(no_mag).sensors)
+    assert np.all(api.roll_sigma[ok] > raw.roll_sigma[ok])

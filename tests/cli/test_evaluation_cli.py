@@ -17,16 +17,17 @@ def files(tmp_path_factory):
     """A short kinematic tour (calm and hard, truth and INS) and its estimates, as files."""
     from sahrs.bench import simulate
     from sahrs.estimator import run_batch
-    from sahrs.io.estimates import write_estimates
-    from sahrs.io.record import write_record
+    from sahrs.io.estimates import record_fingerprint, write_estimates
+    from sahrs.io.record import read_record, write_record
 
     d = tmp_path_factory.mktemp("cli")
     rec = simulate("tour", 3, duration_s=300.0)
     est = run_batch(rec.sensors)
     write_record(d / "flight.csv", rec)
-    write_estimates(d / "est.csv", est)
+    fingerprint = record_fingerprint(read_record(d / "flight.csv").sensors)
+    write_estimates(d / "est.csv", est, fingerprint=fingerprint)
     bad = dataclasses.replace(est, roll=est.roll + np.radians(15.0))  # 15 deg off: fails the paper's 10 deg
-    write_estimates(d / "bad.csv", bad)
+    write_estimates(d / "bad.csv", bad, fingerprint=fingerprint)
     return d
 
 
@@ -85,3 +86,30 @@ def test_compare_command(files, capsys):
     assert set(d["filters"]) == {"sahrs", "imufusion", "vqf"}
     code = main(["compare", str(files / "flight.csv"), "--peers", "nosuchfilter"])
     assert code == 2 and "unknown peer" in capsys.readouterr().err
+
+
+def test_evaluate_refuses_estimates_of_another_flight(files, capsys, tmp_path):
+    """Estimates of another flight of the same length and rate: refused in one line by the fingerprint."""
+    from sahrs.bench import simulate
+    from sahrs.io.record import write_record
+
+    other = simulate("tour", 4, duration_s=300.0)  # same scenario, length and time column; another seed
+    write_record(tmp_path / "other.csv", other)
+    for command in ("evaluate", "report"):
+        extra = ["--out", str(tmp_path / "rep")] if command == "report" else []
+        code = main([command, str(files / "est.csv"), "--reference", str(tmp_path / "other.csv"), *extra])
+        err = capsys.readouterr().err
+        assert code == 2 and err.startswith("sahrs: error:") and len(err.strip().splitlines()) == 1
+        assert "computed from another flight record" in err
+    assert not (tmp_path / "rep").exists()
+
+
+def test_evaluate_accepts_estimates_without_fingerprint_with_a_warning(files, capsys, tmp_path):
+    lines = (files / "est.csv").read_text().splitlines(keepends=True)
+    assert lines[0].startswith("# record_fingerprint: ")
+    old = tmp_path / "old.csv"
+    old.write_text("".join(lines[1:]))
+    code = main(["evaluate", str(old), "--reference", str(files / "flight.csv")])
+    captured = capsys.readouterr()
+    assert code in (0, 1) and "calm rms roll" in captured.out
+    assert "warning:" in captured.err and "no record fingerprint" in captured.err

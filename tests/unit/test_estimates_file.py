@@ -99,3 +99,44 @@ def test_header_only(good, tmp_path):
     out.write_text(good[0].read_text().splitlines()[0] + "\n")
     with pytest.raises(InputError, match="no data rows"):
         read_estimates(out)
+
+
+def test_fingerprint_written_read_and_checked(good, tmp_path):
+    """The fingerprint tells the record apart from another flight of one scenario with the same
+    time column, survives the record's CSV round trip and is checked on the rows a cut
+    reference still has."""
+    import dataclasses
+
+    from sahrs.bench import simulate
+    from sahrs.io.estimates import check_fingerprint, read_fingerprint, record_fingerprint
+    from sahrs.io.record import read_record, write_record
+
+    _, est = good
+    rec, other = simulate("level", 1, duration_s=20.0), simulate("level", 3, duration_s=20.0)
+    assert np.array_equal(rec.sensors.time_s, other.sensors.time_s)
+    write_record(tmp_path / "rec.csv", rec)
+    read = read_record(tmp_path / "rec.csv")
+    path = tmp_path / "fp.csv"
+    write_estimates(path, est, fingerprint=record_fingerprint(read.sensors))
+    assert read_fingerprint(path) == record_fingerprint(read.sensors)
+    assert len(read_estimates(path)) == len(est)  # the comment line is skipped by the reader
+    assert check_fingerprint(path, read) is True
+    assert check_fingerprint(path, rec) is True  # the in-memory record: within the file's 6 decimals
+    with pytest.raises(InputError, match=r"computed from another flight record: at [0-9.]+ s its record's gyros"):
+        check_fingerprint(path, other)
+    # a reference with every other row: checked on the rows it has
+    half = dataclasses.replace(read, sensors=dataclasses.replace(
+        read.sensors, time_s=read.sensors.time_s[::2], gyro_b=read.sensors.gyro_b[::2]))
+    assert check_fingerprint(path, half) is True
+    g = read.sensors.gyro_b.copy()
+    g[::2, 1] += np.radians(0.01)  # 0.01 deg/s on every row
+    with pytest.raises(InputError, match="computed from another flight record"):
+        check_fingerprint(path, dataclasses.replace(read, sensors=dataclasses.replace(read.sensors, gyro_b=g)))
+    # a reference on another time base: nothing to check
+    shifted = dataclasses.replace(read, sensors=dataclasses.replace(read.sensors, time_s=read.sensors.time_s + 0.01))
+    assert check_fingerprint(path, shifted) is False
+    assert read_fingerprint(good[0]) is None and check_fingerprint(good[0], other) is False
+    bad = tmp_path / "bad.csv"
+    bad.write_text("# record_fingerprint: 1/2/x\n" + good[0].read_text())
+    with pytest.raises(InputError, match="record_fingerprint line is malformed"):
+        check_fingerprint(bad, rec)

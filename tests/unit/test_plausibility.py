@@ -48,6 +48,8 @@ MISTAKES = {
         "baro_alt_m", "feet"),
     "alpha and beta in radians": (lambda s: dict(alpha=s.alpha / 57.29578, beta=s.beta / 57.29578), "alpha_deg",
                                   "radians"),
+    "beta in radians": (lambda s: dict(beta=s.beta / 57.29578), "beta_deg", "radians"),
+    "TAS in mph": (lambda s: dict(tas_m_s=s.tas_m_s / 0.44704), "tas_m_s", "mph"),
     "mag_x sign flipped": (lambda s: dict(mag_b_nT=_flip(s.mag_b_nT, 0)), "mag_x_nT", "flipped"),
     "mag_y sign flipped": (lambda s: dict(mag_b_nT=_flip(s.mag_b_nT, 1)), "mag_y_nT", "flipped"),
     "mag_z sign flipped": (lambda s: dict(mag_b_nT=_flip(s.mag_b_nT, 2)), "mag_z_nT", "flipped"),
@@ -81,6 +83,65 @@ def test_unit_mistake_is_refused_naming_column_and_unit(tour, mistake):
 def test_no_false_alarm_on_kinematic_flights(scenario, seed):
     rec = simulated_flight(scenario, seed)
     assert pl.problems(rec.sensors, rec.ins) == []
+
+
+NO_INS_MISTAKES = {
+    # found without the INS attitude: the gyros and the magnetometer's kinematics decide
+    "TAS in knots": (lambda s: dict(tas_m_s=s.tas_m_s * 1.943844), "tas_m_s", "knots"),
+    "TAS in km/h": (lambda s: dict(tas_m_s=s.tas_m_s * 3.6), "tas_m_s", "km/h"),
+    "beta in radians": MISTAKES["beta in radians"],
+    "mag_x sign flipped": MISTAKES["mag_x sign flipped"],
+    "mag_y sign flipped": MISTAKES["mag_y sign flipped"],
+    "mag_z sign flipped": MISTAKES["mag_z sign flipped"],
+}
+
+
+@pytest.mark.parametrize("mistake", list(NO_INS_MISTAKES))
+@pytest.mark.parametrize("seed, sensors", [(1, "default"), (2, "random")])
+def test_unit_mistake_without_the_ins_is_refused(mistake, seed, sensors):
+    """A record without INS attitude columns: the same mistakes refused, the column named."""
+    rec = simulated_flight("tour", seed, sensors=sensors)
+    change, column, word = NO_INS_MISTAKES[mistake]
+    found = pl.problems(dataclasses.replace(rec.sensors, **change(rec.sensors)), None)
+    assert found, f"{mistake} passed"
+    assert column in found[0].columns and column in found[0].message, found[0]
+    assert word in found[0].message, found[0].message
+
+
+@pytest.mark.parametrize("scenario, seed", [("tour", 2), ("tour", 3), ("level", 3), ("turn", 2), ("turn", 4),
+                                            ("climb", 5), ("roll", 1), ("roll", 6)])
+def test_no_false_alarm_on_family_flights_with_and_without_the_ins(scenario, seed):
+    """The randomized sensor family (errors, rates, place from the seed): nothing refused, with
+    the INS attitude and without it (the gyro-based checks)."""
+    rec = simulated_flight(scenario, seed, sensors="random")
+    assert pl.problems(rec.sensors, rec.ins) == []
+    assert pl.problems(rec.sensors, None) == []
+
+
+def test_an_exactly_constant_beta_is_not_radians():
+    """An ideal simulation's sideslip vane reads 0 (to rounding): that decides nothing."""
+    rec = simulated_flight("tour", 3, sensors="ideal")
+    assert not any("beta_deg" in f.columns for f in pl.problems(rec.sensors, None))
+
+
+def test_no_false_alarm_on_the_real_logs_without_the_ins(flightlogs):
+    """Every real log and mapped table, read as recorded, its INS attitude left out."""
+    pytest.importorskip("scipy")
+    from pathlib import Path
+
+    from sahrs.evaluation.family import _log_entries
+    from sahrs.io.logs import read_log
+
+    maps = {m.stem: str(m) for m in (Path(__file__).resolve().parents[2] / "docs" / "maps").glob("*.json")}
+    read = 0
+    for name, path, cmap, why in _log_entries(flightlogs, maps):
+        if why is not None:
+            continue
+        rec = read_log(path, column_map=cmap)
+        assert pl.problems(rec.sensors, None) == [], name
+        assert pl.problems(rec.sensors, rec.ins) == [], name
+        read += 1
+    assert read >= 3
 
 
 def test_no_false_alarm_on_the_real_logs(flightlogs):

@@ -60,14 +60,34 @@ def register(subparsers) -> None:
 
 
 def load_inputs(args):
-    """(estimates, record) from the command line's files, with one-line errors."""
-    from sahrs.io.estimates import read_estimates
+    """(estimates, record) from the command line's files, with one-line errors.
+
+    Estimates computed from another record than the reference are refused by their
+    record fingerprint (sahrs.io.estimates); when it cannot be checked,
+    ``args.unchecked_note`` says why (printed by :func:`print_unchecked_note` once the
+    command has succeeded, so that an error stays the only line on stderr).
+    """
+    from sahrs.io.estimates import check_fingerprint, read_estimates, read_fingerprint
     from sahrs.io.record import read_record
 
     check_reference_options(args)
     est = read_estimates(args.estimates)
     record = read_record(args.reference, date=args.date)
+    args.unchecked_note = None
+    if not check_fingerprint(args.estimates, record):
+        why = ("carries no record fingerprint (written by an older sahrs, or not by `sahrs run`)"
+               if read_fingerprint(args.estimates) is None else "has a record fingerprint at no time of the reference")
+        args.unchecked_note = (f"sahrs {args.command}: warning: {args.estimates} {why}: not checked that it was "
+                               "computed from the reference")
     return est, record
+
+
+def print_unchecked_note(args) -> None:
+    """The warning of :func:`load_inputs`, if any, on stderr."""
+    import sys
+
+    if getattr(args, "unchecked_note", None):
+        print(args.unchecked_note, file=sys.stderr)
 
 
 def handler(args) -> int:
@@ -89,5 +109,6 @@ def handler(args) -> int:
         print(json.dumps(result.to_dict(), indent=2))
     else:
         print(result.format_table())
+    print_unchecked_note(args)
     ok = result.passed("all" if args.strict else "paper")
     return EXIT_PASS if ok else EXIT_FAIL

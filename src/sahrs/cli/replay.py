@@ -129,14 +129,18 @@ def handler(args) -> int:
         profile=profile,
         motor_model=not args.no_motor_model,
     )
+    fingerprint = None
     if args.record_out:
-        from sahrs.io.record import write_record
+        from sahrs.io.estimates import record_fingerprint
+        from sahrs.io.record import read_record, write_record
 
         write_record(args.record_out, record)
+        # of the record as written (rounded to its decimals): `sahrs evaluate --reference` reads that file
+        fingerprint = record_fingerprint(read_record(args.record_out).sensors)
     if args.out:
         from sahrs.io.estimates import write_estimates
 
-        write_estimates(args.out, result.estimates)
+        write_estimates(args.out, result.estimates, fingerprint=fingerprint)
     if args.plot:
         plot_replay(result, args.plot)
     if args.json:

@@ -56,7 +56,7 @@ def handler(args) -> int:
     from pathlib import Path
 
     from sahrs.cli.compare import parse_peers
-    from sahrs.cli.evaluate import check_reference_options, load_inputs
+    from sahrs.cli.evaluate import check_reference_options, load_inputs, print_unchecked_note
     from sahrs.errors import InputError
     from sahrs.evaluation import evaluate
     from sahrs.evaluation.report import build_report, reproduction_section, write_report
@@ -103,4 +103,5 @@ def handler(args) -> int:
                         files={"evaluation.json": json.dumps(result.to_dict(), indent=2)})
     print(f"paper requirements: {'PASS' if result.paper_pass else 'FAIL'}   targets: {'PASS' if result.target_pass else 'FAIL'}")
     print(f"report written: {page}")
+    print_unchecked_note(args)
     return 0

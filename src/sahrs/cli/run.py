@@ -64,14 +64,15 @@ def handler(args) -> int:
 
     check_alignable(f"flight record {args.record}", record.sensors)
     for group, effect in missing_groups(record.sensors):  # announced even with --quiet: it changes the accuracy
-        print(f"sahrs run: warning: no {group} in the record: {effect}; the reported sigmas are not validated "
-              "without it (treat them as optimistic)", file=sys.stderr)
-    from sahrs.estimator import MEASUREMENTS, Status, run_batch
-    from sahrs.io.estimates import write_estimates
+        print(f"sahrs run: warning: no {group} in the record: {effect}", file=sys.stderr)
+    from sahrs.estimator import MEASUREMENTS, Status
+    from sahrs.estimator.missing import run_with_missing_groups
+    from sahrs.io.estimates import record_fingerprint, write_estimates
 
     from sahrs.evaluation.profiles import profile_for_record
 
     time_all = record.sensors.time_s
+    fingerprint = record_fingerprint(record.sensors)  # of the record as read, before any profile substitute
     sensors, settings, profile_note = profile_for_record(record, args.profile, args.settings)
     del record  # the INS and truth columns go before the estimator runs
     if not args.quiet:
@@ -85,11 +86,11 @@ def handler(args) -> int:
             events += [e.describe() for e in (health.events if health is not None else ())]
             print(f"sahrs run: sensor health: {len(events)} event(s)" + "".join(f"\n  {e}" for e in events),
                   file=sys.stderr)
-    est = run_batch(sensors, calibration, settings)
+    est, _ = run_with_missing_groups(sensors, calibration, settings)  # absent groups: honest sigmas
     del sensors  # its memory goes before the estimates are written
     if len(est) < time_all.shape[0]:  # switched on in the air: no estimate for the rows before
         est = est.padded_before(time_all)
-    write_estimates(args.out, est)
+    write_estimates(args.out, est, fingerprint=fingerprint)
     if not args.quiet:
         import numpy as np
 

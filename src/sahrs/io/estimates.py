@@ -13,6 +13,12 @@ Columns (degrees at the edge, as every sahrs file)::
     integrity (sahrs.estimator.Integrity bits: coasted over a gap, re-aligning after a gap
     or a divergence, sigma widened; optional when reading: 0)
 
+A comment line before the header, ``# record_fingerprint: ...``, names the flight
+record the estimates were computed from (:func:`record_fingerprint`: a few rows' time
+and gyros); ``sahrs evaluate`` refuses estimates whose fingerprint disagrees with the
+reference (:func:`check_fingerprint`). Files without it (written by older versions, or
+from sensors that came from no record file) are read as before.
+
 A sigma of ``inf`` marks frames while the filter re-aligns (the held attitude is not
 trusted).
 
@@ -29,7 +35,9 @@ from sahrs.estimator import MEASUREMENTS, Estimates
 from sahrs.io.table import BLOCK_ROWS, read_table, write_table_blocks
 from sahrs.rotation import dcm_from_euler
 
-__all__ = ["write_estimates", "read_estimates", "COLUMNS", "AIR_BIAS_COLUMNS", "INTEGRITY_COLUMN"]
+__all__ = ["write_estimates", "read_estimates", "COLUMNS", "AIR_BIAS_COLUMNS", "INTEGRITY_COLUMN",
+           "record_fingerprint", "read_fingerprint", "check_fingerprint", "FINGERPRINT_KEY",
+           "FINGERPRINT_SAMPLES"]
 
 COLUMNS = (
     "time_s", "roll_deg", "pitch_deg", "heading_deg", "mag_heading_deg",
@@ -44,6 +52,18 @@ AIR_BIAS_COLUMNS = ("alpha_bias_deg", "beta_bias_deg", "ny_bias_g", "roll_scale"
 
 INTEGRITY_COLUMN = "integrity"
 """Written last; optional when reading (0: nothing happened)."""
+
+FINGERPRINT_KEY = "record_fingerprint"
+"""The key of the estimates file's comment line that holds the record's fingerprint."""
+
+FINGERPRINT_SAMPLES = 24
+"""Rows of the record in its fingerprint, evenly spread from the first to the last."""
+FINGERPRINT_TOL_S = 5e-5
+"""Times within this of each other are the same row (the record's time has 6 decimals)."""
+FINGERPRINT_TOL_DEG_S = 1e-4
+"""Gyro readings of one row agree within this (written with 6 decimals in deg/s); two
+flights' gyros differ by their noise, hundredths of a deg/s and more."""
+
 
 _DECIMALS = {
     "time_s": 4, "roll_deg": 4, "pitch_deg": 4, "heading_deg": 4, "mag_heading_deg": 4,
@@ -87,15 +107,94 @@ def _columns(est: Estimates, rows: slice) -> dict:
     return cols
 
 
-def write_estimates(path, est: Estimates) -> None:
+def record_fingerprint(sensors) -> str:
+    """The fingerprint of the flight record a set of estimates is computed from.
+
+    :data:`FINGERPRINT_SAMPLES` rows spread evenly over the record, each as
+    ``time_s/gyro_x/gyro_y/gyro_z`` (s, deg/s, 6 decimals), separated by spaces: the
+    columns every record has. Samples rather than a hash, so that a reference holding
+    only some of the rows (a record decimated or cut) is still checked on the rows it has.
+    """
+    t = np.asarray(sensors.time_s, dtype=float)
+    g = np.degrees(np.asarray(sensors.gyro_b, dtype=float))
+    rows = np.unique(np.round(np.linspace(0, t.shape[0] - 1, FINGERPRINT_SAMPLES)).astype(int)) if t.size else []
+    return " ".join(f"{t[k]:.6f}/{g[k, 0]:.6f}/{g[k, 1]:.6f}/{g[k, 2]:.6f}" for k in rows)
+
+
+def _parse_fingerprint(path, text: str) -> np.ndarray:
+    """(M, 4) of time_s and gyro deg/s from a fingerprint line; InputError when malformed."""
+    try:
+        rows = [[float(x) for x in item.split("/")] for item in text.split()]
+        out = np.array(rows, dtype=float)
+    except ValueError:
+        out = np.empty((0, 0))
+    if out.ndim != 2 or out.shape[0] == 0 or out.shape[1] != 4 or not np.isfinite(out).all():
+        raise InputError(f"estimates file {path}: the {FINGERPRINT_KEY} line is malformed (expected "
+                         "time_s/gyro_x/gyro_y/gyro_z samples separated by spaces)")
+    return out
+
+
+def write_estimates(path, est: Estimates, *, fingerprint: str | None = None) -> None:
     """Write :class:`~sahrs.estimator.Estimates` as CSV (atomic: no partial file on error).
 
-    Converted and written a block of rows at a time: memory beyond the estimates
-    themselves stays bounded (:data:`sahrs.io.table.BLOCK_ROWS`).
+    ``fingerprint`` (:func:`record_fingerprint` of the input record) is written as a
+    comment line before the header. Converted and written a block of rows at a time:
+    memory beyond the estimates themselves stays bounded (:data:`sahrs.io.table.BLOCK_ROWS`).
     """
     n = len(est.time_s)
     blocks = (_columns(est, slice(i, i + BLOCK_ROWS)) for i in range(0, n, BLOCK_ROWS))
-    write_table_blocks(path, COLUMNS + AIR_BIAS_COLUMNS + (INTEGRITY_COLUMN,), blocks, decimals=_DECIMALS)
+    comments = () if fingerprint is None else (f"{FINGERPRINT_KEY}: {fingerprint}",)
+    write_table_blocks(path, COLUMNS + AIR_BIAS_COLUMNS + (INTEGRITY_COLUMN,), blocks, decimals=_DECIMALS,
+                       comments=comments)
+
+
+def read_fingerprint(path) -> str | None:
+    """The record fingerprint of an estimates file's leading comment lines, or None."""
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read(4096)
+    except OSError as exc:
+        raise InputError(f"estimates file {path}: cannot read ({exc.strerror or exc})") from None
+    for line in raw.splitlines():
+        text = line.strip().lstrip(b"\xef\xbb\xbf")
+        if not text:
+            continue
+        if not text.startswith(b"#"):
+            return None  # the header: no fingerprint before it
+        key, _, value = text[1:].decode("utf-8", "replace").partition(":")
+        if key.strip() == FINGERPRINT_KEY:
+            return value.strip()
+    return None
+
+
+def check_fingerprint(path, reference) -> bool:
+    """Refuse (InputError) estimates computed from another record than ``reference``.
+
+    ``reference`` is the :class:`~sahrs.data.FlightRecord` the estimates are judged
+    against. The fingerprint's samples at times the reference also has must carry the
+    reference's gyro readings. Returns False (nothing checked) for a file without a
+    fingerprint or when none of its times is a row of the reference, True when checked.
+    """
+    stored = read_fingerprint(path)
+    if stored is None:
+        return False
+    samples = _parse_fingerprint(path, stored)
+    t_ref = np.asarray(reference.sensors.time_s, dtype=float)
+    g_ref = np.degrees(np.asarray(reference.sensors.gyro_b, dtype=float))
+    k = np.clip(np.searchsorted(t_ref, samples[:, 0]), 1, max(t_ref.shape[0] - 1, 1))
+    k = np.where(np.abs(t_ref[k - 1] - samples[:, 0]) <= np.abs(t_ref[k] - samples[:, 0]), k - 1, k)
+    same_time = np.abs(t_ref[k] - samples[:, 0]) <= FINGERPRINT_TOL_S
+    if not same_time.any():
+        return False
+    differ = same_time & (np.abs(g_ref[k] - samples[:, 1:]) > FINGERPRINT_TOL_DEG_S).any(axis=1)
+    if differ.any():
+        j = int(np.flatnonzero(differ)[0])
+        raise InputError(
+            f"estimates file {path}: computed from another flight record: at {samples[j, 0]:.6f} s its record's "
+            f"gyros read {', '.join(f'{x:.4f}' for x in samples[j, 1:])} deg/s, the reference's "
+            f"{', '.join(f'{x:.4f}' for x in g_ref[k[j]])} ({np.count_nonzero(differ)} of "
+            f"{np.count_nonzero(same_time)} fingerprint rows differ): run `sahrs run` on the reference's record")
+    return True
 
 
 def read_estimates(path) -> Estimates:

@@ -19,11 +19,15 @@ column(s)               check
                         (a sign-flipped axis does not, or needs an implausible hard
                         iron), and its dip has the IGRF sign
 ``tas_m_s``             turn kinematics: g_b - g0 n = dv/dt + omega x v, with the INS
-                        attitude (knots, km/h)
+                        attitude; without one |g0 n + dv/dt + omega x v| = g0 with the
+                        gyros and their bias from the magnetometer's kinematics (knots,
+                        km/h, mph, ft/s)
 ``baro_alt_m`` and      their rates agree; the climb angle and the vertical
 ``baro_alt_rate_m_s``   acceleration agree with the INS attitude and the load factor
                         (feet, ft/s)
 ``alpha_deg``           magnitude over an airborne record (radians)
+``beta_deg``            a varying vane within hundredths of a degree while ny varies
+                        (radians)
 ======================  ==========================================================
 
 :func:`problems` returns the findings; :func:`check_record` raises the first one.
@@ -85,10 +89,8 @@ def _near(ratio: float, factor: float, tol: float) -> bool:
 def _likely_unit(ratio: float, units: dict[str, float], tol: float = 0.15) -> str | None:
     if not (ratio > 0 and math.isfinite(ratio)):
         return None
-    for name, factor in units.items():
-        if abs(math.log(ratio / factor)) < tol:
-            return name
-    return None
+    name, factor = min(units.items(), key=lambda item: abs(math.log(ratio / item[1])))  # the nearest
+    return name if abs(math.log(ratio / factor)) < tol else None
 
 
 # ------------------------------------------------------------------------------ time
@@ -218,6 +220,37 @@ def _alpha(s: SensorData) -> list[Finding]:
     return []
 
 
+BETA_RADIANS_TOP_DEG = 0.05
+"""|beta| (99th percentile, deg) below which a varying sideslip vane cannot be in degrees:
+its noise and the gusts alone move a vane by 0.1 deg and more; in radians the same
+readings are 57 times smaller."""
+
+
+def _beta(s: SensorData) -> list[Finding]:
+    """beta_deg in radians on its own (alpha in degrees): a varying vane that stays within
+    hundredths of a degree while the lateral load factor varies (an exactly constant vane,
+    e.g. an ideal simulation's zero sideslip, decides nothing)."""
+    beta = np.asarray(s.beta, float)
+    ok = np.isfinite(beta)
+    tas = np.asarray(s.tas_m_s, float)
+    if np.isfinite(tas).any():
+        ok &= np.nan_to_num(tas) > 30.0  # airborne
+    if np.count_nonzero(ok) < 300:
+        return []
+    b_deg = np.degrees(beta[ok])
+    top, spread = float(np.percentile(np.abs(b_deg), 99.0)), float(np.std(b_deg))
+    if not (spread > 1e-4 and top < BETA_RADIANS_TOP_DEG):  # below 1e-4 deg: constant (rounding only)
+        return []
+    ny = np.asarray(s.load_factor_b, float)[:, 1][ok]
+    ny = ny[np.isfinite(ny)]
+    if ny.shape[0] < 300 or float(np.std(ny)) < 0.002:
+        return []
+    return [Finding(("beta_deg",), (
+        f"column beta_deg: |beta| stays below {top:.3g} deg (99th percentile; spread {spread:.2g} deg) over the "
+        f"airborne record while the lateral load factor varies by {float(np.std(ny)):.2g} g (a sideslip vane's "
+        "noise and the gusts alone move it by 0.1 deg and more): radians? sahrs reads degrees"), top)]
+
+
 # ------------------------------------------------------------------- turn kinematics
 
 
@@ -246,19 +279,100 @@ def _ins_rates(t: np.ndarray, ins: InsData, rows: np.ndarray):
     return omega, ok
 
 
-def _tas(s: SensorData, ins: InsData | None, t: np.ndarray, stride: int) -> list[Finding]:
+def _tas(s: SensorData, ins: InsData | None, t: np.ndarray, stride: int, gyro_bias_b=None) -> list[Finding]:
+    """TAS in another unit: by the turn kinematics with the INS attitude, else with the gyros
+    (their bias ``gyro_bias_b`` from the magnetometer's kinematics, :func:`_mag_kinematics`)."""
     fit = _tas_fit(s, ins, t, stride)
     if fit is None:
-        return []
+        return [] if gyro_bias_b is None else _tas_gyros(s, t, stride, gyro_bias_b)
     k, res_k, res_1 = fit
-    if 0.7 < k < 1.4 or res_1 < 3.0 * res_k:  # a clear fit only: an inconsistent record is no unit mistake
-        return []
+    # a clear fit to a unit's factor only: vanes or a load factor inconsistent with the
+    # kinematics (a simulation's idealized roll, a vane that does not see the sideslip) fit
+    # some other factor, and an inconsistent record is no unit mistake
     unit = _likely_unit(k, _UNITS_OF_SPEED)
-    hint = f"in {unit}" if unit else "in another unit"
+    if unit is None or res_1 < 3.0 * res_k:
+        return []
     return [Finding(("tas_m_s",), (
         f"column tas_m_s: the turn kinematics (gravity - load factor = dv/dt + omega x v, with the INS attitude) "
         f"fit an airspeed {k:.3g} times the column's (median residual {res_k:.2g} m/s^2 against {res_1:.2g} "
-        f"as it is): is it {hint}? sahrs reads m/s"), k)]
+        f"as it is): is it in {unit}? sahrs reads m/s"), k)]
+
+
+TAS_GYRO_RATIO = 4.0
+"""The no-INS TAS check refuses when the column as it is leaves this many times the
+residual of the best airspeed scale (on simulated flights: at most 2.1 for a right column,
+at least 6 in knots; a decision between the two)."""
+
+
+def _tas_gyros(s: SensorData, t: np.ndarray, stride: int, gyro_bias_b) -> list[Finding]:
+    res = _tas_residuals_gyros(s, t, stride, gyro_bias_b)
+    if res is None:
+        return []
+    res_1, res_best, k_best, by_unit = res
+    if not (res_1 > TAS_GYRO_RATIO * res_best and res_1 > 0.5):
+        return []
+    # the residual is shallow in the scale: name every unit that fits about as well as the best
+    fits = sorted((u for u in by_unit if by_unit[u] < 2.0 * res_best), key=by_unit.get)
+    hint = " or ".join(fits) if fits else "another unit"
+    return [Finding(("tas_m_s",), (
+        f"column tas_m_s: the turn kinematics (|g0 load factor + dv/dt + omega x v| = g0, with the gyros and "
+        f"their bias from the magnetometer) leave a median residual of {res_1:.2g} m/s^2 with the column as it "
+        f"is, {res_best:.2g} with it scaled by {k_best:.2g}: is it in {hint}? sahrs reads m/s"), k_best)]
+
+
+def _tas_residuals_gyros(s: SensorData, t: np.ndarray, stride: int, gyro_bias_b):
+    """Residuals of ``|g0 n + k (dv/dt + (omega - d) x v)| = g0`` for airspeed scales ``k``.
+
+    Gravity has the strength g0 in any axes, so ``a_b = g_b - g0 n`` needs no attitude
+    through its norm. ``v`` is the air-relative velocity in body axes from TAS and the
+    vanes, ``omega`` the gyros and ``d`` their turn-on bias (``d x v`` is of the order of
+    the turn term itself for a fast aircraft: it must be known, here from the
+    magnetometer's kinematics). Returns ``(median |r| at k = 1, the smallest median over
+    scales 1/5..2, its k, {unit: median |r| at its factor})`` (m/s^2) or None where the
+    record does not turn or pull enough to tell.
+    """
+    n_b = np.asarray(s.load_factor_b, float)
+    tas = np.asarray(s.tas_m_s, float)
+    if not (np.isfinite(n_b).any(axis=0).all() and np.isfinite(tas).any()):
+        return None
+    idx = np.flatnonzero(np.isfinite(n_b).all(axis=1) & np.isfinite(tas) & (np.nan_to_num(tas) > 20.0))
+    if idx.shape[0] < 300:
+        return None
+    tt = t[idx]
+    v_b = _air_velocity(s, idx, tas)
+    w = np.asarray(s.gyro_b, float)[idx] - np.asarray(gyro_bias_b, float)
+    gn = G0 * n_b[idx]
+    step = float(np.median(np.diff(tt)))
+    m = max(1, int(round(3.0 / step))) if step > 0 else 1  # 3 s running means, as _tas_fit
+    if idx.shape[0] < 10 * m:
+        return None
+    v_b, w, gn, tt = (_running_mean(a, m) for a in (v_b, w, gn, tt))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dv = np.gradient(v_b, tt, axis=0)
+    B = dv + np.cross(w, v_b)
+    size = np.linalg.norm(B, axis=1)
+    good = np.isfinite(B).all(axis=1) & np.isfinite(gn).all(axis=1) & (size > 2.0) & (size < 150.0)
+    if np.count_nonzero(good) < 100:
+        return None
+    B, gn = B[good][::stride], gn[good][::stride]
+
+    def residual(k):
+        return float(np.median(np.abs(np.linalg.norm(gn + k * B, axis=1) - G0)))
+
+    ks = np.exp(np.linspace(math.log(0.2), math.log(2.0), 47))  # 5 % apart
+    res = np.array([residual(float(k)) for k in ks])
+    best = int(np.argmin(res))
+    return residual(1.0), float(res[best]), float(ks[best]), {u: residual(f) for u, f in _UNITS_OF_SPEED.items()}
+
+
+def _air_velocity(s: SensorData, idx: np.ndarray, tas: np.ndarray) -> np.ndarray:
+    """The air-relative velocity in body axes (m/s) on rows ``idx`` from TAS, alpha and beta
+    (vanes held between their samples, 0 where the record has none)."""
+    from sahrs.io.record import _hold  # vanes sampled slower than the frame: hold between samples
+
+    alpha = np.nan_to_num(_hold(np.asarray(s.alpha, float)))[idx]
+    beta = np.nan_to_num(_hold(np.asarray(s.beta, float)))[idx]
+    return tas[idx, None] * np.column_stack([np.cos(alpha) * np.cos(beta), np.sin(beta), np.sin(alpha) * np.cos(beta)])
 
 
 def _tas_fit(s: SensorData, ins: InsData | None, t: np.ndarray, stride: int):
@@ -276,19 +390,15 @@ def _tas_fit(s: SensorData, ins: InsData | None, t: np.ndarray, stride: int):
     tas = np.asarray(s.tas_m_s, float)
     if not (np.isfinite(n_b).any(axis=0).all() and np.isfinite(tas).any()):
         return None
-    from sahrs.io.record import _hold  # vanes sampled slower than the frame: hold between samples
     from sahrs.rotation import dcm_from_euler
 
-    alpha = np.nan_to_num(_hold(np.asarray(s.alpha, float)))
-    beta = np.nan_to_num(_hold(np.asarray(s.beta, float)))
     rows = np.isfinite(n_b).all(axis=1) & np.isfinite(tas) & (np.nan_to_num(tas) > 20.0)
     w, ok = _ins_rates(t, ins, rows)
     if w is None or np.count_nonzero(ok) < 300:
         return None
     idx = np.flatnonzero(ok)
     tt = t[idx]
-    v_b = tas[idx, None] * np.column_stack([np.cos(alpha[idx]) * np.cos(beta[idx]), np.sin(beta[idx]),
-                                            np.sin(alpha[idx]) * np.cos(beta[idx])])
+    v_b = _air_velocity(s, idx, tas)
     C_bn = dcm_from_euler(np.asarray(ins.roll, float)[idx], np.asarray(ins.pitch, float)[idx],
                           np.asarray(ins.heading, float)[idx])
     g_b = G0 * C_bn[:, 2, :]  # gravity (0, 0, g0) in NED, in body axes
@@ -499,7 +609,7 @@ def _mag_kinematics(s: SensorData, t: np.ndarray, span_s: float = 10.0):
         return None
     starts, ends, W = starts[turning], ends[turning], W[turning]
     T = tm[ends] - tm[starts]
-    fractions, irons = [], []
+    fractions, irons, biases = [], [], []
     for sign in _SIGNS:
         b = b_all * sign
         I = between(integral(np.cross(b, w)))
@@ -512,14 +622,18 @@ def _mag_kinematics(s: SensorData, t: np.ndarray, span_s: float = 10.0):
         res = r - J @ x
         fractions.append(float(np.sum(res * res) / max(float(np.sum(db * db)), 1e-300)))
         irons.append(x[:3] * sign)  # in the detector's axes as given
-    return np.array(fractions), np.array(irons)
+        biases.append(x[3:6])
+    return np.array(fractions), np.array(irons), np.array(biases)
 
 
-def _mag(s: SensorData, t: np.ndarray) -> list[Finding]:
+def _mag(s: SensorData, t: np.ndarray):
+    """(findings, gyro bias (3,) rad/s or None): the triad's handedness and axis signs, and
+    the gyro bias of the right-handed fit where the field turns as the gyros say (for
+    :func:`_tas_gyros`)."""
     got = _mag_kinematics(s, t)
     if got is None:
-        return _dip(s, np.zeros(3))
-    frac, irons = got
+        return _dip(s, np.zeros(3)), None
+    frac, irons, biases = got
     from sahrs.calibration.inflight import CalibrationSettings
 
     max_iron = CalibrationSettings().max_abs_bias_nT  # the calibration file's bound on the hard iron
@@ -535,8 +649,9 @@ def _mag(s: SensorData, t: np.ndarray) -> list[Finding]:
             f"right-handed triad does ({100 * frac[0]:.2g}% of its change unexplained, with a hard iron of "
             f"{size[0]:.0f} nT; with mag_{axis}_nT negated {100 * frac[best]:.2g}%, {size[best]:.0f} nT): is the "
             f"sign of mag_{axis}_nT flipped? sahrs reads the detector in body axes x forward, y right, z down"),
-            float(frac[0]))]
-    return _dip(s, irons[0] if size[0] <= max_iron else np.zeros(3))
+            float(frac[0]))], None
+    bias = biases[0] if frac[0] < 0.005 else None
+    return _dip(s, irons[0] if size[0] <= max_iron else np.zeros(3)), bias
 
 
 def _dip(s: SensorData, h: np.ndarray) -> list[Finding]:
@@ -591,9 +706,12 @@ def problems(sensors: SensorData, ins: InsData | None = None) -> list[Finding]:
         found += _load_factor(np.asarray(sensors.load_factor_b, float))
         found += _alpha(sensors)
         if not found:
-            found += _tas(sensors, ins, t, stride)
+            found += _beta(sensors)
+        if not found:
+            mag_found, gyro_bias_b = _mag(sensors, t)
+            found += _tas(sensors, ins, t, stride, None if mag_found else gyro_bias_b)
             found += _baro(sensors, ins, t)
-            found += _mag(sensors, t)
+            found += mag_found
     return found
 
 
@@ -606,33 +724,27 @@ def check_record(label: str, sensors: SensorData, ins: InsData | None = None) ->
 
 # ------------------------------------------------------------------------- sensor groups
 
-_GROUPS = (
-    ("magnetometer", ("mag_b_nT",),
-     "no magnetic-vector update: the heading is not observed (it drifts with the gyros from an initial guess)"),
-    ("air data", ("tas_m_s", "alpha", "beta", "baro_alt_m"),
-     "no air-data pitch nor load-factor roll: the attitude drifts with the gyro bias between alignment and end"),
-    ("position", ("lat", "lon"),
-     "no IGRF reference field: the magnetic vector is not used and the heading is not observed"),
-)
+_EFFECTS = {
+    "magnetometer": "no magnetic-vector update: the heading is not observed (sigma inf) and the load-factor roll "
+                    "carries a yaw-rate bias only the heading could separate (roll sigma widened for it)",
+    "air data": "no air-data pitch nor load-factor roll: the rotation about the magnetic field is not observed "
+                "(roll and pitch sigmas widened to the bound the field's dip sets, heading sigma inf)",
+    "position": "no IGRF reference field: the magnetic vector cannot be used, the magnetometer is left out and the "
+                "record runs as one without it (heading sigma inf, roll sigma widened)",
+}
 
 
 def missing_groups(sensors: SensorData) -> list[tuple[str, str]]:
     """Sensor groups the record lacks entirely, each with what that does to the estimate.
 
-    A group counts as missing when none of its samples is finite (air data: when any of
-    TAS, alpha, beta or the barometric altitude has no sample, since the pitch and the
-    roll need all of them).
+    The groups and the rule (:func:`sahrs.estimator.missing.absent_groups`): a group is
+    missing when none of its samples is finite (air data: when any of TAS, alpha, beta or
+    the barometric altitude has no sample, since the pitch and the roll need all of them).
+    The estimator then runs with honest sigmas (:mod:`sahrs.estimator.missing`).
     """
-    out = []
-    for name, fields, effect in _GROUPS:
-        arrays = [np.asarray(getattr(sensors, f), float) for f in fields]
-        if name == "air data":
-            gone = any(not np.isfinite(a).any() for a in arrays)
-        else:
-            gone = all(not np.isfinite(a).any() for a in arrays)
-        if gone:
-            out.append((name, effect))
-    return out
+    from sahrs.estimator.missing import absent_groups
+
+    return [(name, _EFFECTS[name]) for name in absent_groups(sensors)]
 
 
 def check_alignable(label: str, sensors: SensorData) -> None:

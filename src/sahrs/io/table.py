@@ -238,7 +238,7 @@ def _format_block(names, arrays, decimals) -> memoryview:
 BLOCK_ROWS = 32768
 
 
-def write_table_blocks(path, names, blocks, decimals: dict | None = None) -> None:
+def write_table_blocks(path, names, blocks, decimals: dict | None = None, comments=()) -> None:
     """Write a table given as consecutive blocks of rows, atomically.
 
     Parameters
@@ -254,6 +254,9 @@ def write_table_blocks(path, names, blocks, decimals: dict | None = None) -> Non
         memory bounded by the block size.
     decimals : dict[str, int] or None
         As in :func:`write_table`.
+    comments : sequence of str
+        Lines written before the header, each prefixed with ``# `` (metadata that
+        :func:`read_table` skips as comments; one line each, no line breaks).
 
     Raises
     ------
@@ -263,7 +266,9 @@ def write_table_blocks(path, names, blocks, decimals: dict | None = None) -> Non
     decimals = {} if decimals is None else dict(decimals)
     names = list(names)
     _check_names(names, decimals)
-    header = (",".join(names) + "\n").encode("utf-8")
+    if any("\n" in c or "\r" in c for c in comments):
+        raise ValueError("a comment line holds a line break")
+    header = ("".join(f"# {c}\n" for c in comments) + ",".join(names) + "\n").encode("utf-8")
     with atomic_write(path, "wb") as fh:
         fh.write(header)
         for block in blocks:
