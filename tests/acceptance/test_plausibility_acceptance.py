@@ -26,6 +26,7 @@ FLIGHTS = [("calm", 1), ("calm", 2), ("hard", 1), ("hard", 2), ("mixed", 1), ("l
 def test_no_false_alarm(scenario, seed):
     rec = simulated_flight(scenario, seed)
     assert pl.problems(rec.sensors, rec.ins) == []
+    assert pl.problems(rec.sensors, None) == []  # without the INS attitude: the gyro-based checks
 
 
 @pytest.mark.parametrize("scenario, seed", FLIGHTS)
