@@ -113,3 +113,19 @@ def test_evaluate_accepts_estimates_without_fingerprint_with_a_warning(files, ca
     captured = capsys.readouterr()
     assert code in (0, 1) and "calm rms roll" in captured.out
     assert "warning:" in captured.err and "no record fingerprint" in captured.err
+
+
+def test_compare_and_monitor_refuse_estimates_of_another_flight(files, capsys, tmp_path):
+    from sahrs.bench import simulate
+    from sahrs.io.record import write_record
+
+    write_record(tmp_path / "other.csv", simulate("tour", 4, duration_s=300.0))
+    for argv in (["compare", str(tmp_path / "other.csv"), "--estimates", str(files / "est.csv"), "--peers", "vqf",
+                  "--quiet"],
+                 ["monitor", str(tmp_path / "other.csv"), "--estimates", str(files / "est.csv"), "--out",
+                  str(tmp_path / "m.csv")]):
+        code = main(argv)
+        err = capsys.readouterr().err
+        assert code == 2 and err.startswith("sahrs: error:") and len(err.strip().splitlines()) == 1, err
+        assert "computed from another flight record" in err
+    assert not (tmp_path / "m.csv").exists()

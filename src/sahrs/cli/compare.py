@@ -74,9 +74,10 @@ def handler(args) -> int:
         cal = load_calibration(args.calibration)
     est = None
     if args.estimates:
-        from sahrs.io.estimates import read_estimates
+        from sahrs.io.estimates import check_fingerprint, read_estimates
 
         est = read_estimates(args.estimates)
+        check_fingerprint(args.estimates, record)  # estimates of another flight: one line, exit 2
     cmp = compare(record, calibration=cal, estimates=est, peers=peers,
                   reference_kind=args.reference_kind, skip_s=args.skip, progress=not (args.json or args.no_progress))
     if args.json:

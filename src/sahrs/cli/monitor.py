@@ -66,9 +66,10 @@ def handler(args) -> int:
             fault = record.meta["fault"]
     estimates = None
     if args.estimates:
-        from sahrs.io.estimates import read_estimates
+        from sahrs.io.estimates import check_fingerprint, read_estimates
 
         estimates = read_estimates(args.estimates)
+        check_fingerprint(args.estimates, record)  # estimates of another flight: one line, exit 2
         if len(estimates.time_s) != len(record) or not np.allclose(
                 estimates.time_s, record.sensors.time_s, atol=1e-3):
             raise InputError(
