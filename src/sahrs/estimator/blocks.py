@@ -14,6 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
+from sahrs import G0
 from sahrs.estimator.gating import gated_update
 from sahrs.estimator.measurements import (
     I_AIR_BIAS,
@@ -23,6 +24,7 @@ from sahrs.estimator.measurements import (
     pitch_row,
     roll_from_load_factor,
     roll_row,
+    roll_terms,
 )
 from sahrs.estimator.state import G_PITCH, G_ROLL, N_AIR, NX, ST_CONDITIONS, ST_INVALID, ST_USED
 from sahrs.kalman import correct_work
@@ -47,6 +49,8 @@ def _reset_block(st, b, t):
     st.blk_hdd2[b] = 0.0
     st.blk_ad2[b] = 0.0
     st.blk_beta2[b] = 0.0
+    for j in range(10):
+        st.blk_kin[b, j] = 0.0
 
 
 @njit(cache=True, error_model="numpy")
@@ -76,6 +80,28 @@ def accumulate(st, b, t, d, fr, hdot, w, hdd, adot):
     st.blk_hdd2[b] += hdd * hdd if hdd == hdd else 0.0
     st.blk_ad2[b] += adot * adot if adot == adot else 0.0
     st.blk_beta2[b] += fr.beta * fr.beta
+    # air-relative body velocities v = |V| sin b, w = |V| sin a cos b against the time
+    # since the block's start: their slopes over the block are the mean dv/dt, dw/dt
+    tau = t - st.blk_t0[b]
+    cb = math.cos(fr.beta)
+    v = fr.tas * math.sin(fr.beta)
+    wv = fr.tas * math.sin(fr.alpha) * cb
+    k = st.blk_kin[b]
+    k[0] += tau
+    k[1] += tau * tau
+    k[2] += v
+    k[3] += wv
+    k[4] += tau * v
+    k[5] += tau * wv
+    k[6] += v * v
+    k[7] += wv * wv
+    # the hdot of the filter of the baro altitude lags (baro_lag_var): the inertial
+    # vertical acceleration g (n_d - 1), n_d the down component of the load factor
+    if not math.isfinite(fr.alt_rate):
+        n_d = st.C[2, 0] * fr.nf[0] + st.C[2, 1] * fr.nf[1] + st.C[2, 2] * fr.nf[2]
+        if math.isfinite(n_d):
+            k[8] += G0 * (n_d - 1.0)
+            k[9] += 1.0
 
 
 @njit(cache=True, error_model="numpy")
@@ -83,6 +109,65 @@ def sample_var(sum_sq, mean, n):
     """Sample variance from the sum of squares and the mean of n > 1 values (>= 0)."""
     v = (sum_sq - n * mean * mean) / (n - 1.0)
     return v if v > 0.0 else 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def velocity_slope(kin, n, which):
+    """Least-squares slope (m/s^2) over a block of the air-relative body velocity
+    ``which`` (0: v, 1: w) against time, from the block sums ``kin`` (``blk_kin``) of n
+    samples, and the variance of that slope from the residuals about the line
+    (``sigma_res^2 / S_tt``). (0, 0) when no slope can be fitted."""
+    if n < 3.0:
+        return 0.0, 0.0
+    s_t = kin[0]
+    s_tt = kin[1] - s_t * s_t / n
+    if not s_tt > 0.0:
+        return 0.0, 0.0
+    s_y = kin[2 + which]
+    s_ty = kin[4 + which] - s_t * s_y / n
+    s_yy = kin[6 + which] - s_y * s_y / n
+    slope = s_ty / s_tt
+    res = (s_yy - slope * s_ty) / (n - 2.0)
+    if res < 0.0:
+        res = 0.0
+    return slope, res / s_tt
+
+
+@njit(cache=True, error_model="numpy")
+def unsteady_roll_var(kin, n, Y, Z):
+    """Variance (rad^2) of a block's load-factor roll from the terms the steady
+    assumption drops (docs/estimator.md section 3): with ``dv/dt`` and ``dw/dt`` kept,
+    ``phi = atan2(Y + dv/dt, Z + dw/dt)``, so the measurement ``atan2(Y, Z)`` errs by
+    ``-(Z dv/dt - Y dw/dt) / (Y^2 + Z^2)``. The block means of ``dv/dt`` and ``dw/dt``
+    are the slopes of the vane velocities over the block (:func:`velocity_slope`); the
+    square of the resulting error, less the part the slopes' own noise contributes
+    (so that sensor noise alone adds nothing on average), never below zero."""
+    D = Y * Y + Z * Z
+    if not D > 1e-12:
+        return 0.0
+    sv, var_sv = velocity_slope(kin, n, 0)
+    sw, var_sw = velocity_slope(kin, n, 1)
+    e = (Z * sv - Y * sw) / D
+    noise = (Z * Z * var_sv + Y * Y * var_sw) / (D * D)
+    var = e * e - noise
+    return var if var > 0.0 else 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def baro_lag_var(kin, n, tau, tas, cos_theta):
+    """Variance (rad^2) of a pitch block from the lag of the altitude rate the critically
+    damped filter of the baro altitude gives (time constant ``tau``): its rate is the true
+    one through ``1/(tau s + 1)^2``, i.e. it lags by ``2 tau`` on a steady vertical
+    acceleration a, and the air-data pitch errs by ``2 tau a / (|V| cos theta)``. a is the
+    block mean of the inertial vertical acceleration from the load factor (the mean, not
+    the samples: vibration averages away, as it does through the filter). Zero unless
+    most of the block's samples took their hdot from that filter."""
+    if not (n > 0.0 and kin[9] >= 0.5 * n):
+        return 0.0
+    a = kin[8] / kin[9]
+    ct = cos_theta if cos_theta > 0.3 else 0.3
+    e = 2.0 * tau * a / (tas * ct)
+    return e * e
 
 
 @njit(cache=True, error_model="numpy")
@@ -195,14 +280,24 @@ def _block_noise(blk, st, wk, prm, mean, nb, infl):
     # (d theta_m / d hdot = 1/(|V| cos theta))
     sa = wk.sens[0] if blk == 0 else wk.sens[2]
     lag_var += prm.vane_lag**2 * (st.blk_ad2[blk] / nb) * sa * sa
+    baro_lag = 0.0
     if blk == 0:
-        ct = math.cos(pi_)
-        if ct < 0.3:
-            ct = 0.3
-        lag_var += prm.hdot_lag**2 * (st.blk_hdd2[blk] / nb) / (tas * ct) ** 2
+        baro_lag = prm.pitch_baro_lag_gain * baro_lag_var(st.blk_kin[0], nb, prm.baro_rate_time, tas, math.cos(pi_))
+        if baro_lag == 0.0:
+            ct = math.cos(pi_)
+            if ct < 0.3:
+                ct = 0.3
+            lag_var += prm.hdot_lag**2 * (st.blk_hdd2[blk] / nb) / (tas * ct) ** 2
     mean_d = st.blk_sd[blk] / nb
     var_d = sample_var(st.blk_sd2[blk], mean_d, nb)
-    wk.R1[0, 0] = prm.block_spread_gain * var_d / nb + (spec + floor * floor + lag_var) * infl
+    # unsteady flight, measured over this block: the roll's dropped dv/dt and dw/dt, the
+    # lag of the baro-derived hdot (not inflated: the error of this block, correlated
+    # over about a block, not a slowly varying one)
+    unsteady = baro_lag
+    if blk == 1 and prm.roll_unsteady_gain > 0.0:
+        Y, Z, _, _, _ = roll_terms(tas, alpha, beta, ny, nz, mean[6], mean[7], mean[8])
+        unsteady = prm.roll_unsteady_gain * unsteady_roll_var(st.blk_kin[1], nb, Y, Z)
+    wk.R1[0, 0] = prm.block_spread_gain * var_d / nb + (spec + floor * floor + lag_var) * infl + unsteady
 
 
 @njit(cache=True, error_model="numpy")

@@ -144,6 +144,18 @@ def pitch_from_air_data(tas, alpha, beta, hdot, roll):
 
 
 @njit(cache=True, error_model="numpy")
+def roll_terms(tas, alpha, beta, ny, nz, p, q, r):
+    """``(Y, Z, u, v, w)`` of the load-factor roll ``phi_m = atan2(Y, Z)``:
+    ``Y = g ny + r u - p w``, ``Z = g nz + p v - q u`` (m/s^2), the air-relative velocity
+    ``(u, v, w) = |V| (cos a cos b, sin b, sin a cos b)`` in body axes (m/s)."""
+    cb = math.cos(beta)
+    u = tas * math.cos(alpha) * cb
+    v = tas * math.sin(beta)
+    w = tas * math.sin(alpha) * cb
+    return G0 * ny + r * u - p * w, G0 * nz + p * v - q * u, u, v, w
+
+
+@njit(cache=True, error_model="numpy")
 def roll_from_load_factor(tas, alpha, beta, ny, nz, p, q, r, drate):
     """Load-factor roll phi_m (rad); writes d phi_m / d(p, q, r) into ``drate`` (3,).
 
@@ -157,12 +169,7 @@ def roll_from_load_factor(tas, alpha, beta, ny, nz, p, q, r, drate):
     is ``atan2(|V| (r cos a - p sin a), g nz - q |V| cos a)``: the paper's formula with
     the ``q`` it lacks restored.
     """
-    cb = math.cos(beta)
-    u = tas * math.cos(alpha) * cb
-    v = tas * math.sin(beta)
-    w = tas * math.sin(alpha) * cb
-    Y = G0 * ny + r * u - p * w
-    Z = G0 * nz + p * v - q * u
+    Y, Z, u, v, w = roll_terms(tas, alpha, beta, ny, nz, p, q, r)
     D = Y * Y + Z * Z
     if D < 1e-12:
         drate[0] = 0.0

@@ -321,6 +321,21 @@ SETTINGS = (
     _s("nis_band_sigmas", 3.0, _SUP,
        "Upper edge of the band of the fading NIS mean: 1 + this times its standard deviation "
        "sqrt(2 / (dof * nis_window)) for a consistent filter.", "nis_band", check=">0"),
+    # validity of the air-data measurements from the physics of their assumptions
+    _s("roll_unsteady_gain", 1.0, _ROLL,
+       "Scale of the roll block's noise term from the derivatives the load-factor roll drops "
+       "(docs/estimator.md section 3): the block means of dv/dt and dw/dt, the slopes over the "
+       "block of the air-relative velocities v = |V| sin b and w = |V| sin a cos b from the "
+       "vanes, give the error ``(Z dv/dt - Y dw/dt) / (Y^2 + Z^2)``, whose square (less the "
+       "slopes' noise) is added to the block's variance. 1 is the physics; 0 switches it off.",
+       "roll_unsteady_gain"),
+    _s("pitch_baro_lag_gain", 1.0, _ROLL,
+       "Scale of the pitch block's noise term from the lag of the altitude rate derived from the "
+       "baro altitude (records without a rate column): the filter's rate lags by "
+       "``2 baro_rate_time_s`` on a steady vertical acceleration, so the pitch errs by "
+       "``2 baro_rate_time_s a / (|V| cos theta)`` with a the block mean of the inertial vertical "
+       "acceleration from the load factor; this term then replaces the ``hdot_lag_s`` one. 1 is "
+       "the physics; 0 switches it off.", "pitch_baro_lag_gain"),
 )  # fmt: skip
 """The estimator's settings, one declaration each (the order of the kernel parameters)."""
 

@@ -79,10 +79,14 @@ STATE = np.dtype([
     ("xcum", F8, 6),
     # averaging blocks, [pitch, roll]: start, frames, samples, sums of the innovation, its
     # square and time, of the inputs (tas alpha beta hdot ny nz p q r), of xcum, of the
-    # squared rates, vertical acceleration, alpha rate and sideslip
+    # squared rates, vertical acceleration, alpha rate and sideslip; the sums of the
+    # air-relative body velocities v, w against the time tau since the block's start
+    # (tau, tau^2, v, w, tau v, tau w, v^2, w^2: their least-squares slopes), and the
+    # sum and count of the inertial vertical acceleration over the samples whose hdot
+    # came from the filter of the baro altitude
     ("blk_t0", F8, 2), ("blk_frames", F8, 2), ("blk_n", F8, 2), ("blk_sd", F8, 2), ("blk_sd2", F8, 2),
     ("blk_st", F8, 2), ("blk_in", F8, (2, 9)), ("blk_x", F8, (2, 6)), ("blk_w2", F8, (2, 3)), ("blk_hdd2", F8, 2),
-    ("blk_ad2", F8, 2), ("blk_beta2", F8, 2),
+    ("blk_ad2", F8, 2), ("blk_beta2", F8, 2), ("blk_kin", F8, (2, 10)),
     # pre-alignment least squares (gyro bias from the magnetic vector's rotation)
     ("pre_t0", F8), ("pre_N", F8, (3, 3)), ("pre_rhs", F8, 3), ("pre_S", F8, 3), ("pre_D", F8, 3),
     ("pre_b0", F8, 3), ("pre_count", F8), ("pre_last_t", F8), ("pre_wsum", F8, 3), ("pre_wt", F8),
