@@ -107,3 +107,24 @@ def test_new_settings_switch_the_terms_off():
     assert s.roll_unsteady_gain == 1.0 and s.pitch_baro_lag_gain == 1.0
     with pytest.raises(ValueError):
         Settings(roll_unsteady_gain=-1.0)
+
+
+def test_steady_gate_accepts_what_the_steady_model_accepts(rng):
+    """The gate of a block with a measured unsteady variance u: an innovation y passes
+    ``y^2 / (HPH' + R) <= gate'`` exactly when ``y^2 / (HPH' + R - u) <= gate``."""
+    from sahrs.estimator import state
+
+    S, W = state.new_state(), state.new_work()
+    st, wk = S[0], W[0]
+    A = rng.normal(size=(state.NX, state.NX)) * 1e-2
+    st["P"] = A @ A.T + np.eye(state.NX) * 1e-6
+    wk["H1"][0] = rng.normal(size=state.NX)
+    u, r_steady, gate = 2e-3, 5e-4, 15.1
+    wk["R1"][0, 0] = r_steady + u
+    hph = float(wk["H1"][0] @ st["P"] @ wk["H1"][0])
+    g2 = blocks.steady_gate(st, wk, gate, u)
+    assert g2 < gate
+    for y in np.linspace(0.0, 3.0 * math.sqrt(gate * (hph + r_steady)), 41):
+        assert (y * y / (hph + r_steady + u) <= g2 * (1 + 1e-12)) == (y * y / (hph + r_steady) <= gate)
+    assert blocks.steady_gate(st, wk, gate, 0.0) == gate
+    assert blocks.steady_gate(st, wk, math.inf, u) == math.inf

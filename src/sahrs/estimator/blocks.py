@@ -298,6 +298,30 @@ def _block_noise(blk, st, wk, prm, mean, nb, infl):
         Y, Z, _, _, _ = roll_terms(tas, alpha, beta, ny, nz, mean[6], mean[7], mean[8])
         unsteady = prm.roll_unsteady_gain * unsteady_roll_var(st.blk_kin[1], nb, Y, Z)
     wk.R1[0, 0] = prm.block_spread_gain * var_d / nb + (spec + floor * floor + lag_var) * infl + unsteady
+    return unsteady
+
+
+@njit(cache=True, error_model="numpy")
+def steady_gate(st, wk, gate, unsteady):
+    """The chi-square gate of a block whose R holds the measured ``unsteady`` variance,
+    scaled so that it accepts exactly the innovations the steady model accepts:
+    ``y^2 / (H P H^T + R - unsteady) <= gate`` is ``y^2 / (H P H^T + R) <= gate (S - u)/S``.
+    The unsteady terms are estimates (the vanes see the air, the equations need the
+    inertial motion), so they lower the weight of an accepted block but never make a
+    rejected innovation acceptable."""
+    if not (unsteady > 0.0) or not math.isfinite(gate):
+        return gate
+    H = wk.H1[0]
+    hph = 0.0
+    for i in range(NX):
+        s = 0.0
+        for k in range(NX):
+            s += st.P[i, k] * H[k]
+        hph += H[i] * s
+    S = hph + wk.R1[0, 0]
+    if not (S > 0.0):
+        return gate
+    return gate * (S - unsteady) / S
 
 
 @njit(cache=True, error_model="numpy")
@@ -341,9 +365,9 @@ def finish_block(blk, st, wk, prm, t, aligned):
     infl = prm.air_error_time / prm.block
     if infl < 1.0:
         infl = 1.0
-    _block_noise(blk, st, wk, prm, mean, nb, infl)
+    unsteady = _block_noise(blk, st, wk, prm, mean, nb, infl)
     gate = prm.chi2_angle if aligned else np.inf
-    res, nis = gated_update(st, wk, prm, gate, t, G_PITCH if blk == 0 else G_ROLL)
+    res, nis = gated_update(st, wk, prm, steady_gate(st, wk, gate, unsteady), t, G_PITCH if blk == 0 else G_ROLL)
     if blk == 1 and prm.coordinated_beta_sigma > 0.0 and st.P[I_AIR_BIAS + 1, I_AIR_BIAS + 1] > 0.0:
         if _coordinated_beta(st, wk, prm, mean, nb, infl, gate) and res != ST_USED:
             res = ST_USED
