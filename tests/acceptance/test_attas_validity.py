@@ -16,12 +16,13 @@ from sahrs.evaluation.family import share_within
 pytestmark = pytest.mark.acceptance
 
 CMAP = Path(__file__).resolve().parents[2] / "docs" / "maps" / "dlr-attas.json"
-# maneuvers without a hole in the time column (AilRud1/AilRud2 have a 30 s one)
-STEADY_FILES = ("Ail1", "Elv1", "Elv2", "Rud1")
+# the six maneuvers (AilRud1 and AilRud2 have a 30 s hole in the time column)
+FILES = ("Ail1", "AilRud1", "AilRud2", "Elv1", "Elv2", "Rud1")
 
 
 def _figures(folder, name, settings=None):
-    """Roll/pitch rms (deg) from 10 s after the start and the share within 3 sigma."""
+    """Roll/pitch rms (deg) from 10 s after the start and after a hole, and the share
+    within 3 sigma."""
     from sahrs.evaluation.replay import replay
     from sahrs.io.logs import read_log
 
@@ -30,6 +31,8 @@ def _figures(folder, name, settings=None):
     t = np.asarray(rec.sensors.time_s, dtype=float)
     counted = np.asarray(res.counted, dtype=bool)
     m = counted & (t >= t[0] + 10.0)
+    for i in np.flatnonzero(np.diff(t) > 1.0):
+        m &= ~((t >= t[i + 1]) & (t < t[i + 1] + 10.0))
     err = np.degrees(np.abs(res.error_series))
     out = {}
     for j, a in enumerate(("roll", "pitch")):
@@ -48,7 +51,16 @@ def attas():
 
 @pytest.fixture(scope="module")
 def figures(attas):
-    return {name: _figures(attas, name) for name in STEADY_FILES}
+    return {name: _figures(attas, name) for name in FILES}
+
+
+def test_attas_hole_is_a_time_step(attas):
+    """The 30 s hole in the time column reaches the estimator as a time step (no frames
+    inside it), which its supervisor bridges by re-aligning."""
+    from sahrs.io.logs import read_log
+
+    t = read_log(attas / "fAttasAilRud1.mat", column_map=CMAP).sensors.time_s
+    assert np.diff(t).max() > 29.0
 
 
 def test_attas_sigma_covers_the_error(figures):
@@ -61,7 +73,8 @@ def test_attas_roll_and_pitch_through_dutch_roll_and_pull_ups(figures):
     """Without the unsteady terms the rudder input's Dutch roll and the elevator inputs
     took the roll 4-7 deg rms off; with them every maneuver stays within 3.6 deg rms (the
     remaining error is the yaw-rate bias, weakly observable without a magnetic detector:
-    0.1 deg/s is 1.3 deg of load-factor roll at 130 m/s) and the pitch within 1.3 deg."""
+    0.1 deg/s is 1.3 deg of load-factor roll at 130 m/s) and the pitch within 1.3 deg,
+    after the hole too."""
     for name, f in figures.items():
         assert f["rms.roll"] <= 3.6, (name, f)
         assert f["rms.pitch"] <= 1.3, (name, f)

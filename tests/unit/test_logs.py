@@ -366,3 +366,16 @@ def test_onspeed_missing_column_and_bad_cell(tmp_path):
     f.write_text("\n".join(rows) + "\n")
     with pytest.raises(InputError, match="line 4"):
         logs.read_onspeed_csv(f)
+
+
+def test_frame_times_leave_imu_holes_empty():
+    """A 30 s hole in the IMU time column (the ATTAS rudder-input files have one): no frames
+    inside it, so the record's time steps over it; short jitter keeps the uniform grid."""
+    t_s = np.r_[np.arange(0.0, 10.0, 0.04), np.arange(40.0, 50.0, 0.04)]
+    t_f = logs.frame_times(t_s, 30.0)
+    assert not np.any((t_f > t_s[249]) & (t_f < 40.0))
+    assert np.diff(t_f).max() == pytest.approx(40.0 - t_f[t_f <= t_s[249]][-1], abs=1e-9)
+    assert np.diff(t_f).max() > 29.0 and np.all(np.diff(t_f)[np.diff(t_f) < 1.0] == pytest.approx(1 / 30))
+    jitter = np.arange(0.0, 10.0, 0.04)
+    jitter[100:] += 0.5  # one 0.54 s step: bridged
+    assert logs.frame_times(jitter, 30.0).size == int(np.floor(jitter[-1] * 30.0 + 1e-9)) + 1

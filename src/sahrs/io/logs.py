@@ -9,7 +9,10 @@ conversion and the reasons behind it):
   each frame interval** ``(t[k-1], t[k]]`` as an integrating sensor delivers them (the
   convention of :mod:`sahrs.bench.trajectory`): each IMU sample is taken as the average
   over its own preceding sample interval, and the piecewise-constant signal is
-  integrated exactly over the frame.
+  integrated exactly over the frame. An IMU gap longer than :data:`IMU_GAP_S` (1 s) gets
+  no frames: the time steps over it, and the estimator's supervisor coasts or re-aligns
+  (frames inside it would carry the single sample after the hole as the rate of the whole
+  hole, and the attitude would be integrated through it).
 * **Slower sensors** (magnetometer, air data) are placed at their own instants: a sample
   at time ``t`` goes into the frame ``k`` with ``t[k-1] < t <= t[k]`` (the mean when
   several fall into one frame), and frames without a sample are NaN.
@@ -121,15 +124,29 @@ def _check_time(t, name):
     return t
 
 
-def frame_times(t_imu_s, frame_rate_hz: float = 30.0) -> np.ndarray:
-    """Uniform frame grid from the first to the last IMU sample (s), shape (N,)."""
+IMU_GAP_S = 1.0
+"""An IMU gap longer than this (s) gets no frames inside it: the record's time steps over
+it, so that the estimator sees the hole (its supervisor coasts or re-aligns) instead of
+frames carrying the one sample that follows the hole as the rate of the whole hole."""
+
+
+def frame_times(t_imu_s, frame_rate_hz: float = 30.0, max_gap_s: float = IMU_GAP_S) -> np.ndarray:
+    """Uniform frame grid from the first to the last IMU sample (s), shape (N,), without
+    the grid points strictly inside IMU gaps longer than ``max_gap_s``."""
     if not (np.isfinite(frame_rate_hz) and frame_rate_hz > 0):
         raise InputError(f"frame rate must be positive, got {frame_rate_hz}")
     t = np.asarray(t_imu_s, dtype=float)
     n = int(np.floor((t[-1] - t[0]) * frame_rate_hz + 1e-9)) + 1
     if n < 2:
         raise InputError(f"log too short: IMU spans {t[-1] - t[0]:.3f} s")
-    return t[0] + np.arange(n) / frame_rate_hz
+    grid = t[0] + np.arange(n) / frame_rate_hz
+    gaps = np.flatnonzero(np.diff(t) > max_gap_s)
+    if gaps.size:
+        keep = np.ones(n, dtype=bool)
+        for i in gaps:
+            keep &= ~((grid > t[i]) & (grid < t[i + 1]))
+        grid = grid[keep]
+    return grid
 
 
 def interval_average(t_s, x, t_frame) -> np.ndarray:
