@@ -292,18 +292,21 @@ def _block_noise(blk, st, wk, prm, mean, nb, infl):
     var_d = sample_var(st.blk_sd2[blk], mean_d, nb)
     # unsteady flight, measured over this block: the roll's dropped dv/dt and dw/dt, the
     # lag of the baro-derived hdot (not inflated: the error of this block, correlated
-    # over about a block, not a slowly varying one)
-    unsteady = baro_lag
+    # over about a block, not a slowly varying one). Only the roll's term, an estimate
+    # from the air-relative vane velocities, is left out of the gate (steady_gate): the
+    # lag term is the filter's known response to the inertial acceleration.
+    unsteady = 0.0
     if blk == 1 and prm.roll_unsteady_gain > 0.0:
         Y, Z, _, _, _ = roll_terms(tas, alpha, beta, ny, nz, mean[6], mean[7], mean[8])
         unsteady = prm.roll_unsteady_gain * unsteady_roll_var(st.blk_kin[1], nb, Y, Z)
-    wk.R1[0, 0] = prm.block_spread_gain * var_d / nb + (spec + floor * floor + lag_var) * infl + unsteady
+    wk.R1[0, 0] = prm.block_spread_gain * var_d / nb + (spec + floor * floor + lag_var) * infl + unsteady + baro_lag
     return unsteady
 
 
 @njit(cache=True, error_model="numpy")
 def steady_gate(st, wk, gate, unsteady):
-    """The chi-square gate of a block whose R holds the measured ``unsteady`` variance,
+    """The chi-square gate of a block whose R holds the measured ``unsteady`` variance
+    (the load-factor roll's dropped derivatives, :func:`unsteady_roll_var`),
     scaled so that it accepts exactly the innovations the steady model accepts:
     ``y^2 / (H P H^T + R - unsteady) <= gate`` is ``y^2 / (H P H^T + R) <= gate (S - u)/S``.
     The unsteady terms are estimates (the vanes see the air, the equations need the
