@@ -2,7 +2,9 @@
 """Benchmark of sahrs.igrf against a peer (ppigrf) in the same run.
 
 Targets: a batch of 100,000 points at one date >= 2.5 million points/s on the 2-core
-machine; one point per call from Python, :func:`field_ned_point` or :func:`field_ned`
+machine, and on one core >= 1.8x the point-by-point scalar kernel (the batch kernel runs
+blocks of points with the points innermost; the peer, in the same run, is the scalar
+kernel of the single-point path looped over the same points); one point per call from Python, :func:`field_ned_point` or :func:`field_ned`
 with floats, <= 3 us and >= 40x pyIGRF14 (a pure-Python IGRF-14 code, when installed).
 Prints points/s and us/call for sahrs, ppigrf and pyIGRF14, their ratios, the largest
 differences (sanity checks that the codes compute the same field), and the start-up
@@ -64,6 +66,23 @@ def main(argv=None):
     sahrs_batch = n / best
     print(f"batch  sahrs.igrf.field_ned : {sahrs_batch / 1e6:7.2f} M points/s best, "
           f"{n / med / 1e6:.2f} median (target >= 2.5)")
+
+    # --- one core: blocks of points against the scalar kernel point by point ------------
+    from sahrs.igrf import _kernels
+    from sahrs.igrf.coefficients import coefficients_at
+
+    gh, _, nmax = coefficients_at(year)
+    out_blocks, out_points = np.empty((n, 3)), np.empty((n, 3))
+    blocks = lambda: _kernels._ned_range(lat, lon, alt_m, gh, nmax, out_blocks, 0, n)  # noqa: E731
+    points = lambda: _kernels._ned_points(lat, lon, alt_m, gh, nmax, out_points, 0, n)  # noqa: E731
+    blocks(), points()
+    t_blocks, t_points = [], []
+    for _ in range(args.repeat):  # interleaved, so that both see the same load
+        t_blocks.append(_best_and_median(blocks, 1)[0])
+        t_points.append(_best_and_median(points, 1)[0])
+    print(f"core   blocks {n / min(t_blocks) / 1e6:5.2f} M points/s, scalar point by point "
+          f"{n / min(t_points) / 1e6:5.2f}: ratio {min(t_points) / min(t_blocks):.2f}x (target >= 1.8); "
+          f"max |diff| = {np.abs(out_blocks - out_points).max():.1e} nT")
 
     try:
         import ppigrf

@@ -90,7 +90,7 @@ MAX_ESTIMATOR_OFFSET_CONSTANTS = 10
 # Known exceptions outside the estimator kernel, named so that the list can only shrink:
 # a new function or file over a limit fails, and so does an entry that no longer needs to be here.
 KNOWN_MANY_PARAMETERS = {
-    "calibration/potential.py:solve_potential", "igrf/_kernels.py:_ned_years_range", "monitor/health.py:_health_kernel",
+    "calibration/potential.py:solve_potential", "monitor/health.py:_health_kernel",
 }  # fmt: skip
 KNOWN_LONG_FILES: set[str] = set()
 KNOWN_LONG_FUNCTIONS = {

@@ -299,3 +299,27 @@ def test_per_point_years_equal_per_date_calls(rng):
     for i in range(0, n, 29):
         np.testing.assert_allclose(gc[i], igrf.field_geocentric(lat[i], lon[i], 7000.0, year[i]), atol=1e-9)
         assert pv[i] == pytest.approx(float(igrf.potential(lat[i], lon[i], alt[i], year[i])), abs=1e-6)
+
+
+@pytest.mark.parametrize("n", [1, 31, 32, 33, 95, 5000])
+def test_blocked_batch_equals_point_by_point(rng, n):
+    """The batch kernels (blocks of points with the points innermost, then point by
+    point for a remainder) give every point's field as the single-point kernel, poles
+    included, at one date, for runs of equal years, with truncation, and for rates
+    (a one-point call runs the single-point kernel)."""
+    lat = np.arcsin(rng.uniform(-1, 1, n))
+    lat[:: max(1, n // 4)] = np.pi / 2
+    lon = rng.uniform(-np.pi, np.pi, n)
+    alt = rng.uniform(0, 5e5, n)
+    runs = np.repeat(rng.uniform(1900, 2030, n // 40 + 1), 40)[:n]
+    for year in (2026.95, runs):
+        for max_degree in (None, 10):
+            b = igrf.field_ned(lat, lon, alt, year, max_degree=max_degree)
+            years = np.broadcast_to(year, (n,))
+            ref = [igrf.field_ned(a, o, h, y, max_degree=max_degree) for a, o, h, y in zip(lat, lon, alt, years)]
+            np.testing.assert_allclose(b, ref, atol=1e-9 * nT, rtol=0)
+        rate = igrf.magnetic_elements(lat, lon, alt, year)
+        for i in range(0, n, 7):
+            ri = igrf.magnetic_elements(lat[i], lon[i], alt[i], float(np.broadcast_to(year, (n,))[i]))
+            np.testing.assert_allclose([rate.X_rate[i], rate.Y_rate[i], rate.Z_rate[i]],
+                                       [ri.X_rate, ri.Y_rate, ri.Z_rate], atol=1e-12, rtol=0)

@@ -234,22 +234,195 @@ def ned_point_into(lat, lon, alt_m, gh, nmax, out):
     out[2] = z
 
 
+#: Points per block of the batch kernels. The block's recursions run with the points
+#: innermost, so that each step is a few independent vector operations (AVX2: two of
+#: four doubles) instead of one long scalar dependency chain.
+_B = 32
+# Rows of a block's work vector (row r is w[r * _B : (r + 1) * _B]); constant offsets
+# into one array let the compiler keep the rows apart and vectorize across points.
+(_CT, _ST, _CD, _SD, _RATIO, _R2, _CTR, _STR, _SSTR, _CST, _CLON, _SLON, _CM, _SM, _AMM, _DMM,
+ _X, _Y, _Z, _P1, _P2, _D1, _D2, _XC, _XS, _YC, _YS, _ZC, _ZS) = [r * _B for r in range(29)]
+_W_SIZE = 29 * _B
+
+
 @njit(cache=True, fastmath=_FM, nogil=True)
-def _ned_serial(lat, lon, alt_m, gh, nmax, out):
-    for i in range(lat.shape[0]):
+def _block_geometry(lat, lon, alt_m, start, w):
+    """Per-point geometry of the points start .. start + _B - 1 into the rows of w."""
+    for j in range(_B):
+        i = start + j
+        ct, st, r, cd, sd = geocentric_from_geodetic_scalar(math.sin(lat[i]), math.cos(lat[i]), alt_m[i] * 1e-3)
+        ratio = REFERENCE_RADIUS_KM / r
+        w[_CT + j] = ct
+        w[_ST + j] = st
+        w[_CD + j] = cd
+        w[_SD + j] = sd
+        w[_RATIO + j] = ratio
+        w[_R2 + j] = ratio * ratio
+        w[_CTR + j] = ct * ratio
+        w[_STR + j] = st * ratio
+        w[_SSTR + j] = st * st * ratio
+        w[_CST + j] = ct * st
+        w[_CLON + j] = math.cos(lon[i])
+        w[_SLON + j] = math.sin(lon[i])
+
+
+@njit(cache=True, fastmath=_FM, nogil=True)
+def _block_zonal(gh, nmax, w):
+    """Order m = 0 of :func:`synth_geocentric` for a block: rows X and Z started."""
+    for j in range(_B):
+        w[_P1 + j] = w[_R2 + j]
+        w[_P2 + j] = 0.0
+        w[_D1 + j] = 0.0
+        w[_D2 + j] = 0.0
+        w[_X + j] = 0.0
+        w[_Y + j] = 0.0
+        w[_Z + j] = 0.0
+    for n in range(1, nmax + 1):
+        k1 = _K1[n, 0]
+        k2 = _K2[n, 0]
+        g = gh[0, n, 0]
+        gn = _N1[n] * g
+        for j in range(_B):
+            k2r = k2 * w[_R2 + j]
+            p1 = w[_P1 + j]
+            d1 = w[_D1 + j]
+            p = k1 * w[_CTR + j] * p1 - k2r * w[_P2 + j]
+            d = k1 * w[_CTR + j] * d1 - (k1 * w[_STR + j] * p1 + k2r * w[_D2 + j])
+            w[_X + j] += g * d
+            w[_Z + j] -= gn * p
+            w[_P2 + j] = p1
+            w[_P1 + j] = p
+            w[_D2 + j] = d1
+            w[_D1 + j] = d
+
+
+@njit(cache=True, fastmath=_FM, nogil=True)
+def _block_order(gh, nmax, m, w):
+    """Order m >= 1 of :func:`synth_geocentric` for a block, added to rows X, Y, Z.
+
+    Rows AMM, DMM, CM, SM hold the sectoral seeds and cos/sin(m lon) of order m.
+    """
+    g = gh[0, m, m]
+    h = gh[1, m, m]
+    nm = _N1[m]
+    for j in range(_B):
+        a1 = w[_AMM + j]
+        d1 = w[_DMM + j]
+        w[_P1 + j] = a1
+        w[_D1 + j] = d1
+        w[_P2 + j] = 0.0
+        w[_D2 + j] = 0.0
+        w[_XC + j] = g * d1
+        w[_XS + j] = h * d1
+        yc = g * a1
+        ys = h * a1
+        w[_YC + j] = yc
+        w[_YS + j] = ys
+        w[_ZC + j] = nm * yc
+        w[_ZS + j] = nm * ys
+    for n in range(m + 1, nmax + 1):
+        k1 = _K1[n, m]
+        k2 = _K2[n, m]
+        g = gh[0, n, m]
+        h = gh[1, n, m]
+        nn = _N1[n]
+        for j in range(_B):
+            k2r = k2 * w[_R2 + j]
+            a1 = w[_P1 + j]
+            d1 = w[_D1 + j]
+            a = k1 * w[_CTR + j] * a1 - k2r * w[_P2 + j]
+            d = k1 * w[_CTR + j] * d1 - (k1 * w[_SSTR + j] * a1 + k2r * w[_D2 + j])
+            w[_XC + j] += g * d
+            w[_XS + j] += h * d
+            ga = g * a
+            ha = h * a
+            w[_YC + j] += ga
+            w[_YS + j] += ha
+            w[_ZC + j] += nn * ga
+            w[_ZS + j] += nn * ha
+            w[_P2 + j] = a1
+            w[_P1 + j] = a
+            w[_D2 + j] = d1
+            w[_D1 + j] = d
+    for j in range(_B):
+        cm = w[_CM + j]
+        sm = w[_SM + j]
+        w[_X + j] += cm * w[_XC + j] + sm * w[_XS + j]
+        w[_Y + j] += m * (sm * w[_YC + j] - cm * w[_YS + j])
+        w[_Z + j] -= w[_ST + j] * (cm * w[_ZC + j] + sm * w[_ZS + j])
+
+
+@njit(cache=True, fastmath=_FM, nogil=True)
+def _ned_block(lat, lon, alt_m, gh, nmax, out, start, w):
+    """The geodetic-NED field (nT) of the points start .. start + _B - 1 into ``out``.
+
+    The same arithmetic, in the same order, as :func:`ned_point` point by point.
+    """
+    _block_geometry(lat, lon, alt_m, start, w)
+    _block_zonal(gh, nmax, w)
+    for j in range(_B):
+        amm = w[_R2 + j] * w[_RATIO + j]  # A~_1^1
+        w[_AMM + j] = amm
+        w[_DMM + j] = amm * w[_CT + j]  # dP~_1^1/dtheta
+        w[_CM + j] = w[_CLON + j]
+        w[_SM + j] = w[_SLON + j]
+    for m in range(1, nmax + 1):
+        if m > 1:
+            s = _S[m]
+            for j in range(_B):
+                f = s * w[_RATIO + j]
+                st = w[_ST + j]
+                amm = w[_AMM + j]
+                w[_DMM + j] = f * (st * w[_DMM + j] + w[_CST + j] * amm)
+                w[_AMM + j] = f * st * amm
+                cm = w[_CM + j]
+                sm = w[_SM + j]
+                clon = w[_CLON + j]
+                slon = w[_SLON + j]
+                w[_CM + j] = cm * clon - sm * slon
+                w[_SM + j] = sm * clon + cm * slon
+        _block_order(gh, nmax, m, w)
+    for j in range(_B):
+        x = w[_X + j]
+        z = w[_Z + j]
+        cd = w[_CD + j]
+        sd = w[_SD + j]
+        out[start + j, 0] = x * cd + z * sd
+        out[start + j, 1] = w[_Y + j]
+        out[start + j, 2] = z * cd - x * sd
+
+
+@njit(cache=True, fastmath=_FM, nogil=True)
+def _ned_range(lat, lon, alt_m, gh, nmax, out, start, stop):
+    """Points start .. stop - 1 at one date into ``out``: full blocks, then point by point."""
+    w = np.empty(_W_SIZE)
+    i = start
+    while i + _B <= stop:
+        _ned_block(lat, lon, alt_m, gh, nmax, out, i, w)
+        i += _B
+    _ned_points(lat, lon, alt_m, gh, nmax, out, i, stop)
+
+
+@njit(cache=True, fastmath=_FM, nogil=True)
+def _ned_points(lat, lon, alt_m, gh, nmax, out, start, stop):
+    """Points start .. stop - 1 at one date into ``out``, one by one."""
+    for i in range(start, stop):
         x, y, z = ned_point(lat[i], lon[i], alt_m[i], gh, nmax)
         out[i, 0] = x
         out[i, 1] = y
         out[i, 2] = z
+
+
+#: Chunks of a parallel batch (each a serial range on one thread).
+_CHUNKS = 64
 
 
 @njit(cache=True, fastmath=_FM, nogil=True, parallel=True)
 def _ned_parallel(lat, lon, alt_m, gh, nmax, out):
-    for i in prange(lat.shape[0]):
-        x, y, z = ned_point(lat[i], lon[i], alt_m[i], gh, nmax)
-        out[i, 0] = x
-        out[i, 1] = y
-        out[i, 2] = z
+    n = lat.shape[0]
+    size = (n + _CHUNKS - 1) // _CHUNKS
+    for c in prange(_CHUNKS):
+        _ned_range(lat, lon, alt_m, gh, nmax, out, min(c * size, n), min((c + 1) * size, n))
 
 
 #: Below this many points the serial loop wins (thread start-up costs ~10-50 us).
@@ -265,7 +438,7 @@ def ned_batch(lat, lon, alt_m, gh, nmax, out):
     if lat.shape[0] >= PARALLEL_THRESHOLD:
         _ned_parallel(lat, lon, alt_m, gh, nmax, out)
     else:
-        _ned_serial(lat, lon, alt_m, gh, nmax, out)
+        _ned_range(lat, lon, alt_m, gh, nmax, out, 0, lat.shape[0])
     return out
 
 
@@ -291,45 +464,57 @@ def fill_coefficients(buf, year, epochs, base, slope, interval_degree, max_degre
 
 
 @njit(cache=True, fastmath=_FM, nogil=True)
-def _ned_years_range(lat, lon, alt_m, year, epochs, base, slope, interval_degree, max_degree, rate, out, start, stop):
+def _ned_years_range(lat, lon, alt_m, year, table, max_degree, rate, out, start, stop):
+    """Points start .. stop - 1, each at its own year, block by block into ``out``.
+
+    table: (epochs, base, slope, interval_degree) of :func:`ned_years_batch`. A run
+    of equal years interpolates once; a run of at least _B points goes by blocks, a
+    shorter one (years that change from point to point) point by point.
+    """
+    epochs, base, slope, interval_degree = table
     buf = np.zeros(2 * (_NMAX + 1) * (_NMAX + 1))
     gh = buf.reshape((2, _NMAX + 1, _NMAX + 1))
+    w = np.empty(_W_SIZE)
     current = np.nan
     nmax = 0
-    for i in range(start, stop):
-        if year[i] != current:  # runs of equal years interpolate once
+    i = start
+    while i < stop:
+        if year[i] != current:
             nmax = fill_coefficients(buf, year[i], epochs, base, slope, interval_degree, max_degree, rate)
             current = year[i]
-        x, y, z = ned_point(lat[i], lon[i], alt_m[i], gh, nmax)
-        out[i, 0] = x
-        out[i, 1] = y
-        out[i, 2] = z
+        end = i + 1
+        while end < stop and year[end] == current:
+            end += 1
+        while i + _B <= end:
+            _ned_block(lat, lon, alt_m, gh, nmax, out, i, w)
+            i += _B
+        _ned_points(lat, lon, alt_m, gh, nmax, out, i, end)
+        i = end
 
 
 @njit(cache=True, fastmath=_FM, nogil=True, parallel=True)
-def _ned_years_parallel(lat, lon, alt_m, year, epochs, base, slope, interval_degree, max_degree, rate, out):
+def _ned_years_parallel(lat, lon, alt_m, year, table, max_degree, rate, out):
     n = lat.shape[0]
-    chunks = 64
-    size = (n + chunks - 1) // chunks
-    for c in prange(chunks):
-        _ned_years_range(lat, lon, alt_m, year, epochs, base, slope, interval_degree, max_degree, rate, out,
+    size = (n + _CHUNKS - 1) // _CHUNKS
+    for c in prange(_CHUNKS):
+        _ned_years_range(lat, lon, alt_m, year, table, max_degree, rate, out,
                          min(c * size, n), min((c + 1) * size, n))
 
 
-def ned_years_batch(lat, lon, alt_m, year, epochs, base, slope, interval_degree, max_degree, rate, out):
+def ned_years_batch(lat, lon, alt_m, year, table, max_degree, rate, out):
     """Fill ``out`` (N, 3) with the field (``rate=False``) or its annual rate
     (``rate=True``) of N points, each at its own decimal year.
 
     The coefficients are interpolated in the kernel, point by point (once per run of
     equal years; 392 multiply-adds), so memory stays O(N) whatever the number of
-    distinct dates. epochs (E,), base and slope (E, 392), interval_degree (E,): the
-    parsed table (:class:`sahrs.igrf.coefficients.CoefficientTable`).
+    distinct dates. table: the tuple (epochs (E,), base (E, 392), slope (E, 392),
+    interval_degree (E,)) of the parsed table
+    (:class:`sahrs.igrf.coefficients.CoefficientTable`).
     """
     if lat.shape[0] >= PARALLEL_THRESHOLD:
-        _ned_years_parallel(lat, lon, alt_m, year, epochs, base, slope, interval_degree, max_degree, rate, out)
+        _ned_years_parallel(lat, lon, alt_m, year, table, max_degree, rate, out)
     else:
-        _ned_years_range(lat, lon, alt_m, year, epochs, base, slope, interval_degree, max_degree, rate, out,
-                         0, lat.shape[0])
+        _ned_years_range(lat, lon, alt_m, year, table, max_degree, rate, out, 0, lat.shape[0])
     return out
 
 

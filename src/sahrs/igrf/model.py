@@ -129,8 +129,8 @@ def _ned(la, lo, al, year, shape, allow_extrapolation, max_degree, rate):
     else:
         tab = load_table()
         e = len(tab.epochs)
-        _k.ned_years_batch(la, lo, al, _flat(year, shape), tab.epochs, tab.gh.reshape(e, -1),
-                           tab.slope.reshape(e, -1), tab.interval_degree, _max_degree(max_degree), rate, out)
+        table = (tab.epochs, tab.gh.reshape(e, -1), tab.slope.reshape(e, -1), tab.interval_degree)
+        _k.ned_years_batch(la, lo, al, _flat(year, shape), table, _max_degree(max_degree), rate, out)
     return out
 
 
