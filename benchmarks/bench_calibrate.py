@@ -9,9 +9,10 @@ design ``A = [H, C_nb Phi, -D]``, three rows per sample, normal equations
 ``A^T W A`` by BLAS, the priors as information, ``numpy.linalg.solve``). Prints the
 best CPU time of each (this process; BLAS threads count), their ratio and the largest
 differences of the results, then the wall and CPU time of the whole
-``sahrs calibrate`` command on the flight (a new process).
+``sahrs calibrate`` command on the flight (a new process), and with ``--peer-src`` the
+same command from another source tree, and the ratio.
 
-    python benchmarks/bench_calibrate.py [--scenario calm] [--minutes 20] [--repeat 3]
+    python benchmarks/bench_calibrate.py [--scenario calm] [--minutes 20] [--repeat 3] [--peer-src DIR/src]
 """
 
 from __future__ import annotations
@@ -28,12 +29,12 @@ from pathlib import Path
 import numpy as np
 
 
-def dense_solve(y, H, C_bn, D_ins, north_m, east_m, alt_m, x0, P0, *, waves, vertical_sigma_nT, noise_var_nT2,
-                ins_sigma_rad):
+def dense_solve(y, H, C_bn, D_ins, position_m, x0, P0, *, waves, vertical_sigma_nT, noise_var_nT2, ins_sigma_rad):
     """The peer: the information-form solve with the design written out in full."""
     from sahrs.calibration.model import N_PARAMS
     from sahrs.calibration.potential import anomaly_design
 
+    north_m, east_m, alt_m = position_m
     n = y.shape[0]
     J = waves.k.shape[0]
     alt_ref = float(np.mean(alt_m))
@@ -73,6 +74,8 @@ def main(argv=None):
     ap.add_argument("--scenario", default="calm")
     ap.add_argument("--minutes", type=float, default=20.0)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--peer-src", help="a source tree (its src/ folder) whose sahrs calibrate is timed beside this "
+                    "one, e.g. the code before the speed-up: git archive 2b02803^ src | tar -x -C /tmp/orig")
     args = ap.parse_args(argv)
 
     import sahrs.calibration.potential as pot
@@ -96,7 +99,7 @@ def main(argv=None):
     if "args" not in captured:
         raise SystemExit("the calibration did not reach the potential-field solve on this flight")
     a, k = captured["args"]
-    a = tuple(np.asarray(v, float) for v in a)
+    a = tuple(tuple(np.asarray(u, float) for u in v) if isinstance(v, tuple) else np.asarray(v, float) for v in a)
     n, J = a[0].shape[0], k["waves"].k.shape[0]
     print(f"potential-field solve: {args.scenario} {args.minutes:g} min, {n} samples, {J} waves "
           f"({12 + 2 * J + 3} unknowns), load average {os.getloadavg()[0]:.1f}, "
@@ -112,21 +115,41 @@ def main(argv=None):
     with tempfile.TemporaryDirectory(prefix="bench_calibrate.") as tmp:
         path = Path(tmp) / "flight.csv"
         write_record(path, rec)
-        cmd = [sys.executable, "-m", "sahrs", "calibrate", str(path), "--out", str(Path(tmp) / "cal.json")]
-        subprocess.run(cmd, check=True, capture_output=True)  # numba cache warm
-        runs = []
-        for _ in range(args.repeat):
-            (Path(tmp) / "cal.json").unlink(missing_ok=True)
-            r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-            w0 = time.perf_counter()
-            res = subprocess.run(cmd, capture_output=True)
-            if res.returncode not in (0, 3):
-                raise SystemExit(res.stderr.decode())
-            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-            runs.append((time.perf_counter() - w0, r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime))
-        print(f"  sahrs calibrate (new process): {min(r[0] for r in runs):.2f} s wall, "
-              f"{min(r[1] for r in runs):.2f} s CPU (best of {args.repeat})")
+        trees = {"sahrs": None}
+        if args.peer_src:
+            trees["peer"] = str(Path(args.peer_src).resolve())
+        runs = {name: [] for name in trees}
+        for k in range(args.repeat + 1):  # interleaved, so that both see the same load
+            for name, src in trees.items():
+                r = _run_command(src, path, Path(tmp) / f"cal-{name}.json")
+                if k:  # the first run warms numba's cache
+                    runs[name].append(r)
+        best = {name: (min(r[0] for r in v), min(r[1] for r in v)) for name, v in runs.items()}
+        for name, (wall, cpu) in best.items():
+            label = "sahrs calibrate" if name == "sahrs" else f"peer {trees[name]}"
+            print(f"  {label} (new process): {wall:.2f} s wall, {cpu:.2f} s CPU (best of {args.repeat})")
+        if "peer" in best:
+            print(f"  ratio peer/sahrs: {best['peer'][0] / best['sahrs'][0]:.2f}x wall, "
+                  f"{best['peer'][1] / best['sahrs'][1]:.2f}x CPU (target >= 2 against the code before the "
+                  "potential-field speed-up)")
 
+
+def _run_command(src, path, out):
+    """Wall and CPU time of ``sahrs calibrate`` on ``path`` run from the source tree
+    ``src`` (None: this one) in a new process, with a fresh ``--out`` (an existing file
+    would be the prior of the run)."""
+    env = dict(os.environ)
+    if src is not None:
+        env["PYTHONPATH"] = src
+    out.unlink(missing_ok=True)
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    w0 = time.perf_counter()
+    res = subprocess.run([sys.executable, "-m", "sahrs", "calibrate", str(path), "--out", str(out)],
+                         capture_output=True, env=env)
+    if res.returncode not in (0, 3):
+        raise SystemExit(res.stderr.decode())
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.perf_counter() - w0, r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime
 
 if __name__ == "__main__":
     main()

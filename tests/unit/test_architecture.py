@@ -90,11 +90,11 @@ MAX_ESTIMATOR_OFFSET_CONSTANTS = 10
 # Known exceptions outside the estimator kernel, named so that the list can only shrink:
 # a new function or file over a limit fails, and so does an entry that no longer needs to be here.
 KNOWN_MANY_PARAMETERS = {
-    "calibration/potential.py:solve_potential", "monitor/health.py:_health_kernel",
+    "monitor/health.py:_health_kernel",
 }  # fmt: skip
 KNOWN_LONG_FILES: set[str] = set()
 KNOWN_LONG_FUNCTIONS = {
-    "io/table.py:_parse_kernel", "calibration/potential.py:solve_potential", "evaluation/campaign.py:run_campaign",
+    "io/table.py:_parse_kernel", "evaluation/campaign.py:run_campaign",
     "monitor/health.py:_health_kernel", "io/table.py:read_table", "monitor/gyro_vote.py:_vote_kernel",
     "io/record.py:read_record", "calibration/ground.py:ground_calibrate", "evaluation/evaluate.py:evaluate",
     "monitor/ins_monitor.py:monitor_ins",

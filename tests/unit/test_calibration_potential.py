@@ -108,7 +108,7 @@ def test_solve_is_consistent_on_its_own_model():
     nees = []
     for _ in range(40):
         c = _draw_case(rng, waves)
-        sol = solve_potential(c["y"], c["H"], c["C_bn"], c["D"], c["north"], c["east"], c["alt"], c["x0"], c["P0"],
+        sol = solve_potential(c["y"], c["H"], c["C_bn"], c["D"], (c["north"], c["east"], c["alt"]), c["x0"], c["P0"],
                               waves=waves, vertical_sigma_nT=c["sigma_v"], noise_var_nT2=c["noise"] ** 2,
                               ins_sigma_rad=c["ins_sig"])
         e = sol.params - c["x_true"]
@@ -123,12 +123,12 @@ def test_solve_does_not_modify_its_inputs_and_validates_the_prior():
     waves = wave_set(20, 5e3, 300e3)
     c = _draw_case(rng, waves, n=200)
     copies = {k: np.array(v, copy=True) for k, v in c.items() if isinstance(v, np.ndarray)}
-    solve_potential(c["y"], c["H"], c["C_bn"], c["D"], c["north"], c["east"], c["alt"], c["x0"], c["P0"],
+    solve_potential(c["y"], c["H"], c["C_bn"], c["D"], (c["north"], c["east"], c["alt"]), c["x0"], c["P0"],
                     waves=waves, vertical_sigma_nT=100.0, noise_var_nT2=1600.0, ins_sigma_rad=c["ins_sig"])
     for k, v in copies.items():
         np.testing.assert_array_equal(c[k], v, err_msg=k)
     with pytest.raises(CalibrationError, match="prior covariance"):
-        solve_potential(c["y"], c["H"], c["C_bn"], c["D"], c["north"], c["east"], c["alt"], c["x0"], -c["P0"],
+        solve_potential(c["y"], c["H"], c["C_bn"], c["D"], (c["north"], c["east"], c["alt"]), c["x0"], -c["P0"],
                         waves=waves, vertical_sigma_nT=100.0, noise_var_nT2=1600.0, ins_sigma_rad=c["ins_sig"])
 
 
@@ -180,7 +180,7 @@ def test_solve_does_not_depend_on_its_chunking(monkeypatch):
     c = _draw_case(rng, waves, n=300)
 
     def solve():
-        return solve_potential(c["y"], c["H"], c["C_bn"], c["D"], c["north"], c["east"], c["alt"], c["x0"], c["P0"],
+        return solve_potential(c["y"], c["H"], c["C_bn"], c["D"], (c["north"], c["east"], c["alt"]), c["x0"], c["P0"],
                                waves=waves, vertical_sigma_nT=100.0, noise_var_nT2=1600.0, ins_sigma_rad=c["ins_sig"])
 
     whole = solve()  # 300 samples: one block
@@ -200,7 +200,7 @@ def test_solve_equals_the_dense_information_form():
     c = _draw_case(rng, waves, n=250)
     n = c["y"].shape[0]
     var = rng.uniform(500.0, 3000.0, n)
-    sol = solve_potential(c["y"], c["H"], c["C_bn"], c["D"], c["north"], c["east"], c["alt"], c["x0"], c["P0"],
+    sol = solve_potential(c["y"], c["H"], c["C_bn"], c["D"], (c["north"], c["east"], c["alt"]), c["x0"], c["P0"],
                           waves=waves, vertical_sigma_nT=90.0, noise_var_nT2=var, ins_sigma_rad=c["ins_sig"])
     J = waves.k.shape[0]
     Phi = anomaly_design(c["north"], c["east"], c["alt"], waves, float(np.mean(c["alt"])))
@@ -226,5 +226,5 @@ def test_solve_refuses_attitude_matrices_that_are_not_rotations():
     C = c["C_bn"].copy()
     C[40] *= 1.01  # a scaled matrix: C C^T = 1.02 I
     with pytest.raises(CalibrationError, match="not rotations"):
-        solve_potential(c["y"], c["H"], C, c["D"], c["north"], c["east"], c["alt"], c["x0"], c["P0"],
+        solve_potential(c["y"], c["H"], C, c["D"], (c["north"], c["east"], c["alt"]), c["x0"], c["P0"],
                         waves=waves, vertical_sigma_nT=100.0, noise_var_nT2=1600.0, ins_sigma_rad=c["ins_sig"])

@@ -30,7 +30,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from sahrs.kalman import cholesky_lower, correct, nis_from_cholesky, predict, reopen_due
+from sahrs.kalman import cholesky_lower, correct_work, nis_from_cholesky, reopen_due
 
 __all__ = [
     "filter_flight", "FilterNoise", "FilterGate", "FilterHistory", "FilterAugment", "run_filter", "USED", "NO_SAMPLE",
@@ -91,16 +91,31 @@ class FilterAugment(NamedTuple):
 
 
 @njit(cache=True)
-def _predict_step(x, P, F, Qd, q_diag, dt, decay, q_aug):
-    """Time update over dt: random walk of the parameters, decay of the augmented states."""
+def _predict_step(x, P, f, q, q_diag, dt, decay, q_aug):
+    """Time update over dt: random walk of the parameters, decay of the augmented states.
+
+    The transition is diagonal (``f``: 1 for the parameters, ``decay`` for the
+    augmented states) and so is the process noise (``q``), so ``P <- F P F^T + Q`` is
+    ``P[i, j] <- Q[i, j] + (f_i P[i, j]) f_j``, symmetrized from the upper triangle:
+    the arithmetic of :func:`sahrs.kalman.predict` for a diagonal F, without its
+    (n, n) products and work array.
+    """
     n_par = 12
+    n = x.shape[0]
     for i in range(n_par):
-        Qd[i, i] = q_diag[i] * dt
-    for i in range(n_par, x.shape[0]):
-        F[i, i] = decay
-        Qd[i, i] = q_aug
+        f[i] = 1.0
+        q[i] = q_diag[i] * dt
+    for i in range(n_par, n):
+        f[i] = decay
+        q[i] = q_aug
         x[i] *= decay
-    predict(P, F, Qd)
+    for i in range(n):
+        for j in range(i, n):
+            v = f[i] * P[i, j] * f[j]
+            if i == j:
+                v = q[i] + v
+            P[i, j] = v
+            P[j, i] = v
 
 
 @njit(cache=True)
@@ -149,14 +164,17 @@ def filter_flight(x, P, y, H, dt, status, noise, gate, hist, aug):
     """
     n = x.shape[0]
     n_par = 12
-    F = np.eye(n)
-    Qd = np.zeros((n, n))
+    f = np.ones(n)  # diagonal of the transition
+    q = np.zeros(n)  # diagonal of the process noise
     Hk = np.empty((3, n))
     yk = np.empty(3)
     Ru = np.zeros((3, 3))
     S = np.empty((3, 3))
     L = np.zeros((3, 3))
     PHt = np.empty((n, 3))
+    dx = np.empty(n)
+    K = np.empty((n, 3))
+    w3 = np.empty(3)
     run_t = 0.0  # duration of the current run of gate failures (s)
     in_run = False
     reopened = False
@@ -164,7 +182,7 @@ def filter_flight(x, P, y, H, dt, status, noise, gate, hist, aug):
         if in_run and k > 0 and dt[k] > 0.0:
             run_t += dt[k]
         if k > 0 and dt[k] > 0.0:
-            _predict_step(x, P, F, Qd, noise.q_diag, dt[k], aug.decay[k], aug.q_aug[k])
+            _predict_step(x, P, f, q, noise.q_diag, dt[k], aug.decay[k], aug.q_aug[k])
         hist.nis[k] = np.nan
         if status[k] == USED:
             for i in range(3):
@@ -195,8 +213,8 @@ def filter_flight(x, P, y, H, dt, status, noise, gate, hist, aug):
                 for i in range(3):
                     Ru[i, i] = noise.r_white + noise.r_corr_update[k]
                 # the gate was applied above with the per-sample variance
-                dx = np.zeros(n)
-                _, used = correct(dx, P, yk, Hk, Ru, np.inf)
+                dx[:] = 0.0
+                _, used = correct_work(dx, P, yk, Hk, Ru, np.inf, PHt, S, L, K, w3)
                 if used:
                     for i in range(n):
                         x[i] += dx[i]

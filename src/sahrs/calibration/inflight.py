@@ -528,7 +528,7 @@ def _potential_solve(sensors, t, y, H, C_bn, field_n, x0, P0, status, noise_mode
     waves = _pf.wave_set(s.potential_waves, 1e3 * s.potential_wavelength_km[0], 1e3 * s.potential_wavelength_km[1])
     sol = _pf.solve_potential(
         y[idx], H[idx], C_bn[idx], attitude_sensitivity(C_bn[idx], field_n[idx]),
-        north[idx], east[idx], alt[idx], x0, P0,
+        (north[idx], east[idx], alt[idx]), x0, P0,
         waves=waves,
         vertical_sigma_nT=sig_v,
         noise_var_nT2=s.potential_noise_nT_sqrt_s**2 / dt_sel,

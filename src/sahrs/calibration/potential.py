@@ -154,9 +154,7 @@ def solve_potential(
     H,
     C_bn,
     D_ins,
-    north_m,
-    east_m,
-    alt_m,
+    position_m,
     x0,
     P0,
     *,
@@ -178,8 +176,8 @@ def solve_potential(
         INS body-to-NED matrices.
     D_ins : array_like, shape (N, 3, 3)
         :func:`sahrs.calibration.reference.attitude_sensitivity` (nT/rad).
-    north_m, east_m, alt_m : array_like, shape (N,)
-        Local position (m).
+    position_m : (north_m, east_m, alt_m), array_like, shape (N,) each
+        Local position (m), as :func:`sahrs.calibration.reference.local_position_m`.
     x0 : array_like, shape (12,)
     P0 : array_like, shape (12, 12)
         Prior of the parameters (positive definite).
@@ -203,30 +201,54 @@ def solve_potential(
     y = np.asarray(y, float)
     n = y.shape[0]
     J = waves.k.shape[0]
-    north = np.asarray(north_m, float)
-    east = np.asarray(east_m, float)
-    alt = np.asarray(alt_m, float)
-    alt_ref = float(np.mean(alt)) if n else 0.0
-    H = np.asarray(H, float)
+    north, east, alt = (np.asarray(v, float) for v in position_m)
     C_bn = np.asarray(C_bn, float)
-    D_ins = np.asarray(D_ins, float)
     w = 1.0 / np.sqrt(np.broadcast_to(np.asarray(noise_var_nT2, float), (n,)))
     if n and np.abs(np.einsum("nij,nkj->nik", C_bn, C_bn) - np.eye(3)).max() > _ORTHONORMAL_TOL:
         raise CalibrationError("potential-field solve: the INS attitude matrices C_bn are not rotations")
-    kn, ke, kk = (np.r_[v, v] for v in (waves.k_north, waves.k_east, waves.k))
+    position = (north, east, alt, float(np.mean(alt)) if n else 0.0)
+    G, cross, wave, kept = _normal_equations(y, np.asarray(H, float), C_bn, np.asarray(D_ins, float), w, position, waves)
+    N, b = _information(G, cross, wave, np.asarray(x0, float), np.asarray(P0, float),
+                        waves, vertical_sigma_nT, ins_sigma_rad)
+    theta, cov = _solve_information(N, b)
+    anomaly = _anomaly(position, waves, theta[N_PARAMS:N_PARAMS + 2 * J], kept)
+    return PotentialSolution(
+        params=theta[:N_PARAMS].copy(),
+        covariance=0.5 * (cov + cov.T),
+        anomaly_n_nT=anomaly,
+        ins_error_rad=theta[N_PARAMS + 2 * J:].copy(),
+    )
 
-    # Normal equations of A = [H, C_nb Phi, -D] (weights w), accumulated in chunks
-    # (memory ~ chunk x 2J whatever the flight's length). With Q = [H, -D, y] (16
-    # columns) and the rows of Phi written through the basis U (``_wave_basis``):
-    #   wave block   Phi^T C_bn C_nb Phi = Phi^T Phi (C_bn a rotation)
-    #                = (U^T U) o (k_N k_N^T + k_E k_E^T) + (V^T V) o (k k^T),  V = U P;
-    #   cross block  Q^T C_nb Phi = (C_bn Q)^T Phi, one product per NED row;
-    # so the largest product is U^T U (2J columns, one row per sample), not the
-    # 3 rows per sample x (12 + 2J + 3) columns of A.
+
+def _wave_weights(waves: WaveSet):
+    """(k_N, k_E, |k|), each repeated for the cos and sin coefficients, shape (2 J,)."""
+    return tuple(np.r_[v, v] for v in (waves.k_north, waves.k_east, waves.k))
+
+
+def _normal_equations(y, H, C_bn, D_ins, w, position, waves: WaveSet):
+    """Blocks of the normal equations of ``A = [H, C_nb Phi, -D]`` (weights ``w``).
+
+    position: (north, east, alt, alt_ref). Accumulated in chunks (memory ~ chunk x 2J
+    whatever the flight's length). With ``Q = [H, -D, y]`` (16 columns) and the rows
+    of Phi written through the basis U (:func:`_wave_basis`):
+
+    - wave block   Phi^T C_bn C_nb Phi = Phi^T Phi (C_bn a rotation)
+      = (U^T U) o (k_N k_N^T + k_E k_E^T) + (V^T V) o (k k^T),  V = U P;
+    - cross block  Q^T C_nb Phi = (C_bn Q)^T Phi, one product per NED row;
+
+    so the largest product is U^T U (2J columns, one row per sample), not the 3 rows
+    per sample x (12 + 2J + 3) columns of A. Returns ``G = Q^T Q`` (16, 16), the cross
+    block (16, 2J), the wave block (2J, 2J) and the basis of every chunk (a list) or
+    None where it would exceed ``_KEEP_BYTES``.
+    """
+    north, east, alt, alt_ref = position
+    n = y.shape[0]
+    J = waves.k.shape[0]
+    kn, ke, kk = _wave_weights(waves)
     S = np.zeros((2 * J, 2 * J))  # sum w^2 U^T U
     X = np.zeros((3, 16, 2 * J))  # sum w^2 (C_bn Q)_row^T U, per NED row
     G = np.zeros((16, 16))  # sum w^2 Q^T Q
-    kept = [] if n * 2 * J * 8 <= _KEEP_BYTES else None  # the basis, for the anomaly below
+    kept = [] if n * 2 * J * 8 <= _KEEP_BYTES else None  # the basis, for the anomaly
     for i0 in range(0, n, _CHUNK):
         i1 = min(n, i0 + _CHUNK)
         U = _wave_basis(north[i0:i1], east[i0:i1], alt[i0:i1], waves, alt_ref)
@@ -242,7 +264,14 @@ def solve_potential(
         X += (R.reshape(i1 - i0, 48).T @ U).reshape(3, 16, 2 * J)
     cross = X[0] * kn + X[1] * ke + _swap(X[2], J) * kk  # (16, 2J): Q^T C_nb Phi (weighted)
     wave = S * (np.outer(kn, kn) + np.outer(ke, ke)) + _swap(_swap(S, J).T, J) * np.outer(kk, kk)
+    return G, cross, wave, kept
 
+
+def _information(G, cross, wave, x0, P0, waves: WaveSet, vertical_sigma_nT, ins_sigma_rad):
+    """The information matrix ``N`` and vector ``b`` of (parameters, waves, INS error):
+    the normal-equation blocks plus the priors (parameters: the full ``P0``; wave
+    coefficients: ``N(0, sigma_w^2)``; INS error: ``ins_sigma_rad``)."""
+    J = waves.k.shape[0]
     n_x = N_PARAMS + 2 * J + 3
     iw = np.arange(N_PARAMS, N_PARAMS + 2 * J)  # wave coefficients
     iq = np.r_[np.arange(N_PARAMS), np.arange(N_PARAMS + 2 * J, n_x)]  # parameters, INS error
@@ -254,9 +283,6 @@ def solve_potential(
     N[np.ix_(iw, iw)] = wave
     b[iq] = G[:15, 15]
     b[iw] = cross[15]
-    # priors: parameters (full matrix), wave coefficients, INS error
-    P0 = np.asarray(P0, float)
-    x0 = np.asarray(x0, float)
     try:
         L0 = np.linalg.cholesky(0.5 * (P0 + P0.T))
     except np.linalg.LinAlgError:
@@ -268,18 +294,28 @@ def solve_potential(
     N[iw, iw] += 1.0 / np.r_[sig_w, sig_w] ** 2
     ii = np.arange(N_PARAMS + 2 * J, n_x)
     N[ii, ii] += 1.0 / np.maximum(np.asarray(ins_sigma_rad, float), 1e-12) ** 2
+    return N, b
+
+
+def _solve_information(N, b):
+    """``theta = N^-1 b`` and the 12 x 12 block of ``N^-1`` (the parameters'
+    covariance), from one factorisation for the 13 right-hand sides."""
     try:
         np.linalg.cholesky(N)  # N must be positive definite (LAPACK potrf, n^3/3)
     except np.linalg.LinAlgError:
         raise CalibrationError("potential-field solve: information matrix not positive definite") from None
-    # theta = N^-1 b and the 12 x 12 block of N^-1 (N^-1 E, E the first 12 unit
-    # columns): one factorisation for the 13 right-hand sides
-    sol = np.linalg.solve(N, np.column_stack([b, np.eye(n_x)[:, :N_PARAMS]]))
-    theta = sol[:, 0]
-    cov = sol[:N_PARAMS, 1:]
-    coef = theta[N_PARAMS:N_PARAMS + 2 * J]
-    # a_n = Phi coef: north U (k_N coef), east U (k_E coef), down V (k coef) = U P (k coef),
-    # P [a, b] = [-b, a]
+    sol = np.linalg.solve(N, np.column_stack([b, np.eye(N.shape[0])[:, :N_PARAMS]]))
+    return sol[:, 0], sol[:N_PARAMS, 1:]
+
+
+def _anomaly(position, waves: WaveSet, coef, kept):
+    """The anomaly ``a_n = Phi coef`` (N, 3) at the samples: north ``U (k_N coef)``,
+    east ``U (k_E coef)``, down ``V (k coef) = U P (k coef)``, ``P [a, b] = [-b, a]``;
+    from the kept basis chunks, or the basis made again where none were kept."""
+    north, east, alt, alt_ref = position
+    n = north.shape[0]
+    J = waves.k.shape[0]
+    kn, ke, kk = _wave_weights(waves)
     down = kk * coef
     per_axis = np.column_stack([kn * coef, ke * coef, np.r_[-down[J:], down[:J]]])
     anomaly = np.empty((n, 3))
@@ -290,9 +326,4 @@ def solve_potential(
         else:
             U = _wave_basis(north[i0:i1], east[i0:i1], alt[i0:i1], waves, alt_ref)
         anomaly[i0:i1] = U @ per_axis
-    return PotentialSolution(
-        params=theta[:N_PARAMS].copy(),
-        covariance=0.5 * (cov + cov.T),
-        anomaly_n_nT=anomaly,
-        ins_error_rad=theta[N_PARAMS + 2 * J:].copy(),
-    )
+    return anomaly

@@ -132,7 +132,13 @@ def handler(args) -> int:
         result = ground_calibrate(record, GroundSettings(dof=args.dof), field_n_nT=field, previous=previous, swing=name)
         title = f"ground calibration ({args.dof} degrees of freedom)"
     else:
-        result = calibrate_inflight(record, previous, field_n_nT=field, flight=name)
+        from threadpoolctl import threadpool_limits
+
+        # One BLAS thread: on the 2-core machine with the other core busy, OpenBLAS's
+        # threads made the potential-field solve's factorisation 30-50x slower
+        # (docs/calibration.md).
+        with threadpool_limits(1, user_api="blas"):
+            result = calibrate_inflight(record, previous, field_n_nT=field, flight=name)
         title = "in-flight calibration (12-state Kalman filter)"
 
     cal = result.calibration
