@@ -94,7 +94,7 @@ KNOWN_MANY_PARAMETERS = {
 }  # fmt: skip
 KNOWN_LONG_FILES: set[str] = set()
 KNOWN_LONG_FUNCTIONS = {
-    "io/table.py:_parse_kernel", "evaluation/campaign.py:run_campaign",
+    "io/table.py:_parse_kernel",
     "monitor/health.py:_health_kernel", "io/table.py:read_table", "monitor/gyro_vote.py:_vote_kernel",
     "io/record.py:read_record", "calibration/ground.py:ground_calibrate", "evaluation/evaluate.py:evaluate",
     "monitor/ins_monitor.py:monitor_ins",

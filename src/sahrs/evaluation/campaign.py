@@ -26,7 +26,7 @@ __all__ = ["RunOutcome", "CampaignResult", "one_run", "run_campaign", "SUMMARY_F
 
 PERCENTILES = (50.0, 95.0, 100.0)
 
-#: Length (s) of the flight flown before a pool starts, to compile the kernels once.
+#: Length (s) of the flight flown before a pool starts, to load the kernels once.
 _WARMUP_S = 20.0
 
 #: The figures summarized by a campaign (those the requirements judge).
@@ -199,8 +199,8 @@ def run_campaign(
     seed0 : int
     workers : int, optional
         Local processes (default: the number of CPUs); 1 runs in this process. With a pool,
-        a short flight is flown here first (compiling the numba kernels once), then every
-        seed runs in the pool.
+        a short flight is flown here first (loading the numba kernels once, for the
+        workers forked after it), then every seed runs in the pool.
     scheduler : str, optional
         Address of a running Dask distributed scheduler; the runs go there instead.
     duration_s : float, optional
@@ -214,6 +214,39 @@ def run_campaign(
     connect_timeout_s : float
         How long to wait for the Dask scheduler before giving up (user error).
     """
+    _check_arguments(runs, workers, seed0, duration_s, skip_s, sensors)
+    seeds = [int(seed0) + k for k in range(int(runs))]
+    args = dict(duration_s=duration_s, calibration=calibration, skip_s=skip_s, sensors=sensors)
+    bar = _bar(len(seeds), f"{scenario} runs", progress)
+    t0 = time.perf_counter()
+    outcomes: dict[int, RunOutcome] = {}
+
+    def done(o: RunOutcome):
+        outcomes[o.seed] = o
+        if bar is not None:
+            bar.update(1)
+            n_fail = sum(1 for x in outcomes.values() if not x.paper_pass)
+            bar.set_postfix_str(f"paper FAIL {n_fail}")
+
+    try:
+        if scheduler:
+            note = _run_dask(scheduler, connect_timeout_s, run, scenario, seeds, args, done)
+        else:
+            note = _run_local(workers, run, scenario, seeds, args, done)
+    finally:
+        if bar is not None:
+            bar.close()
+    ordered = tuple(outcomes[s] for s in seeds)
+    errors = {o.error for o in ordered}
+    if len(errors) == 1 and None not in errors:
+        kind, _, message = errors.pop().partition(": ")
+        if kind in ("InputError", "OutOfRangeError"):  # the same user error in every run: the arguments
+            raise InputError(f"every run failed: {message}")
+    return CampaignResult(scenario, ordered, duration_s, time.perf_counter() - t0, (note,))
+
+
+def _check_arguments(runs, workers, seed0, duration_s, skip_s, sensors):
+    """The campaign's arguments, refused as user errors before any run starts."""
     if runs < 1:
         raise InputError(f"--runs must be at least 1, not {runs}")
     if workers is not None and workers < 1:
@@ -232,66 +265,45 @@ def run_campaign(
         from sahrs.bench.sensors import load_sensor_config
 
         load_sensor_config(sensors)  # a bad preset or file is a user error, not a failure of every run
-    seeds = [int(seed0) + k for k in range(int(runs))]
-    args = dict(duration_s=duration_s, calibration=calibration, skip_s=skip_s, sensors=sensors)
-    bar = _bar(len(seeds), f"{scenario} runs", progress)
-    t0 = time.perf_counter()
-    outcomes: dict[int, RunOutcome] = {}
-    notes = []
 
-    def done(o: RunOutcome):
-        outcomes[o.seed] = o
-        if bar is not None:
-            bar.update(1)
-            n_fail = sum(1 for x in outcomes.values() if not x.paper_pass)
-            bar.set_postfix_str(f"paper FAIL {n_fail}")
 
+def _run_dask(scheduler, connect_timeout_s, run, scenario, seeds, args, done):
+    """Every seed on the Dask cluster at ``scheduler``; ``done`` gets each outcome."""
     try:
-        if scheduler:
-            try:
-                from dask.distributed import Client, as_completed
-            except ImportError as exc:
-                raise InputError("--scheduler needs Dask distributed (pip install 'sahrs[dask]')") from exc
-            try:
-                client = Client(scheduler, timeout=connect_timeout_s)
-            except (OSError, TimeoutError) as exc:
-                raise InputError(f"cannot connect to the Dask scheduler at {scheduler}: {exc}") from exc
-            try:
-                futures = [client.submit(run, scenario, s, pure=False, **args) for s in seeds]
-                for fut in as_completed(futures):
-                    done(fut.result())
-            finally:
-                client.close()
-            notes.append(f"ran on the Dask cluster at {scheduler}")
-        else:
-            n_workers = workers or (os.cpu_count() or 1)
-            n_workers = min(n_workers, len(seeds))
-            if n_workers == 1:
-                for s in seeds:
-                    done(run(scenario, s, **args))
-            else:
-                from concurrent.futures import ProcessPoolExecutor, as_completed as cf_completed
-
-                # A short flight here first: it compiles the numba kernels once (and caches
-                # them) instead of every worker compiling them at the same time on a fresh
-                # install, and costs a few seconds when they are cached; its result is not
-                # kept. Then every seed runs in the pool.
-                run(scenario, seeds[0], **dict(args, duration_s=_WARMUP_S, skip_s=0.0))
-                with ProcessPoolExecutor(max_workers=n_workers) as pool:
-                    futs = [pool.submit(run, scenario, s, **args) for s in seeds]
-                    for fut in cf_completed(futs):
-                        done(fut.result())
-            notes.append(f"ran on {n_workers} local process{'es' if n_workers > 1 else ''}")
+        from dask.distributed import Client, as_completed
+    except ImportError as exc:
+        raise InputError("--scheduler needs Dask distributed (pip install 'sahrs[dask]')") from exc
+    try:
+        client = Client(scheduler, timeout=connect_timeout_s)
+    except (OSError, TimeoutError) as exc:
+        raise InputError(f"cannot connect to the Dask scheduler at {scheduler}: {exc}") from exc
+    try:
+        futures = [client.submit(run, scenario, s, pure=False, **args) for s in seeds]
+        for fut in as_completed(futures):
+            done(fut.result())
     finally:
-        if bar is not None:
-            bar.close()
-    ordered = tuple(outcomes[s] for s in seeds)
-    errors = {o.error for o in ordered}
-    if len(errors) == 1 and None not in errors:
-        kind, _, message = errors.pop().partition(": ")
-        if kind in ("InputError", "OutOfRangeError"):  # the same user error in every run: the arguments
-            raise InputError(f"every run failed: {message}")
-    return CampaignResult(scenario, ordered, duration_s, time.perf_counter() - t0, tuple(notes))
+        client.close()
+    return f"ran on the Dask cluster at {scheduler}"
+
+
+def _run_local(workers, run, scenario, seeds, args, done):
+    """Every seed in this process (one worker) or on a local process pool."""
+    n_workers = min(workers or (os.cpu_count() or 1), len(seeds))
+    if n_workers == 1:
+        for s in seeds:
+            done(run(scenario, s, **args))
+    else:
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        # A short flight here first: it loads the numba kernels (compiling and caching
+        # them on an empty cache) once, and the forked workers inherit them loaded; its
+        # result is not kept. Then every seed runs in the pool.
+        run(scenario, seeds[0], **dict(args, duration_s=_WARMUP_S, skip_s=0.0))
+        with ProcessPoolExecutor(max_workers=n_workers) as pool:
+            futs = [pool.submit(run, scenario, s, **args) for s in seeds]
+            for fut in as_completed(futs):
+                done(fut.result())
+    return f"ran on {n_workers} local process{'es' if n_workers > 1 else ''}"
 
 
 def _bar(total, desc, progress):
