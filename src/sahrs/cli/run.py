@@ -85,6 +85,7 @@ def handler(args) -> int:
             events += [e.describe() for e in (health.events if health is not None else ())]
             print(f"sahrs run: sensor health: {len(events)} event(s)" + "".join(f"\n  {e}" for e in events),
                   file=sys.stderr)
+        del vote, health  # their per-sample arrays go before the estimator runs
     est = run_batch(sensors, calibration, settings)
     del sensors  # its memory goes before the estimates are written
     if len(est) < time_all.shape[0]:  # switched on in the air: no estimate for the rows before

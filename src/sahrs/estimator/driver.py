@@ -327,33 +327,53 @@ def _check_sensors(sensors) -> int:
     return n
 
 
-def _inputs(sensors: SensorData, field: np.ndarray, calibration: Calibration | None) -> np.ndarray:
-    """The kernel's input records, the magnetic reading calibrated."""
-    inp = np.empty(len(sensors), state.INPUT)
-    inp["t"] = sensors.time_s
-    inp["gyro"] = sensors.gyro_b
-    inp["mag"] = sensors.mag_b_nT if calibration is None else calibration.apply(sensors.mag_b_nT)
-    inp["tas"] = sensors.tas_m_s
-    inp["alpha"] = sensors.alpha
-    inp["beta"] = sensors.beta
-    inp["alt"] = sensors.baro_alt_m
-    inp["alt_rate"] = sensors.baro_alt_rate_m_s
-    inp["nf"] = sensors.load_factor_b
-    inp["field"] = field
+def _inputs(sensors: SensorData, field: np.ndarray, calibration: Calibration | None, rows=slice(None)) -> np.ndarray:
+    """The kernel's input records of ``rows``, the magnetic reading calibrated."""
+    t = sensors.time_s[rows]
+    inp = np.empty(len(t), state.INPUT)
+    inp["t"] = t
+    inp["gyro"] = sensors.gyro_b[rows]
+    mag = sensors.mag_b_nT[rows]
+    inp["mag"] = mag if calibration is None else calibration.apply(mag)
+    inp["tas"] = sensors.tas_m_s[rows]
+    inp["alpha"] = sensors.alpha[rows]
+    inp["beta"] = sensors.beta[rows]
+    inp["alt"] = sensors.baro_alt_m[rows]
+    inp["alt_rate"] = sensors.baro_alt_rate_m_s[rows]
+    inp["nf"] = sensors.load_factor_b[rows]
+    inp["field"] = field[rows]
     return inp
 
 
-def _estimates(time_s, out) -> Estimates:
-    def col(name):
-        return np.ascontiguousarray(out[name])
+#: Frames per block of :func:`run_batch`: the kernel's input and output records exist
+#: for one block at a time, the estimates' columns for the whole record.
+_BATCH_FRAMES = 32768
 
-    return Estimates(
-        time_s=np.array(time_s, dtype=float), roll=col("roll"), pitch=col("pitch"), heading=col("heading"),
-        mag_heading=col("mag_heading"), roll_sigma=col("roll_sigma"), pitch_sigma=col("pitch_sigma"),
-        heading_sigma=col("heading_sigma"), C_bn=col("C_bn"), gyro_bias_b=col("gyro_bias"),
-        mag_bias_b_nT=col("mag_bias"), aligned=out["aligned"] == 1.0, status=out["status"].astype(np.int8), nis=col("nis"),
-        air_data_bias=col("air_bias"), integrity=out["integrity"].astype(np.int8),
-    )  # fmt: skip
+# Estimates field <- kernel output field (float columns copied as they are).
+_FLOAT_OUTPUTS = (
+    ("roll", "roll"), ("pitch", "pitch"), ("heading", "heading"), ("mag_heading", "mag_heading"),
+    ("roll_sigma", "roll_sigma"), ("pitch_sigma", "pitch_sigma"), ("heading_sigma", "heading_sigma"),
+    ("C_bn", "C_bn"), ("gyro_bias_b", "gyro_bias"), ("mag_bias_b_nT", "mag_bias"), ("nis", "nis"),
+    ("air_data_bias", "air_bias"),
+)  # fmt: skip
+
+
+def _empty_estimates(time_s) -> Estimates:
+    """Estimates of every frame of ``time_s``, to be filled block by block (:func:`_fill`)."""
+    n = len(time_s)
+    cols = {name: np.empty((n,) + state.OUTPUT[field].shape) for name, field in _FLOAT_OUTPUTS}
+    return Estimates(time_s=np.array(time_s, dtype=float), aligned=np.empty(n, np.bool_),
+                     status=np.empty((n,) + state.OUTPUT["status"].shape, np.int8),
+                     integrity=np.empty(n, np.int8), **cols)
+
+
+def _fill(est: Estimates, rows: slice, out) -> None:
+    """Copy the kernel's output records ``out`` into the estimates' ``rows``."""
+    for name, field in _FLOAT_OUTPUTS:
+        getattr(est, name)[rows] = out[field]
+    est.aligned[rows] = out["aligned"] == 1.0
+    est.status[rows] = out["status"]
+    est.integrity[rows] = out["integrity"]
 
 
 def _params(settings: Settings) -> np.ndarray:
@@ -395,11 +415,15 @@ def run_batch(
         field = reference_field(sensors, settings)
     else:
         field = np.broadcast_to(np.asarray(field_n_nT, dtype=float), (n, 3))
-    inp = _inputs(sensors, field, calibration)
-    cal = _cal_record(calibration)
-    out = np.empty(n, state.OUTPUT)
-    ekf.run_frames(inp, _params(settings), cal, state.new_state(), out, state.new_work())
-    return _estimates(inp["t"], out)
+    cal, prm, st, work = _cal_record(calibration), _params(settings), state.new_state(), state.new_work()
+    est = _empty_estimates(sensors.time_s)
+    out = np.empty(min(n, _BATCH_FRAMES), state.OUTPUT)
+    for i0 in range(0, n, _BATCH_FRAMES):  # the state carries over: the frames run as one block would
+        rows = slice(i0, min(n, i0 + _BATCH_FRAMES))
+        block = out[: rows.stop - i0]
+        ekf.run_frames(_inputs(sensors, field, calibration, rows), prm, cal, st, block, work)
+        _fill(est, rows, block)
+    return est
 
 
 # --------------------------------------------------------------------------- streaming
