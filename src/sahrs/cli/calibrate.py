@@ -134,8 +134,8 @@ def handler(args) -> int:
     else:
         from threadpoolctl import threadpool_limits
 
-        # One BLAS thread: on the 2-core machine with the other core busy, OpenBLAS's
-        # threads made the potential-field solve's factorisation 30-50x slower
+        # One BLAS thread: with the other cores busy, OpenBLAS's threads wait for each
+        # other and the potential-field solve's factorisations take tens of times longer
         # (docs/calibration.md).
         with threadpool_limits(1, user_api="blas"):
             result = calibrate_inflight(record, previous, field_n_nT=field, flight=name)
