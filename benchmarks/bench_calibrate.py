@@ -7,7 +7,7 @@ kept and :func:`sahrs.calibration.potential.solve_potential` is timed on them be
 the peer: the same Kalman update of all samples written out literally (the full
 design ``A = [H, C_nb Phi, -D]``, three rows per sample, normal equations
 ``A^T W A`` by BLAS, the priors as information, ``numpy.linalg.solve``). Prints the
-best CPU time of each (this process; BLAS threads count), their ratio and the largest
+best CPU time of each (this process, one BLAS thread as ``sahrs calibrate`` runs it), their ratio and the largest
 differences of the results, then the wall and CPU time of the whole
 ``sahrs calibrate`` command on the flight (a new process), and with ``--peer-src`` the
 same command from another source tree, and the ratio.
@@ -104,8 +104,11 @@ def main(argv=None):
     print(f"potential-field solve: {args.scenario} {args.minutes:g} min, {n} samples, {J} waves "
           f"({12 + 2 * J + 3} unknowns), load average {os.getloadavg()[0]:.1f}, "
           f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}")
-    t_ours, sol = best_cpu(lambda: solve(*a, **k), args.repeat)
-    t_peer, (params, cov) = best_cpu(lambda: dense_solve(*a, **k), args.repeat)
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1, user_api="blas"):  # as sahrs calibrate runs it
+        t_ours, sol = best_cpu(lambda: solve(*a, **k), args.repeat)
+        t_peer, (params, cov) = best_cpu(lambda: dense_solve(*a, **k), args.repeat)
     sig = np.sqrt(np.diag(cov))
     print(f"  sahrs solve_potential      {t_ours:7.3f} s CPU")
     print(f"  dense information form     {t_peer:7.3f} s CPU   ratio dense/sahrs = {t_peer / t_ours:.1f}x")

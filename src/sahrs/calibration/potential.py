@@ -207,7 +207,8 @@ def solve_potential(
     if n and np.abs(np.einsum("nij,nkj->nik", C_bn, C_bn) - np.eye(3)).max() > _ORTHONORMAL_TOL:
         raise CalibrationError("potential-field solve: the INS attitude matrices C_bn are not rotations")
     position = (north, east, alt, float(np.mean(alt)) if n else 0.0)
-    G, cross, wave, kept = _normal_equations(y, np.asarray(H, float), C_bn, np.asarray(D_ins, float), w, position, waves)
+    H, D_ins = np.asarray(H, float), np.asarray(D_ins, float)
+    G, cross, wave, kept = _normal_equations(y, H, C_bn, D_ins, w, position, waves)
     N, b = _information(G, cross, wave, np.asarray(x0, float), np.asarray(P0, float),
                         waves, vertical_sigma_nT, ins_sigma_rad)
     theta, cov = _solve_information(N, b)
