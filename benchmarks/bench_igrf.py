@@ -5,7 +5,8 @@ Targets: a batch of 100,000 points at one date >= 2.5 million points/s on the 2-
 machine, and on one core >= 1.8x the point-by-point scalar kernel (the batch kernel runs
 blocks of points with the points innermost; the peer, in the same run, is the scalar
 kernel of the single-point path looped over the same points); one point per call from
-Python, :func:`field_ned_point` or :func:`field_ned` with floats, <= 3 us and >= 40x pyIGRF14 (a pure-Python IGRF-14 code, when installed).
+Python, :func:`field_ned_point` or :func:`field_ned` with floats, <= 3 us and >= 40x
+pyIGRF14 (a pure-Python IGRF-14 code, when installed).
 Prints points/s and us/call for sahrs, ppigrf and pyIGRF14, their ratios, the largest
 differences (sanity checks that the codes compute the same field), and the start-up
 cost of a new process (compiled kernels loaded from numba's cache).
