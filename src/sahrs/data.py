@@ -19,7 +19,38 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["SensorData", "InsData", "TruthData", "FlightRecord"]
+__all__ = ["SensorData", "InsData", "TruthData", "FlightRecord", "hold_last"]
+
+
+def hold_last(values, *, leading: str = "nan") -> np.ndarray:
+    """Zero-order hold over missing samples (a sensor slower than the frame, a dropout).
+
+    Each NaN sample takes the last finite sample before it; for a 2-D array a row is a
+    sample, missing when any of its values is not finite. ``leading`` says what the
+    samples before the first finite one get: ``"nan"`` (they stay NaN) or ``"first"``
+    (the first finite sample). An array with no finite sample is returned as it is.
+    Returns a new float array.
+
+    >>> hold_last([np.nan, 1.0, np.nan, 3.0])
+    array([nan,  1.,  1.,  3.])
+    >>> hold_last([np.nan, 1.0, np.nan], leading="first")
+    array([1., 1., 1.])
+    """
+    x = np.array(values, dtype=float)
+    ok = np.all(np.isfinite(x), axis=-1) if x.ndim == 2 else np.isfinite(x)
+    if not ok.any():
+        return x
+    idx = np.where(ok, np.arange(ok.shape[0]), 0)
+    np.maximum.accumulate(idx, out=idx)
+    first = int(np.argmax(ok))
+    if leading == "first":
+        idx[:first] = first
+    elif leading != "nan":
+        raise ValueError(f"leading must be 'nan' or 'first', not {leading!r}")
+    out = x[idx]
+    if leading == "nan":
+        out[:first] = np.nan
+    return out
 
 
 @dataclass(frozen=True)

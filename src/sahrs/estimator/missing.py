@@ -33,7 +33,7 @@ import math
 
 import numpy as np
 
-from sahrs.data import SensorData
+from sahrs.data import SensorData, hold_last
 
 __all__ = ["GROUPS", "absent_groups", "usable_sensors", "widen_for_missing_groups", "run_with_missing_groups",
            "UNOBSERVED_RATE_BIAS_DEG_S", "PITCH_DRIFT_TIME_S"]
@@ -105,19 +105,6 @@ def run_with_missing_groups(sensors: SensorData, calibration=None, settings=None
     return widen_for_missing_groups(est, used, reference_field(used, settings)), absent
 
 
-def _hold(x: np.ndarray) -> np.ndarray:
-    """Each NaN replaced by the last finite value before it (NaN before the first)."""
-    x = np.asarray(x, float)
-    ok = np.isfinite(x)
-    if not ok.any():
-        return np.full(x.shape, np.nan)
-    idx = np.where(ok, np.arange(x.shape[0]), 0)
-    np.maximum.accumulate(idx, out=idx)
-    out = x[idx]
-    out[: int(np.argmax(ok))] = np.nan
-    return out
-
-
 def _roll_rate_sensitivity(sensors: SensorData, gyro_bias_b) -> np.ndarray:
     """d phi_m / d(p, q, r) (N, 3) (s) of the load-factor roll, frame by frame.
 
@@ -128,10 +115,10 @@ def _roll_rate_sensitivity(sensors: SensorData, gyro_bias_b) -> np.ndarray:
     """
     from sahrs.estimator.measurements import roll_from_load_factor
 
-    tas = _hold(sensors.tas_m_s)
-    alpha = np.nan_to_num(_hold(sensors.alpha))
-    beta = np.nan_to_num(_hold(sensors.beta))
-    ny, nz = _hold(sensors.load_factor_b[:, 1]), _hold(sensors.load_factor_b[:, 2])
+    tas = hold_last(sensors.tas_m_s)
+    alpha = np.nan_to_num(hold_last(sensors.alpha))
+    beta = np.nan_to_num(hold_last(sensors.beta))
+    ny, nz = hold_last(sensors.load_factor_b[:, 1]), hold_last(sensors.load_factor_b[:, 2])
     rates = np.asarray(sensors.gyro_b, float) - np.nan_to_num(np.asarray(gyro_bias_b, float))
     out = np.full(rates.shape, np.nan)
     drate = np.zeros(3)
@@ -189,7 +176,7 @@ def widen_for_missing_groups(est, sensors: SensorData, field_n_nT=None, *,
         # (d theta_m / d phi = -alpha sin(phi) + beta cos(phi), at most |alpha| + |beta|), and through
         # the propagation (d theta/dt = q cos(phi) - r sin(phi): a roll error turns the body rates into a
         # pitch drift of |(q, r)| per radian, which the pitch blocks remove over PITCH_DRIFT_TIME_S)
-        vanes = np.abs(np.nan_to_num(_hold(sensors.alpha))) + np.abs(np.nan_to_num(_hold(sensors.beta)))
+        vanes = np.abs(np.nan_to_num(hold_last(sensors.alpha))) + np.abs(np.nan_to_num(hold_last(sensors.beta)))
         g = np.asarray(sensors.gyro_b, float) - np.nan_to_num(np.asarray(est.gyro_bias_b, float))
         drift = PITCH_DRIFT_TIME_S * np.hypot(g[:, 1], g[:, 2])
         pitch_s = np.sqrt(pitch_s**2 + (vanes + drift) ** 2 * extra)
@@ -209,4 +196,4 @@ def widen_for_missing_groups(est, sensors: SensorData, field_n_nT=None, *,
 
 
 def _hold_rows(x: np.ndarray) -> np.ndarray:
-    return np.column_stack([_hold(x[:, a]) for a in range(x.shape[1])])
+    return np.column_stack([hold_last(x[:, a]) for a in range(x.shape[1])])

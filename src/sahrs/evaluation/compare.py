@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sahrs.data import hold_last
 from sahrs.errors import InputError
 from sahrs.rotation import euler_from_dcm
 from sahrs import G0
@@ -124,19 +125,6 @@ def accelerometer_from_load_factor(load_factor_b) -> np.ndarray:
     return -np.asarray(load_factor_b, dtype=float) * G0
 
 
-def _hold(x) -> np.ndarray:
-    """Zero-order hold over NaN rows (leading NaN rows take the first valid row)."""
-    x = np.array(x, dtype=float)
-    ok = np.all(np.isfinite(x), axis=-1) if x.ndim == 2 else np.isfinite(x)
-    if not ok.any():
-        return x
-    idx = np.where(ok, np.arange(len(x)), 0)
-    np.maximum.accumulate(idx, out=idx)
-    first = int(np.argmax(ok))
-    idx[:first] = first
-    return x[idx]
-
-
 def _declination(sensors) -> np.ndarray:
     """IGRF declination (rad) at each sample (evaluated every ~1 s and interpolated)."""
     from sahrs.igrf import field_ned
@@ -145,10 +133,10 @@ def _declination(sensors) -> np.ndarray:
     n = len(t)
     step = max(1, n // max(1, int((t[-1] - t[0]) / 1.0)) if n > 1 else 1)
     k = np.unique(np.r_[np.arange(0, n, step), n - 1])
-    lat, lon = _hold(sensors.lat)[k], _hold(sensors.lon)[k]
-    alt = _hold(sensors.baro_alt_m)[k]
+    lat, lon = hold_last(sensors.lat, leading="first")[k], hold_last(sensors.lon, leading="first")[k]
+    alt = hold_last(sensors.baro_alt_m, leading="first")[k]
     alt = np.where(np.isfinite(alt), alt, 0.0)
-    year = _hold(sensors.decimal_year)[k]
+    year = hold_last(sensors.decimal_year, leading="first")[k]
     if not (np.isfinite(lat).all() and np.isfinite(lon).all() and np.isfinite(year).all()):
         raise InputError("the record has no position/date for IGRF: the peers' magnetic heading cannot be made true")
     f = field_ned(lat, lon, alt, year)
@@ -157,11 +145,11 @@ def _declination(sensors) -> np.ndarray:
 
 
 def _inputs(sensors, calibration):
-    gyr = _hold(sensors.gyro_b)
-    acc = _hold(accelerometer_from_load_factor(sensors.load_factor_b))
+    gyr = hold_last(sensors.gyro_b, leading="first")
+    acc = hold_last(accelerometer_from_load_factor(sensors.load_factor_b), leading="first")
     mag_raw = np.asarray(sensors.mag_b_nT, dtype=float)
     mag = calibration.apply(mag_raw) if calibration is not None else mag_raw
-    mag = _hold(mag)
+    mag = hold_last(mag, leading="first")
     if not np.isfinite(gyr).all() or not np.isfinite(acc).all():
         raise InputError("the record has no gyro or load-factor samples at all")
     has_mag = bool(np.isfinite(mag).all())

@@ -13,6 +13,8 @@ import math
 
 import numpy as np
 
+from sahrs.data import hold_last
+
 __all__ = [
     "to_data_uri",
     "attitude_figure",
@@ -389,21 +391,6 @@ def status_figure(time_s, status, nis=None, groups=("mag", "pitch", "roll"), *, 
     return fig
 
 
-def _hold(x):
-    """The nearest in-force value of a threshold series (NaN where the axis is not compared)."""
-    x = np.asarray(x, dtype=float)
-    ok = np.isfinite(x)
-    if not ok.any():
-        return x
-    idx = np.arange(x.size)
-    fwd = np.where(ok, idx, 0)
-    np.maximum.accumulate(fwd, out=fwd)
-    out = x[fwd]
-    first = int(np.argmax(ok))
-    out[:first] = x[first]
-    return out
-
-
 def monitor_figure(res, *, fault_spans=()):
     """INS-minus-SAHRS differences against the monitor's thresholds.
 
@@ -433,7 +420,7 @@ def monitor_figure(res, *, fault_spans=()):
         on = np.isfinite(thr)
         label = "|INS − SAHRS| rotation angle" if name == "attitude" else f"|INS − SAHRS| {name}"
         ax.plot(t[sl], np.where(on, d, np.nan)[sl], lw=0.8, color="#1f77b4", label=label)
-        held = _hold(thr)
+        held = hold_last(thr, leading="first")
         ax.plot(t[sl], np.where(on, thr, np.nan)[sl], lw=1.0, color="#ff7f0e", label="threshold")
         ax.plot(t[sl], np.where(on, np.nan, held)[sl], lw=0.8, color="#ff7f0e", ls=":")
         for a, b in runs(~thr_any):

@@ -368,10 +368,10 @@ def _tas_residuals_gyros(s: SensorData, t: np.ndarray, stride: int, gyro_bias_b)
 def _air_velocity(s: SensorData, idx: np.ndarray, tas: np.ndarray) -> np.ndarray:
     """The air-relative velocity in body axes (m/s) on rows ``idx`` from TAS, alpha and beta
     (vanes held between their samples, 0 where the record has none)."""
-    from sahrs.io.record import _hold  # vanes sampled slower than the frame: hold between samples
+    from sahrs.data import hold_last  # vanes sampled slower than the frame: hold between samples
 
-    alpha = np.nan_to_num(_hold(np.asarray(s.alpha, float)))[idx]
-    beta = np.nan_to_num(_hold(np.asarray(s.beta, float)))[idx]
+    alpha = np.nan_to_num(hold_last(np.asarray(s.alpha, float)))[idx]
+    beta = np.nan_to_num(hold_last(np.asarray(s.beta, float)))[idx]
     return tas[idx, None] * np.column_stack([np.cos(alpha) * np.cos(beta), np.sin(beta), np.sin(alpha) * np.cos(beta)])
 
 
@@ -522,11 +522,11 @@ def _flight_path(s, ins, t, alt, rate, have_alt, have_rate) -> list[Finding]:
     tas = np.asarray(s.tas_m_s, float)
     if not np.isfinite(tas).any():
         return []
-    from sahrs.io.record import _hold
+    from sahrs.data import hold_last
 
-    a = np.nan_to_num(_hold(np.asarray(s.alpha, float)))
-    b = np.nan_to_num(_hold(np.asarray(s.beta, float)))
-    v = _hold(tas)
+    a = np.nan_to_num(hold_last(np.asarray(s.alpha, float)))
+    b = np.nan_to_num(hold_last(np.asarray(s.beta, float)))
+    v = hold_last(tas)
     phi, th = np.asarray(ins.roll, float), np.asarray(ins.pitch, float)
     sin_g = np.sin(th) * np.cos(a) * np.cos(b) - np.cos(th) * (
         np.sin(phi) * np.sin(b) + np.cos(phi) * np.sin(a) * np.cos(b))

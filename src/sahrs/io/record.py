@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sahrs.data import FlightRecord, InsData, SensorData, TruthData
+from sahrs.data import FlightRecord, InsData, SensorData, TruthData, hold_last
 from sahrs.errors import InputError
 from sahrs.validation import (
     ALT_MAX_M,
@@ -175,16 +175,6 @@ def _vector(table: Table, names, label) -> np.ndarray | None:
     return np.column_stack([table[n] for n in names])
 
 
-def _hold(values: np.ndarray) -> np.ndarray:
-    """Forward-fill NaN with the last finite value (leading NaN stay)."""
-    idx = np.where(np.isfinite(values), np.arange(values.shape[0]), 0)
-    np.maximum.accumulate(idx, out=idx)
-    out = values[idx]
-    first = np.argmax(np.isfinite(values)) if np.isfinite(values).any() else values.shape[0]
-    out[:first] = np.nan
-    return out
-
-
 def read_record(path, date=None) -> FlightRecord:
     """Read and validate a flight record CSV.
 
@@ -245,8 +235,8 @@ def read_record(path, date=None) -> FlightRecord:
         baro_alt_m=col("baro_alt_m"),
         baro_alt_rate_m_s=col("baro_alt_rate_m_s"),
         load_factor_b=load if load is not None else np.full((n, 3), np.nan),
-        lat=_hold(col("lat_deg", _DEG)),
-        lon=_hold(col("lon_deg", _DEG)),
+        lat=hold_last(col("lat_deg", _DEG)),
+        lon=hold_last(col("lon_deg", _DEG)),
         decimal_year=years,
         gyro_channels_b=None if channels is None else channels * _DEG,
     )
@@ -260,7 +250,7 @@ def read_record(path, date=None) -> FlightRecord:
     }
     for name, unit in MOTOR_COLUMNS.items():  # the magnetometer interference model's signal
         if name in table and np.isfinite(table[name]).any():
-            meta["motor"] = {"label": f"{name} ({unit})", "values": _hold(table[name]), "column": name}
+            meta["motor"] = {"label": f"{name} ({unit})", "values": hold_last(table[name]), "column": name}
             break
     if "fault" in table:  # injected-fault labels (simulation bench), for timelines
         meta["fault"] = np.array(["" if v is None else str(v) for v in table["fault"]], dtype=object)
@@ -367,7 +357,7 @@ def _years(table: Table, label: str, date, n: int):
                 "(--date YYYY-MM-DD)"
             )
         return np.full(n, date_year), "argument"
-    years = _hold(table["decimal_year"])
+    years = hold_last(table["decimal_year"])
     if not np.isfinite(years).any():
         if date_year is None:
             raise InputError(f"{label}: column 'decimal_year' is empty and no date was given")
