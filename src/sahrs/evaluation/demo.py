@@ -456,13 +456,10 @@ def _artifacts(cal_rec, cal_res, flights, cfg=None) -> dict:
         for key, rec in records.items():
             write_record(d / f"{key}-flight.csv", rec)
             (d / f"{key}-flight.meta.json").write_text(json.dumps(rec.meta, indent=1, default=_json_default) + "\n")
-        for key, (rec, est, _res) in flights.items():
-            try:
-                from sahrs.io.estimates import write_estimates
-            except ImportError:
-                write_estimates = None
-            if write_estimates is not None:
-                write_estimates(d / f"{key}-estimates.csv", est)
+        from sahrs.io.estimates import record_fingerprint, write_estimates
+
+        for key, (rec, est, _res) in flights.items():  # as ``sahrs run`` writes them: the record's fingerprint
+            write_estimates(d / f"{key}-estimates.csv", est, fingerprint=record_fingerprint(rec.sensors))
         from sahrs.io.calfile import save_calibration
 
         if cal_res.next_calibration is not None:
