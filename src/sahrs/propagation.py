@@ -27,8 +27,9 @@ The compiled scalar kernels (``rk2_step``, ``orthonormalize_inplace``,
 function :func:`propagate` runs them over a whole record. Beside them, the compiled 3x3
 helpers every kernel shares (no allocation; the outputs are caller-owned):
 :func:`copy33`, :func:`matmul3`, :func:`inv3`, :func:`dcm_from_euler_into`,
-:func:`rotation_about_axis` and :func:`correction_rotation` (the two Rodrigues forms: a
-unit axis and an angle, and the error-state rotation vector with its small-angle series).
+:func:`correction_rotation` (the Rodrigues formula of an error-state rotation vector, with
+its small-angle series) and :func:`rotation_about_axis` (the same for a unit axis and an
+angle).
 """
 
 from __future__ import annotations
@@ -227,27 +228,10 @@ def dcm_from_euler_into(roll, pitch, heading, C):
 
 @njit(cache=True, error_model="numpy")
 def rotation_about_axis(x, y, z, angle, R):
-    """Rotation matrix by ``angle`` about the unit axis (x, y, z) (Rodrigues), into R.
-
-    The same rotation as ``correction_rotation(-angle * x, -angle * y, -angle * z, R)``,
-    written out with ``sin(angle)`` and ``1 - cos(angle)`` of the angle itself: going
-    through the rotation vector (``sin(th) / th`` times ``th u``) rounds differently, and
-    the alignment's grid search that calls this one would then give estimates that
-    differ in the last bits (below 1e-11 deg in attitude, up to 5e-7 relative in the
-    air-data bias states on the estimator's golden flights), so the two forms are kept.
+    """Rotation matrix by ``angle`` about the unit axis (x, y, z), into R: the Rodrigues
+    formula of :func:`correction_rotation` for the rotation vector ``-angle (x, y, z)``.
     """
-    c = math.cos(angle)
-    s = math.sin(angle)
-    v = 1.0 - c
-    R[0, 0] = c + x * x * v
-    R[0, 1] = x * y * v - z * s
-    R[0, 2] = x * z * v + y * s
-    R[1, 0] = y * x * v + z * s
-    R[1, 1] = c + y * y * v
-    R[1, 2] = y * z * v - x * s
-    R[2, 0] = z * x * v - y * s
-    R[2, 1] = z * y * v + x * s
-    R[2, 2] = c + z * z * v
+    correction_rotation(-angle * x, -angle * y, -angle * z, R)
 
 
 @njit(cache=True, error_model="numpy")
