@@ -20,7 +20,7 @@ from sahrs.data import SensorData
 from sahrs.errors import InputError
 from sahrs.estimator import ekf, state
 from sahrs.estimator.settings import PARAM_DTYPE, Settings
-from sahrs.validation import check_sample
+from sahrs.validation import check_sample, plain_sample_ok
 
 __all__ = ["Status", "Integrity", "MEASUREMENTS", "Estimates", "FrameEstimate", "Estimator", "run_batch", "reference_field"]
 
@@ -486,11 +486,15 @@ class Estimator:
         increasing or jumping, value not finite or out of range, wrong shape) raises
         :class:`~sahrs.errors.InputError` and leaves the estimator unchanged.
         """
-        t = check_sample(
-            self._last_t, time_s, gyro_b=gyro_b, mag_b_nT=mag_b_nT, tas_m_s=tas_m_s, alpha=alpha, beta=beta,
-            baro_alt_m=baro_alt_m, baro_alt_rate_m_s=baro_alt_rate_m_s, load_factor_b=load_factor_b, lat=lat,
-            lon=lon, decimal_year=decimal_year,
-        )  # fmt: skip
+        if plain_sample_ok(self._last_t, time_s, (gyro_b, mag_b_nT, load_factor_b),
+                           (tas_m_s, alpha, beta, baro_alt_m, baro_alt_rate_m_s, lat, lon, decimal_year)):  # fmt: skip
+            t = float(time_s)  # the common case, decided without building the check's arguments
+        else:
+            t = check_sample(
+                self._last_t, time_s, gyro_b=gyro_b, mag_b_nT=mag_b_nT, tas_m_s=tas_m_s, alpha=alpha, beta=beta,
+                baro_alt_m=baro_alt_m, baro_alt_rate_m_s=baro_alt_rate_m_s, load_factor_b=load_factor_b, lat=lat,
+                lon=lon, decimal_year=decimal_year,
+            )  # fmt: skip
         self._load(t, gyro_b, mag_b_nT, tas_m_s, alpha, beta, baro_alt_m, baro_alt_rate_m_s, load_factor_b)
         if not self._fixed and _schedule_frame(self._sched, t, float(lat), float(lon), float(baro_alt_m),
                                                float(decimal_year), *self._igrf):  # fmt: skip
@@ -531,9 +535,9 @@ _OUT_INTEGRITY = _OUT["integrity"].start
 
 def _frame_estimate(t, flat) -> FrameEstimate:
     """The output record of one frame (as its float vector) as a FrameEstimate."""
-    v = flat[:8].tolist()
+    f = flat.copy()  # one copy per frame; the arrays below are views of it
+    v = f[:8].tolist()
     return FrameEstimate(
-        t, v[0], v[1], v[2], v[3], v[4], v[5], v[6], flat[_OUT_C].reshape(3, 3).copy(), flat[_OUT_GB].copy(),
-        flat[_OUT_MB].copy(), v[7] == 1.0, flat[_OUT_ST].astype(np.int8), flat[_OUT_NIS].copy(),
-        flat[_OUT_AB].copy(), int(flat[_OUT_INTEGRITY]),
+        t, v[0], v[1], v[2], v[3], v[4], v[5], v[6], f[_OUT_C].reshape(3, 3), f[_OUT_GB], f[_OUT_MB], v[7] == 1.0,
+        f[_OUT_ST].astype(np.int8), f[_OUT_NIS], f[_OUT_AB], int(f[_OUT_INTEGRITY]),
     )  # fmt: skip
