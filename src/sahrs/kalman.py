@@ -12,6 +12,8 @@ kernels (the SAHRS EKF, the in-flight calibration filter):
 * :func:`correct_work` -- the same with caller-owned work arrays (the EKF, every frame);
 * :func:`correct3_gated_by` -- three measurements gated against one covariance and
   updated with another (the EKF's per-sample magnetic gate);
+* :func:`joseph_with_gain` -- the covariance of an update made with a given gain (the
+  EKF's reported covariance, docs/estimator.md section 6b);
 * :func:`cholesky_lower`, :func:`nis_from_cholesky` -- the factorization and the
   normalized innovation squared behind the gates;
 * :func:`reopen_due` -- the gate re-opening rule after a sustained run of rejections.
@@ -30,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["predict", "correct", "correct_work", "correct3_gated_by", "cholesky_lower", "nis_from_cholesky", "reopen_due"]
+__all__ = ["predict", "correct", "correct_work", "correct3_gated_by", "joseph_with_gain", "cholesky_lower", "nis_from_cholesky", "reopen_due"]
 
 
 @njit(cache=True)
@@ -157,19 +159,7 @@ def correct_work(x, P, y, H, R, gate, PHt, S, L, K, w):
     m = y.shape[0]
     if m == 3:
         return _correct3(x, P, y, H, R, gate, PHt, S, L, K, w)
-    for i in range(n):
-        for j in range(m):
-            s = 0.0
-            for k in range(n):
-                s += P[i, k] * H[j, k]
-            PHt[i, j] = s
-    for i in range(m):
-        for j in range(i + 1):
-            s = 0.5 * (R[i, j] + R[j, i])
-            for k in range(n):
-                s += 0.5 * (H[i, k] * PHt[k, j] + H[j, k] * PHt[k, i])
-            S[i, j] = s
-            S[j, i] = s
+    _innovation_cov(P, H, R, PHt, S)
     if not cholesky_lower(S, L):
         return np.nan, False
     _forward(L, y, w)
@@ -195,7 +185,37 @@ def correct_work(x, P, y, H, R, gate, PHt, S, L, K, w):
         for j in range(m):
             s += K[i, j] * y[j]
         x[i] += s
-    # P <- P - K PHt^T - PHt K^T + K S K^T ; (K S)[i, :] computed on the fly
+    _joseph(P, K, PHt, S, w)
+    return nis, True
+
+
+@njit(cache=True)
+def _innovation_cov(P, H, R, PHt, S):
+    """``PHt = P H^T`` and ``S = H P H^T + R`` (symmetrized), any number of measurements."""
+    n = P.shape[0]
+    m = H.shape[0]
+    for i in range(n):
+        for j in range(m):
+            s = 0.0
+            for k in range(n):
+                s += P[i, k] * H[j, k]
+            PHt[i, j] = s
+    for i in range(m):
+        for j in range(i + 1):
+            s = 0.5 * (R[i, j] + R[j, i])
+            for k in range(n):
+                s += 0.5 * (H[i, k] * PHt[k, j] + H[j, k] * PHt[k, i])
+            S[i, j] = s
+            S[j, i] = s
+
+
+@njit(cache=True)
+def _joseph(P, K, PHt, S, w):
+    """``P <- P - K PHt^T - PHt K^T + K S K^T``, the Joseph form for any gain K given
+    ``PHt = P H^T`` and ``S = H P H^T + R`` of this P; ``w`` (m,) is overwritten."""
+    n = P.shape[0]
+    m = K.shape[1]
+    # (K S)[i, :] computed on the fly
     for i in range(n):
         for a in range(m):
             s = 0.0
@@ -208,7 +228,6 @@ def correct_work(x, P, y, H, R, gate, PHt, S, L, K, w):
                 s += -K[i, a] * PHt[j, a] - PHt[i, a] * K[j, a] + w[a] * K[j, a]
             P[i, j] = s
             P[j, i] = s
-    return nis, True
 
 
 @njit(cache=True, error_model="numpy")  # divisions by L's diagonal, > 0 once factored
@@ -217,6 +236,34 @@ def _correct3(x, P, y, H, R, gate, PHt, S, L, K, w):
     second): the same operations with the loops over the measurements written out, so
     that the three sums run side by side instead of one after the other (twice as fast;
     equal to the general loop to rounding, tested)."""
+    n = P.shape[0]
+    _innovation_cov3(P, H, R, PHt, S)
+    if not cholesky_lower(S, L):
+        return np.nan, False
+    _forward(L, y, w)
+    nis = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    if not (nis <= gate):
+        return nis, False
+    # K = PHt S^-1 (row i: forward then back substitution with L), x += K y
+    l00, l10, l11, l20, l21, l22 = L[0, 0], L[1, 0], L[1, 1], L[2, 0], L[2, 1], L[2, 2]
+    for i in range(n):
+        a0 = PHt[i, 0] / l00
+        a1 = (PHt[i, 1] - l10 * a0) / l11
+        a2 = (PHt[i, 2] - l20 * a0 - l21 * a1) / l22
+        k2 = a2 / l22
+        k1 = (a1 - l21 * k2) / l11
+        k0 = (a0 - l10 * k1 - l20 * k2) / l00
+        K[i, 0] = k0
+        K[i, 1] = k1
+        K[i, 2] = k2
+        x[i] += k0 * y[0] + k1 * y[1] + k2 * y[2]
+    _joseph3(P, K, PHt, S)
+    return nis, True
+
+
+@njit(cache=True, error_model="numpy")
+def _innovation_cov3(P, H, R, PHt, S):
+    """:func:`_innovation_cov` for three measurements, the three sums side by side."""
     n = P.shape[0]
     for i in range(n):
         s0 = 0.0
@@ -247,25 +294,12 @@ def _correct3(x, P, y, H, R, gate, PHt, S, L, K, w):
     S[0, 1] = S[1, 0] = 0.5 * (R[0, 1] + R[1, 0]) + a01
     S[0, 2] = S[2, 0] = 0.5 * (R[0, 2] + R[2, 0]) + a02
     S[1, 2] = S[2, 1] = 0.5 * (R[1, 2] + R[2, 1]) + a12
-    if not cholesky_lower(S, L):
-        return np.nan, False
-    _forward(L, y, w)
-    nis = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
-    if not (nis <= gate):
-        return nis, False
-    # K = PHt S^-1 (row i: forward then back substitution with L), x += K y
-    l00, l10, l11, l20, l21, l22 = L[0, 0], L[1, 0], L[1, 1], L[2, 0], L[2, 1], L[2, 2]
-    for i in range(n):
-        a0 = PHt[i, 0] / l00
-        a1 = (PHt[i, 1] - l10 * a0) / l11
-        a2 = (PHt[i, 2] - l20 * a0 - l21 * a1) / l22
-        k2 = a2 / l22
-        k1 = (a1 - l21 * k2) / l11
-        k0 = (a0 - l10 * k1 - l20 * k2) / l00
-        K[i, 0] = k0
-        K[i, 1] = k1
-        K[i, 2] = k2
-        x[i] += k0 * y[0] + k1 * y[1] + k2 * y[2]
+
+
+@njit(cache=True, error_model="numpy")
+def _joseph3(P, K, PHt, S):
+    """:func:`_joseph` for three measurements."""
+    n = P.shape[0]
     # P <- P - K PHt^T - D K^T, D = PHt - K S (the Joseph form's identity, any K)
     s00, s01, s02, s11, s12, s22 = S[0, 0], S[0, 1], S[0, 2], S[1, 1], S[1, 2], S[2, 2]
     for i in range(n):
@@ -278,7 +312,25 @@ def _correct3(x, P, y, H, R, gate, PHt, S, L, K, w):
             v -= d0 * K[j, 0] + d1 * K[j, 1] + d2 * K[j, 2]
             P[i, j] = v
             P[j, i] = v
-    return nis, True
+
+
+@njit(cache=True)
+def joseph_with_gain(P, K, H, R, PHt, S, w):
+    """Covariance of an update made with a given gain, in place:
+    ``P <- (I - K H) P (I - K H)^T + K R K^T``.
+
+    The error covariance of any linear update ``x <- x + K (z - H x)`` whose measurement
+    noise has covariance ``R``, for a gain K computed elsewhere (a suboptimal or
+    "consider" covariance analysis: the gain from a filter's model, ``P`` and ``R`` from
+    another). Work arrays as :func:`correct_work`: ``PHt`` (n, m), ``S`` (m, m), ``w``
+    (m,), overwritten; ``K`` (n, m), ``H`` and ``R`` are only read.
+    """
+    if H.shape[0] == 3:
+        _innovation_cov3(P, H, R, PHt, S)
+        _joseph3(P, K, PHt, S)
+    else:
+        _innovation_cov(P, H, R, PHt, S)
+        _joseph(P, K, PHt, S, w)
 
 
 @njit(cache=True)

@@ -121,3 +121,48 @@ def test_gate_and_gain_with_different_noise(rng):
         assert not used3 and np.isclose(nis3, 30.0)
         assert np.isclose(nis3_gain, ys @ np.linalg.solve(H @ P @ H.T + R, ys))
         assert np.all(x3 == 0) and np.array_equal(P3, P)
+
+
+def test_joseph_with_gain_is_the_covariance_of_any_gain(rng):
+    """(I - K H) P (I - K H)^T + K R K^T for a gain computed elsewhere; with the optimal
+    gain it is the ordinary update's covariance."""
+    from sahrs.kalman import joseph_with_gain
+
+    for m in (1, 2, 3):
+        P, H, R, y = _random_problem(rng, m=m)
+        K = rng.normal(size=(9, m))
+        want = (np.eye(9) - K @ H) @ P @ (np.eye(9) - K @ H).T + K @ R @ K.T
+        Pj = P.copy()
+        joseph_with_gain(Pj, K, H, R, np.empty((9, m)), np.empty((m, m)), np.empty(m))
+        np.testing.assert_allclose(Pj, want, rtol=1e-10, atol=1e-10)
+        assert np.array_equal(Pj, Pj.T)
+        Kopt = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)
+        Pc, Pj = P.copy(), P.copy()
+        correct(np.zeros(9), Pc, y, H, R, np.inf)
+        joseph_with_gain(Pj, Kopt, H, R, np.empty((9, m)), np.empty((m, m)), np.empty(m))
+        np.testing.assert_allclose(Pj, Pc, rtol=1e-9, atol=1e-9)
+
+
+def test_joseph_with_gain_covers_the_error_of_a_mistuned_gain(rng):
+    """Monte Carlo: a filter that believes P_f, R_f (too small) updates a truth drawn from
+    P_t with noise from R_t; the error's covariance is joseph_with_gain(P_t, K_f, H, R_t),
+    while the filter's own posterior is too small (normalized errors)."""
+    from sahrs.kalman import joseph_with_gain
+
+    n, m, N = 6, 3, 20000
+    A = rng.normal(size=(n, n))
+    P_t = A @ A.T + np.eye(n)
+    H = rng.normal(size=(m, n))
+    R_t = np.diag([4.0, 3.0, 5.0])
+    P_f, R_f = 0.5 * P_t, 0.2 * R_t
+    K = P_f @ H.T @ np.linalg.inv(H @ P_f @ H.T + R_f)
+    x = rng.multivariate_normal(np.zeros(n), P_t, size=N)
+    v = rng.multivariate_normal(np.zeros(m), R_t, size=N)
+    e = x - (x @ H.T + v) @ K.T  # x - x_hat, the prior estimate 0
+    P_rep = P_t.copy()
+    joseph_with_gain(P_rep, K, H, R_t, np.empty((n, m)), np.empty((m, m)), np.empty(m))
+    Pf_post = P_f.copy()
+    correct(np.zeros(n), Pf_post, np.zeros(m), H, R_f, np.inf)
+    z2 = np.mean(e**2, axis=0) / np.diag(P_rep)
+    assert np.all(np.abs(z2 - 1.0) < 5.0 * np.sqrt(2.0 / N)), z2
+    assert np.all(np.mean(e**2, axis=0) / np.diag(Pf_post) > 1.5)

@@ -14,6 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
+from sahrs.estimator.errorstate import reported_update
 from sahrs.estimator.gating import gated_update
 from sahrs.estimator.measurements import (
     I_AIR_BIAS,
@@ -218,6 +219,8 @@ def _coordinated_beta(st, wk, prm, mean, nb, infl, gate):
         st.blk_beta2[1], beta, nb
     ) / nb
     _, used = correct_work(wk.x, st.P, wk.y2, wk.H2, wk.R2, gate, wk.PHt1, wk.S1, wk.L1, wk.K1, wk.w1)
+    if used:
+        reported_update(st, prm, wk.K1, wk.H2, wk.R2, wk.PHt1, wk.S1, wk.w1)
     return used
 
 

@@ -8,7 +8,8 @@ through short stages, each a compiled function:
 
 1. :func:`propagate` -- C_bn with the measured rates minus the bias estimate (RK2,
    paper §3.1, :mod:`sahrs.propagation`), covariance time update ``P <- Phi P Phi^T + Q``
-   (:func:`sahrs.estimator.errorstate.predict`);
+   of the filter's and the reported covariance
+   (:func:`sahrs.estimator.errorstate.predict_both`);
 2. :func:`air_data_filters` -- hdot from barometric altitude (fading-memory alpha-beta
    filter) when there is no rate column; smoothed airspeed and alpha rates;
 3. :func:`sample_states` -- which air-data samples can be formed (validity, roll gating);
@@ -36,7 +37,7 @@ from numba import njit
 
 from sahrs.estimator.alignment import init_roll_typical, initialize, initialize_tilt, prealign
 from sahrs.estimator.blocks import accumulate, finish_block
-from sahrs.estimator.errorstate import fold, predict, quad3
+from sahrs.estimator.errorstate import fold, predict_both, quad3, reporting, sync_reported
 from sahrs.estimator.magnetic import magnetic_stage
 from sahrs.estimator.measurements import euler_jacobians, pitch_from_air_data, roll_from_load_factor
 from sahrs.estimator.state import (
@@ -124,7 +125,7 @@ def propagate(st, wk, prm, fr):
             orthonormalize_inplace(wk.Ct)
             copy33(wk.Ct, st.C)
             if cov:
-                predict(st.P, wk.w, h, prm, not g_ok, wk)
+                predict_both(st, wk.w, h, prm, not g_ok, wk)
             for j in range(3):
                 wk.wa[j] = wk.w[j]
     if g_ok:
@@ -255,6 +256,7 @@ def alignment_stage(st, wk, prm, cal, fr, g_ok, dt, hdot, both, mag_ok, field_ok
             and omag < prm.init_rate_max):
         init_frame = initialize_tilt(st, wk, prm, cal, fr, field_ok)
     if init_frame:
+        sync_reported(st)
         st.t_init = t
         st.coast = 0.0
         st.keep = 0.0
@@ -354,12 +356,15 @@ def output_stage(st, wk, prm, fr, o, aligned, field_ok):
     o.mag_heading = wrap_angle(he - math.atan2(wk.fvec[1], wk.fvec[0])) if field_ok else np.nan
     euler_jacobians(C, wk.Jr, wk.Jp, wk.Jh)
     if st.init == 1.0:
+        # the reported covariance: the filter's updates under the longer error
+        # correlations of the reported model (docs/estimator.md section 6b)
+        P = st.P_rep if reporting(prm) else st.P
         f = st.sig_infl  # the NIS supervisor's widening (1: consistent)
         # the detector's installation residual: constant in body axes, never averaged away
         c2 = prm.mag_residual**2 if st.nused[G_MAG] > 0 else 0.0
-        o.roll_sigma = math.sqrt(max(quad3(wk.Jr, st.P), 0.0) * f + c2)
-        o.pitch_sigma = math.sqrt(max(quad3(wk.Jp, st.P), 0.0) * f + c2)
-        o.heading_sigma = math.sqrt(max(quad3(wk.Jh, st.P), 0.0) * f + c2) if st.heading_set == 1.0 else np.inf
+        o.roll_sigma = math.sqrt(max(quad3(wk.Jr, P), 0.0) * f + c2)
+        o.pitch_sigma = math.sqrt(max(quad3(wk.Jp, P), 0.0) * f + c2)
+        o.heading_sigma = math.sqrt(max(quad3(wk.Jh, P), 0.0) * f + c2) if st.heading_set == 1.0 else np.inf
     else:
         o.roll_sigma = np.inf
         o.pitch_sigma = np.inf

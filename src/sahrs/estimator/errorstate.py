@@ -14,6 +14,7 @@ from numba import njit
 
 from sahrs.estimator.measurements import I_AIR_BIAS, euler_jacobians
 from sahrs.estimator.state import N_AIR, NX
+from sahrs.kalman import joseph_with_gain
 from sahrs.propagation import copy33, correction_rotation, inv3, matmul3, orthonormalize_inplace
 
 
@@ -76,13 +77,14 @@ def air_bias_sigma(prm, i):
 
 
 @njit(cache=True, error_model="numpy")
-def predict(P, w, dt, prm, gap, wk):
+def predict(P, w, dt, prm, gap, wk, rate_scale):
     """P <- Phi P Phi^T + Q, Phi = [[A, B, 0], [0, I, 0], [0, 0, I]] (:func:`_transition`).
 
     Q: gyro white noise, scale factor (axis i: its own rate squared) and misalignment (the
-    other two rates squared), rate dependent, the held rate's uncertainty
-    during a gyro gap, the bias random walks (Van Loan to first order in each noise;
-    isotropic parts are rotation invariant).
+    other two rates squared), rate dependent and multiplied by ``rate_scale`` (1: the
+    filter's model; ``prm.rep_rate_noise_ratio``: the reported covariance's), the held
+    rate's uncertainty during a gyro gap, the bias random walks (Van Loan to first order
+    in each noise; isotropic parts are rotation invariant).
     """
     A = wk.Phi_a
     B = wk.Phi_b
@@ -108,8 +110,8 @@ def predict(P, w, dt, prm, gap, wk):
             P[j, i] = M[i, j]
     qg = prm.gyro_noise_psd
     qb = prm.gyro_bias_walk_psd
-    qs = prm.scale_psd
-    qm = prm.misalign_psd
+    qs = prm.scale_psd * rate_scale
+    qm = prm.misalign_psd * rate_scale
     w2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
     for i in range(3):
         qa = qg + qs * w[i] * w[i] + qm * (w2 - w[i] * w[i])
@@ -126,6 +128,40 @@ def predict(P, w, dt, prm, gap, wk):
         for i in range(N_AIR):
             if P[I_AIR_BIAS + i, I_AIR_BIAS + i] > 0.0:
                 P[I_AIR_BIAS + i, I_AIR_BIAS + i] += air_bias_sigma(prm, i) ** 2 * dt / prm.air_bias_time
+
+
+@njit(cache=True, error_model="numpy")
+def reporting(prm):
+    """True when the reported covariance ``st.P_rep`` differs from the filter's: its error
+    model has longer correlations than the filter's (docs/estimator.md section 6b)."""
+    return prm.rep_field_error_time != prm.field_error_time or prm.rep_rate_noise_ratio != 1.0
+
+
+@njit(cache=True, error_model="numpy")
+def predict_both(st, w, dt, prm, gap, wk):
+    """The time update of the filter's covariance and, when :func:`reporting`, of the
+    reported one (the same Phi, the reported rate-dependent noise)."""
+    predict(st.P, w, dt, prm, gap, wk, 1.0)
+    if reporting(prm):
+        predict(st.P_rep, w, dt, prm, gap, wk, prm.rep_rate_noise_ratio)
+
+
+@njit(cache=True, error_model="numpy")
+def sync_reported(st):
+    """``P_rep <- P``: where the filter's covariance is set rather than propagated (an
+    initialization, the heading set from the first magnetic sample) both models agree."""
+    for i in range(NX):
+        for j in range(NX):
+            st.P_rep[i, j] = st.P[i, j]
+
+
+@njit(cache=True, error_model="numpy")
+def reported_update(st, prm, K, H, R, PHt, S, w):
+    """The reported covariance through the update the filter has just made with gain K:
+    ``P_rep <- (I - K H) P_rep (I - K H)^T + K R K^T`` with R the reported model's noise
+    (:func:`sahrs.kalman.joseph_with_gain`; the work arrays PHt, S, w overwritten)."""
+    if reporting(prm):
+        joseph_with_gain(st.P_rep, K, H, R, PHt, S, w)
 
 
 @njit(cache=True, error_model="numpy")

@@ -14,6 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
+from sahrs.estimator.errorstate import reported_update, reporting
 from sahrs.estimator.state import G_MAG, NX, ST_CHI2, ST_INVALID, ST_USED
 from sahrs.kalman import correct3_gated_by, correct_work, reopen_due
 
@@ -55,6 +56,16 @@ def _correct(st, wk, g, gate):
     if g == G_MAG:
         return correct_work(wk.x, st.P, wk.y3, wk.H3, wk.R3, gate, wk.PHt3, wk.S3, wk.L3, wk.K3, wk.w3)
     return correct_work(wk.x, st.P, wk.y1, wk.H1, wk.R1, gate, wk.PHt1, wk.S1, wk.L1, wk.K1, wk.w1)
+
+
+@njit(cache=True, error_model="numpy")
+def _report(st, wk, prm, g):
+    """The applied update of group g into the reported covariance (its gain ``wk.K3`` or
+    ``wk.K1``; the magnetic vector with the reported noise ``wk.R3r``)."""
+    if g == G_MAG:
+        reported_update(st, prm, wk.K3, wk.H3, wk.R3r, wk.PHt3, wk.S3, wk.w3)
+    else:
+        reported_update(st, prm, wk.K1, wk.H1, wk.R1, wk.PHt1, wk.S1, wk.w1)
 
 
 @njit(cache=True, error_model="numpy")
@@ -130,6 +141,7 @@ def gated_update(st, wk, prm, gate, t, g):
         f_cons = 1.0
     e = val_gate * f_cons / 3.0
     if used:
+        _report(st, wk, prm, g)
         st.rej_start[g] = np.nan
         st.nused[g] += 1.0
         if per_sample:
@@ -163,7 +175,11 @@ def gated_update(st, wk, prm, gate, t, g):
     if f < 1.0:
         f = 1.0
     scale_rows(st.P, f)
+    if reporting(prm):
+        scale_rows(st.P_rep, f)
     _, used2 = _correct(st, wk, g, np.inf)
+    if used2:
+        _report(st, wk, prm, g)
     st.rej_start[g] = np.nan
     if per_sample:
         st.mag_step = 0.0

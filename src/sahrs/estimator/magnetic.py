@@ -11,7 +11,7 @@ import math
 import numpy as np
 from numba import njit
 
-from sahrs.estimator.errorstate import fold, quad3, set_attitude_cov
+from sahrs.estimator.errorstate import fold, quad3, reporting, set_attitude_cov, sync_reported
 from sahrs.estimator.gating import gated_update
 from sahrs.estimator.measurements import euler_jacobians, mag_innovation
 from sahrs.estimator.state import G_MAG, ST_ALIGNING, ST_DISTURBANCE, ST_INVALID, ST_NO_SAMPLE, ST_USED
@@ -88,6 +88,7 @@ def _set_heading(st, wk, prm):
     wk.var_e[1] = vp
     wk.var_e[2] = prm.init_heading_sigma**2
     if set_attitude_cov(st, wk):
+        sync_reported(st)
         st.heading_set = 1.0
 
 
@@ -142,6 +143,9 @@ def _update(st, wk, prm, cal, t, aligned):
     if infl < 1.0:
         infl = 1.0
     mag_R(prm, cal, st.mag_hold, st.C, infl, wk.R3)  # the gain's: slow errors inflated
+    if reporting(prm):  # the reported covariance's: inflated by the reported correlation time
+        infl_rep = prm.rep_field_error_time / dtm
+        mag_R(prm, cal, st.mag_hold, st.C, infl_rep if infl_rep > 1.0 else 1.0, wk.R3r)
     if prm.mag_gate == 1.0:  # the per-sample gate's: one sample's variance
         mag_R(prm, cal, st.mag_hold, st.C, 1.0, wk.R3g)
     gate = prm.chi2_mag if aligned else np.inf

@@ -310,6 +310,23 @@ SETTINGS = (
        "section 6b: at most the 0.08 deg of the default preset's 0.2 deg misalignment, times the "
        "magnetic vector's share of the attitude information). 0 switches it off.",
        "mag_residual", _own("mag_residual_deg", _DEG)),
+    _s("reported_field_error_time_s", 30.0, _HONEST,
+       "Correlation time of the reference-field error in the reported covariance: the crustal "
+       "anomaly seen along the track is correlated over its mean wavelength over 2 pi, 6.6 km, "
+       "33 s at 200 m/s (docs/estimator.md section 6b). The filter's gain keeps "
+       "``field_error_time_s``; the reported covariance is updated with that gain and the "
+       "measurement noise inflated by this time instead. 0 or ``field_error_time_s``: the "
+       "filter's own.", "rep_field_error_time",
+       lambda s: s.reported_field_error_time_s if s.reported_field_error_time_s > 0 else s.field_error_time_s),
+    _s("reported_gyro_scale_time_s", 15.0, _HONEST,
+       "Correlation time that turns the gyro scale-factor and misalignment errors into white "
+       "noise in the reported covariance (a constant scale factor over a maneuver of length T "
+       "gives T / ``gyro_scale_time_s`` times the filter's variance: 15 s covers a loop). The "
+       "filter's gain keeps ``gyro_scale_time_s``. 0 or ``gyro_scale_time_s``: the filter's "
+       "own; when both these times are the filter's the reported sigmas come from the "
+       "filter's covariance (kernel: ``rep_rate_noise_ratio``, this time over the filter's).",
+       "rep_rate_noise_ratio", lambda s: ((s.reported_gyro_scale_time_s or s.gyro_scale_time_s)
+                                          / s.gyro_scale_time_s if s.gyro_scale_time_s > 0 else 1.0)),
     _s("gap_coast_s", 0.5, _SUP,
        "A time step longer than this (a hole in the record, a clock jump) is not integrated as "
        "sub-steps of the held rate: the filter coasts, the covariance grown over the elapsed time "

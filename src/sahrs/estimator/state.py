@@ -62,8 +62,10 @@ OUTPUT = np.dtype([
 and the status codes as floats, so that one frame reads as one float vector)."""
 
 STATE = np.dtype([
-    # nominal state and covariance
+    # nominal state, the filter's covariance (its gain) and the reported covariance (the
+    # same updates under the reported error model: docs/estimator.md section 6b)
     ("C", F8, (3, 3)), ("bias", F8, 3), ("mb", F8, 3), ("air_bias", F8, N_AIR), ("P", F8, (NX, NX)),
+    ("P_rep", F8, (NX, NX)),
     # time and the last gyro sample
     ("t", F8), ("t_first", F8), ("t_init", F8), ("started", F8), ("gyro_last", F8, 3),
     # alignment flags
@@ -109,8 +111,10 @@ _M3 = (F8, (3, 3))
 WORK = np.dtype([
     ("x", F8, NX), ("Ct", *_M3), ("w", F8, 3), ("wa", F8, 3), ("w_tmp", F8, 3), ("Phi_a", *_M3), ("Phi_b", *_M3),
     ("M39", F8, (3, NX)), ("fvec", F8, 3), ("drate", F8, 3), ("sens", F8, 6), ("blk_mean", F8, 9),
-    # three-measurement update (magnetic vector) and its Cholesky work
-    ("y3", F8, 3), ("H3", F8, (3, NX)), ("R3", *_M3), ("R3g", *_M3), ("PHt3", F8, (NX, 3)), ("S3", *_M3),
+    # three-measurement update (magnetic vector; R3 the gain's noise, R3g the per-sample
+    # gate's, R3r the reported covariance's) and its Cholesky work
+    ("y3", F8, 3), ("H3", F8, (3, NX)), ("R3", *_M3), ("R3g", *_M3), ("R3r", *_M3), ("PHt3", F8, (NX, 3)),
+    ("S3", *_M3),
     ("L3", *_M3), ("K3", F8, (NX, 3)), ("w3", F8, 3),
     # one-measurement update (pitch, roll, sideslip)
     ("y1", F8, 1), ("H1", F8, (1, NX)), ("R1", F8, (1, 1)), ("PHt1", F8, (NX, 1)), ("S1", F8, (1, 1)),

@@ -38,7 +38,7 @@ import math
 import numpy as np
 from numba import njit
 
-from sahrs.estimator.errorstate import air_bias_sigma, is_finite_state, predict, quad3
+from sahrs.estimator.errorstate import air_bias_sigma, is_finite_state, predict_both, quad3
 from sahrs.estimator.measurements import I_AIR_BIAS, euler_jacobians
 from sahrs.estimator.state import (
     G_MAG, IF_AIR_RESET, IF_COAST, IF_DIVERGED, IF_REALIGN_GAP, IF_WIDENED, N_AIR, NX, ST_CHI2, ST_USED,
@@ -135,7 +135,7 @@ def coast_gap(st, wk, prm, t, dt):
         return False
     for j in range(3):
         wk.w_tmp[j] = 0.0
-    predict(st.P, wk.w_tmp, dt, prm, True, wk)
+    predict_both(st, wk.w_tmp, dt, prm, True, wk)
     euler_jacobians(st.C, wk.Jr, wk.Jp, wk.Jh)
     tilt_var = max(quad3(wk.Jr, st.P), quad3(wk.Jp, st.P))
     if tilt_var <= prm.init_tilt_sigma**2:
@@ -200,7 +200,8 @@ def check_air_biases(st, prm):
     covariance too small (an initialization on a wrong branch in a steady turn, which
     the attitude later leaves while these slow states keep the error and report it
     as known). The estimates restart from zero with their prior covariance and no
-    correlation with the other states; the attitude is kept.
+    correlation with the other states (in the filter's and the reported covariance);
+    the attitude is kept.
     """
     lim_s = prm.air_bias_reset
     if not (lim_s > 0.0):
@@ -219,7 +220,10 @@ def check_air_biases(st, prm):
         for i in range(NX):
             st.P[k, i] = 0.0
             st.P[i, k] = 0.0
+            st.P_rep[k, i] = 0.0
+            st.P_rep[i, k] = 0.0
         st.P[k, k] = sg * sg
+        st.P_rep[k, k] = sg * sg
     return True
 
 

@@ -1,0 +1,121 @@
+"""The reported covariance ``P_rep`` (docs/estimator.md section 6b): the filter's gain,
+the longer error correlations of the reported model; off, the filter's own covariance."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from sahrs.estimator import Settings, run_batch, state, supervisor
+from sahrs.estimator.errorstate import predict, predict_both, reporting
+from sahrs.estimator.settings import PARAM_DTYPE
+
+OFF = dict(reported_field_error_time_s=0.0, reported_gyro_scale_time_s=0.0)
+
+
+def _params(settings=None):
+    return (settings or Settings()).to_params().view(PARAM_DTYPE)[0]
+
+
+@pytest.fixture(scope="module")
+def tour():
+    from sahrs.bench.simulate import simulate
+
+    return simulate("tour", 11, duration_s=300.0)
+
+
+def test_reporting_switch():
+    s = Settings()
+    assert reporting(_params(s))
+    assert not reporting(_params(Settings(**OFF)))
+    same = Settings(reported_field_error_time_s=s.field_error_time_s, reported_gyro_scale_time_s=s.gyro_scale_time_s)
+    assert not reporting(_params(same))
+    assert reporting(_params(Settings(reported_field_error_time_s=0.0)))  # the gyro's still longer
+    with pytest.raises(ValueError, match="reported_gyro_scale_time_s"):
+        Settings(reported_gyro_scale_time_s=-1.0)
+
+
+def test_reported_rate_noise_is_the_reported_correlation_time():
+    """The reported covariance's time update equals the filter's with gyro_scale_time_s set
+    to the reported time (scale factor and misalignment), the rest of Q unchanged."""
+    s = Settings(gyro_misalignment_deg=0.3)
+    as_reported = Settings(gyro_misalignment_deg=0.3, gyro_scale_time_s=s.reported_gyro_scale_time_s)
+    A = np.random.default_rng(3).normal(size=(state.NX, state.NX))
+    P0 = A @ A.T * 1e-4
+    w = np.array([0.3, -0.8, 0.5])
+    wk = state.new_work()
+    P1, P2 = P0.copy(), P0.copy()
+    predict(P1, w, 0.05, _params(s), False, wk[0], _params(s)["rep_rate_noise_ratio"])
+    predict(P2, w, 0.05, _params(as_reported), False, wk[0], 1.0)
+    np.testing.assert_allclose(P1, P2, rtol=1e-12, atol=1e-18)
+    # both at once: the filter's P with its own model, P_rep with the reported one
+    st = state.new_state()
+    st[0]["P"] = P0
+    st[0]["P_rep"] = P0
+    predict_both(st[0], w, 0.05, _params(s), False, wk[0])
+    P3 = P0.copy()
+    predict(P3, w, 0.05, _params(s), False, wk[0], 1.0)
+    assert np.array_equal(st[0]["P"], P3)
+    np.testing.assert_allclose(st[0]["P_rep"], P1, rtol=1e-12, atol=1e-18)
+    assert np.all(np.diag(st[0]["P_rep"])[:3] > np.diag(P3)[:3])
+
+
+def test_off_or_equal_times_report_the_filters_covariance(tour):
+    """0 or the filter's own times: outputs identical, bit for bit; the defaults change
+    only the sigmas (never smaller), not one estimate."""
+    s = tour.sensors
+    off = run_batch(s, settings=Settings(**OFF))
+    same = run_batch(s, settings=Settings(reported_field_error_time_s=5.0, reported_gyro_scale_time_s=5.0))
+    on = run_batch(s)
+    for f in dataclasses.fields(off):
+        a, b, c = getattr(off, f.name), getattr(same, f.name), getattr(on, f.name)
+        if not isinstance(a, np.ndarray):
+            continue
+        assert np.array_equal(a, b, equal_nan=True), f.name
+        if not f.name.endswith("_sigma"):
+            assert np.array_equal(a, c, equal_nan=True), f.name
+    for axis in ("roll", "pitch", "heading"):
+        a, c = getattr(off, axis + "_sigma"), getattr(on, axis + "_sigma")
+        m = np.isfinite(a)
+        assert np.array_equal(m, np.isfinite(c))
+        assert np.all(c[m] >= a[m] * (1.0 - 1e-9)), axis
+        assert np.median(c[m] / a[m]) > 1.1, axis
+
+
+def test_air_bias_reset_resets_the_reported_covariance_too():
+    prm = _params()
+    st = state.new_state()
+    s = st[0]
+    s["init"] = 1.0
+    k = state.NX - state.N_AIR
+    P = np.eye(state.NX) * 1e-6
+    P[0, k] = P[k, 0] = 1e-8
+    s["P"] = P
+    s["P_rep"] = 2.0 * P
+    s["air_bias"][0] = 100.0 * np.radians(Settings().alpha_bias_sigma_deg)
+    assert supervisor.check_air_biases(s, prm)
+    np.testing.assert_array_equal(s["P_rep"][k:, k:], s["P"][k:, k:])
+    assert np.all(s["P_rep"][:k, k:] == 0.0)
+    np.testing.assert_array_equal(s["P_rep"][:k, :k], 2.0 * P[:k, :k])
+
+
+def test_gap_grows_the_reported_covariance_like_the_filters():
+    """Over a gap (rate held at zero: no rate-dependent noise) both grow alike; P_rep
+    is propagated (not copied)."""
+    prm = _params()
+    st, wk = state.new_state(), state.new_work()
+    s = st[0]
+    s["init"] = 1.0
+    s["started"] = 1.0
+    P = np.zeros((state.NX, state.NX))
+    P[:3, :3] = np.diag([1e-5, 2e-5, 3e-5])
+    P[3:6, 3:6] = np.diag([1e-8, 2e-8, 4e-8])
+    s["P"] = P
+    s["P_rep"] = P
+    assert supervisor.coast_gap(s, wk[0], prm, 100.0, 1.2)
+    assert np.array_equal(s["P_rep"], s["P"]) and s["P"][0, 0] > P[0, 0]
+    s["P_rep"] = 2.0 * P
+    supervisor.coast_gap(s, wk[0], prm, 100.0, 0.6)
+    assert s["P_rep"][0, 0] > 2.0 * P[0, 0] and s["P_rep"][3, 3] > 2.0 * P[3, 3]
