@@ -126,6 +126,9 @@ def main(argv=None) -> int:
         ekf.run_frames(inp, prm, cal, state.new_state(), out, work)
 
     t_kernel = _best(kernel, args.repeat)
+    # the same kernel reporting the filter's own covariance (no second covariance recursion)
+    prm_own = driver._params(Settings(reported_field_error_time_s=0.0, reported_gyro_scale_time_s=0.0))
+    t_kernel_own = _best(lambda: ekf.run_frames(inp, prm_own, cal, state.new_state(), out, work), args.repeat)
     t_batch = _best(lambda: run_batch(s), max(2, args.repeat // 2))
 
     # --- streaming
@@ -203,10 +206,13 @@ def main(argv=None) -> int:
     us = 1e6
     print(f"\nrecord: {n} frames ({n / 30 / 60:.1f} min at 30 Hz)")
     print(f"sahrs batch kernel     : {t_kernel / n * us:7.3f} us/frame  ({t_kernel:.3f} s for the record; target <= 1 us)")
+    print(f"sahrs kernel, P_rep off: {t_kernel_own / n * us:7.3f} us/frame  (the reported covariance costs "
+          f"{t_kernel / t_kernel_own:.2f}x)")
     print(f"sahrs run_batch (all)  : {t_batch / n * us:7.3f} us/frame  ({t_batch:.3f} s)")
     print(f"sahrs streaming step   : {t_stream / m * us:7.3f} us/call   (target <= 10 us)")
     for name, t in peers.items():
-        print(f"peer {name:34s}: {t * us:7.3f} us/sample; sahrs batch kernel is {t / (t_kernel / n):.2f}x its speed")
+        print(f"peer {name:34s}: {t * us:7.3f} us/sample; sahrs batch kernel is {t / (t_kernel / n):.2f}x its speed "
+              f"({t / (t_kernel_own / n):.2f}x with P_rep off)")
     print(f"sahrs run (CLI, 60-min file read+estimate+write, subprocess): {t_cli:.2f} s wall (target <= 1.5 s)")
     # The targets came with anchors measured on another machine, per sample from
     # Python: vqf 0.95 us, imufusion 1.75 us. Scaled by this machine's speed on the same

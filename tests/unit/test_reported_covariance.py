@@ -119,3 +119,21 @@ def test_gap_grows_the_reported_covariance_like_the_filters():
     s["P_rep"] = 2.0 * P
     supervisor.coast_gap(s, wk[0], prm, 100.0, 0.6)
     assert s["P_rep"][0, 0] > 2.0 * P[0, 0] and s["P_rep"][3, 3] > 2.0 * P[3, 3]
+
+
+def test_reported_magnetic_noise_is_the_longer_inflation(rng):
+    """The reported magnetic noise rescaled from the gain's equals mag_R with the reported
+    inflation (field error and calibration-matrix parts; the white noise not inflated)."""
+    from sahrs.estimator.magnetic import mag_R, reinflate_R
+
+    prm = _params()
+    A = rng.normal(size=(9, 9))
+    cal = state.new_cal(A @ A.T * 1e-6, np.array([100.0, 100.0, 100.0]))[0]
+    b = np.array([18000.0, -3000.0, 45000.0])
+    C = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    R_gain, R_rep, R_want = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+    mag_R(prm, cal, b, C, 50.0, R_gain)
+    mag_R(prm, cal, b, C, 300.0, R_want)
+    reinflate_R(prm, R_gain, 6.0, R_rep)
+    np.testing.assert_allclose(R_rep, R_want, rtol=1e-10, atol=1e-6)
+    assert R_want[0, 0] > 5.0 * R_gain[0, 0]

@@ -86,10 +86,16 @@ def predict(P, w, dt, prm, gap, wk, rate_scale):
     rate's uncertainty during a gyro gap, the bias random walks (Van Loan to first order
     in each noise; isotropic parts are rotation invariant).
     """
+    _transition(w, dt, wk.Phi_a, wk.Phi_b, wk.M39)
+    _predict_with(P, w, dt, prm, gap, wk, rate_scale)
+
+
+@njit(cache=True, error_model="numpy")
+def _predict_with(P, w, dt, prm, gap, wk, rate_scale):
+    """:func:`predict` with Phi's blocks already in ``wk.Phi_a``, ``wk.Phi_b``."""
     A = wk.Phi_a
     B = wk.Phi_b
     M = wk.M39
-    _transition(w, dt, A, B, M)
     # rows 0-2 of Phi P: T = A P[0:3, :] + B P[3:6, :]   (3 x NX), stored in M[0:3, :]
     for i in range(3):
         for j in range(NX):
@@ -143,7 +149,7 @@ def predict_both(st, w, dt, prm, gap, wk):
     reported one (the same Phi, the reported rate-dependent noise)."""
     predict(st.P, w, dt, prm, gap, wk, 1.0)
     if reporting(prm):
-        predict(st.P_rep, w, dt, prm, gap, wk, prm.rep_rate_noise_ratio)
+        _predict_with(st.P_rep, w, dt, prm, gap, wk, prm.rep_rate_noise_ratio)
 
 
 @njit(cache=True, error_model="numpy")

@@ -71,6 +71,16 @@ def mag_R(prm, cal, bcal, C, infl, R3):
 
 
 @njit(cache=True, error_model="numpy")
+def reinflate_R(prm, R3, f, out):
+    """:func:`mag_R` with the slowly varying parts' inflation multiplied by f, from its
+    result ``R3`` (the slow parts times the inflation plus the detector's white noise)."""
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = (R3[i, j] - (prm.mag_noise_var if i == j else 0.0)) * f
+        out[i, i] += prm.mag_noise_var
+
+
+@njit(cache=True, error_model="numpy")
 def _set_heading(st, wk, prm):
     """First magnetic sample after an initialization without one: level it for the heading."""
     for j in range(3):
@@ -143,9 +153,11 @@ def _update(st, wk, prm, cal, t, aligned):
     if infl < 1.0:
         infl = 1.0
     mag_R(prm, cal, st.mag_hold, st.C, infl, wk.R3)  # the gain's: slow errors inflated
-    if reporting(prm):  # the reported covariance's: inflated by the reported correlation time
+    if reporting(prm):  # the reported covariance's: the slow parts inflated by the reported time
         infl_rep = prm.rep_field_error_time / dtm
-        mag_R(prm, cal, st.mag_hold, st.C, infl_rep if infl_rep > 1.0 else 1.0, wk.R3r)
+        if infl_rep < 1.0:
+            infl_rep = 1.0
+        reinflate_R(prm, wk.R3, infl_rep / infl, wk.R3r)
     if prm.mag_gate == 1.0:  # the per-sample gate's: one sample's variance
         mag_R(prm, cal, st.mag_hold, st.C, 1.0, wk.R3g)
     gate = prm.chi2_mag if aligned else np.inf
