@@ -137,3 +137,15 @@ def test_reported_magnetic_noise_is_the_longer_inflation(rng):
     reinflate_R(prm, R_gain, 6.0, R_rep)
     np.testing.assert_allclose(R_rep, R_want, rtol=1e-10, atol=1e-6)
     assert R_want[0, 0] > 5.0 * R_gain[0, 0]
+
+
+def test_a_broken_reported_covariance_is_a_divergence():
+    st = state.new_state()
+    s = st[0]
+    s["init"] = 1.0
+    s["P"] = np.eye(state.NX) * 1e-6
+    s["P_rep"] = np.eye(state.NX) * 1e-6
+    assert supervisor.healthy(s, _params())
+    s["P_rep"][4, 4] = np.nan
+    assert not supervisor.healthy(s, _params())
+    assert supervisor.healthy(s, _params(Settings(**OFF)))  # off: P_rep is not used

@@ -38,7 +38,7 @@ import math
 import numpy as np
 from numba import njit
 
-from sahrs.estimator.errorstate import air_bias_sigma, is_finite_state, predict_both, quad3
+from sahrs.estimator.errorstate import air_bias_sigma, is_finite_state, predict_both, quad3, reporting
 from sahrs.estimator.measurements import I_AIR_BIAS, euler_jacobians
 from sahrs.estimator.state import (
     G_MAG, IF_AIR_RESET, IF_COAST, IF_DIVERGED, IF_REALIGN_GAP, IF_WIDENED, N_AIR, NX, ST_CHI2, ST_USED,
@@ -168,10 +168,15 @@ def integrate_gap(st, wk, g_ok, nsub, h):
 
 @njit(cache=True, error_model="numpy")
 def healthy(st, prm):
-    """False when the filter has left physics: non-finite state, a gyro-bias estimate or
-    sigma beyond ``gyro_bias_max``, an air-data error beyond ``air_bias_max`` prior sigmas."""
+    """False when the filter has left physics: non-finite state (or reported covariance), a
+    gyro-bias estimate or sigma beyond ``gyro_bias_max``, an air-data error beyond
+    ``air_bias_max`` prior sigmas."""
     if not is_finite_state(st):
         return False
+    if reporting(prm):
+        for i in range(NX):
+            if not (0.0 <= st.P_rep[i, i] < np.inf):
+                return False
     bmax = prm.gyro_bias_max
     for j in range(3):
         if abs(st.bias[j]) > bmax or st.P[3 + j, 3 + j] > bmax * bmax:
