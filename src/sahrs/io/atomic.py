@@ -22,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import os
 import re
+import signal
 import tempfile
 import time
 from pathlib import Path
@@ -222,6 +223,22 @@ def check_output_dir(path, *, inputs=(), option: str = "--out") -> Path:
 
 
 @contextlib.contextmanager
+def _signals_held():
+    """SIGTERM and SIGINT held back (delivered when the block ends) while a temporary file
+    is created and its name stored: a signal in between would leave a file nobody removes."""
+    held = {signal.SIGTERM, signal.SIGINT}
+    try:
+        previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    except (AttributeError, OSError, ValueError):  # no POSIX signal masks on this platform
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+@contextlib.contextmanager
 def atomic_write(path, mode: str = "w", encoding: str | None = "utf-8", newline: str | None = None):
     """Context manager yielding a file object; on success it replaces ``path``.
 
@@ -238,11 +255,13 @@ def atomic_write(path, mode: str = "w", encoding: str | None = "utf-8", newline:
     if path.is_dir():
         raise _error(f"output {path} is a folder; give a file name")
     remove_stale_temps(path)
+    tmp = None
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=directory)
-    except OSError as exc:
-        raise _error(f"cannot write in the output folder {directory} ({exc.strerror})") from None
-    try:
+        with _signals_held():  # SIGTERM / Ctrl-C only once the name is known, so that it is removed
+            try:
+                fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=directory)
+            except OSError as exc:
+                raise _error(f"cannot write in the output folder {directory} ({exc.strerror})") from None
         kwargs = {} if "b" in mode else {"encoding": encoding, "newline": newline}
         with os.fdopen(fd, mode, **kwargs) as fh:
             yield fh
@@ -251,8 +270,9 @@ def atomic_write(path, mode: str = "w", encoding: str | None = "utf-8", newline:
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode
         os.replace(tmp, path)
     except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
+        if tmp is not None:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
         raise
 
 
@@ -270,11 +290,13 @@ def atomic_dir(path):
     path = check_output_dir(path)
     parent = _parent(path)
     remove_stale_temps(path)
+    tmp = None
     try:
-        tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=parent))
-    except OSError as exc:
-        raise _error(f"cannot write in the output folder {parent} ({exc.strerror})") from None
-    try:
+        with _signals_held():  # SIGTERM / Ctrl-C only once the name is known, so that it is removed
+            try:
+                tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=parent))
+            except OSError as exc:
+                raise _error(f"cannot write in the output folder {parent} ({exc.strerror})") from None
         yield tmp
         (tmp / MARKER).write_text("written by sahrs; sahrs may replace this folder with a new output\n",
                                   encoding="utf-8")
@@ -289,5 +311,6 @@ def atomic_dir(path):
         else:
             os.replace(tmp, path)
     except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
         raise
