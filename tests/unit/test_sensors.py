@@ -67,7 +67,7 @@ def test_user_file_with_base_and_overrides(tmp_path):
         ({"gyro": {"bias_sigma": 1.0}}, "unknown key 'gyro.bias_sigma'; known keys of 'gyro': bias_sigma_deg_s"),
         ({"gyros": {}}, "unknown key 'gyros'"),
         ({"gyro": {"noise_deg_s": "high"}}, "'gyro.noise_deg_s': must be a number, got 'high'"),
-        ({"gyro": {"noise_deg_s": -1}}, "GyroConfig.noise_deg_s must be >= 0"),
+        ({"gyro": {"noise_deg_s": -1}}, "GyroConfig.noise_deg_s must be finite and >= 0"),
         ({"gyro": {"channels": 2}}, "GyroConfig.channels must be 1 or 3"),
         ({"gyro": {"channels": 3.0}}, "'gyro.channels': must be an integer"),
         ({"mag": {"rate_hz": 0}}, "MagConfig.rate_hz must be > 0"),

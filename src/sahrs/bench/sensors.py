@@ -54,6 +54,7 @@ from sahrs.bench.trajectory import Trajectory
 from sahrs.data import FlightRecord, InsData, SensorData, TruthData
 from sahrs.errors import InputError
 from sahrs.rotation import dcm_from_euler, wrap_pi
+from sahrs.validation import check_setting
 
 __all__ = [
     "GyroConfig",
@@ -85,10 +86,11 @@ _STREAM = {"gyro": 1, "mag": 2, "anomaly": 3, "air": 4, "load": 5, "ins": 6, "po
 
 
 def _nonneg(obj, *names):
+    """Each named field None, or finite and >= 0 (:func:`sahrs.validation.check_setting`)."""
     for name in names:
         value = getattr(obj, name)
-        if value is not None and not value >= 0:
-            raise ValueError(f"{type(obj).__name__}.{name} must be >= 0, got {value}")
+        if value is not None:
+            check_setting(f"{type(obj).__name__}.{name}", value, ">=0", error=ValueError)
 
 
 def _fixed(obj, name, size):
