@@ -59,7 +59,7 @@ def _seeds(text):
 
 
 def accuracy(args) -> int:
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "acceptance"))
     from test_estimator_acceptance import flight_metrics
 
     from sahrs.bench.simulate import simulate
