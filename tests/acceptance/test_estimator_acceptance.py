@@ -224,9 +224,9 @@ def test_issue_targets_hard_recovery(results):
 
 @pytest.mark.acceptance
 @pytest.mark.xfail(reason="beyond the requirements (the mixed-flight one is twice better than the paper, "
-                          "which has no recovery figure): on mixed seeds 6 and 9 the heading leaves the "
-                          "calm-flight target band (2.85 deg at this field) 91-95 s after a hard segment, in "
-                          "turbulence (max 3.0 deg, inside the mixed maximum of 5); docs/estimator.md section 9",
+                          "which has no recovery figure): on a mixed seed the heading stays outside the "
+                          "calm-flight target band for more than 60 s after a hard segment, in turbulence, "
+                          "inside the mixed maximum; docs/estimator.md sections 8 and 9",
                    strict=False)
 def test_mixed_recovery_every_seed(results):
     assert _worst(results["mixed"], "recovery_s") <= 60.0
