@@ -13,10 +13,11 @@ from sahrs.estimator.errorstate import predict, predict_both, reporting
 from sahrs.estimator.settings import PARAM_DTYPE
 
 OFF = dict(reported_field_error_time_s=0.0, reported_gyro_scale_time_s=0.0)
+ON = dict(reported_field_error_time_s=30.0, reported_gyro_scale_time_s=15.0)  # the family's times
 
 
 def _params(settings=None):
-    return (settings or Settings()).to_params().view(PARAM_DTYPE)[0]
+    return (settings or Settings(**ON)).to_params().view(PARAM_DTYPE)[0]
 
 
 @pytest.fixture(scope="module")
@@ -27,12 +28,13 @@ def tour():
 
 
 def test_reporting_switch():
-    s = Settings()
+    assert not reporting(_params(Settings()))  # off by default
+    s = Settings(**ON)
     assert reporting(_params(s))
     assert not reporting(_params(Settings(**OFF)))
     same = Settings(reported_field_error_time_s=s.field_error_time_s, reported_gyro_scale_time_s=s.gyro_scale_time_s)
     assert not reporting(_params(same))
-    assert reporting(_params(Settings(reported_field_error_time_s=0.0)))  # the gyro's still longer
+    assert reporting(_params(Settings(reported_field_error_time_s=0.0, reported_gyro_scale_time_s=15.0)))  # the gyro's still longer
     with pytest.raises(ValueError, match="reported_gyro_scale_time_s"):
         Settings(reported_gyro_scale_time_s=-1.0)
 
@@ -40,7 +42,7 @@ def test_reporting_switch():
 def test_reported_rate_noise_is_the_reported_correlation_time():
     """The reported covariance's time update equals the filter's with gyro_scale_time_s set
     to the reported time (scale factor and misalignment), the rest of Q unchanged."""
-    s = Settings(gyro_misalignment_deg=0.3)
+    s = Settings(gyro_misalignment_deg=0.3, **ON)
     as_reported = Settings(gyro_misalignment_deg=0.3, gyro_scale_time_s=s.reported_gyro_scale_time_s)
     A = np.random.default_rng(3).normal(size=(state.NX, state.NX))
     P0 = A @ A.T * 1e-4
@@ -63,12 +65,12 @@ def test_reported_rate_noise_is_the_reported_correlation_time():
 
 
 def test_off_or_equal_times_report_the_filters_covariance(tour):
-    """0 or the filter's own times: outputs identical, bit for bit; the defaults change
+    """0 or the filter's own times: outputs identical, bit for bit; the family's times change
     only the sigmas (never smaller), not one estimate."""
     s = tour.sensors
     off = run_batch(s, settings=Settings(**OFF))
     same = run_batch(s, settings=Settings(reported_field_error_time_s=5.0, reported_gyro_scale_time_s=5.0))
-    on = run_batch(s)
+    on = run_batch(s, settings=Settings(**ON))
     for f in dataclasses.fields(off):
         a, b, c = getattr(off, f.name), getattr(same, f.name), getattr(on, f.name)
         if not isinstance(a, np.ndarray):

@@ -668,12 +668,6 @@ def _diagnose(est, a, lv, jp, s: InsMonitorSettings) -> SimpleNamespace:
             (np.abs(lv.d_roll) < f * s.floor_roll_deg) & (np.abs(lv.d_pitch) < f * s.floor_pitch_deg)
             & (np.abs(lv.d_head) < f * s.floor_heading_deg))
     dg.blame = _blame_sahrs(t, ex_level, agree, recent(rejecting), recent(correcting), s.clear_s)
-    # for a jump, whatever the level comparison: did the SAHRS correct itself away from its
-    # gyros within suspect_memory_s before this frame (its reported sigma, which sets the level
-    # thresholds, does not decide who jumped)
-    back = np.searchsorted(t, t - s.suspect_memory_s)
-    cs = np.concatenate(([0], np.cumsum(correcting, dtype=np.int64)))
-    dg.corrected_recently = (cs[k_idx + 1] - cs[back]) > 0
     dg.blame_reason = np.array([Reason.NONE, Reason.SAHRS_REJECTING, Reason.SAHRS_CORRECTING,
                                 Reason.SAHRS_UNSETTLED], np.int8)[dg.blame]
     return dg
@@ -702,8 +696,8 @@ def _reversion(a, lv, jp, fz, dg, s: InsMonitorSettings) -> SimpleNamespace:
     else:
         # a jump is judged against the gyros: only a SAHRS that has just corrected itself
         # away from them (its gyro-bias estimate then suspect) is not trusted to judge it
-        blamed = (blame == 2) | dg.corrected_recently
-        reason[jmp] = np.where(blamed[jmp], Reason.SAHRS_CORRECTING, Reason.JUMP)
+        blamed = blame == 2
+        reason[jmp] = np.where(blamed[jmp], blame_reason[jmp], Reason.JUMP)
         distrust[jmp] = np.where(blamed[jmp], Distrust.SAHRS, Distrust.INS)
     # a frozen INS output is the INS's fault whatever the SAHRS's health
     reason[freeze_alarm] = Reason.FROZEN
