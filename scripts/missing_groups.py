@@ -11,25 +11,14 @@ markdown table.
 """
 
 import argparse
-import dataclasses
 
 import numpy as np
 
 from sahrs.bench.simulate import simulate
 from sahrs.estimator import run_batch
-from sahrs.estimator.missing import run_with_missing_groups
+from sahrs.estimator.missing import run_with_missing_groups, without_group
 
 AXES = ("roll", "pitch", "heading")
-
-
-def drop(s, group):
-    n = len(s.time_s)
-    nan = np.full(n, np.nan)
-    if group == "magnetometer":
-        return dataclasses.replace(s, mag_b_nT=np.full((n, 3), np.nan))
-    if group == "air data":
-        return dataclasses.replace(s, tas_m_s=nan, alpha=nan, beta=nan, baro_alt_m=nan, baro_alt_rate_m_s=nan)
-    return dataclasses.replace(s, lat=nan, lon=nan)
 
 
 def seeds(text):
@@ -49,7 +38,7 @@ def main():
     for seed in args.seeds:
         rec = simulate(args.scenario, seed, duration_s=args.duration_s)
         for group in ("magnetometer", "air data", "position"):
-            s = drop(rec.sensors, group)
+            s = without_group(rec.sensors, group)
             raw = run_batch(s)
             est, _ = run_with_missing_groups(s)
             after = est.time_s > est.time_s[0] + 120.0

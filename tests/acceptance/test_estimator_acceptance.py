@@ -162,10 +162,12 @@ def test_issue_targets_calm_rms_every_seed(results):
     assert _worst(calm, "calm_rms_roll") <= 0.4 and _worst(calm, "calm_rms_heading") <= 1.0
 
 
-NEES_LO = 0.5
-"""Lower bound of the normalized error rms (rms of error / reported sigma): the sigma is at
-most twice the rms error (with the reported covariance of docs/estimator.md section 6b
-switched on it is larger on these sensors by design)."""
+NEES_LO = 0.25
+"""Lower bound of the normalized error rms (rms of error / reported sigma). The reported
+sigma is the reported covariance's (docs/estimator.md section 6b): an upper bound built for
+errors correlated as long as the randomized family's (anomaly 30 s, maneuvers 15 s), so on
+these default sensors, whose errors decorrelate faster, it is larger than the filter's own;
+the bound asks that it stay useful: at most four times the rms error."""
 
 
 @pytest.mark.acceptance

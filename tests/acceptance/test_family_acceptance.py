@@ -61,9 +61,6 @@ def test_the_harness_runs_a_short_family(smoke):
     assert text.count(" seed 1000") == 3
 
 
-@pytest.mark.xfail(strict=True, reason="issue 13 target: |error| <= 3 sigma on >= 99 % of frames on every "
-                                       "simulated flight (share3.*); not met with the default settings (the "
-                                       "reported covariance off: docs/estimator.md section 6b)")
 def test_target_frames_within_3_sigma(smoke):
     """Issue 13: |error| <= 3 sigma on >= 99 % of frames on every simulated flight."""
     doc, _ = smoke

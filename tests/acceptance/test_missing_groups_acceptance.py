@@ -3,7 +3,6 @@ frames after the start-up (sahrs.estimator.missing; the check seeds, not the tun
 
 from __future__ import annotations
 
-import dataclasses
 
 import numpy as np
 import pytest
@@ -14,22 +13,12 @@ from sahrs.estimator import missing
 pytestmark = pytest.mark.acceptance
 
 
-def _drop(s, group):
-    n = len(s.time_s)
-    nan = np.full(n, np.nan)
-    if group == "magnetometer":
-        return dataclasses.replace(s, mag_b_nT=np.full((n, 3), np.nan))
-    if group == "air data":
-        return dataclasses.replace(s, tas_m_s=nan, alpha=nan, beta=nan, baro_alt_m=nan, baro_alt_rate_m_s=nan)
-    return dataclasses.replace(s, lat=nan, lon=nan)
-
-
 @pytest.mark.parametrize("seed", [4, 5, 6])
 @pytest.mark.parametrize("group", ["magnetometer", "air data", "position"])
 def test_honest_sigmas_without_a_group(seed, group):
     pytest.importorskip("jsbsim")
     rec = simulated_flight("calm", seed, duration_s=600.0)
-    est, absent = missing.run_with_missing_groups(_drop(rec.sensors, group))
+    est, absent = missing.run_with_missing_groups(missing.without_group(rec.sensors, group))
     assert group in absent
     after = est.time_s > est.time_s[0] + 120.0
     for axis in ("roll", "pitch", "heading"):

@@ -1,6 +1,7 @@
 """Estimates file, settings file and the ``sahrs run`` command."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -78,7 +79,8 @@ def test_cli_run(tmp_path, record_file, capsys):
     # the summary says what the integrity supervisor did
     capsys.readouterr()
     assert main(["run", str(path), "--out", str(out)]) == 0
-    assert "integrity: 0 gaps, 0 re-alignments after a gap, 0 after a divergence" in capsys.readouterr().err
+    assert re.search(r"integrity: 0 gaps, 0 re-alignments after a gap, 0 after a divergence, \d+ air-data error resets",
+                     capsys.readouterr().err)
     # user errors: one line, exit 2, no output file
     bad = tmp_path / "bad.csv"
     bad.write_text("time_s,gyro_x_deg_s\n0,1\n")

@@ -15,17 +15,6 @@ from sahrs.estimator import missing
 pytest.importorskip("sahrs.bench.simulate", reason="simulation bench not built")
 
 
-def _drop(s, group):
-    n = len(s.time_s)
-    nan = np.full(n, np.nan)
-    return {
-        "magnetometer": lambda: dataclasses.replace(s, mag_b_nT=np.full((n, 3), np.nan)),
-        "air data": lambda: dataclasses.replace(s, tas_m_s=nan, alpha=nan, beta=nan, baro_alt_m=nan,
-                                                baro_alt_rate_m_s=nan),
-        "position": lambda: dataclasses.replace(s, lat=nan, lon=nan),
-    }[group]()
-
-
 def _share_within_3_sigma(est, truth, axis, after_s=120.0):
     e = np.abs((getattr(est, axis) - getattr(truth, axis) + np.pi) % (2 * np.pi) - np.pi)
     m = np.isfinite(e) & (est.time_s > est.time_s[0] + after_s)
@@ -41,7 +30,7 @@ def test_absent_groups(tour):
     s = tour.sensors
     assert missing.absent_groups(s) == ()
     for group in missing.GROUPS:
-        assert missing.absent_groups(_drop(s, group)) == (group,)
+        assert missing.absent_groups(missing.without_group(s, group)) == (group,)
     only_beta_gone = dataclasses.replace(s, beta=np.full(len(s), np.nan))
     assert missing.absent_groups(only_beta_gone) == ("air data",)
 
@@ -55,7 +44,7 @@ def test_a_complete_record_is_run_unchanged(tour):
 
 
 def test_without_a_position_the_magnetometer_is_left_out(tour):
-    s = _drop(tour.sensors, "position")
+    s = missing.without_group(tour.sensors, "position")
     used = missing.usable_sensors(s)
     assert not np.isfinite(used.mag_b_nT).any()
     est, absent = missing.run_with_missing_groups(s)
@@ -65,7 +54,7 @@ def test_without_a_position_the_magnetometer_is_left_out(tour):
 
 
 def test_no_magnetometer_widens_roll_and_pitch_and_drops_heading(tour):
-    s = _drop(tour.sensors, "magnetometer")
+    s = missing.without_group(tour.sensors, "magnetometer")
     raw = run_batch(s)
     est, _ = missing.run_with_missing_groups(s)
     ok = np.isfinite(raw.roll)
@@ -87,7 +76,7 @@ def test_no_magnetometer_widens_roll_and_pitch_and_drops_heading(tour):
 
 
 def test_no_air_data_bounds_the_tilt_by_the_dip(tour):
-    s = _drop(tour.sensors, "air data")
+    s = missing.without_group(tour.sensors, "air data")
     est, _ = missing.run_with_missing_groups(s)
     from sahrs.estimator import reference_field
 
@@ -102,9 +91,23 @@ def test_no_air_data_bounds_the_tilt_by_the_dip(tour):
 
 
 def test_no_magnetic_reference_and_no_air_data_leaves_only_the_gyros(tour):
-    s = _drop(_drop(tour.sensors, "air data"), "magnetometer")
+    s = missing.without_group(missing.without_group(tour.sensors, "air data"), "magnetometer")
     est, absent = missing.run_with_missing_groups(s)
     assert absent == ("magnetometer", "air data")
     ok = np.isfinite(est.roll)
     for axis in ("roll", "pitch", "heading"):
         assert np.all(np.isinf(getattr(est, f"{axis}_sigma")[ok]))
+
+
+def test_without_group_blanks_exactly_its_fields(tour):
+    for group in missing.GROUPS:
+        s = missing.without_group(tour.sensors, group)
+        assert missing.absent_groups(s) == (group,)
+        for f in dataclasses.fields(s):
+            a, b = getattr(tour.sensors, f.name), getattr(s, f.name)
+            if f.name in missing.GROUP_FIELDS[group]:
+                assert np.isnan(b).all() and np.shape(a) == np.shape(b)
+            elif isinstance(a, np.ndarray):
+                assert b is a
+    with pytest.raises(ValueError, match="unknown sensor group"):
+        missing.without_group(tour.sensors, "gps")

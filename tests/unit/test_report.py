@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import shutil
 import subprocess
@@ -221,9 +222,17 @@ def test_monitor_section_lists_ins_alarms():
     from sahrs.data import FlightRecord, InsData
     from sahrs.evaluation.report import monitor_section
 
+    from sahrs.rotation import dcm_from_euler, rotvec_from_dcm
+
     rec = synthetic_record(hard=(), ins=True)
-    est = full_estimates(rec)
     t = rec.sensors.time_s
+    est = full_estimates(rec)
+    # gyros that measure the attitude's motion plus the bias the SAHRS estimates (a healthy
+    # SAHRS moves with its bias-corrected gyros)
+    C = dcm_from_euler(rec.ins.roll, rec.ins.pitch, rec.ins.heading)
+    gyro = est.gyro_bias_b.copy()
+    gyro[1:] += rotvec_from_dcm(np.swapaxes(C[:-1], -1, -2) @ C[1:]) / np.diff(t)[:, None]
+    rec = FlightRecord(dataclasses.replace(rec.sensors, gyro_b=gyro), ins=rec.ins)
     step = np.where(t > 300.0, np.radians(8.0), 0.0)  # the INS roll steps by 8 deg at 300 s
     ins = InsData(rec.ins.roll + step, rec.ins.pitch, rec.ins.heading, rec.ins.valid)
     sec = monitor_section(est, FlightRecord(rec.sensors, ins=ins))

@@ -28,7 +28,7 @@ def tour():
 
 
 def test_reporting_switch():
-    assert not reporting(_params(Settings()))  # off by default
+    assert reporting(_params(Settings()))  # on by default: the family's times
     s = Settings(**ON)
     assert reporting(_params(s))
     assert not reporting(_params(Settings(**OFF)))

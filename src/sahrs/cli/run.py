@@ -110,7 +110,8 @@ def handler(args) -> int:
             return int(np.count_nonzero(on[1:] & ~on[:-1]) + (1 if on.size and on[0] else 0))
 
         integrity = (f"integrity: {events(Integrity.COAST)} gaps, {events(Integrity.REALIGN_GAP)} re-alignments after "
-                     f"a gap, {events(Integrity.DIVERGED)} after a divergence, sigma widened on "
+                     f"a gap, {events(Integrity.DIVERGED)} after a divergence, {events(Integrity.AIR_RESET)} "
+                     f"air-data error resets, sigma widened on "
                      f"{100.0 * np.mean((flags & Integrity.WIDENED) != 0):.0f}% of frames")  # fmt: skip
         print(
             f"sahrs run: {n} frames, {when}; used: {used}; {integrity}; wrote {args.out} in "

@@ -35,7 +35,7 @@ import numpy as np
 
 from sahrs.data import SensorData, hold_last
 
-__all__ = ["GROUPS", "absent_groups", "usable_sensors", "widen_for_missing_groups", "run_with_missing_groups",
+__all__ = ["GROUPS", "GROUP_FIELDS", "without_group", "absent_groups", "usable_sensors", "widen_for_missing_groups", "run_with_missing_groups",
            "UNOBSERVED_RATE_BIAS_DEG_S", "PITCH_DRIFT_TIME_S"]
 
 GROUPS = ("magnetometer", "air data", "position")
@@ -74,6 +74,21 @@ def absent_groups(sensors: SensorData) -> tuple[str, ...]:
     return tuple(out)
 
 
+GROUP_FIELDS = {
+    "magnetometer": ("mag_b_nT",),
+    "air data": ("tas_m_s", "alpha", "beta", "baro_alt_m", "baro_alt_rate_m_s"),
+    "position": ("lat", "lon"),
+}
+"""The :class:`SensorData` fields of each group of :data:`GROUPS`."""
+
+
+def without_group(sensors: SensorData, group: str) -> SensorData:
+    """``sensors`` with every reading of ``group`` (one of :data:`GROUPS`) set to NaN."""
+    if group not in GROUP_FIELDS:
+        raise ValueError(f"unknown sensor group {group!r}: one of {', '.join(GROUPS)}")
+    return dataclasses.replace(sensors, **{f: np.full(np.shape(getattr(sensors, f)), np.nan) for f in GROUP_FIELDS[group]})
+
+
 def usable_sensors(sensors: SensorData) -> SensorData:
     """The sensors with the readings of a flagged group that cannot be used honestly removed.
 
@@ -84,7 +99,7 @@ def usable_sensors(sensors: SensorData) -> SensorData:
     dropped, and the record runs as one without a magnetometer.
     """
     if "position" in absent_groups(sensors) and np.isfinite(np.asarray(sensors.mag_b_nT, float)).any():
-        return dataclasses.replace(sensors, mag_b_nT=np.full(np.shape(sensors.mag_b_nT), np.nan))
+        return without_group(sensors, "magnetometer")
     return sensors
 
 

@@ -311,17 +311,16 @@ SETTINGS = (
        "section 6b: at most the 0.08 deg of the default preset's 0.2 deg misalignment, times the "
        "magnetic vector's share of the attitude information). 0 switches it off.",
        "mag_residual", _own("mag_residual_deg", _DEG)),
-    _s("reported_field_error_time_s", 0.0, _HONEST,
-       "Correlation time of the reference-field error in the reported covariance (0: off, the "
-       "default; 30 s is the randomized family's, docs/estimator.md section 6b): the crustal "
+    _s("reported_field_error_time_s", 30.0, _HONEST,
+       "Correlation time of the reference-field error in the reported covariance: the crustal "
        "anomaly seen along the track is correlated over its mean wavelength over 2 pi, 6.6 km, "
        "33 s at 200 m/s (docs/estimator.md section 6b). The filter's gain keeps "
        "``field_error_time_s``; the reported covariance is updated with that gain and the "
        "measurement noise inflated by this time instead. 0 or ``field_error_time_s``: the "
        "filter's own.", "rep_field_error_time",
        lambda s: s.reported_field_error_time_s if s.reported_field_error_time_s > 0 else s.field_error_time_s),
-    _s("reported_gyro_scale_time_s", 0.0, _HONEST,
-       "(0: off, the default; 15 s with the family's maneuvers) Correlation time that turns the gyro scale-factor and misalignment errors into white "
+    _s("reported_gyro_scale_time_s", 15.0, _HONEST,
+       "Correlation time that turns the gyro scale-factor and misalignment errors into white "
        "noise in the reported covariance (a constant scale factor over a maneuver of length T "
        "gives T / ``gyro_scale_time_s`` times the filter's variance: 15 s covers a loop). The "
        "filter's gain keeps ``gyro_scale_time_s``. 0 or ``gyro_scale_time_s``: the filter's "

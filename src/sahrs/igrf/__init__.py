@@ -44,25 +44,18 @@ from sahrs.igrf.model import (
 )
 from sahrs.igrf._kernels import REFERENCE_RADIUS_KM, WGS84_A_KM, WGS84_INV_F
 
+from sahrs.igrf import model as _model
+
 __all__ = [
     "MODEL_NAME",
     "VALID_SPAN",
     "EXTRAPOLATION_LIMIT",
     "MAX_DEGREE",
-    "MIN_ALTITUDE_M",
     "TABLE_SHA256",
     "REFERENCE_RADIUS_KM",
     "WGS84_A_KM",
     "WGS84_INV_F",
-    "MagneticElements",
-    "field_ned",
-    "field_ned_point",
-    "field_geocentric",
-    "magnetic_elements",
-    "potential",
-    "decimal_year_from_date",
-    "geocentric_from_geodetic",
-    "geodetic_from_geocentric",
+    *_model.__all__,
     "coefficients_at",
     "load_table",
 ]

@@ -47,7 +47,11 @@ aircraft turns.
   innovations are inconsistent (``SAHRS_REJECTING``), or when it has just corrected
   its attitude away from what its gyros say by more than ``max_correction_deg``
   (``SAHRS_CORRECTING``), at any time from ``health_window_s`` before the
-  disagreement began. The INS stays displayed then, with the disagreement flagged.
+  disagreement began; for a jump, when it corrected itself so within
+  ``suspect_memory_s`` before the jump (the gyro reference the jump is judged against
+  is then in doubt: on a small UAV's MEMS gyros in aerobatics the autopilot's attitude
+  and the gyros part by several degrees a second). The INS stays displayed then, with
+  the disagreement flagged.
 
 **Reversion.** The INS is declared failed at the first alarm that distrusts it
 (latched for the rest of the flight unless ``latch`` is off) and while its own
@@ -179,6 +183,9 @@ class InsMonitorSettings:
         A disagreement is blamed on the SAHRS when the SAHRS was suspect at any time
         from ``suspect_memory_s`` before the disagreement exceeded a threshold (a
         sensor fault pulls the SAHRS away slowly; its innovations show it early).
+        A jump judged against the gyros is blamed on the SAHRS when it corrected itself
+        away from them (below) within ``suspect_memory_s`` before the jump: its gyro
+        reference (rate minus its bias estimate) is then in doubt.
     clear_s, agree_fraction : float
         A disagreement blamed on the SAHRS stays blamed on it until INS and SAHRS
         agree again (every difference below ``agree_fraction`` times its floor) for
@@ -668,6 +675,12 @@ def _diagnose(est, a, lv, jp, s: InsMonitorSettings) -> SimpleNamespace:
             (np.abs(lv.d_roll) < f * s.floor_roll_deg) & (np.abs(lv.d_pitch) < f * s.floor_pitch_deg)
             & (np.abs(lv.d_head) < f * s.floor_heading_deg))
     dg.blame = _blame_sahrs(t, ex_level, agree, recent(rejecting), recent(correcting), s.clear_s)
+    # for a jump, whatever the level comparison: did the SAHRS correct itself away from its
+    # gyros within suspect_memory_s before this frame (its gyro reference then suspect; the
+    # reported sigma, which sets the level thresholds, does not decide who jumped)
+    back = np.searchsorted(t, t - s.suspect_memory_s)
+    cs = np.concatenate(([0], np.cumsum(correcting, dtype=np.int64)))
+    dg.corrected_recently = (cs[k_idx + 1] - cs[back]) > 0
     dg.blame_reason = np.array([Reason.NONE, Reason.SAHRS_REJECTING, Reason.SAHRS_CORRECTING,
                                 Reason.SAHRS_UNSETTLED], np.int8)[dg.blame]
     return dg
@@ -696,8 +709,8 @@ def _reversion(a, lv, jp, fz, dg, s: InsMonitorSettings) -> SimpleNamespace:
     else:
         # a jump is judged against the gyros: only a SAHRS that has just corrected itself
         # away from them (its gyro-bias estimate then suspect) is not trusted to judge it
-        blamed = blame == 2
-        reason[jmp] = np.where(blamed[jmp], blame_reason[jmp], Reason.JUMP)
+        blamed = (blame == 2) | dg.corrected_recently
+        reason[jmp] = np.where(blamed[jmp], Reason.SAHRS_CORRECTING, Reason.JUMP)
         distrust[jmp] = np.where(blamed[jmp], Distrust.SAHRS, Distrust.INS)
     # a frozen INS output is the INS's fault whatever the SAHRS's health
     reason[freeze_alarm] = Reason.FROZEN
