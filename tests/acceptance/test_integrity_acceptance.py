@@ -54,3 +54,24 @@ def test_start_in_hard_maneuvers_hard_targets_and_no_nan():
     assert fig["nan_after_first"] == 0
     assert fig["hard.max.roll"] <= 6.0
     assert fig["hard.max.pitch"] <= 3.0
+
+
+@pytest.mark.acceptance
+def test_a_start_in_a_turn_with_two_fitting_branches_waits_for_the_right_one():
+    """A start in a steady 29 deg turn with a 1.7 deg/s yaw-rate bias along the field (the
+    family's tuning seed 9, the case the ambiguity wait was built on): both branches of the
+    search about the field fit, the initialization waits, and from the first aligned frame
+    the roll is right and inside 3 sigma. Without the wait it starts on the mirror branch
+    (tens of degrees off at a sigma of tenths)."""
+    pytest.importorskip("jsbsim")
+    from sahrs.bench import simulate
+    from sahrs.estimator import Settings
+    from sahrs.rotation import wrap_pi
+
+    rec = simulate("calm", 9, duration_s=150.0, sensors="random")
+    for wait_s, ok in ((Settings().init_ambiguity_wait_s, True), (0.0, False)):
+        est = run_batch(rec.sensors, settings=Settings(init_ambiguity_wait_s=wait_s))
+        first = est.aligned & (est.time_s < est.time_s[0] + 120.0)
+        err = np.abs(wrap_pi(est.roll - rec.truth.roll))[first]
+        inside = np.mean(err <= 3.0 * est.roll_sigma[first])
+        assert (np.degrees(err.max()) < 2.0 and inside == 1.0) == ok, (wait_s, np.degrees(err.max()), inside)

@@ -200,6 +200,9 @@ def align_about_field(st, wk, prm, fr, hdot, phi_m, b, hdd):
     load factor, which needs no gyro: with ``hdd`` the vertical acceleration from the
     air-data altitude rate, ``hdd / g = -sin(theta) nx + cos(theta) (sin(phi) ny + cos(phi)
     nz) - 1`` (exact kinematics; in a level turn the familiar ``nz cos(phi) = 1``).
+    ``wk.field_gap`` gets the cost of the second branch minus the best's
+    (:func:`_second_branch_gap`): the vertical channel is even in the roll, so a start in
+    a turn whose roll the yaw-rate bias along the field has turned over fits both.
     """
     C, f, R = st.C, wk.fvec, wk.R
     bn = math.sqrt(b[0] ** 2 + b[1] ** 2 + b[2] ** 2)
@@ -225,18 +228,42 @@ def align_about_field(st, wk, prm, fr, hdot, phi_m, b, hdd):
     sig[1] = prm.init_tilt_sigma**2 + bs[0] * d[0] ** 2 + bs[1] * d[1] ** 2 + bs[2] * d[2] ** 2
     sig[0] = prm.alpha_sigma**2 + prm.pitch_floor**2 + (0.2 * math.pi / 180.0) ** 2
     sig[2] = 0.02**2 + 3.0 * prm.nf_sigma**2
+    cost = wk.field_cost
     best = 1e300
-    best_l = 0.0
+    best_i = 180  # lambda = 0 when no cost is finite
     for i in range(360):
-        lam = (i - 180) * math.pi / 180.0
-        rotation_about_axis(f0, f1, f2, lam, R)
+        rotation_about_axis(f0, f1, f2, (i - 180) * math.pi / 180.0, R)
         matmul3(R, wk.C0, wk.Ct)
-        cost = _field_family_cost(wk, prm, fr, hdot, phi_m, hdd, sig)
-        if cost < best:
-            best = cost
-            best_l = lam
-    rotation_about_axis(f0, f1, f2, best_l, R)
+        cost[i] = _field_family_cost(wk, prm, fr, hdot, phi_m, hdd, sig)
+        if cost[i] < best:
+            best = cost[i]
+            best_i = i
+    wk.field_gap[0] = _second_branch_gap(cost, best_i)
+    rotation_about_axis(f0, f1, f2, (best_i - 180) * math.pi / 180.0, R)
     matmul3(R, wk.C0, C)
+
+
+AMBIGUITY_SEPARATION_DEG = 30
+"""Two minima of the search about the field this far apart (deg of lambda) are two branches."""
+AMBIGUITY_COST = 9.0
+"""A second branch whose cost is within this of the best's (a 3-sigma difference) makes the
+start ambiguous (setting ``init_ambiguity_wait_s``)."""
+
+
+@njit(cache=True, error_model="numpy")
+def _second_branch_gap(cost, best_i):
+    """Cost of the best local minimum (1-deg grid, circular) at least
+    ``AMBIGUITY_SEPARATION_DEG`` from ``best_i``, minus the best cost; inf when none."""
+    n = cost.shape[0]
+    gap = np.inf
+    for i in range(n):
+        sep = abs(i - best_i)
+        if min(sep, n - sep) < AMBIGUITY_SEPARATION_DEG:
+            continue
+        c = cost[i]
+        if c <= cost[(i - 1) % n] and c <= cost[(i + 1) % n]:  # NaN compares false: never a minimum
+            gap = min(gap, c - cost[best_i])
+    return gap
 
 
 @njit(cache=True, error_model="numpy")
@@ -332,6 +359,7 @@ def _provisional(st, wk, prm, fr, hdot, bias, hm_ok, hdd, pitch_max):
     """Provisional attitude ``st.C`` from one sample (rates minus ``bias``): load-factor
     roll, air-data pitch, levelled magnetic heading, then the search about the field.
     False (nothing changed) when roll or pitch cannot be formed or |pitch| >= pitch_max."""
+    wk.field_gap[0] = np.inf  # no second branch unless the search about the field finds one
     g = fr.gyro
     phi0 = roll_from_load_factor(fr.tas, fr.alpha, fr.beta, fr.nf[1], fr.nf[2], g[0] - bias[0], g[1] - bias[1],
                                  g[2] - bias[2], wk.drate)  # fmt: skip
@@ -408,6 +436,8 @@ def initialize(st, wk, prm, cal, fr, field_ok, dt, hdot):
             wk.b_sig2[j] = wk.pre_P[j, j]
         if not _provisional(st, wk, prm, fr, hdot, wk.pre_b, hm_ok, hdd, np.inf):
             return False
+        if wk.field_gap[0] < AMBIGUITY_COST and fr.t - st.pre_t0 < prm.init_ambiguity_wait:
+            return False  # two branches fit: wait for the turn to tell them apart
     iters = int(prm.init_iterations) if hm_ok else 1
     for it in range(iters):
         if not _iterate(st, wk, prm, cal, fr, hdot, hm_ok, use_pre, gyro_var):

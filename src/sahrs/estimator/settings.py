@@ -250,6 +250,15 @@ SETTINGS = (
        "of the magnetic vector in body axes (``db/dt = -(omega_m - b_g) x b``, least squares with "
        "the bias prior): the two components across the field are observable, which cuts the error "
        "of the first load-factor roll. 0 disables it.", "prealign"),
+    _s("init_ambiguity_wait_s", 90.0, _INIT,
+       "The search about the field (docs/estimator.md section 5) is ambiguous when a second "
+       "attitude, more than ``AMBIGUITY_SEPARATION_DEG`` (30) from the best along the family, fits "
+       "within ``AMBIGUITY_COST`` (9, a 3-sigma difference) of its cost: the mirror branch of a "
+       "start in a turn with a yaw-rate bias along the field, which the pre-alignment cannot see "
+       "(roll +28 instead of -29 deg, heading 110 deg off, at a 0.4 deg sigma). The initialization "
+       "then waits, the pre-alignment's window growing as the turn turns the field in body axes, "
+       "until the branches are told apart or this long after the pre-alignment began; then it "
+       "takes the best. 0 never waits.", "init_ambiguity_wait"),
     _s("init_fallback_s", 20.0, _INIT,
        "When no air-data pitch and load-factor roll could be formed for this long (a record without "
        "alpha/beta, or air data failed), initialize the tilt from the load factor as a gravity vector "

@@ -127,6 +127,8 @@ WORK = np.dtype([
     ("Jr", F8, 3), ("Jp", F8, 3), ("Jh", F8, 3), ("J", *_M3), ("Jinv", *_M3), ("T33", *_M3), ("Mb", *_M3),
     ("var_e", F8, 3), ("R", *_M3), ("C0", *_M3), ("nf", F8, 3), ("b_sig2", F8, 3), ("pre_b", F8, 3),
     ("pre_P", *_M3), ("wg0", F8, 3), ("wg1", F8, 3),
+    # the search about the field: its cost per lambda, and the cost gap to the second branch
+    ("field_cost", F8, 360), ("field_gap", F8, 1),
 ])  # fmt: skip
 """Work buffers of the kernel (one record: :func:`new_work`, reused across calls)."""
 
