@@ -215,3 +215,51 @@ def test_a_bad_block_leaves_no_file(tmp_path):
     with pytest.raises(ValueError, match="differ from the header"):
         write_table_blocks(p, ["a", "b"], blocks())
     assert not p.exists() and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("chunk", [1, 5, 64])
+def test_reading_in_pieces_gives_the_table_of_one_piece(tmp_path, rng, monkeypatch, chunk):
+    """The file is parsed a few bytes and rows at a time (bounded memory): the columns,
+    the line numbers and every error message must not depend on the piece size."""
+    import sahrs.io.table as table
+
+    n = 300
+    cols = {
+        "time_s": np.arange(n) / 30.0,
+        "x": rng.normal(size=n) * 1e4,
+        "label": np.where(np.arange(n) % 7 < 3, "calm", "hard, gusty").astype(object),
+        "many": np.array([f"v{i}" for i in range(n)], dtype=object),  # more distinct cells than a piece codes
+    }
+    cols["x"][::5] = np.nan
+    p = tmp_path / "t.csv"
+    write_table(p, cols, {"x": 3})
+    text = p.read_bytes().replace(b"\n", b"\r\n", 40)
+    text = b"\xef\xbb\xbf# a tool\n\n" + text.replace(b"\r\n", b"\r\n# note\n\n", 3)
+    p.write_bytes(text)
+    bad = [
+        (b"a,b\n1,2\n3,x7\n", "line 3, column 'b': not a number: 'x7'"),
+        (b"a,b\n1,2\n3\n", "line 3: 1 cells but the header has 2 columns"),
+        (b"# c\n\na,b\n1,2\n\n1,\"2\n", "line 6, column 'b': unterminated or misplaced quote"),
+        (b"a,b\r1,2\r3,x\r", "line 3, column 'b': not a number: 'x'"),
+        (b"# only\n# comments", "empty file (no header row)"),
+    ]
+    whole = read_table(p, strings=("label", "many"))
+    messages = []
+    for k, (data, _) in enumerate(bad):
+        q = _write(tmp_path, data, f"bad{k}.csv")
+        with pytest.raises(InputError) as err:
+            read_table(q)
+        messages.append(str(err.value))
+    monkeypatch.setattr(table, "READ_CHUNK_BYTES", chunk)
+    monkeypatch.setattr(table, "_PARSE_ROWS", 3)
+    pieces = read_table(p, strings=("label", "many"))
+    assert list(pieces) == list(whole) == list(cols)
+    for name in ("time_s", "x"):
+        assert np.array_equal(pieces[name], whole[name], equal_nan=True)
+    assert list(pieces["label"]) == list(whole["label"]) == list(cols["label"])
+    assert list(pieces["many"]) == list(cols["many"])
+    assert np.array_equal(pieces.lines, whole.lines) and pieces.n_rows == n
+    for k, (data, message) in enumerate(bad):
+        with pytest.raises(InputError) as err:
+            read_table(tmp_path / f"bad{k}.csv")
+        assert str(err.value) == messages[k] and message in messages[k]

@@ -15,7 +15,15 @@ from pathlib import Path
 
 from sahrs.errors import InputError
 
-__all__ = ["read_input"]
+__all__ = ["read_input", "open_input", "read_into"]
+
+
+def _error(label: str, exc: OSError) -> InputError:
+    if isinstance(exc, FileNotFoundError):
+        return InputError(f"{label}: no such file")
+    if isinstance(exc, IsADirectoryError):
+        return InputError(f"{label}: is a folder, not a file")
+    return InputError(f"{label}: cannot read ({exc.strerror or exc})")
 
 
 def read_input(path, what: str) -> bytes:
@@ -27,12 +35,27 @@ def read_input(path, what: str) -> bytes:
         ``<what> <path>: no such file``, ``... is a folder, not a file`` or
         ``... cannot read (<reason>)``.
     """
-    label = f"{what} {Path(path)}"
     try:
         return Path(path).read_bytes()
-    except FileNotFoundError:
-        raise InputError(f"{label}: no such file") from None
-    except IsADirectoryError:
-        raise InputError(f"{label}: is a folder, not a file") from None
     except OSError as exc:
-        raise InputError(f"{label}: cannot read ({exc.strerror or exc})") from None
+        raise _error(f"{what} {Path(path)}", exc) from None
+
+
+def open_input(path, what: str):
+    """The file ``path`` opened for reading bytes (a file object, to be closed by the
+    caller), for readers that go through a large file a piece at a time; errors as
+    :func:`read_input`'s."""
+    path = Path(path)
+    try:
+        return open(path, "rb")
+    except OSError as exc:
+        raise _error(f"{what} {path}", exc) from None
+
+
+def read_into(fh, view, path, what: str) -> int:
+    """Read from the file object ``fh`` into the writable buffer ``view``; the number of
+    bytes read (0 at the file's end); errors as :func:`read_input`'s."""
+    try:
+        return fh.readinto(view)
+    except OSError as exc:
+        raise _error(f"{what} {Path(path)}", exc) from None

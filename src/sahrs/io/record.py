@@ -162,7 +162,9 @@ def _check_range(table: Table, label: str, name: str, values: np.ndarray, lo: fl
         )
 
 
-def _vector(table: Table, names, label) -> np.ndarray | None:
+def _vector(table: Table, names, label, scale: float = 1.0) -> np.ndarray | None:
+    """The columns ``names`` as one (N, k) array times ``scale``, taken out of ``table``
+    (their memory goes as the array is made); None when none of them is present."""
     present = [n for n in names if n in table]
     if not present:
         return None
@@ -172,7 +174,10 @@ def _vector(table: Table, names, label) -> np.ndarray | None:
             f"{label}: column {missing[0]!r} missing while {present[0]!r} is present "
             f"(the columns {', '.join(names)} go together)"
         )
-    return np.column_stack([table[n] for n in names])
+    out = np.column_stack([table.pop(n) for n in names])
+    if scale != 1.0:
+        out *= scale
+    return out
 
 
 def read_record(path, date=None) -> FlightRecord:
@@ -212,22 +217,27 @@ def read_record(path, date=None) -> FlightRecord:
     t = _checked_time(table, label)
     _check_values(table, label, n)
     nan1 = np.full(n, np.nan)
-    gyro_deg, channels = _gyro_deg(table, label, have_channels)
+    gyro_b, channels = _gyro(table, label, have_channels)
     mag = _vector(table, ("mag_x_nT", "mag_y_nT", "mag_z_nT"), label)
     if mag is not None:
         plausibility.check_mag_unit(label, mag)
     # The load factor may be partial (the paper uses only nz): missing axes are NaN.
     load = None
     if any(a in table for a in ("nx", "ny", "nz")):
-        load = np.column_stack([table[a] if a in table else nan1 for a in ("nx", "ny", "nz")])
+        load = np.column_stack([table.pop(a) if a in table else nan1 for a in ("nx", "ny", "nz")])
     years, date_source = _years(table, label, date, n)
 
-    def col(name, scale=1.0):
-        return table[name] * scale if name in table else nan1.copy()
+    def col(name, scale=1.0):  # the table's column itself, scaled in place (the table is not used after)
+        if name not in table:
+            return nan1.copy()
+        values = table.pop(name)
+        if scale != 1.0:
+            values *= scale
+        return values
 
     sensors = SensorData(
-        time_s=t.copy(),
-        gyro_b=gyro_deg * _DEG,
+        time_s=table.pop("time_s"),
+        gyro_b=gyro_b,
         mag_b_nT=mag if mag is not None else np.full((n, 3), np.nan),
         tas_m_s=col("tas_m_s"),
         alpha=col("alpha_deg", _DEG),
@@ -238,9 +248,9 @@ def read_record(path, date=None) -> FlightRecord:
         lat=hold_last(col("lat_deg", _DEG)),
         lon=hold_last(col("lon_deg", _DEG)),
         decimal_year=years,
-        gyro_channels_b=None if channels is None else channels * _DEG,
+        gyro_channels_b=channels,
     )
-    ins = _ins_columns(table, label, t, gyro_deg)
+    ins = _ins_columns(table, label, t, gyro_b)
     truth = _truth_columns(table, label)
     plausibility.check_record(label, sensors, ins)
     meta = {
@@ -315,31 +325,36 @@ def _check_values(table: Table, label: str, n: int) -> None:
             raise InputError(f"{label}: {table.where(i, 'ins_valid')}: must be 1 or 0, got {v[i]:g}")
 
 
-def _gyro_deg(table: Table, label: str, have_channels: bool):
-    """(gyro rate (N, 3) deg/s, channels (N, 3, 3) deg/s or None): the voted columns, or
-    the mid-value of the three channels."""
+def _gyro(table: Table, label: str, have_channels: bool):
+    """(gyro rate (N, 3) rad/s, channels (N, 3, 3) rad/s or None), taken out of the
+    table: the voted columns, or the mid-value of the three channels (in deg/s, then
+    converted)."""
     channels = None
     if have_channels:
         channels = np.stack(
-            [np.column_stack([table[f"gyro{k}_{a}_deg_s"] for a in "xyz"]) for k in (1, 2, 3)], axis=1
+            [np.column_stack([table.pop(f"gyro{k}_{a}_deg_s") for a in "xyz"]) for k in (1, 2, 3)], axis=1
         )  # (N, 3 channels, 3 axes)
     if all(g in table for g in GYRO):
-        gyro_deg = np.column_stack([table[g] for g in GYRO])
-        bad = ~np.isfinite(gyro_deg)
+        gyro = np.column_stack([table.pop(g) for g in GYRO])
+        bad = ~np.isfinite(gyro)
         if bad.any():
             i, a = np.argwhere(bad)[0]
             raise InputError(f"{label}: {table.where(int(i), GYRO[a])}: gyro rate is empty or NaN")
-        return gyro_deg, channels
-    usable = np.isfinite(channels).any(axis=1)  # (N, 3)
-    if not usable.all():
-        i, a = np.argwhere(~usable)[0]
-        axis = "xyz"[a]
-        raise InputError(
-            f"{label}: {table.where(int(i), 'gyro1_' + axis + '_deg_s')}: all three gyro "
-            f"channels of axis {axis} are empty"
-        )
-    with np.errstate(invalid="ignore"):
-        return np.nanmedian(channels, axis=1), channels
+    else:
+        usable = np.isfinite(channels).any(axis=1)  # (N, 3)
+        if not usable.all():
+            i, a = np.argwhere(~usable)[0]
+            axis = "xyz"[a]
+            raise InputError(
+                f"{label}: {table.where(int(i), 'gyro1_' + axis + '_deg_s')}: all three gyro "
+                f"channels of axis {axis} are empty"
+            )
+        with np.errstate(invalid="ignore"):
+            gyro = np.nanmedian(channels, axis=1)
+    gyro *= _DEG
+    if channels is not None:
+        channels *= _DEG
+    return gyro, channels
 
 
 def _years(table: Table, label: str, date, n: int):
@@ -372,40 +387,43 @@ def _years(table: Table, label: str, date, n: int):
     return years, "column"
 
 
-def _ins_columns(table: Table, label: str, t, gyro_deg) -> InsData | None:
-    """The INS attitude when its columns are present (valid: flag 1 and finite)."""
+def _ins_columns(table: Table, label: str, t, gyro_b) -> InsData | None:
+    """The INS attitude when its columns are present (valid: flag 1 and finite), taken
+    out of the table."""
     ins_att = _vector(table, ("ins_roll_deg", "ins_pitch_deg", "ins_heading_deg"), label)
     if ins_att is None:
         if "ins_valid" in table:
             raise InputError(f"{label}: column 'ins_valid' without 'ins_roll_deg', 'ins_pitch_deg', 'ins_heading_deg'")
         return None
-    valid_col = table["ins_valid"] if "ins_valid" in table else np.ones(table.n_rows)
+    valid_col = table.pop("ins_valid") if "ins_valid" in table else np.ones(table.n_rows)
     valid = (valid_col == 1) & np.isfinite(ins_att).all(axis=1)
-    att = ins_att * _DEG
+    del valid_col
+    att = ins_att
+    att *= _DEG
     ins = InsData(roll=att[:, 0], pitch=att[:, 1], heading=att[:, 2], valid=valid)
-    plausibility.check_gyro_unit(label, t, gyro_deg * _DEG, ins)
+    plausibility.check_gyro_unit(label, t, gyro_b, ins)
     return ins
 
 
 def _truth_columns(table: Table, label: str) -> TruthData | None:
-    """The simulation truth when the ``true_*`` attitude columns are present."""
-    true_att = _vector(table, ("true_roll_deg", "true_pitch_deg", "true_heading_deg"), label)
+    """The simulation truth when the ``true_*`` attitude columns are present, taken out of the table."""
+    true_att = _vector(table, ("true_roll_deg", "true_pitch_deg", "true_heading_deg"), label, _DEG)
     field = _vector(table, ("true_field_x_nT", "true_field_y_nT", "true_field_z_nT"), label)
-    bias = _vector(table, ("true_gyro_bias_x_deg_s", "true_gyro_bias_y_deg_s", "true_gyro_bias_z_deg_s"), label)
+    bias = _vector(table, ("true_gyro_bias_x_deg_s", "true_gyro_bias_y_deg_s", "true_gyro_bias_z_deg_s"), label,
+                   _DEG)
     if true_att is None:
         if field is not None or bias is not None or "segment" in table:
             raise InputError(
                 f"{label}: truth columns present without 'true_roll_deg', 'true_pitch_deg', 'true_heading_deg'"
             )
         return None
-    att = true_att * _DEG
     return TruthData(
-        roll=att[:, 0],
-        pitch=att[:, 1],
-        heading=att[:, 2],
+        roll=true_att[:, 0],
+        pitch=true_att[:, 1],
+        heading=true_att[:, 2],
         segment=table.get("segment"),
         field_b_nT=field,
-        gyro_bias_b=None if bias is None else bias * _DEG,
+        gyro_bias_b=bias,
     )
 
 

@@ -412,22 +412,21 @@ def _parse_float(buf, a, b, pow10):
 
 
 @numba.njit(cache=True)
-def _parse_kernel(buf, start, first_line, kinds, slot, nnum, nstr, maxrows, pow10):
-    """Parse data lines of ``buf`` from ``start``.
+def _parse_kernel(buf, start, first_line, kinds, slot, values, spans, lines, err, pow10):
+    """Parse data lines of ``buf`` from ``start`` into the rows of ``values`` (nnum,
+    maxrows), ``spans`` (nstr, maxrows, 3: text start, end, quoted) and ``lines``
+    (maxrows,), until the end of ``buf`` or ``maxrows`` rows.
 
-    Returns (nrows, values (maxrows, nnum), spans (nstr, maxrows, 3), lines (maxrows,),
-    err) with err = (code, line, column, cell_start, cell_end).
+    Returns (rows parsed, position reached, its line number); on an error, ``err`` =
+    (code, line, column, cell_start, cell_end).
     """
     ncol = kinds.shape[0]
-    values = np.empty((maxrows, nnum))
-    spans = np.zeros((nstr, maxrows, 3), dtype=np.int64)
-    lines = np.empty(maxrows, dtype=np.int64)
-    err = np.zeros(5, dtype=np.int64)
+    maxrows = lines.shape[0]
     n = buf.shape[0]
     pos = start
     line = first_line
     row = 0
-    while pos < n:
+    while pos < n and row < maxrows:
         end, nxt = _line_extent(buf, pos)
         if _blank_or_comment(buf, pos, end):
             pos = nxt
@@ -439,17 +438,17 @@ def _parse_kernel(buf, start, first_line, kinds, slot, nnum, nstr, maxrows, pow1
             good, quoted, a, b, p = _cell(buf, p, end)
             if not good:
                 _fail(err, _E_QUOTE, line, c, 0, 0)
-                return row, values, spans, lines, err
+                return row, pos, line
             if c >= ncol:
                 _fail(err, _E_MANY, line, c, 0, 0)
-                return row, values, spans, lines, err
+                return row, pos, line
             k = kinds[c]
             if k == _FLOAT:
                 ok, v = _parse_float(buf, a, b, pow10)
                 if not ok:
                     _fail(err, _E_NUMBER, line, c, a, b)
-                    return row, values, spans, lines, err
-                values[row, slot[c]] = v
+                    return row, pos, line
+                values[slot[c], row] = v
             elif k == _STR:
                 spans[slot[c], row, 0] = a
                 spans[slot[c], row, 1] = b
@@ -461,12 +460,12 @@ def _parse_kernel(buf, start, first_line, kinds, slot, nnum, nstr, maxrows, pow1
             break
         if c < ncol:
             _fail(err, _E_FEW, line, c, 0, 0)
-            return row, values, spans, lines, err
+            return row, pos, line
         lines[row] = line
         row += 1
         pos = nxt
         line += 1
-    return row, values, spans, lines, err
+    return row, pos, line
 
 
 @numba.njit(cache=True, inline="always")
@@ -568,9 +567,9 @@ def _categorize(buf, spans, max_unique):
     return codes, first, count
 
 
-def _decode_cell(raw: bytes, span, label: str, line: int, col: str) -> str:
+def _decode_cell(buf, span, label: str, line: int, col: str) -> str:
     try:
-        s = raw[span[0] : span[1]].decode("utf-8")
+        s = buf[span[0] : span[1]].tobytes().decode("utf-8")
     except UnicodeDecodeError:
         raise InputError(f"{label}: line {line}, column {col!r}: not UTF-8 text") from None
     return s.replace('""', '"') if span[2] else s
@@ -655,14 +654,63 @@ def read_table(
         non-numeric cell, ragged row, unterminated quote; the message names the file,
         the line and the column.
     """
-    from sahrs.io.inputs import read_input
+    from sahrs.io.inputs import open_input
 
     path = Path(path)
     label = f"{name} {path}"
-    raw = read_input(path, name)
-    if b"\n" not in raw and b"\r" in raw:  # line ends CR only (classic Mac OS): read them as LF
-        raw = raw.replace(b"\r", b"\n")
-    header, pos, line = _read_header(raw, label)
+    with open_input(path, name) as fh:
+        return _read_open_table(fh, path, label, name, required, columns, strings)
+
+
+#: Bytes of the file parsed at a time: the memory of reading is the parsed columns
+#: plus a few buffers of this size, whatever the length of the file.
+READ_CHUNK_BYTES = 1 << 22
+
+
+def _read_open_table(fh, path: Path, label: str, name: str, required, columns, strings) -> Table:
+    """:func:`read_table` on the open file ``fh``: a first pass counts the lines (the
+    most rows there can be, so that every column is allocated once, at its length), the
+    second parses :data:`READ_CHUNK_BYTES` at a time, whole lines, into the columns,
+    through buffers allocated once (buffers freed and allocated again at each piece
+    fragment the heap, and the memory stays with the process)."""
+    from sahrs.io.inputs import read_into
+
+    buf = np.empty(2 * READ_CHUNK_BYTES, dtype=np.uint8)  # the file's bytes not yet parsed: buf[start:stop]
+    n_lf = n_cr = 0
+    while got := read_into(fh, memoryview(buf)[:READ_CHUNK_BYTES], path, name):
+        n_lf += _count_byte(buf[:got], 10)
+        if not n_lf:
+            n_cr += _count_byte(buf[:got], 13)
+    cr_only = n_lf == 0 and n_cr > 0  # line ends CR only (classic Mac OS): read them as LF
+    fh.seek(0)
+    start = stop = 0
+    eof = False
+
+    def fill():
+        """Move the unparsed bytes to the front of ``buf`` and read more after them."""
+        nonlocal buf, start, stop, eof
+        buf[: stop - start] = buf[start:stop]
+        start, stop = 0, stop - start
+        if stop + READ_CHUNK_BYTES > buf.shape[0]:  # a line longer than the buffer so far
+            buf = np.concatenate([buf[:stop], np.empty(buf.shape[0] + READ_CHUNK_BYTES, dtype=np.uint8)])
+        got = read_into(fh, memoryview(buf)[stop : stop + READ_CHUNK_BYTES], path, name)
+        if cr_only:
+            _replace_byte(buf[stop : stop + got], 13, 10)
+        stop += got
+        eof = got == 0
+
+    limit = 1 << 16  # the header is looked for in the first ``limit`` bytes
+    while True:
+        head = buf[: min(stop, limit)].tobytes()
+        if _header_complete(head):
+            break
+        if stop > limit:
+            limit *= 4
+        elif eof:
+            break
+        else:
+            fill()
+    header, pos, line = _read_header(head, label)
     missing = [col for col in required if col not in header]
     if missing:
         raise InputError(
@@ -672,26 +720,89 @@ def read_table(
     strings = set(strings)
     wanted = None if columns is None else set(columns) | set(required) | strings
     kinds, slot, nnum, nstr = _column_kinds(header, wanted, strings)
-    buf = np.frombuffer(raw, dtype=np.uint8)
-    maxrows = raw.count(b"\n", pos) + 1 if pos < len(raw) else 0
-    nrows, values, spans, lines, err = _parse_kernel(
-        buf, min(pos, len(raw)), line + 1, kinds, slot, nnum, nstr, maxrows, _POW10
-    )
-    if int(err[0]) != _OK:
-        _raise_parse_error(err, raw, header, label)
-    texts_of = {
-        col: _text_column(raw, buf, np.ascontiguousarray(spans[slot[c], :nrows]), lines, label, col)
-        for c, col in enumerate(header)
-        if kinds[c] == _STR
-    }
-    del buf, raw  # the file's bytes go before the numeric columns are copied out
+    maxrows = max((n_cr if cr_only else n_lf) + 1 - head.count(b"\n", 0, pos), 0)
+    del head
+    numbers = [np.empty(maxrows) for _ in range(nnum)]
+    texts = [np.empty(maxrows, dtype=object) for _ in range(nstr)]
+    text_names = [col for c, col in enumerate(header) if kinds[c] == _STR]  # in slot order
+    lines = np.empty(maxrows, dtype=np.int64)
+    rows = _PARSE_ROWS
+    values = np.empty((nnum, rows))
+    spans = np.zeros((nstr, rows, 3), dtype=np.int64)
+    part_lines = np.empty(rows, dtype=np.int64)
+    err = np.zeros(5, dtype=np.int64)
+    nrows = 0
+    start = min(pos, stop)
+    line += 1  # of the first data line
+    while True:
+        end = stop if eof else start + _last_index(buf[start:stop], 10) + 1  # after the last whole line
+        while start < end:
+            k, start, next_line = _parse_kernel(buf[:end], start, line, kinds, slot, values, spans, part_lines,
+                                                err, _POW10)
+            if int(err[0]) != _OK:
+                _raise_parse_error(err, buf[:end].tobytes(), header, label)
+            for s in range(nnum):
+                numbers[s][nrows : nrows + k] = values[s, :k]
+            for s in range(nstr):
+                texts[s][nrows : nrows + k] = _text_column(buf[:end], spans[s, :k], part_lines, label, text_names[s])
+            lines[nrows : nrows + k] = part_lines[:k]
+            nrows += k
+            line = next_line
+        if eof:
+            break
+        fill()
     out = {}
     for c, col in enumerate(header):
         if kinds[c] == _FLOAT:
-            out[col] = np.ascontiguousarray(values[:nrows, slot[c]])
+            out[col] = numbers[slot[c]][:nrows]
         elif kinds[c] == _STR:
-            out[col] = texts_of[col]
-    return Table(out, path, lines[:nrows].copy(), header)
+            out[col] = texts[slot[c]][:nrows]
+    return Table(out, path, lines[:nrows], header)
+
+
+_PARSE_ROWS = 4096
+"""Rows parsed per call of the kernel (the size of its output buffers)."""
+
+
+@numba.njit(cache=True)
+def _count_byte(buf, byte):
+    """How many bytes of ``buf`` are ``byte``."""
+    n = 0
+    for i in range(buf.shape[0]):
+        if buf[i] == byte:
+            n += 1
+    return n
+
+
+@numba.njit(cache=True)
+def _replace_byte(buf, old, new):
+    """Replace every byte ``old`` of ``buf`` by ``new``, in place."""
+    for i in range(buf.shape[0]):
+        if buf[i] == old:
+            buf[i] = new
+
+
+@numba.njit(cache=True)
+def _last_index(buf, byte):
+    """The index of the last ``byte`` in ``buf``, -1 when there is none."""
+    for i in range(buf.shape[0] - 1, -1, -1):
+        if buf[i] == byte:
+            return i
+    return -1
+
+
+def _header_complete(head: bytes) -> bool:
+    """Whether ``head`` (the start of a file) holds a whole line that is neither blank
+    nor a comment (the header)."""
+    pos = 3 if head.startswith(b"\xef\xbb\xbf") else 0
+    while True:
+        eol = head.find(b"\n", pos)
+        if eol < 0:
+            return False
+        text = head[pos:eol].strip()
+        if text and not text.startswith(b"#"):
+            return True
+        pos = eol + 1
 
 
 def _read_header(raw: bytes, label: str):
@@ -767,17 +878,17 @@ def _raise_parse_error(err, raw: bytes, header, label: str):
     raise InputError(f"{where}, column {col!r}: unterminated or misplaced quote")
 
 
-def _text_column(raw: bytes, buf, sp, lines, label: str, col: str) -> np.ndarray:
-    """A text column's cells (object array of ``str``) from their spans ``sp``: decoded
-    once per distinct value when there are few."""
+def _text_column(buf, sp, lines, label: str, col: str) -> np.ndarray:
+    """A text column's cells (object array of ``str``) from their spans ``sp`` into the
+    bytes ``buf``: decoded once per distinct value when there are few."""
     nrows = sp.shape[0]
     codes, first, count = _categorize(buf, sp, 256)
     if count >= 0:
         uniques = np.empty(count, dtype=object)
         for u in range(count):
-            uniques[u] = _decode_cell(raw, sp[first[u]], label, int(lines[first[u]]), col)
+            uniques[u] = _decode_cell(buf, sp[first[u]], label, int(lines[first[u]]), col)
         return uniques[codes] if nrows else np.empty(0, dtype=object)
     texts = np.empty(nrows, dtype=object)
     for i in range(nrows):
-        texts[i] = _decode_cell(raw, sp[i], label, int(lines[i]), col)
+        texts[i] = _decode_cell(buf, sp[i], label, int(lines[i]), col)
     return texts
