@@ -1,5 +1,6 @@
 """run_batch runs the frames block by block (bounded input/output records): the
-estimates are those of one block over the whole record, bit for bit."""
+estimates are those of one block over the whole record, bit for bit; run_batch_blocks
+hands out the same estimates block by block."""
 
 import dataclasses
 
@@ -39,3 +40,12 @@ def test_blocks_equal_one_block(monkeypatch):
             np.testing.assert_array_equal(est.time_s, sensors.time_s)
             assert all(f.name in {n for n, _ in driver._FLOAT_OUTPUTS} | {"time_s", "aligned", "status", "integrity"}
                        for f in dataclasses.fields(est))
+            blocks = list(driver.run_batch_blocks(sensors, calibration))
+            assert [len(b) for b in blocks] == [min(frames, len(sensors) - i) for i in range(0, len(sensors), frames)]
+            for f in dataclasses.fields(est):
+                np.testing.assert_array_equal(np.concatenate([getattr(b, f.name) for b in blocks]),
+                                              getattr(est, f.name), err_msg=f"{f.name}, run_batch_blocks of {frames}")
+    empty = list(driver.run_batch_blocks(dataclasses.replace(sensors, **{
+        f.name: getattr(sensors, f.name)[:0] for f in dataclasses.fields(sensors)
+        if isinstance(getattr(sensors, f.name), np.ndarray)})))
+    assert [len(b) for b in empty] == [0]

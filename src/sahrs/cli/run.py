@@ -66,8 +66,8 @@ def handler(args) -> int:
     for group, effect in missing_groups(record.sensors):  # announced even with --quiet: it changes the accuracy
         print(f"sahrs run: warning: no {group} in the record: {effect}", file=sys.stderr)
     from sahrs.estimator import MEASUREMENTS, Status
-    from sahrs.estimator.missing import run_with_missing_groups
-    from sahrs.io.estimates import record_fingerprint, write_estimates
+    from sahrs.estimator.missing import run_blocks_with_missing_groups
+    from sahrs.io.estimates import record_fingerprint, write_estimates_blocks
 
     from sahrs.evaluation.profiles import profile_for_record
 
@@ -87,23 +87,23 @@ def handler(args) -> int:
             print(f"sahrs run: sensor health: {len(events)} event(s)" + "".join(f"\n  {e}" for e in events),
                   file=sys.stderr)
         del vote, health  # their per-sample arrays go before the estimator runs
-    est, _ = run_with_missing_groups(sensors, calibration, settings)  # absent groups: honest sigmas
-    del sensors  # its memory goes before the estimates are written
-    if len(est) < time_all.shape[0]:  # switched on in the air: no estimate for the rows before
-        est = est.padded_before(time_all)
-    write_estimates(args.out, est, fingerprint=fingerprint)
+    # the estimates are written block by block as the estimator makes them (one block in memory)
+    blocks, _ = run_blocks_with_missing_groups(sensors, calibration, settings)  # absent groups: honest sigmas
+    summary = _Summary()
+    write_estimates_blocks(args.out, summary.of(_padded(blocks, time_all, len(sensors))), fingerprint=fingerprint)
     if not args.quiet:
         import numpy as np
 
-        n = len(est)
-        aligned = np.flatnonzero(est.aligned)
-        when = f"aligned at {est.time_s[aligned[0]] - est.time_s[0]:.1f} s" if aligned.size else "never aligned"
+        n = time_all.shape[0]
+        est = summary.joined()
+        aligned = np.flatnonzero(est["aligned"])
+        when = f"aligned at {time_all[aligned[0]] - time_all[0]:.1f} s" if aligned.size else "never aligned"
         used = ", ".join(
-            f"{name} {100.0 * np.mean(est.status[:, g] == Status.USED):.0f}%" for g, name in enumerate(MEASUREMENTS)
+            f"{name} {100.0 * np.mean(est['status'][:, g] == Status.USED):.0f}%" for g, name in enumerate(MEASUREMENTS)
         )
         from sahrs.estimator import Integrity
 
-        flags = est.integrity.astype(int)
+        flags = est["integrity"].astype(int)
 
         def events(bit):  # runs of frames with the bit set
             on = (flags & bit) != 0
@@ -118,3 +118,40 @@ def handler(args) -> int:
             file=sys.stderr,
         )
     return 0
+
+
+class _Summary:
+    """The per-frame flags of the estimates (aligned, status, integrity: a few bytes a
+    frame) kept as the blocks go by, for the summary line."""
+
+    _FIELDS = ("aligned", "status", "integrity")
+
+    def __init__(self):
+        self._parts = {name: [] for name in self._FIELDS}
+
+    def of(self, blocks):
+        """The blocks, passed through, their flags kept."""
+        for est in blocks:
+            for name in self._FIELDS:
+                self._parts[name].append(getattr(est, name))
+            yield est
+
+    def joined(self) -> dict:
+        import numpy as np
+
+        return {name: np.concatenate(parts) for name, parts in self._parts.items()}
+
+
+def _padded(blocks, time_all, n_run):
+    """The estimates' blocks after blocks without an estimate for the first rows of the
+    record's time axis ``time_all`` (the aircraft switched the estimator on in the air:
+    only its last ``n_run`` rows were run; :meth:`Estimates.padded_before`)."""
+    from sahrs.io.table import BLOCK_ROWS
+
+    n_pad = time_all.shape[0] - n_run
+    for k, est in enumerate(blocks):
+        if k == 0:
+            none = est.rows(slice(0, 0))
+            for i in range(0, n_pad, BLOCK_ROWS):
+                yield none.padded_before(time_all[i : min(n_pad, i + BLOCK_ROWS)])
+        yield est

@@ -4,6 +4,7 @@ Public API::
 
     from sahrs.estimator import run_batch, Estimator, Settings, Status, Estimates
     est = run_batch(record.sensors, calibration, Settings())      # whole record
+    for block in run_batch_blocks(record.sensors): ...            # the same, block by block
     e = Estimator(settings, calibration); fe = e.step(t, gyro_b, ...)  # one frame
 
 State layout: the paper's nine (§3.1) :data:`ATT` (attitude correction, body axes),
@@ -21,11 +22,12 @@ from sahrs.estimator.driver import (
     Status,
     reference_field,
     run_batch,
+    run_batch_blocks,
 )
 from sahrs.estimator.measurements import AIR_BIAS, ATT, GYRO_BIAS, MAG_BIAS, N_PAPER_STATES, N_STATES
 from sahrs.estimator.settings import Settings
 
 __all__ = [
-    "run_batch", "Estimator", "Estimates", "FrameEstimate", "Status", "Integrity", "MEASUREMENTS", "Settings",
+    "run_batch", "run_batch_blocks", "Estimator", "Estimates", "FrameEstimate", "Status", "Integrity", "MEASUREMENTS", "Settings",
     "reference_field", "ATT", "GYRO_BIAS", "MAG_BIAS", "AIR_BIAS", "N_STATES", "N_PAPER_STATES",
 ]  # fmt: skip

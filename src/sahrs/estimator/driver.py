@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import NamedTuple
 
 import numpy as np
@@ -22,7 +22,8 @@ from sahrs.estimator import ekf, state
 from sahrs.estimator.settings import PARAM_DTYPE, Settings
 from sahrs.validation import check_sample, plain_sample_ok
 
-__all__ = ["Status", "Integrity", "MEASUREMENTS", "Estimates", "FrameEstimate", "Estimator", "run_batch", "reference_field"]
+__all__ = ["Status", "Integrity", "MEASUREMENTS", "Estimates", "FrameEstimate", "Estimator", "run_batch", "run_batch_blocks",
+           "reference_field"]
 
 MEASUREMENTS = ("mag", "pitch", "roll")
 """Measurement groups, the columns of ``Estimates.status`` and ``Estimates.nis``."""
@@ -123,6 +124,11 @@ class Estimates:
 
     def __len__(self) -> int:
         return int(self.time_s.shape[0])
+
+    def rows(self, rows: slice) -> Estimates:
+        """The estimates of the frames ``rows`` (views of these arrays)."""
+        return Estimates(**{f.name: None if getattr(self, f.name) is None else getattr(self, f.name)[rows]
+                            for f in fields(self)})
 
     def padded_before(self, time_s) -> Estimates:
         """These estimates on the longer time axis ``time_s`` that ends with ``self.time_s``:
@@ -350,8 +356,9 @@ def _inputs(sensors: SensorData, field: np.ndarray, calibration: Calibration | N
 
 
 #: Frames per block of :func:`run_batch`: the kernel's input and output records exist
-#: for one block at a time, the estimates' columns for the whole record.
-_BATCH_FRAMES = 32768
+#: for one block at a time, the estimates' columns for the whole record (for one block
+#: in :func:`run_batch_blocks`).
+_BATCH_FRAMES = 8192
 
 # Estimates field <- kernel output field (float columns copied as they are).
 _FLOAT_OUTPUTS = (
@@ -411,6 +418,42 @@ def run_batch(
     -------
     Estimates
     """
+    run = _prepare(sensors, calibration, settings, field_n_nT)
+    est = _empty_estimates(sensors.time_s)
+    for rows, block in _run_frames(sensors, calibration, *run):
+        _fill(est, rows, block)
+    return est
+
+
+def run_batch_blocks(
+    sensors: SensorData,
+    calibration: Calibration | None = None,
+    settings: Settings | None = None,
+    *,
+    field_n_nT=None,
+):
+    """:func:`run_batch` a block of frames at a time: an iterator of the
+    :class:`Estimates` of consecutive blocks of rows, together the same numbers as
+    :func:`run_batch`'s (at least one block: an empty one for a record without rows).
+
+    A caller that writes each block as it comes (``sahrs run``) holds one block's
+    estimates at a time instead of the whole record's. The arguments are checked as
+    the first block is asked for.
+    """
+    run = _prepare(sensors, calibration, settings, field_n_nT)
+    empty = True
+    for rows, block in _run_frames(sensors, calibration, *run):
+        est = _empty_estimates(sensors.time_s[rows])
+        _fill(est, slice(None), block)
+        empty = False
+        yield est
+    if empty:
+        yield _empty_estimates(sensors.time_s[:0])
+
+
+def _prepare(sensors, calibration, settings, field_n_nT):
+    """The arguments checked, and what the kernel needs: (frames, reference field,
+    calibration record, parameters, state, work record)."""
     settings = settings or Settings()
     if not isinstance(settings, Settings):
         raise TypeError(f"settings must be Settings or None, not {type(settings).__name__}")
@@ -419,15 +462,18 @@ def run_batch(
         field = reference_field(sensors, settings)
     else:
         field = np.broadcast_to(np.asarray(field_n_nT, dtype=float), (n, 3))
-    cal, prm, st, work = _cal_record(calibration), _params(settings), state.new_state(), state.new_work()
-    est = _empty_estimates(sensors.time_s)
+    return n, field, _cal_record(calibration), _params(settings), state.new_state(), state.new_work()
+
+
+def _run_frames(sensors, calibration, n, field, cal, prm, st, work):
+    """The estimator over the record, one block of frames after the other: yields
+    (rows, the kernel's output records of these rows, valid until the next block)."""
     out = np.empty(min(n, _BATCH_FRAMES), state.OUTPUT)
     for i0 in range(0, n, _BATCH_FRAMES):  # the state carries over: the frames run as one block would
         rows = slice(i0, min(n, i0 + _BATCH_FRAMES))
         block = out[: rows.stop - i0]
         ekf.run_frames(_inputs(sensors, field, calibration, rows), prm, cal, st, block, work)
-        _fill(est, rows, block)
-    return est
+        yield rows, block
 
 
 # --------------------------------------------------------------------------- streaming

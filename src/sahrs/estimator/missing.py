@@ -36,6 +36,7 @@ import numpy as np
 from sahrs.data import SensorData, hold_last
 
 __all__ = ["GROUPS", "absent_groups", "usable_sensors", "widen_for_missing_groups", "run_with_missing_groups",
+           "run_blocks_with_missing_groups",
            "UNOBSERVED_RATE_BIAS_DEG_S", "PITCH_DRIFT_TIME_S"]
 
 GROUPS = ("magnetometer", "air data", "position")
@@ -103,6 +104,24 @@ def run_with_missing_groups(sensors: SensorData, calibration=None, settings=None
     used = usable_sensors(sensors)
     est = run_batch(used, calibration, settings)
     return widen_for_missing_groups(est, used, reference_field(used, settings)), absent
+
+
+def run_blocks_with_missing_groups(sensors: SensorData, calibration=None, settings=None):
+    """:func:`run_with_missing_groups` a block of frames at a time.
+
+    Returns ``(iterator of the Estimates of consecutive blocks of rows, absent groups)``.
+    A record with every group is run block by block
+    (:func:`sahrs.estimator.run_batch_blocks`: one block's estimates in memory at a
+    time); one that lacks a group is run whole (the widening holds samples across the
+    record) and its estimates handed out in blocks.
+    """
+    from sahrs.estimator.driver import _BATCH_FRAMES, run_batch_blocks
+
+    absent = absent_groups(sensors)
+    if not absent:
+        return run_batch_blocks(sensors, calibration, settings), absent
+    est, absent = run_with_missing_groups(sensors, calibration, settings)
+    return (est.rows(slice(i, i + _BATCH_FRAMES)) for i in range(0, max(len(est), 1), _BATCH_FRAMES)), absent
 
 
 def _roll_rate_sensitivity(sensors: SensorData, gyro_bias_b) -> np.ndarray:

@@ -35,7 +35,7 @@ from sahrs.estimator import MEASUREMENTS, Estimates
 from sahrs.io.table import BLOCK_ROWS, read_table, write_table_blocks
 from sahrs.rotation import dcm_from_euler
 
-__all__ = ["write_estimates", "read_estimates", "COLUMNS", "AIR_BIAS_COLUMNS", "INTEGRITY_COLUMN",
+__all__ = ["write_estimates", "write_estimates_blocks", "read_estimates", "COLUMNS", "AIR_BIAS_COLUMNS", "INTEGRITY_COLUMN",
            "record_fingerprint", "read_fingerprint", "check_fingerprint", "FINGERPRINT_KEY",
            "FINGERPRINT_SAMPLES"]
 
@@ -142,10 +142,19 @@ def write_estimates(path, est: Estimates, *, fingerprint: str | None = None) -> 
     memory beyond the estimates themselves stays bounded (:data:`sahrs.io.table.BLOCK_ROWS`).
     """
     n = len(est.time_s)
-    blocks = (_columns(est, slice(i, i + BLOCK_ROWS)) for i in range(0, n, BLOCK_ROWS))
+    write_estimates_blocks(path, (est.rows(slice(i, i + BLOCK_ROWS)) for i in range(0, n, BLOCK_ROWS)),
+                           fingerprint=fingerprint)
+
+
+def write_estimates_blocks(path, blocks, *, fingerprint: str | None = None) -> None:
+    """Write the :class:`~sahrs.estimator.Estimates` of consecutive blocks of rows as
+    one estimates CSV, atomically (the file of :func:`write_estimates` on the blocks put
+    together; no file when the iterator raises). Each block is converted and written as
+    it comes: a producer that makes them on demand
+    (:func:`sahrs.estimator.run_batch_blocks`) keeps one block in memory."""
     comments = () if fingerprint is None else (f"{FINGERPRINT_KEY}: {fingerprint}",)
-    write_table_blocks(path, COLUMNS + AIR_BIAS_COLUMNS + (INTEGRITY_COLUMN,), blocks, decimals=_DECIMALS,
-                       comments=comments)
+    write_table_blocks(path, COLUMNS + AIR_BIAS_COLUMNS + (INTEGRITY_COLUMN,),
+                       (_columns(est, slice(None)) for est in blocks), decimals=_DECIMALS, comments=comments)
 
 
 def read_fingerprint(path) -> str | None:

@@ -73,16 +73,18 @@ def _format_kernel(values, kinds, decimals, codes, pool, pool_off, buf, pow10, p
     """Format a table of cells into ``buf``; return the number of bytes used.
 
     values : (C, N) float64, the numeric columns (kind FLOAT or INT), NaN -> empty
-    codes : (C, N) int64, the string columns (kind STR): index into the pool
+    codes : (S, N) int64, the string columns (kind STR) in their order: index into the pool
     """
     ncol = kinds.shape[0]
     nrow = values.shape[1] if ncol > 0 else 0
     pos = 0
     for i in range(nrow):
+        s = 0
         for c in range(ncol):
             k = kinds[c]
             if k == _STR:
-                code = codes[c, i]
+                code = codes[s, i]
+                s += 1
                 a = pool_off[code]
                 b = pool_off[code + 1]
                 for j in range(a, b):
@@ -182,7 +184,7 @@ def _format_block(names, arrays, decimals) -> memoryview:
     kinds = np.zeros(ncol, dtype=np.int64)
     decs = np.zeros(ncol, dtype=np.int64)
     values = np.zeros((ncol, nrow))
-    codes = np.zeros((ncol, nrow), dtype=np.int64)
+    codes = []  # of the text columns, in their order
     pool: list[bytes] = []
     widths = np.zeros(ncol, dtype=np.int64)
     for c, (name, arr) in enumerate(zip(names, arrays)):
@@ -206,7 +208,7 @@ def _format_block(names, arrays, decimals) -> memoryview:
                 text = np.array(["" if np.isnan(x) else f"{x:.{d}f}" for x in v], dtype=object)
                 arr_codes, arr_pool = _string_codes(text)
                 kinds[c] = _STR
-                codes[c] = arr_codes + len(pool)
+                codes.append(arr_codes + len(pool))
                 pool.extend(arr_pool)
                 widths[c] = max(len(s) for s in arr_pool)
             else:
@@ -219,7 +221,7 @@ def _format_block(names, arrays, decimals) -> memoryview:
                 arr = np.char.decode(arr, "utf-8")
             arr_codes, arr_pool = _string_codes(arr)
             kinds[c] = _STR
-            codes[c] = arr_codes + len(pool)
+            codes.append(arr_codes + len(pool))
             pool.extend(arr_pool)
             widths[c] = max((len(s) for s in arr_pool), default=0)
         else:
@@ -229,13 +231,14 @@ def _format_block(names, arrays, decimals) -> memoryview:
     pool_off[1:] = np.cumsum([len(s) for s in pool]) if pool else []
     size = int(nrow * (widths.sum() + ncol + 2))
     buf = np.empty(max(size, 1), dtype=np.uint8)
+    codes = np.array(codes, dtype=np.int64).reshape(len(codes), nrow)
     used = _format_kernel(values, kinds, decs, codes, pool_bytes, pool_off, buf, _POW10, _POW10_INT)
     return memoryview(buf[:used])
 
 
 #: Rows formatted at a time: the memory of writing is a few block-sized buffers
 #: (about 1 KB per row of a block), whatever the length of the table.
-BLOCK_ROWS = 32768
+BLOCK_ROWS = 8192
 
 
 def write_table_blocks(path, names, blocks, decimals: dict | None = None, comments=()) -> None:
