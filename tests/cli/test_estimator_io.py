@@ -120,3 +120,63 @@ def test_cli_run_without_a_sensor_group_announces_it_and_widens_the_sigmas(tmp_p
     assert np.allclose(est.roll_sigma[ok], api.roll_sigma[ok], atol=np.radians(1e-4))
     raw = run_batch(read_record(no_mag).sensors)
     assert np.all(api.roll_sigma[ok] > raw.roll_sigma[ok])
+
+
+def test_cli_run_writes_block_by_block_the_file_of_the_whole_record(tmp_path, record_file, monkeypatch, capsys):
+    """sahrs run writes the estimates as the estimator makes them: in small blocks, the file
+    is the one of the whole record's estimates; an error in a later block leaves no file."""
+    from sahrs.cli.main import main
+    from sahrs.estimator import driver, ekf
+    from sahrs.io.estimates import record_fingerprint, write_estimates
+    from sahrs.io.record import read_record
+    from sahrs.monitor.pipeline import clean_sensors
+
+    path, _ = record_file
+    sensors = read_record(path).sensors
+    whole = tmp_path / "whole.csv"
+    write_estimates(whole, run_batch(clean_sensors(sensors)[0]), fingerprint=record_fingerprint(sensors))
+    monkeypatch.setattr(driver, "_BATCH_FRAMES", 333)
+    out = tmp_path / "blocks.csv"
+    assert main(["run", str(path), "--out", str(out), "--quiet"]) == 0
+    assert out.read_bytes() == whole.read_bytes()
+    calls = []
+    run_frames = ekf.run_frames
+
+    def failing(*args):
+        calls.append(1)
+        if len(calls) == 3:
+            from sahrs.errors import InputError
+
+            raise InputError("the third block fails")
+        return run_frames(*args)
+
+    monkeypatch.setattr(ekf, "run_frames", failing)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    never = tmp_path / "never.csv"
+    assert main(["run", str(path), "--out", str(never), "--quiet"]) == 2
+    assert "the third block fails" in capsys.readouterr().err
+    assert not never.exists() and sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def test_cli_run_pads_the_rows_before_a_switch_on_block_by_block(record_file, monkeypatch):
+    """The rows before the estimator was switched on (in-flight start) get rows without an
+    estimate: block by block, the rows of Estimates.padded_before."""
+    import dataclasses
+
+    import sahrs.io.table as table
+    from sahrs.cli.run import _padded
+    from sahrs.estimator import driver, run_batch_blocks
+
+    monkeypatch.setattr(driver, "_BATCH_FRAMES", 300)
+    monkeypatch.setattr(table, "BLOCK_ROWS", 400)
+    _, rec = record_file
+    s = rec.sensors
+    k = 1000  # switched on at row k
+    tail = dataclasses.replace(s, **{f.name: getattr(s, f.name)[k:] for f in dataclasses.fields(s)
+                                     if isinstance(getattr(s, f.name), np.ndarray)})
+    want = run_batch(tail).padded_before(s.time_s)
+    got = list(_padded(run_batch_blocks(tail), s.time_s, len(tail)))
+    assert [len(b) for b in got] == [400, 400, 200] + [300] * ((len(tail) - 1) // 300) + [(len(tail) - 1) % 300 + 1]
+    for f in dataclasses.fields(want):
+        np.testing.assert_array_equal(np.concatenate([getattr(b, f.name) for b in got]), getattr(want, f.name),
+                                      err_msg=f.name)
