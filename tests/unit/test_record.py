@@ -211,3 +211,39 @@ def test_bad_date_argument(tmp_path, date, message):
     p.write_text("time_s,gyro_x_deg_s,gyro_y_deg_s,gyro_z_deg_s\n0,0,0,0\n")
     with pytest.raises(InputError, match=message):
         read_record(p, date=date)
+
+
+def test_without_truth_the_same_sensors_and_the_same_checks(tmp_path, rng):
+    """read_record(truth=False): the sensors and INS of a full read, no truth, and a bad
+    truth column refused with the message of a full read."""
+    rec = _record(rng)
+    rec.meta["fault"] = np.where(np.arange(N) < 10, "mag_spike", "").astype(object)
+    p = tmp_path / "f.csv"
+    write_record(p, rec)
+    full, lean = read_record(p), read_record(p, truth=False)
+    assert full.truth is not None and "fault" in full.meta
+    assert lean.truth is None and "fault" not in lean.meta
+    for name in ("time_s", "gyro_b", "mag_b_nT", "alpha", "load_factor_b", "lat", "decimal_year"):
+        assert np.array_equal(getattr(lean.sensors, name), getattr(full.sensors, name), equal_nan=True), name
+    assert np.array_equal(lean.ins.heading, full.ins.heading) and np.array_equal(lean.ins.valid, full.ins.valid)
+    lines = p.read_text().splitlines()
+    header = lines[0].split(",")
+    for column, cell, message in (("true_pitch_deg", "95", "outside the physical range"),
+                                  ("true_field_y_nT", "x", "not a number")):
+        j = header.index(column)
+        cells = lines[5].split(",")
+        cells[j] = cell
+        bad = tmp_path / f"bad_{column}.csv"
+        bad.write_text("\n".join(lines[:5] + [",".join(cells)] + lines[6:]) + "\n")
+        errors = []
+        for truth in (True, False):
+            with pytest.raises(InputError, match=message) as err:
+                read_record(bad, truth=truth)
+            errors.append(str(err.value))
+        assert errors[0] == errors[1]
+    j = header.index("true_field_z_nT")
+    partial = tmp_path / "partial.csv"
+    partial.write_text("\n".join(",".join(c for k, c in enumerate(line.split(",")) if k != j) for line in lines) + "\n")
+    for truth in (True, False):
+        with pytest.raises(InputError, match="'true_field_z_nT' missing while 'true_field_x_nT' is present"):
+            read_record(partial, truth=truth)

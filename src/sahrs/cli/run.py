@@ -59,7 +59,7 @@ def handler(args) -> int:
         calibration = load_calibration(args.calibration)
     from sahrs.io.record import read_record
 
-    record = read_record(args.record, date=args.date)
+    record = read_record(args.record, date=args.date, truth=False)  # the truth columns checked, not kept
     from sahrs.io.plausibility import check_alignable, missing_groups
 
     check_alignable(f"flight record {args.record}", record.sensors)
@@ -74,7 +74,7 @@ def handler(args) -> int:
     time_all = record.sensors.time_s
     fingerprint = record_fingerprint(record.sensors)  # of the record as read, before any profile substitute
     sensors, settings, profile_note = profile_for_record(record, args.profile, args.settings)
-    del record  # the INS and truth columns go before the estimator runs
+    del record  # the INS columns go before the estimator runs
     if not args.quiet:
         print(f"sahrs run: {profile_note}", file=sys.stderr)
     if not args.no_health:  # gyro voting and the sensor-health layer before the estimator (docs/monitor.md)

@@ -122,6 +122,7 @@ REQUIRED = ("time_s",) + GYRO
 
 
 _TEXT_COLUMNS = ("segment", "fault")
+_LOAD = ("nx", "ny", "nz")
 
 
 def record_columns() -> tuple[Column, ...]:
@@ -180,7 +181,7 @@ def _vector(table: Table, names, label, scale: float = 1.0) -> np.ndarray | None
     return out
 
 
-def read_record(path, date=None) -> FlightRecord:
+def read_record(path, date=None, *, truth: bool = True) -> FlightRecord:
     """Read and validate a flight record CSV.
 
     Parameters
@@ -190,6 +191,10 @@ def read_record(path, date=None) -> FlightRecord:
         Date of the flight for the geomagnetic model when the file has no
         ``decimal_year`` column. Given together with that column, both must agree to
         within a day.
+    truth : bool
+        False: the simulation truth (the ``true_*``, ``segment`` and ``fault`` columns) is
+        checked as when read and left out (``truth`` None, no ``meta["fault"]``), its
+        memory freed before the sensors are checked (``sahrs run`` never uses it).
 
     Returns
     -------
@@ -215,16 +220,16 @@ def read_record(path, date=None) -> FlightRecord:
     have_channels = _check_required(table, label)
     n = table.n_rows
     t = _checked_time(table, label)
-    _check_values(table, label, n)
     nan1 = np.full(n, np.nan)
+    # The load factor may be partial (the paper uses only nz): missing axes are NaN.
+    load = None
+    if any(a in table for a in _LOAD):
+        load = np.column_stack([table.pop(a) if a in table else nan1 for a in _LOAD])
+    _check_values(table, label, load)
     gyro_b, channels = _gyro(table, label, have_channels)
     mag = _vector(table, ("mag_x_nT", "mag_y_nT", "mag_z_nT"), label)
     if mag is not None:
         plausibility.check_mag_unit(label, mag)
-    # The load factor may be partial (the paper uses only nz): missing axes are NaN.
-    load = None
-    if any(a in table for a in ("nx", "ny", "nz")):
-        load = np.column_stack([table.pop(a) if a in table else nan1 for a in ("nx", "ny", "nz")])
     years, date_source = _years(table, label, date, n)
 
     def col(name, scale=1.0):  # the table's column itself, scaled in place (the table is not used after)
@@ -251,7 +256,10 @@ def read_record(path, date=None) -> FlightRecord:
         gyro_channels_b=channels,
     )
     ins = _ins_columns(table, label, t, gyro_b)
-    truth = _truth_columns(table, label)
+    if not truth:
+        table.pop("fault", None)
+    truth = _truth_columns(table, label, keep=truth)
+    del nan1
     plausibility.check_record(label, sensors, ins)
     meta = {
         "source": str(path),
@@ -307,15 +315,19 @@ def _checked_time(table: Table, label: str) -> np.ndarray:
     return t
 
 
-def _check_values(table: Table, label: str, n: int) -> None:
-    """The load factor's unit, every known numeric column's range, the INS flag's values."""
+def _check_values(table: Table, label: str, load: np.ndarray | None) -> None:
+    """The load factor's unit, every known numeric column's range, the INS flag's values.
+
+    ``load`` is the load factor (N, 3) taken out of the table (NaN for an absent axis), or None.
+    """
     # The load factor's unit from its median (a record in m/s^2 exceeds +-15 "g" only here and there).
-    if any(a in table for a in ("nx", "ny", "nz")):
-        plausibility.check_load_factor(label, np.column_stack([table[a] if a in table else np.full(n, np.nan)
-                                                               for a in ("nx", "ny", "nz")]))
+    if load is not None:
+        plausibility.check_load_factor(label, load)
     # Range checks on every known numeric column (NaN = no sample, allowed here).
     for col in COLUMNS:
-        if col.name in table and col.name not in _TEXT_COLUMNS:
+        if col.name in _LOAD and load is not None:
+            _check_range(table, label, col.name, load[:, _LOAD.index(col.name)], col.lo, col.hi)
+        elif col.name in table and col.name not in _TEXT_COLUMNS:
             _check_range(table, label, col.name, table[col.name], col.lo, col.hi)
     if "ins_valid" in table:
         v = table["ins_valid"]
@@ -405,17 +417,26 @@ def _ins_columns(table: Table, label: str, t, gyro_b) -> InsData | None:
     return ins
 
 
-def _truth_columns(table: Table, label: str) -> TruthData | None:
-    """The simulation truth when the ``true_*`` attitude columns are present, taken out of the table."""
-    true_att = _vector(table, ("true_roll_deg", "true_pitch_deg", "true_heading_deg"), label, _DEG)
-    field = _vector(table, ("true_field_x_nT", "true_field_y_nT", "true_field_z_nT"), label)
-    bias = _vector(table, ("true_gyro_bias_x_deg_s", "true_gyro_bias_y_deg_s", "true_gyro_bias_z_deg_s"), label,
-                   _DEG)
+def _truth_columns(table: Table, label: str, keep: bool = True) -> TruthData | None:
+    """The simulation truth when the ``true_*`` attitude columns are present, taken out
+    of the table; with ``keep`` False the columns are checked the same way and dropped
+    (None)."""
+    groups = (("true_roll_deg", "true_pitch_deg", "true_heading_deg"),
+              ("true_field_x_nT", "true_field_y_nT", "true_field_z_nT"),
+              ("true_gyro_bias_x_deg_s", "true_gyro_bias_y_deg_s", "true_gyro_bias_z_deg_s"))
+    if keep:
+        true_att, field, bias = (_vector(table, names, label, scale)
+                                 for names, scale in zip(groups, (_DEG, 1.0, _DEG)))
+    else:  # each made (the same checks) and dropped at once
+        true_att, field, bias = (True if _vector(table, names, label) is not None else None for names in groups)
     if true_att is None:
         if field is not None or bias is not None or "segment" in table:
             raise InputError(
                 f"{label}: truth columns present without 'true_roll_deg', 'true_pitch_deg', 'true_heading_deg'"
             )
+        return None
+    if not keep:
+        table.pop("segment", None)
         return None
     return TruthData(
         roll=true_att[:, 0],
