@@ -263,3 +263,16 @@ def test_reading_in_pieces_gives_the_table_of_one_piece(tmp_path, rng, monkeypat
         with pytest.raises(InputError) as err:
             read_table(tmp_path / f"bad{k}.csv")
         assert str(err.value) == messages[k] and message in messages[k]
+
+
+def test_header_after_long_comments_and_a_line_longer_than_a_piece(tmp_path, monkeypatch):
+    """A header after more comment lines than the first look covers, and a cell longer than
+    a piece of the file: the table of a short file."""
+    import sahrs.io.table as table
+
+    monkeypatch.setattr(table, "READ_CHUNK_BYTES", 4096)
+    long_text = "x" * 20000
+    text = "# comment line\n" * 10000 + f"a,label\n1.5,{long_text}\n2.5,b\n"
+    t = read_table(_write(tmp_path, text), strings=("label",))
+    assert list(t["a"]) == [1.5, 2.5] and list(t["label"]) == [long_text, "b"]
+    assert list(t.lines) == [10002, 10003]
