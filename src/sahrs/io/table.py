@@ -6,9 +6,9 @@ per sample, ``,`` separated, ``.`` decimal point, UTF-8. An **empty cell means N
 and booleans as integers, text columns (e.g. ``segment``) as text, quoted only when
 they contain a comma, a quote or a line break.
 
-Both directions run in numba kernels (compiled once, cached on disk): a 108k-row,
-25-column table is written or read in a small fraction of a second, tens of times
-faster than :func:`numpy.savetxt` / :func:`numpy.genfromtxt` (see
+Both directions run in numba kernels (compiled once, cached on disk; the parsing ones
+in :mod:`sahrs.io.csv_parse`): a 108k-row, 25-column table is written or read in a
+small fraction of a second, tens of times faster than :func:`numpy.savetxt` / :func:`numpy.genfromtxt` (see
 ``benchmarks/bench_record.py``).
 
 Reading accepts what spreadsheets and other tools produce: ``\\r\\n`` line ends, a
@@ -32,6 +32,7 @@ from sahrs._numba import init_target
 init_target()  # before the first kernel: numba's target without scipy (sahrs._numba)
 
 from sahrs.errors import InputError
+from sahrs.io import csv_parse
 from sahrs.io.atomic import atomic_write
 
 __all__ = ["write_table", "write_table_blocks", "read_table", "Table", "DEFAULT_DECIMALS", "BLOCK_ROWS"]
@@ -40,7 +41,7 @@ DEFAULT_DECIMALS = 6
 """Decimals of float columns not named in ``decimals``."""
 
 # Column kinds shared by the kernels.
-_SKIP, _FLOAT, _INT, _STR = 0, 1, 2, 3
+_SKIP, _FLOAT, _INT, _STR = csv_parse.SKIP, csv_parse.FLOAT, csv_parse.INT, csv_parse.STR
 
 _POW10 = np.array([10.0**k for k in range(23)])  # exactly representable powers of ten
 _POW10_INT = np.array([10**k for k in range(19)], dtype=np.int64)
@@ -314,262 +315,6 @@ def write_table(path, columns: dict, decimals: dict | None = None) -> None:
 
 # --------------------------------------------------------------------------- reading
 
-_OK, _E_NUMBER, _E_FEW, _E_MANY, _E_QUOTE = 0, 1, 2, 3, 4
-
-
-@numba.njit(cache=True, inline="always")
-def _is_space(ch):
-    return ch == 32 or ch == 9
-
-
-@numba.njit(cache=True)
-def _lower(ch):
-    if 65 <= ch <= 90:
-        return ch + 32
-    return ch
-
-
-@numba.njit(cache=True)
-def _match_word(buf, a, b, word):
-    """Case-insensitive match of buf[a:b] against ascii codes ``word``."""
-    if b - a != word.shape[0]:
-        return False
-    for i in range(b - a):
-        if _lower(buf[a + i]) != word[i]:
-            return False
-    return True
-
-
-@numba.njit(cache=True, inline="always")
-def _parse_float(buf, a, b, pow10):
-    """Parse buf[a:b] (already trimmed) as a float. Returns (ok, value)."""
-    if a >= b:
-        return True, np.nan
-    neg = False
-    if buf[a] == 45 or buf[a] == 43:
-        neg = buf[a] == 45
-        a += 1
-        if a >= b:
-            return False, 0.0
-    first = _lower(buf[a])
-    if first == 110 or first == 105:  # nan / inf / infinity
-        if _match_word(buf, a, b, np.array([110, 97, 110], dtype=np.uint8)):
-            return True, np.nan
-        if _match_word(buf, a, b, np.array([105, 110, 102], dtype=np.uint8)) or _match_word(
-            buf, a, b, np.array([105, 110, 102, 105, 110, 105, 116, 121], dtype=np.uint8)
-        ):
-            return True, -np.inf if neg else np.inf
-        return False, 0.0
-    mant = np.int64(0)
-    ndig = 0
-    exp10 = 0
-    seen_digit = False
-    i = a
-    while i < b and 48 <= buf[i] <= 57:
-        seen_digit = True
-        if ndig < 18:
-            mant = mant * 10 + (buf[i] - 48)
-            if mant > 0:
-                ndig += 1
-        else:
-            exp10 += 1
-        i += 1
-    if i < b and buf[i] == 46:
-        i += 1
-        while i < b and 48 <= buf[i] <= 57:
-            seen_digit = True
-            if ndig < 18:
-                mant = mant * 10 + (buf[i] - 48)
-                if mant > 0:
-                    ndig += 1
-                exp10 -= 1
-            i += 1
-    if not seen_digit:
-        return False, 0.0
-    if i < b and (buf[i] == 101 or buf[i] == 69):
-        i += 1
-        eneg = False
-        if i < b and (buf[i] == 45 or buf[i] == 43):
-            eneg = buf[i] == 45
-            i += 1
-        if i >= b:
-            return False, 0.0
-        e = 0
-        while i < b and 48 <= buf[i] <= 57:
-            if e < 100000:
-                e = e * 10 + (buf[i] - 48)
-            i += 1
-        exp10 += -e if eneg else e
-    if i != b:
-        return False, 0.0
-    value = float(mant)
-    if mant == 0:
-        value = 0.0
-    elif 0 <= exp10 <= 22:
-        value = value * pow10[exp10]
-    elif -22 <= exp10 < 0:
-        value = value / pow10[-exp10]
-    else:
-        value = value * 10.0**exp10
-    return True, -value if neg else value
-
-
-@numba.njit(cache=True)
-def _parse_kernel(buf, start, first_line, kinds, slot, values, spans, lines, err, pow10):
-    """Parse data lines of ``buf`` from ``start`` into the rows of ``values`` (nnum,
-    maxrows), ``spans`` (nstr, maxrows, 3: text start, end, quoted) and ``lines``
-    (maxrows,), until the end of ``buf`` or ``maxrows`` rows.
-
-    Returns (rows parsed, position reached, its line number); on an error, ``err`` =
-    (code, line, column, cell_start, cell_end).
-    """
-    ncol = kinds.shape[0]
-    maxrows = lines.shape[0]
-    n = buf.shape[0]
-    pos = start
-    line = first_line
-    row = 0
-    while pos < n and row < maxrows:
-        end, nxt = _line_extent(buf, pos)
-        if _blank_or_comment(buf, pos, end):
-            pos = nxt
-            line += 1
-            continue
-        c = 0
-        p = pos
-        while True:
-            good, quoted, a, b, p = _cell(buf, p, end)
-            if not good:
-                _fail(err, _E_QUOTE, line, c, 0, 0)
-                return row, pos, line
-            if c >= ncol:
-                _fail(err, _E_MANY, line, c, 0, 0)
-                return row, pos, line
-            k = kinds[c]
-            if k == _FLOAT:
-                ok, v = _parse_float(buf, a, b, pow10)
-                if not ok:
-                    _fail(err, _E_NUMBER, line, c, a, b)
-                    return row, pos, line
-                values[slot[c], row] = v
-            elif k == _STR:
-                spans[slot[c], row, 0] = a
-                spans[slot[c], row, 1] = b
-                spans[slot[c], row, 2] = 1 if quoted else 0
-            c += 1
-            if p < end and buf[p] == 44:
-                p += 1
-                continue
-            break
-        if c < ncol:
-            _fail(err, _E_FEW, line, c, 0, 0)
-            return row, pos, line
-        lines[row] = line
-        row += 1
-        pos = nxt
-        line += 1
-    return row, pos, line
-
-
-@numba.njit(cache=True, inline="always")
-def _line_extent(buf, pos):
-    """(end of the line's text without CR, start of the next line) from ``pos``."""
-    n = buf.shape[0]
-    eol = pos
-    while eol < n and buf[eol] != 10:
-        eol += 1
-    end = eol
-    if end > pos and buf[end - 1] == 13:
-        end -= 1
-    return end, eol + 1
-
-
-@numba.njit(cache=True, inline="always")
-def _blank_or_comment(buf, pos, end):
-    j = pos
-    while j < end and _is_space(buf[j]):
-        j += 1
-    return j == end or buf[j] == 35
-
-
-@numba.njit(cache=True, inline="always")
-def _cell(buf, p, end):
-    """One cell starting at ``p``: (well formed, quoted, text start, text end, position
-    after the cell: at the comma or the line end). A quoted cell's text is inside its
-    quotes (doubled quotes kept); an unquoted one's without surrounding spaces."""
-    while p < end and _is_space(buf[p]):
-        p += 1
-    if p < end and buf[p] == 34:
-        q = p + 1
-        a = q
-        while q < end:
-            if buf[q] == 34:
-                if q + 1 < end and buf[q + 1] == 34:
-                    q += 2
-                    continue
-                break
-            q += 1
-        if q >= end:  # not closed
-            return False, True, a, q, q
-        b = q
-        p = q + 1
-        while p < end and _is_space(buf[p]):
-            p += 1
-        return not (p < end and buf[p] != 44), True, a, b, p
-    a = p
-    while p < end and buf[p] != 44:
-        p += 1
-    b = p
-    while b > a and _is_space(buf[b - 1]):
-        b -= 1
-    return True, False, a, b, p
-
-
-@numba.njit(cache=True, inline="always")
-def _fail(err, code, line, column, a, b):
-    err[0] = code
-    err[1] = line
-    err[2] = column
-    err[3] = a
-    err[4] = b
-
-
-@numba.njit(cache=True)
-def _categorize(buf, spans, max_unique):
-    """Codes of equal cells of a text column: (codes (N,), first row of each code, count).
-
-    Returns count = -1 when there are more than ``max_unique`` distinct cells.
-    """
-    n = spans.shape[0]
-    codes = np.empty(n, dtype=np.int64)
-    first = np.empty(max_unique, dtype=np.int64)
-    count = 0
-    for i in range(n):
-        a, b, q = spans[i, 0], spans[i, 1], spans[i, 2]
-        found = -1
-        for u in range(count):
-            j = first[u]
-            a2, b2 = spans[j, 0], spans[j, 1]
-            if b2 - a2 != b - a or spans[j, 2] != q:
-                continue
-            same = True
-            for k in range(b - a):
-                if buf[a + k] != buf[a2 + k]:
-                    same = False
-                    break
-            if same:
-                found = u
-                break
-        if found < 0:
-            if count == max_unique:
-                return codes, first, -1
-            first[count] = i
-            found = count
-            count += 1
-        codes[i] = found
-    return codes, first, count
-
-
 def _decode_cell(buf, span, label: str, line: int, col: str) -> str:
     try:
         s = buf[span[0] : span[1]].tobytes().decode("utf-8")
@@ -678,33 +423,36 @@ def _read_open_table(fh, path: Path, label: str, name: str, required, columns, s
     fragment the heap, and the memory stays with the process)."""
     from sahrs.io.inputs import read_into
 
-    buf = np.empty(2 * READ_CHUNK_BYTES, dtype=np.uint8)  # the file's bytes not yet parsed: buf[start:stop]
+    raw = bytearray(2 * READ_CHUNK_BYTES)  # the file's bytes not yet parsed: raw[start:stop]
     n_lf = n_cr = 0
-    while got := read_into(fh, memoryview(buf)[:READ_CHUNK_BYTES], path, name):
-        n_lf += _count_byte(buf[:got], 10)
+    while got := read_into(fh, memoryview(raw)[:READ_CHUNK_BYTES], path, name):
+        n_lf += raw.count(b"\n", 0, got)
         if not n_lf:
-            n_cr += _count_byte(buf[:got], 13)
+            n_cr += raw.count(b"\r", 0, got)
     cr_only = n_lf == 0 and n_cr > 0  # line ends CR only (classic Mac OS): read them as LF
     fh.seek(0)
+    buf = np.frombuffer(raw, dtype=np.uint8)  # the same bytes, for the kernels
     start = stop = 0
     eof = False
 
     def fill():
-        """Move the unparsed bytes to the front of ``buf`` and read more after them."""
-        nonlocal buf, start, stop, eof
+        """Move the unparsed bytes to the front of the buffer and read more after them."""
+        nonlocal raw, buf, start, stop, eof
         buf[: stop - start] = buf[start:stop]
         start, stop = 0, stop - start
-        if stop + READ_CHUNK_BYTES > buf.shape[0]:  # a line longer than the buffer so far
-            buf = np.concatenate([buf[:stop], np.empty(buf.shape[0] + READ_CHUNK_BYTES, dtype=np.uint8)])
-        got = read_into(fh, memoryview(buf)[stop : stop + READ_CHUNK_BYTES], path, name)
+        if stop + READ_CHUNK_BYTES > len(raw):  # a line longer than the buffer so far
+            del buf
+            raw = raw[:stop] + bytearray(len(raw) + READ_CHUNK_BYTES - stop)
+            buf = np.frombuffer(raw, dtype=np.uint8)
+        got = read_into(fh, memoryview(raw)[stop : stop + READ_CHUNK_BYTES], path, name)
         if cr_only:
-            _replace_byte(buf[stop : stop + got], 13, 10)
+            raw[stop : stop + got] = raw[stop : stop + got].replace(b"\r", b"\n")
         stop += got
         eof = got == 0
 
     limit = 1 << 16  # the header is looked for in the first ``limit`` bytes
     while True:
-        head = buf[: min(stop, limit)].tobytes()
+        head = bytes(raw[: min(stop, limit)])
         if _header_complete(head):
             break
         if stop > limit:
@@ -738,11 +486,11 @@ def _read_open_table(fh, path: Path, label: str, name: str, required, columns, s
     start = min(pos, stop)
     line += 1  # of the first data line
     while True:
-        end = stop if eof else start + _last_index(buf[start:stop], 10) + 1  # after the last whole line
-        while start < end:
-            k, start, next_line = _parse_kernel(buf[:end], start, line, kinds, slot, values, spans, part_lines,
-                                                err, _POW10)
-            if int(err[0]) != _OK:
+        end = stop if eof else raw.rfind(b"\n", start, stop) + 1  # after the last whole line
+        while start < end:  # (end 0: no whole line yet)
+            k, start, next_line = csv_parse.parse_rows(buf[:end], start, line, kinds, slot, values, spans,
+                                                       part_lines, err, _POW10)
+            if int(err[0]) != csv_parse.OK:
                 _raise_parse_error(err, buf[:end].tobytes(), header, label)
             for s in range(nnum):
                 numbers[s][nrows : nrows + k] = values[s, :k]
@@ -765,33 +513,6 @@ def _read_open_table(fh, path: Path, label: str, name: str, required, columns, s
 
 _PARSE_ROWS = 4096
 """Rows parsed per call of the kernel (the size of its output buffers)."""
-
-
-@numba.njit(cache=True)
-def _count_byte(buf, byte):
-    """How many bytes of ``buf`` are ``byte``."""
-    n = 0
-    for i in range(buf.shape[0]):
-        if buf[i] == byte:
-            n += 1
-    return n
-
-
-@numba.njit(cache=True)
-def _replace_byte(buf, old, new):
-    """Replace every byte ``old`` of ``buf`` by ``new``, in place."""
-    for i in range(buf.shape[0]):
-        if buf[i] == old:
-            buf[i] = new
-
-
-@numba.njit(cache=True)
-def _last_index(buf, byte):
-    """The index of the last ``byte`` in ``buf``, -1 when there is none."""
-    for i in range(buf.shape[0] - 1, -1, -1):
-        if buf[i] == byte:
-            return i
-    return -1
 
 
 def _header_complete(head: bytes) -> bool:
@@ -866,17 +587,17 @@ def _raise_parse_error(err, raw: bytes, header, label: str):
     code = int(err[0])
     where = f"{label}: line {int(err[1])}"
     col = header[int(err[2])] if int(err[2]) < len(header) else None
-    if code == _E_NUMBER:
+    if code == csv_parse.E_NUMBER:
         cell = raw[int(err[3]) : int(err[4])].decode("utf-8", "replace")
         if len(cell) > 40:
             cell = cell[:37] + "..."
         raise InputError(f"{where}, column {col!r}: not a number: {cell!r}")
-    if code == _E_FEW:
+    if code == csv_parse.E_FEW:
         raise InputError(
             f"{where}: {int(err[2])} cells but the header has {len(header)} columns "
             f"(first missing: {col!r})"
         )
-    if code == _E_MANY:
+    if code == csv_parse.E_MANY:
         raise InputError(f"{where}: more cells than the {len(header)} header columns")
     raise InputError(f"{where}, column {col!r}: unterminated or misplaced quote")
 
@@ -885,7 +606,7 @@ def _text_column(buf, sp, lines, label: str, col: str) -> np.ndarray:
     """A text column's cells (object array of ``str``) from their spans ``sp`` into the
     bytes ``buf``: decoded once per distinct value when there are few."""
     nrows = sp.shape[0]
-    codes, first, count = _categorize(buf, sp, 256)
+    codes, first, count = csv_parse.categorize(buf, sp, 256)
     if count >= 0:
         uniques = np.empty(count, dtype=object)
         for u in range(count):

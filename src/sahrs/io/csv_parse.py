@@ -1,0 +1,278 @@
+"""The numba kernels that parse CSV bytes for :func:`sahrs.io.table.read_table`.
+
+Byte-level only (no files, no messages): cells split on ``,`` with spaces trimmed,
+quoted cells with doubled quotes, blank and ``#`` comment lines skipped, numbers parsed
+exactly for up to 18 significant digits (``nan``/``inf`` in any case), text cells kept as
+spans into the buffer. Errors come back as codes with their line and column, which the
+reader turns into one-line messages.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from sahrs._numba import init_target
+
+init_target()  # before the first kernel: numba's target without scipy (sahrs._numba)
+
+__all__ = ["parse_rows", "categorize", "SKIP", "FLOAT", "INT", "STR", "OK", "E_NUMBER", "E_FEW", "E_MANY", "E_QUOTE"]
+
+# Column kinds shared with the writer's kernel (sahrs.io.table).
+SKIP, FLOAT, INT, STR = 0, 1, 2, 3
+
+OK, E_NUMBER, E_FEW, E_MANY, E_QUOTE = 0, 1, 2, 3, 4
+"""The error codes of :func:`parse_rows` (``err[0]``)."""
+
+
+@numba.njit(cache=True, inline="always")
+def _is_space(ch):
+    return ch == 32 or ch == 9
+
+
+@numba.njit(cache=True)
+def _lower(ch):
+    if 65 <= ch <= 90:
+        return ch + 32
+    return ch
+
+
+@numba.njit(cache=True)
+def _match_word(buf, a, b, word):
+    """Case-insensitive match of buf[a:b] against ascii codes ``word``."""
+    if b - a != word.shape[0]:
+        return False
+    for i in range(b - a):
+        if _lower(buf[a + i]) != word[i]:
+            return False
+    return True
+
+
+@numba.njit(cache=True, inline="always")
+def _parse_float(buf, a, b, pow10):
+    """Parse buf[a:b] (already trimmed) as a float. Returns (ok, value)."""
+    if a >= b:
+        return True, np.nan
+    neg = False
+    if buf[a] == 45 or buf[a] == 43:
+        neg = buf[a] == 45
+        a += 1
+        if a >= b:
+            return False, 0.0
+    first = _lower(buf[a])
+    if first == 110 or first == 105:  # nan / inf / infinity
+        if _match_word(buf, a, b, np.array([110, 97, 110], dtype=np.uint8)):
+            return True, np.nan
+        if _match_word(buf, a, b, np.array([105, 110, 102], dtype=np.uint8)) or _match_word(
+            buf, a, b, np.array([105, 110, 102, 105, 110, 105, 116, 121], dtype=np.uint8)
+        ):
+            return True, -np.inf if neg else np.inf
+        return False, 0.0
+    mant = np.int64(0)
+    ndig = 0
+    exp10 = 0
+    seen_digit = False
+    i = a
+    while i < b and 48 <= buf[i] <= 57:
+        seen_digit = True
+        if ndig < 18:
+            mant = mant * 10 + (buf[i] - 48)
+            if mant > 0:
+                ndig += 1
+        else:
+            exp10 += 1
+        i += 1
+    if i < b and buf[i] == 46:
+        i += 1
+        while i < b and 48 <= buf[i] <= 57:
+            seen_digit = True
+            if ndig < 18:
+                mant = mant * 10 + (buf[i] - 48)
+                if mant > 0:
+                    ndig += 1
+                exp10 -= 1
+            i += 1
+    if not seen_digit:
+        return False, 0.0
+    if i < b and (buf[i] == 101 or buf[i] == 69):
+        i += 1
+        eneg = False
+        if i < b and (buf[i] == 45 or buf[i] == 43):
+            eneg = buf[i] == 45
+            i += 1
+        if i >= b:
+            return False, 0.0
+        e = 0
+        while i < b and 48 <= buf[i] <= 57:
+            if e < 100000:
+                e = e * 10 + (buf[i] - 48)
+            i += 1
+        exp10 += -e if eneg else e
+    if i != b:
+        return False, 0.0
+    value = float(mant)
+    if mant == 0:
+        value = 0.0
+    elif 0 <= exp10 <= 22:
+        value = value * pow10[exp10]
+    elif -22 <= exp10 < 0:
+        value = value / pow10[-exp10]
+    else:
+        value = value * 10.0**exp10
+    return True, -value if neg else value
+
+
+@numba.njit(cache=True)
+def parse_rows(buf, start, first_line, kinds, slot, values, spans, lines, err, pow10):
+    """Parse data lines of ``buf`` from ``start`` into the rows of ``values`` (nnum,
+    maxrows), ``spans`` (nstr, maxrows, 3: text start, end, quoted) and ``lines``
+    (maxrows,), until the end of ``buf`` or ``maxrows`` rows.
+
+    Returns (rows parsed, position reached, its line number); on an error, ``err`` =
+    (code, line, column, cell_start, cell_end).
+    """
+    ncol = kinds.shape[0]
+    maxrows = lines.shape[0]
+    n = buf.shape[0]
+    pos = start
+    line = first_line
+    row = 0
+    while pos < n and row < maxrows:
+        end, nxt = _line_extent(buf, pos)
+        if _blank_or_comment(buf, pos, end):
+            pos = nxt
+            line += 1
+            continue
+        c = 0
+        p = pos
+        while True:
+            good, quoted, a, b, p = _cell(buf, p, end)
+            if not good:
+                _fail(err, E_QUOTE, line, c, 0, 0)
+                return row, pos, line
+            if c >= ncol:
+                _fail(err, E_MANY, line, c, 0, 0)
+                return row, pos, line
+            k = kinds[c]
+            if k == FLOAT:
+                ok, v = _parse_float(buf, a, b, pow10)
+                if not ok:
+                    _fail(err, E_NUMBER, line, c, a, b)
+                    return row, pos, line
+                values[slot[c], row] = v
+            elif k == STR:
+                spans[slot[c], row, 0] = a
+                spans[slot[c], row, 1] = b
+                spans[slot[c], row, 2] = 1 if quoted else 0
+            c += 1
+            if p < end and buf[p] == 44:
+                p += 1
+                continue
+            break
+        if c < ncol:
+            _fail(err, E_FEW, line, c, 0, 0)
+            return row, pos, line
+        lines[row] = line
+        row += 1
+        pos = nxt
+        line += 1
+    return row, pos, line
+
+
+@numba.njit(cache=True, inline="always")
+def _line_extent(buf, pos):
+    """(end of the line's text without CR, start of the next line) from ``pos``."""
+    n = buf.shape[0]
+    eol = pos
+    while eol < n and buf[eol] != 10:
+        eol += 1
+    end = eol
+    if end > pos and buf[end - 1] == 13:
+        end -= 1
+    return end, eol + 1
+
+
+@numba.njit(cache=True, inline="always")
+def _blank_or_comment(buf, pos, end):
+    j = pos
+    while j < end and _is_space(buf[j]):
+        j += 1
+    return j == end or buf[j] == 35
+
+
+@numba.njit(cache=True, inline="always")
+def _cell(buf, p, end):
+    """One cell starting at ``p``: (well formed, quoted, text start, text end, position
+    after the cell: at the comma or the line end). A quoted cell's text is inside its
+    quotes (doubled quotes kept); an unquoted one's without surrounding spaces."""
+    while p < end and _is_space(buf[p]):
+        p += 1
+    if p < end and buf[p] == 34:
+        q = p + 1
+        a = q
+        while q < end:
+            if buf[q] == 34:
+                if q + 1 < end and buf[q + 1] == 34:
+                    q += 2
+                    continue
+                break
+            q += 1
+        if q >= end:  # not closed
+            return False, True, a, q, q
+        b = q
+        p = q + 1
+        while p < end and _is_space(buf[p]):
+            p += 1
+        return not (p < end and buf[p] != 44), True, a, b, p
+    a = p
+    while p < end and buf[p] != 44:
+        p += 1
+    b = p
+    while b > a and _is_space(buf[b - 1]):
+        b -= 1
+    return True, False, a, b, p
+
+
+@numba.njit(cache=True, inline="always")
+def _fail(err, code, line, column, a, b):
+    err[0] = code
+    err[1] = line
+    err[2] = column
+    err[3] = a
+    err[4] = b
+
+
+@numba.njit(cache=True)
+def categorize(buf, spans, max_unique):
+    """Codes of equal cells of a text column: (codes (N,), first row of each code, count).
+
+    Returns count = -1 when there are more than ``max_unique`` distinct cells.
+    """
+    n = spans.shape[0]
+    codes = np.empty(n, dtype=np.int64)
+    first = np.empty(max_unique, dtype=np.int64)
+    count = 0
+    for i in range(n):
+        a, b, q = spans[i, 0], spans[i, 1], spans[i, 2]
+        found = -1
+        for u in range(count):
+            j = first[u]
+            a2, b2 = spans[j, 0], spans[j, 1]
+            if b2 - a2 != b - a or spans[j, 2] != q:
+                continue
+            same = True
+            for k in range(b - a):
+                if buf[a + k] != buf[a2 + k]:
+                    same = False
+                    break
+            if same:
+                found = u
+                break
+        if found < 0:
+            if count == max_unique:
+                return codes, first, -1
+            first[count] = i
+            found = count
+            count += 1
+        codes[i] = found
+    return codes, first, count
