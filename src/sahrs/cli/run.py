@@ -95,15 +95,15 @@ def handler(args) -> int:
         import numpy as np
 
         n = time_all.shape[0]
-        est = summary.joined()
-        aligned = np.flatnonzero(est["aligned"])
+        frames = summary.joined()
+        aligned = np.flatnonzero(frames["aligned"])
         when = f"aligned at {time_all[aligned[0]] - time_all[0]:.1f} s" if aligned.size else "never aligned"
         used = ", ".join(
-            f"{name} {100.0 * np.mean(est['status'][:, g] == Status.USED):.0f}%" for g, name in enumerate(MEASUREMENTS)
+            f"{name} {100.0 * np.mean(frames['status'][:, g] == Status.USED):.0f}%" for g, name in enumerate(MEASUREMENTS)
         )
         from sahrs.estimator import Integrity
 
-        flags = est["integrity"].astype(int)
+        flags = frames["integrity"].astype(int)
 
         def events(bit):  # runs of frames with the bit set
             on = (flags & bit) != 0

@@ -1,8 +1,9 @@
 """Reading an input file the user named, with one-line errors naming it.
 
 Every file sahrs reads (CSV tables, JSON configurations, calibration files) is opened
-through :func:`read_input`, so that a missing file, a folder given for a file, or an
-unreadable one gives the same message everywhere::
+through :func:`read_input` (or :func:`open_input` and :func:`read_into`, for a reader
+that goes through a large file a piece at a time), so that a missing file, a folder
+given for a file, or an unreadable one gives the same message everywhere::
 
     flight record f.csv: no such file
     sensor config cfg: is a folder, not a file
