@@ -11,9 +11,11 @@ joins). Each record is run by ``sahrs run`` in a new process that reports its pe
 resident set (``VmHWM``, Linux). Bytes per row is the slope between the 1-minute and
 the long record (what grows with the flight), printed with the record's own size on
 disk per row (the CSV: the peer every figure is a ratio to) and the wall and CPU time
-of each run.
+of each run. ``--stages`` runs the longest record once more and prints the peak
+resident set between the entries and exits of the stages of ``sahrs run`` (the
+functions of ``_STAGES``), to find the one that sets the peak.
 
-    python benchmarks/bench_memory.py [--minutes 60] [--hours 2 24] [--keep DIR]
+    python benchmarks/bench_memory.py [--minutes 60] [--hours 2 24] [--keep DIR] [--stages]
 """
 
 from __future__ import annotations
@@ -36,6 +38,46 @@ _CHILD = (
     "w, c = time.perf_counter() - w, time.process_time() - c\n"
     "hwm = [ln.split()[1] for ln in open('/proc/self/status') if ln.startswith('VmHWM')][0]\n"
     "print(rc, hwm, w, c)\n"
+)
+
+
+_STAGES = (
+    "sahrs.io.table:read_table", "sahrs.io.record:read_record", "sahrs.io.record:_check_values",
+    "sahrs.io.plausibility:check_record", "sahrs.io.plausibility:_load_factor", "sahrs.io.plausibility:_mag_kinematics",
+    "sahrs.io.plausibility:_dip", "sahrs.io.plausibility:_baro", "sahrs.evaluation.profiles:profile_for_record",
+    "sahrs.monitor.pipeline:clean_sensors", "sahrs.monitor.pipeline:check_sensors", "sahrs.estimator.driver:_prepare",
+    "sahrs.io.estimates:write_estimates_blocks",
+)
+"""module:function of the stages ``--stages`` reports (those missing in this version are skipped)."""
+
+# The peak between two stage events: VmHWM, then reset to the current resident set
+# (writing 5 to /proc/self/clear_refs, Linux).
+_STAGES_CHILD = (
+    "import functools, importlib, sys\n"
+    "def status(key):\n"
+    "    return [int(ln.split()[1]) // 1024 for ln in open('/proc/self/status') if ln.startswith(key)][0]\n"
+    "def mark(label):\n"
+    "    print(f'  {label:52s} {status(\"VmHWM\"):7d} {status(\"VmRSS\"):7d}')\n"
+    "    open('/proc/self/clear_refs', 'w').write('5')\n"
+    "def wrap(fn, name):\n"
+    "    @functools.wraps(fn)\n"
+    "    def w(*a, **k):\n"
+    "        mark('> ' + name)\n"
+    "        try:\n"
+    "            return fn(*a, **k)\n"
+    "        finally:\n"
+    "            mark('< ' + name)\n"
+    "    return w\n"
+    "for target in sys.argv[3:]:\n"
+    "    mod, name = target.split(':')\n"
+    "    m = importlib.import_module(mod)\n"
+    "    if hasattr(m, name):\n"
+    "        setattr(m, name, wrap(getattr(m, name), target))\n"
+    "from sahrs.cli.main import main\n"
+    "print('  stage event (> entry, < exit)                         peak MB  now MB (peak: since the line above)')\n"
+    "mark('start')\n"
+    "rc = main(['run', sys.argv[1], '--out', sys.argv[2], '--quiet'])\n"
+    "mark('end')\n"
 )
 
 
@@ -77,6 +119,7 @@ def main(argv=None):
     ap.add_argument("--minutes", type=float, default=60.0, help="length of the simulated flight that is repeated")
     ap.add_argument("--hours", type=float, nargs="+", default=[2.0, 24.0], help="lengths of the long records")
     ap.add_argument("--keep", help="folder for the records (default: a temporary one, removed)")
+    ap.add_argument("--stages", action="store_true", help="then the peak of each stage on the longest record")
     args = ap.parse_args(argv)
 
     from sahrs.bench.simulate import simulate
@@ -108,6 +151,12 @@ def main(argv=None):
         print(f"  {hours:5g} h  {n:10d}  {csv_per_row:10.0f}  {rss / 2**20:8.0f}  {per_row:16.0f}"
               f"  {per_row / csv_per_row:12.2f}  {wall:7.1f} {cpu:7.1f}")
     print("target: <= 400 B/row above the base; every record runs")
+    if args.stages:
+        rec, _ = record(max(args.hours))
+        print(f"stages of sahrs run on the {max(args.hours):g} h record:")
+        sys.stdout.flush()
+        subprocess.run([sys.executable, "-c", _STAGES_CHILD, str(rec), str(tmp / "est_stages.csv"), *_STAGES],
+                       check=True)
     if not args.keep:
         shutil.rmtree(tmp)
 
