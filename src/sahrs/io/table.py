@@ -6,9 +6,9 @@ per sample, ``,`` separated, ``.`` decimal point, UTF-8. An **empty cell means N
 and booleans as integers, text columns (e.g. ``segment``) as text, quoted only when
 they contain a comma, a quote or a line break.
 
-Both directions run in numba kernels (compiled once, cached on disk): a 108k-row,
-25-column table is written or read in a small fraction of a second, tens of times
-faster than :func:`numpy.savetxt` / :func:`numpy.genfromtxt` (see
+Both directions run in numba kernels (compiled once, cached on disk; the parsing ones
+in :mod:`sahrs.io.csv_parse`): a 108k-row, 25-column table is written or read in a
+small fraction of a second, tens of times faster than :func:`numpy.savetxt` / :func:`numpy.genfromtxt` (see
 ``benchmarks/bench_record.py``).
 
 Reading accepts what spreadsheets and other tools produce: ``\\r\\n`` line ends, a
@@ -32,6 +32,7 @@ from sahrs._numba import init_target
 init_target()  # before the first kernel: numba's target without scipy (sahrs._numba)
 
 from sahrs.errors import InputError
+from sahrs.io import csv_parse
 from sahrs.io.atomic import atomic_write
 
 __all__ = ["write_table", "write_table_blocks", "read_table", "Table", "DEFAULT_DECIMALS", "BLOCK_ROWS"]
@@ -40,7 +41,7 @@ DEFAULT_DECIMALS = 6
 """Decimals of float columns not named in ``decimals``."""
 
 # Column kinds shared by the kernels.
-_SKIP, _FLOAT, _INT, _STR = 0, 1, 2, 3
+_SKIP, _FLOAT, _INT, _STR = csv_parse.SKIP, csv_parse.FLOAT, csv_parse.INT, csv_parse.STR
 
 _POW10 = np.array([10.0**k for k in range(23)])  # exactly representable powers of ten
 _POW10_INT = np.array([10**k for k in range(19)], dtype=np.int64)
@@ -73,16 +74,18 @@ def _format_kernel(values, kinds, decimals, codes, pool, pool_off, buf, pow10, p
     """Format a table of cells into ``buf``; return the number of bytes used.
 
     values : (C, N) float64, the numeric columns (kind FLOAT or INT), NaN -> empty
-    codes : (C, N) int64, the string columns (kind STR): index into the pool
+    codes : (S, N) int64, the string columns (kind STR) in their order: index into the pool
     """
     ncol = kinds.shape[0]
     nrow = values.shape[1] if ncol > 0 else 0
     pos = 0
     for i in range(nrow):
+        s = 0
         for c in range(ncol):
             k = kinds[c]
             if k == _STR:
-                code = codes[c, i]
+                code = codes[s, i]
+                s += 1
                 a = pool_off[code]
                 b = pool_off[code + 1]
                 for j in range(a, b):
@@ -182,7 +185,7 @@ def _format_block(names, arrays, decimals) -> memoryview:
     kinds = np.zeros(ncol, dtype=np.int64)
     decs = np.zeros(ncol, dtype=np.int64)
     values = np.zeros((ncol, nrow))
-    codes = np.zeros((ncol, nrow), dtype=np.int64)
+    codes = []  # of the text columns, in their order
     pool: list[bytes] = []
     widths = np.zeros(ncol, dtype=np.int64)
     for c, (name, arr) in enumerate(zip(names, arrays)):
@@ -206,7 +209,7 @@ def _format_block(names, arrays, decimals) -> memoryview:
                 text = np.array(["" if np.isnan(x) else f"{x:.{d}f}" for x in v], dtype=object)
                 arr_codes, arr_pool = _string_codes(text)
                 kinds[c] = _STR
-                codes[c] = arr_codes + len(pool)
+                codes.append(arr_codes + len(pool))
                 pool.extend(arr_pool)
                 widths[c] = max(len(s) for s in arr_pool)
             else:
@@ -219,7 +222,7 @@ def _format_block(names, arrays, decimals) -> memoryview:
                 arr = np.char.decode(arr, "utf-8")
             arr_codes, arr_pool = _string_codes(arr)
             kinds[c] = _STR
-            codes[c] = arr_codes + len(pool)
+            codes.append(arr_codes + len(pool))
             pool.extend(arr_pool)
             widths[c] = max((len(s) for s in arr_pool), default=0)
         else:
@@ -229,13 +232,14 @@ def _format_block(names, arrays, decimals) -> memoryview:
     pool_off[1:] = np.cumsum([len(s) for s in pool]) if pool else []
     size = int(nrow * (widths.sum() + ncol + 2))
     buf = np.empty(max(size, 1), dtype=np.uint8)
+    codes = np.array(codes, dtype=np.int64).reshape(len(codes), nrow)
     used = _format_kernel(values, kinds, decs, codes, pool_bytes, pool_off, buf, _POW10, _POW10_INT)
     return memoryview(buf[:used])
 
 
 #: Rows formatted at a time: the memory of writing is a few block-sized buffers
 #: (about 1 KB per row of a block), whatever the length of the table.
-BLOCK_ROWS = 32768
+BLOCK_ROWS = 8192
 
 
 def write_table_blocks(path, names, blocks, decimals: dict | None = None, comments=()) -> None:
@@ -311,266 +315,9 @@ def write_table(path, columns: dict, decimals: dict | None = None) -> None:
 
 # --------------------------------------------------------------------------- reading
 
-_OK, _E_NUMBER, _E_FEW, _E_MANY, _E_QUOTE = 0, 1, 2, 3, 4
-
-
-@numba.njit(cache=True, inline="always")
-def _is_space(ch):
-    return ch == 32 or ch == 9
-
-
-@numba.njit(cache=True)
-def _lower(ch):
-    if 65 <= ch <= 90:
-        return ch + 32
-    return ch
-
-
-@numba.njit(cache=True)
-def _match_word(buf, a, b, word):
-    """Case-insensitive match of buf[a:b] against ascii codes ``word``."""
-    if b - a != word.shape[0]:
-        return False
-    for i in range(b - a):
-        if _lower(buf[a + i]) != word[i]:
-            return False
-    return True
-
-
-@numba.njit(cache=True, inline="always")
-def _parse_float(buf, a, b, pow10):
-    """Parse buf[a:b] (already trimmed) as a float. Returns (ok, value)."""
-    if a >= b:
-        return True, np.nan
-    neg = False
-    if buf[a] == 45 or buf[a] == 43:
-        neg = buf[a] == 45
-        a += 1
-        if a >= b:
-            return False, 0.0
-    first = _lower(buf[a])
-    if first == 110 or first == 105:  # nan / inf / infinity
-        if _match_word(buf, a, b, np.array([110, 97, 110], dtype=np.uint8)):
-            return True, np.nan
-        if _match_word(buf, a, b, np.array([105, 110, 102], dtype=np.uint8)) or _match_word(
-            buf, a, b, np.array([105, 110, 102, 105, 110, 105, 116, 121], dtype=np.uint8)
-        ):
-            return True, -np.inf if neg else np.inf
-        return False, 0.0
-    mant = np.int64(0)
-    ndig = 0
-    exp10 = 0
-    seen_digit = False
-    i = a
-    while i < b and 48 <= buf[i] <= 57:
-        seen_digit = True
-        if ndig < 18:
-            mant = mant * 10 + (buf[i] - 48)
-            if mant > 0:
-                ndig += 1
-        else:
-            exp10 += 1
-        i += 1
-    if i < b and buf[i] == 46:
-        i += 1
-        while i < b and 48 <= buf[i] <= 57:
-            seen_digit = True
-            if ndig < 18:
-                mant = mant * 10 + (buf[i] - 48)
-                if mant > 0:
-                    ndig += 1
-                exp10 -= 1
-            i += 1
-    if not seen_digit:
-        return False, 0.0
-    if i < b and (buf[i] == 101 or buf[i] == 69):
-        i += 1
-        eneg = False
-        if i < b and (buf[i] == 45 or buf[i] == 43):
-            eneg = buf[i] == 45
-            i += 1
-        if i >= b:
-            return False, 0.0
-        e = 0
-        while i < b and 48 <= buf[i] <= 57:
-            if e < 100000:
-                e = e * 10 + (buf[i] - 48)
-            i += 1
-        exp10 += -e if eneg else e
-    if i != b:
-        return False, 0.0
-    value = float(mant)
-    if mant == 0:
-        value = 0.0
-    elif 0 <= exp10 <= 22:
-        value = value * pow10[exp10]
-    elif -22 <= exp10 < 0:
-        value = value / pow10[-exp10]
-    else:
-        value = value * 10.0**exp10
-    return True, -value if neg else value
-
-
-@numba.njit(cache=True)
-def _parse_kernel(buf, start, first_line, kinds, slot, nnum, nstr, maxrows, pow10):
-    """Parse data lines of ``buf`` from ``start``.
-
-    Returns (nrows, values (maxrows, nnum), spans (nstr, maxrows, 3), lines (maxrows,),
-    err) with err = (code, line, column, cell_start, cell_end).
-    """
-    ncol = kinds.shape[0]
-    values = np.empty((maxrows, nnum))
-    spans = np.zeros((nstr, maxrows, 3), dtype=np.int64)
-    lines = np.empty(maxrows, dtype=np.int64)
-    err = np.zeros(5, dtype=np.int64)
-    n = buf.shape[0]
-    pos = start
-    line = first_line
-    row = 0
-    while pos < n:
-        end, nxt = _line_extent(buf, pos)
-        if _blank_or_comment(buf, pos, end):
-            pos = nxt
-            line += 1
-            continue
-        c = 0
-        p = pos
-        while True:
-            good, quoted, a, b, p = _cell(buf, p, end)
-            if not good:
-                _fail(err, _E_QUOTE, line, c, 0, 0)
-                return row, values, spans, lines, err
-            if c >= ncol:
-                _fail(err, _E_MANY, line, c, 0, 0)
-                return row, values, spans, lines, err
-            k = kinds[c]
-            if k == _FLOAT:
-                ok, v = _parse_float(buf, a, b, pow10)
-                if not ok:
-                    _fail(err, _E_NUMBER, line, c, a, b)
-                    return row, values, spans, lines, err
-                values[row, slot[c]] = v
-            elif k == _STR:
-                spans[slot[c], row, 0] = a
-                spans[slot[c], row, 1] = b
-                spans[slot[c], row, 2] = 1 if quoted else 0
-            c += 1
-            if p < end and buf[p] == 44:
-                p += 1
-                continue
-            break
-        if c < ncol:
-            _fail(err, _E_FEW, line, c, 0, 0)
-            return row, values, spans, lines, err
-        lines[row] = line
-        row += 1
-        pos = nxt
-        line += 1
-    return row, values, spans, lines, err
-
-
-@numba.njit(cache=True, inline="always")
-def _line_extent(buf, pos):
-    """(end of the line's text without CR, start of the next line) from ``pos``."""
-    n = buf.shape[0]
-    eol = pos
-    while eol < n and buf[eol] != 10:
-        eol += 1
-    end = eol
-    if end > pos and buf[end - 1] == 13:
-        end -= 1
-    return end, eol + 1
-
-
-@numba.njit(cache=True, inline="always")
-def _blank_or_comment(buf, pos, end):
-    j = pos
-    while j < end and _is_space(buf[j]):
-        j += 1
-    return j == end or buf[j] == 35
-
-
-@numba.njit(cache=True, inline="always")
-def _cell(buf, p, end):
-    """One cell starting at ``p``: (well formed, quoted, text start, text end, position
-    after the cell: at the comma or the line end). A quoted cell's text is inside its
-    quotes (doubled quotes kept); an unquoted one's without surrounding spaces."""
-    while p < end and _is_space(buf[p]):
-        p += 1
-    if p < end and buf[p] == 34:
-        q = p + 1
-        a = q
-        while q < end:
-            if buf[q] == 34:
-                if q + 1 < end and buf[q + 1] == 34:
-                    q += 2
-                    continue
-                break
-            q += 1
-        if q >= end:  # not closed
-            return False, True, a, q, q
-        b = q
-        p = q + 1
-        while p < end and _is_space(buf[p]):
-            p += 1
-        return not (p < end and buf[p] != 44), True, a, b, p
-    a = p
-    while p < end and buf[p] != 44:
-        p += 1
-    b = p
-    while b > a and _is_space(buf[b - 1]):
-        b -= 1
-    return True, False, a, b, p
-
-
-@numba.njit(cache=True, inline="always")
-def _fail(err, code, line, column, a, b):
-    err[0] = code
-    err[1] = line
-    err[2] = column
-    err[3] = a
-    err[4] = b
-
-
-@numba.njit(cache=True)
-def _categorize(buf, spans, max_unique):
-    """Codes of equal cells of a text column: (codes (N,), first row of each code, count).
-
-    Returns count = -1 when there are more than ``max_unique`` distinct cells.
-    """
-    n = spans.shape[0]
-    codes = np.empty(n, dtype=np.int64)
-    first = np.empty(max_unique, dtype=np.int64)
-    count = 0
-    for i in range(n):
-        a, b, q = spans[i, 0], spans[i, 1], spans[i, 2]
-        found = -1
-        for u in range(count):
-            j = first[u]
-            a2, b2 = spans[j, 0], spans[j, 1]
-            if b2 - a2 != b - a or spans[j, 2] != q:
-                continue
-            same = True
-            for k in range(b - a):
-                if buf[a + k] != buf[a2 + k]:
-                    same = False
-                    break
-            if same:
-                found = u
-                break
-        if found < 0:
-            if count == max_unique:
-                return codes, first, -1
-            first[count] = i
-            found = count
-            count += 1
-        codes[i] = found
-    return codes, first, count
-
-
-def _decode_cell(raw: bytes, span, label: str, line: int, col: str) -> str:
+def _decode_cell(buf, span, label: str, line: int, col: str) -> str:
     try:
-        s = raw[span[0] : span[1]].decode("utf-8")
+        s = buf[span[0] : span[1]].tobytes().decode("utf-8")
     except UnicodeDecodeError:
         raise InputError(f"{label}: line {line}, column {col!r}: not UTF-8 text") from None
     return s.replace('""', '"') if span[2] else s
@@ -655,14 +402,66 @@ def read_table(
         non-numeric cell, ragged row, unterminated quote; the message names the file,
         the line and the column.
     """
-    from sahrs.io.inputs import read_input
+    from sahrs.io.inputs import open_input
 
     path = Path(path)
     label = f"{name} {path}"
-    raw = read_input(path, name)
-    if b"\n" not in raw and b"\r" in raw:  # line ends CR only (classic Mac OS): read them as LF
-        raw = raw.replace(b"\r", b"\n")
-    header, pos, line = _read_header(raw, label)
+    with open_input(path, name) as fh:
+        return _read_open_table(fh, path, label, name, required, columns, strings)
+
+
+#: Bytes of the file parsed at a time: the memory of reading is the parsed columns
+#: plus a few buffers of this size, whatever the length of the file.
+READ_CHUNK_BYTES = 1 << 22
+
+
+def _read_open_table(fh, path: Path, label: str, name: str, required, columns, strings) -> Table:
+    """:func:`read_table` on the open file ``fh``: a first pass counts the lines (the
+    most rows there can be, so that every column is allocated once, at its length), the
+    second parses :data:`READ_CHUNK_BYTES` at a time, whole lines, into the columns,
+    through buffers allocated once (buffers freed and allocated again at each piece
+    fragment the heap, and the memory stays with the process)."""
+    from sahrs.io.inputs import read_into
+
+    raw = bytearray(2 * READ_CHUNK_BYTES)  # the file's bytes not yet parsed: raw[start:stop]
+    n_lf = n_cr = 0
+    while got := read_into(fh, memoryview(raw)[:READ_CHUNK_BYTES], path, name):
+        n_lf += raw.count(b"\n", 0, got)
+        if not n_lf:
+            n_cr += raw.count(b"\r", 0, got)
+    cr_only = n_lf == 0 and n_cr > 0  # line ends CR only (classic Mac OS): read them as LF
+    fh.seek(0)
+    buf = np.frombuffer(raw, dtype=np.uint8)  # the same bytes, for the kernels
+    start = stop = 0
+    eof = False
+
+    def fill():
+        """Move the unparsed bytes to the front of the buffer and read more after them."""
+        nonlocal raw, buf, start, stop, eof
+        buf[: stop - start] = buf[start:stop]
+        start, stop = 0, stop - start
+        if stop + READ_CHUNK_BYTES > len(raw):  # a line longer than the buffer so far
+            del buf
+            raw = raw[:stop] + bytearray(len(raw) + READ_CHUNK_BYTES - stop)
+            buf = np.frombuffer(raw, dtype=np.uint8)
+        got = read_into(fh, memoryview(raw)[stop : stop + READ_CHUNK_BYTES], path, name)
+        if cr_only:
+            raw[stop : stop + got] = raw[stop : stop + got].replace(b"\r", b"\n")
+        stop += got
+        eof = got == 0
+
+    limit = 1 << 16  # the header is looked for in the first ``limit`` bytes
+    while True:
+        head = bytes(raw[: min(stop, limit)])
+        if _header_complete(head):
+            break
+        if stop > limit:
+            limit *= 4
+        elif eof:
+            break
+        else:
+            fill()
+    header, pos, line = _read_header(head, label)
     missing = [col for col in required if col not in header]
     if missing:
         raise InputError(
@@ -672,26 +471,62 @@ def read_table(
     strings = set(strings)
     wanted = None if columns is None else set(columns) | set(required) | strings
     kinds, slot, nnum, nstr = _column_kinds(header, wanted, strings)
-    buf = np.frombuffer(raw, dtype=np.uint8)
-    maxrows = raw.count(b"\n", pos) + 1 if pos < len(raw) else 0
-    nrows, values, spans, lines, err = _parse_kernel(
-        buf, min(pos, len(raw)), line + 1, kinds, slot, nnum, nstr, maxrows, _POW10
-    )
-    if int(err[0]) != _OK:
-        _raise_parse_error(err, raw, header, label)
-    texts_of = {
-        col: _text_column(raw, buf, np.ascontiguousarray(spans[slot[c], :nrows]), lines, label, col)
-        for c, col in enumerate(header)
-        if kinds[c] == _STR
-    }
-    del buf, raw  # the file's bytes go before the numeric columns are copied out
+    maxrows = max((n_cr if cr_only else n_lf) + 1 - head.count(b"\n", 0, pos), 0)
+    del head
+    numbers = [np.empty(maxrows) for _ in range(nnum)]
+    texts = [np.empty(maxrows, dtype=object) for _ in range(nstr)]
+    text_names = [col for c, col in enumerate(header) if kinds[c] == _STR]  # in slot order
+    lines = np.empty(maxrows, dtype=np.int64)
+    rows = _PARSE_ROWS
+    values = np.empty((nnum, rows))
+    spans = np.zeros((nstr, rows, 3), dtype=np.int64)
+    part_lines = np.empty(rows, dtype=np.int64)
+    err = np.zeros(5, dtype=np.int64)
+    nrows = 0
+    start = min(pos, stop)
+    line += 1  # of the first data line
+    while True:
+        end = stop if eof else raw.rfind(b"\n", start, stop) + 1  # after the last whole line
+        while start < end:  # (end 0: no whole line yet)
+            k, start, next_line = csv_parse.parse_rows(buf[:end], start, line, kinds, slot, values, spans,
+                                                       part_lines, err, _POW10)
+            if int(err[0]) != csv_parse.OK:
+                _raise_parse_error(err, buf[:end].tobytes(), header, label)
+            for s in range(nnum):
+                numbers[s][nrows : nrows + k] = values[s, :k]
+            for s in range(nstr):
+                texts[s][nrows : nrows + k] = _text_column(buf[:end], spans[s, :k], part_lines, label, text_names[s])
+            lines[nrows : nrows + k] = part_lines[:k]
+            nrows += k
+            line = next_line
+        if eof:
+            break
+        fill()
     out = {}
     for c, col in enumerate(header):
         if kinds[c] == _FLOAT:
-            out[col] = np.ascontiguousarray(values[:nrows, slot[c]])
+            out[col] = numbers[slot[c]][:nrows]
         elif kinds[c] == _STR:
-            out[col] = texts_of[col]
-    return Table(out, path, lines[:nrows].copy(), header)
+            out[col] = texts[slot[c]][:nrows]
+    return Table(out, path, lines[:nrows], header)
+
+
+_PARSE_ROWS = 4096
+"""Rows parsed per call of the kernel (the size of its output buffers)."""
+
+
+def _header_complete(head: bytes) -> bool:
+    """Whether ``head`` (the start of a file) holds a whole line that is neither blank
+    nor a comment (the header)."""
+    pos = 3 if head.startswith(b"\xef\xbb\xbf") else 0
+    while True:
+        eol = head.find(b"\n", pos)
+        if eol < 0:
+            return False
+        text = head[pos:eol].strip()
+        if text and not text.startswith(b"#"):
+            return True
+        pos = eol + 1
 
 
 def _read_header(raw: bytes, label: str):
@@ -752,32 +587,32 @@ def _raise_parse_error(err, raw: bytes, header, label: str):
     code = int(err[0])
     where = f"{label}: line {int(err[1])}"
     col = header[int(err[2])] if int(err[2]) < len(header) else None
-    if code == _E_NUMBER:
+    if code == csv_parse.E_NUMBER:
         cell = raw[int(err[3]) : int(err[4])].decode("utf-8", "replace")
         if len(cell) > 40:
             cell = cell[:37] + "..."
         raise InputError(f"{where}, column {col!r}: not a number: {cell!r}")
-    if code == _E_FEW:
+    if code == csv_parse.E_FEW:
         raise InputError(
             f"{where}: {int(err[2])} cells but the header has {len(header)} columns "
             f"(first missing: {col!r})"
         )
-    if code == _E_MANY:
+    if code == csv_parse.E_MANY:
         raise InputError(f"{where}: more cells than the {len(header)} header columns")
     raise InputError(f"{where}, column {col!r}: unterminated or misplaced quote")
 
 
-def _text_column(raw: bytes, buf, sp, lines, label: str, col: str) -> np.ndarray:
-    """A text column's cells (object array of ``str``) from their spans ``sp``: decoded
-    once per distinct value when there are few."""
+def _text_column(buf, sp, lines, label: str, col: str) -> np.ndarray:
+    """A text column's cells (object array of ``str``) from their spans ``sp`` into the
+    bytes ``buf``: decoded once per distinct value when there are few."""
     nrows = sp.shape[0]
-    codes, first, count = _categorize(buf, sp, 256)
+    codes, first, count = csv_parse.categorize(buf, sp, 256)
     if count >= 0:
         uniques = np.empty(count, dtype=object)
         for u in range(count):
-            uniques[u] = _decode_cell(raw, sp[first[u]], label, int(lines[first[u]]), col)
+            uniques[u] = _decode_cell(buf, sp[first[u]], label, int(lines[first[u]]), col)
         return uniques[codes] if nrows else np.empty(0, dtype=object)
     texts = np.empty(nrows, dtype=object)
     for i in range(nrows):
-        texts[i] = _decode_cell(raw, sp[i], label, int(lines[i]), col)
+        texts[i] = _decode_cell(buf, sp[i], label, int(lines[i]), col)
     return texts
