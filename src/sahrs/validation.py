@@ -1,9 +1,11 @@
 """Validation of one streaming sample (what the flight-record reader checks, for one frame),
 and of the fields of a settings class (:func:`check_setting`, :func:`check_settings`).
 
-:meth:`sahrs.estimator.Estimator.step` calls :func:`check_sample` before it touches its
-state, so a refused call (an :class:`sahrs.errors.InputError` naming the argument)
-leaves the estimator exactly as it was and the next good frame continues the run.
+:meth:`sahrs.estimator.Estimator.step` applies these rules before it touches its state
+(the common frame, floats and float64 vectors, in its compiled step with the ranges of
+:data:`LIMITS`; any other, and every refusal, through :func:`check_sample`), so a refused
+call (an :class:`sahrs.errors.InputError` naming the argument) leaves the estimator
+exactly as it was and the next good frame continues the run.
 
 The physical ranges are the flight record's (``docs/flight-record.md``); the reader
 (:mod:`sahrs.io.record`) takes them from here in file units. Units of the arguments
@@ -19,7 +21,7 @@ import numpy as np
 from sahrs.errors import InputError
 from sahrs.igrf.coefficients import VALID_SPAN
 
-__all__ = ["check_sample", "plain_sample_ok", "check_setting", "check_settings", "CHECKS", "LIMITS", "MAX_TIME_STEP_S",
+__all__ = ["check_sample", "check_setting", "check_settings", "CHECKS", "LIMITS", "MAX_TIME_STEP_S",
            "GYRO_MAX_DEG_S", "MAG_MAX_NT", "N_MAX_G",
            "TAS_MAX_M_S", "ALT_MIN_M", "ALT_MAX_M", "ALT_RATE_MAX_M_S", "ANGLE_MAX_DEG"]
 
@@ -155,48 +157,6 @@ def check_sample(last_time_s: float, time_s, **values) -> float:
             raise TypeError(f"unknown sample argument {name!r}")
         _value(name, value, *LIMITS[name])
     return t
-
-
-_VECTORS = tuple(LIMITS[n][1:] for n in ("gyro_b", "mag_b_nT", "load_factor_b"))
-_SCALARS = tuple(LIMITS[n][1:3] for n in ("tas_m_s", "alpha", "beta", "baro_alt_m", "baro_alt_rate_m_s", "lat", "lon",
-                                          "decimal_year"))  # fmt: skip
-
-
-def plain_sample_ok(last_time_s: float, time_s, vectors, scalars) -> bool:
-    """The common case of :func:`check_sample`, decided fast (it runs every streaming frame).
-
-    ``vectors`` is ``(gyro_b, mag_b_nT, load_factor_b)``, ``scalars`` is ``(tas_m_s, alpha,
-    beta, baro_alt_m, baro_alt_rate_m_s, lat, lon, decimal_year)``. True when the time is a
-    float that :func:`check_sample` accepts after ``last_time_s`` and every value is a
-    float (Python or numpy float64; the vectors float64 arrays of shape (3,), or None where
-    optional) inside its range or NaN where it may be missing: then :func:`check_sample`
-    accepts the frame too. False decides nothing: :func:`check_sample` gives the verdict
-    (an error naming the argument, or acceptance of another type, such as a list).
-    """
-    tt = type(time_s)
-    if tt is not float and tt is not np.float64:
-        return False
-    if not (time_s - time_s == 0.0 and time_s > last_time_s):  # finite and increasing
-        return False
-    if time_s - last_time_s > MAX_TIME_STEP_S and last_time_s != -math.inf:
-        return False
-    for v, (lo, hi, required) in zip(vectors, _VECTORS):
-        if v is None:
-            if required:
-                return False
-            continue
-        if type(v) is not np.ndarray or v.shape != (3,) or v.dtype != np.float64:
-            return False
-        for x in v.tolist():
-            if not lo <= x <= hi and (required or x == x):
-                return False
-    for x, (lo, hi) in zip(scalars, _SCALARS):
-        tx = type(x)
-        if tx is not float and tx is not np.float64:
-            return False
-        if not lo <= x <= hi and x == x:
-            return False
-    return True
 
 
 CHECKS = (">=0", ">0", "fraction", "[0,1]", "count", "choice")

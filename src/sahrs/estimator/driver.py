@@ -10,7 +10,6 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -20,7 +19,7 @@ from sahrs.data import SensorData
 from sahrs.errors import InputError
 from sahrs.estimator import ekf, state
 from sahrs.estimator.settings import PARAM_DTYPE, Settings
-from sahrs.validation import check_sample, plain_sample_ok
+from sahrs.validation import check_sample
 
 __all__ = ["Status", "Integrity", "MEASUREMENTS", "Estimates", "FrameEstimate", "Estimator", "run_batch", "reference_field"]
 
@@ -164,29 +163,109 @@ class Estimates:
         return np.degrees(self.heading) % 360.0
 
 
-class FrameEstimate(NamedTuple):
+ROW = np.dtype(state.OUTPUT.descr + [("time_s", np.float64)])
+"""One streaming frame's estimates as :class:`Estimator` stores them (a row of floats):
+the kernel's :data:`~sahrs.estimator.state.OUTPUT` record, then the frame's time."""
+
+
+def _span(field):
+    dtype, offset = ROW.fields[field]
+    return offset // 8, offset // 8 + max(1, int(np.prod(dtype.shape)))
+
+
+def _float_field(field, doc):
+    i = _span(field)[0]
+    return property(lambda fe: fe._b.item(fe._o + i), doc=doc)
+
+
+def _array_field(field, doc, shape=None):
+    a, b = _span(field)
+    if shape is None:
+        return property(lambda fe: fe._b[fe._o + a:fe._o + b], doc=doc)
+    return property(lambda fe: fe._b[fe._o + a:fe._o + b].reshape(shape), doc=doc)
+
+
+class FrameEstimate:
     """One frame of :class:`Estimates` (scalars; ``C_bn`` (3, 3), vectors (3,)); immutable.
 
     Angles in radians as everywhere inside sahrs (heading in [-pi, pi)); ``roll_deg``,
     ``pitch_deg`` and ``heading_deg`` (0-360) give them as the files carry them.
+
+    ``FrameEstimate(time_s, roll, pitch, heading, mag_heading, roll_sigma, pitch_sigma,
+    heading_sigma, C_bn, gyro_bias_b, mag_bias_b_nT, aligned, status, nis, air_data_bias,
+    integrity=0)`` (by position or name) makes one; :meth:`Estimator.step` returns one that
+    reads the row the estimator wrote for the frame (no copy per frame). Like a named
+    tuple it iterates, indexes and unpacks in the order of :attr:`_fields`, and has
+    :meth:`_asdict` and :meth:`_replace`. The arrays are views of the frame's row.
     """
 
-    time_s: float
-    roll: float
-    pitch: float
-    heading: float
-    mag_heading: float
-    roll_sigma: float
-    pitch_sigma: float
-    heading_sigma: float
-    C_bn: np.ndarray
-    gyro_bias_b: np.ndarray
-    mag_bias_b_nT: np.ndarray
-    aligned: bool
-    status: np.ndarray
-    nis: np.ndarray
-    air_data_bias: np.ndarray
-    integrity: int = 0
+    __slots__ = ("_b", "_o")  # the float vector holding the frame's ROW, and where it starts
+    _fields = ("time_s", "roll", "pitch", "heading", "mag_heading", "roll_sigma", "pitch_sigma", "heading_sigma",
+               "C_bn", "gyro_bias_b", "mag_bias_b_nT", "aligned", "status", "nis", "air_data_bias", "integrity")
+
+    time_s = _float_field("time_s", "Time of the frame (s).")
+    roll = _float_field("roll", "Roll (rad); NaN before the provisional attitude exists.")
+    pitch = _float_field("pitch", "Pitch (rad).")
+    heading = _float_field("heading", "True heading (rad), in [-pi, pi).")
+    mag_heading = _float_field("mag_heading", "Magnetic heading (rad): heading minus the IGRF declination.")
+    roll_sigma = _float_field("roll_sigma", "1-sigma of roll (rad).")
+    pitch_sigma = _float_field("pitch_sigma", "1-sigma of pitch (rad).")
+    heading_sigma = _float_field("heading_sigma", "1-sigma of heading (rad).")
+    C_bn = _array_field("C_bn", "Attitude DCM (3, 3).", (3, 3))
+    gyro_bias_b = _array_field("gyro_bias", "Gyro-bias estimate (3,) rad/s.")
+    mag_bias_b_nT = _array_field("mag_bias", "Residual magnetic-bias estimate (3,) nT.")
+    nis = _array_field("nis", "Normalized innovation squared per group of MEASUREMENTS (NaN: no update).")
+    air_data_bias = _array_field("air_bias", "Air-data error estimates (4,), as Estimates.air_data_bias.")
+
+    @property
+    def aligned(self) -> bool:
+        """Aligned (the first pitch and roll block updates applied)."""
+        return self._b.item(self._o + _ALIGNED) == 1.0
+
+    @property
+    def status(self) -> np.ndarray:
+        """:class:`Status` per group of :data:`MEASUREMENTS` (3,) int8."""
+        return self._b[self._o + _STATUS[0]:self._o + _STATUS[1]].astype(np.int8)
+
+    @property
+    def integrity(self) -> int:
+        """:class:`Integrity` bits of the frame."""
+        return int(self._b.item(self._o + _INTEGRITY))
+
+    def __init__(self, *values, **named):
+        given = dict(zip(self._fields, values))
+        if len(values) > len(self._fields) or set(given) & set(named) or set(named) - set(self._fields):
+            raise TypeError(f"FrameEstimate takes the fields {self._fields} once each, by position or name")
+        given = {"integrity": 0, **given, **named}
+        missing = [f for f in self._fields if f not in given]
+        if missing:
+            raise TypeError(f"FrameEstimate missing {missing}")
+        row = np.empty(ROW.itemsize // 8)
+        for name, field in _FRAME_FIELDS:
+            a, b = _span(field)
+            row[a:b] = np.ravel(np.asarray(given[name], dtype=float))
+        self._b, self._o = row, 0
+
+    def __iter__(self):
+        return (getattr(self, f) for f in self._fields)
+
+    def __len__(self) -> int:
+        return len(self._fields)
+
+    def __getitem__(self, i):
+        return tuple(self)[i]
+
+    def _asdict(self) -> dict:
+        return dict(zip(self._fields, self))
+
+    def _replace(self, **changes) -> FrameEstimate:
+        return FrameEstimate(**{**self._asdict(), **changes})
+
+    def __reduce__(self):
+        return FrameEstimate, tuple(self)
+
+    def __repr__(self) -> str:
+        return "FrameEstimate(" + ", ".join(f"{f}={v!r}" for f, v in self._asdict().items()) + ")"
 
     @property
     def roll_deg(self) -> float:
@@ -202,6 +281,14 @@ class FrameEstimate(NamedTuple):
     def heading_deg(self) -> float:
         """True heading in degrees, [0, 360), as in the estimates file."""
         return math.degrees(self.heading) % 360.0
+
+
+# FrameEstimate field <- ROW field
+_FRAME_FIELDS = tuple(zip(FrameEstimate._fields, (
+    "time_s", "roll", "pitch", "heading", "mag_heading", "roll_sigma", "pitch_sigma", "heading_sigma", "C_bn",
+    "gyro_bias", "mag_bias", "aligned", "status", "nis", "air_bias", "integrity")))  # fmt: skip
+_ALIGNED, _INTEGRITY, _STATUS = _span("aligned")[0], _span("integrity")[0], _span("status")
+_new_frame = object.__new__
 
 
 # ------------------------------------------------------------------ reference field (IGRF)
@@ -437,7 +524,10 @@ class Estimator:
     """Streaming estimator: feed one frame, get one estimate (as an avionics computer does).
 
     Gives bit-identical numbers to :func:`run_batch` on the same frames (same compiled
-    kernel, same state, same IGRF evaluation schedule).
+    kernel, same state, same IGRF evaluation schedule, same calibration arithmetic).
+    One compiled call per frame (:func:`sahrs.estimator.stream.step`) checks the frame,
+    runs the EKF and writes the frame's row; Python finishes only the unusual frames
+    (a refused one, an IGRF evaluation due, a new block of rows).
 
     >>> est = Estimator()
     >>> fe = est.step(0.0, gyro_b=(0.0, 0.0, 0.0))
@@ -446,24 +536,20 @@ class Estimator:
     """
 
     def __init__(self, settings: Settings | None = None, calibration: Calibration | None = None, *, field_n_nT=None):
+        from sahrs.estimator import stream  # compiled code loaded on first use, not by `import sahrs`
+
         self.settings = settings or Settings()
         if not isinstance(self.settings, Settings):
             raise TypeError(f"settings must be Settings or None, not {type(self.settings).__name__}")
-        self._prm = _params(self.settings)
-        self._cal = _cal_record(calibration)
-        self._calibration = calibration
-        self._state = state.new_state()
-        self._work = state.new_work()
-        self._sched = [math.nan] * 7
-        self._inp = np.full(1, np.nan, state.INPUT)
-        self._out = np.empty(1, state.OUTPUT)
-        self._out_flat = self._out.view(np.float64)
-        self._row = self._inp.view(np.float64)  # the frame's record as one float vector
-        self._igrf = (self.settings.igrf_interval_s, self.settings.igrf_distance_m)
-        self._fixed = field_n_nT is not None
-        if self._fixed:
-            self._row[_IN_FIELD] = np.asarray(field_n_nT, dtype=float).reshape(3)
-        self._last_t = -np.inf
+        igrf = (self.settings.igrf_interval_s, self.settings.igrf_distance_m)
+        self._buf = stream.new_buffer(_params(self.settings), _cal_record(calibration), calibration, field_n_nT, igrf)
+        self._stream = stream
+        self._step, self._pack = stream.step, stream.pack_sample
+
+    @property
+    def _state(self) -> np.ndarray:
+        """The filter state (one :data:`~sahrs.estimator.state.STATE` record; a view)."""
+        return self._stream.part(self._buf, "state")
 
     def step(
         self,
@@ -486,58 +572,59 @@ class Estimator:
         increasing or jumping, value not finite or out of range, wrong shape) raises
         :class:`~sahrs.errors.InputError` and leaves the estimator unchanged.
         """
-        if plain_sample_ok(self._last_t, time_s, (gyro_b, mag_b_nT, load_factor_b),
-                           (tas_m_s, alpha, beta, baro_alt_m, baro_alt_rate_m_s, lat, lon, decimal_year)):  # fmt: skip
-            t = float(time_s)  # the common case, decided without building the check's arguments
-        else:
-            t = check_sample(
-                self._last_t, time_s, gyro_b=gyro_b, mag_b_nT=mag_b_nT, tas_m_s=tas_m_s, alpha=alpha, beta=beta,
-                baro_alt_m=baro_alt_m, baro_alt_rate_m_s=baro_alt_rate_m_s, load_factor_b=load_factor_b, lat=lat,
-                lon=lon, decimal_year=decimal_year,
-            )  # fmt: skip
-        self._load(t, gyro_b, mag_b_nT, tas_m_s, alpha, beta, baro_alt_m, baro_alt_rate_m_s, load_factor_b)
-        if not self._fixed and _schedule_frame(self._sched, t, float(lat), float(lon), float(baro_alt_m),
-                                               float(decimal_year), *self._igrf):  # fmt: skip
-            self._row[_IN_FIELD] = _field_at(self._sched[1:5])  # held between evaluations
-        ekf.run_frames(self._inp, self._prm, self._cal, self._state, self._out, self._work)
-        self._last_t = t
-        return _frame_estimate(t, self._out_flat)
-
-    def _load(self, t, gyro_b, mag_b_nT, tas_m_s, alpha, beta, baro_alt_m, baro_alt_rate_m_s, load_factor_b):
-        """One frame into the input record (the magnetic reading calibrated)."""
-        row = self._row
-        row[_IN_T] = t
-        row[_IN_GYRO] = gyro_b
         if mag_b_nT is None:
-            row[_IN_MAG] = np.nan
+            mag_b_nT = _NO_VECTOR
+        if load_factor_b is None:
+            load_factor_b = _NO_VECTOR
+        if _FLOATS.issuperset((type(time_s), type(tas_m_s), type(alpha), type(beta), type(baro_alt_m),
+                               type(baro_alt_rate_m_s), type(lat), type(lon), type(decimal_year))):  # fmt: skip
+            self._pack(self._buf, 0, time_s, tas_m_s, alpha, beta, baro_alt_m, baro_alt_rate_m_s, lat, lon,
+                       decimal_year)  # fmt: skip
+            try:
+                at = self._step(self._buf, gyro_b, mag_b_nT, load_factor_b)
+            except TypeError:  # a vector that is not a float64 array (3,): the general path decides
+                at = self._stream.REFUSED
         else:
-            row[_IN_MAG] = mag_b_nT if self._calibration is None else self._calibration.apply(mag_b_nT)
-        row[_IN_AIR] = (tas_m_s, alpha, beta, baro_alt_m, baro_alt_rate_m_s)
-        row[_IN_NF] = np.nan if load_factor_b is None else load_factor_b
+            at = self._stream.REFUSED
+        if at < 0:
+            frame = {"time_s": time_s, "gyro_b": gyro_b, "mag_b_nT": mag_b_nT, "tas_m_s": tas_m_s, "alpha": alpha,
+                     "beta": beta, "baro_alt_m": baro_alt_m, "baro_alt_rate_m_s": baro_alt_rate_m_s,
+                     "load_factor_b": load_factor_b, "lat": lat, "lon": lon, "decimal_year": decimal_year}  # fmt: skip
+            at = self._unusual(at, frame)
+        fe = _new_frame(FrameEstimate)
+        fe._b = self._buf
+        fe._o = at
+        return fe
+
+    def _unusual(self, code, frame) -> int:
+        """Finish a frame the compiled step returned ``code`` (< 0) for; returns its row's offset.
+
+        Refused: :func:`~sahrs.validation.check_sample` gives the verdict, an error naming
+        the argument, or acceptance of another form (lists, integers, other layouts),
+        which runs again as floats and float64 arrays. IGRF due: the field evaluated
+        (the batch's evaluator), then the rest of the frame. No room: a new block of rows.
+        """
+        stream, checked = self._stream, False
+        vectors = tuple(frame[name] for name in stream.VECTORS)
+        while code < 0:
+            if code == stream.NO_ROOM:
+                self._buf = stream.next_block(self._buf)
+            elif code == stream.IGRF_DUE:
+                stream.set_field(self._buf, _field_at(stream.due_point(self._buf)))
+                code = stream.finish(self._buf)
+                continue
+            elif checked:
+                raise AssertionError(f"the compiled check refused a frame check_sample accepts: {frame}")
+            else:
+                check_sample(stream.last_time(self._buf), **frame)  # raises InputError naming the argument
+                checked = True
+                vectors = tuple(_NO_VECTOR if frame[n] is None else np.array(frame[n], dtype=np.float64)
+                                for n in stream.VECTORS)  # fmt: skip
+                scalars = (math.nan if frame[n] is None else float(frame[n]) for n in stream.SAMPLE)
+                self._pack(self._buf, 0, *scalars)
+            code = self._step(self._buf, *vectors)
+        return code
 
 
-def _views(dtype):
-    """Slices of each field of an all-float record in its float vector."""
-    return {name: slice(off // 8, off // 8 + max(1, int(np.prod(dt.shape)))) for name, (dt, off) in dtype.fields.items()}
-
-
-_IN = _views(state.INPUT)
-_IN_T, _IN_GYRO, _IN_MAG, _IN_NF, _IN_FIELD = _IN["t"].start, _IN["gyro"], _IN["mag"], _IN["nf"], _IN["field"]
-_IN_AIR = slice(_IN["tas"].start, _IN["alt_rate"].stop)  # tas, alpha, beta, alt, alt_rate: adjacent
-assert [_IN[k].start for k in ("tas", "alpha", "beta", "alt", "alt_rate")] == list(range(_IN_AIR.start, _IN_AIR.stop))
-_OUT = _views(state.OUTPUT)
-_OUT_C, _OUT_GB, _OUT_MB, _OUT_ST, _OUT_NIS, _OUT_AB = (
-    _OUT["C_bn"], _OUT["gyro_bias"], _OUT["mag_bias"], _OUT["status"], _OUT["nis"], _OUT["air_bias"],
-)  # fmt: skip
-assert [_OUT[k].start for k in state.OUTPUT.names[:8]] == list(range(8))  # the scalars lead
-_OUT_INTEGRITY = _OUT["integrity"].start
-
-
-def _frame_estimate(t, flat) -> FrameEstimate:
-    """The output record of one frame (as its float vector) as a FrameEstimate."""
-    f = flat.copy()  # one copy per frame; the arrays below are views of it
-    v = f[:8].tolist()
-    return FrameEstimate(
-        t, v[0], v[1], v[2], v[3], v[4], v[5], v[6], f[_OUT_C].reshape(3, 3), f[_OUT_GB], f[_OUT_MB], v[7] == 1.0,
-        f[_OUT_ST].astype(np.int8), f[_OUT_NIS], f[_OUT_AB], int(f[_OUT_INTEGRITY]),
-    )  # fmt: skip
+_NO_VECTOR = np.full(3, np.nan)  # a missing vector sample (the compiled step only reads it)
+_FLOATS = frozenset((float, np.float64))  # the scalar types the compiled step takes as they are
