@@ -19,7 +19,9 @@ so that they compare with the unscaled targets 1.0 / 2.5 deg)::
     python benchmarks/bench_estimator.py --accuracy --seeds 1-10 --scenarios mixed
 
 Targets (issue 4): batch <= 1 us/frame, streaming <= 10 us/call, ``sahrs run`` on a
-60-minute record <= 1.5 s wall.
+60-minute record <= 1.5 s wall; (issue 16) streaming step <= 2x vqf's per-sample update
+from Python. The streaming figures are the best of two passes of fresh estimators over
+``--stream-frames`` frames, as the peers' are.
 """
 
 from __future__ import annotations
@@ -133,17 +135,26 @@ def main(argv=None) -> int:
 
     # --- streaming
     m = min(args.stream_frames, n)
-    est = Estimator()
     rows = [
         (s.time_s[i], s.gyro_b[i], s.mag_b_nT[i], s.tas_m_s[i], s.alpha[i], s.beta[i], s.baro_alt_m[i],
          s.baro_alt_rate_m_s[i], s.load_factor_b[i], s.lat[i], s.lon[i], s.decimal_year[i])
         for i in range(m)
     ]  # fmt: skip
     Estimator().step(*rows[0])  # warm (start-up excluded, as for the batch)
-    t0 = time.perf_counter()
-    for r in rows:
-        est.step(*r)
-    t_stream = time.perf_counter() - t0
+
+    def stream():
+        est = Estimator()
+        for r in rows:
+            est.step(*r)
+
+    def stream_read():  # and read what a display shows of each frame
+        est = Estimator()
+        for r in rows:
+            fe = est.step(*r)
+            fe.roll, fe.pitch, fe.heading, fe.heading_sigma
+
+    t_stream = _best(stream, 2)
+    t_stream_read = _best(stream_read, 2)
 
     # --- peers on the same data
     gyr = np.ascontiguousarray(s.gyro_b)
@@ -209,10 +220,14 @@ def main(argv=None) -> int:
     print(f"sahrs kernel, P_rep off: {t_kernel_own / n * us:7.3f} us/frame  (the reported covariance costs "
           f"{t_kernel / t_kernel_own:.2f}x)")
     print(f"sahrs run_batch (all)  : {t_batch / n * us:7.3f} us/frame  ({t_batch:.3f} s)")
-    print(f"sahrs streaming step   : {t_stream / m * us:7.3f} us/call   (target <= 10 us)")
+    print(f"sahrs streaming step   : {t_stream / m * us:7.3f} us/call   (target <= 2x vqf per sample from Python)")
+    print(f"sahrs step + 4 reads   : {t_stream_read / m * us:7.3f} us/call   (roll, pitch, heading, heading_sigma)")
     for name, t in peers.items():
         print(f"peer {name:34s}: {t * us:7.3f} us/sample; sahrs batch kernel is {t / (t_kernel / n):.2f}x its speed "
               f"({t / (t_kernel_own / n):.2f}x with P_rep off)")
+        if "per sample" in name:
+            print(f"     sahrs streaming step is {t_stream / m / t:.2f}x its time ({t_stream_read / m / t:.2f}x with "
+                  "the 4 reads)")
     print(f"sahrs run (CLI, 60-min file read+estimate+write, subprocess): {t_cli:.2f} s wall (target <= 1.5 s)")
     # The targets came with anchors measured on another machine, per sample from
     # Python: vqf 0.95 us, imufusion 1.75 us. Scaled by this machine's speed on the same

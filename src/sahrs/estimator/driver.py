@@ -175,14 +175,14 @@ def _span(field):
 
 def _float_field(field, doc):
     i = _span(field)[0]
-    return property(lambda fe: fe._b.item(fe._o + i), doc=doc)
+    return property(lambda fe: fe._m[fe._o + i], doc=doc)
 
 
 def _array_field(field, doc, shape=None):
     a, b = _span(field)
     if shape is None:
-        return property(lambda fe: fe._b[fe._o + a:fe._o + b], doc=doc)
-    return property(lambda fe: fe._b[fe._o + a:fe._o + b].reshape(shape), doc=doc)
+        return property(lambda fe: fe._m.obj[fe._o + a:fe._o + b], doc=doc)
+    return property(lambda fe: fe._m.obj[fe._o + a:fe._o + b].reshape(shape), doc=doc)
 
 
 class FrameEstimate:
@@ -199,7 +199,9 @@ class FrameEstimate:
     :meth:`_asdict` and :meth:`_replace`. The arrays are views of the frame's row.
     """
 
-    __slots__ = ("_b", "_o")  # the float vector holding the frame's ROW, and where it starts
+    # a memoryview of the float vector that holds the frame's ROW (its items are Python
+    # floats; .obj is the vector), and where the row starts
+    __slots__ = ("_m", "_o")
     _fields = ("time_s", "roll", "pitch", "heading", "mag_heading", "roll_sigma", "pitch_sigma", "heading_sigma",
                "C_bn", "gyro_bias_b", "mag_bias_b_nT", "aligned", "status", "nis", "air_data_bias", "integrity")
 
@@ -220,17 +222,17 @@ class FrameEstimate:
     @property
     def aligned(self) -> bool:
         """Aligned (the first pitch and roll block updates applied)."""
-        return self._b.item(self._o + _ALIGNED) == 1.0
+        return self._m[self._o + _ALIGNED] == 1.0
 
     @property
     def status(self) -> np.ndarray:
         """:class:`Status` per group of :data:`MEASUREMENTS` (3,) int8."""
-        return self._b[self._o + _STATUS[0]:self._o + _STATUS[1]].astype(np.int8)
+        return self._m.obj[self._o + _STATUS[0]:self._o + _STATUS[1]].astype(np.int8)
 
     @property
     def integrity(self) -> int:
         """:class:`Integrity` bits of the frame."""
-        return int(self._b.item(self._o + _INTEGRITY))
+        return int(self._m[self._o + _INTEGRITY])
 
     def __init__(self, *values, **named):
         given = dict(zip(self._fields, values))
@@ -244,7 +246,7 @@ class FrameEstimate:
         for name, field in _FRAME_FIELDS:
             a, b = _span(field)
             row[a:b] = np.ravel(np.asarray(given[name], dtype=float))
-        self._b, self._o = row, 0
+        self._m, self._o = memoryview(row), 0
 
     def __iter__(self):
         return (getattr(self, f) for f in self._fields)
@@ -543,6 +545,7 @@ class Estimator:
             raise TypeError(f"settings must be Settings or None, not {type(self.settings).__name__}")
         igrf = (self.settings.igrf_interval_s, self.settings.igrf_distance_m)
         self._buf = stream.new_buffer(_params(self.settings), _cal_record(calibration), calibration, field_n_nT, igrf)
+        self._rows = memoryview(self._buf)  # what the frames read their rows from
         self._stream = stream
         self._step, self._pack = stream.step, stream.pack_sample
 
@@ -576,12 +579,14 @@ class Estimator:
             mag_b_nT = _NO_VECTOR
         if load_factor_b is None:
             load_factor_b = _NO_VECTOR
-        if _FLOATS.issuperset((type(time_s), type(tas_m_s), type(alpha), type(beta), type(baro_alt_m),
-                               type(baro_alt_rate_m_s), type(lat), type(lon), type(decimal_year))):  # fmt: skip
-            self._pack(self._buf, 0, time_s, tas_m_s, alpha, beta, baro_alt_m, baro_alt_rate_m_s, lat, lon,
-                       decimal_year)  # fmt: skip
+        buf = self._buf
+        if (isinstance(time_s, float) and isinstance(tas_m_s, float) and isinstance(alpha, float)
+                and isinstance(beta, float) and isinstance(baro_alt_m, float) and isinstance(baro_alt_rate_m_s, float)
+                and isinstance(lat, float) and isinstance(lon, float) and isinstance(decimal_year, float)):
+            # floats (numpy's float64 is one) as they are; bool, int, arrays: the general path
+            self._pack(buf, 0, time_s, tas_m_s, alpha, beta, baro_alt_m, baro_alt_rate_m_s, lat, lon, decimal_year)
             try:
-                at = self._step(self._buf, gyro_b, mag_b_nT, load_factor_b)
+                at = self._step(buf, gyro_b, mag_b_nT, load_factor_b)
             except TypeError:  # a vector that is not a float64 array (3,): the general path decides
                 at = self._stream.REFUSED
         else:
@@ -592,7 +597,7 @@ class Estimator:
                      "load_factor_b": load_factor_b, "lat": lat, "lon": lon, "decimal_year": decimal_year}  # fmt: skip
             at = self._unusual(at, frame)
         fe = _new_frame(FrameEstimate)
-        fe._b = self._buf
+        fe._m = self._rows
         fe._o = at
         return fe
 
@@ -609,6 +614,7 @@ class Estimator:
         while code < 0:
             if code == stream.NO_ROOM:
                 self._buf = stream.next_block(self._buf)
+                self._rows = memoryview(self._buf)
             elif code == stream.IGRF_DUE:
                 stream.set_field(self._buf, _field_at(stream.due_point(self._buf)))
                 code = stream.finish(self._buf)
@@ -627,4 +633,3 @@ class Estimator:
 
 
 _NO_VECTOR = np.full(3, np.nan)  # a missing vector sample (the compiled step only reads it)
-_FLOATS = frozenset((float, np.float64))  # the scalar types the compiled step takes as they are
