@@ -298,9 +298,10 @@ _new_frame = object.__new__
 _EARTH_RADIUS_M = 6371000.0  # distance moved since the last evaluation, spherical Earth
 
 
+@njit(cache=True)
 def _schedule_frame(sched, t, lat, lon, alt, year, interval, distance):
-    """Is an IGRF evaluation due at this frame? One schedule for batch (compiled, below)
-    and streaming (this function in Python: no dispatch per frame).
+    """Is an IGRF evaluation due at this frame? One schedule for batch (:func:`_igrf_schedule`)
+    and streaming (:func:`sahrs.estimator.stream.step`).
 
     ``sched`` holds (t, lat, lon, alt, year) of the last evaluation (NaN: none) and the
     last valid alt and year; when due, ``sched[1:5]`` is the evaluation point (lat, lon,
@@ -329,14 +330,11 @@ def _schedule_frame(sched, t, lat, lon, alt, year, interval, distance):
     return True
 
 
-_schedule_frame_compiled = njit(cache=True)(_schedule_frame)
-
-
 @njit(cache=True)
 def _igrf_schedule(t, lat, lon, alt, year, sched, interval, distance, due, points):
     """:func:`_schedule_frame` over a record: ``due`` (N,) and the evaluation ``points`` (N, 4)."""
     for k in range(t.shape[0]):
-        due[k] = _schedule_frame_compiled(sched, t[k], lat[k], lon[k], alt[k], year[k], interval, distance)
+        due[k] = _schedule_frame(sched, t[k], lat[k], lon[k], alt[k], year[k], interval, distance)
         if due[k]:
             for j in range(4):
                 points[k, j] = sched[1 + j]

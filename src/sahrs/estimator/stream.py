@@ -32,7 +32,7 @@ from numba import njit, types
 
 from sahrs.calibration.model import _calibrated
 from sahrs.estimator import ekf
-from sahrs.estimator.driver import ROW, _schedule_frame_compiled
+from sahrs.estimator.driver import ROW, _schedule_frame
 from sahrs.estimator.settings import PARAM_DTYPE
 from sahrs.estimator.state import CAL, INPUT, STATE, WORK, new_state, new_work
 from sahrs.validation import LIMITS, MAX_TIME_STEP_S
@@ -258,8 +258,8 @@ def step(buf, gyro, mag, nf):
         return REFUSED
     load_frame(h, buf[_INP[0]:_INP[1]].view(INPUT)[0], gyro, mag, nf)
     s = h.sample
-    if h.fixed_field != 1.0 and _schedule_frame_compiled(h.sched, s[0], s[6], s[7], s[4], s[8], h.igrf[0],
-                                                         h.igrf[1]):  # fmt: skip
+    if h.fixed_field != 1.0 and _schedule_frame(h.sched, s[0], s[6], s[7], s[4], s[8], h.igrf[0],
+                                                h.igrf[1]):  # fmt: skip
         return IGRF_DUE
     return _run(buf)
 
