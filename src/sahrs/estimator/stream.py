@@ -59,6 +59,8 @@ HEAD = np.dtype([
     # reference field: fixed (1: the input record's field is the user's) or IGRF on the
     # batch's schedule (interval s, distance m; the schedule's memory)
     ("fixed_field", F8), ("igrf", F8, 2), ("sched", F8, 7),
+    # 1: the next call of step finishes the loaded frame (after an IGRF evaluation)
+    ("resume", F8),
 ])  # fmt: skip
 """The streaming wrapper's part of the buffer (see the module docstring)."""
 
@@ -91,6 +93,7 @@ assert _ROW_TIME == _ROW_OUTPUT and ROW.names[:-1] == ekf.OUTPUT.names
 _HEAD_NEXT_ROW = _HEAD[0] + HEAD.fields["next_row"][1] // 8
 _HEAD_LAST_T = _HEAD[0] + HEAD.fields["last_t"][1] // 8
 _HEAD_SCHED = _HEAD[0] + HEAD.fields["sched"][1] // 8
+_HEAD_RESUME = _HEAD[0] + HEAD.fields["resume"][1] // 8
 _INP_FIELD = _INP[0] + INPUT.fields["field"][1] // 8
 
 pack_sample = struct.Struct(f"{N_SAMPLE}d").pack_into
@@ -129,6 +132,7 @@ def new_buffer(prm, cal, calibration, field_n_nT, igrf) -> np.ndarray:
     if field_n_nT is not None:
         part(buf, "inp")[0]["field"] = np.asarray(field_n_nT, dtype=float).reshape(3)
     h["igrf"] = igrf
+    h["resume"] = 0.0
     part(buf, "prm")[:] = prm
     part(buf, "cal")[:] = cal
     part(buf, "state")[:] = new_state()
@@ -165,7 +169,7 @@ def set_field(buf, field_n_nT) -> None:
 _calibrated_compiled = njit(cache=True)(_calibrated)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _vector_refused(v, h, i):
     """check_sample's rules for the vector ``i`` of :data:`VECTORS`."""
     if v.shape[0] != 3:
@@ -180,7 +184,7 @@ def _vector_refused(v, h, i):
     return False
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def sample_refused(h, gyro, mag, nf):
     """Does :func:`sahrs.validation.check_sample` refuse this frame (its values as floats)?"""
     s = h.sample
@@ -198,7 +202,7 @@ def sample_refused(h, gyro, mag, nf):
     return False
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def load_frame(h, fr, gyro, mag, nf):
     """The frame into the kernel's input record (the magnetic reading calibrated, as
     :meth:`~sahrs.calibration.model.Calibration.apply` does)."""
@@ -222,12 +226,12 @@ def load_frame(h, fr, gyro, mag, nf):
     fr.alt_rate = s[5]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _head(buf):
     return buf[_HEAD[0]:_HEAD[1]].view(HEAD)[0]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")  # one entry point holds the kernel's code
 def _run(buf):
     """The EKF on the loaded frame (the batch's kernel and records), its row written;
     returns the row's offset."""
@@ -254,6 +258,9 @@ def step(buf, gyro, mag, nf):
     h = _head(buf)
     if _ROWS_AT + (int(h.next_row) + 1) * _ROW_WIDTH > buf.shape[0]:
         return NO_ROOM
+    if h.resume == 1.0:  # the frame left at IGRF_DUE, its field now set (finish)
+        h.resume = 0.0
+        return _run(buf)
     if sample_refused(h, gyro, mag, nf):
         return REFUSED
     load_frame(h, buf[_INP[0]:_INP[1]].view(INPUT)[0], gyro, mag, nf)
@@ -264,7 +271,12 @@ def step(buf, gyro, mag, nf):
     return _run(buf)
 
 
-@njit(types.int64(_VEC), cache=True, error_model="numpy")
-def finish(buf):
-    """The rest of a frame :func:`step` left at :data:`IGRF_DUE` (after :func:`set_field`)."""
-    return _run(buf)
+def finish(buf) -> int:
+    """The rest of a frame :func:`step` left at :data:`IGRF_DUE` (after :func:`set_field`);
+    returns its row's offset. (The same compiled entry point: one copy of the kernel's
+    machine code to compile and cache.)"""
+    buf[_HEAD_RESUME] = 1.0
+    return step(buf, _UNUSED, _UNUSED, _UNUSED)
+
+
+_UNUSED = np.full(3, np.nan)
