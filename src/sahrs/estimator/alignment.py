@@ -14,8 +14,9 @@ import math
 import numpy as np
 from numba import njit
 
-from sahrs.estimator.blocks import sensor_fd_var
+from sahrs.estimator.blocks import PITCH_BLOCK, ROLL_BLOCK, sensor_fd_var
 from sahrs.estimator.errorstate import fold, reset_prior, set_attitude_cov
+from sahrs.estimator.gating import correct_group
 from sahrs.estimator.magnetic import level_heading, mag_R
 from sahrs.estimator.measurements import (
     G0,
@@ -27,9 +28,8 @@ from sahrs.estimator.measurements import (
     roll_from_load_factor,
     roll_row,
 )
-from sahrs.estimator.state import N_AIR
+from sahrs.estimator.state import G_MAG, G_PITCH, G_ROLL, N_AIR
 from sahrs.estimator.supervisor import restore_kept
-from sahrs.kalman import correct_work
 from sahrs.propagation import copy33, dcm_from_euler_into, euler_from_dcm_scalar, inv3, matmul3, rotation_about_axis
 from sahrs.rotation import wrap_angle
 
@@ -290,8 +290,9 @@ def _init_pitch_update(st, wk, prm, fr, hdot):
     wk.y1[0] = wrap_angle(th - pi_) - corr
     for j in range(3):
         wk.w_tmp[j] = 0.0
-    wk.R1[0, 0] = sensor_fd_var(0, tas, alpha, beta, hdot, ny, nz, wk.w_tmp, ro, prm, wk.drate) + prm.pitch_floor**2
-    _, used = correct_work(wk.x, st.P, wk.y1, wk.H1, wk.R1, np.inf, wk.PHt1, wk.S1, wk.L1, wk.K1, wk.w1)
+    spec = sensor_fd_var(PITCH_BLOCK, tas, alpha, beta, hdot, ny, nz, wk.w_tmp[:], ro, prm, wk.drate)
+    wk.R1[0, 0] = spec + prm.pitch_floor**2
+    _, used = correct_group(st, wk, np.int64(G_PITCH), np.inf)
     if used:
         fold(st, wk)
 
@@ -318,11 +319,11 @@ def _init_roll_update(st, wk, prm, fr, hdot, gyro_var):
     wk.y1[0] = wrap_angle(ph - ro) - corr
     d = wk.drate
     wk.R1[0, 0] = (
-        sensor_fd_var(1, tas, alpha, beta, hdot, ny, nz, g, ro, prm, wk.drate)
+        sensor_fd_var(ROLL_BLOCK, tas, alpha, beta, hdot, ny, nz, g[:], ro, prm, wk.drate)
         + prm.roll_floor**2
         + gyro_var * (d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
     )
-    _, used = correct_work(wk.x, st.P, wk.y1, wk.H1, wk.R1, np.inf, wk.PHt1, wk.S1, wk.L1, wk.K1, wk.w1)
+    _, used = correct_group(st, wk, np.int64(G_ROLL), np.inf)
     if used:
         fold(st, wk)
 
@@ -365,7 +366,7 @@ def _iterate(st, wk, prm, cal, fr, hdot, hm_ok, use_pre, gyro_var):
     if hm_ok:
         mag_innovation(st.C, st.mag_hold, st.mb, wk.fvec, wk.y3, wk.H3)
         mag_R(prm, cal, st.mag_hold, st.C, 1.0, wk.R3)
-        _, used = correct_work(wk.x, st.P, wk.y3, wk.H3, wk.R3, np.inf, wk.PHt3, wk.S3, wk.L3, wk.K3, wk.w3)
+        _, used = correct_group(st, wk, np.int64(G_MAG), np.inf)
         if used:
             fold(st, wk)
     _init_pitch_update(st, wk, prm, fr, hdot)

@@ -32,6 +32,12 @@ from sahrs.kalman import correct_work
 from sahrs.propagation import euler_from_dcm_scalar
 from sahrs.rotation import wrap_angle
 
+PITCH_BLOCK = np.int64(0)
+"""Index of the air-data pitch block in the ``blk_*`` fields (an int64, not a Python int:
+numba compiles a kernel once per value of a literal integer argument)."""
+ROLL_BLOCK = np.int64(1)
+"""Index of the load-factor roll block."""
+
 
 @njit(cache=True, error_model="numpy")
 def _reset_block(st, b, t):
@@ -146,8 +152,8 @@ def unsteady_roll_var(kin, n, Y, Z):
     D = Y * Y + Z * Z
     if not D > 1e-12:
         return 0.0
-    sv, var_sv = velocity_slope(kin, n, 0)
-    sw, var_sw = velocity_slope(kin, n, 1)
+    sv, var_sv = velocity_slope(kin, n, np.int64(0))
+    sw, var_sw = velocity_slope(kin, n, np.int64(1))
     e = (Z * sv - Y * sw) / D
     noise = (Z * Z * var_sv + Y * Y * var_sw) / (D * D)
     var = e * e - noise
@@ -340,9 +346,11 @@ def _coordinated_beta(st, wk, prm, mean, nb, infl, gate):
     wk.R2[0, 0] = prm.coordinated_beta_sigma**2 * infl + prm.block_spread_gain * sample_var(
         st.blk_beta2[1], beta, nb
     ) / nb
-    _, used = correct_work(wk.x, st.P, wk.y2, wk.H2, wk.R2, gate, wk.PHt1, wk.S1, wk.L1, wk.K1, wk.w1)
+    _, used = correct_work(
+        wk.x, st.P, wk.y2[:], wk.H2[:], wk.R2[:], gate, wk.PHt1[:], wk.S1[:], wk.L1[:], wk.K1[:], wk.w1[:]
+    )
     if used:
-        reported_update(st, prm, wk.K1, wk.H2, wk.R2, wk.PHt1, wk.S1, wk.w1)
+        reported_update(st, prm, wk.K1[:], wk.H2[:], wk.R2[:], wk.PHt1[:], wk.S1[:], wk.w1[:])
     return used
 
 

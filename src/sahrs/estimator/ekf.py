@@ -36,7 +36,7 @@ import numpy as np
 from numba import njit
 
 from sahrs.estimator.alignment import init_roll_typical, initialize, initialize_tilt, prealign
-from sahrs.estimator.blocks import accumulate, finish_block
+from sahrs.estimator.blocks import PITCH_BLOCK, ROLL_BLOCK, accumulate, finish_block
 from sahrs.estimator.errorstate import fold, predict_both, quad3, reporting, sync_reported
 from sahrs.estimator.magnetic import magnetic_stage
 from sahrs.estimator.measurements import euler_jacobians, pitch_from_air_data, roll_from_load_factor
@@ -99,10 +99,7 @@ def propagate(st, wk, prm, fr):
     :func:`sahrs.estimator.supervisor.coast_gap` (coast or re-align). While re-aligning
     after a gap or a divergence the held attitude is propagated without covariance."""
     t = fr.t
-    g_ok = True
-    for j in range(3):
-        if not math.isfinite(fr.gyro[j]):
-            g_ok = False
+    g_ok = math.isfinite(fr.gyro[0]) and math.isfinite(fr.gyro[1]) and math.isfinite(fr.gyro[2])
     dt = 0.0
     if st.started == 1.0:
         dt = t - st.t
@@ -295,7 +292,7 @@ def _block_samples(st, wk, prm, fr, hdot, pitch_state, roll_state):
         else:
             th, dth = pitch_from_air_data(fr.tas, fr.alpha, fr.beta, hdot, ro)
             if math.isfinite(th):
-                accumulate(st, 0, t, wrap_angle(th - pi_), fr, hdot, w, hdd, adot)
+                accumulate(st, PITCH_BLOCK, t, wrap_angle(th - pi_), fr, hdot, w, hdd, adot)
             else:
                 pitch_state = ST_INVALID
     if roll_state == ST_USED:
@@ -304,7 +301,7 @@ def _block_samples(st, wk, prm, fr, hdot, pitch_state, roll_state):
         else:
             ph = roll_from_load_factor(fr.tas, fr.alpha, fr.beta, fr.nf[1], fr.nf[2], w[0], w[1], w[2], wk.drate)
             if math.isfinite(ph):
-                accumulate(st, 1, t, wrap_angle(ph - ro), fr, hdot, w, hdd, adot)
+                accumulate(st, ROLL_BLOCK, t, wrap_angle(ph - ro), fr, hdot, w, hdd, adot)
             else:
                 roll_state = ST_INVALID
     return pitch_state, roll_state

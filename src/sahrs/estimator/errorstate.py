@@ -200,7 +200,11 @@ def set_attitude_cov(st, wk):
     Jacobian (x_att -> Euler), so P_att = J^-1 (Mb P_b Mb^T + N) J^-T, P_att,b = -J^-1 Mb P_b.
     """
     P, Mb, J, Jinv, T = st.P, wk.Mb, wk.J, wk.Jinv, wk.T33
-    euler_jacobians(st.C, J[0], J[1], J[2])
+    euler_jacobians(st.C, wk.Jr, wk.Jp, wk.Jh)
+    for j in range(3):
+        J[0, j] = wk.Jr[j]
+        J[1, j] = wk.Jp[j]
+        J[2, j] = wk.Jh[j]
     if not inv3(J, Jinv):
         return False
     for i in range(3):

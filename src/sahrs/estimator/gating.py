@@ -51,11 +51,18 @@ def feed_consistency(st, t, prm, e):
 
 
 @njit(cache=True, error_model="numpy")
-def _correct(st, wk, g, gate):
-    """The update of group g from its buffers (magnetic: three measurements; else one)."""
+def correct_group(st, wk, g, gate):
+    """The update of group g (an int64) from its buffers (magnetic: three measurements;
+    else one). The buffers go as plain views (``wk.y3[:]``): numba types a record's
+    sub-array by its shape, so the three- and the one-row buffers would compile
+    :func:`sahrs.kalman.correct_work` and everything it calls twice."""
     if g == G_MAG:
-        return correct_work(wk.x, st.P, wk.y3, wk.H3, wk.R3, gate, wk.PHt3, wk.S3, wk.L3, wk.K3, wk.w3)
-    return correct_work(wk.x, st.P, wk.y1, wk.H1, wk.R1, gate, wk.PHt1, wk.S1, wk.L1, wk.K1, wk.w1)
+        return correct_work(
+            wk.x, st.P, wk.y3[:], wk.H3[:], wk.R3[:], gate, wk.PHt3[:], wk.S3[:], wk.L3[:], wk.K3[:], wk.w3[:]
+        )
+    return correct_work(
+        wk.x, st.P, wk.y1[:], wk.H1[:], wk.R1[:], gate, wk.PHt1[:], wk.S1[:], wk.L1[:], wk.K1[:], wk.w1[:]
+    )
 
 
 @njit(cache=True, error_model="numpy")
@@ -63,9 +70,9 @@ def _report(st, wk, prm, g):
     """The applied update of group g into the reported covariance (its gain ``wk.K3`` or
     ``wk.K1``; the magnetic vector with the reported noise ``wk.R3r``)."""
     if g == G_MAG:
-        reported_update(st, prm, wk.K3, wk.H3, wk.R3r, wk.PHt3, wk.S3, wk.w3)
+        reported_update(st, prm, wk.K3[:], wk.H3[:], wk.R3r[:], wk.PHt3[:], wk.S3[:], wk.w3[:])
     else:
-        reported_update(st, prm, wk.K1, wk.H1, wk.R1, wk.PHt1, wk.S1, wk.w1)
+        reported_update(st, prm, wk.K1[:], wk.H1[:], wk.R1[:], wk.PHt1[:], wk.S1[:], wk.w1[:])
 
 
 @njit(cache=True, error_model="numpy")
@@ -95,8 +102,9 @@ def _per_sample_correct(st, wk, prm, gate):
         for j in range(3):
             wk.R3g[i, j] *= f_cons
     val_gate, val, used = correct3_gated_by(
-        wk.x, st.P, wk.y3, wk.H3, wk.R3, wk.R3g, -np.inf if hold else gate, wk.PHt3, wk.S3, wk.L3, wk.K3, wk.w3
-    )
+        wk.x, st.P, wk.y3[:], wk.H3[:], wk.R3[:], wk.R3g[:], -np.inf if hold else gate, wk.PHt3[:], wk.S3[:], wk.L3[:],
+        wk.K3[:], wk.w3[:],
+    )  # fmt: skip
     if val_gate != val_gate:
         val = np.nan
     return val_gate, val, used, f_cons
@@ -136,7 +144,7 @@ def gated_update(st, wk, prm, gate, t, g):
     if per_sample:
         val_gate, val, used, f_cons = _per_sample_correct(st, wk, prm, gate)
     else:
-        val, used = _correct(st, wk, g, gate)
+        val, used = correct_group(st, wk, g, gate)
         val_gate = val
         f_cons = 1.0
     e = val_gate * f_cons / 3.0
@@ -177,7 +185,7 @@ def gated_update(st, wk, prm, gate, t, g):
     scale_rows(st.P, f)
     if reporting(prm):
         scale_rows(st.P_rep, f)
-    _, used2 = _correct(st, wk, g, np.inf)
+    _, used2 = correct_group(st, wk, g, np.inf)
     if used2:
         _report(st, wk, prm, g)
     st.rej_start[g] = np.nan

@@ -161,7 +161,7 @@ def _update(st, wk, prm, cal, t, aligned):
     if prm.mag_gate == 1.0:  # the per-sample gate's: one sample's variance
         mag_R(prm, cal, st.mag_hold, st.C, 1.0, wk.R3g)
     gate = prm.chi2_mag if aligned else np.inf
-    res, nis = gated_update(st, wk, prm, gate, t, G_MAG)
+    res, nis = gated_update(st, wk, prm, gate, t, np.int64(G_MAG))
     if res == ST_USED:
         fold(st, wk)
         st.dip_rej_start = np.nan

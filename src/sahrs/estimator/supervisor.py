@@ -54,7 +54,10 @@ NIS_CLIP = 6.0
 
 @njit(cache=True, error_model="numpy")
 def set_flag(st, bit, latched):
-    """Set an integrity bit for this frame (``latched``: until the next initialization)."""
+    """Set an integrity bit for this frame (``latched``: until the next initialization).
+
+    Callers pass the bit as ``np.int64`` and ``latched`` as ``np.True_``/``np.False_``:
+    numba compiles a kernel once per value of a literal argument."""
     if latched:
         st.flags = float(int(st.flags) | bit)
     st.fflags = float(int(st.fflags) | bit)
@@ -127,7 +130,7 @@ def coast_gap(st, wk, prm, t, dt):
 
     Returns True when the filter coasts (the caller integrates the held rate over the
     step), False when it re-aligns (attitude held) or is not running."""
-    set_flag(st, IF_COAST, False)
+    set_flag(st, np.int64(IF_COAST), np.False_)
     # the open averaging blocks describe the attitude before the gap: dropped
     st.blk_t0[0] = np.nan
     st.blk_t0[1] = np.nan
@@ -135,13 +138,13 @@ def coast_gap(st, wk, prm, t, dt):
         return False
     for j in range(3):
         wk.w_tmp[j] = 0.0
-    predict_both(st, wk.w_tmp, dt, prm, True, wk)
+    predict_both(st, wk.w_tmp, dt, prm, np.True_, wk)
     euler_jacobians(st.C, wk.Jr, wk.Jp, wk.Jh)
     tilt_var = max(quad3(wk.Jr, st.P), quad3(wk.Jp, st.P))
     if tilt_var <= prm.init_tilt_sigma**2:
         return True
-    restart(st, t, True)
-    set_flag(st, IF_REALIGN_GAP, True)
+    restart(st, t, np.True_)
+    set_flag(st, np.int64(IF_REALIGN_GAP), np.True_)
     return False
 
 
@@ -242,10 +245,10 @@ def check_divergence(st, prm, t):
     if healthy(st, prm):
         copy33(st.C, st.C_good)
         if check_air_biases(st, prm):
-            set_flag(st, IF_AIR_RESET, False)
+            set_flag(st, np.int64(IF_AIR_RESET), np.False_)
         return False
-    restart(st, t, False)
-    set_flag(st, IF_DIVERGED, True)
+    restart(st, t, np.False_)
+    set_flag(st, np.int64(IF_DIVERGED), np.True_)
     return True
 
 
@@ -268,4 +271,4 @@ def nis_stage(st, prm, nis, status):
         if st.nis_n[g] >= win and m > 1.0 + prm.nis_band * math.sqrt(2.0 / (dof * win)) and m > st.sig_infl:
             st.sig_infl = m
     if st.sig_infl > 1.0:
-        set_flag(st, IF_WIDENED, False)
+        set_flag(st, np.int64(IF_WIDENED), np.False_)
