@@ -202,7 +202,9 @@ class FrameEstimate:
     integrity=0)`` (by position or name) makes one; :meth:`Estimator.step` returns one that
     reads the row the estimator wrote for the frame (no copy per frame). Like a named
     tuple it iterates, indexes and unpacks in the order of :attr:`_fields`, and has
-    :meth:`_asdict` and :meth:`_replace`. The arrays are views of the frame's row.
+    :meth:`_asdict` and :meth:`_replace`. The arrays are views of the frame's row; a
+    frame kept keeps the estimator's block of rows alive
+    (:data:`sahrs.estimator.stream.N_ROWS` frames).
     """
 
     # a memoryview of the float vector that holds the frame's ROW (its items are Python

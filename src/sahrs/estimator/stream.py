@@ -68,8 +68,9 @@ REFUSED = -1
 IGRF_DUE = -2
 NO_ROOM = -3
 
-N_ROWS = 1024
-"""Output rows per block: a new block (the state copied over) every N_ROWS frames."""
+N_ROWS = 256
+"""Output rows per block: a new buffer (the head and records copied over) every N_ROWS
+frames; a FrameEstimate kept keeps its buffer alive (N_ROWS rows of ROW and the records)."""
 
 _PARTS = (("head", HEAD), ("inp", INPUT), ("prm", PARAM_DTYPE), ("cal", CAL), ("state", STATE), ("work", WORK))
 
