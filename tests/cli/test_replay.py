@@ -397,3 +397,27 @@ def test_profile_names_repeated_in_the_cli_are_the_profiles():
     for command in ("replay", "run"):
         action = next(a for a in sub.choices[command]._actions if a.dest == "profile")
         assert tuple(action.choices) == PROFILE_NAMES
+
+
+def test_replay_estimates_carry_the_fingerprint_of_the_converted_record(capsys, tmp_path, flightlogs):
+    """Without --record-out too: `sahrs evaluate` accepts the log's record (`sahrs import`) and
+    refuses another one with the same time column."""
+    _estimator()
+    from sahrs.io.record import read_record, write_record
+
+    log = str(flightlogs / LOGS["onspeed-csv"])
+    est, rec = tmp_path / "est.csv", tmp_path / "flight.csv"
+    code, _, err = run_cli(capsys, "replay", log, "--assume-beta-zero", "--out", str(est))
+    assert code == 0, err
+    assert est.read_text().splitlines()[0].startswith("# record_fingerprint: ")
+    code, _, err = run_cli(capsys, "import", log, "--out", str(rec), "--quiet")
+    assert code == 0, err
+    code, out, err = run_cli(capsys, "evaluate", str(est), "--reference", str(rec), "--skip-s", "0")
+    assert code in (0, 1) and "rms roll" in out and "fingerprint" not in err, err
+    other = read_record(rec)
+    gyro_b = other.sensors.gyro_b + np.radians(0.01)  # another gyro triad, a bias of 0.01 deg/s apart
+    other = dataclasses.replace(other, sensors=dataclasses.replace(other.sensors, gyro_b=gyro_b))
+    write_record(tmp_path / "other.csv", other)
+    code, _, err = run_cli(capsys, "evaluate", str(est), "--reference", str(tmp_path / "other.csv"))
+    assert code == 2 and err.startswith("sahrs: error:") and len(err.strip().splitlines()) == 1, err
+    assert "computed from another flight record" in err

@@ -129,14 +129,16 @@ def handler(args) -> int:
         profile=profile,
         motor_model=not args.no_motor_model,
     )
-    fingerprint = None
+    from sahrs.io.estimates import record_fingerprint
+
+    # of the converted record, as `sahrs run` does: `sahrs evaluate --reference` then accepts
+    # that record (as --record-out or `sahrs import` writes it, to within the rounding of its
+    # decimals) and refuses another
+    fingerprint = record_fingerprint(record.sensors)
     if args.record_out:
-        from sahrs.io.estimates import record_fingerprint
-        from sahrs.io.record import read_record, write_record
+        from sahrs.io.record import write_record
 
         write_record(args.record_out, record)
-        # of the record as written (rounded to its decimals): `sahrs evaluate --reference` reads that file
-        fingerprint = record_fingerprint(read_record(args.record_out).sensors)
     if args.out:
         from sahrs.io.estimates import write_estimates
 

@@ -341,20 +341,10 @@ def _tas_residuals_gyros(s: SensorData, t: np.ndarray, stride: int, gyro_bias_b)
     tt = t[idx]
     v_b = _air_velocity(s, idx, tas)
     w = np.asarray(s.gyro_b, float)[idx] - np.asarray(gyro_bias_b, float)
-    gn = G0 * n_b[idx]
-    step = float(np.median(np.diff(tt)))
-    m = max(1, int(round(3.0 / step))) if step > 0 else 1  # 3 s running means, as _tas_fit
-    if idx.shape[0] < 10 * m:
+    terms = _turn_terms(tt, v_b, w, G0 * n_b[idx], stride)
+    if terms is None:
         return None
-    v_b, w, gn, tt = (_running_mean(a, m) for a in (v_b, w, gn, tt))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        dv = np.gradient(v_b, tt, axis=0)
-    B = dv + np.cross(w, v_b)
-    size = np.linalg.norm(B, axis=1)
-    good = np.isfinite(B).all(axis=1) & np.isfinite(gn).all(axis=1) & (size > 2.0) & (size < 150.0)
-    if np.count_nonzero(good) < 100:
-        return None
-    B, gn = B[good][::stride], gn[good][::stride]
+    B, gn = terms
 
     def residual(k):
         return float(np.median(np.abs(np.linalg.norm(gn + k * B, axis=1) - G0)))
@@ -363,6 +353,26 @@ def _tas_residuals_gyros(s: SensorData, t: np.ndarray, stride: int, gyro_bias_b)
     res = np.array([residual(float(k)) for k in ks])
     best = int(np.argmin(res))
     return residual(1.0), float(res[best]), float(ks[best]), {u: residual(f) for u, f in _UNITS_OF_SPEED.items()}
+
+
+def _turn_terms(tt: np.ndarray, v_b: np.ndarray, w: np.ndarray, other: np.ndarray, stride: int):
+    """The body-axes acceleration ``B = dv/dt + omega x v`` (m/s^2) and ``other`` (N, 3) on the
+    same rows, both as 3 s running means (airspeed and vane noise differentiated at 30 Hz, and
+    gusts, would dominate dv/dt), where ``2 < |B| < 150`` m/s^2 (a turn or a pull-up, not a
+    glitch), every ``stride``-th; None where fewer than 100 such rows."""
+    step = float(np.median(np.diff(tt)))
+    m = max(1, int(round(3.0 / step))) if step > 0 else 1
+    if tt.shape[0] < 10 * m:
+        return None
+    v_b, w, other, tt = (_running_mean(a, m) for a in (v_b, w, other, tt))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dv = np.gradient(v_b, tt, axis=0)
+    B = dv + np.cross(w, v_b)
+    size = np.linalg.norm(B, axis=1)
+    good = np.isfinite(B).all(axis=1) & np.isfinite(other).all(axis=1) & (size > 2.0) & (size < 150.0)
+    if np.count_nonzero(good) < 100:
+        return None
+    return B[good][::stride], other[good][::stride]
 
 
 def _air_velocity(s: SensorData, idx: np.ndarray, tas: np.ndarray) -> np.ndarray:
@@ -402,21 +412,10 @@ def _tas_fit(s: SensorData, ins: InsData | None, t: np.ndarray, stride: int):
     C_bn = dcm_from_euler(np.asarray(ins.roll, float)[idx], np.asarray(ins.pitch, float)[idx],
                           np.asarray(ins.heading, float)[idx])
     g_b = G0 * C_bn[:, 2, :]  # gravity (0, 0, g0) in NED, in body axes
-    lhs = g_b - G0 * n_b[idx]
-    # 3 s running means (airspeed and vane noise differentiated at 30 Hz, and gusts, would dominate dv/dt)
-    step = float(np.median(np.diff(tt)))
-    m = max(1, int(round(3.0 / step))) if step > 0 else 1
-    if idx.shape[0] < 10 * m:
+    terms = _turn_terms(tt, v_b, w, g_b - G0 * n_b[idx], stride)
+    if terms is None:
         return None
-    v_b, w, lhs, tt = (_running_mean(a, m) for a in (v_b, w, lhs, tt))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        dv = np.gradient(v_b, tt, axis=0)
-    B = dv + np.cross(w, v_b)
-    size = np.linalg.norm(B, axis=1)
-    good = np.isfinite(B).all(axis=1) & np.isfinite(lhs).all(axis=1) & (size > 2.0) & (size < 150.0)
-    if np.count_nonzero(good) < 100:
-        return None
-    B, lhs = B[good][::stride], lhs[good][::stride]
+    B, lhs = terms
     k = float(np.sum(lhs * B) / np.sum(B * B))
     res_k = float(np.median(np.linalg.norm(lhs - k * B, axis=1)))
     res_1 = float(np.median(np.linalg.norm(lhs - B, axis=1)))
