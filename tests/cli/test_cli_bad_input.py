@@ -186,6 +186,54 @@ def test_bad_flight_record(good, bad, tmp_path, capsys, command, problem, messag
         assert str(bad[problem]) in err  # names the file
 
 
+def _without_ins(sensors, **change):
+    """A flight record of ``sensors`` with ``change`` and no INS attitude nor truth columns."""
+    import dataclasses
+
+    from sahrs.data import FlightRecord
+
+    return FlightRecord(sensors=dataclasses.replace(sensors, **change))
+
+
+def _unit_mistakes_without_ins():
+    import dataclasses
+
+    import numpy as np
+    from conftest import simulated_flight
+
+    from unit.test_plausibility import _side_slipping_record
+
+    s = simulated_flight("tour", 1).sensors
+    no_mag = dataclasses.replace(s, mag_b_nT=np.full(s.mag_b_nT.shape, np.nan))
+    slip = _side_slipping_record(np.random.default_rng(20261222))
+    return {
+        "altitude and rate in feet": (_without_ins(s, baro_alt_m=s.baro_alt_m * 3.28084,
+                                                   baro_alt_rate_m_s=s.baro_alt_rate_m_s * 3.28084),
+                                      "column baro_alt_rate_m_s: its climbs", "ft/s"),
+        "TAS in knots, no magnetometer": (_without_ins(no_mag, tas_m_s=no_mag.tas_m_s * 1.943844),
+                                          "column tas_m_s: the turn kinematics", "knots"),
+        "beta in radians, large sideslip": (_without_ins(slip, beta=slip.beta / 57.29578),
+                                            "column beta_deg: the side force", "radians"),
+    }
+
+
+@pytest.mark.parametrize("mistake", ["altitude and rate in feet", "TAS in knots, no magnetometer",
+                                     "beta in radians, large sideslip"])
+def test_unit_mistake_without_the_ins_attitude_is_one_line(tmp_path, capsys, mistake):
+    """A record without INS columns: the physics checks refuse the column in one line, exit 2,
+    no estimates written."""
+    from sahrs.io.record import write_record
+
+    record, what, unit = _unit_mistakes_without_ins()[mistake]
+    flight = tmp_path / "in" / "flight.csv"
+    flight.parent.mkdir()
+    write_record(flight, record)
+    out = tmp_path / "out"
+    out.mkdir()
+    user_error(["run", flight, "--out", out / "e.csv"], capsys, out, flight.parent, expect=(what, unit, str(flight)))
+    assert not (out / "e.csv").exists()
+
+
 # --------------------------------------------------------------------------- estimates files
 
 ESTIMATES_PROBLEMS = [

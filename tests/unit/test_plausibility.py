@@ -90,6 +90,9 @@ NO_INS_MISTAKES = {
     "TAS in knots": (lambda s: dict(tas_m_s=s.tas_m_s * 1.943844), "tas_m_s", "knots"),
     "TAS in km/h": (lambda s: dict(tas_m_s=s.tas_m_s * 3.6), "tas_m_s", "km/h"),
     "beta in radians": MISTAKES["beta in radians"],
+    # the climbs of the leveled flight path (nx = -sin(pitch) - dV/dt / g0) against the barometer's
+    "altitude and its rate in feet": MISTAKES["altitude and its rate in feet"],
+    "altitude in feet, no rate": MISTAKES["altitude in feet, no rate"],
     "mag_x sign flipped": MISTAKES["mag_x sign flipped"],
     "mag_y sign flipped": MISTAKES["mag_y sign flipped"],
     "mag_z sign flipped": MISTAKES["mag_z sign flipped"],
@@ -116,6 +119,92 @@ def test_no_false_alarm_on_family_flights_with_and_without_the_ins(scenario, see
     rec = simulated_flight(scenario, seed, sensors="random")
     assert pl.problems(rec.sensors, rec.ins) == []
     assert pl.problems(rec.sensors, None) == []
+
+
+def _no_magnetometer(sensors):
+    return dataclasses.replace(sensors, mag_b_nT=np.full(sensors.mag_b_nT.shape, np.nan))
+
+
+NO_MAG_MISTAKES = {
+    # without the INS attitude and without a magnetometer: the gyro bias fitted with the airspeed scale
+    "TAS in knots": NO_INS_MISTAKES["TAS in knots"],
+    "TAS in km/h": NO_INS_MISTAKES["TAS in km/h"],
+    "TAS in mph": MISTAKES["TAS in mph"],
+    "altitude and its rate in feet": MISTAKES["altitude and its rate in feet"],
+}
+
+
+@pytest.mark.parametrize("mistake", list(NO_MAG_MISTAKES))
+@pytest.mark.parametrize("seed, sensors", [(1, "default"), (2, "random")])
+def test_unit_mistake_without_the_ins_and_the_magnetometer_is_refused(mistake, seed, sensors):
+    rec = simulated_flight("tour", seed, sensors=sensors)
+    change, column, word = NO_MAG_MISTAKES[mistake]
+    bare = _no_magnetometer(rec.sensors)
+    assert pl.problems(bare, None) == []
+    found = pl.problems(dataclasses.replace(bare, **change(bare)), None)
+    assert found, f"{mistake} passed"
+    assert column in found[0].columns and column in found[0].message, found[0]
+    assert word in found[0].message, found[0].message
+
+
+@pytest.mark.parametrize("scenario, seed", [("tour", 3), ("tour", 4), ("level", 3), ("turn", 2), ("turn", 4),
+                                            ("climb", 5), ("roll", 1), ("roll", 6)])
+def test_no_false_alarm_without_the_ins_and_the_magnetometer(scenario, seed):
+    rec = simulated_flight(scenario, seed, sensors="random")
+    assert pl.problems(_no_magnetometer(rec.sensors), None) == []
+
+
+def _side_slipping_record(rng, n=6000, rate_hz=30.0):
+    """A level flight that sideslips and pulls: the load factors from the vanes through the
+    dynamic pressure, nz = qbar (C_L0 + C_L_alpha alpha) / (W/S) and ny = qbar C_Y_beta beta
+    / (W/S) (C_L_alpha 4.5 /rad, C_Y_beta -0.8 /rad: a ratio of 0.18; W/S 3,000 Pa)."""
+    from sahrs.data import SensorData
+
+    t = np.arange(n) / rate_hz
+    tas = 180.0 + 20.0 * np.sin(2 * np.pi * t / 97.0)
+    qbar = 0.5 * pl._isa_density(np.full(n, 3000.0)) * tas**2
+    alpha = np.radians(3.0 + 2.0 * np.sin(2 * np.pi * t / 23.0))
+    beta = np.radians(6.0 * np.sin(2 * np.pi * t / 11.0))
+    wing_loading = 3000.0
+    nz = qbar * (0.05 + 4.5 * alpha) / wing_loading + rng.normal(0.0, 0.01, n)
+    ny = qbar * (-0.8 * beta) / wing_loading + rng.normal(0.0, 0.01, n)
+    nx = rng.normal(0.0, 0.01, n)
+    nan = np.full(n, np.nan)
+    return SensorData(time_s=t, gyro_b=np.zeros((n, 3)), mag_b_nT=np.full((n, 3), np.nan), tas_m_s=tas,
+                      alpha=alpha + np.radians(rng.normal(0.0, 0.1, n)), beta=beta + np.radians(rng.normal(0.0, 0.1, n)),
+                      baro_alt_m=np.full(n, 3000.0), baro_alt_rate_m_s=nan,
+                      load_factor_b=np.column_stack([nx, ny, nz]), lat=np.full(n, np.radians(58.4)),
+                      lon=np.full(n, np.radians(15.6)), decimal_year=np.full(n, 2026.5))
+
+
+def test_beta_in_radians_with_a_large_sideslip_is_refused_by_the_side_force(rng):
+    """|beta| up to 6 deg: in radians it reads 0.1 "deg", beyond the small-vane check; the side
+    force against the lift tells (and a beta 57 times too large, the reverse mistake)."""
+    s = _side_slipping_record(rng)
+    assert pl.problems(s, None) == []
+    for factor, word in ((1 / 57.29578, "radians? sahrs reads degrees"), (57.29578, "degrees read as radians")):
+        found = pl.problems(dataclasses.replace(s, beta=s.beta * factor), None)
+        assert found and found[0].columns == ("beta_deg",) and word in found[0].message, found
+        assert "side force" in found[0].message
+
+
+def test_beta_in_radians_on_the_side_slipping_real_logs(flightlogs):
+    """The DLR ATTAS rudder and aileron-rudder runs (|beta| up to 6.6 deg): as recorded they
+    pass; beta in radians is refused by the side force."""
+    pytest.importorskip("scipy")
+    from pathlib import Path
+
+    from sahrs.io.logs import read_log
+
+    maps = Path(__file__).resolve().parents[2] / "docs" / "maps"
+    for name in ("fAttasRud1.mat", "fAttasAilRud2.mat"):
+        path = flightlogs / "dlr-attas" / name
+        if not path.exists():
+            pytest.skip(f"{path} not found")
+        rec = read_log(path, column_map=str(maps / "dlr-attas.json"))
+        assert pl.problems(rec.sensors, None) == [], name
+        found = pl.problems(dataclasses.replace(rec.sensors, beta=rec.sensors.beta / 57.29578), None)
+        assert found and found[0].columns == ("beta_deg",) and "side force" in found[0].message, (name, found)
 
 
 def test_an_exactly_constant_beta_is_not_radians():

@@ -20,14 +20,16 @@ column(s)               check
                         iron), and its dip has the IGRF sign
 ``tas_m_s``             turn kinematics: g_b - g0 n = dv/dt + omega x v, with the INS
                         attitude; without one |g0 n + dv/dt + omega x v| = g0 with the
-                        gyros and their bias from the magnetometer's kinematics (knots,
-                        km/h, mph, ft/s)
+                        gyros and their bias from the magnetometer's kinematics, or
+                        fitted with the airspeed scale (knots, km/h, mph, ft/s)
 ``baro_alt_m`` and      their rates agree; the climb angle and the vertical
-``baro_alt_rate_m_s``   acceleration agree with the INS attitude and the load factor
-                        (feet, ft/s)
+``baro_alt_rate_m_s``   acceleration agree with the INS attitude and the load factor;
+                        without one, the climbs agree with the flight path that nx
+                        (pitch and dV/dt), TAS and the vanes give (feet, ft/s)
 ``alpha_deg``           magnitude over an airborne record (radians)
-``beta_deg``            a varying vane within hundredths of a degree while ny varies
-                        (radians)
+``beta_deg``            a varying vane within hundredths of a degree while ny varies;
+                        the side force's slope on beta against the lift's on alpha,
+                        C_Y_beta / C_L_alpha (radians, or 57 times too large)
 ======================  ==========================================================
 
 :func:`problems` returns the findings; :func:`check_record` raises the first one.
@@ -229,7 +231,12 @@ readings are 57 times smaller."""
 def _beta(s: SensorData) -> list[Finding]:
     """beta_deg in radians on its own (alpha in degrees): a varying vane that stays within
     hundredths of a degree while the lateral load factor varies (an exactly constant vane,
-    e.g. an ideal simulation's zero sideslip, decides nothing)."""
+    e.g. an ideal simulation's zero sideslip, decides nothing); with a larger sideslip, the
+    side force against the lift (:func:`_beta_side_force`)."""
+    return _beta_small(s) or _beta_side_force(s)
+
+
+def _beta_small(s: SensorData) -> list[Finding]:
     beta = np.asarray(s.beta, float)
     ok = np.isfinite(beta)
     tas = np.asarray(s.tas_m_s, float)
@@ -249,6 +256,79 @@ def _beta(s: SensorData) -> list[Finding]:
         f"column beta_deg: |beta| stays below {top:.3g} deg (99th percentile; spread {spread:.2g} deg) over the "
         f"airborne record while the lateral load factor varies by {float(np.std(ny)):.2g} g (a sideslip vane's "
         "noise and the gusts alone move it by 0.1 deg and more): radians? sahrs reads degrees"), top)]
+
+
+SIDE_FORCE_RATIO_MAX = 1.0
+"""Largest plausible ratio of the side-force slope to the lift slope, C_Y_beta / C_L_alpha
+(about 0.05 for a light aircraft to 0.3 for a fighter with its fuselage; on JSBSim's F-16
+and the DLR ATTAS logs 0.09-0.26): above it, a beta column in radians (57 times the true
+ratio)."""
+SIDE_FORCE_RATIO_MIN = 0.01
+"""Smallest plausible ratio: below it, a beta column 57 times too large (degrees read as
+radians, e.g. through a column map's unit)."""
+SIDE_FORCE_MIN_CORRELATION = 0.8
+"""Both fits (lift on alpha, side force on beta) must correlate this well to decide: a
+record whose vanes barely move, or an idealized simulation whose ny does not follow beta,
+cannot tell."""
+
+
+def _isa_density(alt_m: np.ndarray) -> np.ndarray:
+    """Air density (kg/m^3) of the ISA troposphere at a pressure altitude (m), clipped to
+    -500..11,000 m (the ratio it serves needs it only to within tens of percent)."""
+    h = np.clip(np.nan_to_num(np.asarray(alt_m, float)), -500.0, 11_000.0)
+    return 1.225 * (1.0 - 2.25577e-5 * h) ** 4.2559
+
+
+def _beta_side_force(s: SensorData) -> list[Finding]:
+    """beta in radians (or 57 times too large) by :func:`_side_force_ratio`."""
+    fit = _side_force_ratio(s)
+    if fit is None:
+        return []
+    ratio, r_side, r_lift = fit
+    if not (r_lift > SIDE_FORCE_MIN_CORRELATION and r_side > SIDE_FORCE_MIN_CORRELATION):
+        return []
+    if SIDE_FORCE_RATIO_MIN <= ratio <= SIDE_FORCE_RATIO_MAX:
+        return []
+    unit, large = ("radians? sahrs reads degrees", "larger") if ratio > SIDE_FORCE_RATIO_MAX else (
+        "degrees read as radians (a column map's unit)?", "smaller")
+    return [Finding(("beta_deg",), (
+        f"column beta_deg: the side force follows it with {ratio:.3g} times the slope with which the lift follows "
+        f"alpha (ny and nz over the dynamic pressure, correlations {r_side:.2f} and {r_lift:.2f}; an airframe's "
+        f"C_Y_beta / C_L_alpha is a few tenths, 57 times {large} with the wrong angle unit): is it in {unit}"),
+        ratio)]
+
+
+def _side_force_ratio(s: SensorData):
+    """beta against the side force it makes, scaled by the lift that alpha makes.
+
+    Over a record the load factors follow the vanes through the dynamic pressure
+    ``qbar = rho V^2 / 2``: ``nz / qbar = (C_L0 + C_L_alpha alpha) / (W/S)`` and ``ny / qbar
+    = (C_Y0 + C_Y_beta beta) / (W/S)`` (control surfaces add scatter, not slope). The wing
+    loading W/S is unknown, but the ratio of the two slopes is ``C_Y_beta / C_L_alpha``,
+    an aerodynamic ratio of a few tenths at most; a beta column in radians makes it 57
+    times larger, one in degrees read as radians 57 times smaller. Fitted on 0.5 s means
+    with intercepts (vane offsets, trim side force). Returns (|side-force slope| / lift
+    slope, |correlation| of the side-force fit, correlation of the lift fit) or None where
+    the record has no airborne vanes or a lift that does not grow with alpha.
+    """
+    from sahrs.data import hold_last
+
+    n_b = np.asarray(s.load_factor_b, float)
+    v = hold_last(np.asarray(s.tas_m_s, float))
+    alpha, beta = (hold_last(np.asarray(x, float)) for x in (s.alpha, s.beta))
+    ok = np.isfinite(n_b[:, 1:]).all(axis=1) & (np.nan_to_num(v) > 30.0) & np.isfinite(alpha) & np.isfinite(beta)
+    if np.count_nonzero(ok) < 300:
+        return None
+    t = np.asarray(s.time_s, float)[ok]
+    m = max(1, int(round(0.5 / float(np.median(np.diff(t))))))
+    qbar = 0.5 * _isa_density(hold_last(np.asarray(s.baro_alt_m, float))[ok]) * v[ok] ** 2
+    ny_q, nz_q, a, b = _running_mean(np.column_stack([n_b[ok, 1] / qbar, n_b[ok, 2] / qbar, alpha[ok], beta[ok]]),
+                                     m).T
+    lift, r_lift = _robust_slope(a, nz_q)
+    side, r_side = _robust_slope(b, ny_q)
+    if not (lift > 0 and math.isfinite(side)):
+        return None
+    return abs(side) / lift, abs(r_side), r_lift
 
 
 # ------------------------------------------------------------------- turn kinematics
@@ -279,12 +359,14 @@ def _ins_rates(t: np.ndarray, ins: InsData, rows: np.ndarray):
     return omega, ok
 
 
-def _tas(s: SensorData, ins: InsData | None, t: np.ndarray, stride: int, gyro_bias_b=None) -> list[Finding]:
-    """TAS in another unit: by the turn kinematics with the INS attitude, else with the gyros
-    (their bias ``gyro_bias_b`` from the magnetometer's kinematics, :func:`_mag_kinematics`)."""
+def _tas(s: SensorData, ins: InsData | None, t: np.ndarray, stride: int, gyro_bias_b=None,
+         gyros: bool = True) -> list[Finding]:
+    """TAS in another unit: by the turn kinematics with the INS attitude, else (``gyros``) with
+    the gyros, their bias ``gyro_bias_b`` from the magnetometer's kinematics
+    (:func:`_mag_kinematics`) or, where that is None, fitted with the airspeed scale."""
     fit = _tas_fit(s, ins, t, stride)
     if fit is None:
-        return [] if gyro_bias_b is None else _tas_gyros(s, t, stride, gyro_bias_b)
+        return _tas_gyros(s, t, stride, gyro_bias_b) if gyros else []
     k, res_k, res_1 = fit
     # a clear fit to a unit's factor only: vanes or a load factor inconsistent with the
     # kinematics (a simulation's idealized roll, a vane that does not see the sideslip) fit
@@ -304,19 +386,41 @@ residual of the best airspeed scale (on simulated flights: at most 2.1 for a rig
 at least 6 in knots; a decision between the two)."""
 
 
+TAS_GYRO_RATIO_FITTED_BIAS = 2.5
+"""The same ratio where the gyro bias is fitted with each airspeed scale (no magnetometer to
+tell it), judged on the rows that pull (|n| at least 0.08 g from 1) at rates below 10 deg/s
+(3 s means of a fast roll are no kinematics): on simulated flights whose best scale lies
+inside the searched range, at most 1.1 for a right column, at least 3.7 in knots. Decided
+only where the residual as it is exceeds :data:`TAS_FITTED_MIN_RESIDUAL` and the best scale
+is not the range's lower end (kinematics too weak to tell pull every scale there)."""
+TAS_FITTED_MIN_RESIDUAL = 0.25
+"""m/s^2: a right column leaves 0.08 to 0.5 (JSBSim's mixed manoeuvres, where the best scale
+is 1); below this the kinematics are too weak to tell a unit (a decision)."""
+
+
+TAS_SCALES = np.exp(np.linspace(math.log(0.2), math.log(2.0), 47))
+"""Airspeed scales searched by :func:`_tas_residuals_gyros` (1/5 to 2, 5 % apart)."""
+
+
 def _tas_gyros(s: SensorData, t: np.ndarray, stride: int, gyro_bias_b) -> list[Finding]:
     res = _tas_residuals_gyros(s, t, stride, gyro_bias_b)
     if res is None:
         return []
     res_1, res_best, k_best, by_unit = res
-    if not (res_1 > TAS_GYRO_RATIO * res_best and res_1 > 0.5):
+    if gyro_bias_b is not None:
+        decided = res_1 > TAS_GYRO_RATIO * res_best and res_1 > 0.5
+    else:
+        decided = (res_1 > TAS_GYRO_RATIO_FITTED_BIAS * res_best and res_1 > TAS_FITTED_MIN_RESIDUAL
+                   and k_best > 1.05 * TAS_SCALES[0])
+    if not decided:
         return []
     # the residual is shallow in the scale: name every unit that fits about as well as the best
     fits = sorted((u for u in by_unit if by_unit[u] < 2.0 * res_best), key=by_unit.get)
     hint = " or ".join(fits) if fits else "another unit"
     return [Finding(("tas_m_s",), (
         f"column tas_m_s: the turn kinematics (|g0 load factor + dv/dt + omega x v| = g0, with the gyros and "
-        f"their bias from the magnetometer) leave a median residual of {res_1:.2g} m/s^2 with the column as it "
+        f"their bias {'from the magnetometer' if gyro_bias_b is not None else 'fitted'}) leave a median "
+        f"residual of {res_1:.2g} m/s^2 with the column as it "
         f"is, {res_best:.2g} with it scaled by {k_best:.2g}: is it in {hint}? sahrs reads m/s"), k_best)]
 
 
@@ -326,8 +430,12 @@ def _tas_residuals_gyros(s: SensorData, t: np.ndarray, stride: int, gyro_bias_b)
     Gravity has the strength g0 in any axes, so ``a_b = g_b - g0 n`` needs no attitude
     through its norm. ``v`` is the air-relative velocity in body axes from TAS and the
     vanes, ``omega`` the gyros and ``d`` their turn-on bias (``d x v`` is of the order of
-    the turn term itself for a fast aircraft: it must be known, here from the
-    magnetometer's kinematics). Returns ``(median |r| at k = 1, the smallest median over
+    the turn term itself for a fast aircraft: it must be known, from the magnetometer's
+    kinematics, or, where ``gyro_bias_b`` is None, fitted for each ``k`` by Gauss-Newton:
+    a constant ``d x v`` cannot stand in for the turn term, which changes sign with the
+    turn's direction; then only the rows that pull, ``||n| - 1| > 0.08`` g, at rates below
+    10 deg/s count, since elsewhere the fitted bias takes up what a wrong scale leaves).
+    Returns ``(median |r| at k = 1, the smallest median over
     scales 1/5..2, its k, {unit: median |r| at its factor})`` (m/s^2) or None where the
     record does not turn or pull enough to tell.
     """
@@ -340,23 +448,38 @@ def _tas_residuals_gyros(s: SensorData, t: np.ndarray, stride: int, gyro_bias_b)
         return None
     tt = t[idx]
     v_b = _air_velocity(s, idx, tas)
-    w = np.asarray(s.gyro_b, float)[idx] - np.asarray(gyro_bias_b, float)
-    terms = _turn_terms(tt, v_b, w, G0 * n_b[idx], stride)
+    w = np.asarray(s.gyro_b, float)[idx] - (0.0 if gyro_bias_b is None else np.asarray(gyro_bias_b, float))
+    terms = _turn_terms(tt, v_b, w, np.hstack([G0 * n_b[idx], v_b, w]), stride)
     if terms is None:
         return None
-    B, gn = terms
+    B, other = terms
+    gn, v_mean, w_mean = other[:, :3], other[:, 3:6], other[:, 6:]
+    if gyro_bias_b is None:  # the rows where the turn term is large and the 3 s means hold
+        pulling = np.abs(np.linalg.norm(gn, axis=1) / G0 - 1.0) > 0.08
+        pulling &= np.linalg.norm(w_mean, axis=1) < math.radians(10.0)
+        if np.count_nonzero(pulling) < 100:
+            return None
+        B, gn, v_mean = B[pulling], gn[pulling], v_mean[pulling]
 
     def residual(k):
-        return float(np.median(np.abs(np.linalg.norm(gn + k * B, axis=1) - G0)))
+        a = gn + k * B
+        if gyro_bias_b is None:  # (omega - d) x v = omega x v + v x d: Gauss-Newton for d
+            d = np.zeros(3)
+            for _ in range(3):
+                norm = np.linalg.norm(a, axis=1)
+                J = k * np.cross(a / norm[:, None], v_mean)  # d|a|/dd, a = gn + k (B + v x d)
+                step, *_ = np.linalg.lstsq(J, G0 - norm, rcond=None)
+                d = d + step
+                a = gn + k * (B + np.cross(v_mean, d))
+        return float(np.median(np.abs(np.linalg.norm(a, axis=1) - G0)))
 
-    ks = np.exp(np.linspace(math.log(0.2), math.log(2.0), 47))  # 5 % apart
-    res = np.array([residual(float(k)) for k in ks])
+    res = np.array([residual(float(k)) for k in TAS_SCALES])
     best = int(np.argmin(res))
-    return residual(1.0), float(res[best]), float(ks[best]), {u: residual(f) for u, f in _UNITS_OF_SPEED.items()}
+    return residual(1.0), float(res[best]), float(TAS_SCALES[best]), {u: residual(f) for u, f in _UNITS_OF_SPEED.items()}
 
 
 def _turn_terms(tt: np.ndarray, v_b: np.ndarray, w: np.ndarray, other: np.ndarray, stride: int):
-    """The body-axes acceleration ``B = dv/dt + omega x v`` (m/s^2) and ``other`` (N, 3) on the
+    """The body-axes acceleration ``B = dv/dt + omega x v`` (m/s^2) and ``other`` (N, k) on the
     same rows, both as 3 s running means (airspeed and vane noise differentiated at 30 Hz, and
     gusts, would dominate dv/dt), where ``2 < |B| < 150`` m/s^2 (a turn or a pull-up, not a
     glitch), every ``stride``-th; None where fewer than 100 such rows."""
@@ -436,6 +559,12 @@ def _window_rate(t, h, span_s):
     return (up - lo) / span_s
 
 
+def _integral(x: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Cumulative trapezoidal integral of ``x`` (N,) or (N, k) over ``t``, 0 at the first row."""
+    dt = np.diff(t).reshape((-1,) + (1,) * (x.ndim - 1))
+    return np.concatenate([np.zeros((1,) + x.shape[1:]), np.cumsum(0.5 * (x[1:] + x[:-1]) * dt, axis=0)])
+
+
 def _through_origin(x, y, min_spread):
     ok = np.isfinite(x) & np.isfinite(y)
     if np.count_nonzero(ok) < 100:
@@ -463,7 +592,7 @@ def _baro(s: SensorData, ins: InsData | None, t: np.ndarray) -> list[Finding]:
                 f"of the altitude column: is one of them in {unit}? sahrs reads m and m/s"), k))
             return out
     if ins is None:
-        return out
+        return out + _flight_path_leveled(s, t, alt, rate, have_alt, have_rate)
     out += _flight_path(s, ins, t, alt, rate, have_alt, have_rate)
     if out or not np.isfinite(s.load_factor_b).all(axis=1).any():
         return out
@@ -482,7 +611,7 @@ def _baro(s: SensorData, ins: InsData | None, t: np.ndarray) -> list[Finding]:
     if ta.shape[0] < 300:
         return out
     # change of the vertical rate over 4 s: predicted (integral of acc) and measured (baro)
-    cum = np.concatenate([[0.0], np.cumsum(0.5 * (acc[ok][1:] + acc[ok][:-1]) * np.diff(ta))])
+    cum = _integral(acc[ok], ta)
     span = 4.0
     tq = ta[(ta > ta[0] + span) & (ta < ta[-1] - span)][::5]
     if tq.shape[0] < 50:
@@ -552,6 +681,117 @@ def _flight_path(s, ins, t, alt, rate, have_alt, have_rate) -> list[Finding]:
     return []
 
 
+FLIGHT_PATH_SPAN_S = 10.0
+"""Length of the windows over which :func:`_flight_path_leveled` compares climbs (s)."""
+FLIGHT_PATH_MIN_TAS_M_S = 8.0
+"""Slowest airspeed counted by :func:`_flight_path_leveled` (a small UAV cruises at 12 m/s)."""
+FLIGHT_PATH_MIN_CORRELATION = 0.8
+"""Correlation of the measured and the predicted climbs below which the leveled flight path
+decides nothing (on simulated flights with turns and climbs: 0.92-0.95 with the column right
+or in feet; 0.2 with TAS in knots, whose squared speed swamps the prediction)."""
+
+
+def _flight_path_leveled(s, t, alt, rate, have_alt, have_rate) -> list[Finding]:
+    """Altitude or its rate in feet, without an attitude (:func:`_flight_path_leveled_fit`)."""
+    fit = _flight_path_leveled_fit(s, t, alt, rate, have_alt, have_rate)
+    if fit is None:
+        return []
+    name, k, r = fit
+    if not (r > FLIGHT_PATH_MIN_CORRELATION and _near(k, 3.28084, 0.25)):
+        return []
+    is_rate = name == "baro_alt_rate_m_s"
+    unit = "ft/s" if is_rate else "feet"
+    both = " (and baro_alt_m, whose rate agrees with it, in feet)" if have_alt and is_rate else ""
+    return [Finding((name,), (
+        f"column {name}: its climbs over {FLIGHT_PATH_SPAN_S:g} s windows are {k:.3g} times those the "
+        f"load factor, TAS and the vanes give (nx = -sin(pitch) - dV/dt / g0; correlation {r:.2f}): is it "
+        f"in {unit}{both}? sahrs reads {'m/s' if is_rate else 'metres'}"), k)]
+
+
+def _flight_path_leveled_fit(s, t, alt, rate, have_alt, have_rate):
+    """The barometric climbs against the flight path from the accelerometers, without an attitude.
+
+    Along body x the load factor holds the pitch and the acceleration whatever the roll:
+    ``nx = -sin(theta) - a_x / g0``, ``a_x = dV/dt + q V sin(alpha) - r V sin(beta)``, whose
+    rate terms are left out (second order with wings level, and the gyros' turn-on bias,
+    up to 2 deg/s, would add more than they take away). With
+    wings near level (``|n|`` within 0.1 g of 1), ``hdot = V sin(gamma)``, ``sin(gamma) =
+    sin(theta) cos(alpha) cos(beta) - cos(theta) sin(alpha) cos(beta)``, so over a window
+    the climb is ``int(-V nx cos(alpha) cos(beta) - ...) dt - cos(alpha) cos(beta) d(V^2) / (2 g0)``:
+    an integral, with no differentiated airspeed. Its slope against the barometric climb (the
+    altitude's change, or the rate's integral) over 10 s windows, fitted with an intercept (a
+    vane's or an accelerometer's offset shifts the line) and once more without the glitches
+    (:func:`_robust_slope`), is 1; an altitude or a rate in feet makes it 3.28. Decided
+    only where the two correlate (the record climbs and descends). Returns (the column
+    fitted: the rate where present, else the altitude; the slope; the correlation) or None
+    where the record has too few level windows.
+    """
+    from sahrs.data import hold_last
+
+    n_b = np.asarray(s.load_factor_b, float)
+    v = hold_last(np.asarray(s.tas_m_s, float))
+    if not np.isfinite(v).any():
+        return None
+    a = np.nan_to_num(hold_last(np.asarray(s.alpha, float)))
+    b = np.nan_to_num(hold_last(np.asarray(s.beta, float)))
+    candidates = (("baro_alt_rate_m_s", hold_last(rate), have_rate, True),
+                  ("baro_alt_m", hold_last(alt), have_alt, False))
+    for name, h, present, is_rate in candidates:
+        if not present:
+            continue
+        idx = np.flatnonzero(np.isfinite(n_b).all(axis=1) & (np.nan_to_num(v) > FLIGHT_PATH_MIN_TAS_M_S)
+                             & np.isfinite(h))
+        if idx.shape[0] < 300:
+            continue
+        tt, n, vv = t[idx], n_b[idx], v[idx]
+        ca, sa, cb = np.cos(a[idx]), np.sin(a[idx]), np.cos(b[idx])
+        cos_th = np.sqrt(np.clip(1.0 - n[:, 0] ** 2, 0.0, 1.0))
+        climb_rate = vv * (-n[:, 0] * ca * cb - cos_th * sa * cb)
+        m = max(1, int(round(3.0 / float(np.median(np.diff(tt))))))  # 3 s means of V for V^2 (its noise squared)
+        v_mean = np.interp(tt, _running_mean(tt, m), _running_mean(vv, m)) if tt.shape[0] > m else vv
+        energy = v_mean ** 2 / (2.0 * G0)
+        cum_rate = _integral(climb_rate, tt)
+        measured = _integral(h[idx], tt) if is_rate else h[idx]
+        n_mean = np.column_stack([np.interp(tt, _running_mean(tt, m), _running_mean(n[:, j], m)) for j in range(3)]) \
+            if tt.shape[0] > m else n  # a small UAV's vibration shakes the single samples by 0.1 g and more
+        turning = _integral((np.abs(np.linalg.norm(n_mean, axis=1) - 1.0) > 0.1).astype(float), tt)
+        i0 = np.searchsorted(tt, np.arange(tt[0], tt[-1] - FLIGHT_PATH_SPAN_S, 0.5))
+        i1 = np.searchsorted(tt, tt[i0] + FLIGHT_PATH_SPAN_S)
+        keep = i1 < tt.shape[0]
+        i0, i1 = i0[keep], i1[keep]
+        level = (turning[i1] - turning[i0]) < 0.05 * FLIGHT_PATH_SPAN_S
+        i0, i1 = i0[level], i1[level]
+        if i0.shape[0] < 40:
+            continue
+        x = cum_rate[i1] - cum_rate[i0] - 0.5 * ((ca * cb)[i0] + (ca * cb)[i1]) * (energy[i1] - energy[i0])
+        y = measured[i1] - measured[i0]
+        k, r = _robust_slope(x, y)
+        return name, k, r  # the first present column decides (a rate whose altitude is in feet agrees with it)
+    return None
+
+
+def _robust_slope(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """Slope of ``y`` on ``x`` with an intercept, refitted without the points beyond 4 rms of
+    the first fit's residual (a glitch; not median deviations: where most points are level
+    flight their median deviation is the noise, and every climb would be cut), and the
+    correlation of those kept (NaN, NaN where ``x`` or ``y`` does not vary)."""
+    ok = np.isfinite(x) & np.isfinite(y)
+    x, y = x[ok], y[ok]
+    for _ in range(2):
+        if x.shape[0] < 3:
+            return math.nan, math.nan
+        x0, y0 = x - x.mean(), y - y.mean()
+        sxx, syy = float(np.sum(x0 * x0)), float(np.sum(y0 * y0))
+        if not (sxx > 0 and syy > 0):
+            return math.nan, math.nan
+        k = float(np.sum(x0 * y0) / sxx)
+        res = y0 - k * x0
+        keep = np.abs(res) <= 4.0 * float(np.sqrt(np.mean(res * res))) + 1e-12
+        corr = float(np.sum(x0 * y0) / math.sqrt(sxx * syy))
+        x, y = x[keep], y[keep]
+    return k, corr
+
+
 # ----------------------------------------------------------------------- magnetometer
 
 
@@ -584,10 +824,9 @@ def _mag_kinematics(s: SensorData, t: np.ndarray, span_s: float = 10.0):
         return None
     tm = t[ok]
     w = np.asarray(s.gyro_b, float)
-    dt = np.diff(t)[:, None]
 
     def integral(x):
-        return np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (x[1:] + x[:-1]) * dt, axis=0)])
+        return _integral(x, t)
 
     def between(c):
         return np.array([np.interp(tm[ends], t, c[:, a]) - np.interp(tm[starts], t, c[:, a]) for a in range(3)]).T
@@ -708,7 +947,7 @@ def problems(sensors: SensorData, ins: InsData | None = None) -> list[Finding]:
             found += _beta(sensors)
         if not found:
             mag_found, gyro_bias_b = _mag(sensors, t)
-            found += _tas(sensors, ins, t, stride, None if mag_found else gyro_bias_b)
+            found += _tas(sensors, ins, t, stride, gyro_bias_b, gyros=not mag_found)
             found += _baro(sensors, ins, t)
             found += mag_found
     return found
