@@ -27,6 +27,8 @@ def test_no_false_alarm(scenario, seed):
     rec = simulated_flight(scenario, seed)
     assert pl.problems(rec.sensors, rec.ins) == []
     assert pl.problems(rec.sensors, None) == []  # without the INS attitude: the gyro-based checks
+    no_mag = dataclasses.replace(rec.sensors, mag_b_nT=rec.sensors.mag_b_nT * float("nan"))
+    assert pl.problems(no_mag, None) == []  # and without the magnetometer: the gyro bias fitted
 
 
 @pytest.mark.parametrize("scenario, seed", FLIGHTS)

@@ -99,30 +99,19 @@ NO_INS_MISTAKES = {
 }
 
 
-@pytest.mark.parametrize("mistake", list(NO_INS_MISTAKES))
-@pytest.mark.parametrize("seed, sensors", [(1, "default"), (2, "random")])
-def test_unit_mistake_without_the_ins_is_refused(mistake, seed, sensors):
-    """A record without INS attitude columns: the same mistakes refused, the column named."""
-    rec = simulated_flight("tour", seed, sensors=sensors)
-    change, column, word = NO_INS_MISTAKES[mistake]
-    found = pl.problems(dataclasses.replace(rec.sensors, **change(rec.sensors)), None)
-    assert found, f"{mistake} passed"
-    assert column in found[0].columns and column in found[0].message, found[0]
-    assert word in found[0].message, found[0].message
+def _no_magnetometer(sensors):
+    return dataclasses.replace(sensors, mag_b_nT=np.full(sensors.mag_b_nT.shape, np.nan))
 
 
-@pytest.mark.parametrize("scenario, seed", [("tour", 2), ("tour", 3), ("level", 3), ("turn", 2), ("turn", 4),
-                                            ("climb", 5), ("roll", 1), ("roll", 6)])
+@pytest.mark.parametrize("scenario, seed", [("tour", 2), ("tour", 3), ("tour", 4), ("level", 3), ("turn", 2),
+                                            ("turn", 4), ("climb", 5), ("roll", 1), ("roll", 6)])
 def test_no_false_alarm_on_family_flights_with_and_without_the_ins(scenario, seed):
     """The randomized sensor family (errors, rates, place from the seed): nothing refused, with
-    the INS attitude and without it (the gyro-based checks)."""
+    the INS attitude, without it (the gyro-based checks) and without the magnetometer too."""
     rec = simulated_flight(scenario, seed, sensors="random")
     assert pl.problems(rec.sensors, rec.ins) == []
     assert pl.problems(rec.sensors, None) == []
-
-
-def _no_magnetometer(sensors):
-    return dataclasses.replace(sensors, mag_b_nT=np.full(sensors.mag_b_nT.shape, np.nan))
+    assert pl.problems(_no_magnetometer(rec.sensors), None) == []
 
 
 NO_MAG_MISTAKES = {
@@ -134,24 +123,22 @@ NO_MAG_MISTAKES = {
 }
 
 
-@pytest.mark.parametrize("mistake", list(NO_MAG_MISTAKES))
+NO_INS_CASES = [(m, "with") for m in NO_INS_MISTAKES] + [(m, "without") for m in NO_MAG_MISTAKES]
+
+
+@pytest.mark.parametrize("mistake, magnetometer", NO_INS_CASES)
 @pytest.mark.parametrize("seed, sensors", [(1, "default"), (2, "random")])
-def test_unit_mistake_without_the_ins_and_the_magnetometer_is_refused(mistake, seed, sensors):
+def test_unit_mistake_without_the_ins_is_refused(mistake, magnetometer, seed, sensors):
+    """A record without INS attitude columns, with and without a magnetometer: the column named."""
     rec = simulated_flight("tour", seed, sensors=sensors)
-    change, column, word = NO_MAG_MISTAKES[mistake]
-    bare = _no_magnetometer(rec.sensors)
-    assert pl.problems(bare, None) == []
-    found = pl.problems(dataclasses.replace(bare, **change(bare)), None)
+    table = NO_INS_MISTAKES if magnetometer == "with" else NO_MAG_MISTAKES
+    change, column, word = table[mistake]
+    s = rec.sensors if magnetometer == "with" else _no_magnetometer(rec.sensors)
+    assert pl.problems(s, None) == []
+    found = pl.problems(dataclasses.replace(s, **change(s)), None)
     assert found, f"{mistake} passed"
     assert column in found[0].columns and column in found[0].message, found[0]
     assert word in found[0].message, found[0].message
-
-
-@pytest.mark.parametrize("scenario, seed", [("tour", 3), ("tour", 4), ("level", 3), ("turn", 2), ("turn", 4),
-                                            ("climb", 5), ("roll", 1), ("roll", 6)])
-def test_no_false_alarm_without_the_ins_and_the_magnetometer(scenario, seed):
-    rec = simulated_flight(scenario, seed, sensors="random")
-    assert pl.problems(_no_magnetometer(rec.sensors), None) == []
 
 
 def _side_slipping_record(rng, n=6000, rate_hz=30.0):

@@ -683,6 +683,11 @@ def _flight_path(s, ins, t, alt, rate, have_alt, have_rate) -> list[Finding]:
 
 FLIGHT_PATH_SPAN_S = 10.0
 """Length of the windows over which :func:`_flight_path_leveled` compares climbs (s)."""
+FLIGHT_PATH_LEVEL_G = 0.3
+"""Wings near level for :func:`_flight_path_leveled`: ``||n| - 1|`` below this on 3 s means
+(a coordinated turn's ``|n| = 1 / cos(phi)``: bank below 40 deg, where leaving the roll out
+of the flight path costs ``V sin(alpha) (1 - cos(phi))``, a tenth of ``V sin(alpha)``; a
+pull-up, wings level, stays in). On simulated flights 0.1 left out the climbing turns."""
 FLIGHT_PATH_MIN_TAS_M_S = 8.0
 """Slowest airspeed counted by :func:`_flight_path_leveled` (a small UAV cruises at 12 m/s)."""
 FLIGHT_PATH_MIN_CORRELATION = 0.8
@@ -714,9 +719,9 @@ def _flight_path_leveled_fit(s, t, alt, rate, have_alt, have_rate):
     Along body x the load factor holds the pitch and the acceleration whatever the roll:
     ``nx = -sin(theta) - a_x / g0``, ``a_x = dV/dt + q V sin(alpha) - r V sin(beta)``, whose
     rate terms are left out (second order with wings level, and the gyros' turn-on bias,
-    up to 2 deg/s, would add more than they take away). With
-    wings near level (``|n|`` within 0.1 g of 1), ``hdot = V sin(gamma)``, ``sin(gamma) =
-    sin(theta) cos(alpha) cos(beta) - cos(theta) sin(alpha) cos(beta)``, so over a window
+    up to 2 deg/s, would add more than they take away). With wings near level
+    (:data:`FLIGHT_PATH_LEVEL_G`), ``hdot = V sin(gamma)``, ``sin(gamma) = sin(theta)
+    cos(alpha) cos(beta) - cos(theta) sin(alpha) cos(beta)`` (the roll left out), so over a window
     the climb is ``int(-V nx cos(alpha) cos(beta) - ...) dt - cos(alpha) cos(beta) d(V^2) / (2 g0)``:
     an integral, with no differentiated airspeed. Its slope against the barometric climb (the
     altitude's change, or the rate's integral) over 10 s windows, fitted with an intercept (a
@@ -754,7 +759,7 @@ def _flight_path_leveled_fit(s, t, alt, rate, have_alt, have_rate):
         measured = _integral(h[idx], tt) if is_rate else h[idx]
         n_mean = np.column_stack([np.interp(tt, _running_mean(tt, m), _running_mean(n[:, j], m)) for j in range(3)]) \
             if tt.shape[0] > m else n  # a small UAV's vibration shakes the single samples by 0.1 g and more
-        turning = _integral((np.abs(np.linalg.norm(n_mean, axis=1) - 1.0) > 0.1).astype(float), tt)
+        turning = _integral((np.abs(np.linalg.norm(n_mean, axis=1) - 1.0) > FLIGHT_PATH_LEVEL_G).astype(float), tt)
         i0 = np.searchsorted(tt, np.arange(tt[0], tt[-1] - FLIGHT_PATH_SPAN_S, 0.5))
         i1 = np.searchsorted(tt, tt[i0] + FLIGHT_PATH_SPAN_S)
         keep = i1 < tt.shape[0]
