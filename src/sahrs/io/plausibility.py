@@ -259,13 +259,13 @@ def _beta_small(s: SensorData) -> list[Finding]:
 
 
 SIDE_FORCE_RATIO_MAX = 1.0
-"""Largest plausible ratio of the side-force slope to the lift slope, C_Y_beta / C_L_alpha
-(about 0.05 for a light aircraft to 0.3 for a fighter with its fuselage; on JSBSim's F-16
-and the DLR ATTAS logs 0.09-0.26): above it, a beta column in radians (57 times the true
-ratio)."""
+"""Largest plausible ratio of the side-force slope to the lift slope, |C_Y_beta| / C_L_alpha
+(about 0.05 for a light aircraft to 0.3 for a fighter with its fuselage; 0.18-0.23 on
+JSBSim's F-16 and the DLR ATTAS logs where decided): above it, a beta column in radians
+(10-13 there)."""
 SIDE_FORCE_RATIO_MIN = 0.01
 """Smallest plausible ratio: below it, a beta column 57 times too large (degrees read as
-radians, e.g. through a column map's unit)."""
+radians, e.g. through a column map's unit: 0.003-0.004 on the same flights)."""
 SIDE_FORCE_MIN_CORRELATION = 0.8
 """Both fits (lift on alpha, side force on beta) must correlate this well to decide: a
 record whose vanes barely move, or an idealized simulation whose ny does not follow beta,
@@ -389,13 +389,15 @@ at least 6 in knots; a decision between the two)."""
 TAS_GYRO_RATIO_FITTED_BIAS = 2.5
 """The same ratio where the gyro bias is fitted with each airspeed scale (no magnetometer to
 tell it), judged on the rows that pull (|n| at least 0.08 g from 1) at rates below 10 deg/s
-(3 s means of a fast roll are no kinematics): on simulated flights whose best scale lies
-inside the searched range, at most 1.1 for a right column, at least 3.7 in knots. Decided
-only where the residual as it is exceeds :data:`TAS_FITTED_MIN_RESIDUAL` and the best scale
-is not the range's lower end (kinematics too weak to tell pull every scale there)."""
+(3 s means of a fast roll are no kinematics): on the simulated and real flights, at most
+1.1 for a right column whose residual exceeds :data:`TAS_FITTED_MIN_RESIDUAL` (1.7 below
+it), 4.0 and more in knots where refused. Decided only where the residual as it is exceeds
+:data:`TAS_FITTED_MIN_RESIDUAL` and the best scale is not the range's lower end
+(kinematics too weak to tell pull every scale there)."""
 TAS_FITTED_MIN_RESIDUAL = 0.25
-"""m/s^2: a right column leaves 0.08 to 0.5 (JSBSim's mixed manoeuvres, where the best scale
-is 1); below this the kinematics are too weak to tell a unit (a decision)."""
+"""m/s^2: a right column leaves 0.08-0.1 (the simulated tours) to 0.43 (JSBSim's mixed
+manoeuvres, ratio 1.0); below this the kinematics are too weak to tell a unit (a
+decision)."""
 
 
 TAS_SCALES = np.exp(np.linspace(math.log(0.2), math.log(2.0), 47))
@@ -692,8 +694,13 @@ FLIGHT_PATH_MIN_TAS_M_S = 8.0
 """Slowest airspeed counted by :func:`_flight_path_leveled` (a small UAV cruises at 12 m/s)."""
 FLIGHT_PATH_MIN_CORRELATION = 0.8
 """Correlation of the measured and the predicted climbs below which the leveled flight path
-decides nothing (on simulated flights with turns and climbs: 0.92-0.95 with the column right
-or in feet; 0.2 with TAS in knots, whose squared speed swamps the prediction)."""
+decides nothing (a record that holds its altitude or climbs steadily: 0.1-0.3 on the
+simulated level, turn and climb flights; 0.96-1.00 on the simulated tours and JSBSim
+flights, 0.90-1.00 on most real logs; scripts/plausibility_margins.py)."""
+FLIGHT_PATH_FEET_TOL = 0.35
+"""A slope within a factor ``exp(0.35)`` of 3.28 (2.3..4.7) is feet: a right column gives
+0.88-1.04 on simulated flights and 0.52-1.23 on the real logs, feet 2.9-4.0 (the real
+logs' vanes and wings-level assumption scatter more than the simulations')."""
 
 
 def _flight_path_leveled(s, t, alt, rate, have_alt, have_rate) -> list[Finding]:
@@ -702,7 +709,7 @@ def _flight_path_leveled(s, t, alt, rate, have_alt, have_rate) -> list[Finding]:
     if fit is None:
         return []
     name, k, r = fit
-    if not (r > FLIGHT_PATH_MIN_CORRELATION and _near(k, 3.28084, 0.25)):
+    if not (r > FLIGHT_PATH_MIN_CORRELATION and _near(k, 3.28084, FLIGHT_PATH_FEET_TOL)):
         return []
     is_rate = name == "baro_alt_rate_m_s"
     unit = "ft/s" if is_rate else "feet"
