@@ -7,7 +7,7 @@ For each flight (kinematic scenarios with the randomized sensor family, JSBSim F
 flights when JSBSim is installed, and the real logs of ``--logs`` through their readers
 and the maps in ``docs/maps``), read without its INS attitude, prints the statistic of
 each check as recorded and with the unit mistake it catches, beside the threshold
-(``sahrs.io.plausibility``), as a markdown table:
+(``sahrs.io.plausibility`` and its ``airdata``), as a markdown table:
 
 * leveled flight path (altitude, or its rate, in feet): the slope of the barometric climbs
   on those of nx, TAS and the vanes, and its correlation (refused: correlation above
@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from sahrs.io import plausibility as pl
+from sahrs.io.plausibility import airdata
 
 FT = 3.28084
 KNOTS = 1.943844
@@ -57,7 +58,7 @@ def tas(s):
 
 
 def side_force(s):
-    fit = pl._side_force_ratio(s)
+    fit = airdata._side_force_ratio(s)
     return "-" if fit is None else f"{fit[0]:.3g} (r {fit[1]:.2f}, {fit[2]:.2f})"
 
 
@@ -76,8 +77,8 @@ def main():
     args = ap.parse_args()
     print(f"thresholds: flight path r > {pl.FLIGHT_PATH_MIN_CORRELATION}, slope in "
           f"{3.28084 * np.exp(-pl.FLIGHT_PATH_FEET_TOL):.2f}..{3.28084 * np.exp(pl.FLIGHT_PATH_FEET_TOL):.2f}; TAS ratio > {pl.TAS_GYRO_RATIO_FITTED_BIAS}, "
-          f"residual > {pl.TAS_FITTED_MIN_RESIDUAL} m/s^2; side force outside {pl.SIDE_FORCE_RATIO_MIN}.."
-          f"{pl.SIDE_FORCE_RATIO_MAX} with r > {pl.SIDE_FORCE_MIN_CORRELATION}\n")
+          f"residual > {pl.TAS_FITTED_MIN_RESIDUAL} m/s^2; side force outside {airdata.SIDE_FORCE_RATIO_MIN}.."
+          f"{airdata.SIDE_FORCE_RATIO_MAX} with r > {airdata.SIDE_FORCE_MIN_CORRELATION}\n")
     print("| flight | flight path | in feet | TAS ratio, no mag | in knots | C_Y_beta/C_L_alpha | beta in rad |")
     print("|---|---|---|---|---|---|---|")
     if not args.no_sim:

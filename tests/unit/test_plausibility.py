@@ -146,10 +146,11 @@ def _side_slipping_record(rng, n=6000, rate_hz=30.0):
     dynamic pressure, nz = qbar (C_L0 + C_L_alpha alpha) / (W/S) and ny = qbar C_Y_beta beta
     / (W/S) (C_L_alpha 4.5 /rad, C_Y_beta -0.8 /rad: a ratio of 0.18; W/S 3,000 Pa)."""
     from sahrs.data import SensorData
+    from sahrs.io.plausibility.airdata import _isa_density
 
     t = np.arange(n) / rate_hz
     tas = 180.0 + 20.0 * np.sin(2 * np.pi * t / 97.0)
-    qbar = 0.5 * pl._isa_density(np.full(n, 3000.0)) * tas**2
+    qbar = 0.5 * _isa_density(np.full(n, 3000.0)) * tas**2
     alpha = np.radians(3.0 + 2.0 * np.sin(2 * np.pi * t / 23.0))
     beta = np.radians(6.0 * np.sin(2 * np.pi * t / 11.0))
     wing_loading = 3000.0

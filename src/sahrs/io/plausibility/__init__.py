@@ -32,7 +32,9 @@ column(s)               check
                         C_Y_beta / C_L_alpha (radians, or 57 times too large)
 ======================  ==========================================================
 
-:func:`problems` returns the findings; :func:`check_record` raises the first one.
+:func:`problems` returns the findings; :func:`check_record` raises the first one. The vanes'
+checks are in :mod:`sahrs.io.plausibility.airdata`, the magnetometer's axes in
+:mod:`sahrs.io.plausibility.magnetometer`.
 Every figure is measured on the record itself, in SI and radians
 (:class:`sahrs.data.SensorData`).
 """
@@ -40,12 +42,14 @@ Every figure is measured on the record itself, in SI and radians
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from sahrs.data import InsData, SensorData
 from sahrs.errors import InputError
+from sahrs.io.plausibility._common import Finding, _integral, _likely_unit, _near, _robust_slope, _running_mean
+from sahrs.io.plausibility.airdata import _alpha, _beta
+from sahrs.io.plausibility.magnetometer import _mag
 from sahrs.validation import MAX_TIME_STEP_S
 
 __all__ = ["Finding", "problems", "check_record", "G0", "MEDIAN_STEP_MAX_S", "missing_groups", "check_alignable"]
@@ -68,31 +72,6 @@ _UNITS_OF_SPEED = {  # factor by which the true value is larger than the file's,
     "mph": 0.44704,
     "ft/s": _M_PER_FT,
 }
-
-
-@dataclass(frozen=True)
-class Finding:
-    """One implausible column: its name(s), the message and the measured figure."""
-
-    columns: tuple[str, ...]
-    message: str
-    figure: float
-
-
-def _finite_rows(x: np.ndarray) -> np.ndarray:
-    return np.isfinite(x).all(axis=1) if x.ndim == 2 else np.isfinite(x)
-
-
-def _near(ratio: float, factor: float, tol: float) -> bool:
-    """``ratio`` within a factor ``exp(tol)`` of ``factor`` (both positive)."""
-    return ratio > 0 and math.isfinite(ratio) and abs(math.log(ratio / factor)) < tol
-
-
-def _likely_unit(ratio: float, units: dict[str, float], tol: float = 0.15) -> str | None:
-    if not (ratio > 0 and math.isfinite(ratio)):
-        return None
-    name, factor = min(units.items(), key=lambda item: abs(math.log(ratio / item[1])))  # the nearest
-    return name if abs(math.log(ratio / factor)) < tol else None
 
 
 # ------------------------------------------------------------------------------ time
@@ -201,143 +180,7 @@ def _load_factor(n_b: np.ndarray) -> list[Finding]:
     return []
 
 
-# ----------------------------------------------------------------------------- alpha
-
-
-def _alpha(s: SensorData) -> list[Finding]:
-    alpha = np.asarray(s.alpha, float)
-    ok = np.isfinite(alpha)
-    tas = np.asarray(s.tas_m_s, float)
-    if np.isfinite(tas).any():
-        ok &= np.nan_to_num(tas) > 30.0  # airborne
-    if np.count_nonzero(ok) < 300:
-        return []
-    top = float(np.percentile(np.abs(np.degrees(alpha[ok])), 99.0))
-    if top < 0.4:
-        beta = " (and beta_deg)" if np.isfinite(s.beta).any() else ""
-        return [Finding(("alpha_deg", "beta_deg"), (
-            f"column alpha_deg{beta}: |alpha| stays below {top:.3g} deg over the airborne record (99th "
-            "percentile; lift needs a few degrees in level flight, more in turns): radians? sahrs reads "
-            "degrees"), top)]
-    return []
-
-
-BETA_RADIANS_TOP_DEG = 0.05
-"""|beta| (99th percentile, deg) below which a varying sideslip vane cannot be in degrees:
-its noise and the gusts alone move a vane by 0.1 deg and more; in radians the same
-readings are 57 times smaller."""
-
-
-def _beta(s: SensorData) -> list[Finding]:
-    """beta_deg in radians on its own (alpha in degrees): a varying vane that stays within
-    hundredths of a degree while the lateral load factor varies (an exactly constant vane,
-    e.g. an ideal simulation's zero sideslip, decides nothing); with a larger sideslip, the
-    side force against the lift (:func:`_beta_side_force`)."""
-    return _beta_small(s) or _beta_side_force(s)
-
-
-def _beta_small(s: SensorData) -> list[Finding]:
-    beta = np.asarray(s.beta, float)
-    ok = np.isfinite(beta)
-    tas = np.asarray(s.tas_m_s, float)
-    if np.isfinite(tas).any():
-        ok &= np.nan_to_num(tas) > 30.0  # airborne
-    if np.count_nonzero(ok) < 300:
-        return []
-    b_deg = np.degrees(beta[ok])
-    top, spread = float(np.percentile(np.abs(b_deg), 99.0)), float(np.std(b_deg))
-    if not (spread > 1e-4 and top < BETA_RADIANS_TOP_DEG):  # below 1e-4 deg: constant (rounding only)
-        return []
-    ny = np.asarray(s.load_factor_b, float)[:, 1][ok]
-    ny = ny[np.isfinite(ny)]
-    if ny.shape[0] < 300 or float(np.std(ny)) < 0.002:
-        return []
-    return [Finding(("beta_deg",), (
-        f"column beta_deg: |beta| stays below {top:.3g} deg (99th percentile; spread {spread:.2g} deg) over the "
-        f"airborne record while the lateral load factor varies by {float(np.std(ny)):.2g} g (a sideslip vane's "
-        "noise and the gusts alone move it by 0.1 deg and more): radians? sahrs reads degrees"), top)]
-
-
-SIDE_FORCE_RATIO_MAX = 1.0
-"""Largest plausible ratio of the side-force slope to the lift slope, |C_Y_beta| / C_L_alpha
-(about 0.05 for a light aircraft to 0.3 for a fighter with its fuselage; 0.18-0.23 on
-JSBSim's F-16 and the DLR ATTAS logs where decided): above it, a beta column in radians
-(10-13 there)."""
-SIDE_FORCE_RATIO_MIN = 0.01
-"""Smallest plausible ratio: below it, a beta column 57 times too large (degrees read as
-radians, e.g. through a column map's unit: 0.003-0.004 on the same flights)."""
-SIDE_FORCE_MIN_CORRELATION = 0.8
-"""Both fits (lift on alpha, side force on beta) must correlate this well to decide: a
-record whose vanes barely move, or an idealized simulation whose ny does not follow beta,
-cannot tell."""
-
-
-def _isa_density(alt_m: np.ndarray) -> np.ndarray:
-    """Air density (kg/m^3) of the ISA troposphere at a pressure altitude (m), clipped to
-    -500..11,000 m (the ratio it serves needs it only to within tens of percent)."""
-    h = np.clip(np.nan_to_num(np.asarray(alt_m, float)), -500.0, 11_000.0)
-    return 1.225 * (1.0 - 2.25577e-5 * h) ** 4.2559
-
-
-def _beta_side_force(s: SensorData) -> list[Finding]:
-    """beta in radians (or 57 times too large) by :func:`_side_force_ratio`."""
-    fit = _side_force_ratio(s)
-    if fit is None:
-        return []
-    ratio, r_side, r_lift = fit
-    if not (r_lift > SIDE_FORCE_MIN_CORRELATION and r_side > SIDE_FORCE_MIN_CORRELATION):
-        return []
-    if SIDE_FORCE_RATIO_MIN <= ratio <= SIDE_FORCE_RATIO_MAX:
-        return []
-    unit, large = ("radians? sahrs reads degrees", "larger") if ratio > SIDE_FORCE_RATIO_MAX else (
-        "degrees read as radians (a column map's unit)?", "smaller")
-    return [Finding(("beta_deg",), (
-        f"column beta_deg: the side force follows it with {ratio:.3g} times the slope with which the lift follows "
-        f"alpha (ny and nz over the dynamic pressure, correlations {r_side:.2f} and {r_lift:.2f}; an airframe's "
-        f"C_Y_beta / C_L_alpha is a few tenths, 57 times {large} with the wrong angle unit): is it in {unit}"),
-        ratio)]
-
-
-def _side_force_ratio(s: SensorData):
-    """beta against the side force it makes, scaled by the lift that alpha makes.
-
-    Over a record the load factors follow the vanes through the dynamic pressure
-    ``qbar = rho V^2 / 2``: ``nz / qbar = (C_L0 + C_L_alpha alpha) / (W/S)`` and ``ny / qbar
-    = (C_Y0 + C_Y_beta beta) / (W/S)`` (control surfaces add scatter, not slope). The wing
-    loading W/S is unknown, but the ratio of the two slopes is ``C_Y_beta / C_L_alpha``,
-    an aerodynamic ratio of a few tenths at most; a beta column in radians makes it 57
-    times larger, one in degrees read as radians 57 times smaller. Fitted on 0.5 s means
-    with intercepts (vane offsets, trim side force). Returns (|side-force slope| / lift
-    slope, |correlation| of the side-force fit, correlation of the lift fit) or None where
-    the record has no airborne vanes or a lift that does not grow with alpha.
-    """
-    from sahrs.data import hold_last
-
-    n_b = np.asarray(s.load_factor_b, float)
-    v = hold_last(np.asarray(s.tas_m_s, float))
-    alpha, beta = (hold_last(np.asarray(x, float)) for x in (s.alpha, s.beta))
-    ok = np.isfinite(n_b[:, 1:]).all(axis=1) & (np.nan_to_num(v) > 30.0) & np.isfinite(alpha) & np.isfinite(beta)
-    if np.count_nonzero(ok) < 300:
-        return None
-    t = np.asarray(s.time_s, float)[ok]
-    m = max(1, int(round(0.5 / float(np.median(np.diff(t))))))
-    qbar = 0.5 * _isa_density(hold_last(np.asarray(s.baro_alt_m, float))[ok]) * v[ok] ** 2
-    ny_q, nz_q, a, b = _running_mean(np.column_stack([n_b[ok, 1] / qbar, n_b[ok, 2] / qbar, alpha[ok], beta[ok]]),
-                                     m).T
-    lift, r_lift = _robust_slope(a, nz_q)
-    side, r_side = _robust_slope(b, ny_q)
-    if not (lift > 0 and math.isfinite(side)):
-        return None
-    return abs(side) / lift, abs(r_side), r_lift
-
-
 # ------------------------------------------------------------------- turn kinematics
-
-
-def _running_mean(x: np.ndarray, m: int) -> np.ndarray:
-    """Means of ``m`` consecutive rows (valid part only: ``len(x) - m + 1`` rows)."""
-    c = np.cumsum(np.concatenate([np.zeros((1,) + x.shape[1:]), x], axis=0), axis=0)
-    return (c[m:] - c[:-m]) / m
 
 
 def _ins_rates(t: np.ndarray, ins: InsData, rows: np.ndarray):
@@ -561,12 +404,6 @@ def _window_rate(t, h, span_s):
     return (up - lo) / span_s
 
 
-def _integral(x: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Cumulative trapezoidal integral of ``x`` (N,) or (N, k) over ``t``, 0 at the first row."""
-    dt = np.diff(t).reshape((-1,) + (1,) * (x.ndim - 1))
-    return np.concatenate([np.zeros((1,) + x.shape[1:]), np.cumsum(0.5 * (x[1:] + x[:-1]) * dt, axis=0)])
-
-
 def _through_origin(x, y, min_spread):
     ok = np.isfinite(x) & np.isfinite(y)
     if np.count_nonzero(ok) < 100:
@@ -780,158 +617,6 @@ def _flight_path_leveled_fit(s, t, alt, rate, have_alt, have_rate):
         k, r = _robust_slope(x, y)
         return name, k, r  # the first present column decides (a rate whose altitude is in feet agrees with it)
     return None
-
-
-def _robust_slope(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
-    """Slope of ``y`` on ``x`` with an intercept, refitted without the points beyond 4 rms of
-    the first fit's residual (a glitch; not median deviations: where most points are level
-    flight their median deviation is the noise, and every climb would be cut), and the
-    correlation of those kept (NaN, NaN where ``x`` or ``y`` does not vary)."""
-    ok = np.isfinite(x) & np.isfinite(y)
-    x, y = x[ok], y[ok]
-    for _ in range(2):
-        if x.shape[0] < 3:
-            return math.nan, math.nan
-        x0, y0 = x - x.mean(), y - y.mean()
-        sxx, syy = float(np.sum(x0 * x0)), float(np.sum(y0 * y0))
-        if not (sxx > 0 and syy > 0):
-            return math.nan, math.nan
-        k = float(np.sum(x0 * y0) / sxx)
-        res = y0 - k * x0
-        keep = np.abs(res) <= 4.0 * float(np.sqrt(np.mean(res * res))) + 1e-12
-        corr = float(np.sum(x0 * y0) / math.sqrt(sxx * syy))
-        x, y = x[keep], y[keep]
-    return k, corr
-
-
-# ----------------------------------------------------------------------- magnetometer
-
-
-_SIGNS = [np.array(p, float) for p in ((1, 1, 1), (-1, 1, 1), (1, -1, 1), (1, 1, -1))]
-
-
-def _skew_rows(v: np.ndarray) -> np.ndarray:
-    """[v]x for each row of v (N, 3) -> (N, 3, 3), so that [v]x u = v x u."""
-    out = np.zeros(v.shape[:1] + (3, 3))
-    out[:, 0, 1], out[:, 0, 2] = -v[:, 2], v[:, 1]
-    out[:, 1, 0], out[:, 1, 2] = v[:, 2], -v[:, 0]
-    out[:, 2, 0], out[:, 2, 1] = -v[:, 1], v[:, 0]
-    return out
-
-
-def _mag_kinematics(s: SensorData, t: np.ndarray, span_s: float = 10.0):
-    """Residual of the body field's rotation with the gyros, per sign pattern of the axes.
-
-    A constant field seen from rotating body axes obeys db/dt = b x omega. With a hard
-    iron h and a gyro bias d (omega = omega_m - d), over a window of length T:
-    db - int(b_m x omega_m) = W x h + d x S + c T, with W = int omega_m, S = int b_m and c
-    a constant (-h x d, second order): least squares for (h, d, c) over all windows. The
-    fraction of db left unexplained is small for the right handedness and of order one
-    for a left-handed triad (one axis's sign flipped). Returns (fractions per sign
-    pattern, hard iron (4, 3) fitted with each pattern) or None when the record does not turn.
-    """
-    mag = np.asarray(s.mag_b_nT, float)
-    ok = np.isfinite(mag).all(axis=1)
-    if np.count_nonzero(ok) < 100:
-        return None
-    tm = t[ok]
-    w = np.asarray(s.gyro_b, float)
-
-    def integral(x):
-        return _integral(x, t)
-
-    def between(c):
-        return np.array([np.interp(tm[ends], t, c[:, a]) - np.interp(tm[starts], t, c[:, a]) for a in range(3)]).T
-
-    starts = np.searchsorted(tm, tm[0] + np.arange(0.0, tm[-1] - tm[0] - span_s, span_s / 2))
-    ends = np.searchsorted(tm, tm[starts] + span_s)
-    keep = ends < tm.shape[0]
-    starts, ends = starts[keep], ends[keep]
-    if starts.shape[0] < 20:
-        return None
-    b_all = np.column_stack([np.interp(t, tm, mag[ok, a]) for a in range(3)])
-    W = between(integral(w))
-    # windows where the field turned in body axes (the gyro integral alone would count their bias)
-    b0, b1 = mag[ok][starts], mag[ok][ends]
-    cos_turn = np.einsum("nj,nj->n", b0, b1) / (np.linalg.norm(b0, axis=1) * np.linalg.norm(b1, axis=1))
-    turning = cos_turn < math.cos(math.radians(1.0))  # a standard-rate turn turns it by ~4 deg in 10 s
-    if np.count_nonzero(turning) < 20:
-        return None
-    starts, ends, W = starts[turning], ends[turning], W[turning]
-    T = tm[ends] - tm[starts]
-    fractions, irons, biases = [], [], []
-    for sign in _SIGNS:
-        b = b_all * sign
-        I = between(integral(np.cross(b, w)))
-        S = between(integral(b))
-        db = (mag[ok][ends] - mag[ok][starts]) * sign
-        r = db - I
-        # r = [W]x h - [S]x d + T c
-        J = np.concatenate([_skew_rows(W), -_skew_rows(S), T[:, None, None] * np.eye(3)[None]], axis=2)
-        x, *_ = np.linalg.lstsq(J.reshape(-1, 9), r.reshape(-1), rcond=None)
-        res = r - J @ x
-        fractions.append(float(np.sum(res * res) / max(float(np.sum(db * db)), 1e-300)))
-        irons.append(x[:3] * sign)  # in the detector's axes as given
-        biases.append(x[3:6])
-    return np.array(fractions), np.array(irons), np.array(biases)
-
-
-def _mag(s: SensorData, t: np.ndarray):
-    """(findings, gyro bias (3,) rad/s or None): the triad's handedness and axis signs, and
-    the gyro bias of the right-handed fit where the field turns as the gyros say (for
-    :func:`_tas_gyros`)."""
-    got = _mag_kinematics(s, t)
-    if got is None:
-        return _dip(s, np.zeros(3)), None
-    frac, irons, biases = got
-    from sahrs.calibration.inflight import CalibrationSettings
-
-    max_iron = CalibrationSettings().max_abs_bias_nT  # the calibration file's bound on the hard iron
-    size = np.linalg.norm(irons, axis=1)
-    best = int(np.argmin(frac))
-    # a hard iron beyond any installation's is itself a sign that the triad is wrong
-    implausible = size[0] > max_iron and size[best] <= max_iron
-    clearer = frac[best] < frac[0] / 20.0 or (implausible and frac[best] < frac[0] / 4.0)
-    if best != 0 and frac[0] > 0.005 and clearer:
-        axis = "xyz"[best - 1]
-        return [Finding((f"mag_{axis}_nT",), (
-            f"columns mag_x_nT, mag_y_nT, mag_z_nT: the measured field does not turn with the gyros as a "
-            f"right-handed triad does ({100 * frac[0]:.2g}% of its change unexplained, with a hard iron of "
-            f"{size[0]:.0f} nT; with mag_{axis}_nT negated {100 * frac[best]:.2g}%, {size[best]:.0f} nT): is the "
-            f"sign of mag_{axis}_nT flipped? sahrs reads the detector in body axes x forward, y right, z down"),
-            float(frac[0]))], None
-    bias = biases[0] if frac[0] < 0.005 else None
-    return _dip(s, irons[0] if size[0] <= max_iron else np.zeros(3)), bias
-
-
-def _dip(s: SensorData, h: np.ndarray) -> list[Finding]:
-    """The field's dip below the horizon (from the load factor's vertical) has the IGRF sign."""
-    mag = np.asarray(s.mag_b_nT, float) - h
-    n_b = np.asarray(s.load_factor_b, float)
-    ok = np.isfinite(mag).all(axis=1) & np.isfinite(n_b).all(axis=1) & np.isfinite(s.lat) & np.isfinite(s.lon)
-    ok &= np.isfinite(s.decimal_year)
-    if np.count_nonzero(ok) < 100:
-        return []
-    nn = np.linalg.norm(n_b, axis=1)
-    calm = ok & (np.abs(nn - 1.0) < 0.1) & (np.linalg.norm(np.asarray(s.gyro_b, float), axis=1) < math.radians(5))
-    if np.count_nonzero(calm) < 100:
-        return []
-    k = np.flatnonzero(calm)
-    sin_dip = float(np.median(np.einsum("nj,nj->n", mag[k], n_b[k]) / (np.linalg.norm(mag[k], axis=1) * nn[k])))
-    from sahrs.igrf import field_ned_point
-
-    j = k[k.shape[0] // 2]
-    alt = float(s.baro_alt_m[j]) if np.isfinite(s.baro_alt_m[j]) else 0.0
-    f = np.asarray(field_ned_point(float(s.lat[j]), float(s.lon[j]), alt, float(s.decimal_year[j])), float)
-    expected = float(f[2] / np.linalg.norm(f))
-    if abs(expected) > 0.5 and sin_dip * expected < 0 and abs(sin_dip - expected) > 0.8:
-        dip_deg = math.degrees(math.asin(max(-1.0, min(1.0, sin_dip))))
-        return [Finding(("mag_x_nT", "mag_y_nT", "mag_z_nT"), (
-            f"columns mag_x_nT, mag_y_nT, mag_z_nT: the field dips {dip_deg:.0f} deg "
-            f"below the horizon where IGRF says {math.degrees(math.asin(expected)):.0f} deg: are all three "
-            "axes' signs reversed (or the z axis)? sahrs reads the detector in body axes x forward, y right, "
-            "z down"), sin_dip)]
-    return []
 
 
 # ---------------------------------------------------------------------------- entry
