@@ -43,8 +43,8 @@ _CHILD = (
 
 _STAGES = (
     "sahrs.io.table:read_table", "sahrs.io.record:read_record", "sahrs.io.record:_check_values",
-    "sahrs.io.plausibility:check_record", "sahrs.io.plausibility:_load_factor", "sahrs.io.plausibility:_mag_kinematics",
-    "sahrs.io.plausibility:_dip", "sahrs.io.plausibility:_baro", "sahrs.evaluation.profiles:profile_for_record",
+    "sahrs.io.plausibility:check_record", "sahrs.io.plausibility:_load_factor", "sahrs.io.plausibility.magnetometer:_mag_kinematics",
+    "sahrs.io.plausibility.magnetometer:_dip", "sahrs.io.plausibility:_baro", "sahrs.evaluation.profiles:profile_for_record",
     "sahrs.monitor.pipeline:clean_sensors", "sahrs.monitor.pipeline:check_sensors", "sahrs.estimator.driver:_prepare",
     "sahrs.io.estimates:write_estimates_blocks",
 )

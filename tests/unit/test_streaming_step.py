@@ -174,7 +174,12 @@ def test_frame_estimate_is_a_named_tuple_alike(flight):
     assert np.array_equal(np.array(again[1:8]), np.array(fe[1:8]), equal_nan=True) and again.status.dtype == np.int8
     with pytest.raises(AttributeError):
         fe.roll = 0.0
+    for array in (fe.C_bn, fe.gyro_bias_b, fe.mag_bias_b_nT):  # views of the estimator's row: read-only
+        with pytest.raises(ValueError, match="read-only"):
+            array[0] = 1.0
     made = FrameEstimate(*fe)
+    with pytest.raises(ValueError, match="read-only"):
+        made.C_bn[0, 0] = 1.0
     assert made.aligned is False and made.integrity == 0 and made.C_bn.shape == (3, 3)
     assert fe._replace(roll=0.5).roll == 0.5 and math.isnan(fe.roll)
     with pytest.raises(TypeError, match="missing"):

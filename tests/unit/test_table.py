@@ -276,3 +276,37 @@ def test_header_after_long_comments_and_a_line_longer_than_a_piece(tmp_path, mon
     t = read_table(_write(tmp_path, text), strings=("label",))
     assert list(t["a"]) == [1.5, 2.5] and list(t["label"]) == [long_text, "b"]
     assert list(t.lines) == [10002, 10003]
+
+
+def test_a_pipe_is_read_and_a_file_that_grows_while_read_is_refused(tmp_path, monkeypatch):
+    """A FIFO (``sahrs run <(zcat f.csv.gz)``) cannot be read twice: it is read once into
+    memory. A file with more lines on the second pass than on the first is refused."""
+    import os
+    import threading
+
+    import sahrs.io.inputs as inputs
+
+    text = b"a,b\n1,2\n3,4\n"
+    fifo = tmp_path / "pipe.csv"
+    os.mkfifo(fifo)
+    writer = threading.Thread(target=lambda: fifo.write_bytes(text))
+    writer.start()
+    t = read_table(fifo)
+    writer.join()
+    assert list(t["a"]) == [1.0, 3.0] and list(t["b"]) == [2.0, 4.0]
+
+    p = _write(tmp_path, text)
+    real = inputs.read_into
+    calls = []
+
+    def growing(fh, view, path, what):  # the second pass sees two more lines
+        calls.append(fh.tell())
+        if len(calls) == 3 and fh.tell() == 0:
+            view[: len(text) + 8] = text + b"5,6\n7,8\n"
+            fh.seek(len(text))
+            return len(text) + 8
+        return real(fh, view, path, what)
+
+    monkeypatch.setattr(inputs, "read_into", growing)
+    with pytest.raises(InputError, match="t.csv: the file changed while it was read"):
+        read_table(p)

@@ -149,10 +149,16 @@ def _padded(blocks, time_all, n_run):
     only its last ``n_run`` rows were run; :meth:`Estimates.padded_before`)."""
     from sahrs.io.table import BLOCK_ROWS
 
+    import numpy as np
+
     n_pad = time_all.shape[0] - n_run
+    row = n_pad  # the record's row of the next block's first estimate
     for k, est in enumerate(blocks):
         if k == 0:
             none = est.rows(slice(0, 0))
             for i in range(0, n_pad, BLOCK_ROWS):
                 yield none.padded_before(time_all[i : min(n_pad, i + BLOCK_ROWS)])
+        if not np.array_equal(est.time_s, time_all[row : row + len(est)]):
+            raise ValueError("_padded: the estimates' blocks do not end the record's time axis")
+        row += len(est)
         yield est

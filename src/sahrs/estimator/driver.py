@@ -179,6 +179,15 @@ def _span(field):
     return offset // 8, offset // 8 + max(1, int(np.prod(dtype.shape)))
 
 
+def _read_only(buf):
+    """A memoryview of a read-only view of the float vector ``buf``: what a
+    :class:`FrameEstimate` reads its row from (its arrays cannot be written; the
+    estimator writes through ``buf``)."""
+    view = buf.view()
+    view.flags.writeable = False
+    return memoryview(view)
+
+
 def _float_field(field, doc):
     i = _span(field)[0]
     return property(lambda fe: fe._m[fe._o + i], doc=doc)
@@ -254,7 +263,7 @@ class FrameEstimate:
         for name, field in _FRAME_FIELDS:
             a, b = _span(field)
             row[a:b] = np.ravel(np.asarray(given[name], dtype=float))
-        self._m, self._o = memoryview(row), 0
+        self._m, self._o = _read_only(row), 0
 
     def __iter__(self):
         return (getattr(self, f) for f in self._fields)
@@ -526,8 +535,7 @@ def run_batch_blocks(
     :func:`run_batch`'s (at least one block: an empty one for a record without rows).
 
     A caller that writes each block as it comes (``sahrs run``) holds one block's
-    estimates at a time instead of the whole record's. The arguments are checked as
-    the first block is asked for.
+    estimates at a time. The arguments are checked as the first block is asked for.
     """
     run = _prepare(sensors, calibration, settings, field_n_nT)
     empty = True
@@ -591,7 +599,7 @@ class Estimator:
             raise TypeError(f"settings must be Settings or None, not {type(self.settings).__name__}")
         igrf = (self.settings.igrf_interval_s, self.settings.igrf_distance_m)
         self._buf = stream.new_buffer(_params(self.settings), _cal_record(calibration), calibration, field_n_nT, igrf)
-        self._rows = memoryview(self._buf)  # what the frames read their rows from
+        self._rows = _read_only(self._buf)  # what the frames read their rows from
         self._stream = stream
         self._step, self._pack = stream.step, stream.pack_sample
 
@@ -660,7 +668,7 @@ class Estimator:
         while code < 0:
             if code == stream.NO_ROOM:
                 self._buf = stream.next_block(self._buf)
-                self._rows = memoryview(self._buf)
+                self._rows = _read_only(self._buf)
             elif code == stream.IGRF_DUE:
                 stream.set_field(self._buf, _field_at(stream.due_point(self._buf)))
                 code = stream.finish(self._buf)

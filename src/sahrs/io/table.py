@@ -22,6 +22,7 @@ naming the file, the line and the column.
 from __future__ import annotations
 
 import csv
+import io
 from pathlib import Path
 
 import numba
@@ -407,7 +408,20 @@ def read_table(
     path = Path(path)
     label = f"{name} {path}"
     with open_input(path, name) as fh:
+        if not fh.seekable():  # a pipe or FIFO: read once into memory (the reader makes two passes)
+            fh = io.BytesIO(_read_rest(fh, path, name))
         return _read_open_table(fh, path, label, name, required, columns, strings)
+
+
+def _read_rest(fh, path: Path, name: str) -> bytes:
+    """What is left of the unseekable file ``fh`` (a pipe), as bytes."""
+    from sahrs.io.inputs import read_into
+
+    out = bytearray()
+    piece = bytearray(READ_CHUNK_BYTES)
+    while got := read_into(fh, memoryview(piece), path, name):
+        out += piece[:got]
+    return bytes(out)
 
 
 #: Bytes of the file parsed at a time: the memory of reading is the parsed columns
@@ -492,6 +506,8 @@ def _read_open_table(fh, path: Path, label: str, name: str, required, columns, s
                                                        part_lines, err, _POW10)
             if int(err[0]) != csv_parse.OK:
                 _raise_parse_error(err, buf[:end].tobytes(), header, label)
+            if nrows + k > maxrows:  # more lines than the first pass counted
+                raise InputError(f"{label}: the file changed while it was read")
             for s in range(nnum):
                 numbers[s][nrows : nrows + k] = values[s, :k]
             for s in range(nstr):

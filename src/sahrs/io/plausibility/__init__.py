@@ -526,7 +526,7 @@ FLIGHT_PATH_LEVEL_G = 0.3
 """Wings near level for :func:`_flight_path_leveled`: ``||n| - 1|`` below this on 3 s means
 (a coordinated turn's ``|n| = 1 / cos(phi)``: bank below 40 deg, where leaving the roll out
 of the flight path costs ``V sin(alpha) (1 - cos(phi))``, a tenth of ``V sin(alpha)``; a
-pull-up, wings level, stays in). On simulated flights 0.1 left out the climbing turns."""
+pull-up, wings level, stays in; 0.1 g would leave out turns banked beyond 25 deg)."""
 FLIGHT_PATH_MIN_TAS_M_S = 8.0
 """Slowest airspeed counted by :func:`_flight_path_leveled` (a small UAV cruises at 12 m/s)."""
 FLIGHT_PATH_MIN_CORRELATION = 0.8

@@ -17,10 +17,6 @@ class Finding:
     figure: float
 
 
-def _finite_rows(x: np.ndarray) -> np.ndarray:
-    return np.isfinite(x).all(axis=1) if x.ndim == 2 else np.isfinite(x)
-
-
 def _near(ratio: float, factor: float, tol: float) -> bool:
     """``ratio`` within a factor ``exp(tol)`` of ``factor`` (both positive)."""
     return ratio > 0 and math.isfinite(ratio) and abs(math.log(ratio / factor)) < tol
