@@ -527,6 +527,10 @@ FLIGHT_PATH_LEVEL_G = 0.3
 (a coordinated turn's ``|n| = 1 / cos(phi)``: bank below 40 deg, where leaving the roll out
 of the flight path costs ``V sin(alpha) (1 - cos(phi))``, a tenth of ``V sin(alpha)``; a
 pull-up, wings level, stays in; 0.1 g would leave out turns banked beyond 25 deg)."""
+FLIGHT_PATH_SEGMENT_S = 3600.0
+""":func:`_flight_path_leveled` takes its windows an hour of the record at a time and fits
+them together: its memory is an hour's whatever the record's length (a window across two
+segments is left out)."""
 FLIGHT_PATH_MIN_TAS_M_S = 8.0
 """Slowest airspeed counted by :func:`_flight_path_leveled` (a small UAV cruises at 12 m/s)."""
 FLIGHT_PATH_MIN_CORRELATION = 0.8
@@ -583,40 +587,49 @@ def _flight_path_leveled_fit(s, t, alt, rate, have_alt, have_rate):
         return None
     a = np.nan_to_num(hold_last(np.asarray(s.alpha, float)))
     b = np.nan_to_num(hold_last(np.asarray(s.beta, float)))
-    candidates = (("baro_alt_rate_m_s", hold_last(rate), have_rate, True),
-                  ("baro_alt_m", hold_last(alt), have_alt, False))
-    for name, h, present, is_rate in candidates:
+    cuts = np.searchsorted(t, np.arange(t[0], t[-1], FLIGHT_PATH_SEGMENT_S)[1:])
+    edges = list(zip([0, *cuts], [*cuts, t.shape[0]]))
+    candidates = (("baro_alt_rate_m_s", rate, have_rate, True), ("baro_alt_m", alt, have_alt, False))
+    for name, series, present, is_rate in candidates:
         if not present:
             continue
-        idx = np.flatnonzero(np.isfinite(n_b).all(axis=1) & (np.nan_to_num(v) > FLIGHT_PATH_MIN_TAS_M_S)
-                             & np.isfinite(h))
-        if idx.shape[0] < 300:
+        h = hold_last(series)
+        parts = [_level_climbs(t[i:j], n_b[i:j], v[i:j], a[i:j], b[i:j], h[i:j], is_rate) for i, j in edges]
+        parts = [part for part in parts if part is not None]
+        if sum(x.shape[0] for x, _ in parts) < 40:
             continue
-        tt, n, vv = t[idx], n_b[idx], v[idx]
-        ca, sa, cb = np.cos(a[idx]), np.sin(a[idx]), np.cos(b[idx])
-        cos_th = np.sqrt(np.clip(1.0 - n[:, 0] ** 2, 0.0, 1.0))
-        climb_rate = vv * (-n[:, 0] * ca * cb - cos_th * sa * cb)
-        m = max(1, int(round(3.0 / float(np.median(np.diff(tt))))))  # 3 s means of V for V^2 (its noise squared)
-        v_mean = np.interp(tt, _running_mean(tt, m), _running_mean(vv, m)) if tt.shape[0] > m else vv
-        energy = v_mean ** 2 / (2.0 * G0)
-        cum_rate = _integral(climb_rate, tt)
-        measured = _integral(h[idx], tt) if is_rate else h[idx]
-        n_mean = np.column_stack([np.interp(tt, _running_mean(tt, m), _running_mean(n[:, j], m)) for j in range(3)]) \
-            if tt.shape[0] > m else n  # a small UAV's vibration shakes the single samples by 0.1 g and more
-        turning = _integral((np.abs(np.linalg.norm(n_mean, axis=1) - 1.0) > FLIGHT_PATH_LEVEL_G).astype(float), tt)
-        i0 = np.searchsorted(tt, np.arange(tt[0], tt[-1] - FLIGHT_PATH_SPAN_S, 0.5))
-        i1 = np.searchsorted(tt, tt[i0] + FLIGHT_PATH_SPAN_S)
-        keep = i1 < tt.shape[0]
-        i0, i1 = i0[keep], i1[keep]
-        level = (turning[i1] - turning[i0]) < 0.05 * FLIGHT_PATH_SPAN_S
-        i0, i1 = i0[level], i1[level]
-        if i0.shape[0] < 40:
-            continue
-        x = cum_rate[i1] - cum_rate[i0] - 0.5 * ((ca * cb)[i0] + (ca * cb)[i1]) * (energy[i1] - energy[i0])
-        y = measured[i1] - measured[i0]
-        k, r = _robust_slope(x, y)
+        k, r = _robust_slope(np.concatenate([x for x, _ in parts]), np.concatenate([y for _, y in parts]))
         return name, k, r  # the first present column decides (a rate whose altitude is in feet agrees with it)
     return None
+
+
+def _level_climbs(t, n_b, v, a, b, h, is_rate):
+    """The climbs of :func:`_flight_path_leveled_fit` over the wings-level windows of one
+    segment of the record (its columns, the gaps held): (from the accelerometers, from
+    the barometer), or None where the segment has fewer than 300 usable rows."""
+    idx = np.flatnonzero(np.isfinite(n_b).all(axis=1) & (np.nan_to_num(v) > FLIGHT_PATH_MIN_TAS_M_S) & np.isfinite(h))
+    if idx.shape[0] < 300:
+        return None
+    tt, n, vv = t[idx], n_b[idx], v[idx]
+    ca, sa, cb = np.cos(a[idx]), np.sin(a[idx]), np.cos(b[idx])
+    cos_th = np.sqrt(np.clip(1.0 - n[:, 0] ** 2, 0.0, 1.0))
+    climb_rate = vv * (-n[:, 0] * ca * cb - cos_th * sa * cb)
+    m = max(1, int(round(3.0 / float(np.median(np.diff(tt))))))  # 3 s means of V for V^2 (its noise squared)
+    v_mean = np.interp(tt, _running_mean(tt, m), _running_mean(vv, m)) if tt.shape[0] > m else vv
+    energy = v_mean ** 2 / (2.0 * G0)
+    cum_rate = _integral(climb_rate, tt)
+    measured = _integral(h[idx], tt) if is_rate else h[idx]
+    n_mean = np.column_stack([np.interp(tt, _running_mean(tt, m), _running_mean(n[:, j], m)) for j in range(3)]) \
+        if tt.shape[0] > m else n  # a small UAV's vibration shakes the single samples by 0.1 g and more
+    turning = _integral((np.abs(np.linalg.norm(n_mean, axis=1) - 1.0) > FLIGHT_PATH_LEVEL_G).astype(float), tt)
+    i0 = np.searchsorted(tt, np.arange(tt[0], tt[-1] - FLIGHT_PATH_SPAN_S, 0.5))
+    i1 = np.searchsorted(tt, tt[i0] + FLIGHT_PATH_SPAN_S)
+    keep = i1 < tt.shape[0]
+    i0, i1 = i0[keep], i1[keep]
+    level = (turning[i1] - turning[i0]) < 0.05 * FLIGHT_PATH_SPAN_S
+    i0, i1 = i0[level], i1[level]
+    x = cum_rate[i1] - cum_rate[i0] - 0.5 * ((ca * cb)[i0] + (ca * cb)[i1]) * (energy[i1] - energy[i0])
+    return x, measured[i1] - measured[i0]
 
 
 # ---------------------------------------------------------------------------- entry
