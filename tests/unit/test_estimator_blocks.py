@@ -49,3 +49,12 @@ def test_blocks_equal_one_block(monkeypatch):
         f.name: getattr(sensors, f.name)[:0] for f in dataclasses.fields(sensors)
         if isinstance(getattr(sensors, f.name), np.ndarray)})))
     assert [len(b) for b in empty] == [0]
+
+
+def test_estimates_blocks_cut_the_rows_in_order():
+    sensors = simulated_flight("tour", 11, duration_s=60.0).sensors
+    est = run_batch(sensors)
+    blocks = list(est.blocks(700))
+    assert [len(b) for b in blocks] == [700, 700, len(est) - 1400]
+    np.testing.assert_array_equal(np.concatenate([b.roll for b in blocks]), est.roll)
+    assert [len(b) for b in est.rows(slice(0, 0)).blocks(700)] == [0]

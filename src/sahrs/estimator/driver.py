@@ -129,6 +129,11 @@ class Estimates:
         return Estimates(**{f.name: None if getattr(self, f.name) is None else getattr(self, f.name)[rows]
                             for f in fields(self)})
 
+    def blocks(self, size: int):
+        """The estimates in consecutive blocks of ``size`` rows (views), at least one (an
+        empty one for estimates without rows)."""
+        return (self.rows(slice(i, i + size)) for i in range(0, max(len(self), 1), size))
+
     def padded_before(self, time_s) -> Estimates:
         """These estimates on the longer time axis ``time_s`` that ends with ``self.time_s``:
         the earlier rows, before the estimator was switched on, hold no estimate (NaN

@@ -136,7 +136,7 @@ def run_blocks_with_missing_groups(sensors: SensorData, calibration=None, settin
     if not absent:
         return run_batch_blocks(sensors, calibration, settings), absent
     est, absent = run_with_missing_groups(sensors, calibration, settings)
-    return (est.rows(slice(i, i + _BATCH_FRAMES)) for i in range(0, max(len(est), 1), _BATCH_FRAMES)), absent
+    return est.blocks(_BATCH_FRAMES), absent
 
 
 def _roll_rate_sensitivity(sensors: SensorData, gyro_bias_b) -> np.ndarray:

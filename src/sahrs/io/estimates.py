@@ -141,9 +141,7 @@ def write_estimates(path, est: Estimates, *, fingerprint: str | None = None) -> 
     comment line before the header. Converted and written a block of rows at a time:
     memory beyond the estimates themselves stays bounded (:data:`sahrs.io.table.BLOCK_ROWS`).
     """
-    n = len(est.time_s)
-    write_estimates_blocks(path, (est.rows(slice(i, i + BLOCK_ROWS)) for i in range(0, n, BLOCK_ROWS)),
-                           fingerprint=fingerprint)
+    write_estimates_blocks(path, est.blocks(BLOCK_ROWS), fingerprint=fingerprint)
 
 
 def write_estimates_blocks(path, blocks, *, fingerprint: str | None = None) -> None:
