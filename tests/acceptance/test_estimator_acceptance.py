@@ -15,6 +15,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from sahrs.evaluation import consistency
+
 
 def flight_metrics(est, record, start_s: float = 120.0) -> dict:
     """Figures (deg; s; normalized) of one flight, by :func:`sahrs.evaluation.evaluate`.
@@ -162,7 +164,7 @@ def test_issue_targets_calm_rms_every_seed(results):
     assert _worst(calm, "calm_rms_roll") <= 0.4 and _worst(calm, "calm_rms_heading") <= 1.0
 
 
-NEES_LO = 0.25
+NEES_LO = consistency.LOWER
 """Lower bound of the normalized error rms (rms of error / reported sigma). The reported
 sigma is the reported covariance's (docs/estimator.md section 6b): an upper bound built for
 errors correlated as long as the randomized family's (anomaly 30 s, maneuvers 15 s), so on

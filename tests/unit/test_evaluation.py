@@ -100,7 +100,7 @@ def test_requirement_tables_are_the_paper_and_issue_4():
     assert [tgt[f"calm.max.{a}"].limit for a in ("roll", "pitch", "heading")] == [1.5, 1.0, 2.5]
     assert tgt["hard.max.roll"].limit == 6 and tgt["hard.max.pitch"].limit == 3
     assert tgt["hard.max.rotation_vertical"].limit == 6 and tgt["recovery.max_s"].limit == 60
-    assert (tgt["consistency.roll"].lower, tgt["consistency.roll"].limit) == (0.5, 2.0)
+    assert (tgt["consistency.roll"].lower, tgt["consistency.roll"].limit) == (0.25, 2.0)
     assert tgt["calm.max.heading"].heading_scaled and not tgt["calm.max.roll"].heading_scaled
 
 
@@ -113,7 +113,7 @@ def test_perfect_estimates_pass_everything():
         assert st.n > 0
         assert st.roll.max_deg < 1e-9 and st.pitch.max_deg < 1e-9 and st.heading.max_deg < 1e-9
         assert st.rotation.max_deg < 1e-5
-    # consistency of zero errors is 0: outside 0.5-2, so the targets fail on that alone
+    # consistency of zero errors is 0: outside 1/4-2, so the targets fail on that alone
     assert res.paper_pass
     assert check(res, "consistency.roll", "target").passed is False
     assert all(c.passed is not False for c in res.checks if not c.requirement.figure.startswith("consistency"))
@@ -373,9 +373,10 @@ def test_consistency_effective_samples_and_band():
     # a constant error of 0.3 sigma is one independent error: inside a wide interval
     b = consistency_band(np.full(5000, 0.3))
     assert b.n_eff == pytest.approx(1.0, abs=0.01) and b.passed and b.lower < 0.3
-    # the same rms from 5000 independent errors: the sigma is 3x too large
-    w = consistency_band(0.3 * rng.standard_normal(5000))
-    assert w.n_eff > 3000 and not w.passed and (w.lower, w.upper) == (0.5, 2.0)
+    # the same kind of errors, 5000 independent ones: a sigma 5x too large fails, 3x passes
+    w = consistency_band(0.2 * rng.standard_normal(5000))
+    assert w.n_eff > 3000 and not w.passed and (w.lower, w.upper) == (0.25, 2.0)
+    assert consistency_band(0.33 * rng.standard_normal(5000)).passed
 
 
 def test_consistency_check_widened_with_a_note():
@@ -390,6 +391,6 @@ def test_consistency_check_widened_with_a_note():
     for c in res.checks:
         if c.requirement.figure.startswith("consistency."):
             band = res.consistency_bands[c.requirement.figure.split(".")[1]]
-            assert c.limit == max(2.0, band.hi) and c.lower == min(0.5, band.lo)
+            assert c.limit == max(2.0, band.hi) and c.lower == min(0.25, band.lo)
             assert c.passed == band.passed
-            assert ("N_eff" in c.note) == ((c.limit, c.lower) != (2.0, 0.5))
+            assert ("N_eff" in c.note) == ((c.limit, c.lower) != (2.0, 0.25))

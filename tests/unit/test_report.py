@@ -133,7 +133,7 @@ def test_consistency_shows_the_band_it_is_judged_by(report_dir):
                       r"<td>([\d.]+)–([\d.]+)</td><td>([\d.]+)–([\d.]+)", table)
     assert len(rows) == 3
     for axis, value, n_eff, lo, hi, lower, upper in rows:
-        assert float(lower) <= min(0.5, float(lo)) + 0.01 and float(upper) >= max(2.0, float(hi)) - 0.01
+        assert float(lower) <= min(0.25, float(lo)) + 0.01 and float(upper) >= max(2.0, float(hi)) - 0.01
 
 
 def test_calibration_section_is_an_engineering_table():

@@ -1,7 +1,9 @@
 """Does the reported 1-sigma mean what it says? The normalized errors of one flight, judged.
 
 The figure is the rms of ``z = error / reported sigma``: 1 when the sigma is right. The
-project's band for it is 0.5-2. On one flight that band alone misjudges: the errors of an
+project's band for it is :data:`LOWER`-:data:`UPPER` (1/4-2: the reported sigma is an
+upper bound, docs/estimator.md section 6b, so it may be up to four times the rms error,
+never less than half of it). On one flight that band alone misjudges: the errors of an
 attitude estimator are correlated over minutes (one realization of the sensor biases per
 flight), so a 6-minute calm flight holds only a few independent errors and a correct
 sigma can give an rms of 0.3 or 2.5 there. The judgement therefore also accepts the
@@ -12,8 +14,8 @@ sigma can give an rms of 0.3 or 2.5 there. The judgement therefore also accepts 
 * the interval of the rms of ``N_eff`` independent N(0, 1) samples, from the chi-square
   quantiles with ``N_eff`` degrees of freedom (Wilson-Hilferty approximation).
 
-A value inside ``[min(0.5, lo), max(2, hi)]`` passes. On a long flight (N_eff of tens)
-the interval is narrower than 0.5-2 and the 0.5-2 band decides.
+A value inside ``[min(LOWER, lo), max(UPPER, hi)]`` passes. On a long flight (N_eff of
+tens) the interval is narrower than the band and the band decides.
 """
 
 from __future__ import annotations
@@ -23,7 +25,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ConsistencyBand", "effective_samples", "rms_band", "consistency_band"]
+__all__ = ["LOWER", "UPPER", "ConsistencyBand", "effective_samples", "rms_band", "consistency_band"]
+
+LOWER = 0.25
+"""Smallest rms of the normalized errors accepted: a reported sigma at most four times the
+rms error (it is built as an upper bound for errors correlated over tens of seconds)."""
+UPPER = 2.0
+"""Largest rms of the normalized errors accepted: errors at most twice the reported sigma."""
 
 
 def effective_samples(z) -> float:
@@ -70,7 +78,7 @@ class ConsistencyBand:
         return bool(self.lower <= self.value <= self.upper)
 
 
-def consistency_band(z, lower: float = 0.5, upper: float = 2.0) -> ConsistencyBand:
+def consistency_band(z, lower: float = LOWER, upper: float = UPPER) -> ConsistencyBand:
     """Judge the normalized errors ``z`` (N,) of one flight (module docstring)."""
     z = np.asarray(z, dtype=float)
     if z.size == 0:

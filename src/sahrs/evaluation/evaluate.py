@@ -22,7 +22,7 @@ edges, radians inside):
   *recovery time*, from the end of the segment to the last sample (before the next hard
   segment) outside the targets' calm maxima; ``inf`` when the errors never get back.
 * **Consistency**: the rms of ``error / reported sigma`` per axis (1 when the reported
-  1-sigma means what it says), judged against 0.5-2 widened to the interval a correct
+  1-sigma means what it says), judged against 1/4-2 widened to the interval a correct
   sigma gives with the flight's number of independent errors
   (:mod:`sahrs.evaluation.consistency`).
 * A sample after start-up without an estimate (NaN) counts as an unbounded error: the

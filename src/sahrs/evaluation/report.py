@@ -138,7 +138,7 @@ def segment_table_html(result) -> str:
 def consistency_table_html(result) -> str:
     """Consistency of the reported sigmas, each axis with the band it is judged by.
 
-    The band 0.5-2 is widened to the 99 % interval a correct sigma gives with the flight's
+    The band 1/4-2 is widened to the 99 % interval a correct sigma gives with the flight's
     number of independent errors N_eff (:mod:`sahrs.evaluation.consistency`).
     """
     bands = getattr(result, "consistency_bands", {}) or {}

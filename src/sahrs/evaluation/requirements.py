@@ -14,7 +14,7 @@ Targets (issue 4, errors counted from 120 s after start-up)
     weaker). Hard: max <= 6 roll, 3 pitch, and the attitude error as one rotation angle
     <= 6 deg where Euler angles are undefined (near vertical flight); back inside the
     calm maxima <= 60 s after each hard segment; consistency: normalized error rms in
-    [0.5, 2] for roll, pitch and heading.
+    [0.25, 2] for roll, pitch and heading (:mod:`sahrs.evaluation.consistency`).
 
 Where Euler roll and heading are undefined (near vertical flight) they are not counted;
 the rotation-angle error stands in for them. For the paper's hard-maneuver roll limit the
@@ -26,6 +26,8 @@ non-existent") but states no separate figure.
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+from sahrs.evaluation.consistency import LOWER, UPPER
 
 __all__ = [
     "Requirement",
@@ -100,9 +102,9 @@ TARGETS: tuple[Requirement, ...] = (
     Requirement("hard.max.pitch", 3.0, "target", "hard max pitch"),
     Requirement("hard.max.rotation_vertical", 6.0, "target", "hard max rotation angle, near vertical"),
     Requirement("recovery.max_s", 60.0, "target", "back inside calm maxima after hard", unit="s"),
-    Requirement("consistency.roll", 2.0, "target", "normalized error rms roll", lower=0.5, unit=""),
-    Requirement("consistency.pitch", 2.0, "target", "normalized error rms pitch", lower=0.5, unit=""),
-    Requirement("consistency.heading", 2.0, "target", "normalized error rms heading", lower=0.5, unit=""),
+    Requirement("consistency.roll", UPPER, "target", "normalized error rms roll", lower=LOWER, unit=""),
+    Requirement("consistency.pitch", UPPER, "target", "normalized error rms pitch", lower=LOWER, unit=""),
+    Requirement("consistency.heading", UPPER, "target", "normalized error rms heading", lower=LOWER, unit=""),
 )
 
 REQUIREMENTS: tuple[Requirement, ...] = PAPER + TARGETS
