@@ -225,22 +225,20 @@ def _tas(s: SensorData, ins: InsData | None, t: np.ndarray, stride: int, gyro_bi
 
 TAS_GYRO_RATIO = 4.0
 """The no-INS TAS check refuses when the column as it is leaves this many times the
-residual of the best airspeed scale (on simulated flights: at most 2.1 for a right column,
-at least 6 in knots; a decision between the two)."""
+residual of the best airspeed scale (a decision between a right column's ratio near 1
+and a unit's, whose scale leaves the kinematics unexplained: the margins on simulated and real flights: docs/flight-record.md, printed by scripts/plausibility_margins.py)."""
 
 
 TAS_GYRO_RATIO_FITTED_BIAS = 2.5
 """The same ratio where the gyro bias is fitted with each airspeed scale (no magnetometer to
 tell it), judged on the rows that pull (|n| at least 0.08 g from 1) at rates below 10 deg/s
-(3 s means of a fast roll are no kinematics): on the simulated and real flights, at most
-1.1 for a right column whose residual exceeds :data:`TAS_FITTED_MIN_RESIDUAL` (1.7 below
-it), 4.0 and more in knots where refused. Decided only where the residual as it is exceeds
+(3 s means of a fast roll are no kinematics). Fitting the bias lets a wrong scale explain
+part of the kinematics, hence a lower ratio than :data:`TAS_GYRO_RATIO` (the margins on simulated and real flights: docs/flight-record.md, printed by scripts/plausibility_margins.py). Decided only where the residual as it is exceeds
 :data:`TAS_FITTED_MIN_RESIDUAL` and the best scale is not the range's lower end
 (kinematics too weak to tell pull every scale there)."""
 TAS_FITTED_MIN_RESIDUAL = 0.25
-"""m/s^2: a right column leaves 0.08-0.1 (the simulated tours) to 0.43 (JSBSim's mixed
-manoeuvres, ratio 1.0); below this the kinematics are too weak to tell a unit (a
-decision)."""
+"""m/s^2: below this residual of the column as it is the kinematics are too weak to tell a
+unit (a decision; a right column's residual is the sensors' noise and the turbulence)."""
 
 
 TAS_SCALES = np.exp(np.linspace(math.log(0.2), math.log(2.0), 47))
@@ -535,13 +533,11 @@ FLIGHT_PATH_MIN_TAS_M_S = 8.0
 """Slowest airspeed counted by :func:`_flight_path_leveled` (a small UAV cruises at 12 m/s)."""
 FLIGHT_PATH_MIN_CORRELATION = 0.8
 """Correlation of the measured and the predicted climbs below which the leveled flight path
-decides nothing (a record that holds its altitude or climbs steadily: 0.1-0.3 on the
-simulated level, turn and climb flights; 0.96-1.00 on the simulated tours and JSBSim
-flights, 0.90-1.00 on most real logs; scripts/plausibility_margins.py)."""
+decides nothing (a record that holds its altitude or climbs steadily correlates weakly;
+the margins on simulated and real flights: docs/flight-record.md, printed by scripts/plausibility_margins.py)."""
 FLIGHT_PATH_FEET_TOL = 0.35
-"""A slope within a factor ``exp(0.35)`` of 3.28 (2.3..4.7) is feet: a right column gives
-0.88-1.04 on simulated flights and 0.52-1.23 on the real logs, feet 2.9-4.0 (the real
-logs' vanes and wings-level assumption scatter more than the simulations')."""
+"""A slope within a factor ``exp(0.35)`` of 3.28 (2.3..4.7) is feet (the vanes and the
+wings-level assumption scatter the slope of a right column about 1; the margins on simulated and real flights: docs/flight-record.md, printed by scripts/plausibility_margins.py)."""
 
 
 def _flight_path_leveled(s, t, alt, rate, have_alt, have_rate) -> list[Finding]:

@@ -72,12 +72,12 @@ def _beta_small(s: SensorData) -> list[Finding]:
 
 SIDE_FORCE_RATIO_MAX = 1.0
 """Largest plausible ratio of the side-force slope to the lift slope, |C_Y_beta| / C_L_alpha
-(about 0.05 for a light aircraft to 0.3 for a fighter with its fuselage; 0.18-0.23 on
-JSBSim's F-16 and the DLR ATTAS logs where decided): above it, a beta column in radians
-(10-13 there)."""
+(about 0.05 for a light aircraft to 0.3 for a fighter with its fuselage): above it, a
+beta column in radians (57 times the ratio; the margins on simulated and real flights:
+docs/flight-record.md, printed by scripts/plausibility_margins.py)."""
 SIDE_FORCE_RATIO_MIN = 0.01
 """Smallest plausible ratio: below it, a beta column 57 times too large (degrees read as
-radians, e.g. through a column map's unit: 0.003-0.004 on the same flights)."""
+radians, e.g. through a column map's unit)."""
 SIDE_FORCE_MIN_CORRELATION = 0.8
 """Both fits (lift on alpha, side force on beta) must correlate this well to decide: a
 record whose vanes barely move, or an idealized simulation whose ny does not follow beta,
