@@ -7,9 +7,8 @@ and booleans as integers, text columns (e.g. ``segment``) as text, quoted only w
 they contain a comma, a quote or a line break.
 
 Both directions run in numba kernels (compiled once, cached on disk; the parsing ones
-in :mod:`sahrs.io.csv_parse`): a 108k-row, 25-column table is written or read in a
-small fraction of a second, tens of times faster than :func:`numpy.savetxt` / :func:`numpy.genfromtxt` (see
-``benchmarks/bench_record.py``).
+in :mod:`sahrs.io.csv_parse`), several times faster than :func:`numpy.savetxt` /
+:func:`numpy.genfromtxt` (``benchmarks/bench_record.py`` prints the ratios).
 
 Reading accepts what spreadsheets and other tools produce: ``\\r\\n`` line ends, a
 UTF-8 byte-order mark, spaces around cells, quoted cells, blank lines, comment lines
