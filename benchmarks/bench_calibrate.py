@@ -142,6 +142,9 @@ def _run_command(src, path, out):
     ``src`` (None: this one) in a new process, with a fresh ``--out`` (an existing file
     would be the prior of the run)."""
     env = dict(os.environ)
+    # as on a user's install, with Python's bytecode cache (pip writes it): without it both
+    # trees would be timed compiling their modules at each start
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     if src is not None:
         env["PYTHONPATH"] = src
     out.unlink(missing_ok=True)

@@ -7,9 +7,12 @@ process) and ``--workers N``, and prints the best wall time of each, their ratio
 cores lower the ratio: a figure taken at a load above the number of cores says more
 about the machine than about the pool). With ``--peer-src`` the same pair is timed for
 another source tree (e.g. an older commit: ``git archive REV src | tar -x -C DIR``).
-The numba cache is warmed by one run of each tree first.
+The numba cache is warmed by one run of each tree first. The default is the campaign of
+docs/evaluation.md (``sahrs campaign --scenario hard --runs 10 --workers 2``); the pool's
+serial part (the start-up and the short flight that loads the kernels before the workers
+fork, about 0.8 s) weighs more in a smaller campaign (``--runs 4 --duration-s 300``).
 
-    python benchmarks/bench_campaign.py [--scenario hard] [--runs 4] [--duration-s 300]
+    python benchmarks/bench_campaign.py [--scenario hard] [--runs 10] [--duration-s S]
         [--workers 2] [--repeat 2] [--peer-src DIR/src]
 """
 
@@ -29,7 +32,9 @@ def _campaign(src, workers, a, out):
     if src is not None:
         env["PYTHONPATH"] = src
     cmd = [sys.executable, "-m", "sahrs", "campaign", "--scenario", a.scenario, "--runs", str(a.runs),
-           "--duration-s", str(a.duration_s), "--workers", str(workers), "--quiet", "--json-out", str(out)]
+           "--workers", str(workers), "--quiet", "--json-out", str(out)]
+    if a.duration_s is not None:
+        cmd += ["--duration-s", str(a.duration_s)]
     t0 = time.perf_counter()
     res = subprocess.run(cmd, capture_output=True, text=True, env=env)
     if res.returncode not in (0, 1):
@@ -40,8 +45,8 @@ def _campaign(src, workers, a, out):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="hard")
-    ap.add_argument("--runs", type=int, default=4)
-    ap.add_argument("--duration-s", type=float, default=300.0)
+    ap.add_argument("--runs", type=int, default=10)
+    ap.add_argument("--duration-s", type=float, default=None, help="flight length (default: the scenario's)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--peer-src", help="another source tree (its src/ folder) timed the same way")
@@ -50,7 +55,8 @@ def main(argv=None):
     if a.peer_src:
         trees["peer"] = str(Path(a.peer_src).resolve())
     load0 = os.getloadavg()[0]
-    print(f"sahrs campaign --scenario {a.scenario} --runs {a.runs} --duration-s {a.duration_s:g}: "
+    length = f" --duration-s {a.duration_s:g}" if a.duration_s is not None else ""
+    print(f"sahrs campaign --scenario {a.scenario} --runs {a.runs}{length}: "
           f"--workers 1 against --workers {a.workers}, {os.cpu_count()} CPUs, load average {load0:.1f}")
     best = {}
     with tempfile.TemporaryDirectory(prefix="bench_campaign.") as tmp:

@@ -27,6 +27,7 @@ from Python. The streaming figures are the best of two passes of fresh estimator
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 import tempfile
@@ -93,6 +94,15 @@ def accuracy(args) -> int:
     return 0
 
 
+def _as_installed(environ) -> dict:
+    """The environment of a timed ``sahrs`` process as on a user's install: with Python's
+    bytecode cache (pip writes it at install). A machine that sets PYTHONDONTWRITEBYTECODE
+    would time the compiling of every sahrs module at each start (about 0.2 s here)."""
+    env = dict(environ)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    return env
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=60.0, help="record length (default 60)")
@@ -118,9 +128,9 @@ def main(argv=None) -> int:
 
     # --- batch kernel only
     field = driver.reference_field(s)
-    inp = driver._inputs(s, field, None)
     prm = driver._params(Settings())
-    cal = driver._cal_record(None)
+    cal = driver._cal_record(None, Settings())
+    inp = driver._inputs(s, field, None, cal)
     out = np.empty(n, state.OUTPUT)
     work = state.new_work()
 
@@ -206,11 +216,12 @@ def main(argv=None) -> int:
         write_record(path, rec)
         out_csv = Path(tmp) / "est.csv"
         cmd = [sys.executable, "-m", "sahrs", "run", str(path), "--out", str(out_csv), "--quiet"]
-        subprocess.run(cmd, check=True)  # warm the caches once
+        env = _as_installed(os.environ)
+        subprocess.run(cmd, check=True, env=env)  # warm the caches once
         walls = []
         for _ in range(3):
             t0 = time.perf_counter()
-            subprocess.run(cmd, check=True)
+            subprocess.run(cmd, check=True, env=env)
             walls.append(time.perf_counter() - t0)
         t_cli = min(walls)
 

@@ -101,7 +101,7 @@ def test_monitor_cli_with_existing_estimates(flight_csv, tmp_path, capsys):
     from sahrs.io.estimates import read_estimates
 
     e = read_estimates(est_csv)
-    e2 = dataclasses.replace(e, **{f.name: getattr(e, f.name)[:-10] for f in dataclasses.fields(e)})
+    e2 = e.rows(slice(0, -10))
     write_estimates(short, e2)
     assert main(["monitor", str(flight_csv), "--out", str(tmp_path / "c.csv"), "--estimates", str(short)]) == 2
     assert "do not match" in capsys.readouterr().err

@@ -315,7 +315,7 @@ def test_magnetic_R_uses_the_full_calibration_covariance(rng):
     expect = (s.mag_noise_nT**2 + s.field_error_nT**2 * infl) * np.eye(3)
     expect += C @ J[:, 3:] @ cov[3:, 3:] @ J[:, 3:].T @ C.T * infl
     R = np.zeros((3, 3))
-    magnetic.mag_R(driver._params(s)[0], driver._cal_record(cal)[0], b, C, infl, R)
+    magnetic.mag_R(driver._params(s)[0], driver._cal_record(cal, s)[0], b, C, infl, R)
     assert np.allclose(R, expect, rtol=1e-6, atol=1e-3)
 
 

@@ -16,9 +16,10 @@ def _one_block(sensors, calibration=None):
     from sahrs.estimator import ekf, state
 
     settings = driver.Settings()
-    inp = driver._inputs(sensors, driver.reference_field(sensors, settings), calibration)
+    cal = driver._cal_record(calibration, settings)
+    inp = driver._inputs(sensors, driver.reference_field(sensors, settings), calibration, cal)
     out = np.empty(len(sensors), state.OUTPUT)
-    ekf.run_frames(inp, driver._params(settings), driver._cal_record(calibration), state.new_state(), out,
+    ekf.run_frames(inp, driver._params(settings), cal, state.new_state(), out,
                    state.new_work())
     return out
 

@@ -76,7 +76,7 @@ def test_off_or_equal_times_report_the_filters_covariance(tour):
         if not isinstance(a, np.ndarray):
             continue
         assert np.array_equal(a, b, equal_nan=True), f.name
-        if not f.name.endswith("_sigma"):
+        if "_sigma" not in f.name:  # the reported sigmas (attitude, gyro bias) are what differs
             assert np.array_equal(a, c, equal_nan=True), f.name
     for axis in ("roll", "pitch", "heading"):
         a, c = getattr(off, axis + "_sigma"), getattr(on, axis + "_sigma")

@@ -140,7 +140,7 @@ def _same(fe, est, i):
     for name in ("roll", "pitch", "heading", "mag_heading", "roll_sigma", "pitch_sigma", "heading_sigma"):
         a, b = getattr(fe, name), getattr(est, name)[i]
         assert a == b or (math.isnan(a) and math.isnan(b)), (name, i)
-    for name in ("C_bn", "gyro_bias_b", "mag_bias_b_nT", "nis", "air_data_bias", "status"):
+    for name in ("C_bn", "gyro_bias_b", "gyro_bias_sigma_b", "mag_bias_b_nT", "nis", "air_data_bias", "status"):
         assert np.array_equal(getattr(fe, name), getattr(est, name)[i], equal_nan=True), (name, i)
     assert fe.aligned == est.aligned[i] and fe.integrity == est.integrity[i] and fe.time_s == est.time_s[i]
 
@@ -167,8 +167,8 @@ def test_calibrated_streaming_equals_batch_and_frames_keep_their_rows(flight):
 def test_frame_estimate_is_a_named_tuple_alike(flight):
     est = Estimator()
     fe = est.step(**_frame(flight.sensors, 0))
-    assert len(fe) == 16 and list(fe._asdict()) == list(FrameEstimate._fields) and fe[0] == fe.time_s
-    time_s, roll, *_rest, integrity = fe
+    assert len(fe) == 17 and list(fe._asdict()) == list(FrameEstimate._fields) and fe[0] == fe.time_s
+    time_s, roll, *_rest, integrity, bias_sigma = fe
     assert time_s == fe.time_s and integrity == fe.integrity == 0
     again = pickle.loads(pickle.dumps(fe))
     assert np.array_equal(np.array(again[1:8]), np.array(fe[1:8]), equal_nan=True) and again.status.dtype == np.int8

@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import sys
 
 #: :data:`sahrs.io.logs.FORMATS` and :data:`sahrs.evaluation.replay.MAG_FITS`, repeated so that
 #: ``sahrs --help`` imports no numpy (kept equal by a test).
@@ -65,6 +66,10 @@ def register(subparsers) -> None:
                    help="also deliver the latest air-data value every frame (beyond the profile)")
     p.add_argument("--no-motor-model", action="store_true",
                    help="do not regress out magnetic interference following the logged motor current")
+    p.add_argument("--gyro-bias", default=None, metavar="MEMORY.json",
+                   help="gyro-bias memory of an earlier run (sahrs run/replay --gyro-bias-out) as the gyro-bias prior")
+    p.add_argument("--gyro-bias-out", default=None, metavar="MEMORY.json",
+                   help="write this run's gyro-bias memory (the last estimate and its sigma) for the next run")
     p.add_argument("--plot", default=None, metavar="FIGURE.png", help="save a figure (PNG) of estimate, reference and errors")
     p.set_defaults(func=handler)
 
@@ -79,11 +84,12 @@ def handler(args) -> int:
     from sahrs.io.atomic import check_output
 
     written = {}
-    for name in ("out", "record_out", "plot"):
+    for name in ("out", "record_out", "plot", "gyro_bias_out"):
         path = getattr(args, name)
         if path is not None:
             option = "--" + name.replace("_", "-")
-            check_output(path, inputs=(args.log, args.calibration, args.settings, args.colmap), option=option)
+            check_output(path, inputs=(args.log, args.calibration, args.settings, args.colmap, args.gyro_bias),
+                         option=option)
             for other, other_path in written.items():
                 if Path(path).resolve() == Path(other_path).resolve():
                     raise InputError(f"{option} and {other} name the same file {path}")
@@ -96,6 +102,11 @@ def handler(args) -> int:
         raise InputError("--mag-fit and --calibration exclude each other: a stored calibration replaces the fit")
     if args.colmap and args.fmt:
         raise InputError("--map and --format exclude each other: a column map reads any table")
+    gyro_bias = None
+    if args.gyro_bias:
+        from sahrs.io.gyrobias import read_gyro_bias
+
+        gyro_bias = read_gyro_bias(args.gyro_bias)
     record = read_log(args.log, args.fmt, column_map=args.colmap)
     from sahrs.evaluation.profiles import PROFILES, choose_profile, profile_settings, settings_from_file
 
@@ -128,6 +139,7 @@ def handler(args) -> int:
         start_s=args.start_s,
         profile=profile,
         motor_model=not args.no_motor_model,
+        gyro_bias=gyro_bias,
     )
     from sahrs.io.estimates import record_fingerprint
 
@@ -143,6 +155,16 @@ def handler(args) -> int:
         from sahrs.io.estimates import write_estimates
 
         write_estimates(args.out, result.estimates, fingerprint=fingerprint)
+    if args.gyro_bias_out:
+        from sahrs.estimator import gyro_bias_memory
+        from sahrs.io.gyrobias import write_gyro_bias
+
+        memory = gyro_bias_memory(result.estimates)
+        if memory is None:
+            print(f"sahrs replay: warning: the estimator never initialized: no gyro-bias memory written to "
+                  f"{args.gyro_bias_out}", file=sys.stderr)
+        else:
+            write_gyro_bias(args.gyro_bias_out, memory, source=str(args.log))
     if args.plot:
         plot_replay(result, args.plot)
     if args.json:

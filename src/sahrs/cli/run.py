@@ -1,7 +1,7 @@
 """``sahrs run``: the estimator over a flight record, writing an estimates CSV.
 
     sahrs run flight.csv --out estimates.csv [--calibration cal.json] [--date YYYY-MM-DD]
-              [--settings settings.json]
+              [--settings settings.json] [--gyro-bias memory.json] [--gyro-bias-out memory.json]
 
 The estimator reads only the sensor columns of the record (never the INS or truth
 columns). One estimates row per input row (docs/estimator.md, sahrs.io.estimates).
@@ -31,6 +31,11 @@ def register(subparsers) -> None:
     p.add_argument("--settings", metavar="SETTINGS.json", help="estimator settings JSON (docs/estimator.md); default: built-in")
     p.add_argument("--profile", choices=("fighter", "transport", "light", "small-uav"), default=None,
                    help="airframe profile (default: chosen from the record; docs/real-flights.md)")
+    p.add_argument("--gyro-bias", metavar="MEMORY.json",
+                   help="gyro-bias memory of an earlier run (--gyro-bias-out) as the gyro-bias prior; default: none "
+                        "(zero, sigma gyro_bias_sigma_deg_s)")
+    p.add_argument("--gyro-bias-out", metavar="MEMORY.json",
+                   help="write this run's gyro-bias memory (the last estimate and its sigma) for the next run")
     p.add_argument("--no-health", action="store_true",
                    help="do not run gyro voting and the sensor-health layer before the estimator (docs/monitor.md)")
     p.add_argument("--quiet", action="store_true", help="no summary on stderr")
@@ -44,12 +49,25 @@ def handler(args) -> int:
 
     t0 = time.perf_counter()
     # before any work: the output must be writable and must not be one of the inputs
-    check_output(args.out, inputs=(args.record, args.calibration, args.settings))
+    check_output(args.out, inputs=(args.record, args.calibration, args.settings, args.gyro_bias))
+    if args.gyro_bias_out:
+        check_output(args.gyro_bias_out, inputs=(args.record, args.calibration, args.settings, args.out),
+                     option="--gyro-bias-out")
     settings = None
     if args.settings:
         from sahrs.io.settings import load_settings
 
         settings = load_settings(args.settings)
+    gyro_bias = None
+    if args.gyro_bias:
+        import math
+
+        from sahrs.estimator import Settings
+        from sahrs.estimator.memory import check_gyro_bias
+        from sahrs.io.gyrobias import read_gyro_bias
+
+        bound = math.radians((settings or Settings()).gyro_bias_max_deg_s)
+        gyro_bias = check_gyro_bias(read_gyro_bias(args.gyro_bias), bound)
     calibration = None
     if args.calibration:
         try:
@@ -88,9 +106,12 @@ def handler(args) -> int:
                   file=sys.stderr)
         del vote, health  # their per-sample arrays go before the estimator runs
     # the estimates are written block by block as the estimator makes them (one block in memory)
-    blocks, _ = run_blocks_with_missing_groups(sensors, calibration, settings)  # absent groups: honest sigmas
+    # absent groups: honest sigmas
+    blocks, _ = run_blocks_with_missing_groups(sensors, calibration, settings, gyro_bias=gyro_bias)
     summary = _Summary()
     write_estimates_blocks(args.out, summary.of(_padded(blocks, time_all, len(sensors))), fingerprint=fingerprint)
+    if args.gyro_bias_out:
+        _write_memory(args.gyro_bias_out, summary.memory, args.record, args.quiet)
     if not args.quiet:
         import numpy as np
 
@@ -129,18 +150,46 @@ class _Summary:
 
     def __init__(self):
         self._parts = {name: [] for name in self._FIELDS}
+        self.memory = None  # the gyro-bias memory of the last block that has one, and its time
 
     def of(self, blocks):
-        """The blocks, passed through, their flags kept."""
+        """The blocks, passed through, their flags and gyro-bias memory kept."""
+        import numpy as np
+
+        from sahrs.estimator import gyro_bias_memory
+
         for est in blocks:
             for name in self._FIELDS:
                 self._parts[name].append(getattr(est, name))
+            if est.gyro_bias_sigma_b is not None and len(est):
+                memory = gyro_bias_memory(est)
+                if memory is not None:
+                    ok = np.all(np.isfinite(est.gyro_bias_sigma_b), axis=1)
+                    self.memory = (memory, float(est.time_s[np.flatnonzero(ok)[-1]]))
             yield est
 
     def joined(self) -> dict:
         import numpy as np
 
         return {name: np.concatenate(parts) for name, parts in self._parts.items()}
+
+
+def _write_memory(path, memory, record, quiet) -> None:
+    """The run's gyro-bias memory into ``path``; a run that never initialized writes none."""
+    if memory is None:
+        print(f"sahrs run: warning: the estimator never initialized: no gyro-bias memory written to {path}",
+              file=sys.stderr)
+        return
+    from sahrs.io.gyrobias import write_gyro_bias
+
+    import numpy as np
+
+    gyro_bias, t_end = memory
+    write_gyro_bias(path, gyro_bias, source=str(record), end_time_s=t_end)
+    if not quiet:
+        b, s = np.degrees(gyro_bias.bias_b), np.degrees(gyro_bias.sigma_b)
+        print(f"sahrs run: gyro-bias memory {path}: " + ", ".join(
+            f"{a} {v:+.3f} +- {e:.3f}" for a, v, e in zip("xyz", b, s)) + " deg/s", file=sys.stderr)
 
 
 def _padded(blocks, time_all, n_run):

@@ -6,6 +6,8 @@ Public API::
     est = run_batch(record.sensors, calibration, Settings())      # whole record
     for block in run_batch_blocks(record.sensors): ...            # the same, block by block
     e = Estimator(settings, calibration); fe = e.step(t, gyro_b, ...)  # one frame
+    memory = gyro_bias_memory(est)                                 # the next run's gyro-bias prior
+    est2 = run_batch(next_record.sensors, calibration, gyro_bias=memory)
 
 State layout: the paper's nine (§3.1) :data:`ATT` (attitude correction, body axes),
 :data:`GYRO_BIAS` (rad/s), :data:`MAG_BIAS` (nT), and :data:`AIR_BIAS` (vane biases,
@@ -24,10 +26,11 @@ from sahrs.estimator.driver import (
     run_batch,
     run_batch_blocks,
 )
+from sahrs.estimator.memory import GyroBias, gyro_bias_memory
 from sahrs.estimator.measurements import AIR_BIAS, ATT, GYRO_BIAS, MAG_BIAS, N_PAPER_STATES, N_STATES
 from sahrs.estimator.settings import Settings
 
 __all__ = [
     "run_batch", "run_batch_blocks", "Estimator", "Estimates", "FrameEstimate", "Status", "Integrity", "MEASUREMENTS", "Settings",
-    "reference_field", "ATT", "GYRO_BIAS", "MAG_BIAS", "AIR_BIAS", "N_STATES", "N_PAPER_STATES",
+    "reference_field", "GyroBias", "gyro_bias_memory", "ATT", "GYRO_BIAS", "MAG_BIAS", "AIR_BIAS", "N_STATES", "N_PAPER_STATES",
 ]  # fmt: skip

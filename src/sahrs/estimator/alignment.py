@@ -120,9 +120,9 @@ def prealign(st, prm, fr, g_ok, mag_ok, omag):
 
 
 @njit(cache=True, error_model="numpy")
-def _prealign_solution(st, wk, prm):
+def _prealign_solution(st, wk, prm, cal):
     """Bias estimate ``wk.pre_b`` and covariance ``wk.pre_P`` of the pre-alignment (prior
-    N(0, sigma_b^2 I)); False when singular."""
+    N(0, diag(cal.gyro_var))); False when singular."""
     # equation noise per axis (nT^2): two detector samples, the integrated gyro noise, and
     # the systematic part (gyro scale factor and misalignment times the rotation, field
     # gradient along the track) that makes the weakly observable direction along the
@@ -131,7 +131,7 @@ def _prealign_solution(st, wk, prm):
     A = wk.T33
     for i in range(3):
         for j in range(3):
-            A[i, j] = st.pre_N[i, j] / var + (1.0 / prm.gyro_bias_sigma**2 if i == j else 0.0)
+            A[i, j] = st.pre_N[i, j] / var + (1.0 / cal.gyro_var[i] if i == j else 0.0)
     if not inv3(A, wk.pre_P):
         return False
     for i in range(3):
@@ -415,7 +415,7 @@ def initialize(st, wk, prm, cal, fr, field_ok, dt, hdot):
     """
     for j in range(3):
         wk.w_tmp[j] = 0.0
-        wk.b_sig2[j] = prm.gyro_bias_sigma**2
+        wk.b_sig2[j] = cal.gyro_var[j]
     hm_ok = _mag_held(st, fr.t, field_ok)
     hdd = st.hdd[1] if st.hdd[2] >= 10.0 and math.isfinite(fr.nf[0]) else np.nan
     if not _provisional(st, wk, prm, fr, hdot, wk.w_tmp, hm_ok, hdd, prm.vertical_pitch):
@@ -431,7 +431,7 @@ def initialize(st, wk, prm, cal, fr, field_ok, dt, hdot):
         if not _provisional(st, wk, prm, fr, hdot, wk.w_tmp, hm_ok, hdd, np.inf):
             return False
     elif hm_ok and st.pre_count >= 5.0:
-        use_pre = _prealign_solution(st, wk, prm)
+        use_pre = _prealign_solution(st, wk, prm, cal)
     if use_pre:
         for j in range(3):
             wk.b_sig2[j] = wk.pre_P[j, j]

@@ -18,6 +18,7 @@ from sahrs.calibration.model import Calibration
 from sahrs.data import SensorData
 from sahrs.errors import InputError
 from sahrs.estimator import ekf, state
+from sahrs.estimator.memory import GyroBias, check_gyro_bias
 from sahrs.estimator.settings import PARAM_DTYPE, Settings
 from sahrs.validation import check_sample
 
@@ -88,6 +89,10 @@ class Estimates:
     C_bn : (N, 3, 3)
     gyro_bias_b : (N, 3)
         Gyro-bias estimate (rad/s).
+    gyro_bias_sigma_b : (N, 3) or None
+        Its 1-sigma per axis (rad/s; inf while re-aligning, NaN before the first
+        attitude; None in files that do not have it): with ``gyro_bias_b``, the
+        gyro-bias memory of the run (:func:`sahrs.estimator.gyro_bias_memory`).
     mag_bias_b_nT : (N, 3)
         Residual magnetic-bias estimate (nT).
     air_data_bias : (N, 4)
@@ -120,6 +125,7 @@ class Estimates:
     nis: np.ndarray
     air_data_bias: np.ndarray
     integrity: np.ndarray | None = None
+    gyro_bias_sigma_b: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.time_s.shape[0])
@@ -150,12 +156,13 @@ class Estimates:
             return out
 
         flags = self.integrity if self.integrity is not None else np.zeros(k, np.int8)
+        bias_sigma = None if self.gyro_bias_sigma_b is None else pad(self.gyro_bias_sigma_b, np.nan)
         return Estimates(
             time_s, *(pad(getattr(self, f), np.nan) for f in (
                 "roll", "pitch", "heading", "mag_heading", "roll_sigma", "pitch_sigma", "heading_sigma", "C_bn",
                 "gyro_bias_b", "mag_bias_b_nT")),
             aligned=pad(self.aligned, False), status=pad(self.status, Status.ALIGNING), nis=pad(self.nis, np.nan),
-            air_data_bias=pad(self.air_data_bias, np.nan), integrity=pad(flags, 0),
+            air_data_bias=pad(self.air_data_bias, np.nan), integrity=pad(flags, 0), gyro_bias_sigma_b=bias_sigma,
         )  # fmt: skip
 
     @property
@@ -213,8 +220,9 @@ class FrameEstimate:
 
     ``FrameEstimate(time_s, roll, pitch, heading, mag_heading, roll_sigma, pitch_sigma,
     heading_sigma, C_bn, gyro_bias_b, mag_bias_b_nT, aligned, status, nis, air_data_bias,
-    integrity=0)`` (by position or name) makes one; :meth:`Estimator.step` returns one that
-    reads the row the estimator wrote for the frame (no copy per frame). Like a named
+    integrity=0, gyro_bias_sigma_b=(nan, nan, nan))`` (by position or name) makes one;
+    :meth:`Estimator.step` returns one that reads the row the estimator wrote for the
+    frame (no copy per frame). Like a named
     tuple it iterates, indexes and unpacks in the order of :attr:`_fields`, and has
     :meth:`_asdict` and :meth:`_replace`. The arrays are views of the frame's row; a
     frame kept keeps the estimator's block of rows alive
@@ -225,7 +233,8 @@ class FrameEstimate:
     # floats; .obj is the vector), and where the row starts
     __slots__ = ("_m", "_o")
     _fields = ("time_s", "roll", "pitch", "heading", "mag_heading", "roll_sigma", "pitch_sigma", "heading_sigma",
-               "C_bn", "gyro_bias_b", "mag_bias_b_nT", "aligned", "status", "nis", "air_data_bias", "integrity")
+               "C_bn", "gyro_bias_b", "mag_bias_b_nT", "aligned", "status", "nis", "air_data_bias", "integrity",
+               "gyro_bias_sigma_b")
 
     time_s = _float_field("time_s", "Time of the frame (s).")
     roll = _float_field("roll", "Roll (rad); NaN before the provisional attitude exists.")
@@ -237,6 +246,7 @@ class FrameEstimate:
     heading_sigma = _float_field("heading_sigma", "1-sigma of heading (rad).")
     C_bn = _array_field("C_bn", "Attitude DCM (3, 3).", (3, 3))
     gyro_bias_b = _array_field("gyro_bias", "Gyro-bias estimate (3,) rad/s.")
+    gyro_bias_sigma_b = _array_field("gyro_bias_sigma", "Its 1-sigma (3,) rad/s, as Estimates.gyro_bias_sigma_b.")
     mag_bias_b_nT = _array_field("mag_bias", "Residual magnetic-bias estimate (3,) nT.")
     nis = _array_field("nis", "Normalized innovation squared per group of MEASUREMENTS (NaN: no update).")
     air_data_bias = _array_field("air_bias", "Air-data error estimates (4,), as Estimates.air_data_bias.")
@@ -260,7 +270,7 @@ class FrameEstimate:
         given = dict(zip(self._fields, values))
         if len(values) > len(self._fields) or set(given) & set(named) or set(named) - set(self._fields):
             raise TypeError(f"FrameEstimate takes the fields {self._fields} once each, by position or name")
-        given = {"integrity": 0, **given, **named}
+        given = {"integrity": 0, "gyro_bias_sigma_b": (np.nan, np.nan, np.nan), **given, **named}
         missing = [f for f in self._fields if f not in given]
         if missing:
             raise TypeError(f"FrameEstimate missing {missing}")
@@ -310,7 +320,7 @@ class FrameEstimate:
 # FrameEstimate field <- ROW field
 _FRAME_FIELDS = tuple(zip(FrameEstimate._fields, (
     "time_s", "roll", "pitch", "heading", "mag_heading", "roll_sigma", "pitch_sigma", "heading_sigma", "C_bn",
-    "gyro_bias", "mag_bias", "aligned", "status", "nis", "air_bias", "integrity")))  # fmt: skip
+    "gyro_bias", "mag_bias", "aligned", "status", "nis", "air_bias", "integrity", "gyro_bias_sigma")))  # fmt: skip
 _ALIGNED, _INTEGRITY, _STATUS = _span("aligned")[0], _span("integrity")[0], _span("status")
 _new_frame = object.__new__
 
@@ -406,14 +416,20 @@ def reference_field(sensors: SensorData, settings: Settings | None = None) -> np
 # ------------------------------------------------------------------------------- batch
 
 
-def _cal_record(calibration: Calibration | None) -> np.ndarray:
+def _cal_record(calibration: Calibration | None, settings: Settings, gyro_bias: GyroBias | None = None) -> np.ndarray:
     """The kernel's calibration record: the covariance of M given the bias and the bias
-    variances (:meth:`Calibration.matrix_covariance_given_bias`); zeros without one."""
-    if calibration is None:
-        return state.new_cal()
-    if not isinstance(calibration, Calibration):
+    variances (:meth:`Calibration.matrix_covariance_given_bias`; zeros without one), and
+    the gyro-bias prior: the memory's mean and variance (:mod:`sahrs.estimator.memory`), or
+    zero mean and the settings' ``gyro_bias_sigma_deg_s``."""
+    if calibration is not None and not isinstance(calibration, Calibration):
         raise TypeError(f"calibration must be a sahrs Calibration or None, not {type(calibration).__name__}")
-    return state.new_cal(*calibration.matrix_covariance_given_bias())
+    gyro_bias = check_gyro_bias(gyro_bias, math.radians(settings.gyro_bias_max_deg_s))
+    if gyro_bias is None:
+        prior, var = np.zeros(3), np.full(3, math.radians(settings.gyro_bias_sigma_deg_s) ** 2)
+    else:
+        prior, var = gyro_bias.bias_b, gyro_bias.prior_variance(math.radians(settings.gyro_bias_repeatability_deg_s))
+    mag = () if calibration is None else calibration.matrix_covariance_given_bias()
+    return state.new_cal(*mag, gyro_prior=prior, gyro_var=var)
 
 
 def _check_sensors(sensors) -> int:
@@ -440,12 +456,14 @@ def _check_sensors(sensors) -> int:
     return n
 
 
-def _inputs(sensors: SensorData, field: np.ndarray, calibration: Calibration | None, rows=slice(None)) -> np.ndarray:
-    """The kernel's input records of ``rows``, the magnetic reading calibrated."""
+def _inputs(sensors: SensorData, field: np.ndarray, calibration: Calibration | None, cal: np.ndarray,
+            rows=slice(None)) -> np.ndarray:
+    """The kernel's input records of ``rows``: the gyro less the gyro-bias prior's mean
+    (``cal``, the kernel's calibration record), the magnetic reading calibrated."""
     t = sensors.time_s[rows]
     inp = np.empty(len(t), state.INPUT)
     inp["t"] = t
-    inp["gyro"] = sensors.gyro_b[rows]
+    inp["gyro"] = sensors.gyro_b[rows] - cal[0]["gyro_prior"]
     mag = sensors.mag_b_nT[rows]
     inp["mag"] = mag if calibration is None else calibration.apply(mag)
     inp["tas"] = sensors.tas_m_s[rows]
@@ -468,7 +486,7 @@ _FLOAT_OUTPUTS = (
     ("roll", "roll"), ("pitch", "pitch"), ("heading", "heading"), ("mag_heading", "mag_heading"),
     ("roll_sigma", "roll_sigma"), ("pitch_sigma", "pitch_sigma"), ("heading_sigma", "heading_sigma"),
     ("C_bn", "C_bn"), ("gyro_bias_b", "gyro_bias"), ("mag_bias_b_nT", "mag_bias"), ("nis", "nis"),
-    ("air_data_bias", "air_bias"),
+    ("air_data_bias", "air_bias"), ("gyro_bias_sigma_b", "gyro_bias_sigma"),
 )  # fmt: skip
 
 
@@ -500,6 +518,7 @@ def run_batch(
     settings: Settings | None = None,
     *,
     field_n_nT=None,
+    gyro_bias: GyroBias | None = None,
 ) -> Estimates:
     """Run the estimator over a whole record (paper §3); one estimate per input row.
 
@@ -516,12 +535,16 @@ def run_batch(
     field_n_nT : array_like (3,) or (N, 3), optional
         Reference field in NED (nT) instead of IGRF along the track (tests, or a user
         field model). NaN rows: no reference.
+    gyro_bias : GyroBias, optional
+        A gyro-bias memory (an earlier run's :func:`sahrs.estimator.gyro_bias_memory`) as
+        the gyro-bias prior instead of zero and ``settings.gyro_bias_sigma_deg_s``
+        (:mod:`sahrs.estimator.memory`).
 
     Returns
     -------
     Estimates
     """
-    run = _prepare(sensors, calibration, settings, field_n_nT)
+    run = _prepare(sensors, calibration, settings, field_n_nT, gyro_bias)
     est = _empty_estimates(sensors.time_s)
     for rows, block in _run_frames(sensors, calibration, *run):
         _fill(est, rows, block)
@@ -534,6 +557,7 @@ def run_batch_blocks(
     settings: Settings | None = None,
     *,
     field_n_nT=None,
+    gyro_bias: GyroBias | None = None,
 ):
     """:func:`run_batch` a block of frames at a time: an iterator of the
     :class:`Estimates` of consecutive blocks of rows, together the same numbers as
@@ -542,7 +566,7 @@ def run_batch_blocks(
     A caller that writes each block as it comes (``sahrs run``) holds one block's
     estimates at a time. The arguments are checked as the first block is asked for.
     """
-    run = _prepare(sensors, calibration, settings, field_n_nT)
+    run = _prepare(sensors, calibration, settings, field_n_nT, gyro_bias)
     empty = True
     for rows, block in _run_frames(sensors, calibration, *run):
         est = _empty_estimates(sensors.time_s[rows])
@@ -553,7 +577,7 @@ def run_batch_blocks(
         yield _empty_estimates(sensors.time_s[:0])
 
 
-def _prepare(sensors, calibration, settings, field_n_nT):
+def _prepare(sensors, calibration, settings, field_n_nT, gyro_bias):
     """The arguments checked, and what the kernel needs: (frames, reference field,
     calibration record, parameters, state, work record)."""
     settings = settings or Settings()
@@ -564,7 +588,7 @@ def _prepare(sensors, calibration, settings, field_n_nT):
         field = reference_field(sensors, settings)
     else:
         field = np.broadcast_to(np.asarray(field_n_nT, dtype=float), (n, 3))
-    return n, field, _cal_record(calibration), _params(settings), state.new_state(), state.new_work()
+    return n, field, _cal_record(calibration, settings, gyro_bias), _params(settings), state.new_state(), state.new_work()
 
 
 def _run_frames(sensors, calibration, n, field, cal, prm, st, work):
@@ -574,7 +598,7 @@ def _run_frames(sensors, calibration, n, field, cal, prm, st, work):
     for i0 in range(0, n, _BATCH_FRAMES):  # the state carries over: the frames run as one block would
         rows = slice(i0, min(n, i0 + _BATCH_FRAMES))
         block = out[: rows.stop - i0]
-        ekf.run_frames(_inputs(sensors, field, calibration, rows), prm, cal, st, block, work)
+        ekf.run_frames(_inputs(sensors, field, calibration, cal, rows), prm, cal, st, block, work)
         yield rows, block
 
 
@@ -596,14 +620,17 @@ class Estimator:
     False
     """
 
-    def __init__(self, settings: Settings | None = None, calibration: Calibration | None = None, *, field_n_nT=None):
+    def __init__(self, settings: Settings | None = None, calibration: Calibration | None = None, *, field_n_nT=None,
+                 gyro_bias: GyroBias | None = None):
+        """``gyro_bias``: a gyro-bias memory as the prior (:func:`run_batch`)."""
         from sahrs.estimator import stream  # compiled code loaded on first use, not by `import sahrs`
 
         self.settings = settings or Settings()
         if not isinstance(self.settings, Settings):
             raise TypeError(f"settings must be Settings or None, not {type(self.settings).__name__}")
         igrf = (self.settings.igrf_interval_s, self.settings.igrf_distance_m)
-        self._buf = stream.new_buffer(_params(self.settings), _cal_record(calibration), calibration, field_n_nT, igrf)
+        cal = _cal_record(calibration, self.settings, gyro_bias)
+        self._buf = stream.new_buffer(_params(self.settings), cal, calibration, field_n_nT, igrf)
         self._rows = _read_only(self._buf)  # what the frames read their rows from
         self._stream = stream
         self._step, self._pack = stream.step, stream.pack_sample

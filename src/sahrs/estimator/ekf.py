@@ -332,7 +332,7 @@ def air_data_stage(st, wk, prm, fr, hdot, dt, aligned, pitch_state, roll_state, 
 
 
 @njit(cache=True, error_model="numpy")
-def output_stage(st, wk, prm, fr, o, aligned, field_ok):
+def output_stage(st, wk, prm, cal, fr, o, aligned, field_ok):
     """Stage 7: the divergence check (:func:`sahrs.estimator.supervisor.check_divergence`)
     and the frame's estimates (NaN before the provisional attitude exists; while
     re-aligning, the held attitude with an infinite sigma)."""
@@ -359,6 +359,8 @@ def output_stage(st, wk, prm, fr, o, aligned, field_ok):
         f = st.sig_infl  # the NIS supervisor's widening (1: consistent)
         # the detector's installation residual: constant in body axes, never averaged away
         c2 = prm.mag_residual**2 if st.nused[G_MAG] > 0 else 0.0
+        for j in range(3):
+            o.gyro_bias_sigma[j] = math.sqrt(max(P[3 + j, 3 + j], 0.0))
         o.roll_sigma = math.sqrt(max(quad3(wk.Jr, P), 0.0) * f + c2)
         o.pitch_sigma = math.sqrt(max(quad3(wk.Jp, P), 0.0) * f + c2)
         o.heading_sigma = math.sqrt(max(quad3(wk.Jh, P), 0.0) * f + c2) if st.heading_set == 1.0 else np.inf
@@ -366,8 +368,10 @@ def output_stage(st, wk, prm, fr, o, aligned, field_ok):
         o.roll_sigma = np.inf
         o.pitch_sigma = np.inf
         o.heading_sigma = np.inf
+        for j in range(3):
+            o.gyro_bias_sigma[j] = np.inf
     for j in range(3):
-        o.gyro_bias[j] = st.bias[j]
+        o.gyro_bias[j] = st.bias[j] + cal.gyro_prior[j]  # the kernel sees the gyros less the prior
         o.mag_bias[j] = st.mb[j]
     for j in range(N_AIR):
         o.air_bias[j] = st.air_bias[j]
@@ -385,6 +389,7 @@ def _nan_outputs(o):
     o.heading_sigma = np.nan
     for j in range(3):
         o.gyro_bias[j] = np.nan
+        o.gyro_bias_sigma[j] = np.nan
         o.mag_bias[j] = np.nan
     for j in range(N_AIR):
         o.air_bias[j] = np.nan
@@ -432,4 +437,4 @@ def run_frames(inp, prm, cal, state, out, work):
         o.status[G_PITCH] = st_pitch if aligned else ST_ALIGNING
         o.status[G_ROLL] = st_roll if aligned else ST_ALIGNING
         nis_stage(st, p, o.nis, o.status)
-        output_stage(st, wk, p, fr, o, aligned, field_ok)
+        output_stage(st, wk, p, c, fr, o, aligned, field_ok)

@@ -173,7 +173,7 @@ def reported_update(st, prm, K, H, R, PHt, S, w):
 @njit(cache=True, error_model="numpy")
 def reset_prior(st, wk, prm, cal):
     """The prior at an initialization: zero error state, estimates and covariance, then the
-    gyro-bias, magnetic-bias (settings plus the calibration's bias variance) and air-data
+    gyro-bias (``cal.gyro_var``: the settings' or a gyro-bias memory's), magnetic-bias (settings plus the calibration's bias variance) and air-data
     priors; ``wk.Mb`` (bias sensitivity of the attitude prior) zero."""
     for i in range(NX):
         wk.x[i] = 0.0
@@ -182,7 +182,7 @@ def reset_prior(st, wk, prm, cal):
     for i in range(3):
         st.bias[i] = 0.0
         st.mb[i] = 0.0
-        st.P[3 + i, 3 + i] = prm.gyro_bias_sigma**2
+        st.P[3 + i, 3 + i] = cal.gyro_var[i]
         st.P[6 + i, 6 + i] = prm.mag_bias_sigma**2 + cal.bvar[i]
         for j in range(3):
             wk.Mb[i, j] = 0.0

@@ -104,24 +104,25 @@ def usable_sensors(sensors: SensorData) -> SensorData:
     return sensors
 
 
-def run_with_missing_groups(sensors: SensorData, calibration=None, settings=None):
+def run_with_missing_groups(sensors: SensorData, calibration=None, settings=None, *, gyro_bias=None):
     """:func:`sahrs.estimator.run_batch` for a record that lacks sensor groups, with honest sigmas.
 
     Returns ``(estimates, absent groups)``: the groups that cannot be used dropped
     (:func:`usable_sensors`), the estimator run, the sigmas widened
     (:func:`widen_for_missing_groups`). A record with every group is run unchanged.
+    ``gyro_bias``: a gyro-bias memory as the prior (:func:`sahrs.estimator.run_batch`).
     """
     from sahrs.estimator.driver import reference_field, run_batch
 
     absent = absent_groups(sensors)
     if not absent:
-        return run_batch(sensors, calibration, settings), absent
+        return run_batch(sensors, calibration, settings, gyro_bias=gyro_bias), absent
     used = usable_sensors(sensors)
-    est = run_batch(used, calibration, settings)
+    est = run_batch(used, calibration, settings, gyro_bias=gyro_bias)
     return widen_for_missing_groups(est, used, reference_field(used, settings)), absent
 
 
-def run_blocks_with_missing_groups(sensors: SensorData, calibration=None, settings=None):
+def run_blocks_with_missing_groups(sensors: SensorData, calibration=None, settings=None, *, gyro_bias=None):
     """:func:`run_with_missing_groups` a block of frames at a time.
 
     Returns ``(iterator of the Estimates of consecutive blocks of rows, absent groups)``.
@@ -134,8 +135,8 @@ def run_blocks_with_missing_groups(sensors: SensorData, calibration=None, settin
 
     absent = absent_groups(sensors)
     if not absent:
-        return run_batch_blocks(sensors, calibration, settings), absent
-    est, absent = run_with_missing_groups(sensors, calibration, settings)
+        return run_batch_blocks(sensors, calibration, settings, gyro_bias=gyro_bias), absent
+    est, absent = run_with_missing_groups(sensors, calibration, settings, gyro_bias=gyro_bias)
     return est.blocks(_BATCH_FRAMES), absent
 
 

@@ -106,8 +106,13 @@ SETTINGS = (
        "gyro_gap_rate", _own("gyro_gap_rate_deg_s", _DEG)),
     _s("gyro_noise_deg_s_rthz", 0.01, _PROC, "Rate white-noise density (angle random walk), deg/s/sqrt(Hz).",
        "gyro_noise_psd", _sq("gyro_noise_deg_s_rthz", _DEG), check=">0"),
-    _s("gyro_bias_sigma_deg_s", 1.5, _PROC, "Initial 1-sigma gyro bias per axis (in-flight start, bias unknown).",
-       "gyro_bias_sigma", _own("gyro_bias_sigma_deg_s", _DEG)),
+    _s("gyro_bias_sigma_deg_s", 1.5, _PROC,
+       "Initial 1-sigma gyro bias per axis (in-flight start, bias unknown); replaced by a gyro-bias "
+       "memory's sigma when one is given (sahrs.estimator.GyroBias)."),
+    _s("gyro_bias_repeatability_deg_s", 0.05, _PROC,
+       "1-sigma change of a gyro's bias between the run a gyro-bias memory was taken from and the "
+       "next (switch-on repeatability, temperature), added to the memory's sigma; 0 for pieces cut "
+       "from one continuous run."),
     _s("gyro_bias_walk_deg_s_rts", 0.004, _PROC, "Bias random-walk density, deg/s/sqrt(s) (slow drift).",
        "gyro_bias_walk_psd", _sq("gyro_bias_walk_deg_s_rts", _DEG)),
     _s("gyro_scale_sigma", 0.01, _PROC,
@@ -349,7 +354,8 @@ SETTINGS = (
     _s("gyro_bias_max_deg_s", 10.0, _SUP,
        "A gyro-bias estimate beyond this (per axis) is not physical: the filter has diverged and "
        "re-aligns from its priors (flag DIVERGED), as it does on a non-finite state or a gyro-bias "
-       "sigma beyond the same bound (a covariance blow-up).", "gyro_bias_max", _own("gyro_bias_max_deg_s", _DEG),
+       "sigma beyond the same bound (a covariance blow-up). With a gyro-bias memory, the estimate's "
+       "change from the memory's mean.", "gyro_bias_max", _own("gyro_bias_max_deg_s", _DEG),
        check=">0"),
     _s("air_bias_max_sigmas", 30.0, _SUP,
        "Idem for the air-data error states: an estimate beyond this many prior sigmas "

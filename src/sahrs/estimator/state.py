@@ -56,7 +56,7 @@ factor (g), reference field in NED (nT; NaN: none)."""
 OUTPUT = np.dtype([
     ("roll", F8), ("pitch", F8), ("heading", F8), ("mag_heading", F8), ("roll_sigma", F8), ("pitch_sigma", F8),
     ("heading_sigma", F8), ("aligned", F8), ("gyro_bias", F8, 3), ("mag_bias", F8, 3), ("air_bias", F8, N_AIR),
-    ("C_bn", F8, (3, 3)), ("status", F8, 3), ("nis", F8, 3), ("integrity", F8),
+    ("C_bn", F8, (3, 3)), ("status", F8, 3), ("nis", F8, 3), ("integrity", F8), ("gyro_bias_sigma", F8, 3),
 ])  # fmt: skip
 """One frame of estimates (the fields of :class:`sahrs.estimator.Estimates`; aligned 1/0
 and the status codes as floats, so that one frame reads as one float vector)."""
@@ -107,9 +107,12 @@ STATE = np.dtype([
 ])  # fmt: skip
 """Everything the filter remembers between frames (one record: :func:`new_state`)."""
 
-CAL = np.dtype([("mcov", F8, (9, 9)), ("bvar", F8, 3)])
-"""The stored calibration as the kernel uses it: covariance of M's entries given the bias
-(row-major index ``3 i + j``) and the bias variances (nT^2); zero without a calibration."""
+CAL = np.dtype([("mcov", F8, (9, 9)), ("bvar", F8, 3), ("gyro_prior", F8, 3), ("gyro_var", F8, 3)])
+"""What the kernel is given before the flight: the stored magnetic calibration (covariance
+of M's entries given the bias, row-major index ``3 i + j``, and the bias variances, nT^2;
+zero without a calibration) and the gyro-bias prior (mean rad/s, subtracted from every
+gyro sample before the kernel sees it, and variance per axis, rad^2/s^2: the settings'
+``gyro_bias_sigma_deg_s`` squared, or a :class:`sahrs.estimator.GyroBias` memory's)."""
 
 _M3 = (F8, (3, 3))
 WORK = np.dtype([
@@ -153,9 +156,14 @@ def new_work() -> np.ndarray:
     return np.zeros(1, WORK)
 
 
-def new_cal(mcov=None, bvar=None) -> np.ndarray:
-    """The kernel's calibration record (zeros: no calibration)."""
+def new_cal(mcov=None, bvar=None, gyro_prior=None, gyro_var=None) -> np.ndarray:
+    """The kernel's calibration record (zeros: no magnetic calibration, no gyro-bias prior
+    mean; ``gyro_var`` must be given for the kernel, :func:`sahrs.estimator.driver._cal_record`)."""
     c = np.zeros(1, CAL)
+    if gyro_prior is not None:
+        c[0]["gyro_prior"] = gyro_prior
+    if gyro_var is not None:
+        c[0]["gyro_var"] = gyro_var
     if mcov is not None:
         c[0]["mcov"] = mcov
         c[0]["bvar"] = bvar

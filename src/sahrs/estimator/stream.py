@@ -56,6 +56,8 @@ HEAD = np.dtype([
     ("vector_required", F8, 3), ("max_step", F8),
     # the stored calibration (calibrated 1: apply bias and M to the magnetic reading)
     ("calibrated", F8), ("cal_bias", F8, 3), ("cal_M", F8, (3, 3)),
+    # the gyro-bias prior's mean (rad/s), subtracted from every gyro sample as in the batch
+    ("gyro_prior", F8, 3),
     # reference field: fixed (1: the input record's field is the user's) or IGRF on the
     # batch's schedule (interval s, distance m; the schedule's memory)
     ("fixed_field", F8), ("igrf", F8, 2), ("sched", F8, 7),
@@ -126,6 +128,7 @@ def new_buffer(prm, cal, calibration, field_n_nT, igrf) -> np.ndarray:
         _shape, h["vector_lo"][i], h["vector_hi"][i], required = LIMITS[name]
         h["vector_required"][i] = 1.0 if required else 0.0
     h["max_step"] = MAX_TIME_STEP_S
+    h["gyro_prior"] = cal[0]["gyro_prior"]
     h["calibrated"] = 0.0 if calibration is None else 1.0
     if calibration is not None:
         h["cal_bias"], h["cal_M"] = calibration._terms
@@ -205,12 +208,13 @@ def sample_refused(h, gyro, mag, nf):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def load_frame(h, fr, gyro, mag, nf):
-    """The frame into the kernel's input record (the magnetic reading calibrated, as
-    :meth:`~sahrs.calibration.model.Calibration.apply` does)."""
+    """The frame into the kernel's input record (the gyro less the gyro-bias prior's mean
+    and the magnetic reading calibrated, as the batch's ``_inputs`` and
+    :meth:`~sahrs.calibration.model.Calibration.apply` do)."""
     s = h.sample
     fr.t = s[0]
     for j in range(3):
-        fr.gyro[j] = gyro[j]
+        fr.gyro[j] = gyro[j] - h.gyro_prior[j]
         fr.nf[j] = nf[j]
     if h.calibrated == 1.0:
         m0, m1, m2 = _calibrated_compiled(mag[0], mag[1], mag[2], h.cal_bias, h.cal_M)

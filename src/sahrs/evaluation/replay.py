@@ -283,6 +283,7 @@ def replay(
     start_s: float = 0.0,
     profile=None,
     motor_model: bool = True,
+    gyro_bias=None,
     **deprecated,
 ) -> ReplayResult:
     """Replay one flight record (from :mod:`sahrs.io.logs`) through the estimator.
@@ -310,6 +311,8 @@ def replay(
         Regress out magnetic interference that follows the logged motor current or
         throttle (``record.meta["motor"]``), kept only where it lowers the strength
         residual by 10 % or more.
+    gyro_bias : sahrs.estimator.GyroBias, optional
+        An earlier run's gyro-bias memory as the prior (:func:`sahrs.estimator.run_batch`).
     max_pitch_deg : float
         Frames with ``|reference pitch|`` above this are not counted.
     start_s : float
@@ -349,27 +352,15 @@ def replay(
     settings = _fit_field_error(settings, calibration, cal_label, notes)
     s, settings = _motor_noise(s, settings, motor_sigma, notes)
 
-    est = run_batch(s, calibration=calibration, settings=settings)
+    est = run_batch(s, calibration=calibration, settings=settings, gyro_bias=gyro_bias)
     counted, errors, stats, excluded, started, heading_known = _count(
         est, record.ins, s.time_s, max_pitch_deg, skip_s, have_mag)
     _start_notes(est, s.time_s, started, heading_known, notes)
     return ReplayResult(
-        source=str(record.meta.get("source", "")),
-        format=str(record.meta.get("format", "")),
-        record=record,
-        estimates=est,
-        calibration=calibration,
-        mag_fit=cal_label,
-        errors=stats,
-        error_series=errors,
-        counted=counted,
-        frames=len(s),
-        excluded=excluded,
-        usage=_usage(est),
-        notes=tuple(notes),
-        profile=profile.name,
-        profile_summary=profile.summary(),
-        settings=settings,
+        source=str(record.meta.get("source", "")), format=str(record.meta.get("format", "")), record=record,
+        estimates=est, calibration=calibration, mag_fit=cal_label, errors=stats, error_series=errors,
+        counted=counted, frames=len(s), excluded=excluded, usage=_usage(est), notes=tuple(notes),
+        profile=profile.name, profile_summary=profile.summary(), settings=settings,
     )
 
 
