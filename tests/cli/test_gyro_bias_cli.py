@@ -53,6 +53,16 @@ def test_a_bad_memory_is_refused_in_one_line_and_nothing_is_written(record, tmp_
     assert sorted(p.name for p in tmp_path.iterdir()) == before
 
 
+def test_monitor_takes_the_memory(record, tmp_path, capsys):
+    mem = tmp_path / "memory.json"
+    assert main(["run", str(record), "--out", str(tmp_path / "a.csv"), "--gyro-bias-out", str(mem), "--quiet"]) == 0
+    assert main(["monitor", str(record), "--out", str(tmp_path / "m.csv"), "--gyro-bias", str(mem), "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["monitor", str(record), "--out", str(tmp_path / "n.csv"), "--gyro-bias", str(mem),
+                 "--estimates", str(tmp_path / "a.csv")]) == 2  # fmt: skip
+    assert "exclude each other" in capsys.readouterr().err and not (tmp_path / "n.csv").exists()
+
+
 def test_memory_output_checked_before_any_work(record, tmp_path, capsys):
     assert main(["run", str(record), "--out", str(tmp_path / "e.csv"), "--gyro-bias-out",
                  str(tmp_path / "no" / "m.json")]) == 2  # fmt: skip

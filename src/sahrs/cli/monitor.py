@@ -26,6 +26,8 @@ def register(subparsers) -> None:
     p.add_argument("--estimates", metavar="ESTIMATES.csv",
                    help="existing estimates CSV of this flight (sahrs run): skip the estimator")
     p.add_argument("--calibration", metavar="CAL.json", help="magnetic detector calibration JSON for the estimator")
+    p.add_argument("--gyro-bias", metavar="MEMORY.json",
+                   help="gyro-bias memory of an earlier run (sahrs run --gyro-bias-out) as the estimator's prior")
     p.add_argument("--date", metavar="YYYY-MM-DD", help="flight date YYYY-MM-DD when the record has no decimal_year column")
     p.add_argument("--faults", metavar="FAULTS.json",
                    help="fault configuration JSON to inject first (simulation bench; docs/monitor.md)")
@@ -44,7 +46,14 @@ def handler(args) -> int:
     from sahrs.monitor import MonitorSettings, run_monitoring
     from sahrs.monitor.table import monitor_table
 
-    check_output(args.out, inputs=(args.flight, args.estimates, args.calibration, args.faults))
+    check_output(args.out, inputs=(args.flight, args.estimates, args.calibration, args.faults, args.gyro_bias))
+    if args.gyro_bias and args.estimates:
+        raise InputError("--gyro-bias and --estimates exclude each other: with --estimates the estimator is not run")
+    gyro_bias = None
+    if args.gyro_bias:
+        from sahrs.io.gyrobias import read_gyro_bias
+
+        gyro_bias = read_gyro_bias(args.gyro_bias)
     record = read_record(args.flight, date=args.date)
     fault = record.meta.get("fault")  # a simulated record's injected-fault labels, for the timeline
     if args.faults:
@@ -84,7 +93,7 @@ def handler(args) -> int:
     if args.estimates is None and not args.quiet:
         print(f"sahrs monitor: running the estimator over {len(record)} frames ...", file=sys.stderr)
     result = run_monitoring(record.sensors, record.ins, calibration=calibration, settings=settings,
-                            estimates=estimates)
+                            estimates=estimates, gyro_bias=gyro_bias)
     cols, decimals = monitor_table(result, record.sensors.time_s, fault)
     write_table(args.out, cols, decimals)
 

@@ -96,6 +96,7 @@ def run_monitoring(
     settings: MonitorSettings | None = None,
     estimator_settings=None,
     estimates=None,
+    gyro_bias=None,
 ) -> MonitoringResult:
     """Run the monitoring chain over one flight.
 
@@ -111,6 +112,8 @@ def run_monitoring(
     estimates : Estimates, optional
         Existing estimates of this flight: the estimator is not run (voting and the
         health layer still are, for their reports).
+    gyro_bias : sahrs.estimator.GyroBias, optional
+        An earlier run's gyro-bias memory as the estimator's prior.
 
     Returns
     -------
@@ -121,7 +124,7 @@ def run_monitoring(
     if estimates is None:
         from sahrs.estimator import run_batch
 
-        estimates = run_batch(sensors, calibration=calibration, settings=estimator_settings)
+        estimates = run_batch(sensors, calibration=calibration, settings=estimator_settings, gyro_bias=gyro_bias)
     elif len(estimates.time_s) != len(sensors):
         from sahrs.errors import InputError
 
