@@ -69,6 +69,18 @@ def test_memory_output_checked_before_any_work(record, tmp_path, capsys):
     assert "sahrs: error:" in capsys.readouterr().err and not (tmp_path / "e.csv").exists()
     assert main(["run", str(record), "--out", str(tmp_path / "e.csv"), "--gyro-bias-out", str(record)]) == 2
     capsys.readouterr()
+    assert main(["run", str(record), "--out", str(tmp_path / "e.csv"), "--gyro-bias-out", str(tmp_path / "e.csv")]) == 2
+    assert "name the same file" in capsys.readouterr().err and not (tmp_path / "e.csv").exists()
+
+
+def test_the_memory_is_updated_in_place(record, tmp_path, capsys):
+    mem = tmp_path / "memory.json"
+    assert main(["run", str(record), "--out", str(tmp_path / "a.csv"), "--gyro-bias-out", str(mem), "--quiet"]) == 0
+    first = json.loads(mem.read_text())
+    assert main(["run", str(record), "--out", str(tmp_path / "b.csv"), "--gyro-bias", str(mem),
+                 "--gyro-bias-out", str(mem), "--quiet"]) == 0  # fmt: skip
+    assert json.loads(mem.read_text()) != first and not list(tmp_path.glob("*.tmp"))
+    capsys.readouterr()
 
 
 def test_attas_maneuvers_chained_through_the_memory(flightlogs, tmp_path, capsys):
@@ -82,7 +94,12 @@ def test_attas_maneuvers_chained_through_the_memory(flightlogs, tmp_path, capsys
         args = ["replay", str(flightlogs / "dlr-attas" / name), "--map", str(cmap), "--json", "--gyro-bias-out", str(mem)]
         assert main(args + (["--gyro-bias", str(prev)] if prev else [])) == 0
         out = json.loads(capsys.readouterr().out)
+        assert json.loads(mem.read_text())["end_time_s"] > 0.0
         prev = mem
+    # in place, as `sahrs run` allows it
+    assert main(["replay", str(flightlogs / "dlr-attas" / "fAttasRud1.mat"), "--map", str(cmap),
+                 "--gyro-bias", str(prev), "--gyro-bias-out", str(prev)]) == 0  # fmt: skip
+    capsys.readouterr()
     e = out["errors_deg"]
     assert e["roll"]["rms_deg"] <= 1.5 and e["roll"]["max_deg"] <= 4.0, e["roll"]
     assert e["pitch"]["rms_deg"] <= 1.0 and e["pitch"]["max_deg"] <= 3.0, e["pitch"]

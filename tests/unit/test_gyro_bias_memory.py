@@ -128,10 +128,45 @@ def test_file_round_trip_and_refusals(tmp_path):
         '{"gyro_bias_deg_s": [1, 2, 3], "sigma_deg_s": [1, 0, 1]}': "> 0",
         '{"gyro_bias_deg_s": [1, 2, 3], "sigma_deg_s": [1, 1, 1], "bias": 1}': "unknown key 'bias'",
         '{"format": "other 2", "gyro_bias_deg_s": [1, 2, 3], "sigma_deg_s": [1, 1, 1]}': "format",
-        '{"gyro_bias_deg_s": [1, 2, 3], "sigma_deg_s": [1, 1, 1], "source": 5}': "wrong type",
+        '{"gyro_bias_deg_s": [1, 2, 3], "sigma_deg_s": [1, 1, 1], "source": 5}': "'source' must be text",
+        '{"gyro_bias_deg_s": [1, 2, 3], "sigma_deg_s": [1, 1, 1], "source": null}': "'source' must be text",
+        '{"gyro_bias_deg_s": [1, 2, 3], "sigma_deg_s": [1, 1, 1], "end_time_s": NaN}': "finite number",
+        '{"gyro_bias_deg_s": [1, 2, 3], "sigma_deg_s": [1, 1, 1], "end_time_s": "12"}': "finite number",
         '[1, 2, 3]': "JSON object",
     }
     for text, message in cases.items():
         path.write_text(text)
         with pytest.raises(InputError, match=message):
             read_gyro_bias(path)
+
+
+def test_a_wrong_memory_is_dropped_at_the_divergence_it_causes(flight, cold):
+    """A memory far from the truth (9.9 deg/s on x, the truth under 1) with a small sigma:
+    correcting it takes more than the divergence bound, so the filter diverges once, drops
+    the memory and re-aligns from the settings' prior; it then stays healthy and ends
+    near the cold start's bias and attitude."""
+    from sahrs.estimator import Integrity
+
+    wrong = GyroBias([-9.9 * DEG, 0.0, 0.0], np.full(3, 0.05 * DEG))
+    est = run_batch(flight.sensors, gyro_bias=wrong)
+    diverged = (est.integrity & int(Integrity.DIVERGED)) != 0
+    starts = np.count_nonzero(diverged[1:] & ~diverged[:-1]) + int(diverged[0])
+    assert starts == 1, starts
+    end = slice(-30 * 30, None)  # the last 30 s
+    assert np.all(np.abs(est.gyro_bias_b[-1] - flight.truth.gyro_bias_b[-1]) <= 3.0 * est.gyro_bias_sigma_b[-1])
+    err = np.degrees(np.abs(np.angle(np.exp(1j * (est.roll[end] - flight.truth.roll[end])))))
+    assert err.max() < 3.0 and np.all(err <= 3.0 * np.degrees(est.roll_sigma[end]))
+    assert gyro_bias_memory(est) is not None  # a healthy end: the memory of the re-aligned filter
+
+
+def test_no_memory_from_a_file_or_a_run_that_ends_re_aligning(flight, cold, tmp_path):
+    from sahrs.io.estimates import read_estimates, write_estimates
+
+    write_estimates(tmp_path / "e.csv", cold)
+    with pytest.raises(InputError, match="no gyro-bias sigma"):
+        gyro_bias_memory(read_estimates(tmp_path / "e.csv"))
+    import dataclasses
+
+    sigma = cold.gyro_bias_sigma_b.copy()
+    sigma[-5:] = np.inf  # the last frames re-aligning
+    assert gyro_bias_memory(dataclasses.replace(cold, gyro_bias_sigma_b=sigma)) is None

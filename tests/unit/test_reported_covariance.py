@@ -147,7 +147,8 @@ def test_a_broken_reported_covariance_is_a_divergence():
     s["init"] = 1.0
     s["P"] = np.eye(state.NX) * 1e-6
     s["P_rep"] = np.eye(state.NX) * 1e-6
-    assert supervisor.healthy(s, _params())
+    cal = state.new_cal(gyro_prior=np.zeros(3), gyro_var=np.full(3, 1e-4))[0]
+    assert supervisor.healthy(s, _params(), cal)
     s["P_rep"][4, 4] = np.nan
-    assert not supervisor.healthy(s, _params())
-    assert supervisor.healthy(s, _params(Settings(**OFF)))  # off: P_rep is not used
+    assert not supervisor.healthy(s, _params(), cal)
+    assert supervisor.healthy(s, _params(Settings(**OFF)), cal)  # off: P_rep is not used

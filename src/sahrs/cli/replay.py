@@ -88,7 +88,8 @@ def handler(args) -> int:
         path = getattr(args, name)
         if path is not None:
             option = "--" + name.replace("_", "-")
-            check_output(path, inputs=(args.log, args.calibration, args.settings, args.colmap, args.gyro_bias),
+            memory_in = () if name == "gyro_bias_out" else (args.gyro_bias,)  # the memory may be updated in place
+            check_output(path, inputs=(args.log, args.calibration, args.settings, args.colmap, *memory_in),
                          option=option)
             for other, other_path in written.items():
                 if Path(path).resolve() == Path(other_path).resolve():
@@ -104,9 +105,11 @@ def handler(args) -> int:
         raise InputError("--map and --format exclude each other: a column map reads any table")
     gyro_bias = None
     if args.gyro_bias:
+        from sahrs.estimator import Settings
+        from sahrs.estimator.memory import check_gyro_bias
         from sahrs.io.gyrobias import read_gyro_bias
 
-        gyro_bias = read_gyro_bias(args.gyro_bias)
+        gyro_bias = check_gyro_bias(read_gyro_bias(args.gyro_bias), math.radians(Settings().gyro_bias_max_deg_s))
     record = read_log(args.log, args.fmt, column_map=args.colmap)
     from sahrs.evaluation.profiles import PROFILES, choose_profile, profile_settings, settings_from_file
 
@@ -161,10 +164,15 @@ def handler(args) -> int:
 
         memory = gyro_bias_memory(result.estimates)
         if memory is None:
-            print(f"sahrs replay: warning: the estimator never initialized: no gyro-bias memory written to "
-                  f"{args.gyro_bias_out}", file=sys.stderr)
+            print(f"sahrs replay: warning: the estimator never initialized or ends re-aligning: no gyro-bias memory "
+                  f"written to {args.gyro_bias_out}", file=sys.stderr)
         else:
-            write_gyro_bias(args.gyro_bias_out, memory, source=str(args.log))
+            import numpy as np
+
+            est = result.estimates
+            known = ~np.any(np.isnan(est.gyro_bias_sigma_b), axis=1)
+            write_gyro_bias(args.gyro_bias_out, memory, source=str(args.log),
+                            end_time_s=float(est.time_s[known][-1]))
     if args.plot:
         plot_replay(result, args.plot)
     if args.json:

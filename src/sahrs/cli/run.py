@@ -50,9 +50,15 @@ def handler(args) -> int:
     t0 = time.perf_counter()
     # before any work: the output must be writable and must not be one of the inputs
     check_output(args.out, inputs=(args.record, args.calibration, args.settings, args.gyro_bias))
-    if args.gyro_bias_out:
-        check_output(args.gyro_bias_out, inputs=(args.record, args.calibration, args.settings, args.out),
+    if args.gyro_bias_out:  # the memory read may be updated in place
+        from pathlib import Path
+
+        from sahrs.errors import InputError
+
+        check_output(args.gyro_bias_out, inputs=(args.record, args.calibration, args.settings),
                      option="--gyro-bias-out")
+        if Path(args.gyro_bias_out).resolve() == Path(args.out).resolve():
+            raise InputError(f"--gyro-bias-out and --out name the same file {args.out}")
     settings = None
     if args.settings:
         from sahrs.io.settings import load_settings
@@ -161,11 +167,9 @@ class _Summary:
         for est in blocks:
             for name in self._FIELDS:
                 self._parts[name].append(getattr(est, name))
-            if est.gyro_bias_sigma_b is not None and len(est):
-                memory = gyro_bias_memory(est)
-                if memory is not None:
-                    ok = np.all(np.isfinite(est.gyro_bias_sigma_b), axis=1)
-                    self.memory = (memory, float(est.time_s[np.flatnonzero(ok)[-1]]))
+            known = np.flatnonzero(~np.any(np.isnan(est.gyro_bias_sigma_b), axis=1))
+            if known.size:  # the memory is the last known frame's (None if it is re-aligning)
+                self.memory = (gyro_bias_memory(est), float(est.time_s[known[-1]]))
             yield est
 
     def joined(self) -> dict:
@@ -175,10 +179,11 @@ class _Summary:
 
 
 def _write_memory(path, memory, record, quiet) -> None:
-    """The run's gyro-bias memory into ``path``; a run that never initialized writes none."""
-    if memory is None:
-        print(f"sahrs run: warning: the estimator never initialized: no gyro-bias memory written to {path}",
-              file=sys.stderr)
+    """The run's gyro-bias memory into ``path``; a run that never initialized, or ends
+    re-aligning, writes none (:func:`sahrs.estimator.gyro_bias_memory`)."""
+    if memory is None or memory[0] is None:
+        why = "never initialized" if memory is None else "ends re-aligning (its bias estimate is not trusted)"
+        print(f"sahrs run: warning: the estimator {why}: no gyro-bias memory written to {path}", file=sys.stderr)
         return
     from sahrs.io.gyrobias import write_gyro_bias
 

@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit
 
 from sahrs.estimator.blocks import PITCH_BLOCK, ROLL_BLOCK, sensor_fd_var
-from sahrs.estimator.errorstate import fold, reset_prior, set_attitude_cov
+from sahrs.estimator.errorstate import bias_prior, fold, reset_prior, set_attitude_cov
 from sahrs.estimator.gating import correct_group
 from sahrs.estimator.magnetic import level_heading, mag_R
 from sahrs.estimator.measurements import (
@@ -122,7 +122,7 @@ def prealign(st, prm, fr, g_ok, mag_ok, omag):
 @njit(cache=True, error_model="numpy")
 def _prealign_solution(st, wk, prm, cal):
     """Bias estimate ``wk.pre_b`` and covariance ``wk.pre_P`` of the pre-alignment (prior
-    N(0, diag(cal.gyro_var))); False when singular."""
+    :func:`~sahrs.estimator.errorstate.bias_prior`); False when singular."""
     # equation noise per axis (nT^2): two detector samples, the integrated gyro noise, and
     # the systematic part (gyro scale factor and misalignment times the rotation, field
     # gradient along the track) that makes the weakly observable direction along the
@@ -130,14 +130,18 @@ def _prealign_solution(st, wk, prm, cal):
     var = 10.0 * (2.0 * prm.mag_noise_var + 50.0**2)
     A = wk.T33
     for i in range(3):
+        m, v = bias_prior(st, prm, cal, i)
+        wk.wg0[i] = m / v  # the prior's part of the information vector (0 without a dropped memory)
         for j in range(3):
-            A[i, j] = st.pre_N[i, j] / var + (1.0 / cal.gyro_var[i] if i == j else 0.0)
+            A[i, j] = st.pre_N[i, j] / var + (1.0 / v if i == j else 0.0)
     if not inv3(A, wk.pre_P):
         return False
     for i in range(3):
         s = 0.0
         for j in range(3):
             s += wk.pre_P[i, j] * st.pre_rhs[j] / var
+        for j in range(3):
+            s += wk.pre_P[i, j] * wk.wg0[j]
         wk.pre_b[i] = s
     return True
 
@@ -414,8 +418,7 @@ def initialize(st, wk, prm, cal, fr, field_ok, dt, hdot):
     carries. Returns True if the filter was initialized.
     """
     for j in range(3):
-        wk.w_tmp[j] = 0.0
-        wk.b_sig2[j] = cal.gyro_var[j]
+        wk.w_tmp[j], wk.b_sig2[j] = bias_prior(st, prm, cal, j)
     hm_ok = _mag_held(st, fr.t, field_ok)
     hdd = st.hdd[1] if st.hdd[2] >= 10.0 and math.isfinite(fr.nf[0]) else np.nan
     if not _provisional(st, wk, prm, fr, hdot, wk.w_tmp, hm_ok, hdd, prm.vertical_pitch):

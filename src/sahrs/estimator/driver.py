@@ -91,8 +91,8 @@ class Estimates:
         Gyro-bias estimate (rad/s).
     gyro_bias_sigma_b : (N, 3) or None
         Its 1-sigma per axis (rad/s; inf while re-aligning, NaN before the first
-        attitude; None in files that do not have it): with ``gyro_bias_b``, the
-        gyro-bias memory of the run (:func:`sahrs.estimator.gyro_bias_memory`).
+        attitude; None for estimates read from a file, which does not carry it): with
+        ``gyro_bias_b``, the gyro-bias memory of the run (:func:`sahrs.estimator.gyro_bias_memory`).
     mag_bias_b_nT : (N, 3)
         Residual magnetic-bias estimate (nT).
     air_data_bias : (N, 4)

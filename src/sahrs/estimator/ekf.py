@@ -336,7 +336,7 @@ def output_stage(st, wk, prm, cal, fr, o, aligned, field_ok):
     """Stage 7: the divergence check (:func:`sahrs.estimator.supervisor.check_divergence`)
     and the frame's estimates (NaN before the provisional attitude exists; while
     re-aligning, the held attitude with an infinite sigma)."""
-    if check_divergence(st, prm, fr.t):
+    if check_divergence(st, prm, cal, fr.t):
         aligned = False
         for g in range(3):
             o.status[g] = ST_ALIGNING
@@ -360,7 +360,7 @@ def output_stage(st, wk, prm, cal, fr, o, aligned, field_ok):
         # the detector's installation residual: constant in body axes, never averaged away
         c2 = prm.mag_residual**2 if st.nused[G_MAG] > 0 else 0.0
         for j in range(3):
-            o.gyro_bias_sigma[j] = math.sqrt(max(P[3 + j, 3 + j], 0.0))
+            o.gyro_bias_sigma[j] = math.sqrt(max(P[3 + j, 3 + j], 0.0) * f)
         o.roll_sigma = math.sqrt(max(quad3(wk.Jr, P), 0.0) * f + c2)
         o.pitch_sigma = math.sqrt(max(quad3(wk.Jp, P), 0.0) * f + c2)
         o.heading_sigma = math.sqrt(max(quad3(wk.Jh, P), 0.0) * f + c2) if st.heading_set == 1.0 else np.inf

@@ -171,18 +171,30 @@ def reported_update(st, prm, K, H, R, PHt, S, w):
 
 
 @njit(cache=True, error_model="numpy")
+def bias_prior(st, prm, cal, j):
+    """(mean, variance) of the gyro-bias prior on axis j in the kernel's bias state, which
+    is the change from the gyro-bias memory's mean (subtracted from the gyros before the
+    kernel): the memory's (mean 0, ``cal.gyro_var``), or, once a divergence has dropped the
+    memory (``st.memory_off``), the settings' in-flight prior (absolute bias 0, so
+    ``-cal.gyro_prior``, and ``gyro_bias_sigma_deg_s^2``). Without a memory both are the
+    settings' prior."""
+    if st.memory_off == 1.0:
+        return -cal.gyro_prior[j], prm.gyro_bias_sigma**2
+    return 0.0, cal.gyro_var[j]
+
+
+@njit(cache=True, error_model="numpy")
 def reset_prior(st, wk, prm, cal):
     """The prior at an initialization: zero error state, estimates and covariance, then the
-    gyro-bias (``cal.gyro_var``: the settings' or a gyro-bias memory's), magnetic-bias (settings plus the calibration's bias variance) and air-data
+    gyro-bias (:func:`bias_prior`), magnetic-bias (settings plus the calibration's bias variance) and air-data
     priors; ``wk.Mb`` (bias sensitivity of the attitude prior) zero."""
     for i in range(NX):
         wk.x[i] = 0.0
         for j in range(NX):
             st.P[i, j] = 0.0
     for i in range(3):
-        st.bias[i] = 0.0
+        st.bias[i], st.P[3 + i, 3 + i] = bias_prior(st, prm, cal, i)
         st.mb[i] = 0.0
-        st.P[3 + i, 3 + i] = cal.gyro_var[i]
         st.P[6 + i, 6 + i] = prm.mag_bias_sigma**2 + cal.bvar[i]
         for j in range(3):
             wk.Mb[i, j] = 0.0

@@ -65,21 +65,28 @@ class GyroBias:
 
 
 def gyro_bias_memory(estimates) -> GyroBias | None:
-    """The gyro-bias memory of a run: the estimate and its sigma at the last frame where
-    the filter was initialized (finite sigma); None if it never was.
+    """The gyro-bias memory of a run: the estimate and its sigma at its last frame with an
+    estimate; None if the filter never initialized, or if it ends re-aligning (after a
+    gap or a divergence: infinite sigma), when what it knew of its gyros is not trusted.
 
     ``estimates``: :class:`~sahrs.estimator.Estimates` (of the whole run, or its last
     block of :func:`~sahrs.estimator.run_batch_blocks`) or a
-    :class:`~sahrs.estimator.FrameEstimate`.
+    :class:`~sahrs.estimator.FrameEstimate`; estimates read from a file carry no bias
+    sigma (InputError).
     """
+    if estimates.gyro_bias_sigma_b is None:
+        raise InputError("these estimates carry no gyro-bias sigma (an estimates file does not): "
+                         "the memory comes from the estimator's own output")
     sigma = np.asarray(estimates.gyro_bias_sigma_b, dtype=float)
     bias = np.asarray(estimates.gyro_bias_b, dtype=float)
     if sigma.ndim == 1:
         sigma, bias = sigma[None], bias[None]
-    ok = np.flatnonzero(np.all(np.isfinite(sigma) & (sigma > 0.0), axis=1) & np.all(np.isfinite(bias), axis=1))
-    if ok.size == 0:
+    known = np.flatnonzero(~np.any(np.isnan(sigma), axis=1))  # NaN: no attitude yet
+    if known.size == 0:
         return None
-    k = ok[-1]
+    k = known[-1]
+    if not (np.all(np.isfinite(sigma[k]) & (sigma[k] > 0.0)) and np.all(np.isfinite(bias[k]))):
+        return None
     return GyroBias(bias[k], sigma[k])
 
 

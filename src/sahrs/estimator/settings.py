@@ -107,8 +107,10 @@ SETTINGS = (
     _s("gyro_noise_deg_s_rthz", 0.01, _PROC, "Rate white-noise density (angle random walk), deg/s/sqrt(Hz).",
        "gyro_noise_psd", _sq("gyro_noise_deg_s_rthz", _DEG), check=">0"),
     _s("gyro_bias_sigma_deg_s", 1.5, _PROC,
-       "Initial 1-sigma gyro bias per axis (in-flight start, bias unknown); replaced by a gyro-bias "
-       "memory's sigma when one is given (sahrs.estimator.GyroBias)."),
+       "Initial 1-sigma gyro bias per axis (in-flight start, bias unknown). A gyro-bias memory "
+       "(sahrs.estimator.GyroBias) replaces it with its own sigma and the repeatability below, "
+       "until a divergence: the re-alignment after one starts from this prior again.",
+       "gyro_bias_sigma", _own("gyro_bias_sigma_deg_s", _DEG)),
     _s("gyro_bias_repeatability_deg_s", 0.05, _PROC,
        "1-sigma change of a gyro's bias between the run a gyro-bias memory was taken from and the "
        "next (switch-on repeatability, temperature), added to the memory's sigma; 0 for pieces cut "

@@ -104,6 +104,9 @@ STATE = np.dtype([
     # widening it asks for
     ("coast", F8), ("C_good", F8, (3, 3)), ("keep", F8), ("keep_x", F8, NX - 3), ("keep_P", F8, (NX - 3, NX - 3)),
     ("flags", F8), ("fflags", F8), ("nis_m", F8, 3), ("nis_n", F8, 3), ("sig_infl", F8),
+    # 1 after a divergence: the gyro-bias memory is no longer trusted, the settings' prior is
+    # the bias prior (errorstate.bias_prior)
+    ("memory_off", F8),
 ])  # fmt: skip
 """Everything the filter remembers between frames (one record: :func:`new_state`)."""
 

@@ -14,9 +14,11 @@ A backup attitude reference must not be confidently wrong; three checks watch th
   re-aligns, keeping the gyro-bias, magnetic-bias and air-data error estimates (a bias
   changes only by its random walk over a gap). A step of any size costs one covariance
   prediction and at most :data:`N_SUBSTEPS_MAX` attitude sub-steps.
-* **Divergence** (:func:`healthy`): a non-finite state, a gyro-bias estimate or sigma
-  beyond ``gyro_bias_max_deg_s``, an air-data error beyond ``air_bias_max_sigmas`` prior
-  sigmas: the filter re-aligns from its priors.
+* **Divergence** (:func:`healthy`): a non-finite state, a gyro-bias estimate (the
+  absolute one: a gyro-bias memory's mean included) or sigma beyond
+  ``gyro_bias_max_deg_s``, an air-data error beyond ``air_bias_max_sigmas`` prior sigmas:
+  the filter re-aligns from its priors, the settings' gyro-bias prior instead of a
+  memory's (a memory the filter diverged from is not trusted again).
 * **Overconfidence** (:func:`nis_stage`): per measurement group the fading mean of the
   normalized innovation squared per degree of freedom over ``nis_window`` updates (applied
   or rejected by the chi-square gate, each capped at :data:`NIS_CLIP`); a consistent filter
@@ -170,10 +172,10 @@ def integrate_gap(st, wk, g_ok, nsub, h):
 
 
 @njit(cache=True, error_model="numpy")
-def healthy(st, prm):
+def healthy(st, prm, cal):
     """False when the filter has left physics: non-finite state (or reported covariance), a
-    gyro-bias estimate or sigma beyond ``gyro_bias_max``, an air-data error beyond
-    ``air_bias_max`` prior sigmas."""
+    gyro-bias estimate (absolute: the kernel's bias plus the memory's mean ``cal.gyro_prior``)
+    or sigma beyond ``gyro_bias_max``, an air-data error beyond ``air_bias_max`` prior sigmas."""
     if not is_finite_state(st):
         return False
     if reporting(prm):
@@ -182,7 +184,7 @@ def healthy(st, prm):
                 return False
     bmax = prm.gyro_bias_max
     for j in range(3):
-        if abs(st.bias[j]) > bmax or st.P[3 + j, 3 + j] > bmax * bmax:
+        if abs(st.bias[j] + cal.gyro_prior[j]) > bmax or st.P[3 + j, 3 + j] > bmax * bmax:
             return False
     for j in range(N_AIR):
         lim = prm.air_bias_max * air_bias_sigma(prm, j)
@@ -236,18 +238,23 @@ def check_air_biases(st, prm):
 
 
 @njit(cache=True, error_model="numpy")
-def check_divergence(st, prm, t):
+def check_divergence(st, prm, cal, t):
     """After the frame's updates: re-align on divergence (True), else remember the
     attitude; air-data error estimates far outside their priors are dropped
-    (:func:`check_air_biases`)."""
+    (:func:`check_air_biases`). After a divergence a gyro-bias memory is dropped: the
+    re-alignment and every later one start from the settings' prior (absolute bias 0,
+    :func:`sahrs.estimator.errorstate.bias_prior`)."""
     if st.init != 1.0:
         return False
-    if healthy(st, prm):
+    if healthy(st, prm, cal):
         copy33(st.C, st.C_good)
         if check_air_biases(st, prm):
             set_flag(st, np.int64(IF_AIR_RESET), np.False_)
         return False
     restart(st, t, np.False_)
+    st.memory_off = 1.0
+    for j in range(3):
+        st.bias[j] = -cal.gyro_prior[j]  # the held attitude propagates on the raw gyros
     set_flag(st, np.int64(IF_DIVERGED), np.True_)
     return True
 

@@ -58,10 +58,12 @@ def read_gyro_bias(path):
     bias, sigma = _three(path, data, "gyro_bias_deg_s"), _three(path, data, "sigma_deg_s")
     if not np.all(sigma > 0.0):
         raise InputError(f"gyro-bias file {path}: every 'sigma_deg_s' must be > 0")
-    for key, typ in (("source", str), ("end_time_s", (int, float))):
-        v = data.get(key)
-        if v is not None and (not isinstance(v, typ) or isinstance(v, bool)):
-            raise InputError(f"gyro-bias file {path}: '{key}' has the wrong type ({type(v).__name__})")
+    if "source" in data and not isinstance(data["source"], str):
+        raise InputError(f"gyro-bias file {path}: 'source' must be text, got {data['source']!r}")
+    if "end_time_s" in data:
+        v = data["end_time_s"]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise InputError(f"gyro-bias file {path}: 'end_time_s' must be a finite number, got {v!r}")
     return GyroBias(bias, sigma)
 
 
