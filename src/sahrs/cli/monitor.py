@@ -26,8 +26,9 @@ def register(subparsers) -> None:
     p.add_argument("--estimates", metavar="ESTIMATES.csv",
                    help="existing estimates CSV of this flight (sahrs run): skip the estimator")
     p.add_argument("--calibration", metavar="CAL.json", help="magnetic detector calibration JSON for the estimator")
-    p.add_argument("--gyro-bias", metavar="MEMORY.json",
-                   help="gyro-bias memory of an earlier run (sahrs run --gyro-bias-out) as the estimator's prior")
+    from sahrs.cli import gyrobias
+
+    gyrobias.add_options(p, output=False)
     p.add_argument("--date", metavar="YYYY-MM-DD", help="flight date YYYY-MM-DD when the record has no decimal_year column")
     p.add_argument("--faults", metavar="FAULTS.json",
                    help="fault configuration JSON to inject first (simulation bench; docs/monitor.md)")
@@ -49,11 +50,9 @@ def handler(args) -> int:
     check_output(args.out, inputs=(args.flight, args.estimates, args.calibration, args.faults, args.gyro_bias))
     if args.gyro_bias and args.estimates:
         raise InputError("--gyro-bias and --estimates exclude each other: with --estimates the estimator is not run")
-    gyro_bias = None
-    if args.gyro_bias:
-        from sahrs.io.gyrobias import read_gyro_bias
+    from sahrs.cli.gyrobias import read_memory
 
-        gyro_bias = read_gyro_bias(args.gyro_bias)
+    gyro_bias = read_memory(args.gyro_bias)
     record = read_record(args.flight, date=args.date)
     fault = record.meta.get("fault")  # a simulated record's injected-fault labels, for the timeline
     if args.faults:

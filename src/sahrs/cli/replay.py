@@ -9,7 +9,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import sys
 
 #: :data:`sahrs.io.logs.FORMATS` and :data:`sahrs.evaluation.replay.MAG_FITS`, repeated so that
 #: ``sahrs --help`` imports no numpy (kept equal by a test).
@@ -66,10 +65,9 @@ def register(subparsers) -> None:
                    help="also deliver the latest air-data value every frame (beyond the profile)")
     p.add_argument("--no-motor-model", action="store_true",
                    help="do not regress out magnetic interference following the logged motor current")
-    p.add_argument("--gyro-bias", default=None, metavar="MEMORY.json",
-                   help="gyro-bias memory of an earlier run (sahrs run/replay --gyro-bias-out) as the gyro-bias prior")
-    p.add_argument("--gyro-bias-out", default=None, metavar="MEMORY.json",
-                   help="write this run's gyro-bias memory (the last estimate and its sigma) for the next run")
+    from sahrs.cli import gyrobias
+
+    gyrobias.add_options(p)
     p.add_argument("--plot", default=None, metavar="FIGURE.png", help="save a figure (PNG) of estimate, reference and errors")
     p.set_defaults(func=handler)
 
@@ -103,13 +101,9 @@ def handler(args) -> int:
         raise InputError("--mag-fit and --calibration exclude each other: a stored calibration replaces the fit")
     if args.colmap and args.fmt:
         raise InputError("--map and --format exclude each other: a column map reads any table")
-    gyro_bias = None
-    if args.gyro_bias:
-        from sahrs.estimator import Settings
-        from sahrs.estimator.memory import check_gyro_bias
-        from sahrs.io.gyrobias import read_gyro_bias
+    from sahrs.cli import gyrobias
 
-        gyro_bias = check_gyro_bias(read_gyro_bias(args.gyro_bias), math.radians(Settings().gyro_bias_max_deg_s))
+    gyro_bias = gyrobias.read_memory(args.gyro_bias)
     record = read_log(args.log, args.fmt, column_map=args.colmap)
     from sahrs.evaluation.profiles import PROFILES, choose_profile, profile_settings, settings_from_file
 
@@ -160,19 +154,10 @@ def handler(args) -> int:
         write_estimates(args.out, result.estimates, fingerprint=fingerprint)
     if args.gyro_bias_out:
         from sahrs.estimator import gyro_bias_memory
-        from sahrs.io.gyrobias import write_gyro_bias
 
-        memory = gyro_bias_memory(result.estimates)
-        if memory is None:
-            print(f"sahrs replay: warning: the estimator never initialized or ends re-aligning: no gyro-bias memory "
-                  f"written to {args.gyro_bias_out}", file=sys.stderr)
-        else:
-            import numpy as np
-
-            est = result.estimates
-            known = ~np.any(np.isnan(est.gyro_bias_sigma_b), axis=1)
-            write_gyro_bias(args.gyro_bias_out, memory, source=str(args.log),
-                            end_time_s=float(est.time_s[known][-1]))
+        gyrobias.write_memory(args.gyro_bias_out, gyro_bias_memory(result.estimates), source=args.log,
+                              end_time_s=gyrobias.last_known_time(result.estimates), command="replay",
+                              quiet=args.json)
     if args.plot:
         plot_replay(result, args.plot)
     if args.json:

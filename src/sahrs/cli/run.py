@@ -31,11 +31,9 @@ def register(subparsers) -> None:
     p.add_argument("--settings", metavar="SETTINGS.json", help="estimator settings JSON (docs/estimator.md); default: built-in")
     p.add_argument("--profile", choices=("fighter", "transport", "light", "small-uav"), default=None,
                    help="airframe profile (default: chosen from the record; docs/real-flights.md)")
-    p.add_argument("--gyro-bias", metavar="MEMORY.json",
-                   help="gyro-bias memory of an earlier run (--gyro-bias-out) as the gyro-bias prior; default: none "
-                        "(zero, sigma gyro_bias_sigma_deg_s)")
-    p.add_argument("--gyro-bias-out", metavar="MEMORY.json",
-                   help="write this run's gyro-bias memory (the last estimate and its sigma) for the next run")
+    from sahrs.cli import gyrobias
+
+    gyrobias.add_options(p)
     p.add_argument("--no-health", action="store_true",
                    help="do not run gyro voting and the sensor-health layer before the estimator (docs/monitor.md)")
     p.add_argument("--quiet", action="store_true", help="no summary on stderr")
@@ -50,30 +48,15 @@ def handler(args) -> int:
     t0 = time.perf_counter()
     # before any work: the output must be writable and must not be one of the inputs
     check_output(args.out, inputs=(args.record, args.calibration, args.settings, args.gyro_bias))
-    if args.gyro_bias_out:  # the memory read may be updated in place
-        from pathlib import Path
+    from sahrs.cli import gyrobias
 
-        from sahrs.errors import InputError
-
-        check_output(args.gyro_bias_out, inputs=(args.record, args.calibration, args.settings),
-                     option="--gyro-bias-out")
-        if Path(args.gyro_bias_out).resolve() == Path(args.out).resolve():
-            raise InputError(f"--gyro-bias-out and --out name the same file {args.out}")
+    gyrobias.check_memory_output(args.gyro_bias_out, out=args.out, inputs=(args.record, args.calibration, args.settings))
     settings = None
     if args.settings:
         from sahrs.io.settings import load_settings
 
         settings = load_settings(args.settings)
-    gyro_bias = None
-    if args.gyro_bias:
-        import math
-
-        from sahrs.estimator import Settings
-        from sahrs.estimator.memory import check_gyro_bias
-        from sahrs.io.gyrobias import read_gyro_bias
-
-        bound = math.radians((settings or Settings()).gyro_bias_max_deg_s)
-        gyro_bias = check_gyro_bias(read_gyro_bias(args.gyro_bias), bound)
+    gyro_bias = gyrobias.read_memory(args.gyro_bias, settings)
     calibration = None
     if args.calibration:
         try:
@@ -117,7 +100,9 @@ def handler(args) -> int:
     summary = _Summary()
     write_estimates_blocks(args.out, summary.of(_padded(blocks, time_all, len(sensors))), fingerprint=fingerprint)
     if args.gyro_bias_out:
-        _write_memory(args.gyro_bias_out, summary.memory, args.record, args.quiet)
+        memory, t_end = summary.memory or (None, None)
+        gyrobias.write_memory(args.gyro_bias_out, memory, source=args.record, end_time_s=t_end, command="run",
+                              quiet=args.quiet)
     if not args.quiet:
         import numpy as np
 
@@ -160,41 +145,21 @@ class _Summary:
 
     def of(self, blocks):
         """The blocks, passed through, their flags and gyro-bias memory kept."""
-        import numpy as np
-
+        from sahrs.cli.gyrobias import last_known_time
         from sahrs.estimator import gyro_bias_memory
 
         for est in blocks:
             for name in self._FIELDS:
                 self._parts[name].append(getattr(est, name))
-            known = np.flatnonzero(~np.any(np.isnan(est.gyro_bias_sigma_b), axis=1))
-            if known.size:  # the memory is the last known frame's (None if it is re-aligning)
-                self.memory = (gyro_bias_memory(est), float(est.time_s[known[-1]]))
+            t_known = last_known_time(est)
+            if t_known is not None:  # the memory is the last known frame's (None if it is re-aligning)
+                self.memory = (gyro_bias_memory(est), t_known)
             yield est
 
     def joined(self) -> dict:
         import numpy as np
 
         return {name: np.concatenate(parts) for name, parts in self._parts.items()}
-
-
-def _write_memory(path, memory, record, quiet) -> None:
-    """The run's gyro-bias memory into ``path``; a run that never initialized, or ends
-    re-aligning, writes none (:func:`sahrs.estimator.gyro_bias_memory`)."""
-    if memory is None or memory[0] is None:
-        why = "never initialized" if memory is None else "ends re-aligning (its bias estimate is not trusted)"
-        print(f"sahrs run: warning: the estimator {why}: no gyro-bias memory written to {path}", file=sys.stderr)
-        return
-    from sahrs.io.gyrobias import write_gyro_bias
-
-    import numpy as np
-
-    gyro_bias, t_end = memory
-    write_gyro_bias(path, gyro_bias, source=str(record), end_time_s=t_end)
-    if not quiet:
-        b, s = np.degrees(gyro_bias.bias_b), np.degrees(gyro_bias.sigma_b)
-        print(f"sahrs run: gyro-bias memory {path}: " + ", ".join(
-            f"{a} {v:+.3f} +- {e:.3f}" for a, v, e in zip("xyz", b, s)) + " deg/s", file=sys.stderr)
 
 
 def _padded(blocks, time_all, n_run):
