@@ -11,6 +11,12 @@ again with the code as it is and prints, per case and field, the largest differe
 (angles in deg); it exits 1 when an angle differs by more than 1e-9 deg or any other
 output by more than 1e-9 relative, or a status or alignment flag changes. Nothing is
 committed: the outputs live in the directory given (default /tmp/sahrs-golden).
+
+Run both with numba caches that match the code (a new ``NUMBA_CACHE_DIR`` per source tree,
+or ``find src -name '*.nb[ic]' -delete`` after an edit): a kernel whose own file did not
+change keeps the machine code of the callees it was compiled with (docs/design.md), and a
+comparison against such stale kernels shows differences, even NaN rows, that the code does
+not have.
 """
 
 from __future__ import annotations
