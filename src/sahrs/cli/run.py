@@ -97,7 +97,7 @@ def handler(args) -> int:
     # the estimates are written block by block as the estimator makes them (one block in memory)
     # absent groups: honest sigmas
     blocks, _ = run_blocks_with_missing_groups(sensors, calibration, settings, gyro_bias=gyro_bias)
-    summary = _Summary()
+    summary = _Summary(memory=bool(args.gyro_bias_out))
     write_estimates_blocks(args.out, summary.of(_padded(blocks, time_all, len(sensors))), fingerprint=fingerprint)
     if args.gyro_bias_out:
         memory, t_end = summary.memory or (None, None)
@@ -139,9 +139,10 @@ class _Summary:
 
     _FIELDS = ("aligned", "status", "integrity")
 
-    def __init__(self):
+    def __init__(self, *, memory: bool = False):
         self._parts = {name: [] for name in self._FIELDS}
-        self.memory = None  # the gyro-bias memory of the last block that has one, and its time
+        self._keep_memory = memory
+        self.memory = None  # (the gyro-bias memory of the last known frame, its time), when kept
 
     def of(self, blocks):
         """The blocks, passed through, their flags and gyro-bias memory kept."""
@@ -151,7 +152,7 @@ class _Summary:
         for est in blocks:
             for name in self._FIELDS:
                 self._parts[name].append(getattr(est, name))
-            t_known = last_known_time(est)
+            t_known = last_known_time(est) if self._keep_memory else None
             if t_known is not None:  # the memory is the last known frame's (None if it is re-aligning)
                 self.memory = (gyro_bias_memory(est), t_known)
             yield est

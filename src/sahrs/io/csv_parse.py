@@ -49,6 +49,26 @@ def _match_word(buf, a, b, word):
 
 
 @numba.njit(cache=True, inline="always")
+def _digits(buf, i, b, mant, ndig, exp10, frac):
+    """The run of decimal digits at ``buf[i:b]`` into the mantissa (its first 18
+    significant digits; later integer digits raise the exponent, fraction digits kept
+    lower it). Returns (end, mant, ndig, exp10, any digit)."""
+    seen = False
+    while i < b and 48 <= buf[i] <= 57:
+        seen = True
+        if ndig < 18:
+            mant = mant * 10 + (buf[i] - 48)
+            if mant > 0:
+                ndig += 1
+            if frac:
+                exp10 -= 1
+        elif not frac:
+            exp10 += 1
+        i += 1
+    return i, mant, ndig, exp10, seen
+
+
+@numba.njit(cache=True, inline="always")
 def _parse_float(buf, a, b, pow10):
     """Parse buf[a:b] (already trimmed) as a float. Returns (ok, value)."""
     if a >= b:
@@ -68,30 +88,10 @@ def _parse_float(buf, a, b, pow10):
         ):
             return True, -np.inf if neg else np.inf
         return False, 0.0
-    mant = np.int64(0)
-    ndig = 0
-    exp10 = 0
-    seen_digit = False
-    i = a
-    while i < b and 48 <= buf[i] <= 57:
-        seen_digit = True
-        if ndig < 18:
-            mant = mant * 10 + (buf[i] - 48)
-            if mant > 0:
-                ndig += 1
-        else:
-            exp10 += 1
-        i += 1
+    i, mant, ndig, exp10, seen_digit = _digits(buf, a, b, np.int64(0), 0, 0, False)
     if i < b and buf[i] == 46:
-        i += 1
-        while i < b and 48 <= buf[i] <= 57:
-            seen_digit = True
-            if ndig < 18:
-                mant = mant * 10 + (buf[i] - 48)
-                if mant > 0:
-                    ndig += 1
-                exp10 -= 1
-            i += 1
+        i, mant, ndig, exp10, seen_frac = _digits(buf, i + 1, b, mant, ndig, exp10, True)
+        seen_digit = seen_digit or seen_frac
     if not seen_digit:
         return False, 0.0
     if i < b and (buf[i] == 101 or buf[i] == 69):

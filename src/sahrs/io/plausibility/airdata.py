@@ -13,17 +13,29 @@ from sahrs.data import SensorData
 from sahrs.io.plausibility._common import Finding, _robust_slope, _running_mean
 
 
+AIRBORNE_TAS_M_S = 30.0
+"""Airspeed above which a vane reading is judged (in the air)."""
+
+
+def _airborne_vane(s: SensorData, vane: np.ndarray):
+    """The vane's readings (rad) and where they are finite and airborne (TAS above
+    :data:`AIRBORNE_TAS_M_S` when the record has airspeed); None for fewer than 300."""
+    vane = np.asarray(vane, float)
+    ok = np.isfinite(vane)
+    tas = np.asarray(s.tas_m_s, float)
+    if np.isfinite(tas).any():
+        ok &= np.nan_to_num(tas) > AIRBORNE_TAS_M_S
+    return None if np.count_nonzero(ok) < 300 else (vane, ok)
+
+
 # ----------------------------------------------------------------------------- alpha
 
 
 def _alpha(s: SensorData) -> list[Finding]:
-    alpha = np.asarray(s.alpha, float)
-    ok = np.isfinite(alpha)
-    tas = np.asarray(s.tas_m_s, float)
-    if np.isfinite(tas).any():
-        ok &= np.nan_to_num(tas) > 30.0  # airborne
-    if np.count_nonzero(ok) < 300:
+    found = _airborne_vane(s, s.alpha)
+    if found is None:
         return []
+    alpha, ok = found
     top = float(np.percentile(np.abs(np.degrees(alpha[ok])), 99.0))
     if top < 0.4:
         beta = " (and beta_deg)" if np.isfinite(s.beta).any() else ""
@@ -49,13 +61,10 @@ def _beta(s: SensorData) -> list[Finding]:
 
 
 def _beta_small(s: SensorData) -> list[Finding]:
-    beta = np.asarray(s.beta, float)
-    ok = np.isfinite(beta)
-    tas = np.asarray(s.tas_m_s, float)
-    if np.isfinite(tas).any():
-        ok &= np.nan_to_num(tas) > 30.0  # airborne
-    if np.count_nonzero(ok) < 300:
+    found = _airborne_vane(s, s.beta)
+    if found is None:
         return []
+    beta, ok = found
     b_deg = np.degrees(beta[ok])
     top, spread = float(np.percentile(np.abs(b_deg), 99.0)), float(np.std(b_deg))
     if not (spread > 1e-4 and top < BETA_RADIANS_TOP_DEG):  # below 1e-4 deg: constant (rounding only)
@@ -128,7 +137,7 @@ def _side_force_ratio(s: SensorData):
     n_b = np.asarray(s.load_factor_b, float)
     v = hold_last(np.asarray(s.tas_m_s, float))
     alpha, beta = (hold_last(np.asarray(x, float)) for x in (s.alpha, s.beta))
-    ok = np.isfinite(n_b[:, 1:]).all(axis=1) & (np.nan_to_num(v) > 30.0) & np.isfinite(alpha) & np.isfinite(beta)
+    ok = np.isfinite(n_b[:, 1:]).all(axis=1) & (np.nan_to_num(v) > AIRBORNE_TAS_M_S) & np.isfinite(alpha) & np.isfinite(beta)
     if np.count_nonzero(ok) < 300:
         return None
     t = np.asarray(s.time_s, float)[ok]
