@@ -1,4 +1,5 @@
-"""sahrs._numba: numba's target is loaded without scipy, and BLAS kernels still work."""
+"""sahrs._numba: cached sahrs kernels load without numba's registries and without scipy;
+compiling afterwards, and other packages' cached kernels, still work as numba makes them."""
 
 from __future__ import annotations
 
@@ -16,7 +17,11 @@ from sahrs import igrf
 b = igrf.field_ned(0.1, 0.2, 0.0, 2020.0)   # a compiled kernel ran
 assert np.all(np.isfinite(b))
 assert "scipy.linalg" not in sys.modules, "scipy.linalg imported at start-up"
+print("registries", "numba.np.arraymath" in sys.modules)
 import numba
+sys.path.insert(0, sys.argv[1])
+import other_package  # a cached kernel of another package: numba's own cache load
+assert other_package.count(np.array([3, 1, 3, 2, 3])) == 3
 
 @numba.njit
 def dot(a, b):
@@ -27,9 +32,33 @@ assert np.array_equal(dot(a, a.T), a @ a.T)  # numba imports scipy's BLAS when i
 print("ok")
 """
 
+_OTHER = """
+import numba
 
-def test_target_without_scipy_and_blas_kernels_still_compile():
+@numba.njit(cache=True)
+def count(values):
+    seen = {values[0]: 0}  # a typed dict: hashing, the registries' code
+    for v in values:
+        seen[v] = seen.get(v, 0) + 1
+    best = 0
+    for v in seen.values():
+        best = max(best, v)
+    return best
+"""
+
+
+def _run(tmp_path):
     env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    res = subprocess.run([sys.executable, "-c", _CODE], capture_output=True, text=True, env=env, timeout=300)
+    res = subprocess.run([sys.executable, "-c", _CODE, str(tmp_path)], capture_output=True, text=True, env=env,
+                         timeout=300)  # fmt: skip
     assert res.returncode == 0, res.stderr
-    assert res.stdout.strip() == "ok"
+    lines = res.stdout.split()
+    assert lines[-1] == "ok"
+    return lines
+
+
+def test_cached_kernels_load_light_and_compiling_still_works(tmp_path):
+    (tmp_path / "other_package.py").write_text(_OTHER)
+    _run(tmp_path)  # fills the caches where they were empty
+    lines = _run(tmp_path)  # everything from the caches
+    assert lines[:2] == ["registries", "False"], "a cached sahrs kernel loaded numba's registries"
