@@ -149,11 +149,14 @@ def _child_cpu(args, repeat=3):
     import subprocess
     import sys
 
+    # with Python's bytecode cache, as pip installs it (bench_estimator.py: a machine that
+    # sets PYTHONDONTWRITEBYTECODE would otherwise time compiling the sahrs modules)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     walls, cpus = [], []
     for _ in range(repeat):
         r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         w0 = time.perf_counter()
-        subprocess.run([sys.executable, *args], check=True, capture_output=True)
+        subprocess.run([sys.executable, *args], check=True, capture_output=True, env=env)
         walls.append(time.perf_counter() - w0)
         r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpus.append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
