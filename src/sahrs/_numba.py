@@ -13,8 +13,9 @@ target context is created, its reference-counting runtime (NRT) and, for code th
 hashes, the hash secret. So :func:`init_target` makes numba's cache load sahrs's
 kernels with exactly those (``rtsys.initialize`` and ``numba.cpython.hashing``) and
 leaves the registries to the compiler, which loads them itself before any compile
-(``CompilerBase.__init__``): a cache miss, and any kernel of another package, go
-through numba unchanged. Where numba's cache does not have the expected form (another
+(``CompilerBase.__init__``; scipy's BLAS with them, a fraction of a second of a compile
+that takes tens): a cache miss, and any kernel of another package, go through numba
+unchanged. Where numba's cache does not have the expected form (another
 numba version), the target is loaded in full, as numba would, still without scipy.
 """
 

@@ -1,5 +1,8 @@
 """sahrs._numba: cached sahrs kernels load without numba's registries and without scipy;
-compiling afterwards, and other packages' cached kernels, still work as numba makes them."""
+compiling afterwards, and other packages' cached kernels, still work as numba makes them.
+
+The first run of the child may compile (an empty cache: numba's compiler then loads its
+registries and scipy's BLAS itself); the second loads everything from the cache."""
 
 from __future__ import annotations
 
@@ -16,8 +19,7 @@ import numpy as np
 from sahrs import igrf
 b = igrf.field_ned(0.1, 0.2, 0.0, 2020.0)   # a compiled kernel ran
 assert np.all(np.isfinite(b))
-assert "scipy.linalg" not in sys.modules, "scipy.linalg imported at start-up"
-print("registries", "numba.np.arraymath" in sys.modules)
+print("registries", "numba.np.arraymath" in sys.modules, "scipy", "scipy.linalg" in sys.modules)
 import numba
 sys.path.insert(0, sys.argv[1])
 import other_package  # a cached kernel of another package: numba's own cache load
@@ -61,4 +63,4 @@ def test_cached_kernels_load_light_and_compiling_still_works(tmp_path):
     (tmp_path / "other_package.py").write_text(_OTHER)
     _run(tmp_path)  # fills the caches where they were empty
     lines = _run(tmp_path)  # everything from the caches
-    assert lines[:2] == ["registries", "False"], "a cached sahrs kernel loaded numba's registries"
+    assert lines[:4] == ["registries", "False", "scipy", "False"], "a cached sahrs kernel loaded numba's registries"
