@@ -252,6 +252,18 @@ def test_clock_jump_is_refused_with_its_line(tour, tmp_path):
         read_record(tmp_path / "jump.csv")
 
 
+def test_a_degenerate_time_step_decides_nothing_and_warns_nothing(tour):
+    """A first step of 1e-160 s (found by the fuzz test) makes the INS rates overflow: the
+    gyro-unit check must neither warn (a CLI prints one line, not numpy's warnings) nor refuse."""
+    import warnings
+
+    t = tour.sensors.time_s - tour.sensors.time_s[0]
+    t[1] = 5.775667357754178e-161
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        pl.check_gyro_unit("flight.csv", t, tour.sensors.gyro_b, tour.ins)
+
+
 def test_missing_groups_and_an_unalignable_record(tour):
     s = tour.sensors
     nan = np.full(len(s), np.nan)

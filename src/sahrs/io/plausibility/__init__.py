@@ -126,14 +126,15 @@ def check_gyro_unit(label: str, t: np.ndarray, gyro_b: np.ndarray, ins: InsData)
     rows[::stride] = True
     if np.count_nonzero(rows & np.asarray(ins.valid, bool)) < GYRO_CHECK_MIN_SAMPLES:
         return
-    omega, ok = _ins_rates(t, ins, rows)
-    if omega is None or np.count_nonzero(ok) < GYRO_CHECK_MIN_SAMPLES:
-        return
-    ins_rate = np.linalg.norm(omega, axis=1)
-    turning = ins_rate > np.radians(GYRO_CHECK_MIN_RATE_DEG_S)
-    if np.count_nonzero(turning) < GYRO_CHECK_MIN_SAMPLES:
-        return
-    ratio = float(np.median(np.linalg.norm(gyro_b[ok][turning], axis=1) / ins_rate[turning]))
+    with np.errstate(all="ignore"):  # degenerate time steps give inf or NaN rates, which decide nothing
+        omega, ok = _ins_rates(t, ins, rows)
+        if omega is None or np.count_nonzero(ok) < GYRO_CHECK_MIN_SAMPLES:
+            return
+        ins_rate = np.linalg.norm(omega, axis=1)
+        turning = ins_rate > np.radians(GYRO_CHECK_MIN_RATE_DEG_S)
+        if np.count_nonzero(turning) < GYRO_CHECK_MIN_SAMPLES:
+            return
+        ratio = float(np.median(np.linalg.norm(gyro_b[ok][turning], axis=1) / ins_rate[turning]))
     if ratio < 0.15:
         raise InputError(
             f"{label}: columns gyro_*_deg_s: the rates are {ratio:.3f} times the rotation rate of the INS "
