@@ -141,10 +141,9 @@ def _run_command(src, path, out):
     """Wall and CPU time of ``sahrs calibrate`` on ``path`` run from the source tree
     ``src`` (None: this one) in a new process, with a fresh ``--out`` (an existing file
     would be the prior of the run)."""
-    env = dict(os.environ)
-    # as on a user's install, with Python's bytecode cache (pip writes it): without it both
-    # trees would be timed compiling their modules at each start
-    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    from bench_estimator import _as_installed  # this folder is the script's sys.path[0]
+
+    env = _as_installed(os.environ)  # both trees timed with their bytecode cache, as installed
     if src is not None:
         env["PYTHONPATH"] = src
     out.unlink(missing_ok=True)

@@ -149,9 +149,9 @@ def _child_cpu(args, repeat=3):
     import subprocess
     import sys
 
-    # with Python's bytecode cache, as pip installs it (bench_estimator.py: a machine that
-    # sets PYTHONDONTWRITEBYTECODE would otherwise time compiling the sahrs modules)
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    from bench_estimator import _as_installed  # this folder is the script's sys.path[0]
+
+    env = _as_installed(os.environ)
     walls, cpus = [], []
     for _ in range(repeat):
         r0 = resource.getrusage(resource.RUSAGE_CHILDREN)

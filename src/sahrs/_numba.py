@@ -27,15 +27,10 @@ __all__ = ["init_target"]
 
 _BLAS_MODULE = "scipy.linalg.cython_blas"
 _OWN = __name__.split(".")[0] + "."  # "sahrs.": the package whose kernels load lightly
-_done = False
 
 
 def init_target() -> None:
     """Prepare numba for loading sahrs's cached kernels (idempotent, cheap once done)."""
-    global _done
-    if _done:
-        return
-    _done = True
     if not _light_cache_load():
         _load_full_target()
 

@@ -67,7 +67,7 @@ def write_memory(path, memory, *, source, end_time_s, command: str, quiet: bool)
 
 def last_known_time(estimates) -> float | None:
     """Time of the estimates' last frame with a known gyro-bias sigma (None: none)."""
-    import numpy as np
+    from sahrs.estimator.memory import last_known_frame
 
-    known = np.flatnonzero(~np.any(np.isnan(estimates.gyro_bias_sigma_b), axis=1))
-    return float(estimates.time_s[known[-1]]) if known.size else None
+    k = last_known_frame(estimates)
+    return None if k is None else float(estimates.time_s[k])

@@ -77,17 +77,22 @@ def gyro_bias_memory(estimates) -> GyroBias | None:
     if estimates.gyro_bias_sigma_b is None:
         raise InputError("these estimates carry no gyro-bias sigma (an estimates file does not): "
                          "the memory comes from the estimator's own output")
-    sigma = np.asarray(estimates.gyro_bias_sigma_b, dtype=float)
-    bias = np.asarray(estimates.gyro_bias_b, dtype=float)
-    if sigma.ndim == 1:
-        sigma, bias = sigma[None], bias[None]
-    known = np.flatnonzero(~np.any(np.isnan(sigma), axis=1))  # NaN: no attitude yet
-    if known.size == 0:
+    k = last_known_frame(estimates)
+    if k is None:
         return None
-    k = known[-1]
+    sigma = np.atleast_2d(np.asarray(estimates.gyro_bias_sigma_b, dtype=float))
+    bias = np.atleast_2d(np.asarray(estimates.gyro_bias_b, dtype=float))
     if not (np.all(np.isfinite(sigma[k]) & (sigma[k] > 0.0)) and np.all(np.isfinite(bias[k]))):
         return None
     return GyroBias(bias[k], sigma[k])
+
+
+def last_known_frame(estimates) -> int | None:
+    """Index of the last frame of ``estimates`` (as :func:`gyro_bias_memory` takes them)
+    with a gyro-bias sigma (NaN: no attitude yet); None if there is none."""
+    sigma = np.atleast_2d(np.asarray(estimates.gyro_bias_sigma_b, dtype=float))
+    known = np.flatnonzero(~np.any(np.isnan(sigma), axis=1))
+    return int(known[-1]) if known.size else None
 
 
 def check_gyro_bias(gyro_bias, bias_max: float) -> GyroBias | None:
