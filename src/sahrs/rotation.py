@@ -109,6 +109,26 @@ def dcm_from_euler(roll, pitch, heading):
     return C
 
 
+def down_in_body(roll, pitch):
+    """The NED down axis in body axes: the last row of :func:`dcm_from_euler`,
+    ``(-sin(pitch), sin(roll) cos(pitch), cos(roll) cos(pitch))`` (heading drops out).
+
+    Parameters
+    ----------
+    roll, pitch : float or array_like, shape (N,)
+
+    Returns
+    -------
+    ndarray, shape (3,) or (N, 3)
+
+    >>> np.allclose(down_in_body(0.3, -0.2), dcm_from_euler(0.3, -0.2, 1.0)[2])
+    True
+    """
+    roll, pitch = np.broadcast_arrays(np.asarray(roll, float), np.asarray(pitch, float))
+    ct = np.cos(pitch)
+    return np.stack([-np.sin(pitch), np.sin(roll) * ct, np.cos(roll) * ct], axis=-1)
+
+
 def euler_from_dcm(C_bn):
     """ZYX Euler angles (roll, pitch, heading) in rad from ``C_bn`` (paper §3.1).
 

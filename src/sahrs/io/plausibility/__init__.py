@@ -367,7 +367,7 @@ def _tas_fit(s: SensorData, ins: InsData | None, t: np.ndarray, stride: int):
     tas = np.asarray(s.tas_m_s, float)
     if not (np.isfinite(n_b).any(axis=0).all() and np.isfinite(tas).any()):
         return None
-    from sahrs.rotation import dcm_from_euler
+    from sahrs.rotation import down_in_body
 
     rows = np.isfinite(n_b).all(axis=1) & np.isfinite(tas) & (np.nan_to_num(tas) > 20.0)
     w, ok = _ins_rates(t, ins, rows)
@@ -376,9 +376,7 @@ def _tas_fit(s: SensorData, ins: InsData | None, t: np.ndarray, stride: int):
     idx = np.flatnonzero(ok)
     tt = t[idx]
     v_b = _air_velocity(s, idx, tas)
-    C_bn = dcm_from_euler(np.asarray(ins.roll, float)[idx], np.asarray(ins.pitch, float)[idx],
-                          np.asarray(ins.heading, float)[idx])
-    g_b = G0 * C_bn[:, 2, :]  # gravity (0, 0, g0) in NED, in body axes
+    g_b = G0 * down_in_body(np.asarray(ins.roll, float)[idx], np.asarray(ins.pitch, float)[idx])  # gravity
     terms = _turn_terms(tt, v_b, w, g_b - G0 * n_b[idx], stride)
     if terms is None:
         return None
@@ -435,14 +433,14 @@ def _baro(s: SensorData, ins: InsData | None, t: np.ndarray) -> list[Finding]:
     if out or not np.isfinite(s.load_factor_b).all(axis=1).any():
         return out
     # vertical acceleration from the load factor and the INS attitude: hdd = g0 (n_down - 1)
-    from sahrs.rotation import dcm_from_euler
+    from sahrs.rotation import down_in_body
 
     n_b = np.asarray(s.load_factor_b, float)
     ok = np.asarray(ins.valid, bool) & np.isfinite(n_b).all(axis=1)
     if np.count_nonzero(ok) < 300:
         return out
-    C_bn = dcm_from_euler(np.asarray(ins.roll)[ok], np.asarray(ins.pitch)[ok], np.asarray(ins.heading)[ok])
-    n_down = np.einsum("nj,nj->n", C_bn[:, 2, :], n_b[ok])  # down component of the load factor
+    down_b = down_in_body(np.asarray(ins.roll, float)[ok], np.asarray(ins.pitch, float)[ok])
+    n_down = np.einsum("nj,nj->n", down_b, n_b[ok])  # down component of the load factor
     acc = np.full(t.shape, np.nan)
     acc[ok] = G0 * (n_down - 1.0)
     ta = t[ok]

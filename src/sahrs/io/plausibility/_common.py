@@ -37,8 +37,14 @@ def _running_mean(x: np.ndarray, m: int) -> np.ndarray:
 
 def _integral(x: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Cumulative trapezoidal integral of ``x`` (N,) or (N, k) over ``t``, 0 at the first row."""
-    dt = np.diff(t).reshape((-1,) + (1,) * (x.ndim - 1))
-    return np.concatenate([np.zeros((1,) + x.shape[1:]), np.cumsum(0.5 * (x[1:] + x[:-1]) * dt, axis=0)])
+    x = np.asarray(x, float)
+    half_dt = (0.5 * np.diff(t)).reshape((-1,) + (1,) * (x.ndim - 1))  # 0.5 (a + b) dt = (a + b) (0.5 dt): exact halving
+    step = x[1:] + x[:-1]
+    step *= half_dt
+    out = np.empty(x.shape)
+    out[0] = 0.0
+    np.cumsum(step, axis=0, out=out[1:])
+    return out
 
 
 def _robust_slope(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:

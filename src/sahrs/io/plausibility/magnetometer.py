@@ -17,6 +17,7 @@ from sahrs.io.plausibility._common import Finding, _integral
 
 
 _SIGNS = [np.array(p, float) for p in ((1, 1, 1), (-1, 1, 1), (1, -1, 1), (1, 1, -1))]
+_CYCLIC = ((0, 1, 2), (1, 2, 0), (2, 0, 1))
 
 
 def _skew_rows(v: np.ndarray) -> np.ndarray:
@@ -50,7 +51,7 @@ def _mag_kinematics(s: SensorData, t: np.ndarray, span_s: float = 10.0):
         return _integral(x, t)
 
     def between(c):
-        return np.array([np.interp(tm[ends], t, c[:, a]) - np.interp(tm[starts], t, c[:, a]) for a in range(3)]).T
+        return np.array([np.interp(tm[ends], t, c[:, a]) - np.interp(tm[starts], t, c[:, a]) for a in range(c.shape[1])]).T
 
     starts = np.searchsorted(tm, tm[0] + np.arange(0.0, tm[-1] - tm[0] - span_s, span_s / 2))
     ends = np.searchsorted(tm, tm[starts] + span_s)
@@ -68,12 +69,17 @@ def _mag_kinematics(s: SensorData, t: np.ndarray, span_s: float = 10.0):
         return None
     starts, ends, W = starts[turning], ends[turning], W[turning]
     T = tm[ends] - tm[starts]
+    # the integrals are linear in the signs: b_i w_j and b_i integrated once for all patterns
+    # ((b s) x w)_i = s_j b_j w_k - s_k b_k w_j for (i, j, k) cyclic
+    P = between(integral(np.column_stack([b_all[:, j] * w[:, k] for _, j, k in _CYCLIC]
+                                         + [b_all[:, k] * w[:, j] for _, j, k in _CYCLIC])))
+    S_all = between(integral(b_all))
+    db_all = mag[ok][ends] - mag[ok][starts]
     fractions, irons, biases = [], [], []
     for sign in _SIGNS:
-        b = b_all * sign
-        I = between(integral(np.cross(b, w)))
-        S = between(integral(b))
-        db = (mag[ok][ends] - mag[ok][starts]) * sign
+        I = np.column_stack([sign[j] * P[:, i] - sign[k] * P[:, 3 + i] for i, j, k in _CYCLIC])
+        S = S_all * sign
+        db = db_all * sign
         r = db - I
         # r = [W]x h - [S]x d + T c
         J = np.concatenate([_skew_rows(W), -_skew_rows(S), T[:, None, None] * np.eye(3)[None]], axis=2)
