@@ -12,8 +12,9 @@ from sahrs.estimator import Settings, run_batch, state, supervisor
 from sahrs.estimator.errorstate import predict, predict_both, reporting
 from sahrs.estimator.settings import PARAM_DTYPE
 
-OFF = dict(reported_field_error_time_s=0.0, reported_gyro_scale_time_s=0.0)
-ON = dict(reported_field_error_time_s=30.0, reported_gyro_scale_time_s=15.0)  # the family's times
+OFF = dict(reported_field_error_time_s=0.0, reported_gyro_scale_time_s=0.0, reported_gyro_misalignment_deg=0.0)
+ON = dict(reported_field_error_time_s=30.0, reported_gyro_scale_time_s=15.0,
+          reported_gyro_misalignment_deg=0.1)  # the family's times and misalignment
 
 
 def _params(settings=None):
@@ -32,44 +33,72 @@ def test_reporting_switch():
     s = Settings(**ON)
     assert reporting(_params(s))
     assert not reporting(_params(Settings(**OFF)))
-    same = Settings(reported_field_error_time_s=s.field_error_time_s, reported_gyro_scale_time_s=s.gyro_scale_time_s)
+    same = Settings(reported_field_error_time_s=s.field_error_time_s, reported_gyro_scale_time_s=s.gyro_scale_time_s,
+                    reported_gyro_misalignment_deg=0.0)
     assert not reporting(_params(same))
-    assert reporting(_params(Settings(reported_field_error_time_s=0.0, reported_gyro_scale_time_s=15.0)))  # the gyro's still longer
+    assert reporting(_params(Settings(**dict(OFF, reported_gyro_scale_time_s=15.0))))  # the gyro's still longer
+    assert reporting(_params(Settings(**dict(OFF, reported_gyro_misalignment_deg=0.1))))  # a misalignment counted
+    # a reported misalignment below the filter's own adds nothing
+    assert not reporting(_params(Settings(**dict(OFF, gyro_misalignment_deg=0.3, reported_gyro_misalignment_deg=0.2))))
     with pytest.raises(ValueError, match="reported_gyro_scale_time_s"):
         Settings(reported_gyro_scale_time_s=-1.0)
+    with pytest.raises(ValueError, match="reported_gyro_misalignment_deg"):
+        Settings(reported_gyro_misalignment_deg=-0.1)
 
 
-def test_reported_rate_noise_is_the_reported_correlation_time():
+@pytest.mark.parametrize("filter_misalignment_deg", [0.0, 0.05, 0.3])
+def test_reported_rate_noise_is_the_reported_correlation_time(filter_misalignment_deg):
     """The reported covariance's time update equals the filter's with gyro_scale_time_s set
-    to the reported time (scale factor and misalignment), the rest of Q unchanged."""
-    s = Settings(gyro_misalignment_deg=0.3, **ON)
-    as_reported = Settings(gyro_misalignment_deg=0.3, gyro_scale_time_s=s.reported_gyro_scale_time_s)
+    to the reported time (scale factor and misalignment) and the larger of the two
+    misalignments, the rest of Q unchanged."""
+    s = Settings(gyro_misalignment_deg=filter_misalignment_deg, **ON)
+    as_reported = Settings(gyro_misalignment_deg=max(filter_misalignment_deg, s.reported_gyro_misalignment_deg),
+                           gyro_scale_time_s=s.reported_gyro_scale_time_s)
     A = np.random.default_rng(3).normal(size=(state.NX, state.NX))
     P0 = A @ A.T * 1e-4
     w = np.array([0.3, -0.8, 0.5])
     wk = state.new_work()
-    P1, P2 = P0.copy(), P0.copy()
-    predict(P1, w, 0.05, _params(s), False, wk[0], _params(s)["rep_rate_noise_ratio"])
-    predict(P2, w, 0.05, _params(as_reported), False, wk[0], 1.0)
-    np.testing.assert_allclose(P1, P2, rtol=1e-12, atol=1e-18)
+    P1 = P0.copy()
+    predict(P1, w, 0.05, _params(as_reported), False, wk[0])
     # both at once: the filter's P with its own model, P_rep with the reported one
     st = state.new_state()
     st[0]["P"] = P0
     st[0]["P_rep"] = P0
     predict_both(st[0], w, 0.05, _params(s), False, wk[0])
     P3 = P0.copy()
-    predict(P3, w, 0.05, _params(s), False, wk[0], 1.0)
+    predict(P3, w, 0.05, _params(s), False, wk[0])
     assert np.array_equal(st[0]["P"], P3)
     np.testing.assert_allclose(st[0]["P_rep"], P1, rtol=1e-12, atol=1e-18)
     assert np.all(np.diag(st[0]["P_rep"])[:3] > np.diag(P3)[:3])
 
 
+def test_reported_misalignment_covers_a_misaligned_loop():
+    """A pitch loop (360 deg at 14 deg/s) with the x gyro misaligned towards y by the
+    reported 1-sigma: the attitude error m * 2 pi about x is inside 2 sigma of the reported
+    covariance's roll-axis growth over the loop, while the filter's (no misalignment) does
+    not grow for it."""
+    s = Settings(**ON)
+    prm = _params(s)
+    st, wk = state.new_state(), state.new_work()
+    q = np.radians(14.0)
+    w = np.array([0.0, q, 0.0])
+    dt = 1.0 / 30.0
+    for _ in range(int(round(2.0 * np.pi / q / dt))):
+        predict_both(st[0], w, dt, prm, False, wk[0])
+    growth = np.sqrt(st[0]["P_rep"][0, 0] - st[0]["P"][0, 0])  # the x axis: what the misalignment adds
+    error = np.radians(s.reported_gyro_misalignment_deg) * 2.0 * np.pi
+    assert error < 2.0 * growth
+    assert growth < error  # white noise of the 15 s correlation: less than the coherent error, not absurd
+
+
 def test_off_or_equal_times_report_the_filters_covariance(tour):
-    """0 or the filter's own times: outputs identical, bit for bit; the family's times change
-    only the sigmas (never smaller), not one estimate."""
+    """0 or the filter's own times and no misalignment beyond the filter's: outputs
+    identical, bit for bit; the family's times and misalignment change only the sigmas
+    (never smaller), not one estimate."""
     s = tour.sensors
     off = run_batch(s, settings=Settings(**OFF))
-    same = run_batch(s, settings=Settings(reported_field_error_time_s=5.0, reported_gyro_scale_time_s=5.0))
+    same = run_batch(s, settings=Settings(reported_field_error_time_s=5.0, reported_gyro_scale_time_s=5.0,
+                                          reported_gyro_misalignment_deg=0.0))
     on = run_batch(s, settings=Settings(**ON))
     for f in dataclasses.fields(off):
         a, b, c = getattr(off, f.name), getattr(same, f.name), getattr(on, f.name)

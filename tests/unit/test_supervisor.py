@@ -230,7 +230,7 @@ def test_rate_dependent_process_noise_scale_factor_and_misalignment():
     wk = state.new_work()
     w = np.array([1.0, 0.0, 0.0])
     dt = 1e-3
-    predict(P, w, dt, prm, False, wk[0], 1.0)
+    predict(P, w, dt, prm, False, wk[0])
     tau = settings.gyro_scale_time_s
     qg = np.radians(settings.gyro_noise_deg_s_rthz) ** 2 * dt
     assert P[0, 0] == pytest.approx(qg + settings.gyro_scale_sigma**2 * tau * dt, rel=1e-3)

@@ -77,22 +77,23 @@ def air_bias_sigma(prm, i):
 
 
 @njit(cache=True, error_model="numpy")
-def predict(P, w, dt, prm, gap, wk, rate_scale):
-    """P <- Phi P Phi^T + Q, Phi = [[A, B, 0], [0, I, 0], [0, 0, I]] (:func:`_transition`).
-
-    Q: gyro white noise, scale factor (axis i: its own rate squared) and misalignment (the
-    other two rates squared), rate dependent and multiplied by ``rate_scale`` (1: the
-    filter's model; ``prm.rep_rate_noise_ratio``: the reported covariance's), the held
-    rate's uncertainty during a gyro gap, the bias random walks (Van Loan to first order
-    in each noise; isotropic parts are rotation invariant).
-    """
+def predict(P, w, dt, prm, gap, wk):
+    """P <- Phi P Phi^T + Q, Phi = [[A, B, 0], [0, I, 0], [0, 0, I]] (:func:`_transition`),
+    Q the filter's model (:func:`_predict_with` with ``prm.scale_psd``, ``prm.misalign_psd``)."""
     _transition(w, dt, wk.Phi_a, wk.Phi_b, wk.M39)
-    _predict_with(P, w, dt, prm, gap, wk, rate_scale)
+    _predict_with(P, w, dt, prm, gap, wk, prm.scale_psd, prm.misalign_psd)
 
 
 @njit(cache=True, error_model="numpy")
-def _predict_with(P, w, dt, prm, gap, wk, rate_scale):
-    """:func:`predict` with Phi's blocks already in ``wk.Phi_a``, ``wk.Phi_b``."""
+def _predict_with(P, w, dt, prm, gap, wk, scale_psd, misalign_psd):
+    """P <- Phi P Phi^T + Q with Phi's blocks already in ``wk.Phi_a``, ``wk.Phi_b``.
+
+    Q: gyro white noise, scale factor (axis i: ``scale_psd`` times its own rate squared) and
+    misalignment (``misalign_psd`` times the other two rates squared), the held rate's
+    uncertainty during a gyro gap, the bias random walks (Van Loan to first order in each
+    noise; isotropic parts are rotation invariant). The densities are the filter's or the
+    reported model's (:func:`predict_both`).
+    """
     A = wk.Phi_a
     B = wk.Phi_b
     M = wk.M39
@@ -116,8 +117,8 @@ def _predict_with(P, w, dt, prm, gap, wk, rate_scale):
             P[j, i] = M[i, j]
     qg = prm.gyro_noise_psd
     qb = prm.gyro_bias_walk_psd
-    qs = prm.scale_psd * rate_scale
-    qm = prm.misalign_psd * rate_scale
+    qs = scale_psd
+    qm = misalign_psd
     w2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
     for i in range(3):
         qa = qg + qs * w[i] * w[i] + qm * (w2 - w[i] * w[i])
@@ -139,17 +140,20 @@ def _predict_with(P, w, dt, prm, gap, wk, rate_scale):
 @njit(cache=True, error_model="numpy")
 def reporting(prm):
     """True when the reported covariance ``st.P_rep`` differs from the filter's: its error
-    model has longer correlations than the filter's (docs/estimator.md section 6b)."""
-    return prm.rep_field_error_time != prm.field_error_time or prm.rep_rate_noise_ratio != 1.0
+    model has longer correlations, or a gyro misalignment, that the filter's has not
+    (docs/estimator.md section 6b)."""
+    return (prm.rep_field_error_time != prm.field_error_time or prm.rep_rate_noise_ratio != 1.0
+            or prm.rep_misalign_psd != prm.misalign_psd)
 
 
 @njit(cache=True, error_model="numpy")
 def predict_both(st, w, dt, prm, gap, wk):
     """The time update of the filter's covariance and, when :func:`reporting`, of the
-    reported one (the same Phi, the reported rate-dependent noise)."""
-    predict(st.P, w, dt, prm, gap, wk, 1.0)
+    reported one (the same Phi; the reported rate-dependent noise: the scale factor's
+    density times ``prm.rep_rate_noise_ratio``, the reported misalignment's density)."""
+    predict(st.P, w, dt, prm, gap, wk)
     if reporting(prm):
-        _predict_with(st.P_rep, w, dt, prm, gap, wk, prm.rep_rate_noise_ratio)
+        _predict_with(st.P_rep, w, dt, prm, gap, wk, prm.scale_psd * prm.rep_rate_noise_ratio, prm.rep_misalign_psd)
 
 
 @njit(cache=True, error_model="numpy")

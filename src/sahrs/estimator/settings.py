@@ -344,6 +344,15 @@ SETTINGS = (
        "filter's covariance (kernel: ``rep_rate_noise_ratio``, this time over the filter's).",
        "rep_rate_noise_ratio", lambda s: ((s.reported_gyro_scale_time_s or s.gyro_scale_time_s)
                                           / s.gyro_scale_time_s if s.gyro_scale_time_s > 0 else 1.0)),
+    _s("reported_gyro_misalignment_deg", 0.1, _HONEST,
+       "Gyro axis misalignment (1-sigma) counted in the reported covariance where the filter's "
+       "``gyro_misalignment_deg`` is smaller: a constant misalignment m turns a rotation by "
+       "``Delta theta`` about one axis into an error ``m Delta theta`` about the others (0.63 deg "
+       "for 0.1 deg over a loop), which the filter's model, tuned without it, does not count. "
+       "Enters like the filter's misalignment term with ``reported_gyro_scale_time_s`` "
+       "(kernel: ``rep_misalign_psd``; docs/estimator.md section 6b). 0: the filter's own.",
+       "rep_misalign_psd", lambda s: (math.radians(max(s.gyro_misalignment_deg, s.reported_gyro_misalignment_deg)) ** 2
+                                      * (s.reported_gyro_scale_time_s or s.gyro_scale_time_s))),
     _s("gap_coast_s", 0.5, _SUP,
        "A time step longer than this (a hole in the record, a clock jump) is not integrated as "
        "sub-steps of the held rate: the filter coasts, the covariance grown over the elapsed time "
