@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import re
 
 import numpy as np
 import pytest
@@ -105,6 +106,36 @@ def test_parsing_is_exact_for_fixed_decimals(tmp_path, rng):
     long = "v\n3.14159265358979323846264338\n-0.000000000000000000012345\n123456789012345678901234\n"
     got = read_table(_write(tmp_path, long, "l.csv"))["v"]
     assert np.allclose(got, [3.14159265358979323846, -1.2345e-20, 1.23456789012345678e23], rtol=1e-15)
+
+
+def test_one_pass_numbers_are_the_general_parser_s(rng):
+    """The one-pass path of the common cell (sign, up to 18 digits, a point) gives the
+    general parser's value bit for bit, and leaves every other cell to it."""
+    from sahrs.io import csv_parse
+    from sahrs.io.table import _POW10
+
+    cells = ["0", "-0", "+.5", "5.", "-0.000000", "  12.5  ", "007", "123456789012345678", "1234567890.12345678",
+             ".123456789012345678", "-9007199254740993", "0.1", "2026.413699", "58.4028761"]
+    cells += [f"{x:.{d}f}" for x, d in zip(rng.normal(size=400) * 10.0 ** rng.integers(-6, 9, 400),
+                                           rng.integers(0, 12, 400))]
+    cells += ["", " ", "-", ".", "+", "1e5", "1.5E-3", "nan", "inf", "1234567890123456789", "0.0000000000000000001",
+              "1.2.3", "12a", '"1"', "1 2", "--1"]
+    plain = re.compile(r"\s*[+-]?\d*(\.\d*)?\s*")
+    for text in cells:
+        digits = sum(ch.isdigit() for ch in text)
+        buf = np.frombuffer(text.encode() or b" ", dtype=np.uint8)[: len(text)]
+        matched, value, end = csv_parse._plain_number(buf, 0, len(text), _POW10)
+        if not (plain.fullmatch(text) and 1 <= digits <= 18):
+            assert not matched, text
+            continue
+        a, b = len(text) - len(text.lstrip()), len(text.rstrip())
+        ok, expected = csv_parse._parse_float(buf, a, b, _POW10)
+        assert matched and ok and end == len(text), text
+        assert np.float64(value).tobytes() == np.float64(expected).tobytes(), text
+        if int(re.sub(r"\D", "", text)) < 2**53:  # one rounding: correctly rounded
+            assert value == float(text), text
+        else:  # the mantissa rounded to a double first: within one unit in the last place
+            assert abs(value - float(text)) <= np.spacing(abs(float(text))), text
 
 
 def test_columns_and_strings_selection(tmp_path):

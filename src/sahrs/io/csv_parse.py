@@ -1,8 +1,10 @@
 """The numba kernels that parse CSV bytes for :func:`sahrs.io.table.read_table`.
 
 Byte-level only (no files, no messages): cells split on ``,`` with spaces trimmed,
-quoted cells with doubled quotes, blank and ``#`` comment lines skipped, numbers parsed
-exactly for up to 18 significant digits (``nan``/``inf`` in any case), text cells kept as
+quoted cells with doubled quotes, blank and ``#`` comment lines skipped, numbers from
+their first 18 significant digits, correctly rounded where those digits are below 2^53
+(15 digits always) and the exponent within 22, else to a few units in the last place
+(``nan``/``inf`` in any case), text cells kept as
 spans into the buffer. Errors come back as codes with their line and column, which the
 reader turns into one-line messages.
 """
@@ -110,6 +112,12 @@ def _parse_float(buf, a, b, pow10):
         exp10 += -e if eneg else e
     if i != b:
         return False, 0.0
+    return True, _value(mant, exp10, neg, pow10)
+
+
+@numba.njit(cache=True, inline="always")
+def _value(mant, exp10, neg, pow10):
+    """``(-1)^neg mant 10^exp10`` (exact for |exp10| <= 22 and mant < 2^53: one rounding)."""
     value = float(mant)
     if mant == 0:
         value = 0.0
@@ -119,7 +127,44 @@ def _parse_float(buf, a, b, pow10):
         value = value / pow10[-exp10]
     else:
         value = value * 10.0**exp10
-    return True, -value if neg else value
+    return -value if neg else value
+
+
+@numba.njit(cache=True, inline="always")
+def _plain_number(buf, p, end, pow10):
+    """The common cell in one pass: spaces, an optional sign, at most 18 digits with an
+    optional decimal point (no exponent), spaces, then the comma or the line end.
+    Returns (matched, value, position of the comma or line end); not matched: anything
+    else (quotes, exponents, nan/inf, more digits, text), for :func:`_cell` and
+    :func:`_parse_float`, which give the same value for what this matches (all digits
+    are significant-or-leading within 18, so the mantissa is never cut)."""
+    while p < end and _is_space(buf[p]):
+        p += 1
+    neg = False
+    if p < end and (buf[p] == 45 or buf[p] == 43):
+        neg = buf[p] == 45
+        p += 1
+    mant = np.int64(0)
+    count = 0
+    exp10 = 0
+    while p < end and 48 <= buf[p] <= 57:
+        mant = mant * 10 + (buf[p] - 48)
+        count += 1
+        p += 1
+    if p < end and buf[p] == 46:
+        p += 1
+        while p < end and 48 <= buf[p] <= 57:
+            mant = mant * 10 + (buf[p] - 48)
+            count += 1
+            exp10 -= 1
+            p += 1
+    if count == 0 or count > 18:
+        return False, 0.0, p
+    while p < end and _is_space(buf[p]):
+        p += 1
+    if p < end and buf[p] != 44:
+        return False, 0.0, p
+    return True, _value(mant, exp10, neg, pow10), p
 
 
 @numba.njit(cache=True)
@@ -146,6 +191,16 @@ def parse_rows(buf, start, first_line, kinds, slot, values, spans, lines, err, p
         c = 0
         p = pos
         while True:
+            if c < ncol and kinds[c] == FLOAT:
+                matched, v, q = _plain_number(buf, p, end, pow10)
+                if matched:
+                    values[slot[c], row] = v
+                    c += 1
+                    p = q
+                    if p < end:  # at the comma
+                        p += 1
+                        continue
+                    break
             good, quoted, a, b, p = _cell(buf, p, end)
             if not good:
                 _fail(err, E_QUOTE, line, c, 0, 0)
