@@ -8,8 +8,8 @@ def register(subparsers) -> None:
 
     p = subparsers.add_parser(
         "demo",
-        help="the whole system on simulated flights (about 40 s of CPU; the first run after an install "
-             "compiles the kernels: about 110 s): calibrate, run, evaluate, report",
+        help="the whole system on simulated flights (about half a minute of CPU; the first run after an "
+             "install also compiles the kernels, about three times that): calibrate, run, evaluate, report",
         description=(
             "Simulate (JSBSim) a calibration flight with an uncalibrated magnetic detector, calibrate it in "
             "flight (paper §5), fly a calm and a hard-maneuvering flight with the same detector, run the "

@@ -1,8 +1,8 @@
 """``sahrs demo``: the whole system on simulated flights, in one command.
 
-It takes about 40 s of CPU with the numba kernels compiled and cached, and about 110 s
-on the first run after an install, which compiles them (docs/evaluation.md has the
-measured figures).
+It takes about half a minute of CPU with the numba kernels compiled and cached, and
+about three times that on the first run after an install, which compiles them
+(docs/evaluation.md has the measured figures).
 
 What it does (the paper's cycle of use, §5-§6):
 
