@@ -119,6 +119,7 @@ def main(argv=None) -> int:
     from sahrs.bench.simulate import simulate
     from sahrs.estimator import Estimator, Settings, run_batch
     from sahrs.estimator import driver, ekf, state
+    from sahrs.estimator.settings import REPORTED_OFF
 
     print(f"simulating a {args.minutes:g}-minute kinematic tour (30 Hz, default sensors) ...", flush=True)
     rec = simulate("tour", 1, duration_s=args.minutes * 60.0)
@@ -139,8 +140,7 @@ def main(argv=None) -> int:
 
     t_kernel = _best(kernel, args.repeat)
     # the same kernel reporting the filter's own covariance (no second covariance recursion)
-    prm_own = driver._params(Settings(reported_field_error_time_s=0.0, reported_gyro_scale_time_s=0.0,
-                                          reported_gyro_misalignment_deg=0.0))
+    prm_own = driver._params(Settings(**REPORTED_OFF))
     t_kernel_own = _best(lambda: ekf.run_frames(inp, prm_own, cal, state.new_state(), out, work), args.repeat)
     t_batch = _best(lambda: run_batch(s), max(2, args.repeat // 2))
 

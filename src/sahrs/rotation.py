@@ -19,6 +19,7 @@ __all__ = [
     "wrap_2pi",
     "skew",
     "dcm_from_euler",
+    "down_in_body",
     "euler_from_dcm",
     "dcm_from_rotvec",
     "rotvec_from_dcm",

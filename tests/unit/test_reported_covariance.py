@@ -10,9 +10,9 @@ import pytest
 
 from sahrs.estimator import Settings, run_batch, state, supervisor
 from sahrs.estimator.errorstate import predict, predict_both, reporting
-from sahrs.estimator.settings import PARAM_DTYPE
+from sahrs.estimator.settings import PARAM_DTYPE, REPORTED_OFF
 
-OFF = dict(reported_field_error_time_s=0.0, reported_gyro_scale_time_s=0.0, reported_gyro_misalignment_deg=0.0)
+OFF = REPORTED_OFF
 ON = dict(reported_field_error_time_s=30.0, reported_gyro_scale_time_s=15.0,
           reported_gyro_misalignment_deg=0.1)  # the family's times and misalignment
 
@@ -46,12 +46,12 @@ def test_reporting_switch():
         Settings(reported_gyro_misalignment_deg=-0.1)
 
 
-@pytest.mark.parametrize("filter_misalignment_deg", [0.0, 0.05, 0.3])
-def test_reported_rate_noise_is_the_reported_correlation_time(filter_misalignment_deg):
+@pytest.mark.parametrize("filter_misalignment_deg, filter_scale_time_s", [(0.0, 5.0), (0.05, 5.0), (0.3, 5.0), (0.0, 0.0)])
+def test_reported_rate_noise_is_the_reported_correlation_time(filter_misalignment_deg, filter_scale_time_s):
     """The reported covariance's time update equals the filter's with gyro_scale_time_s set
     to the reported time (scale factor and misalignment) and the larger of the two
-    misalignments, the rest of Q unchanged."""
-    s = Settings(gyro_misalignment_deg=filter_misalignment_deg, **ON)
+    misalignments, the rest of Q unchanged (also where the filter's own time is 0)."""
+    s = Settings(gyro_misalignment_deg=filter_misalignment_deg, gyro_scale_time_s=filter_scale_time_s, **ON)
     as_reported = Settings(gyro_misalignment_deg=max(filter_misalignment_deg, s.reported_gyro_misalignment_deg),
                            gyro_scale_time_s=s.reported_gyro_scale_time_s)
     A = np.random.default_rng(3).normal(size=(state.NX, state.NX))

@@ -85,11 +85,11 @@ def predict(P, w, dt, prm, gap, wk):
 
 
 @njit(cache=True, error_model="numpy")
-def _predict_with(P, w, dt, prm, gap, wk, scale_psd, misalign_psd):
+def _predict_with(P, w, dt, prm, gap, wk, qs, qm):
     """P <- Phi P Phi^T + Q with Phi's blocks already in ``wk.Phi_a``, ``wk.Phi_b``.
 
-    Q: gyro white noise, scale factor (axis i: ``scale_psd`` times its own rate squared) and
-    misalignment (``misalign_psd`` times the other two rates squared), the held rate's
+    Q: gyro white noise, scale factor (axis i: the density ``qs`` times its own rate squared)
+    and misalignment (``qm`` times the other two rates squared), the held rate's
     uncertainty during a gyro gap, the bias random walks (Van Loan to first order in each
     noise; isotropic parts are rotation invariant). The densities are the filter's or the
     reported model's (:func:`predict_both`).
@@ -117,8 +117,6 @@ def _predict_with(P, w, dt, prm, gap, wk, scale_psd, misalign_psd):
             P[j, i] = M[i, j]
     qg = prm.gyro_noise_psd
     qb = prm.gyro_bias_walk_psd
-    qs = scale_psd
-    qm = misalign_psd
     w2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
     for i in range(3):
         qa = qg + qs * w[i] * w[i] + qm * (w2 - w[i] * w[i])
@@ -142,18 +140,18 @@ def reporting(prm):
     """True when the reported covariance ``st.P_rep`` differs from the filter's: its error
     model has longer correlations, or a gyro misalignment, that the filter's has not
     (docs/estimator.md section 6b)."""
-    return (prm.rep_field_error_time != prm.field_error_time or prm.rep_rate_noise_ratio != 1.0
+    return (prm.rep_field_error_time != prm.field_error_time or prm.rep_scale_psd != prm.scale_psd
             or prm.rep_misalign_psd != prm.misalign_psd)
 
 
 @njit(cache=True, error_model="numpy")
 def predict_both(st, w, dt, prm, gap, wk):
     """The time update of the filter's covariance and, when :func:`reporting`, of the
-    reported one (the same Phi; the reported rate-dependent noise: the scale factor's
-    density times ``prm.rep_rate_noise_ratio``, the reported misalignment's density)."""
+    reported one (the same Phi; the reported model's rate-dependent densities
+    ``prm.rep_scale_psd``, ``prm.rep_misalign_psd``)."""
     predict(st.P, w, dt, prm, gap, wk)
     if reporting(prm):
-        _predict_with(st.P_rep, w, dt, prm, gap, wk, prm.scale_psd * prm.rep_rate_noise_ratio, prm.rep_misalign_psd)
+        _predict_with(st.P_rep, w, dt, prm, gap, wk, prm.rep_scale_psd, prm.rep_misalign_psd)
 
 
 @njit(cache=True, error_model="numpy")

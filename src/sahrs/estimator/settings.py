@@ -29,7 +29,12 @@ from sahrs import G0
 from sahrs.validation import check_setting
 
 __all__ = ["Settings", "Setting", "SETTINGS", "PARAM_NAMES", "PARAM_DTYPE", "N_PARAMS", "GYRO_SAMPLING", "MAG_GATES",
-           "settings_markdown"]  # fmt: skip
+           "REPORTED_OFF", "settings_markdown"]  # fmt: skip
+
+REPORTED_OFF = {"reported_field_error_time_s": 0.0, "reported_gyro_scale_time_s": 0.0,
+                "reported_gyro_misalignment_deg": 0.0}
+"""Settings that make the reported covariance the filter's own (``Settings(**REPORTED_OFF)``:
+every output bit for bit that of the filter without ``P_rep``; docs/estimator.md section 6b)."""
 
 GYRO_SAMPLING = ("average", "instantaneous")
 """How gyro samples relate to the frame interval: ``average`` (integrating sensor:
@@ -125,8 +130,9 @@ SETTINGS = (
        "Gyro axis misalignment (1-sigma): the rate about the other two axes leaks into each axis. "
        "Attitude process noise like the scale factor's: per axis ``(misalignment * omega_j)^2 * "
        "gyro_scale_time_s`` summed over the other two axes (kernel: ``misalign_psd``). 0 by "
-       "default: the default sensors are aligned, and 0.3 cost hard-flight accuracy on them "
-       "(docs/estimator.md section 6a).",
+       "default: 0.3 in the filter's gain cost hard-flight accuracy on the default sensors (whose "
+       "terms are drawn with a 0.1 deg sigma); the reported covariance counts "
+       "``reported_gyro_misalignment_deg`` instead (docs/estimator.md sections 6a, 6b).",
        "misalign_psd", lambda s: math.radians(s.gyro_misalignment_deg) ** 2 * s.gyro_scale_time_s),
     _s("gyro_scale_time_s", 5.0, _PROC,
        "Correlation time that turns the scale-factor error into white noise: per axis, the attitude "
@@ -340,17 +346,17 @@ SETTINGS = (
        "noise in the reported covariance (a constant scale factor over a maneuver of length T "
        "gives T / ``gyro_scale_time_s`` times the filter's variance: 15 s covers a loop). The "
        "filter's gain keeps ``gyro_scale_time_s``. 0 or ``gyro_scale_time_s``: the filter's "
-       "own; when both these times are the filter's the reported sigmas come from the "
-       "filter's covariance (kernel: ``rep_rate_noise_ratio``, this time over the filter's).",
-       "rep_rate_noise_ratio", lambda s: ((s.reported_gyro_scale_time_s or s.gyro_scale_time_s)
-                                          / s.gyro_scale_time_s if s.gyro_scale_time_s > 0 else 1.0)),
+       "own (kernel: ``rep_scale_psd``, the scale factor's density with this time).",
+       "rep_scale_psd", lambda s: s.gyro_scale_sigma**2 * (s.reported_gyro_scale_time_s or s.gyro_scale_time_s)),
     _s("reported_gyro_misalignment_deg", 0.1, _HONEST,
-       "Gyro axis misalignment (1-sigma) counted in the reported covariance where the filter's "
-       "``gyro_misalignment_deg`` is smaller: a constant misalignment m turns a rotation by "
-       "``Delta theta`` about one axis into an error ``m Delta theta`` about the others (0.63 deg "
-       "for 0.1 deg over a loop), which the filter's model, tuned without it, does not count. "
-       "Enters like the filter's misalignment term with ``reported_gyro_scale_time_s`` "
-       "(kernel: ``rep_misalign_psd``; docs/estimator.md section 6b). 0: the filter's own.",
+       "Gyro axis misalignment (1-sigma per term) counted in the reported covariance, or "
+       "``gyro_misalignment_deg`` where that is larger: a constant misalignment m turns a rotation "
+       "by ``Delta theta`` about one axis into an error ``m Delta theta`` about the others (0.63 deg "
+       "for 0.1 deg over a loop), which the filter's model, tuned without it, does not count. The "
+       "default is the default sensor preset's. Enters like the filter's misalignment term, over "
+       "``reported_gyro_scale_time_s`` (kernel: ``rep_misalign_psd``; docs/estimator.md section "
+       "6b); 0: the filter's angle, over that time. The reported sigmas are the filter's own when "
+       "both reported times are the filter's (or 0) and this is at most ``gyro_misalignment_deg``.",
        "rep_misalign_psd", lambda s: (math.radians(max(s.gyro_misalignment_deg, s.reported_gyro_misalignment_deg)) ** 2
                                       * (s.reported_gyro_scale_time_s or s.gyro_scale_time_s))),
     _s("gap_coast_s", 0.5, _SUP,
