@@ -11,6 +11,7 @@ import numpy as np
 
 from sahrs.data import SensorData
 from sahrs.io.plausibility._common import Finding, _integral
+from sahrs.rotation import skew
 
 
 # ----------------------------------------------------------------------- magnetometer
@@ -18,15 +19,6 @@ from sahrs.io.plausibility._common import Finding, _integral
 
 _SIGNS = [np.array(p, float) for p in ((1, 1, 1), (-1, 1, 1), (1, -1, 1), (1, 1, -1))]
 _CYCLIC = ((0, 1, 2), (1, 2, 0), (2, 0, 1))
-
-
-def _skew_rows(v: np.ndarray) -> np.ndarray:
-    """[v]x for each row of v (N, 3) -> (N, 3, 3), so that [v]x u = v x u."""
-    out = np.zeros(v.shape[:1] + (3, 3))
-    out[:, 0, 1], out[:, 0, 2] = -v[:, 2], v[:, 1]
-    out[:, 1, 0], out[:, 1, 2] = v[:, 2], -v[:, 0]
-    out[:, 2, 0], out[:, 2, 1] = -v[:, 1], v[:, 0]
-    return out
 
 
 def _mag_kinematics(s: SensorData, t: np.ndarray, span_s: float = 10.0):
@@ -82,7 +74,7 @@ def _mag_kinematics(s: SensorData, t: np.ndarray, span_s: float = 10.0):
         db = db_all * sign
         r = db - I
         # r = [W]x h - [S]x d + T c
-        J = np.concatenate([_skew_rows(W), -_skew_rows(S), T[:, None, None] * np.eye(3)[None]], axis=2)
+        J = np.concatenate([skew(W), -skew(S), T[:, None, None] * np.eye(3)[None]], axis=2)
         x, *_ = np.linalg.lstsq(J.reshape(-1, 9), r.reshape(-1), rcond=None)
         res = r - J @ x
         fractions.append(float(np.sum(res * res) / max(float(np.sum(db * db)), 1e-300)))
