@@ -14,7 +14,7 @@ from sahrs.estimator.settings import PARAM_DTYPE, REPORTED_OFF
 
 OFF = REPORTED_OFF
 ON = dict(reported_field_error_time_s=30.0, reported_gyro_scale_time_s=15.0,
-          reported_gyro_misalignment_deg=0.1)  # the family's times and misalignment
+          reported_gyro_misalignment_deg=0.1)  # the defaults: the family's times, the default sensors' misalignment
 
 
 def _params(settings=None):
@@ -46,7 +46,8 @@ def test_reporting_switch():
         Settings(reported_gyro_misalignment_deg=-0.1)
 
 
-@pytest.mark.parametrize("filter_misalignment_deg, filter_scale_time_s", [(0.0, 5.0), (0.05, 5.0), (0.3, 5.0), (0.0, 0.0)])
+@pytest.mark.parametrize("filter_misalignment_deg, filter_scale_time_s",
+                         [(0.0, 5.0), (0.05, 5.0), (0.3, 5.0), (0.0, 0.0)])
 def test_reported_rate_noise_is_the_reported_correlation_time(filter_misalignment_deg, filter_scale_time_s):
     """The reported covariance's time update equals the filter's with gyro_scale_time_s set
     to the reported time (scale factor and misalignment) and the larger of the two

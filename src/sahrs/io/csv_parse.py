@@ -137,7 +137,9 @@ def _plain_number(buf, p, end, pow10):
     Returns (matched, value, position of the comma or line end); not matched: anything
     else (quotes, exponents, nan/inf, more digits, text), for :func:`_cell` and
     :func:`_parse_float`, which give the same value for what this matches (all digits
-    are significant-or-leading within 18, so the mantissa is never cut)."""
+    are significant-or-leading within 18, so the mantissa is never cut). Its digit loops
+    leave out :func:`_digits`' per-digit bookkeeping of significant digits, which that
+    bound makes unnecessary and which costs about a fifth of the parse."""
     while p < end and _is_space(buf[p]):
         p += 1
     neg = False

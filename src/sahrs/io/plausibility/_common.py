@@ -38,7 +38,8 @@ def _running_mean(x: np.ndarray, m: int) -> np.ndarray:
 def _integral(x: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Cumulative trapezoidal integral of ``x`` (N,) or (N, k) over ``t``, 0 at the first row."""
     x = np.asarray(x, float)
-    half_dt = (0.5 * np.diff(t)).reshape((-1,) + (1,) * (x.ndim - 1))  # 0.5 (a + b) dt = (a + b) (0.5 dt): exact halving
+    # 0.5 (a + b) dt = (a + b) (0.5 dt) exactly: halving rounds nothing
+    half_dt = (0.5 * np.diff(t)).reshape((-1,) + (1,) * (x.ndim - 1))
     step = x[1:] + x[:-1]
     step *= half_dt
     out = np.empty(x.shape)

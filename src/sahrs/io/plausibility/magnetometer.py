@@ -43,7 +43,8 @@ def _mag_kinematics(s: SensorData, t: np.ndarray, span_s: float = 10.0):
         return _integral(x, t)
 
     def between(c):
-        return np.array([np.interp(tm[ends], t, c[:, a]) - np.interp(tm[starts], t, c[:, a]) for a in range(c.shape[1])]).T
+        return np.array([np.interp(tm[ends], t, c[:, a]) - np.interp(tm[starts], t, c[:, a])
+                         for a in range(c.shape[1])]).T
 
     starts = np.searchsorted(tm, tm[0] + np.arange(0.0, tm[-1] - tm[0] - span_s, span_s / 2))
     ends = np.searchsorted(tm, tm[starts] + span_s)
@@ -51,10 +52,11 @@ def _mag_kinematics(s: SensorData, t: np.ndarray, span_s: float = 10.0):
     starts, ends = starts[keep], ends[keep]
     if starts.shape[0] < 20:
         return None
-    b_all = np.column_stack([np.interp(t, tm, mag[ok, a]) for a in range(3)])
+    mag_ok = mag[ok]
+    b_all = np.column_stack([np.interp(t, tm, mag_ok[:, a]) for a in range(3)])
     W = between(integral(w))
     # windows where the field turned in body axes (the gyro integral alone would count their bias)
-    b0, b1 = mag[ok][starts], mag[ok][ends]
+    b0, b1 = mag_ok[starts], mag_ok[ends]
     cos_turn = np.einsum("nj,nj->n", b0, b1) / (np.linalg.norm(b0, axis=1) * np.linalg.norm(b1, axis=1))
     turning = cos_turn < math.cos(math.radians(1.0))  # a standard-rate turn turns it by ~4 deg in 10 s
     if np.count_nonzero(turning) < 20:
@@ -66,7 +68,7 @@ def _mag_kinematics(s: SensorData, t: np.ndarray, span_s: float = 10.0):
     P = between(integral(np.column_stack([b_all[:, j] * w[:, k] for _, j, k in _CYCLIC]
                                          + [b_all[:, k] * w[:, j] for _, j, k in _CYCLIC])))
     S_all = between(integral(b_all))
-    db_all = mag[ok][ends] - mag[ok][starts]
+    db_all = mag_ok[ends] - mag_ok[starts]
     fractions, irons, biases = [], [], []
     for sign in _SIGNS:
         I = np.column_stack([sign[j] * P[:, i] - sign[k] * P[:, 3 + i] for i, j, k in _CYCLIC])
