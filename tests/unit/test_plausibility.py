@@ -252,6 +252,15 @@ def test_clock_jump_is_refused_with_its_line(tour, tmp_path):
         read_record(tmp_path / "jump.csv")
 
 
+def test_gyros_converted_to_deg_s_twice_are_refused(tour):
+    """Rates 57 times the INS attitude's (a deg/s column multiplied by 180/pi once more) are
+    refused like rates in rad/s; the column as it is passes."""
+    t = tour.sensors.time_s
+    pl.check_gyro_unit("flight.csv", t, tour.sensors.gyro_b, tour.ins)
+    with pytest.raises(InputError, match=r"columns gyro_\*_deg_s: the rates are 5\d.\d times .* converted twice\?"):
+        pl.check_gyro_unit("flight.csv", t, tour.sensors.gyro_b * (180.0 / np.pi), tour.ins)
+
+
 def test_a_degenerate_time_step_decides_nothing_and_warns_nothing(tour):
     """A first step of 1e-160 s (found by the fuzz test) makes the INS rates overflow: the
     gyro-unit check must neither warn (a CLI prints one line, not numpy's warnings) nor refuse."""

@@ -116,7 +116,9 @@ def check_mag_unit(label: str, mag: np.ndarray) -> None:
 
 
 def check_gyro_unit(label: str, t: np.ndarray, gyro_b: np.ndarray, ins: InsData) -> None:
-    """Gyros in rad/s in the deg/s columns: 1/57 of the rotation rate the INS attitude shows.
+    """Gyros in rad/s in the deg/s columns (1/57 of the rotation rate the INS attitude shows),
+    or degrees per second converted once more (57 times it). The ratio of a right column is
+    0.85-1.15 on the simulated and real flights; the bounds, 0.15 and 1 / 0.15, lie between.
 
     Decided only where the INS attitude turns faster than :data:`GYRO_CHECK_MIN_RATE_DEG_S`
     for at least :data:`GYRO_CHECK_MIN_SAMPLES` samples (a level flight cannot tell).
@@ -139,6 +141,12 @@ def check_gyro_unit(label: str, t: np.ndarray, gyro_b: np.ndarray, ins: InsData)
         raise InputError(
             f"{label}: columns gyro_*_deg_s: the rates are {ratio:.3f} times the rotation rate of the INS "
             f"attitude (1/57 = {math.pi / 180:.4f} would be rad/s): are they in rad/s? sahrs reads deg/s"
+        )
+    if ratio > 1.0 / 0.15:
+        raise InputError(
+            f"{label}: columns gyro_*_deg_s: the rates are {ratio:.3g} times the rotation rate of the INS "
+            f"attitude ({180 / math.pi:.1f} would be deg/s multiplied by 180/pi once more): are they converted "
+            "twice? sahrs reads deg/s"
         )
 
 
